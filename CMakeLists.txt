@@ -1,0 +1,36 @@
+cmake_minimum_required(VERSION 3.25)
+project(ecove VERSION 0.1.0 LANGUAGES CXX)
+
+option(ECOVE_BUILD_TESTS "Build the Catch2 test suite" ON)
+option(ECOVE_BUILD_BENCH "Build the benchmarks under bench/" ON)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+endif()
+
+# -ffp-contract=off: the fast classifier and the brute-force reference must round every dot
+# product the same way; a fused multiply-add in one and not the other would break bit-identity.
+add_compile_options(-Wall -Wextra -ffp-contract=off)
+
+include(cmake/dependencies.cmake)
+
+add_subdirectory(src/geometry)
+add_subdirectory(src/app)
+
+if(ECOVE_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(ECOVE_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

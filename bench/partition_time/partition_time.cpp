@@ -1,0 +1,170 @@
+// How long does EMP take, against the thesis's Table 4.6 and an O(S) brute-force classifier?
+// Partition time = face normals + classification + polygon grouping, mesh already in memory
+// (load time reported apart), one thread, median of --reps runs, all measured in this run.
+//
+//   build/bench/partition_time/ecove_bench_partition [--meshes bunny.ply,igea.ply,dragon.ply]
+//       [--schemas 1,3,4,5,6,7,8,16,32,64] [--reps 5] [--brute-reps 1] [--json FILE]
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "geometry/classify_faces.hpp"
+#include "geometry/face_normals.hpp"
+#include "geometry/group_polygons.hpp"
+#include "geometry/mesh_dir.hpp"
+#include "geometry/mesh_io.hpp"
+
+using namespace ecove::geometry;
+using clock_type = std::chrono::steady_clock;
+
+namespace {
+
+double ms(clock_type::time_point a, clock_type::time_point b) {
+  return std::chrono::duration<double, std::milli>(b - a).count();
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+// Thesis Table 4.6 (ms), by mesh and Gaea-N.
+const std::map<std::string, std::map<int, double>> thesis = {
+    {"bunny.ply", {{3, 1087}, {4, 1382}, {5, 1837}, {6, 2319}, {7, 2870}, {8, 3486}}},
+    {"dragon.ply", {{3, 13972}, {4, 16528}, {5, 20950}, {6, 26611}, {7, 32943}, {8, 40260}}},
+};
+
+struct timing {
+  double classify = 0, group = 0, total = 0;
+  std::size_t fragments = 0;
+};
+
+// One partition: normals, classification (fast or brute force), grouping by edges.
+timing partition_once(const triangle_mesh& m, const code_book& book, const normal_classifier* fast) {
+  timing t;
+  const auto t0 = clock_type::now();
+  const vertex_faces incidence(m);
+  const auto t1 = clock_type::now();
+  const face_normals normals = compute_face_normals(m);
+  std::vector<std::uint32_t> codes(m.faces.size());
+  if (fast) {
+    codes = classify_faces(m, incidence, normals.normals, *fast).codes;
+  } else {
+    for (std::size_t f = 0; f < m.faces.size(); ++f) codes[f] = classify_brute_force(normals.normals[f], book.vectors());
+    codes = resolve_degenerate_faces(m, incidence, normals.normals, std::move(codes)).codes;
+  }
+  const auto t2 = clock_type::now();
+  const fragmentation frags = group_polygons(m, incidence, codes, adjacency::edge);
+  const auto t3 = clock_type::now();
+  t.classify = ms(t1, t2);
+  t.group = ms(t0, t1) + ms(t2, t3);
+  t.total = t.classify + t.group;
+  t.fragments = frags.count();
+  return t;
+}
+
+std::vector<std::string> split(const std::string& s) {
+  std::vector<std::string> out;
+  std::size_t start = 0;
+  for (std::size_t i = 0; i <= s.size(); ++i)
+    if (i == s.size() || s[i] == ',') {
+      if (i > start) out.push_back(s.substr(start, i - start));
+      start = i + 1;
+    }
+  return out;
+}
+
+} // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"EMP partition time: ecove's exact O(1) classifier vs brute force vs the thesis (Table 4.6)"};
+  std::string meshes = "bunny.ply,igea.ply,dragon.ply", schemas = "1,3,4,5,6,7,8,16,32,64", json_file;
+  int reps = 5, brute_reps = 1;
+  std::size_t brute_max = 24'576;
+  app.add_option("--meshes", meshes, "Comma-separated mesh files, looked up in the mesh folder")->capture_default_str();
+  app.add_option("--schemas", schemas, "Comma-separated uniform Gaea-N")->capture_default_str();
+  app.add_option("--reps", reps, "Runs per measurement (median reported)")->capture_default_str();
+  app.add_option("--brute-reps", brute_reps, "Runs of the brute-force classifier (0 = skip)")->capture_default_str();
+  app.add_option("--brute-max-codes", brute_max, "Skip brute force above this code-book size")->capture_default_str();
+  app.add_option("--json", json_file, "Also write the results as JSON");
+  CLI11_PARSE(app, argc, argv);
+
+  nlohmann::json results = nlohmann::json::array();
+  std::printf("%-11s %9s %8s  %-8s %7s %9s %9s %9s %9s  %11s %10s %10s %9s\n", "mesh", "faces", "load ms", "schema",
+              "codes", "classify", "group", "total ms", "grid ms", "brute ms", "thesis ms", "x thesis", "x brute");
+  for (const auto& name : split(meshes)) {
+    const auto path = find_mesh(name);
+    if (!path) {
+      std::fprintf(stderr, "%s: not in the mesh folder (set ECOVE_MESH_DIR or run deploy/fetch-meshes.sh)\n", name.c_str());
+      return 1;
+    }
+    const auto l0 = clock_type::now();
+    const triangle_mesh mesh = read_mesh(*path);
+    const double load_ms = ms(l0, clock_type::now());
+    for (const auto& s : split(schemas)) {
+      const int n = std::stoi(s);
+      const auto b0 = clock_type::now();
+      const code_book book(gaea_schema::uniform(n));
+      const normal_classifier fast(book);
+      const double build_ms = ms(b0, clock_type::now());
+      std::vector<double> cl, gr, tot;
+      timing last;
+      for (int r = 0; r < reps; ++r) {
+        last = partition_once(mesh, book, &fast);
+        cl.push_back(last.classify);
+        gr.push_back(last.group);
+        tot.push_back(last.total);
+      }
+      std::vector<double> brute;
+      if (book.size() <= brute_max)
+        for (int r = 0; r < brute_reps; ++r) {
+          const timing bt = partition_once(mesh, book, nullptr);
+          if (bt.fragments != last.fragments) {
+            std::fprintf(stderr, "%s gaea-%d: brute force gives %zu fragments, ecove %zu\n", name.c_str(), n,
+                         bt.fragments, last.fragments);
+            return 2;
+          }
+          brute.push_back(bt.total);
+        }
+      const double total = median(tot);
+      const double brute_ms = brute.empty() ? -1.0 : median(brute);
+      double thesis_ms = -1.0;
+      if (auto m = thesis.find(name); m != thesis.end())
+        if (auto t = m->second.find(n); t != m->second.end()) thesis_ms = t->second;
+      char brute_s[32] = "-", thesis_s[32] = "-", xt[32] = "-", xb[32] = "-";
+      if (brute_ms >= 0) std::snprintf(brute_s, sizeof brute_s, "%.1f", brute_ms);
+      if (brute_ms >= 0) std::snprintf(xb, sizeof xb, "%.1f", brute_ms / total);
+      if (thesis_ms >= 0) std::snprintf(thesis_s, sizeof thesis_s, "%.0f", thesis_ms);
+      if (thesis_ms >= 0) std::snprintf(xt, sizeof xt, "%.0f", thesis_ms / total);
+      std::printf("%-11s %9zu %8.1f  gaea-%-3d %7zu %9.1f %9.1f %9.1f %9.1f  %11s %10s %10s %9s\n", name.c_str(),
+                  mesh.faces.size(), load_ms, n, book.size(), median(cl), median(gr), total, build_ms, brute_s,
+                  thesis_s, xt, xb);
+      std::fflush(stdout);
+      results.push_back({{"mesh", name}, {"faces", mesh.faces.size()}, {"load_ms", load_ms}, {"schema", n},
+                         {"code_book_size", book.size()}, {"classify_ms", median(cl)}, {"group_ms", median(gr)},
+                         {"total_ms", total}, {"code_book_build_ms", build_ms},
+                         {"brute_force_total_ms", brute_ms < 0 ? nlohmann::json() : nlohmann::json(brute_ms)},
+                         {"thesis_ms", thesis_ms < 0 ? nlohmann::json() : nlohmann::json(thesis_ms)},
+                         {"fragments", last.fragments}, {"reps", reps}});
+    }
+  }
+  if (!json_file.empty()) {
+    std::FILE* f = std::fopen(json_file.c_str(), "w");
+    if (!f) {
+      std::perror(json_file.c_str());
+      return 1;
+    }
+    const std::string text = results.dump(2) + "\n";
+    std::fwrite(text.data(), 1, text.size(), f);
+    std::fclose(f);
+  }
+  return 0;
+}

@@ -1,0 +1,10 @@
+# Every third-party dependency is found here, once. See ../shared/notes/STACK.md.
+find_package(OpenMesh REQUIRED)            # targets OpenMeshCore, OpenMeshTools
+find_package(glm REQUIRED)                 # glm::glm
+find_package(CLI11 REQUIRED)               # CLI11::CLI11
+find_package(nlohmann_json 3 REQUIRED)     # nlohmann_json::nlohmann_json
+find_package(Threads REQUIRED)
+if(ECOVE_BUILD_TESTS)
+  find_package(Catch2 2 REQUIRED)          # Catch2::Catch2
+  include(Catch)
+endif()

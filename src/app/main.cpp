@@ -1,0 +1,14 @@
+// ecove: collaborative distributed rendering of large triangle meshes.
+// Run `ecove --help` for the sub-commands.
+#include <CLI/CLI.hpp>
+
+#include "app/partition_command.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{"ecove: Ellipsoidal Mesh Partitioning and collaborative rendering"};
+  app.require_subcommand(1);
+  ecove::app::partition_command partition(app);
+  CLI11_PARSE(app, argc, argv);
+  if (partition.parsed()) return partition.run();
+  return 0;
+}

@@ -1,0 +1,182 @@
+#include "app/partition_command.hpp"
+
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+#include <unistd.h>
+
+#include "app/atomic_write.hpp"
+#include "geometry/mesh_source.hpp"
+#include "geometry/partition_mesh.hpp"
+#include "geometry/write_colored_ply.hpp"
+
+namespace ecove::app {
+namespace {
+
+using namespace ecove::geometry;
+
+// 1234567 -> "1,234,567"
+std::string grouped(std::size_t n) {
+  std::string s = std::to_string(n);
+  for (int i = static_cast<int>(s.size()) - 3; i > 0; i -= 3) s.insert(static_cast<std::size_t>(i), ",");
+  return s;
+}
+
+std::string fixed(double x, int digits) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*f", digits, x);
+  return buf;
+}
+
+// Meshes beyond this many faces show progress on a terminal.
+constexpr std::size_t progress_faces = 1'000'000;
+
+} // namespace
+
+partition_command::partition_command(CLI::App& parent) {
+  cmd_ = parent.add_subcommand("partition", "Ellipsoidal Mesh Partitioning of one mesh: code-vector densities "
+                                            "(thesis Tables 4.2-4.5), fragments, orphans, timings");
+  cmd_->add_option("mesh", mesh_, "Mesh file (.ply .obj .off .stl) or gaea-sphere:N (the thesis's test model)")
+      ->required();
+  cmd_->add_option("--schema,-s", schemas_,
+                   "Gaea schema: gaea-N (6N^2 code-vectors) or gaea-NX,NY,NZ (2(NxNy+NyNz+NzNx)); "
+                   "repeat for several table columns")
+      ->capture_default_str();
+  cmd_->add_option("--adjacency", adjacency_,
+                   "edge: faces sharing an edge join a fragment (reproduces the thesis's 5,076 bunny fragments "
+                   "closely); vertex: faces sharing a vertex join (the thesis's written definition)")
+      ->check(CLI::IsMember({"edge", "vertex"}))
+      ->capture_default_str();
+  cmd_->add_option("--code-vector", rule_,
+                   "Which vector of a projected cube cell is its code-vector; only quad-normal reproduces the "
+                   "thesis's tables")
+      ->check(CLI::IsMember({"quad-normal", "corner-mean", "cell-centre"}))
+      ->capture_default_str();
+  cmd_->add_option("--json", json_, "Write the statistics as JSON to FILE");
+  cmd_->add_option("--colored-mesh", colored_mesh_,
+                   "Write a binary PLY with one color per fragment (of the first --schema) to FILE");
+  cmd_->add_option("--color-by", color_by_, "Color the --colored-mesh by fragment or by code-vector")
+      ->check(CLI::IsMember({"fragment", "code"}))
+      ->capture_default_str();
+  cmd_->add_flag("--progress", progress_, "Show progress even for small meshes or when stderr is not a terminal");
+}
+
+int partition_command::run() const {
+  using clock = std::chrono::steady_clock;
+  try {
+    std::vector<gaea_schema> schemas;
+    for (const auto& s : schemas_) schemas.push_back(gaea_schema::parse(s));
+    const adjacency connectivity = parse_adjacency(adjacency_);
+    const code_vector_rule rule = parse_code_vector_rule(rule_);
+
+    const bool tty = ::isatty(STDERR_FILENO) != 0;
+    if (tty || progress_) std::cerr << "loading " << mesh_ << " ..." << std::flush;
+    const auto t0 = clock::now();
+    mesh_load_report report;
+    const triangle_mesh mesh = load_mesh_source(mesh_, &report);
+    const double load_ms = std::chrono::duration<double, std::milli>(clock::now() - t0).count();
+    if (tty || progress_) std::cerr << "\r\033[K" << std::flush;
+    const bool show_progress = progress_ || (tty && mesh.faces.size() > progress_faces);
+
+    std::vector<mesh_partition> runs;
+    for (const auto& schema : schemas) {
+      partition_options options;
+      options.schema = schema;
+      options.rule = rule;
+      options.connectivity = connectivity;
+      if (show_progress)
+        options.progress = [&](std::string_view stage, double fraction) {
+          std::cerr << "\r" << schema.name() << " " << stage << " " << static_cast<int>(100.0 * fraction) << "%"
+                    << (tty ? "\033[K" : "") << std::flush;
+        };
+      runs.push_back(partition_mesh(mesh, options));
+      if (show_progress) std::cerr << (tty ? "\r\033[K" : "\n") << std::flush;
+    }
+
+    // The thesis's table layout: one column per schema.
+    std::ostringstream out;
+    out << mesh_ << ": " << grouped(mesh.faces.size()) << " faces, " << grouped(mesh.vertices.size())
+        << " vertices (" << report.format << ")";
+    if (report.triangulated_polygons) out << ", " << grouped(report.triangulated_polygons) << " polygons triangulated";
+    if (report.dropped_polygons) out << ", " << grouped(report.dropped_polygons) << " degenerate polygons dropped";
+    if (report.unreferenced_vertices) out << ", " << grouped(report.unreferenced_vertices) << " unreferenced vertices dropped";
+    if (report.non_manifold_edges) out << ", " << grouped(report.non_manifold_edges) << " non-manifold edges (faces kept)";
+    out << "\ncode-vectors: " << to_string(rule) << "; fragments: " << to_string(connectivity) << " adjacency\n\n";
+    const auto row = [&](const std::string& label, auto cell) {
+      char buf[64];
+      std::snprintf(buf, sizeof buf, "%-22s", label.c_str());
+      out << buf;
+      for (const auto& r : runs) {
+        std::snprintf(buf, sizeof buf, "%14s", cell(r).c_str());
+        out << buf;
+      }
+      out << "\n";
+    };
+    row("", [](const mesh_partition& r) { return r.schema.name(); });
+    row("Code-Book Size", [](const mesh_partition& r) { return grouped(r.code_book_size); });
+    row("Highest Density (%)", [](const mesh_partition& r) { return fixed(r.density.highest, 2); });
+    row("Lowest Density (%)", [](const mesh_partition& r) { return fixed(r.density.lowest, 2); });
+    row("Average Density (%)", [](const mesh_partition& r) { return fixed(r.density.average, 2); });
+    out << "\n";
+    row("fragments", [](const mesh_partition& r) { return grouped(r.summary.fragments); });
+    row("largest fragment", [](const mesh_partition& r) { return grouped(r.summary.largest); });
+    row("orphans", [](const mesh_partition& r) { return grouped(r.summary.orphans); });
+    row("degenerate faces", [](const mesh_partition& r) { return grouped(r.codes.degenerate); });
+    out << "\n";
+    row("load (ms)", [&](const mesh_partition&) { return fixed(load_ms, 1); });
+    row("code-book (ms)", [](const mesh_partition& r) { return fixed(r.timings_ms.code_book, 1); });
+    row("classify (ms)", [](const mesh_partition& r) { return fixed(r.timings_ms.classify, 1); });
+    row("group (ms)", [](const mesh_partition& r) { return fixed(r.timings_ms.group, 1); });
+    out << "\ndegenerate faces (zero area) take the code of an edge-neighbour; orphans are single-face fragments\n";
+    std::cout << out.str() << std::flush;
+
+    if (!json_.empty()) {
+      nlohmann::json all = nlohmann::json::array();
+      for (const auto& r : runs) {
+        all.push_back({
+            {"mesh", mesh_},
+            {"faces", mesh.faces.size()},
+            {"vertices", mesh.vertices.size()},
+            {"schema", r.schema.name()},
+            {"code_vector_rule", to_string(rule)},
+            {"adjacency", to_string(connectivity)},
+            {"code_book_size", r.code_book_size},
+            {"density_percent", {{"highest", r.density.highest}, {"lowest", r.density.lowest}, {"average", r.density.average}}},
+            {"fragments", r.summary.fragments},
+            {"largest_fragment", r.summary.largest},
+            {"orphans", r.summary.orphans},
+            {"degenerate_faces", r.codes.degenerate},
+            {"degenerate_faces_without_neighbour", r.codes.degenerate_unresolved},
+            {"input", {{"format", report.format},
+                       {"triangulated_polygons", report.triangulated_polygons},
+                       {"dropped_polygons", report.dropped_polygons},
+                       {"unreferenced_vertices", report.unreferenced_vertices},
+                       {"non_manifold_edges", report.non_manifold_edges}}},
+            {"timings_ms", {{"load", load_ms},
+                            {"code_book", r.timings_ms.code_book},
+                            {"classify", r.timings_ms.classify},
+                            {"group", r.timings_ms.group}}},
+        });
+      }
+      // The first schema's figures at top level (the documented keys); every schema in "runs".
+      nlohmann::json doc = all.front();
+      doc["runs"] = all;
+      write_file_atomically(json_, doc.dump(2) + "\n");
+    }
+    if (!colored_mesh_.empty()) {
+      const auto& r = runs.front();
+      write_colored_ply(colored_mesh_, mesh, color_by_ == "code" ? r.codes.codes : r.fragments.fragment_of_face);
+      std::cerr << "wrote " << colored_mesh_ << " (" << r.schema.name() << ", " << grouped(r.summary.fragments)
+                << " fragments, colored by " << color_by_ << ")\n";
+    }
+    return 0;
+  } catch (const std::exception& e) {
+    std::cerr << "ecove partition: error: " << e.what() << "\n";
+    return 1;
+  }
+}
+
+} // namespace ecove::app

@@ -1,0 +1,30 @@
+#pragma once
+/// `ecove partition`: EMP on one mesh, the thesis's density table, fragments, timings.
+
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+
+namespace ecove::app {
+
+class partition_command {
+public:
+  explicit partition_command(CLI::App& parent);
+  bool parsed() const { return cmd_->parsed(); }
+  /// Runs the command; returns the process exit code. Errors go to stderr, naming the input.
+  int run() const;
+
+private:
+  CLI::App* cmd_;
+  std::string mesh_;
+  std::vector<std::string> schemas_{"gaea-3"};
+  std::string adjacency_ = "edge";
+  std::string rule_ = "quad-normal";
+  std::string json_;
+  std::string colored_mesh_;
+  std::string color_by_ = "fragment";
+  bool progress_ = false;
+};
+
+} // namespace ecove::app

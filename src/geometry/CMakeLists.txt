@@ -1,0 +1,16 @@
+add_library(ecove_geometry STATIC
+  mesh_io.cpp
+  face_normals.cpp
+  code_book.cpp
+  classify_normal.cpp
+  group_polygons.cpp
+  partition_stats.cpp
+  partition_mesh.cpp
+  classify_faces.cpp
+  vertex_faces.cpp
+  mesh_source.cpp
+  gaea_sphere_mesh.cpp
+  write_colored_ply.cpp
+)
+target_include_directories(ecove_geometry PUBLIC ${PROJECT_SOURCE_DIR}/src)
+target_link_libraries(ecove_geometry PUBLIC glm::glm PRIVATE OpenMeshCore)

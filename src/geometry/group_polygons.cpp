@@ -1,0 +1,101 @@
+#include "geometry/group_polygons.hpp"
+
+#include <algorithm>
+#include <numeric>
+#include <stdexcept>
+#include <string>
+
+namespace ecove::geometry {
+namespace {
+
+// Union-find over faces; the root of a set is its lowest face (union by index), which makes
+// the final numbering independent of the order of unions.
+class disjoint_sets {
+public:
+  explicit disjoint_sets(std::size_t n) : parent_(n) { std::iota(parent_.begin(), parent_.end(), 0u); }
+
+  std::uint32_t find(std::uint32_t x) {
+    while (parent_[x] != x) {
+      parent_[x] = parent_[parent_[x]]; // path halving
+      x = parent_[x];
+    }
+    return x;
+  }
+  void unite(std::uint32_t a, std::uint32_t b) {
+    a = find(a);
+    b = find(b);
+    if (a == b) return;
+    if (a < b) parent_[b] = a;
+    else parent_[a] = b;
+  }
+
+private:
+  std::vector<std::uint32_t> parent_;
+};
+
+} // namespace
+
+adjacency parse_adjacency(std::string_view text) {
+  if (text == "vertex") return adjacency::vertex;
+  if (text == "edge") return adjacency::edge;
+  throw std::invalid_argument("adjacency '" + std::string(text) + "': expected vertex or edge");
+}
+
+std::string_view to_string(adjacency a) { return a == adjacency::vertex ? "vertex" : "edge"; }
+
+fragmentation group_polygons(const triangle_mesh& mesh, const vertex_faces& incidence,
+                             std::span<const std::uint32_t> codes, adjacency rule) {
+  const std::size_t n = mesh.faces.size();
+  if (codes.size() != n) throw std::invalid_argument("group_polygons: one code per face expected");
+  disjoint_sets sets(n);
+  if (rule == adjacency::vertex) {
+    // At each vertex, join every face to the first earlier face of the same code there.
+    for (std::uint32_t v = 0; v < incidence.vertex_count(); ++v) {
+      const auto faces = incidence[v];
+      for (std::size_t a = 1; a < faces.size(); ++a)
+        for (std::size_t b = 0; b < a; ++b)
+          if (codes[faces[a]] == codes[faces[b]]) {
+            sets.unite(faces[a], faces[b]);
+            break;
+          }
+    }
+  } else {
+    // Around each vertex a, list (b, face) for every edge (a, b) with b > a of every face at a;
+    // equal b means the faces share edge (a, b). Each edge is seen once, from its lower end.
+    std::vector<std::pair<std::uint32_t, std::uint32_t>> spokes;
+    for (std::uint32_t a = 0; a < incidence.vertex_count(); ++a) {
+      spokes.clear();
+      for (std::uint32_t g : incidence[a])
+        for (std::uint32_t b : mesh.faces[g])
+          if (b > a) spokes.emplace_back(b, g);
+      std::sort(spokes.begin(), spokes.end());
+      for (std::size_t i = 0; i < spokes.size();) {
+        std::size_t j = i + 1;
+        while (j < spokes.size() && spokes[j].first == spokes[i].first) ++j;
+        for (std::size_t k = i + 1; k < j; ++k) // a run of faces on one edge, usually two
+          for (std::size_t m = i; m < k; ++m)
+            if (codes[spokes[k].second] == codes[spokes[m].second]) {
+              sets.unite(spokes[k].second, spokes[m].second);
+              break;
+            }
+        i = j;
+      }
+    }
+  }
+  fragmentation out;
+  out.fragment_of_face.resize(n);
+  // Roots are the lowest face of their set, so visiting faces in order meets each root first.
+  for (std::uint32_t f = 0; f < n; ++f) {
+    const std::uint32_t root = sets.find(f);
+    if (root == f) {
+      out.fragment_of_face[f] = static_cast<std::uint32_t>(out.fragment_size.size());
+      out.fragment_size.push_back(0);
+    } else {
+      out.fragment_of_face[f] = out.fragment_of_face[root];
+    }
+    ++out.fragment_size[out.fragment_of_face[f]];
+  }
+  return out;
+}
+
+} // namespace ecove::geometry

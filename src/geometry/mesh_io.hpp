@@ -1,0 +1,41 @@
+#pragma once
+/// Reading meshes through OpenMesh's readers into our own triangle_mesh.
+
+#include <cstddef>
+#include <filesystem>
+#include <stdexcept>
+#include <string>
+
+#include "geometry/triangle_mesh.hpp"
+
+namespace ecove::geometry {
+
+/// Thrown for any input that cannot become a valid triangle_mesh. what() names the file and
+/// the problem ("bunny.ply: vertex 12 has a NaN coordinate").
+class mesh_error : public std::runtime_error {
+public:
+  using std::runtime_error::runtime_error;
+};
+
+/// What read_mesh did to the file's contents on the way in.
+struct mesh_load_report {
+  std::string format;                   ///< "ply", "obj", "off" or "stl"
+  std::size_t file_vertices = 0;        ///< vertices the reader delivered (after STL welding)
+  std::size_t file_polygons = 0;        ///< polygons the reader delivered, any valence
+  std::size_t triangulated_polygons = 0;///< polygons with more than 3 corners, fan-split
+  std::size_t dropped_polygons = 0;     ///< polygons with fewer than 3 distinct corners
+  std::size_t unreferenced_vertices = 0;///< vertices no face uses, dropped
+  std::size_t non_manifold_edges = 0;   ///< edges shared by more than two faces (all kept)
+};
+
+/// Reads PLY (ascii and binary), OBJ, OFF or STL, chosen by the file's extension.
+/// Polygons are fan-triangulated, unreferenced vertices dropped, STL vertices welded
+/// (identical coordinates). Faces that OpenMesh's own mesh kernel would refuse as
+/// non-manifold are kept: they reach us as a plain polygon list and are counted in
+/// report->non_manifold_edges.
+/// Throws mesh_error naming the file for: missing or unreadable file, unknown extension,
+/// a reader failure or truncated file, a NaN or Inf coordinate, a face index out of range,
+/// no faces.
+triangle_mesh read_mesh(const std::filesystem::path& file, mesh_load_report* report = nullptr);
+
+} // namespace ecove::geometry

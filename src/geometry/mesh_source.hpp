@@ -1,0 +1,15 @@
+#pragma once
+/// What a command line names as a mesh: a file, or a generated model.
+
+#include <string>
+#include <string_view>
+
+#include "geometry/mesh_io.hpp"
+
+namespace ecove::geometry {
+
+/// "gaea-sphere:N" generates gaea_sphere_mesh(N) (the thesis's Gaea-5 sphere is
+/// "gaea-sphere:5", 300 triangles); anything else is a file for read_mesh. Throws mesh_error.
+triangle_mesh load_mesh_source(std::string_view spec, mesh_load_report* report = nullptr);
+
+} // namespace ecove::geometry

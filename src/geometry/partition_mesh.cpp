@@ -1,0 +1,52 @@
+#include "geometry/partition_mesh.hpp"
+
+#include <chrono>
+
+#include "geometry/face_normals.hpp"
+
+namespace ecove::geometry {
+namespace {
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+} // namespace
+
+mesh_partition partition_mesh(const triangle_mesh& mesh, const partition_options& options) {
+  using clock = std::chrono::steady_clock;
+  mesh_partition out;
+  out.schema = options.schema;
+
+  auto t0 = clock::now();
+  const code_book book(options.schema, options.rule);
+  const normal_classifier classifier(book);
+  out.timings_ms.code_book = ms_since(t0);
+  out.code_book_size = book.size();
+  out.classifier_mean_candidates = classifier.mean_candidates();
+  out.classifier_bytes = classifier.memory_bytes();
+
+  // Incidence is needed by both steps; its cost is grouping's (classification uses it only
+  // for degenerate faces).
+  t0 = clock::now();
+  const vertex_faces incidence(mesh);
+  const double incidence_ms = ms_since(t0);
+
+  t0 = clock::now();
+  const face_normals normals = compute_face_normals(mesh);
+  progress_fn progress;
+  if (options.progress) progress = [&](double f) { options.progress("classify", f); };
+  out.codes = classify_faces(mesh, incidence, normals.normals, classifier, progress);
+  out.timings_ms.classify = ms_since(t0);
+
+  t0 = clock::now();
+  out.fragments = group_polygons(mesh, incidence, out.codes.codes, options.connectivity);
+  out.timings_ms.group = incidence_ms + ms_since(t0);
+  if (options.progress) options.progress("group", 1.0);
+
+  out.density = code_densities(out.codes.codes, book.size());
+  out.summary = summarize_fragments(out.fragments);
+  return out;
+}
+
+} // namespace ecove::geometry

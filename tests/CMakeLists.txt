@@ -1,0 +1,22 @@
+add_executable(ecove_tests
+  main.cpp
+  geometry/mesh_io_test.cpp
+  geometry/face_normals_test.cpp
+  geometry/code_book_test.cpp
+  geometry/classify_normal_test.cpp
+  geometry/group_polygons_test.cpp
+  geometry/partition_stats_test.cpp
+  geometry/numerical_extremes_test.cpp
+  app/partition_command_test.cpp
+)
+target_link_libraries(ecove_tests PRIVATE ecove_geometry Catch2::Catch2 nlohmann_json::nlohmann_json)
+target_compile_definitions(ecove_tests PRIVATE
+  ECOVE_DEFAULT_MESH_DIR="${PROJECT_SOURCE_DIR}/../shared/meshes"
+  ECOVE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  ECOVE_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
+  ECOVE_BINARY="$<TARGET_FILE:ecove>")
+add_dependencies(ecove_tests ecove)
+# Fast tests under their own names; [slow] ones with the prefix "slow:" so that ctest can run
+# them as a second pass (deploy/run-tests.sh).
+catch_discover_tests(ecove_tests TEST_SPEC "~[slow]" PROPERTIES TIMEOUT 600)
+catch_discover_tests(ecove_tests TEST_SPEC "[slow]" TEST_PREFIX "slow:" PROPERTIES TIMEOUT 1200)

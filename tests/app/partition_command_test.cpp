@@ -1,0 +1,113 @@
+#include <catch2/catch.hpp>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "geometry/mesh_dir.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct result {
+  int exit_code;
+  std::string output; // stdout and stderr together
+};
+
+// Runs the built `ecove` binary with `args` (a shell-quoted string).
+result run_ecove(const std::string& args) {
+  const fs::path out = fs::temp_directory_path() / ("ecove_cli_" + std::to_string(std::rand()) + ".txt");
+  const std::string cmd = std::string("\"") + ECOVE_BINARY + "\" " + args + " > \"" + out.string() + "\" 2>&1";
+  const int status = std::system(cmd.c_str());
+  std::ifstream in(out);
+  std::stringstream s;
+  s << in.rdbuf();
+  fs::remove(out);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, s.str()};
+}
+
+fs::path temp_dir() {
+  const fs::path d = fs::temp_directory_path() / ("ecove_cli_test_" + std::to_string(std::rand()));
+  fs::create_directories(d);
+  return d;
+}
+
+} // namespace
+
+TEST_CASE("ecove partition: prints the density table and writes JSON and a colored mesh", "[app]") {
+  const fs::path dir = temp_dir();
+  const auto r = run_ecove("partition gaea-sphere:5 --schema gaea-1 --schema gaea-3 --json \"" +
+                           (dir / "s.json").string() + "\"");
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.output, Catch::Contains("Highest Density (%)") && Catch::Contains("16.67") && Catch::Contains("2.67"));
+  std::ifstream in(dir / "s.json");
+  const auto j = nlohmann::json::parse(in);
+  CHECK(j["faces"] == 300);
+  CHECK(j["code_book_size"] == 6);
+  CHECK(j["density_percent"]["highest"].get<double>() == Approx(100.0 / 6));
+  for (const char* key : {"fragments", "largest_fragment", "orphans", "degenerate_faces"}) CHECK(j.contains(key));
+  for (const char* key : {"load", "classify", "group"}) CHECK(j["timings_ms"].contains(key));
+  CHECK(j["runs"].size() == 2);
+  CHECK(j["runs"][1]["code_book_size"] == 54);
+
+  const auto colored = run_ecove("partition gaea-sphere:5 --schema gaea-3 --colored-mesh \"" +
+                                 (dir / "c.ply").string() + "\"");
+  REQUIRE(colored.exit_code == 0);
+  std::ifstream ply(dir / "c.ply", std::ios::binary);
+  std::string header;
+  std::getline(ply, header);
+  CHECK(header == "ply");
+  // 300 faces of 16 bytes and 152 vertices of 12 bytes after the header.
+  const auto size = fs::file_size(dir / "c.ply");
+  CHECK(size > 300u * 16 + 152u * 12);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("ecove partition: bad input is a clear error and a non-zero exit", "[app]") {
+  const fs::path dir = temp_dir();
+  struct bad_case {
+    std::string args;
+    std::string expected;
+  };
+  const bad_case cases[] = {
+      {"partition /nonexistent/mesh.ply", "mesh.ply"},
+      {"partition gaea-sphere:0", "gaea-sphere:N"},
+      {"partition gaea-sphere:5 --schema gaea-0", "expected gaea-N"},
+      {"partition gaea-sphere:5 --schema gaea-3,2", "expected gaea-N"},
+      {"partition gaea-sphere:5 --adjacency face", "adjacency"},
+      {"partition gaea-sphere:5 --json /nonexistent/dir/x.json", "x.json"},
+      {"partition", "mesh"},
+  };
+  for (const auto& c : cases) {
+    const auto r = run_ecove(c.args);
+    INFO(c.args << "\n" << r.output);
+    CHECK(r.exit_code != 0);
+    CHECK_THAT(r.output, Catch::Contains(c.expected));
+  }
+  // A failed write leaves no partial file behind.
+  const auto r = run_ecove("partition gaea-sphere:3 --colored-mesh \"" + (dir / "no/such/dir/c.ply").string() + "\"");
+  CHECK(r.exit_code != 0);
+  CHECK(!fs::exists(dir / "no"));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("ecove partition: the bunny table matches the thesis through the command", "[app]") {
+  const auto bunny = ecove::geometry::find_mesh("bunny.ply");
+  if (!bunny) {
+    WARN("skipped: bunny.ply is not in the mesh folder; this test reads the thesis's bunny");
+    return;
+  }
+  const auto r = run_ecove("partition \"" + bunny->string() + "\" -s gaea-1 -s gaea-3 -s gaea-4 -s gaea-3,2,4");
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.output, Catch::Contains("21.05") && Catch::Contains("6.89") && Catch::Contains("3.14") &&
+                           Catch::Contains("4.66") && Catch::Contains("13.84") && Catch::Contains("0.58") &&
+                           Catch::Contains("0.20") && Catch::Contains("0.51"));
+}
