@@ -48,18 +48,26 @@ struct timing {
 };
 
 // One partition: normals, classification (fast or brute force), grouping by edges.
-timing partition_once(const triangle_mesh& m, const code_book& book, const normal_classifier* fast) {
+timing partition_once(const triangle_mesh& m, const code_book& book, const normal_classifier* fast,
+                      std::vector<std::uint32_t>* codes_out = nullptr) {
   timing t;
   const auto t0 = clock_type::now();
   const vertex_faces incidence(m);
   const auto t1 = clock_type::now();
-  const face_normals normals = compute_face_normals(m);
-  std::vector<std::uint32_t> codes(m.faces.size());
+  std::vector<std::uint32_t> codes;
   if (fast) {
-    codes = classify_faces(m, incidence, normals.normals, *fast).codes;
+    codes = classify_faces(m, incidence, *fast).codes;
   } else {
-    for (std::size_t f = 0; f < m.faces.size(); ++f) codes[f] = classify_brute_force(normals.normals[f], book.vectors());
-    codes = resolve_degenerate_faces(m, incidence, normals.normals, std::move(codes)).codes;
+    // The thesis's classify: a scan of the whole code-book per face (O(S)).
+    codes.resize(m.faces.size());
+    std::vector<std::uint32_t> degenerate;
+    for (std::uint32_t f = 0; f < m.faces.size(); ++f) {
+      const auto& t = m.faces[f];
+      const glm::dvec3 n = triangle_normal(m.vertices[t[0]], m.vertices[t[1]], m.vertices[t[2]]);
+      if (n == glm::dvec3(0.0)) degenerate.push_back(f);
+      else codes[f] = classify_brute_force(n, book.vectors());
+    }
+    codes = resolve_degenerate_faces(m, incidence, std::move(codes), degenerate).codes;
   }
   const auto t2 = clock_type::now();
   const fragmentation frags = group_polygons(m, incidence, codes, adjacency::edge);
@@ -68,6 +76,7 @@ timing partition_once(const triangle_mesh& m, const code_book& book, const norma
   t.group = ms(t0, t1) + ms(t2, t3);
   t.total = t.classify + t.group;
   t.fragments = frags.count();
+  if (codes_out) *codes_out = std::move(codes);
   return t;
 }
 
@@ -117,8 +126,9 @@ int main(int argc, char** argv) {
       const double build_ms = ms(b0, clock_type::now());
       std::vector<double> cl, gr, tot;
       timing last;
+      std::vector<std::uint32_t> fast_codes, brute_codes;
       for (int r = 0; r < reps; ++r) {
-        last = partition_once(mesh, book, &fast);
+        last = partition_once(mesh, book, &fast, &fast_codes);
         cl.push_back(last.classify);
         gr.push_back(last.group);
         tot.push_back(last.total);
@@ -126,10 +136,9 @@ int main(int argc, char** argv) {
       std::vector<double> brute;
       if (book.size() <= brute_max)
         for (int r = 0; r < brute_reps; ++r) {
-          const timing bt = partition_once(mesh, book, nullptr);
-          if (bt.fragments != last.fragments) {
-            std::fprintf(stderr, "%s gaea-%d: brute force gives %zu fragments, ecove %zu\n", name.c_str(), n,
-                         bt.fragments, last.fragments);
+          const timing bt = partition_once(mesh, book, nullptr, &brute_codes);
+          if (brute_codes != fast_codes) { // the fast classifier must be exact
+            std::fprintf(stderr, "%s gaea-%d: brute force and ecove disagree\n", name.c_str(), n);
             return 2;
           }
           brute.push_back(bt.total);

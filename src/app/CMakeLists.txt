@@ -1,6 +1,5 @@
 add_executable(ecove
   main.cpp
   partition_command.cpp
-  atomic_write.cpp
 )
 target_link_libraries(ecove PRIVATE ecove_geometry CLI11::CLI11 nlohmann_json::nlohmann_json)

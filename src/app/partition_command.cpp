@@ -8,10 +8,10 @@
 #include <nlohmann/json.hpp>
 #include <unistd.h>
 
-#include "app/atomic_write.hpp"
 #include "geometry/mesh_source.hpp"
 #include "geometry/partition_mesh.hpp"
 #include "geometry/write_colored_ply.hpp"
+#include "geometry/write_file_atomically.hpp"
 
 namespace ecove::app {
 namespace {
@@ -20,9 +20,13 @@ using namespace ecove::geometry;
 
 // 1234567 -> "1,234,567"
 std::string grouped(std::size_t n) {
-  std::string s = std::to_string(n);
-  for (int i = static_cast<int>(s.size()) - 3; i > 0; i -= 3) s.insert(static_cast<std::size_t>(i), ",");
-  return s;
+  const std::string digits = std::to_string(n);
+  std::string out;
+  for (std::size_t i = 0; i < digits.size(); ++i) {
+    if (i > 0 && (digits.size() - i) % 3 == 0) out += ',';
+    out += digits[i];
+  }
+  return out;
 }
 
 std::string fixed(double x, int digits) {
@@ -31,8 +35,8 @@ std::string fixed(double x, int digits) {
   return buf;
 }
 
-// Meshes beyond this many faces show progress on a terminal.
-constexpr std::size_t progress_faces = 1'000'000;
+// Meshes beyond this many faces (the dragon has 871,414) show progress on a terminal.
+constexpr std::size_t progress_faces = 500'000;
 
 } // namespace
 

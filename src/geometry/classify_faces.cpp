@@ -1,41 +1,46 @@
 #include "geometry/classify_faces.hpp"
 
+#include "geometry/face_normals.hpp"
+
 #include <algorithm>
+#include <array>
 #include <limits>
 
 namespace ecove::geometry {
 
-namespace {
-
-bool is_zero(const glm::dvec3& n) { return n.x == 0.0 && n.y == 0.0 && n.z == 0.0; }
-
-} // namespace
-
-face_codes classify_faces(const triangle_mesh& mesh, const vertex_faces& incidence,
-                          const std::vector<glm::dvec3>& normals, const normal_classifier& classify,
+face_codes classify_faces(const triangle_mesh& mesh, const vertex_faces& incidence, const normal_classifier& classify,
                           const progress_fn& progress) {
   const std::size_t n = mesh.faces.size();
   std::vector<std::uint32_t> codes(n);
-  constexpr std::size_t chunk = 1u << 16;
-  for (std::size_t begin = 0; begin < n; begin += chunk) {
-    const std::size_t end = std::min(n, begin + chunk);
-    for (std::size_t f = begin; f < end; ++f) codes[f] = is_zero(normals[f]) ? 0 : classify(normals[f]);
-    if (progress) progress(static_cast<double>(end) / static_cast<double>(n));
+  std::vector<std::uint32_t> degenerate;
+  // Normals go through a small buffer so that the classifier can batch its lookups.
+  constexpr std::size_t batch = 256, progress_every = 1u << 16;
+  std::array<glm::dvec3, batch> normals;
+  std::size_t next_progress = progress_every;
+  for (std::size_t begin = 0; begin < n; begin += batch) {
+    const std::size_t count = std::min(batch, n - begin);
+    for (std::size_t i = 0; i < count; ++i) {
+      const auto& t = mesh.faces[begin + i];
+      normals[i] = triangle_normal(mesh.vertices[t[0]], mesh.vertices[t[1]], mesh.vertices[t[2]]);
+      if (normals[i] == glm::dvec3(0.0)) degenerate.push_back(static_cast<std::uint32_t>(begin + i));
+    }
+    // Zero normals classify to 0, then resolve_degenerate_faces gives them their real code.
+    classify.classify(std::span(normals.data(), count), std::span(codes.data() + begin, count));
+    if (progress && (begin + count >= next_progress || begin + count == n)) {
+      progress(static_cast<double>(begin + count) / static_cast<double>(n));
+      next_progress += progress_every;
+    }
   }
-  return resolve_degenerate_faces(mesh, incidence, normals, std::move(codes));
+  return resolve_degenerate_faces(mesh, incidence, std::move(codes), degenerate);
 }
 
 face_codes resolve_degenerate_faces(const triangle_mesh& mesh, const vertex_faces& incidence,
-                                    const std::vector<glm::dvec3>& normals, std::vector<std::uint32_t> codes) {
+                                    std::vector<std::uint32_t> codes, const std::vector<std::uint32_t>& degenerate) {
   constexpr std::uint32_t none = std::numeric_limits<std::uint32_t>::max();
   face_codes out;
   out.codes = std::move(codes);
-  std::vector<std::uint32_t> pending;
-  for (std::uint32_t f = 0; f < mesh.faces.size(); ++f)
-    if (is_zero(normals[f])) {
-      out.codes[f] = none;
-      pending.push_back(f);
-    }
+  std::vector<std::uint32_t> pending = degenerate;
+  for (std::uint32_t f : pending) out.codes[f] = none;
   out.degenerate = pending.size();
   std::vector<std::pair<std::uint32_t, std::uint32_t>> resolved; // (face, code) of this round
   while (!pending.empty()) {

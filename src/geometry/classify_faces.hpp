@@ -23,20 +23,20 @@ struct face_codes {
   std::size_t degenerate_unresolved = 0; ///< of those, faces with no classified face near them
 };
 
-/// Classifies each face normal. A degenerate face (zero normal: no orientation of its own)
-/// takes the code of an edge-neighbour, so that it joins the fragment around it instead of
-/// becoming an orphan: rounds of "the lowest-indexed already-coded edge-neighbour's code",
-/// repeated until nothing changes (a chain of degenerate faces fills in from its ends). A
-/// degenerate face with no coded face reachable through edges gets code 0 (+X key vector).
-/// The result depends only on the mesh, never on thread or iteration order.
-face_codes classify_faces(const triangle_mesh& mesh, const vertex_faces& incidence,
-                          const std::vector<glm::dvec3>& normals, const normal_classifier& classify,
+/// Classifies the normal of each face (triangle_normal, computed on the fly: no normal array
+/// is stored). A degenerate face (zero normal: no orientation of its own) takes the code of an
+/// edge-neighbour, so that it joins the fragment around it instead of becoming an orphan:
+/// rounds of "the lowest-indexed already-coded edge-neighbour's code", repeated until nothing
+/// changes (a chain of degenerate faces fills in from its ends). A degenerate face with no
+/// coded face reachable through edges gets code 0 (+X key vector). The result depends only on
+/// the mesh, never on iteration order.
+face_codes classify_faces(const triangle_mesh& mesh, const vertex_faces& incidence, const normal_classifier& classify,
                           const progress_fn& progress = {});
 
 /// The degenerate-face step of classify_faces on its own, for codes classified elsewhere (the
-/// brute-force reference): faces with a zero normal get their codes as described above;
-/// codes of other faces are left as they are. Returns the counts for face_codes.
+/// brute-force reference): the faces listed in `degenerate` (ascending) get codes as described
+/// above; other codes are left as they are.
 face_codes resolve_degenerate_faces(const triangle_mesh& mesh, const vertex_faces& incidence,
-                                    const std::vector<glm::dvec3>& normals, std::vector<std::uint32_t> codes);
+                                    std::vector<std::uint32_t> codes, const std::vector<std::uint32_t>& degenerate);
 
 } // namespace ecove::geometry

@@ -179,7 +179,25 @@ void normal_classifier::build() {
 
 void normal_classifier::classify(std::span<const glm::dvec3> normals, std::span<std::uint32_t> out) const {
   if (out.size() < normals.size()) throw std::invalid_argument("normal_classifier::classify: output too small");
-  for (std::size_t i = 0; i < normals.size(); ++i) out[i] = (*this)(normals[i]);
+  constexpr std::size_t batch = 32;
+  std::uint32_t cell[batch];
+  for (std::size_t first = 0; first < normals.size(); first += batch) {
+    const std::size_t count = std::min(batch, normals.size() - first);
+    for (std::size_t i = 0; i < count; ++i) {
+      cell[i] = locate(normals[first + i]);
+      if (cell[i] != no_cell) __builtin_prefetch(&offsets_[cell[i]]);
+    }
+    for (std::size_t i = 0; i < count; ++i)
+      if (cell[i] != no_cell) {
+        const std::uint32_t begin = offsets_[cell[i]];
+        __builtin_prefetch(&candidates_[begin]);
+      }
+    for (std::size_t i = 0; i < count; ++i)
+      if (cell[i] != no_cell && offsets_[cell[i] + 1] - offsets_[cell[i]] > 1)
+        __builtin_prefetch(&vectors_[candidates_[offsets_[cell[i]]]]);
+    for (std::size_t i = 0; i < count; ++i)
+      out[first + i] = cell[i] == no_cell ? 0 : resolve(normals[first + i], cell[i]);
+  }
 }
 
 double normal_classifier::mean_candidates() const {

@@ -38,34 +38,12 @@ public:
 
   /// Same contract as classify_brute_force.
   std::uint32_t operator()(const glm::dvec3& normal) const {
-    const double ax = std::abs(normal.x), ay = std::abs(normal.y), az = std::abs(normal.z);
-    int axis;
-    double major;
-    if (ax >= ay && ax >= az) { axis = 0; major = ax; }
-    else if (ay >= az) { axis = 1; major = ay; }
-    else { axis = 2; major = az; }
-    if (!(major > 0.0) || !(major <= max_finite_)) return 0;
-    const int key = 2 * axis + (normal[axis] < 0.0 ? 1 : 0);
-    const face_grid& g = faces_[key];
-    const double u = normal[(axis + 1) % 3] / major, v = normal[(axis + 2) % 3] / major;
-    if (!(std::abs(u) <= 1.0 && std::abs(v) <= 1.0)) return 0; // NaN in a minor component
-    int p = static_cast<int>((u + 1.0) * g.half_cells_u);
-    int q = static_cast<int>((v + 1.0) * g.half_cells_v);
-    p = p < g.cells_u ? p : g.cells_u - 1;
-    q = q < g.cells_v ? q : g.cells_v - 1;
-    const std::uint32_t cell = g.first_cell + static_cast<std::uint32_t>(p * g.cells_v + q);
-    const std::uint32_t begin = offsets_[cell], end = offsets_[cell + 1];
-    if (end - begin == 1) return candidates_[begin];
-    std::uint32_t best = candidates_[begin];
-    double best_dot = dot3(normal, vectors_[best]);
-    for (std::uint32_t k = begin + 1; k < end; ++k) {
-      const std::uint32_t c = candidates_[k]; // ascending, so strict > keeps the lowest index
-      const double d = dot3(normal, vectors_[c]);
-      if (d > best_dot) { best_dot = d; best = c; }
-    }
-    return best;
+    const std::uint32_t cell = locate(normal);
+    return cell == no_cell ? 0 : resolve(normal, cell);
   }
 
+  /// The same for many normals at once; faster on large code-books, where it overlaps the
+  /// lookups' cache misses (prefetch in stages over a batch).
   void classify(std::span<const glm::dvec3> normals, std::span<std::uint32_t> out) const;
 
   std::size_t size() const { return vectors_.size(); }
@@ -83,6 +61,42 @@ private:
     double half_cells_u = 0.5, half_cells_v = 0.5;
   };
   void build();
+
+  static constexpr std::uint32_t no_cell = ~0u;
+
+  // Grid cell of a normal, or no_cell for a zero or non-finite normal.
+  std::uint32_t locate(const glm::dvec3& normal) const {
+    const double ax = std::abs(normal.x), ay = std::abs(normal.y), az = std::abs(normal.z);
+    int axis;
+    double major;
+    if (ax >= ay && ax >= az) { axis = 0; major = ax; }
+    else if (ay >= az) { axis = 1; major = ay; }
+    else { axis = 2; major = az; }
+    if (!(major > 0.0) || !(major <= max_finite_)) return no_cell;
+    const int key = 2 * axis + (normal[axis] < 0.0 ? 1 : 0);
+    const face_grid& g = faces_[key];
+    const double u = normal[(axis + 1) % 3] / major, v = normal[(axis + 2) % 3] / major;
+    if (!(std::abs(u) <= 1.0 && std::abs(v) <= 1.0)) return no_cell; // NaN in a minor component
+    int p = static_cast<int>((u + 1.0) * g.half_cells_u);
+    int q = static_cast<int>((v + 1.0) * g.half_cells_v);
+    p = p < g.cells_u ? p : g.cells_u - 1;
+    q = q < g.cells_v ? q : g.cells_v - 1;
+    return g.first_cell + static_cast<std::uint32_t>(p * g.cells_v + q);
+  }
+
+  // Nearest of the cell's candidates; candidates ascend, so strict > keeps the lowest index.
+  std::uint32_t resolve(const glm::dvec3& normal, std::uint32_t cell) const {
+    const std::uint32_t begin = offsets_[cell], end = offsets_[cell + 1];
+    std::uint32_t best = candidates_[begin];
+    if (end - begin == 1) return best;
+    double best_dot = dot3(normal, vectors_[best]);
+    for (std::uint32_t k = begin + 1; k < end; ++k) {
+      const std::uint32_t c = candidates_[k];
+      const double d = dot3(normal, vectors_[c]);
+      if (d > best_dot) { best_dot = d; best = c; }
+    }
+    return best;
+  }
 
   std::vector<glm::dvec3> vectors_;
   std::array<int, 3> cells_per_axis_;

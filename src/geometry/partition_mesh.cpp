@@ -2,7 +2,6 @@
 
 #include <chrono>
 
-#include "geometry/face_normals.hpp"
 
 namespace ecove::geometry {
 namespace {
@@ -33,10 +32,9 @@ mesh_partition partition_mesh(const triangle_mesh& mesh, const partition_options
   const double incidence_ms = ms_since(t0);
 
   t0 = clock::now();
-  const face_normals normals = compute_face_normals(mesh);
   progress_fn progress;
   if (options.progress) progress = [&](double f) { options.progress("classify", f); };
-  out.codes = classify_faces(mesh, incidence, normals.normals, classifier, progress);
+  out.codes = classify_faces(mesh, incidence, classifier, progress);
   out.timings_ms.classify = ms_since(t0);
 
   t0 = clock::now();

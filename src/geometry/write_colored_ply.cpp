@@ -1,14 +1,13 @@
 #include "geometry/write_colored_ply.hpp"
 
+#include "geometry/write_file_atomically.hpp"
+
 #include <bit>
 #include <cmath>
 #include <cstring>
-#include <fstream>
 #include <stdexcept>
 #include <string>
 #include <vector>
-
-#include <unistd.h>
 
 namespace ecove::geometry {
 
@@ -35,47 +34,31 @@ void write_colored_ply(const std::filesystem::path& file, const triangle_mesh& m
   static_assert(std::endian::native == std::endian::little, "binary_little_endian writer");
   if (labels.size() != mesh.faces.size())
     throw std::invalid_argument(file.string() + ": one label per face expected");
-  const std::filesystem::path tmp = file.string() + ".tmp." + std::to_string(::getpid());
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw std::runtime_error(file.string() + ": cannot write (" + std::strerror(errno) + ")");
-    out << "ply\nformat binary_little_endian 1.0\ncomment written by ecove partition\n"
-        << "element vertex " << mesh.vertices.size() << "\nproperty float x\nproperty float y\nproperty float z\n"
-        << "element face " << mesh.faces.size() << "\nproperty list uchar int vertex_indices\n"
-        << "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n";
-    std::vector<char> buf;
-    buf.reserve(mesh.vertices.size() * 12);
-    for (const auto& v : mesh.vertices) {
-      const float xyz[3] = {static_cast<float>(v.x), static_cast<float>(v.y), static_cast<float>(v.z)};
-      buf.insert(buf.end(), reinterpret_cast<const char*>(xyz), reinterpret_cast<const char*>(xyz) + 12);
-    }
-    out.write(buf.data(), static_cast<std::streamsize>(buf.size()));
-    buf.clear();
-    for (std::size_t f = 0; f < mesh.faces.size(); ++f) {
-      char rec[16];
-      rec[0] = 3;
-      for (int k = 0; k < 3; ++k) {
-        const auto idx = static_cast<std::int32_t>(mesh.faces[f][k]);
-        std::memcpy(rec + 1 + 4 * k, &idx, 4);
-      }
-      const auto c = label_color(labels[f]);
-      std::memcpy(rec + 13, c.data(), 3);
-      buf.insert(buf.end(), rec, rec + 16);
-    }
-    out.write(buf.data(), static_cast<std::streamsize>(buf.size()));
-    out.close();
-    if (!out) {
-      std::error_code ec;
-      std::filesystem::remove(tmp, ec);
-      throw std::runtime_error(file.string() + ": write failed (disk full?)");
-    }
+  std::string out = "ply\nformat binary_little_endian 1.0\ncomment written by ecove partition\nelement vertex " +
+                    std::to_string(mesh.vertices.size()) +
+                    "\nproperty float x\nproperty float y\nproperty float z\nelement face " +
+                    std::to_string(mesh.faces.size()) +
+                    "\nproperty list uchar int vertex_indices\n"
+                    "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n";
+  const std::size_t header = out.size();
+  out.resize(header + mesh.vertices.size() * 12 + mesh.faces.size() * 16);
+  char* p = out.data() + header;
+  for (const auto& v : mesh.vertices) {
+    const float xyz[3] = {static_cast<float>(v.x), static_cast<float>(v.y), static_cast<float>(v.z)};
+    std::memcpy(p, xyz, 12);
+    p += 12;
   }
-  std::error_code ec;
-  std::filesystem::rename(tmp, file, ec);
-  if (ec) {
-    std::filesystem::remove(tmp, ec);
-    throw std::runtime_error(file.string() + ": cannot replace (" + ec.message() + ")");
+  for (std::size_t f = 0; f < mesh.faces.size(); ++f) {
+    *p = 3;
+    for (int k = 0; k < 3; ++k) {
+      const auto idx = static_cast<std::int32_t>(mesh.faces[f][k]);
+      std::memcpy(p + 1 + 4 * k, &idx, 4);
+    }
+    const auto c = label_color(labels[f]);
+    std::memcpy(p + 13, c.data(), 3);
+    p += 16;
   }
+  write_file_atomically(file, out);
 }
 
 } // namespace ecove::geometry

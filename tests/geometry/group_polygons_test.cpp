@@ -58,7 +58,7 @@ std::vector<std::uint32_t> reference_fragments(const triangle_mesh& m, const std
 std::vector<std::uint32_t> codes_for(const triangle_mesh& m, const gaea_schema& s) {
   const code_book book(s);
   const normal_classifier classify(book);
-  return classify_faces(m, vertex_faces(m), compute_face_normals(m).normals, classify).codes;
+  return classify_faces(m, vertex_faces(m), classify).codes;
 }
 
 void check_partition_of_faces(const fragmentation& f, std::size_t faces) {

@@ -1,4 +1,4 @@
-#include "app/atomic_write.hpp"
+#include "geometry/write_file_atomically.hpp"
 
 #include <cerrno>
 #include <cstring>
@@ -8,7 +8,7 @@
 
 #include <unistd.h>
 
-namespace ecove::app {
+namespace ecove::geometry {
 
 void write_file_atomically(const std::filesystem::path& file, std::string_view contents) {
   const std::filesystem::path tmp = file.string() + ".tmp." + std::to_string(::getpid());
@@ -31,4 +31,4 @@ void write_file_atomically(const std::filesystem::path& file, std::string_view c
   }
 }
 
-} // namespace ecove::app
+} // namespace ecove::geometry

@@ -4,10 +4,10 @@
 #include <filesystem>
 #include <string_view>
 
-namespace ecove::app {
+namespace ecove::geometry {
 
 /// Writes `contents` to a temporary file beside `file`, then renames it over `file`.
 /// Throws std::runtime_error naming the file; on failure `file` is untouched.
 void write_file_atomically(const std::filesystem::path& file, std::string_view contents);
 
-} // namespace ecove::app
+} // namespace ecove::geometry

@@ -1,0 +1,490 @@
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <array>
+#include <bit>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <limits>
+#include <random>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <sys/stat.h>
+
+#include "geometry/mesh_dir.hpp"
+#include "geometry/mesh_io.hpp"
+
+using namespace ecove::geometry;
+using Catch::Contains;
+namespace fs = std::filesystem;
+
+namespace {
+
+fs::path fixture(const std::string& name) { return fs::path(ECOVE_TEST_DATA_DIR) / name; }
+
+/// A fresh folder under the system temp folder, removed with its contents.
+class scratch_dir {
+public:
+  scratch_dir() {
+    std::random_device rd;
+    path_ = fs::temp_directory_path() / ("ecove-mesh-io-test-" + std::to_string(rd()) + std::to_string(rd()));
+    fs::create_directories(path_);
+  }
+  ~scratch_dir() {
+    std::error_code ec;
+    fs::remove_all(path_, ec);
+  }
+  scratch_dir(const scratch_dir&) = delete;
+  scratch_dir& operator=(const scratch_dir&) = delete;
+
+  fs::path write(const std::string& name, const std::string& bytes) const {
+    const fs::path p = path_ / name;
+    std::ofstream(p, std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+    return p;
+  }
+  const fs::path& path() const { return path_; }
+
+private:
+  fs::path path_;
+};
+
+/// what() of the mesh_error that reading `file` throws, or a note saying why there is none.
+std::string error_of(const fs::path& file) {
+  try {
+    read_mesh(file);
+  } catch (const mesh_error& e) {
+    return e.what();
+  } catch (const std::exception& e) {
+    return std::string("(not a mesh_error: ") + e.what() + ")";
+  }
+  return "(no exception)";
+}
+
+/// Checks that reading `file` fails with a message that names it and the problem.
+void check_error(const fs::path& file, const std::string& problem) {
+  CHECK_THAT(error_of(file), Contains(file.string()) && Contains(problem));
+}
+
+template <class T> void put(std::string& out, T value, bool big_endian = false) {
+  char b[sizeof(T)];
+  std::memcpy(b, &value, sizeof(T));
+  if (big_endian != (std::endian::native == std::endian::big)) std::reverse(b, b + sizeof(T));
+  out.append(b, sizeof(T));
+}
+
+struct polygon_soup {
+  std::vector<std::array<float, 3>> vertices;
+  std::vector<std::vector<std::int32_t>> faces;
+};
+
+/// Binary PLY with float x y z and `list uchar int vertex_indices`.
+std::string binary_ply(const polygon_soup& m, bool big_endian = false) {
+  std::string s = std::string("ply\nformat ") + (big_endian ? "binary_big_endian" : "binary_little_endian") +
+                  " 1.0\nelement vertex " + std::to_string(m.vertices.size()) +
+                  "\nproperty float x\nproperty float y\nproperty float z\nelement face " +
+                  std::to_string(m.faces.size()) + "\nproperty list uchar int vertex_indices\nend_header\n";
+  for (const auto& v : m.vertices)
+    for (float c : v) put(s, c, big_endian);
+  for (const auto& f : m.faces) {
+    put(s, static_cast<std::uint8_t>(f.size()), big_endian);
+    for (std::int32_t i : f) put(s, i, big_endian);
+  }
+  return s;
+}
+
+using stl_triangle = std::array<std::array<float, 3>, 3>;
+
+std::string binary_stl(const std::vector<stl_triangle>& tris) {
+  std::string s(80, '\0');
+  put(s, static_cast<std::uint32_t>(tris.size()));
+  for (const auto& t : tris) {
+    for (int k = 0; k < 3; ++k) put(s, 0.0f); // normal: unused
+    for (const auto& v : t)
+      for (float c : v) put(s, c);
+    put(s, std::uint16_t{0});
+  }
+  return s;
+}
+
+std::string ascii_stl(const std::vector<stl_triangle>& tris) {
+  std::ostringstream s;
+  s << "solid test\n";
+  for (const auto& t : tris) {
+    s << "  facet normal 0 0 1\n    outer loop\n";
+    for (const auto& v : t) s << "      vertex " << v[0] << ' ' << v[1] << ' ' << v[2] << '\n';
+    s << "    endloop\n  endfacet\n";
+  }
+  s << "endsolid test\n";
+  return s.str();
+}
+
+const polygon_soup square = {{{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}}, {{0, 1, 2}, {0, 2, 3}}};
+
+/// Real models: every test that needs one says so and passes when the mesh folder lacks it.
+void check_real_mesh(const std::string& name, const std::string& why, std::size_t faces,
+                     std::size_t vertices, mesh_load_report* report_out = nullptr) {
+  const auto path = find_mesh(name);
+  if (!path) {
+    WARN("skipped: " << name << " not found; this test needs that model because " << why);
+    return;
+  }
+  mesh_load_report report;
+  const triangle_mesh m = read_mesh(*path, &report);
+  CHECK(m.faces.size() == faces);
+  CHECK(m.vertices.size() == vertices);
+  std::uint32_t highest = 0;
+  for (const auto& f : m.faces) highest = std::max({highest, f[0], f[1], f[2]});
+  CHECK(highest + 1 == m.vertices.size()); // every index valid, the last vertex used
+  if (report_out) *report_out = report;
+}
+
+} // namespace
+
+// ---- real meshes (counts from shared/meshes/MANIFEST.md) -------------------------------------
+
+TEST_CASE("read_mesh: bunny.ply (ascii PLY) gives 69,451 faces on 34,834 used vertices", "[geometry]") {
+  mesh_load_report r;
+  check_real_mesh("bunny.ply", "it is the ascii PLY with unused vertices the thesis uses", 69451, 34834, &r);
+  if (r.format.empty()) return;
+  CHECK(r.format == "ply");
+  CHECK(r.file_vertices == 35947);
+  CHECK(r.unreferenced_vertices == 35947 - 34834);
+  CHECK(r.non_manifold_edges == 0);
+  CHECK(r.dropped_polygons == 0);
+}
+
+TEST_CASE("read_mesh: dragon.ply (binary PLY) gives 871,414 faces", "[geometry]") {
+  const auto path = find_mesh("dragon.ply");
+  if (!path) {
+    WARN("skipped: dragon.ply not found; this test needs that model because it is the large binary PLY");
+    return;
+  }
+  mesh_load_report r;
+  const auto t0 = std::chrono::steady_clock::now();
+  const triangle_mesh m = read_mesh(*path, &r);
+  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  WARN("dragon.ply read in " << ms << " ms");
+  CHECK(m.faces.size() == 871414);
+  CHECK(r.file_vertices == 437645);
+  CHECK(m.vertices.size() + r.unreferenced_vertices == 437645);
+  CHECK(r.non_manifold_edges == 0);
+}
+
+TEST_CASE("read_mesh: welds STL vertices", "[geometry]") {
+  mesh_load_report r;
+  check_real_mesh("torus.stl", "it is the binary STL whose vertices need welding", 3072, 1536, &r);
+  if (!r.format.empty()) CHECK(r.format == "stl");
+  if (!r.format.empty()) CHECK(r.non_manifold_edges == 0);
+}
+
+TEST_CASE("read_mesh: cube_quads.off is fan-triangulated into 12 triangles", "[geometry]") {
+  mesh_load_report r;
+  check_real_mesh("cube_quads.off", "it is the all-quad OFF", 12, 8, &r);
+  if (!r.format.empty()) CHECK(r.triangulated_polygons == 6);
+}
+
+TEST_CASE("read_mesh: cube_shuffled.off (comments before the OFF keyword) gives 12 faces", "[geometry]") {
+  check_real_mesh("cube_shuffled.off", "it is an OFF with comment lines, which OpenMesh alone refuses", 12, 8);
+}
+
+TEST_CASE("read_mesh: other real meshes have their manifest face counts", "[geometry]") {
+  check_real_mesh("fandisk.obj", "it is the OBJ test model", 12946, 6475);
+  check_real_mesh("armadillo.off", "it is the large OFF test model", 52000, 26002);
+  check_real_mesh("igea.ply", "it is a second binary PLY", 268686, 134345);
+  check_real_mesh("two_triangles.off", "it is the smallest OFF", 2, 4);
+}
+
+// ---- small fixtures ---------------------------------------------------------------------------
+
+TEST_CASE("read_mesh: ascii PLY with a quad, extra properties and an unused vertex", "[geometry]") {
+  mesh_load_report r;
+  const triangle_mesh m = read_mesh(fixture("square_and_triangle.ply"), &r);
+  // Vertex 2 (7 7 7) is unused: dropped, later vertices move down by one. Coordinates pass
+  // through float (OpenMesh's importer interface), so 0.1 arrives as 0.1f.
+  const std::vector<glm::dvec3> want = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}, {0.1f, -2.5f, 1e-3f}};
+  CHECK(m.vertices == want);
+  const std::vector<std::array<std::uint32_t, 3>> faces = {{0, 1, 2}, {0, 2, 3}, {1, 4, 2}};
+  CHECK(m.faces == faces);
+  CHECK(r.format == "ply");
+  CHECK(r.file_vertices == 6);
+  CHECK(r.file_polygons == 2);
+  CHECK(r.triangulated_polygons == 1);
+  CHECK(r.unreferenced_vertices == 1);
+  CHECK(r.dropped_polygons == 0);
+}
+
+TEST_CASE("read_mesh: ascii and binary PLY of one mesh give identical meshes", "[geometry]") {
+  const polygon_soup same = {{{0, 0, 0}, {1, 0, 0}, {7, 7, 7}, {1, 1, 0}, {0, 1, 0}, {0.1f, -2.5f, 1e-3f}},
+                             {{0, 1, 3, 4}, {1, 5, 3}}};
+  const scratch_dir dir;
+  const triangle_mesh ascii = read_mesh(fixture("square_and_triangle.ply"));
+  const triangle_mesh little = read_mesh(dir.write("le.ply", binary_ply(same)));
+  const triangle_mesh big = read_mesh(dir.write("be.ply", binary_ply(same, true)));
+  CHECK(little.vertices == ascii.vertices);
+  CHECK(little.faces == ascii.faces);
+  CHECK(big.vertices == ascii.vertices);
+  CHECK(big.faces == ascii.faces);
+}
+
+TEST_CASE("read_mesh: OBJ quad and pentagon are fan-triangulated in file order", "[geometry]") {
+  mesh_load_report r;
+  const triangle_mesh m = read_mesh(fixture("quad_and_pentagon.obj"), &r);
+  const std::vector<std::array<std::uint32_t, 3>> want = {{0, 1, 2}, {0, 2, 3}, {3, 2, 4}, {3, 4, 5}, {3, 5, 6}};
+  CHECK(m.faces == want);
+  CHECK(m.vertices.size() == 7);
+  CHECK(m.vertices[5] == glm::dvec3(0.5, 3, 0));
+  CHECK(r.format == "obj");
+  CHECK(r.file_polygons == 2);
+  CHECK(r.triangulated_polygons == 2);
+  CHECK(r.non_manifold_edges == 0);
+}
+
+TEST_CASE("read_mesh: drops unreferenced vertices and renumbers, keeping order", "[geometry]") {
+  mesh_load_report r;
+  const triangle_mesh m = read_mesh(fixture("unreferenced_vertex.off"), &r);
+  const std::vector<glm::dvec3> verts = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}};
+  CHECK(m.vertices == verts);
+  const std::vector<std::array<std::uint32_t, 3>> faces = {{0, 1, 2}, {0, 2, 3}};
+  CHECK(m.faces == faces);
+  CHECK(r.format == "off");
+  CHECK(r.file_vertices == 5);
+  CHECK(r.unreferenced_vertices == 1);
+}
+
+TEST_CASE("read_mesh: keeps faces around a non-manifold edge and counts the edge", "[geometry]") {
+  // Three triangles on the edge 0-1, which OpenMesh's own mesh kernel would refuse.
+  mesh_load_report r;
+  const triangle_mesh m = read_mesh(fixture("non_manifold_edge.off"), &r);
+  CHECK(m.faces.size() == 3);
+  CHECK(r.non_manifold_edges == 1);
+  CHECK(r.dropped_polygons == 0);
+}
+
+TEST_CASE("read_mesh: drops polygons with fewer than 3 distinct corners", "[geometry]") {
+  // 3 0 1 1 -> dropped; 2 0 1 -> dropped; 4 0 1 1 2 and 4 0 1 2 0 -> one triangle each
+  // (repeated corners removed first, so not counted as triangulated); 4 0 1 2 3 -> two.
+  mesh_load_report r;
+  const triangle_mesh m = read_mesh(fixture("degenerate_polygons.off"), &r);
+  const std::vector<std::array<std::uint32_t, 3>> want = {{0, 1, 2}, {0, 1, 2}, {0, 1, 2}, {0, 2, 3}};
+  CHECK(m.faces == want);
+  CHECK(r.file_polygons == 5);
+  CHECK(r.dropped_polygons == 2);
+  CHECK(r.triangulated_polygons == 1);
+  CHECK(r.non_manifold_edges == 3); // 0-1 and 1-2 carry three triangles, 0-2 four
+}
+
+TEST_CASE("read_mesh: OFF with comments, counts on the keyword line and face colors", "[geometry]") {
+  const triangle_mesh m = read_mesh(fixture("comments_and_colors.off"));
+  const std::vector<glm::dvec3> verts = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}};
+  CHECK(m.vertices == verts);
+  const std::vector<std::array<std::uint32_t, 3>> faces = {{0, 1, 2}, {0, 2, 3}};
+  CHECK(m.faces == faces);
+}
+
+TEST_CASE("read_mesh: extension is case-insensitive", "[geometry]") {
+  const scratch_dir dir;
+  const triangle_mesh m = read_mesh(dir.write("SQUARE.PLY", binary_ply(square)));
+  CHECK(m.faces.size() == 2);
+}
+
+TEST_CASE("read_mesh: welds generated binary and ascii STL exactly", "[geometry]") {
+  // Two triangles of a square, each corner written out; -0 and +0 are one point; the third
+  // triangle has two equal corners (OpenMesh skips it; it counts as dropped).
+  const std::vector<stl_triangle> tris = {{{{0, 0, 0}, {1, 0, 0}, {1, 1, 0}}},
+                                          {{{-0.0f, 0, 0}, {1, 1, 0}, {0, 1, 0}}},
+                                          {{{0, 1, 0}, {0, 1, 0}, {1, 1, 0}}}};
+  const scratch_dir dir;
+  for (const fs::path& file : {dir.write("b.stl", binary_stl(tris)), dir.write("a.stl", ascii_stl(tris))}) {
+    INFO(file);
+    mesh_load_report r;
+    const triangle_mesh m = read_mesh(file, &r);
+    CHECK(m.vertices.size() == 4);
+    const std::vector<std::array<std::uint32_t, 3>> faces = {{0, 1, 2}, {0, 2, 3}};
+    CHECK(m.faces == faces);
+    CHECK(r.file_vertices == 4);
+    CHECK(r.file_polygons == 3);
+    CHECK(r.dropped_polygons == 1);
+  }
+}
+
+// ---- bad input ---------------------------------------------------------------------------------
+
+TEST_CASE("read_mesh: unknown extension", "[geometry]") {
+  CHECK_THAT(error_of("points.xyz"),
+             Contains("points.xyz: unknown mesh format '.xyz' (expected .ply, .obj, .off or .stl)"));
+  CHECK_THAT(error_of("no_extension"), Contains("no_extension") && Contains("unknown mesh format"));
+}
+
+TEST_CASE("read_mesh: missing, directory and unreadable files", "[geometry]") {
+  const scratch_dir dir;
+  check_error(dir.path() / "missing.ply", "no such file");
+  fs::create_directory(dir.path() / "folder.off");
+  check_error(dir.path() / "folder.off", "is a directory");
+  const fs::path fifo = dir.path() / "pipe.obj"; // would block a reader that opened it
+  REQUIRE(::mkfifo(fifo.c_str(), 0600) == 0);
+  check_error(fifo, "not a regular file");
+
+  const fs::path locked = dir.write("locked.ply", binary_ply(square));
+  fs::permissions(locked, fs::perms::none);
+  if (std::ifstream(locked).is_open()) {
+    WARN("skipped the permission case: this process reads files without permission (root)");
+  } else {
+    check_error(locked, "Permission denied");
+  }
+  fs::permissions(locked, fs::perms::owner_all);
+}
+
+TEST_CASE("read_mesh: empty files and garbage bytes give a mesh_error", "[geometry]") {
+  const scratch_dir dir;
+  std::mt19937 rng(7);
+  std::string garbage(4096, '\0');
+  for (char& c : garbage) c = static_cast<char>(rng() & 0xFF);
+  for (const char* ext : {".ply", ".obj", ".off", ".stl"}) {
+    check_error(dir.write(std::string("empty") + ext, ""), "empty file");
+    const std::string message = error_of(dir.write(std::string("garbage") + ext, garbage));
+    CHECK_THAT(message, Contains("garbage" + std::string(ext)) && !Contains("(no exception)") &&
+                            !Contains("(not a mesh_error"));
+  }
+  check_error(dir.write("garbage2.ply", garbage), "not a PLY file");
+  check_error(dir.write("garbage2.off", garbage), "not an OFF file");
+  check_error(dir.write("garbage2.obj", garbage), "no faces");
+}
+
+TEST_CASE("read_mesh: header-only files", "[geometry]") {
+  check_error(fixture("header_only.ply"), "truncated: header declares 4 vertices, file holds 0");
+  // OpenMesh's own OFF reader loops for ever on this one (it reads uninitialised counts).
+  check_error(fixture("header_only.off"), "no vertex and face counts");
+}
+
+TEST_CASE("read_mesh: truncated PLY, ascii and binary", "[geometry]") {
+  // Ascii cut inside the last face: OpenMesh would repeat the previous face and succeed.
+  check_error(fixture("truncated_ascii.ply"), "truncated: header declares 2 faces, file holds 1");
+  const scratch_dir dir;
+  const std::string full = binary_ply(square);
+  check_error(dir.write("cut_face.ply", full.substr(0, full.size() - 5)),
+              "truncated: header declares 2 faces, file holds 1");
+  check_error(dir.write("cut_vertex.ply", full.substr(0, full.size() - 2 * 13 - 1)),
+              "truncated: header declares 4 vertices, file holds 3");
+  check_error(dir.write("cut_header.ply", full.substr(0, full.find("end_header") + 11)),
+              "truncated: header declares 4 vertices, file holds 0");
+}
+
+TEST_CASE("read_mesh: truncated OFF", "[geometry]") {
+  check_error(fixture("truncated_faces.off"), "truncated: header declares 3 faces, file holds 2");
+  check_error(fixture("truncated_vertices.off"), "truncated: header declares 4 vertices, file holds 2");
+  const scratch_dir dir;
+  check_error(dir.write("mid_face.off", "OFF\n4 2 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n3 0 1 2\n3 0 2"),
+              "truncated: header declares 2 faces, file holds 1");
+}
+
+TEST_CASE("read_mesh: binary STL whose size does not match its triangle count", "[geometry]") {
+  const scratch_dir dir;
+  const std::vector<stl_triangle> tris(3, stl_triangle{{{0, 0, 0}, {1, 0, 0}, {1, 1, 0}}});
+  const std::string full = binary_stl(tris);
+  check_error(dir.write("cut.stl", full.substr(0, full.size() - 20)),
+              "truncated: header declares 3 triangles, file holds 2");
+  check_error(dir.write("long.stl", full + "extra"), "size mismatch");
+  const std::string ascii = ascii_stl(tris);
+  check_error(dir.write("cut_ascii.stl", ascii.substr(0, ascii.size() / 2)), "truncated");
+}
+
+TEST_CASE("read_mesh: face index out of range", "[geometry]") {
+  check_error(fixture("out_of_range_index.off"), "face 1 refers to vertex 99 but the file has 4 vertices");
+  check_error(fixture("negative_index.off"), "face 1 refers to vertex -1 but the file has 4 vertices");
+  // OBJ counts from 1, and so do its messages.
+  check_error(fixture("out_of_range_index.obj"), "face 2 refers to vertex 99 but the file has 3 vertices");
+  const scratch_dir dir;
+  check_error(dir.write("zero.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 0\n"),
+              "face 1 refers to vertex 0 but the file has 3 vertices");
+  check_error(dir.write("relative.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf -1 -2 -3\nf 1 2 -9\n"),
+              "face 2 refers to vertex -5 but the file has 3 vertices");
+  const std::string ascii_head = "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
+                                 "property float z\nelement face 2\nproperty list uchar int vertex_indices\n"
+                                 "end_header\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n3 0 1 2\n";
+  check_error(dir.write("big.ply", ascii_head + "3 0 2 99\n"), "face 1 refers to vertex 99 but the file has 4 vertices");
+  check_error(dir.write("neg.ply", ascii_head + "3 0 2 -1\n"), "face 1 refers to vertex -1 but the file has 4 vertices");
+  polygon_soup bad = square;
+  bad.faces[1] = {0, 2, 99};
+  check_error(dir.write("big_bin.ply", binary_ply(bad)), "face 1 refers to vertex 99 but the file has 4 vertices");
+  bad.faces[1] = {0, -7, 3};
+  check_error(dir.write("neg_bin.ply", binary_ply(bad)), "face 1 refers to vertex -7 but the file has 4 vertices");
+}
+
+TEST_CASE("read_mesh: NaN and infinite coordinates name the vertex", "[geometry]") {
+  check_error(fixture("nan_vertex.off"), "vertex 1 has a NaN coordinate");
+  check_error(fixture("inf_vertex.ply"), "vertex 2 has an infinite coordinate");
+  check_error(fixture("nan_vertex.obj"), "vertex 4 has a NaN coordinate"); // OBJ counts from 1
+  const scratch_dir dir;
+  const float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
+  polygon_soup bad = square;
+  bad.vertices[3][1] = nan;
+  check_error(dir.write("nan_bin.ply", binary_ply(bad)), "vertex 3 has a NaN coordinate");
+  bad.vertices[3][1] = -inf;
+  check_error(dir.write("inf_bin.ply", binary_ply(bad, true)), "vertex 3 has an infinite coordinate");
+  check_error(dir.write("nan.stl", binary_stl({{{{0, 0, 0}, {1, 0, 0}, {1, nan, 0}}}})),
+              "vertex 2 (triangle 0) has a NaN coordinate");
+  check_error(dir.write("nan_ascii.stl", ascii_stl({{{{0, 0, 0}, {1, 0, 0}, {1, nan, 0}}}})),
+              "vertex 2 has a NaN coordinate");
+  // OpenMesh reads text coordinates into floats: beyond float range its stream fails.
+  check_error(dir.write("huge.off", "OFF\n3 1 0\n0 0 0\n1e39 0 0\n0 1 0\n3 0 1 2\n"),
+              "vertex 1 has a coordinate outside float range");
+}
+
+TEST_CASE("read_mesh: no faces", "[geometry]") {
+  const scratch_dir dir;
+  polygon_soup none = square;
+  none.faces.clear();
+  check_error(dir.write("no_faces.ply", binary_ply(none)), "no faces");
+  check_error(dir.write("all_degenerate.off", "OFF\n3 2 0\n0 0 0\n1 0 0\n0 1 0\n3 0 0 1\n2 1 2\n"), "no faces");
+}
+
+TEST_CASE("read_mesh: layouts OpenMesh would misread are refused", "[geometry]") {
+  const scratch_dir dir;
+  const std::string head = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                           "property float z\nelement face 1\n";
+  const std::string body = "end_header\n0 0 0\n1 0 0\n1 1 0\n";
+  check_error(dir.write("flags_first.ply", head + "property uchar flags\nproperty list uchar int vertex_indices\n" +
+                                               body + "7 3 0 1 2\n"),
+              "not supported");
+  check_error(dir.write("extra_value.ply", head + "property list uchar int vertex_indices\n" + body + "3 0 1 2 5\n"),
+              "face 0 has more values than the header declares");
+  check_error(dir.write("binary.off", std::string("OFF BINARY\n") + std::string(12, '\0')), "binary OFF is not supported");
+  check_error(dir.write("four_d.off", "4OFF\n1 0 0\n0 0 0 1\n"), "unsupported OFF variant");
+}
+
+TEST_CASE("read_mesh: OpenMesh's complaints go into the error, never to std::cerr", "[geometry]") {
+  const scratch_dir dir;
+  // OpenMesh refuses `list uint` lengths; its complaint is part of our message.
+  const fs::path uint_list = dir.write("uint_list.ply",
+                                       "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                                       "property float z\nelement face 1\nproperty list uint int vertex_indices\n"
+                                       "end_header\n0 0 0\n1 0 0\n1 1 0\n3 0 1 2\n");
+  const fs::path unknown_element = dir.write("edges.ply",
+                                             "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
+                                             "property float y\nproperty float z\nelement face 1\n"
+                                             "property list uchar int vertex_indices\nelement edge 1\n"
+                                             "property int vertex1\nproperty int vertex2\nend_header\n"
+                                             "0 0 0\n1 0 0\n1 1 0\n3 0 1 2\n0 1\n");
+  std::ostringstream captured;
+  std::streambuf* const old = std::cerr.rdbuf(captured.rdbuf());
+  const std::string message = error_of(uint_list);
+  std::string edges_error;
+  try {
+    CHECK(read_mesh(unknown_element).faces.size() == 1); // OpenMesh warns about 'edge'
+  } catch (const std::exception& e) {
+    edges_error = e.what();
+  }
+  error_of(fixture("truncated_ascii.ply"));
+  error_of(fixture("header_only.off"));
+  std::cerr.rdbuf(old);
+  CHECK(edges_error.empty());
+  CHECK_THAT(message, Contains("uint_list.ply: OpenMesh's PLY reader failed") && Contains("uint"));
+  CHECK(captured.str().empty());
+}
