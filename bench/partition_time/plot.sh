@@ -17,7 +17,9 @@ for dat in "$tmp"/*.dat; do
   name="$(basename "$dat" .dat)"
   plots+=("'$dat' using 1:2 with linespoints lw 2 title '$name: ecove (exact O(1))'")
   plots+=("'$dat' using 1:3 with linespoints dt 2 title '$name: brute force O(S)'")
-  plots+=("'$dat' using 1:4 with points pt 7 ps 1.5 title '$name: thesis Table 4.6'")
+  if awk '$4 != "NaN" { found = 1 } END { exit !found }' "$dat"; then
+    plots+=("'$dat' using 1:4 with points pt 7 ps 1.5 title '$name: thesis Table 4.6'")
+  fi
 done
 gnuplot <<GP
 set terminal pngcairo size 1000,650 noenhanced font ",11"
