@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cstdio>
 #include <iostream>
+#include <optional>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
@@ -10,6 +11,7 @@
 
 #include "geometry/mesh_source.hpp"
 #include "geometry/partition_mesh.hpp"
+#include "geometry/refine_schema.hpp"
 #include "geometry/write_colored_ply.hpp"
 #include "geometry/write_file_atomically.hpp"
 
@@ -17,6 +19,11 @@ namespace ecove::app {
 namespace {
 
 using namespace ecove::geometry;
+
+const char* key_name(int key) {
+  static const char* const names[] = {"+X", "-X", "+Y", "-Y", "+Z", "-Z"};
+  return names[key];
+}
 
 // 1234567 -> "1,234,567"
 std::string grouped(std::size_t n) {
@@ -46,7 +53,9 @@ partition_command::partition_command(CLI::App& parent) {
   cmd_->add_option("mesh", mesh_, "Mesh file (.ply .obj .off .stl) or gaea-sphere:N (the thesis's test model)")
       ->required();
   cmd_->add_option("--schema,-s", schemas_,
-                   "Gaea schema: gaea-N (6N^2 code-vectors) or gaea-NX,NY,NZ (2(NxNy+NyNz+NzNx)); "
+                   "Gaea schema: gaea-N (6N^2 code-vectors), gaea-NX,NY,NZ (2(NxNy+NyNz+NzNx)), or "
+                   "auto[:MAX-VECTORS[:THRESHOLD-PERCENT]] to grow a non-uniform one greedily (default auto:256:0), or "
+                   "best[:MAX-VECTORS] to try every one within the size; "
                    "repeat for several table columns")
       ->capture_default_str();
   cmd_->add_option("--adjacency", adjacency_,
@@ -71,8 +80,14 @@ partition_command::partition_command(CLI::App& parent) {
 int partition_command::run() const {
   using clock = std::chrono::steady_clock;
   try {
-    std::vector<gaea_schema> schemas;
-    for (const auto& s : schemas_) schemas.push_back(gaea_schema::parse(s));
+    // Parse every schema before the (possibly long) load; "auto..." is resolved after it.
+    std::vector<std::optional<gaea_schema>> parsed;
+    std::vector<schema_search_options> searches(schemas_.size());
+    for (std::size_t i = 0; i < schemas_.size(); ++i) {
+      searches[i].rule = parse_code_vector_rule(rule_);
+      if (parse_schema_search(schemas_[i], searches[i])) parsed.emplace_back();
+      else parsed.emplace_back(gaea_schema::parse(schemas_[i]));
+    }
     const adjacency connectivity = parse_adjacency(adjacency_);
     const code_vector_rule rule = parse_code_vector_rule(rule_);
 
@@ -84,6 +99,32 @@ int partition_command::run() const {
     const double load_ms = std::chrono::duration<double, std::milli>(clock::now() - t0).count();
     if (tty || progress_) std::cerr << "\r\033[K" << std::flush;
     const bool show_progress = progress_ || (tty && mesh.faces.size() > progress_faces);
+
+    std::ostringstream search_log;
+    std::vector<gaea_schema> schemas;
+    for (std::size_t i = 0; i < parsed.size(); ++i) {
+      if (parsed[i]) {
+        schemas.push_back(*parsed[i]);
+        continue;
+      }
+      std::size_t evaluated = 0;
+      const schema_search_result found =
+          searches[i].exhaustive ? best_schema(mesh, searches[i], &evaluated) : refine_schema(mesh, searches[i]);
+      search_log << "schema search (" << schemas_[i] << "): at most " << searches[i].max_vectors << " code-vectors";
+      if (searches[i].exhaustive) search_log << ", every schema tried (" << evaluated << ")\n";
+      else search_log << ", threshold " << searches[i].threshold_percent << "%\n";
+      for (const auto& step : found.steps) {
+        char buf[160];
+        std::snprintf(buf, sizeof buf, "  %-14s %6zu code-vectors  highest %6.2f%%  lowest %5.2f%%  densest on %s",
+                      step.schema.name().c_str(), step.code_book_size, step.density.highest, step.density.lowest,
+                      key_name(step.densest_key));
+        search_log << buf;
+        if (step.split_axis >= 0) search_log << "  -> +1 along " << "XYZ"[step.split_axis];
+        search_log << "\n";
+      }
+      search_log << "  stopped: " << found.stopped_because << "\n\n";
+      schemas.push_back(found.schema);
+    }
 
     std::vector<mesh_partition> runs;
     for (const auto& schema : schemas) {
@@ -135,7 +176,7 @@ int partition_command::run() const {
     row("classify (ms)", [](const mesh_partition& r) { return fixed(r.timings_ms.classify, 1); });
     row("group (ms)", [](const mesh_partition& r) { return fixed(r.timings_ms.group, 1); });
     out << "\ndegenerate faces (zero area) take the code of an edge-neighbour; orphans are single-face fragments\n";
-    std::cout << out.str() << std::flush;
+    std::cout << search_log.str() << out.str() << std::flush;
 
     if (!json_.empty()) {
       nlohmann::json all = nlohmann::json::array();

@@ -9,6 +9,7 @@ add_library(ecove_geometry STATIC
   classify_faces.cpp
   vertex_faces.cpp
   mesh_source.cpp
+  refine_schema.cpp
   gaea_sphere_mesh.cpp
   write_colored_ply.cpp
   write_file_atomically.cpp
