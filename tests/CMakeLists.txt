@@ -7,6 +7,7 @@ add_executable(ecove_tests
   geometry/group_polygons_test.cpp
   geometry/partition_stats_test.cpp
   geometry/refine_schema_test.cpp
+  geometry/weed_orphans_test.cpp
   geometry/numerical_extremes_test.cpp
   app/partition_command_test.cpp
 )

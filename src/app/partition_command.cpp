@@ -74,6 +74,18 @@ partition_command::partition_command(CLI::App& parent) {
   cmd_->add_option("--color-by", color_by_, "Color the --colored-mesh by fragment or by code-vector")
       ->check(CLI::IsMember({"fragment", "code"}))
       ->capture_default_str();
+  cmd_->add_flag("--weed", weed_, "Weed orphans (thesis 2.2.3): single-face fragments join a neighbour");
+  cmd_->add_option("--weed-to", weed_to_, "Weed the least popular fragments until K are left")->check(CLI::PositiveNumber);
+  cmd_->add_option("--weed-below", weed_below_,
+                   "Weed every fragment whose popularity (a share, 0 to 1) is below this")
+      ->check(CLI::Range(0.0, 1.0));
+  cmd_->add_option("--weights", weights_, "Popularity weights w_s,w_i of face share and area share")
+      ->expected(2)
+      ->delimiter(',')
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  cmd_->add_flag("--distortion", distortion_,
+                 "Measure the L2,1 distortion per unit area of the fragments (as CGAL's VSA reports it)");
   cmd_->add_flag("--progress", progress_, "Show progress even for small meshes or when stderr is not a terminal");
 }
 
@@ -132,6 +144,16 @@ int partition_command::run() const {
       options.schema = schema;
       options.rule = rule;
       options.connectivity = connectivity;
+      options.distortion = distortion_;
+      if (weed_ || weed_to_ > 0 || weed_below_ > 0.0) {
+        weeding_options w;
+        w.strength_weight = weights_[0];
+        w.influence_weight = weights_[1];
+        w.target_fragments = weed_to_;
+        w.popularity_threshold = weed_below_;
+        w.connectivity = connectivity;
+        options.weeding = w;
+      }
       if (show_progress)
         options.progress = [&](std::string_view stage, double fraction) {
           std::cerr << "\r" << schema.name() << " " << stage << " " << static_cast<int>(100.0 * fraction) << "%"
@@ -166,15 +188,23 @@ int partition_command::run() const {
     row("Lowest Density (%)", [](const mesh_partition& r) { return fixed(r.density.lowest, 2); });
     row("Average Density (%)", [](const mesh_partition& r) { return fixed(r.density.average, 2); });
     out << "\n";
+    const bool weeded = !runs.empty() && runs.front().timings_ms.weed > 0.0;
+    if (weeded) {
+      row("fragments (grouped)", [](const mesh_partition& r) { return grouped(r.before_weeding.fragments); });
+      row("orphans (grouped)", [](const mesh_partition& r) { return grouped(r.before_weeding.orphans); });
+      row("fragments weeded", [](const mesh_partition& r) { return grouped(r.weeded); });
+    }
     row("fragments", [](const mesh_partition& r) { return grouped(r.summary.fragments); });
     row("largest fragment", [](const mesh_partition& r) { return grouped(r.summary.largest); });
     row("orphans", [](const mesh_partition& r) { return grouped(r.summary.orphans); });
     row("degenerate faces", [](const mesh_partition& r) { return grouped(r.codes.degenerate); });
+    if (distortion_) row("L2,1 distortion / area", [](const mesh_partition& r) { return fixed(r.l21_distortion, 4); });
     out << "\n";
     row("load (ms)", [&](const mesh_partition&) { return fixed(load_ms, 1); });
     row("code-book (ms)", [](const mesh_partition& r) { return fixed(r.timings_ms.code_book, 1); });
     row("classify (ms)", [](const mesh_partition& r) { return fixed(r.timings_ms.classify, 1); });
     row("group (ms)", [](const mesh_partition& r) { return fixed(r.timings_ms.group, 1); });
+    if (weeded) row("weed (ms)", [](const mesh_partition& r) { return fixed(r.timings_ms.weed, 1); });
     out << "\ndegenerate faces (zero area) take the code of an edge-neighbour; orphans are single-face fragments\n";
     std::cout << search_log.str() << out.str() << std::flush;
 
@@ -193,6 +223,11 @@ int partition_command::run() const {
             {"fragments", r.summary.fragments},
             {"largest_fragment", r.summary.largest},
             {"orphans", r.summary.orphans},
+            {"fragments_before_weeding", r.before_weeding.fragments},
+            {"orphans_before_weeding", r.before_weeding.orphans},
+            {"weeded", r.weeded},
+            {"weeding_stranded", r.stranded},
+            {"l21_distortion", r.l21_distortion < 0 ? nlohmann::json() : nlohmann::json(r.l21_distortion)},
             {"degenerate_faces", r.codes.degenerate},
             {"degenerate_faces_without_neighbour", r.codes.degenerate_unresolved},
             {"input", {{"format", report.format},
@@ -203,7 +238,8 @@ int partition_command::run() const {
             {"timings_ms", {{"load", load_ms},
                             {"code_book", r.timings_ms.code_book},
                             {"classify", r.timings_ms.classify},
-                            {"group", r.timings_ms.group}}},
+                            {"group", r.timings_ms.group},
+                            {"weed", r.timings_ms.weed}}},
         });
       }
       // The first schema's figures at top level (the documented keys); every schema in "runs".

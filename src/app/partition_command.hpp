@@ -25,6 +25,11 @@ private:
   std::string colored_mesh_;
   std::string color_by_ = "fragment";
   bool progress_ = false;
+  bool weed_ = false;
+  std::size_t weed_to_ = 0;
+  double weed_below_ = 0.0;
+  std::vector<double> weights_{0.5, 0.5};
+  bool distortion_ = false;
 };
 
 } // namespace ecove::app

@@ -10,6 +10,7 @@ add_library(ecove_geometry STATIC
   vertex_faces.cpp
   mesh_source.cpp
   refine_schema.cpp
+  weed_orphans.cpp
   gaea_sphere_mesh.cpp
   write_colored_ply.cpp
   write_file_atomically.cpp

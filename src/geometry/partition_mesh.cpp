@@ -2,6 +2,8 @@
 
 #include <chrono>
 
+#include "geometry/face_normals.hpp"
+
 
 namespace ecove::geometry {
 namespace {
@@ -43,7 +45,30 @@ mesh_partition partition_mesh(const triangle_mesh& mesh, const partition_options
   if (options.progress) options.progress("group", 1.0);
 
   out.density = code_densities(out.codes.codes, book.size());
-  out.summary = summarize_fragments(out.fragments);
+  out.summary = out.before_weeding = summarize_fragments(out.fragments);
+
+  if (options.weeding || options.distortion) {
+    t0 = clock::now();
+    std::vector<glm::dvec3> normals(mesh.faces.size());
+    std::vector<double> areas(mesh.faces.size());
+    for (std::size_t f = 0; f < mesh.faces.size(); ++f) {
+      const auto& t = mesh.faces[f];
+      const auto &a = mesh.vertices[t[0]], &b = mesh.vertices[t[1]], &c = mesh.vertices[t[2]];
+      normals[f] = triangle_normal(a, b, c);
+      areas[f] = triangle_area(a, b, c);
+    }
+    if (options.weeding) {
+      weeding_result w = weed_orphans(mesh, incidence, out.codes.codes, out.fragments, normals, areas, book.vectors(),
+                                      *options.weeding);
+      out.fragments = std::move(w.fragments);
+      out.codes.codes = std::move(w.codes);
+      out.weeded = w.weeded;
+      out.stranded = w.stranded;
+      out.summary = summarize_fragments(out.fragments);
+      out.timings_ms.weed = ms_since(t0);
+    }
+    if (options.distortion) out.l21_distortion = l21_distortion(out.fragments, normals, areas);
+  }
   return out;
 }
 

@@ -3,6 +3,7 @@
 
 #include <cstddef>
 #include <functional>
+#include <optional>
 #include <string_view>
 
 #include "geometry/classify_faces.hpp"
@@ -10,6 +11,7 @@
 #include "geometry/group_polygons.hpp"
 #include "geometry/partition_stats.hpp"
 #include "geometry/triangle_mesh.hpp"
+#include "geometry/weed_orphans.hpp"
 
 namespace ecove::geometry {
 
@@ -17,6 +19,10 @@ struct partition_options {
   gaea_schema schema = gaea_schema::uniform(3);
   code_vector_rule rule = code_vector_rule::quad_normal;
   adjacency connectivity = adjacency::edge;
+  /// Orphan weeding after grouping (thesis 2.2.3); none when empty.
+  std::optional<weeding_options> weeding;
+  /// Also measure the L2,1 distortion of the final fragments.
+  bool distortion = false;
   /// Called as (stage, fraction done) during the long steps; may be empty.
   std::function<void(std::string_view stage, double fraction)> progress;
 };
@@ -26,15 +32,19 @@ struct partition_timings {
   double code_book = 0.0; ///< code-vectors and the classifier's lookup grid
   double classify = 0.0;  ///< face normals and their classification
   double group = 0.0;     ///< adjacency and fragments
+  double weed = 0.0;      ///< face normals and areas, popularity, regrouping (0 without weeding)
 };
 
 struct mesh_partition {
   gaea_schema schema;
   std::size_t code_book_size = 0;
   face_codes codes;
-  fragmentation fragments;
-  density_percent density;
-  fragment_summary summary;
+  fragmentation fragments;       ///< after weeding, when it ran
+  density_percent density;       ///< of the classification, before weeding
+  fragment_summary summary;      ///< of `fragments`
+  fragment_summary before_weeding; ///< equal to summary without weeding
+  std::size_t weeded = 0, stranded = 0;
+  double l21_distortion = -1.0;  ///< per unit area; -1 unless options.distortion
   partition_timings timings_ms;
   double classifier_mean_candidates = 0.0;
   std::size_t classifier_bytes = 0;

@@ -1,0 +1,152 @@
+#include <catch2/catch.hpp>
+
+#include <map>
+#include <glm/geometric.hpp>
+
+#include <deque>
+#include <set>
+
+#include "geometry/face_normals.hpp"
+#include "geometry/partition_mesh.hpp"
+#include "geometry/weed_orphans.hpp"
+#include "test_meshes.hpp"
+
+using namespace ecove::geometry;
+
+namespace {
+
+// Each fragment is one connected piece under edge adjacency (checked by a flood fill here).
+bool fragments_connected(const triangle_mesh& m, const fragmentation& f) {
+  std::map<std::pair<std::uint32_t, std::uint32_t>, std::vector<std::uint32_t>> by_edge;
+  for (std::uint32_t face = 0; face < m.faces.size(); ++face)
+    for (int e = 0; e < 3; ++e) {
+      const auto a = m.faces[face][e], b = m.faces[face][(e + 1) % 3];
+      by_edge[{std::min(a, b), std::max(a, b)}].push_back(face);
+    }
+  std::vector<char> seen(m.faces.size(), 0);
+  std::vector<int> pieces(f.count(), 0);
+  for (std::uint32_t s = 0; s < m.faces.size(); ++s) {
+    if (seen[s]) continue;
+    ++pieces[f.fragment_of_face[s]];
+    std::deque<std::uint32_t> q{s};
+    seen[s] = 1;
+    while (!q.empty()) {
+      const auto face = q.front();
+      q.pop_front();
+      for (int e = 0; e < 3; ++e) {
+        const auto a = m.faces[face][e], b = m.faces[face][(e + 1) % 3];
+        for (auto g : by_edge[{std::min(a, b), std::max(a, b)}])
+          if (!seen[g] && f.fragment_of_face[g] == f.fragment_of_face[s]) {
+            seen[g] = 1;
+            q.push_back(g);
+          }
+      }
+    }
+  }
+  return std::all_of(pieces.begin(), pieces.end(), [](int p) { return p == 1; });
+}
+
+mesh_partition run(const triangle_mesh& m, const char* schema, std::optional<weeding_options> w) {
+  partition_options o;
+  o.schema = gaea_schema::parse(schema);
+  o.weeding = w;
+  o.distortion = true;
+  return partition_mesh(m, o);
+}
+
+} // namespace
+
+TEST_CASE("fragment_popularity: weighted shares of faces and area", "[geometry]") {
+  fragmentation f;
+  f.fragment_of_face = {0, 0, 1, 2};
+  f.fragment_size = {2, 1, 1};
+  const std::vector<double> areas{1.0, 1.0, 6.0, 2.0};
+  const auto p = fragment_popularity(f, areas, 0.5, 0.5);
+  CHECK(p[0] == Approx(0.5 * 0.5 + 0.5 * 0.2));
+  CHECK(p[1] == Approx(0.5 * 0.25 + 0.5 * 0.6));
+  CHECK(p[2] == Approx(0.5 * 0.25 + 0.5 * 0.2));
+  const auto strength = fragment_popularity(f, areas, 1.0, 0.0);
+  CHECK(strength[1] == Approx(0.25));
+}
+
+TEST_CASE("weed_orphans: no orphan is left, none joins a non-neighbour, fragments stay connected", "[geometry]") {
+  for (const char* name : {"bunny.ply", "fandisk.obj", "blade.off", "armadillo.off", "rocker_arm.obj", "torus.stl"}) {
+    const auto* m = ecove::testing::need_mesh(name, "weeding is checked on real meshes");
+    if (!m) continue;
+    for (const char* schema : {"gaea-1", "gaea-3", "gaea-3,2,4"}) {
+      INFO(name << " " << schema);
+      const auto before = run(*m, schema, std::nullopt);
+      const auto after = run(*m, schema, weeding_options{});
+      CHECK(after.before_weeding.fragments == before.summary.fragments);
+      CHECK(after.summary.orphans == after.stranded); // only islands can stay orphans
+      CHECK(after.summary.fragments == before.summary.fragments - after.weeded);
+      CHECK(after.weeded == before.summary.orphans - after.stranded);
+      REQUIRE(fragments_connected(*m, after.fragments));
+      // Kept fragments keep every face they had: weeding only adds to them.
+      std::vector<std::uint32_t> image(before.fragments.count(), ~0u);
+      for (std::size_t f = 0; f < m->faces.size(); ++f) {
+        const auto k = before.fragments.fragment_of_face[f];
+        if (before.fragments.fragment_size[k] == 1) continue;
+        if (image[k] == ~0u) image[k] = after.fragments.fragment_of_face[f];
+        REQUIRE(image[k] == after.fragments.fragment_of_face[f]);
+      }
+      std::size_t sum = 0;
+      for (auto s : after.fragments.fragment_size) sum += s;
+      CHECK(sum == m->faces.size());
+    }
+  }
+}
+
+TEST_CASE("weed_orphans: weeding to K fragments leaves K", "[geometry]") {
+  const auto* bunny = ecove::testing::need_mesh("bunny.ply", "the thesis's bunny");
+  if (!bunny) return;
+  for (std::size_t k : {54u, 200u, 1000u}) {
+    weeding_options w;
+    w.target_fragments = k;
+    const auto p = run(*bunny, "gaea-3", w);
+    CHECK(p.summary.fragments == k);
+    CHECK(fragments_connected(*bunny, p.fragments));
+    CHECK(p.l21_distortion > 0.0);
+    CHECK(p.l21_distortion < 4.0);
+  }
+  // Fewer fragments cannot describe the surface better.
+  weeding_options few, many;
+  few.target_fragments = 54;
+  many.target_fragments = 1000;
+  CHECK(run(*bunny, "gaea-3", few).l21_distortion > run(*bunny, "gaea-3", many).l21_distortion);
+}
+
+TEST_CASE("weed_orphans: an island orphan has nowhere to go and stays", "[geometry]") {
+  triangle_mesh m;
+  m.vertices = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {5, 5, 5}, {6, 5, 5}, {5, 5, 6}};
+  m.faces = {{0, 1, 2}, {3, 4, 5}}; // two separate triangles, each an orphan
+  const auto p = run(m, "gaea-1", weeding_options{});
+  CHECK(p.stranded == 2);
+  CHECK(p.weeded == 0);
+  CHECK(p.summary.fragments == 2);
+}
+
+TEST_CASE("l21_distortion: zero for planar fragments, positive for a bent one", "[geometry]") {
+  triangle_mesh m;
+  m.vertices = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0}, {1, 0, 1}};
+  m.faces = {{0, 1, 2}, {1, 3, 2}, {1, 4, 3}};
+  std::vector<glm::dvec3> normals;
+  std::vector<double> areas;
+  for (const auto& t : m.faces) {
+    normals.push_back(triangle_normal(m.vertices[t[0]], m.vertices[t[1]], m.vertices[t[2]]));
+    areas.push_back(triangle_area(m.vertices[t[0]], m.vertices[t[1]], m.vertices[t[2]]));
+  }
+  fragmentation apart;
+  apart.fragment_of_face = {0, 0, 1};
+  apart.fragment_size = {2, 1};
+  CHECK(l21_distortion(apart, normals, areas) == Approx(0.0).margin(1e-15));
+  fragmentation together;
+  together.fragment_of_face = {0, 0, 0};
+  together.fragment_size = {3};
+  // Two faces of area 1/2 along +Z and one along the X axis: region normal (+-1, 0, 2)/sqrt(5).
+  const glm::dvec3 r = glm::normalize(normals[0] + 0.5 * normals[2]);
+  CHECK(std::abs(r.x) == Approx(1.0 / std::sqrt(5.0)));
+  const double expected =
+      (0.5 * glm::dot(normals[0] - r, normals[0] - r) * 2 + 0.5 * glm::dot(normals[2] - r, normals[2] - r)) / 1.5;
+  CHECK(l21_distortion(together, normals, areas) == Approx(expected));
+}
