@@ -26,8 +26,8 @@
 #include <cstdlib>
 #include <cstring>
 #include <exception>
-#include <fstream>
 #include <limits>
+#include <memory>
 #include <mutex>
 #include <optional>
 #include <sstream>
@@ -38,7 +38,6 @@
 #include <vector>
 
 #include <fcntl.h>
-#include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -84,8 +83,8 @@ mesh_format format_of(const fs::path& file) {
   fail(file, "unknown mesh format " + shown + " (expected .ply, .obj, .off or .stl)");
 }
 
-/// The whole file, memory-mapped read-only (a copy would cost a fresh buffer as large as
-/// the file). Throws naming the file when it is missing, unreadable or empty.
+/// The whole file in memory (read, not mapped: a file truncated while mapped would kill us
+/// with SIGBUS). Throws naming the file when it is missing, unreadable or empty.
 class file_bytes {
 public:
   explicit file_bytes(const fs::path& file) {
@@ -95,34 +94,30 @@ public:
     if (ec) fail(file, "cannot open: " + ec.message());
     if (fs::is_directory(st)) fail(file, "cannot open: is a directory");
     if (!fs::is_regular_file(st)) fail(file, "cannot open: not a regular file");
-    fd_ = ::open(file.c_str(), O_RDONLY | O_CLOEXEC);
-    if (fd_ < 0) fail(file, std::string("cannot open: ") + std::strerror(errno));
+    const int fd = ::open(file.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd < 0) fail(file, std::string("cannot open: ") + std::strerror(errno));
     struct stat info {};
-    if (::fstat(fd_, &info) != 0) fail_here(file, "cannot stat");
-    size_ = static_cast<std::size_t>(info.st_size);
-    if (size_ == 0) {
-      ::close(fd_);
-      fail(file, "empty file");
+    if (::fstat(fd, &info) == 0) {
+      size_ = static_cast<std::size_t>(info.st_size);
+      data_ = std::make_unique_for_overwrite<char[]>(size_); // no zero-fill
+      std::size_t done = 0;
+      while (done < size_) {
+        const ssize_t n = ::read(fd, data_.get() + done, size_ - done);
+        if (n < 0 && errno == EINTR) continue;
+        if (n <= 0) break;
+        done += static_cast<std::size_t>(n);
+      }
+      size_ = done; // shorter if the file shrank meanwhile
     }
-    map_ = ::mmap(nullptr, size_, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd_, 0);
-    if (map_ == MAP_FAILED) fail_here(file, "cannot read");
+    const int err = errno;
+    ::close(fd);
+    if (!data_) fail(file, std::string("cannot read: ") + std::strerror(err));
+    if (size_ == 0) fail(file, "empty file");
   }
-  ~file_bytes() {
-    ::munmap(map_, size_);
-    ::close(fd_);
-  }
-  file_bytes(const file_bytes&) = delete;
-  file_bytes& operator=(const file_bytes&) = delete;
-  std::string_view view() const { return {static_cast<const char*>(map_), size_}; }
+  std::string_view view() const { return {data_.get(), size_}; }
 
 private:
-  [[noreturn]] void fail_here(const fs::path& file, const char* what) {
-    const int err = errno;
-    ::close(fd_);
-    fail(file, std::string(what) + ": " + std::strerror(err));
-  }
-  int fd_ = -1;
-  void* map_ = nullptr;
+  std::unique_ptr<char[]> data_;
   std::size_t size_ = 0;
 };
 
@@ -141,6 +136,7 @@ public:
     return true;
   }
   std::size_t number() const { return number_; }
+  bool at_end() const { return done_; } ///< the last line has been handed out
   std::size_t offset_in(std::string_view text) const {
     return done_ ? text.size() : static_cast<std::size_t>(rest_.data() - text.data());
   }
@@ -192,6 +188,16 @@ void check_coordinate(const fs::path& file, std::size_t vertex, std::string_view
     fail(file, who + " has a coordinate outside float range (" + quoted(t) + ")");
 }
 
+/// Whether `>>` into a float reads all of t: a finite number within float range.
+bool readable_as_float(std::string_view t) {
+  if (!t.empty() && t[0] == '+') t.remove_prefix(1);
+  double v = 0;
+  const auto [end, ec] = std::from_chars(t.data(), t.data() + t.size(), v);
+  if (t.empty() || end != t.data() + t.size()) return false;
+  if (ec == std::errc::result_out_of_range) return std::abs(v) < 1.0; // underflow reads as 0
+  return ec == std::errc() && std::isfinite(v) && std::abs(v) <= std::numeric_limits<float>::max();
+}
+
 std::string face_index_error(std::size_t face, long long vertex, std::size_t vertices) {
   return "face " + std::to_string(face) + " refers to vertex " + std::to_string(vertex) +
          " but the file has " + std::to_string(vertices) + " vertices";
@@ -216,7 +222,7 @@ template <class T> T load(const char* p, bool big_endian) {
 
 struct file_facts {
   std::optional<std::size_t> vertices; ///< PLY/OFF header, OBJ 'v' lines
-  std::optional<std::size_t> polygons; ///< PLY/OFF header, STL triangles
+  std::optional<std::size_t> polygons; ///< PLY/OFF header, OBJ 'f' lines, STL triangles
   std::string rewritten_off;           ///< non-empty: give OpenMesh this text instead of the file
 };
 
@@ -224,6 +230,7 @@ struct file_facts {
 
 struct ply_property {
   std::string name;
+  std::string type;   ///< as the header spells it
   int size = 0;       ///< bytes of the scalar, or of each list entry
   int count_size = 0; ///< 0 for a scalar, else bytes of the list's length field
   bool count_signed = false;
@@ -261,52 +268,99 @@ int ply_type_size(std::string_view t, bool* is_signed = nullptr, bool* is_intege
   return 0;
 }
 
+/// How OpenMesh 9's PLY reader uses a property (it interprets only these names).
+enum class ply_role { position, floating, color, integer, corners, other };
+
+ply_role openmesh_role(const ply_element& e, const ply_property& p) {
+  const std::string_view n = p.name;
+  const bool vertex = e.name == "vertex", face = e.name == "face";
+  if (vertex && (n == "x" || n == "y" || n == "z")) return ply_role::position;
+  if (vertex && (n == "nx" || n == "ny" || n == "nz" || n == "u" || n == "v" || n == "s" || n == "t"))
+    return ply_role::floating;
+  if ((vertex || face) && (n == "red" || n == "green" || n == "blue" || n == "alpha")) return ply_role::color;
+  if (vertex && n.substr(0, 8) == "diffuse_") return ply_role::color;
+  if (face && (n == "vertex_indices" || n == "vertex_index")) return ply_role::corners;
+  if (face && n == "texnumber") return ply_role::integer;
+  return ply_role::other; // skipped word by word (ascii) or by its size (binary)
+}
+
+/// Parses the header line by line, as strictly as OpenMesh 9 needs: its header loop reads
+/// tokens with `>>` and never checks failbit, so a missing or non-numeric version or count
+/// makes it spin for ever, and a line with extra or missing words shifts what it reads.
 ply_header parse_ply_header(const fs::path& file, std::string_view bytes) {
   ply_header h;
   line_cursor lines(bytes);
   std::string_view line;
   lines.next(line);
-  if (std::string_view l = line; next_token(l) != "ply" || !blank(l))
+  if (std::string_view l = line, magic = next_token(l); (magic != "ply" && magic != "PLY") || !blank(l))
     fail(file, "not a PLY file (first line is not 'ply')");
   bool have_format = false;
+  std::size_t openmesh_mark = 0; // where OpenMesh's stream stands before reading the next keyword
   while (true) {
     if (!lines.next(line)) fail(file, "PLY header has no end_header line");
-    std::string_view rest = line;
-    const std::string_view key = next_token(rest);
+    std::vector<std::string_view> words;
+    for (std::string_view rest = line, w = next_token(rest); !w.empty(); w = next_token(rest)) words.push_back(w);
+    if (words.empty()) continue;
+    const std::string_view key = words[0];
     const std::string at = " (header line " + std::to_string(lines.number()) + ")";
-    if (key == "end_header") break;
-    if (key.empty() || key == "comment" || key == "obj_info") continue;
+    auto expect_words = [&](std::initializer_list<std::size_t> sizes) {
+      if (std::find(sizes.begin(), sizes.end(), words.size()) == sizes.end())
+        fail(file, "malformed PLY header line " + quoted(line) + at);
+    };
+    if (key == "end_header") {
+      expect_words({1});
+      break;
+    }
+    // OpenMesh reads a comment's rest of line; otherwise it stops after the last word.
+    openmesh_mark = key == "comment" ? lines.offset_in(bytes)
+                                     : static_cast<std::size_t>(words.back().data() + words.back().size() - bytes.data());
+    if (key == "comment") continue;
+    if (key == "obj_info") {
+      // OpenMesh reads obj_info text word by word, as keywords.
+      for (std::string_view w : words)
+        if (w == "comment" || w == "element" || w == "property" || w == "end_header")
+          fail(file, "PLY obj_info line containing " + quoted(w) + " is not supported" + at);
+      continue;
+    }
     if (key == "format") {
-      const std::string_view enc = next_token(rest);
+      expect_words({3});
+      const std::string_view enc = words[1];
       if (enc == "ascii") h.encoding = ply_header::ascii;
       else if (enc == "binary_little_endian") h.encoding = ply_header::binary_le;
       else if (enc == "binary_big_endian") h.encoding = ply_header::binary_be;
       else fail(file, "unknown PLY format " + quoted(enc) + at);
+      double version = 0;
+      const auto [end, ec] = std::from_chars(words[2].data(), words[2].data() + words[2].size(), version);
+      if (ec != std::errc() || end != words[2].data() + words[2].size())
+        fail(file, "bad PLY format version " + quoted(words[2]) + at);
       have_format = true;
     } else if (key == "element") {
+      expect_words({3});
       ply_element e;
-      e.name = std::string(next_token(rest));
-      const auto count = parse_integer(next_token(rest));
-      if (e.name.empty() || !count || *count < 0) fail(file, "bad PLY element line" + at);
+      e.name = std::string(words[1]);
+      const auto count = parse_integer(words[2]);
+      if (!count || *count < 0 || *count > std::numeric_limits<unsigned>::max())
+        fail(file, "bad PLY element count " + quoted(words[2]) + at);
       e.count = static_cast<std::uint64_t>(*count);
       h.elements.push_back(std::move(e));
     } else if (key == "property") {
+      expect_words({3, 5});
       if (h.elements.empty()) fail(file, "PLY property before any element" + at);
       ply_property p;
-      std::string_view type = next_token(rest);
-      if (type == "list") {
-        const std::string_view count_type = next_token(rest);
-        p.count_size = ply_type_size(count_type, &p.count_signed);
+      std::string_view type = words[1];
+      if (words.size() == 5) {
+        if (type != "list") fail(file, "malformed PLY header line " + quoted(line) + at);
+        p.count_size = ply_type_size(words[2], &p.count_signed);
         bool count_integer = false;
-        ply_type_size(count_type, nullptr, &count_integer);
+        ply_type_size(words[2], nullptr, &count_integer);
         if (p.count_size == 0 || !count_integer)
-          fail(file, "unsupported PLY list length type " + quoted(count_type) + at);
-        type = next_token(rest);
+          fail(file, "unsupported PLY list length type " + quoted(words[2]) + at);
+        type = words[3];
       }
       p.size = ply_type_size(type, nullptr, &p.value_integer);
       if (p.size == 0) fail(file, "unsupported PLY property type " + quoted(type) + at);
-      p.name = std::string(next_token(rest));
-      if (p.name.empty()) fail(file, "PLY property without a name" + at);
+      p.type = std::string(type);
+      p.name = std::string(words.back());
       h.elements.back().properties.push_back(std::move(p));
     } else {
       fail(file, "unknown PLY header keyword " + quoted(key) + at);
@@ -314,13 +368,35 @@ ply_header parse_ply_header(const fs::path& file, std::string_view bytes) {
   }
   if (!have_format) fail(file, "PLY header has no format line");
   h.data_offset = lines.offset_in(bytes);
+  // OpenMesh puts binary data 12 bytes after its mark ("\nend_header\n"), 14 if "\r\n" follows.
+  if (h.encoding != ply_header::ascii) {
+    const bool crlf = bytes.substr(openmesh_mark, 2) == "\r\n";
+    if (openmesh_mark + (crlf ? 14 : 12) != h.data_offset)
+      fail(file, "binary PLY header layout that OpenMesh's reader misreads (a comment, blank line or "
+                 "trailing space right before end_header, or mixed line endings)");
+  }
 
   // Layouts OpenMesh 9 misreads without complaint (it reads elements up to the faces).
+  const bool binary = h.encoding != ply_header::ascii;
+  const auto named = [&](const char* name) {
+    return std::find_if(h.elements.begin(), h.elements.end(), [&](const ply_element& e) { return e.name == name; });
+  };
+  if (const auto f = named("face"), v = named("vertex"); f != h.elements.end() && v != h.elements.end() && f < v)
+    fail(file, "PLY 'face' element before 'vertex' is not supported (OpenMesh's reader stops after the faces)");
   for (const ply_element& e : h.elements) {
     const bool face = e.name == "face";
     for (std::size_t i = 0; i < e.properties.size(); ++i) {
       const ply_property& p = e.properties[i];
-      const bool corners = face && (p.name == "vertex_indices" || p.name == "vertex_index");
+      const ply_role role = openmesh_role(e, p);
+      const bool corners = role == ply_role::corners;
+      // Binary coordinates are read as floating point only; colors as float or integer only;
+      // corners and texnumber as integers only.
+      const bool floating = role == ply_role::position || role == ply_role::floating;
+      if ((floating && binary && p.value_integer) ||
+          (role == ply_role::color && !p.value_integer && p.size != 4) ||
+          ((corners || role == ply_role::integer) && !p.value_integer))
+        fail(file, "PLY property '" + p.name + "' of type " + p.type +
+                       " is not supported (OpenMesh's reader would misread it)");
       if (corners && i != 0)
         fail(file, "PLY face properties before '" + p.name +
                        "' are not supported (OpenMesh's reader would misread them)");
@@ -339,21 +415,26 @@ std::string ply_element_noun(const ply_element& e, bool plural) {
   return "'" + e.name + (plural ? "' elements" : "' element");
 }
 
-/// Ascii PLY: one element per line, each with exactly the values its header declares;
-/// vertex coordinates must be finite numbers, face corners valid vertex numbers.
+/// Ascii PLY: one element per line, each with exactly the values its header declares, and
+/// every value OpenMesh extracts as a number must be one of the right kind (after a failed
+/// `>>` it reads everything after from the wrong place, even a corner count of 2^32 - 1).
+/// Positions must be finite, corners valid vertex numbers.
 void check_ply_ascii(const fs::path& file, std::string_view bytes, const ply_header& h,
                      std::uint64_t vertex_count) {
   line_cursor lines(bytes.substr(h.data_offset));
   std::string_view line;
   for (const ply_element& e : h.elements) {
-    const bool is_vertex = e.name == "vertex", is_face = e.name == "face";
+    std::vector<ply_role> roles;
+    for (const ply_property& p : e.properties) roles.push_back(openmesh_role(e, p));
     for (std::uint64_t i = 0; i < e.count; ++i) {
       do {
         if (!lines.next(line)) fail(file, truncated(e.count, i, ply_element_noun(e, true)));
       } while (blank(line));
       std::string_view rest = line;
       bool short_line = false;
-      for (const ply_property& p : e.properties) {
+      for (std::size_t pi = 0; pi < e.properties.size(); ++pi) {
+        const ply_property& p = e.properties[pi];
+        const ply_role role = roles[pi];
         std::uint64_t values = 1;
         if (p.count_size) {
           const std::string_view n = next_token(rest);
@@ -364,17 +445,24 @@ void check_ply_ascii(const fs::path& file, std::string_view bytes, const ply_hea
                            quoted(n));
           values = static_cast<std::uint64_t>(*len);
         }
-        const bool corners = is_face && (p.name == "vertex_indices" || p.name == "vertex_index");
         for (std::uint64_t k = 0; k < values; ++k) {
           const std::string_view t = next_token(rest);
           if (t.empty()) { short_line = true; break; }
-          if (is_vertex && (p.name == "x" || p.name == "y" || p.name == "z"))
+          auto where = [&] {
+            return ply_element_noun(e, false) + " " + std::to_string(i) + ": '" + p.name + "' value " + quoted(t);
+          };
+          const bool as_integer = role == ply_role::corners || role == ply_role::integer ||
+                                  (role == ply_role::color && p.value_integer);
+          if (role == ply_role::position) {
             check_coordinate(file, i, t);
-          if (corners) {
+          } else if (role == ply_role::floating || role == ply_role::color) {
+            if (!as_integer && !readable_as_float(t)) fail(file, where() + " is not a float");
+          }
+          if (as_integer) {
             const auto v = parse_integer(t);
-            if (!v) fail(file, "face " + std::to_string(i) + ": vertex index " + quoted(t) +
-                                   " is not an integer");
-            if (*v < 0 || static_cast<std::uint64_t>(*v) >= vertex_count)
+            if (!v || *v < std::numeric_limits<int>::min() || *v > std::numeric_limits<int>::max())
+              fail(file, where() + " is not an integer");
+            if (role == ply_role::corners && (*v < 0 || static_cast<std::uint64_t>(*v) >= vertex_count))
               fail(file, face_index_error(i, *v, vertex_count));
           }
         }
@@ -422,7 +510,7 @@ void check_ply_binary(const fs::path& file, std::string_view bytes, const ply_he
           switch (q.count_size) {
           case 1: len = q.count_signed ? load<std::int8_t>(p, big) : load<std::uint8_t>(p, big); break;
           case 2: len = q.count_signed ? load<std::int16_t>(p, big) : load<std::uint16_t>(p, big); break;
-          default: len = q.count_signed ? load<std::int32_t>(p, big) : load<std::uint32_t>(p, big); break;
+          default: len = q.count_signed ? std::int64_t{load<std::int32_t>(p, big)} : std::int64_t{load<std::uint32_t>(p, big)}; break;
           }
           if (len < 0)
             fail(file, ply_element_noun(e, false) + " " + std::to_string(i) + ": negative list length");
@@ -454,10 +542,12 @@ file_facts scan_ply(const fs::path& file, std::string_view bytes) {
 
 // ---- OFF -------------------------------------------------------------------------------
 
-/// One pass over an ascii OFF file: validates it and, when `out` is given, writes the
-/// layout OpenMesh's reader needs (keyword alone on the first line, counts on the second,
-/// no comments, nothing after a face's corners unless the file has colors). Returns
-/// whether the file differs from that layout.
+/// One pass over an ascii OFF file: validates it and, when `out` is given, writes it as the
+/// plain OFF that OpenMesh's reader handles safely: "OFF" alone on the first line, counts on
+/// the second, no comments, vertex lines with coordinates only, face lines with the corners
+/// only. (Its reader misreads NOFF lines without normals, prints COFF color surprises to
+/// std::cerr, and takes anything after a plain face's corners for the next face.) Returns
+/// whether the file differs from that layout in a way that matters.
 bool walk_off(const fs::path& file, std::string_view text, file_facts& facts, std::string* out) {
   line_cursor lines(text);
   bool differs = false;
@@ -476,18 +566,17 @@ bool walk_off(const fs::path& file, std::string_view text, file_facts& facts, st
   if (!next(line)) fail(file, "not an OFF file (no OFF keyword)");
   std::string_view rest = line;
   const std::string_view keyword = next_token(rest);
-  std::string_view k = keyword;
+  std::string_view k = keyword; // [ST][C][N]OFF, in that order
   if (k.substr(0, 2) == "ST") k.remove_prefix(2);
-  const bool colors = !k.empty() && k[0] == 'C';
-  if (colors) k.remove_prefix(1);
+  if (!k.empty() && k[0] == 'C') k.remove_prefix(1);
   if (!k.empty() && k[0] == 'N') k.remove_prefix(1);
   if (k != "OFF") {
     if (k.size() > 3 && k.substr(k.size() - 3) == "OFF")
       fail(file, "unsupported OFF variant " + quoted(keyword) + " (only 3-D vertices)");
     fail(file, "not an OFF file (first word is " + quoted(keyword) + ")");
   }
-  if (lines.number() != 1) differs = true;
-  if (out) *out += std::string(keyword) + "\n";
+  if (lines.number() != 1 || keyword != "OFF") differs = true;
+  if (out) *out += "OFF\n";
 
   std::string_view counts = rest;
   if (!blank(counts)) {
@@ -521,8 +610,8 @@ bool walk_off(const fs::path& file, std::string_view text, file_facts& facts, st
         fail(file, "vertex " + std::to_string(i) + " has fewer than 3 coordinates");
       }
       check_coordinate(file, i, t);
+      if (out) (*out += t) += c < 2 ? ' ' : '\n';
     }
-    if (out) (*out += line) += "\n";
   }
   for (std::uint64_t f = 0; f < n[1]; ++f) {
     if (!next(line)) fail(file, truncated(n[1], f, "faces"));
@@ -547,11 +636,8 @@ bool walk_off(const fs::path& file, std::string_view text, file_facts& facts, st
         fail(file, face_index_error(f, *v, static_cast<std::size_t>(n[0])));
       if (out) (*out += ' ') += t;
     }
-    if (!colors && !blank(rest)) differs = true; // OpenMesh would read these as the next face
-    if (out) {
-      if (colors) *out += rest;
-      *out += '\n';
-    }
+    if (!blank(rest)) differs = true; // colors, or garbage OpenMesh would take for the next face
+    if (out) *out += '\n';
   }
   return differs;
 }
@@ -598,24 +684,67 @@ private:
 
 // ---- OBJ -------------------------------------------------------------------------------
 
-/// OpenMesh skips a 'v' line it cannot parse (and so shifts every later vertex number):
-/// check each one here.
+/// The vertex number of an OBJ corner "v", "v/vt", "v//vn" or "v/vt/vn"; nullopt unless v is
+/// an integer well inside int range and vt, vn are empty or integers (OpenMesh parses all three).
+std::optional<long long> obj_corner_vertex(std::string_view corner) {
+  std::string_view parts[3];
+  std::size_t n = 0;
+  while (true) {
+    if (n == 3) return std::nullopt;
+    const std::size_t slash = corner.find('/');
+    parts[n++] = corner.substr(0, slash);
+    if (slash == std::string_view::npos) break;
+    corner.remove_prefix(slash + 1);
+  }
+  const auto v = parse_integer(parts[0]);
+  constexpr long long limit = std::numeric_limits<int>::max() / 2;
+  if (!v || *v < -limit || *v > limit) return std::nullopt;
+  for (std::size_t k = 1; k < n; ++k)
+    if (!parts[k].empty() && !parse_integer(parts[k])) return std::nullopt;
+  return v;
+}
+
+/// OpenMesh skips a 'v' line it cannot parse (shifting every later vertex number), reuses
+/// the previous number for a corner it cannot parse, asserts on a corner without a vertex
+/// number ("/2"), and silently skips faces with fewer than 3 distinct corners. So every 'v'
+/// and 'f' line is checked here; corner numbers may be relative (negative, counted back
+/// from the last 'v' line so far) and may refer forward.
 file_facts scan_obj(const fs::path& file, std::string_view text) {
+  std::size_t total = 0;
+  {
+    line_cursor lines(text);
+    std::string_view line;
+    while (lines.next(line))
+      if (std::string_view rest = line; next_token(rest) == "v") ++total;
+  }
   line_cursor lines(text);
   std::string_view line;
-  std::size_t vertices = 0;
+  std::size_t vertices = 0, faces = 0; // OBJ counts both from 1
   while (lines.next(line)) {
     std::string_view rest = line;
-    if (next_token(rest) != "v") continue;
-    ++vertices; // OBJ counts from 1
-    for (int c = 0; c < 3; ++c) {
-      const std::string_view t = next_token(rest);
-      if (t.empty() || t[0] == '#') fail(file, "vertex " + std::to_string(vertices) + " has fewer than 3 coordinates");
-      check_coordinate(file, vertices, t);
+    const std::string_view key = next_token(rest);
+    if (key == "v") {
+      ++vertices;
+      for (int c = 0; c < 3; ++c) {
+        const std::string_view t = next_token(rest);
+        if (t.empty() || t[0] == '#')
+          fail(file, "vertex " + std::to_string(vertices) + " has fewer than 3 coordinates");
+        check_coordinate(file, vertices, t);
+      }
+    } else if (key == "f") {
+      ++faces;
+      for (std::string_view corner = next_token(rest); !corner.empty(); corner = next_token(rest)) {
+        const auto v = obj_corner_vertex(corner);
+        if (!v) fail(file, "face " + std::to_string(faces) + ": bad corner " + quoted(corner));
+        const long long resolved = *v < 0 ? static_cast<long long>(vertices) + *v + 1 : *v;
+        if (resolved < 1 || static_cast<std::size_t>(resolved) > total)
+          fail(file, face_index_error(faces, resolved, total));
+      }
     }
   }
   file_facts facts;
   facts.vertices = vertices;
+  facts.polygons = faces;
   return facts;
 }
 
@@ -631,8 +760,8 @@ file_facts scan_stl(const fs::path& file, std::string_view bytes) {
     const std::uint64_t n = load<std::uint32_t>(bytes.data() + 80, false);
     if (84 + 50 * n == size) {
       for (std::uint64_t t = 0; t < n; ++t)
-        for (int c = 0; c < 3; ++c)
-          for (int k = 0; k < 3; ++k) {
+        for (std::uint64_t c = 0; c < 3; ++c)
+          for (std::uint64_t k = 0; k < 3; ++k) {
             const float v = load<float>(bytes.data() + 84 + 50 * t + 12 + 12 * c + 4 * k, false);
             if (!std::isfinite(v))
               fail(file, "vertex " + std::to_string(3 * t + c) + " (triangle " + std::to_string(t) +
@@ -656,29 +785,39 @@ file_facts scan_stl(const fs::path& file, std::string_view bytes) {
     fail(file, "binary STL size mismatch: header declares " + std::to_string(n) + " triangles (" +
                    std::to_string(want) + " bytes) but the file has " + std::to_string(size) + " bytes");
   }
+  // OpenMesh starts a triangle at any line containing "outer" and takes the next three
+  // lines, whatever they are, as its corners.
   line_cursor lines(bytes);
   std::string_view line;
-  std::size_t facets = 0, complete = 0, corners = 0;
+  std::size_t triangles = 0, corners = 0;
   bool end_seen = false;
   while (lines.next(line)) {
     std::string_view rest = line;
-    const std::string_view key = next_token(rest);
-    if (key == "facet") ++facets;
-    else if (key == "endfacet") ++complete;
-    else if (key == "endsolid") end_seen = true;
-    else if (key == "vertex") {
-      for (int c = 0; c < 3; ++c) {
+    if (next_token(rest) == "endsolid") end_seen = true;
+    if (line.find("outer") == std::string_view::npos && line.find("OUTER") == std::string_view::npos) continue;
+    for (int c = 0; c < 3; ++c, ++corners) {
+      if (!lines.next(line))
+        fail(file, "truncated: ascii STL ends inside triangle " + std::to_string(triangles));
+      rest = line;
+      const std::string_view key = next_token(rest);
+      if (key != "vertex" && lines.at_end())
+        fail(file, "truncated: ascii STL ends inside triangle " + std::to_string(triangles));
+      if (key != "vertex")
+        fail(file, "ascii STL line " + std::to_string(lines.number()) + " should be corner " +
+                       std::to_string(c) + " of triangle " + std::to_string(triangles) + ": " + quoted(line));
+      for (int k = 0; k < 3; ++k) {
         const std::string_view t = next_token(rest);
+        if (t.empty() && lines.at_end())
+          fail(file, "truncated: ascii STL ends inside triangle " + std::to_string(triangles));
         if (t.empty()) fail(file, "vertex " + std::to_string(corners) + " has fewer than 3 coordinates");
         check_coordinate(file, corners, t);
       }
-      ++corners;
     }
+    ++triangles;
   }
-  if (!end_seen || complete != facets)
-    fail(file, "truncated: ascii STL ends after " + std::to_string(complete) +
-                   " complete facets without 'endsolid'");
-  facts.polygons = facets;
+  if (!end_seen)
+    fail(file, "truncated: ascii STL holds " + std::to_string(triangles) + " triangles and no 'endsolid'");
+  facts.polygons = triangles;
   return facts;
 }
 
@@ -687,9 +826,9 @@ file_facts scan_stl(const fs::path& file, std::string_view bytes) {
 /// What OpenMesh's reader delivered: points and polygons exactly as given.
 struct raw_mesh {
   std::vector<glm::dvec3> vertices;
-  std::vector<int> corners;                 ///< vertex numbers as the reader passed them
-  std::vector<std::size_t> polygon_end = {}; ///< polygon p is corners[end[p-1], end[p])
-  bool too_many = false;                     ///< more elements than an OpenMesh handle holds
+  std::vector<int> corners;             ///< vertex numbers as the reader passed them
+  std::vector<std::size_t> polygon_end; ///< polygon p is corners[end[p-1], end[p])
+  bool too_many = false;                ///< more elements than an OpenMesh handle holds
 };
 
 /// Collects points and polygons; every other callback is a no-op. Never dereferences a
@@ -895,20 +1034,21 @@ void weld_exact(raw_mesh& raw) {
 /// vertex (counting sort), so the cost is linear apart from sorting tiny groups.
 std::size_t count_non_manifold_edges(const triangle_mesh& m) {
   const std::size_t nv = m.vertices.size();
-  std::vector<std::uint32_t> start(nv + 1, 0);
+  std::vector<std::size_t> start(nv + 1, 0); // edges of vertex v: other[start[v], start[v + 1])
   for (const auto& f : m.faces)
-    for (int k = 0; k < 3; ++k) ++start[std::min(f[k], f[(k + 1) % 3]) + 1];
+    for (std::size_t k = 0; k < 3; ++k) ++start[std::min(f[k], f[(k + 1) % 3]) + 1];
   for (std::size_t v = 0; v < nv; ++v) start[v + 1] += start[v];
-  std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
+  std::vector<std::size_t> fill(start.begin(), start.end() - 1);
   std::vector<std::uint32_t> other(3 * m.faces.size());
   for (const auto& f : m.faces)
-    for (int k = 0; k < 3; ++k) {
+    for (std::size_t k = 0; k < 3; ++k) {
       const std::uint32_t a = f[k], b = f[(k + 1) % 3];
       other[fill[std::min(a, b)]++] = std::max(a, b);
     }
   std::size_t count = 0;
   for (std::size_t v = 0; v < nv; ++v) {
-    const auto first = other.begin() + start[v], last = other.begin() + start[v + 1];
+    const auto first = other.begin() + static_cast<std::ptrdiff_t>(start[v]);
+    const auto last = other.begin() + static_cast<std::ptrdiff_t>(start[v + 1]);
     std::sort(first, last);
     for (auto run = first; run != last;) {
       const auto next = std::find_if(run, last, [&](std::uint32_t x) { return x != *run; });
@@ -923,8 +1063,8 @@ std::size_t count_non_manifold_edges(const triangle_mesh& m) {
 
 triangle_mesh read_mesh(const std::filesystem::path& file, mesh_load_report* report) {
   const mesh_format fmt = format_of(file);
-  const file_bytes mapped(file);
-  const std::string_view bytes = mapped.view();
+  const file_bytes contents(file);
+  const std::string_view bytes = contents.view();
 
   file_facts facts;
   switch (fmt) {
@@ -954,8 +1094,12 @@ triangle_mesh read_mesh(const std::filesystem::path& file, mesh_load_report* rep
     fail(file, obj ? "OpenMesh read " + std::to_string(nv) + " of the file's " +
                          std::to_string(*facts.vertices) + " vertices"
                    : truncated(*facts.vertices, nv, "vertices"));
-  if (facts.polygons && fmt != mesh_format::stl && np != *facts.polygons)
-    fail(file, truncated(*facts.polygons, np, "faces"));
+  // OBJ and STL readers skip polygons they find degenerate; PLY and OFF deliver them all.
+  const bool reader_skips = fmt == mesh_format::obj || fmt == mesh_format::stl;
+  if (facts.polygons && (reader_skips ? np > *facts.polygons : np != *facts.polygons))
+    fail(file, reader_skips ? "OpenMesh read " + std::to_string(np) + " faces, the file holds " +
+                                  std::to_string(*facts.polygons)
+                            : truncated(*facts.polygons, np, "faces"));
 
   for (std::size_t i = 0; i < nv; ++i)
     for (int k = 0; k < 3; ++k)
@@ -971,17 +1115,15 @@ triangle_mesh read_mesh(const std::filesystem::path& file, mesh_load_report* rep
 
   mesh_load_report r;
   r.format = format_name(fmt);
-  if (fmt == mesh_format::stl) {
-    weld_exact(raw);
-    // OpenMesh skips triangles that its own welding made degenerate: count them as dropped.
-    r.dropped_polygons = *facts.polygons - std::min(*facts.polygons, np);
-  }
+  if (fmt == mesh_format::stl) weld_exact(raw);
   r.file_vertices = raw.vertices.size();
-  r.file_polygons = fmt == mesh_format::stl ? *facts.polygons : np;
+  r.file_polygons = reader_skips ? *facts.polygons : np;
+  r.dropped_polygons = r.file_polygons - np; // skipped by OpenMesh (STL after its welding)
 
   // Polygons to triangles, in file order: drop repeated consecutive corners (cyclically),
-  // fan from the first corner, skip fan triangles that still repeat a corner (pinched
-  // polygons); a polygon that yields no triangle is dropped.
+  // fan from the first corner, skip fan triangles that still repeat a corner (a pinched
+  // polygon, corner repeated further apart, is otherwise fanned as it is); a polygon that
+  // yields no triangle is dropped. A fan of k corners gives k - 2 triangles.
   triangle_mesh mesh;
   mesh.faces.reserve(raw.corners.size() >= 2 * np ? raw.corners.size() - 2 * np : np);
   std::vector<int> poly;

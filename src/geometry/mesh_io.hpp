@@ -21,7 +21,7 @@ public:
 struct mesh_load_report {
   std::string format;                   ///< "ply", "obj", "off" or "stl"
   std::size_t file_vertices = 0;        ///< vertices the reader delivered (after STL welding)
-  std::size_t file_polygons = 0;        ///< polygons the reader delivered, any valence
+  std::size_t file_polygons = 0;        ///< polygons in the file, any valence (kept + dropped)
   std::size_t triangulated_polygons = 0;///< polygons with more than 3 corners, fan-split
   std::size_t dropped_polygons = 0;     ///< polygons with fewer than 3 distinct corners
   std::size_t unreferenced_vertices = 0;///< vertices no face uses, dropped
@@ -35,7 +35,8 @@ struct mesh_load_report {
 /// report->non_manifold_edges.
 /// Throws mesh_error naming the file for: missing or unreadable file, unknown extension,
 /// a reader failure or truncated file, a NaN or Inf coordinate, a face index out of range,
-/// no faces.
+/// no faces. Element numbers in messages count from 0 (PLY, OFF, STL) or from 1 (OBJ, as OBJ
+/// itself does). Thread-safe; concurrent reads are serialised (OpenMesh's readers are shared).
 triangle_mesh read_mesh(const std::filesystem::path& file, mesh_load_report* report = nullptr);
 
 } // namespace ecove::geometry

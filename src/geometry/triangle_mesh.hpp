@@ -11,7 +11,8 @@
 namespace ecove::geometry {
 
 /// Indexed triangles. Invariants after read_mesh: every index < vertices.size(), every
-/// vertex is referenced by at least one face, every coordinate is finite.
+/// vertex is referenced by at least one face, every coordinate is finite. Coordinates are held
+/// in double; read from files they are float-exact (OpenMesh's readers parse into float).
 struct triangle_mesh {
   std::vector<glm::dvec3> vertices;
   std::vector<std::array<std::uint32_t, 3>> faces;

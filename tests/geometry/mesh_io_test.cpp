@@ -10,10 +10,12 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <iterator>
 #include <limits>
 #include <random>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <sys/stat.h>
@@ -54,6 +56,11 @@ public:
 private:
   fs::path path_;
 };
+
+std::string read_file_text(const fs::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
 
 /// what() of the mesh_error that reading `file` throws, or a note saying why there is none.
 std::string error_of(const fs::path& file) {
@@ -246,6 +253,18 @@ TEST_CASE("read_mesh: OBJ quad and pentagon are fan-triangulated in file order",
   CHECK(r.non_manifold_edges == 0);
 }
 
+TEST_CASE("read_mesh: OBJ polygons OpenMesh skips count as dropped", "[geometry]") {
+  // OpenMesh removes every repeated corner itself and skips what has fewer than 3 left.
+  const scratch_dir dir;
+  mesh_load_report r;
+  const triangle_mesh m = read_mesh(
+      dir.write("skips.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\nf 1 1 2\nf 1 2\nf\nf 3/1/1 1//1 2/1\n"), &r);
+  const std::vector<std::array<std::uint32_t, 3>> want = {{0, 1, 2}, {2, 0, 1}};
+  CHECK(m.faces == want);
+  CHECK(r.file_polygons == 5);
+  CHECK(r.dropped_polygons == 3);
+}
+
 TEST_CASE("read_mesh: drops unreferenced vertices and renumbers, keeping order", "[geometry]") {
   mesh_load_report r;
   const triangle_mesh m = read_mesh(fixture("unreferenced_vertex.off"), &r);
@@ -288,6 +307,23 @@ TEST_CASE("read_mesh: OFF with comments, counts on the keyword line and face col
   CHECK(m.faces == faces);
 }
 
+TEST_CASE("read_mesh: COFF, NOFF and STOFF give their positions", "[geometry]") {
+  // Read through a plain-OFF copy: OpenMesh misreads NOFF lines without normals and
+  // complains on std::cerr about COFF lines with too many values.
+  const scratch_dir dir;
+  const std::vector<glm::dvec3> verts = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
+  const std::vector<std::array<std::uint32_t, 3>> faces = {{0, 1, 2}};
+  for (const std::string& text :
+       {std::string("COFF\n3 1 0\n0 0 0 255 0 0\n1 0 0 0 255 0 255\n0 1 0 1 2 3 4 5 6 7 8\n3 0 1 2 9 9 9 9 9 9 9\n"),
+        std::string("NOFF\n3 1 0\n0 0 0 0 0 1\n1 0 0\n0 1 0 0 0 1\n3 0 1 2\n"),
+        std::string("STOFF\n3 1 0\n0 0 0 0.5 0.5\n1 0 0 1 0\n0 1 0 0 1\n3 0 1 2\n")}) {
+    INFO(text);
+    const triangle_mesh m = read_mesh(dir.write("variant.off", text));
+    CHECK(m.vertices == verts);
+    CHECK(m.faces == faces);
+  }
+}
+
 TEST_CASE("read_mesh: extension is case-insensitive", "[geometry]") {
   const scratch_dir dir;
   const triangle_mesh m = read_mesh(dir.write("SQUARE.PLY", binary_ply(square)));
@@ -312,6 +348,35 @@ TEST_CASE("read_mesh: welds generated binary and ascii STL exactly", "[geometry]
     CHECK(r.file_polygons == 3);
     CHECK(r.dropped_polygons == 1);
   }
+}
+
+TEST_CASE("read_mesh: concurrent reads give the same meshes", "[geometry]") {
+  // OpenMesh's readers are singletons with state; read_mesh serialises them.
+  const std::vector<fs::path> files = {fixture("square_and_triangle.ply"), fixture("quad_and_pentagon.obj"),
+                                       fixture("comments_and_colors.off"), fixture("out_of_range_index.off")};
+  std::vector<std::string> expected;
+  for (const auto& f : files) {
+    try {
+      expected.push_back(std::to_string(read_mesh(f).faces.size()));
+    } catch (const mesh_error& e) {
+      expected.push_back(e.what());
+    }
+  }
+  std::vector<std::vector<std::string>> got(files.size());
+  std::vector<std::thread> threads;
+  for (std::size_t t = 0; t < files.size(); ++t)
+    threads.emplace_back([&, t] {
+      for (int i = 0; i < 25; ++i) {
+        try {
+          got[t].push_back(std::to_string(read_mesh(files[t]).faces.size()));
+        } catch (const mesh_error& e) {
+          got[t].push_back(e.what());
+        }
+      }
+    });
+  for (auto& th : threads) th.join();
+  for (std::size_t t = 0; t < files.size(); ++t)
+    CHECK(got[t] == std::vector<std::string>(25, expected[t]));
 }
 
 // ---- bad input ---------------------------------------------------------------------------------
@@ -453,10 +518,78 @@ TEST_CASE("read_mesh: layouts OpenMesh would misread are refused", "[geometry]")
   check_error(dir.write("flags_first.ply", head + "property uchar flags\nproperty list uchar int vertex_indices\n" +
                                                body + "7 3 0 1 2\n"),
               "not supported");
+  check_error(dir.write("face_first.ply", "ply\nformat ascii 1.0\nelement face 1\nproperty list uchar int vertex_indices\n"
+                                          "element vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                                          "end_header\n3 0 1 2\n0 0 0\n1 0 0\n0 1 0\n"),
+              "'face' element before 'vertex' is not supported");
   check_error(dir.write("extra_value.ply", head + "property list uchar int vertex_indices\n" + body + "3 0 1 2 5\n"),
               "face 0 has more values than the header declares");
   check_error(dir.write("binary.off", std::string("OFF BINARY\n") + std::string(12, '\0')), "binary OFF is not supported");
+  check_error(dir.write("double_red.ply", head + "property list uchar int vertex_indices\nproperty double red\n" +
+                                              body + "3 0 1 2 0.5\n"),
+              "PLY property 'red' of type double is not supported");
+  std::string int_x = binary_ply(square);
+  int_x.replace(int_x.find("float x"), 7, "int x  "); // same size, integer type
+  check_error(dir.write("int_x.ply", int_x), "PLY property 'x' of type int is not supported");
+  // OBJ corners without a vertex number make OpenMesh's reader assert (abort the process).
+  check_error(dir.write("no_position.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nvt 0 0\nf /1 2/1 3/1\n"),
+              "face 1: bad corner '/1'");
+  check_error(dir.write("word.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3 # 2\n"), "face 1: bad corner '#'");
+  check_error(dir.write("overflow.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 99999999999\n"), "bad corner");
   check_error(dir.write("four_d.off", "4OFF\n1 0 0\n0 0 0 1\n"), "unsupported OFF variant");
+}
+
+TEST_CASE("read_mesh: PLY headers that make OpenMesh's reader loop for ever", "[geometry]") {
+  // Its header loop reads words with >> and never checks failbit.
+  const scratch_dir dir;
+  std::string bad_version = binary_ply(square);
+  const std::size_t at = bad_version.find("1.0");
+  REQUIRE(at != std::string::npos);
+  bad_version[at] = 'x'; // version "1.0" becomes "x.0"
+  check_error(dir.write("version.ply", bad_version), "bad PLY format version 'x.0'");
+  std::string huge_count = binary_ply(square);
+  huge_count.replace(huge_count.find("vertex 4"), 8, "vertex 99999999999");
+  check_error(dir.write("count.ply", huge_count), "bad PLY element count '99999999999'");
+  // Ascii: "200-1" leaves "-1" for OpenMesh to read as the next face's corner count, 2^32 - 1.
+  const std::string colored = read_file_text(fixture("square_and_triangle.ply"));
+  std::string glued = colored;
+  glued.replace(glued.find(" 200\n"), 5, " 200-1\n");
+  check_error(dir.write("glued.ply", glued), "face 0: 'red' value '200-1' is not an integer");
+  std::string no_end = binary_ply(square);
+  no_end.resize(no_end.find("end_header"));
+  check_error(dir.write("no_end.ply", no_end), "no end_header");
+}
+
+TEST_CASE("read_mesh: binary PLY headers whose data OpenMesh would look for in the wrong place", "[geometry]") {
+  // OpenMesh puts the data 12 bytes after the last word before end_header.
+  const scratch_dir dir;
+  const std::string plain = binary_ply(square);
+  for (const std::string& before_end : {std::string("\ncomment last words\n"), std::string("  \n"), std::string("\n\n")}) {
+    std::string s = plain;
+    const std::size_t at = s.find("vertex_indices") + 14;
+    s.replace(at, s.find("end_header") - at, before_end);
+    check_error(dir.write("layout.ply", s), "header layout that OpenMesh's reader misreads");
+  }
+  // CRLF throughout the header is fine.
+  const std::size_t header_end = plain.find("end_header") + 11;
+  std::string crlf;
+  for (std::size_t i = 0; i < plain.size(); ++i) {
+    if (plain[i] == '\n' && i < header_end) crlf += '\r';
+    crlf += plain[i];
+  }
+  CHECK(read_mesh(dir.write("crlf.ply", crlf)).faces.size() == 2);
+}
+
+TEST_CASE("read_mesh: ascii STL that OpenMesh would misread is refused", "[geometry]") {
+  // OpenMesh takes the three lines after any line containing "outer" as corners.
+  const scratch_dir dir;
+  const std::vector<stl_triangle> one = {{{{0, 0, 0}, {1, 0, 0}, {1, 1, 0}}}};
+  std::string named = ascii_stl(one);
+  named.replace(0, 10, "solid outer_shell");
+  check_error(dir.write("named.stl", named), "should be corner 0 of triangle 0");
+  std::string gap = ascii_stl(one);
+  gap.insert(gap.find("outer loop\n") + 11, "\n");
+  check_error(dir.write("gap.stl", gap), "should be corner 0 of triangle 0");
 }
 
 TEST_CASE("read_mesh: OpenMesh's complaints go into the error, never to std::cerr", "[geometry]") {
@@ -483,6 +616,8 @@ TEST_CASE("read_mesh: OpenMesh's complaints go into the error, never to std::cer
   }
   error_of(fixture("truncated_ascii.ply"));
   error_of(fixture("header_only.off"));
+  read_mesh(dir.write("colors.off", "COFF\n3 1 0\n0 0 0 1 2 3 4 5 6 7\n1 0 0\n0 1 0\n3 0 1 2 1 2 3 4 5 6 7\n"));
+  read_mesh(dir.write("mtl.obj", "mtllib missing.mtl\nusemtl none\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"));
   std::cerr.rdbuf(old);
   CHECK(edges_error.empty());
   CHECK_THAT(message, Contains("uint_list.ply: OpenMesh's PLY reader failed") && Contains("uint"));
