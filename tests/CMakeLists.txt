@@ -8,6 +8,7 @@ add_executable(ecove_tests
   geometry/partition_stats_test.cpp
   geometry/refine_schema_test.cpp
   geometry/weed_orphans_test.cpp
+  geometry/flatten_fragment_test.cpp
   geometry/numerical_extremes_test.cpp
   app/partition_command_test.cpp
 )

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <unistd.h>
 
+#include "geometry/flatten_fragment.hpp"
 #include "geometry/mesh_source.hpp"
 #include "geometry/partition_mesh.hpp"
 #include "geometry/refine_schema.hpp"
@@ -86,6 +87,13 @@ partition_command::partition_command(CLI::App& parent) {
       ->capture_default_str();
   cmd_->add_flag("--distortion", distortion_,
                  "Measure the L2,1 distortion per unit area of the fragments (as CGAL's VSA reports it)");
+  cmd_->add_flag("--masks", masks_, "Flatten every fragment into its mask (thesis 2.2.1.3) and measure them");
+  cmd_->add_option("--mask-tolerance", mask_tolerance_,
+                   "Flatten a fragment only if no vertex is farther than this from its plane, as a fraction of the "
+                   "mesh's bounding-box diagonal (0: exact masks; larger: fewer triangles, more error)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  cmd_->add_option("--mask-mesh", mask_mesh_, "Write the masks (of the first --schema) as a colored PLY to FILE");
   cmd_->add_flag("--progress", progress_, "Show progress even for small meshes or when stderr is not a terminal");
 }
 
@@ -139,6 +147,12 @@ int partition_command::run() const {
     }
 
     std::vector<mesh_partition> runs;
+    struct mask_report {
+      mask_set masks;
+      mask_error error;
+      double ms;
+    };
+    std::vector<mask_report> mask_reports;
     for (const auto& schema : schemas) {
       partition_options options;
       options.schema = schema;
@@ -160,6 +174,15 @@ int partition_command::run() const {
                     << (tty ? "\033[K" : "") << std::flush;
         };
       runs.push_back(partition_mesh(mesh, options));
+      if (masks_ || !mask_mesh_.empty()) {
+        mask_options mo;
+        mo.tolerance = mask_tolerance_;
+        const auto m0 = clock::now();
+        mask_set masks = flatten_fragments(mesh, runs.back().fragments, mo);
+        const double mask_ms = std::chrono::duration<double, std::milli>(clock::now() - m0).count();
+        const mask_error err = measure_mask_error(mesh, runs.back().fragments, masks);
+        mask_reports.push_back({std::move(masks), err, mask_ms});
+      }
       if (show_progress) std::cerr << (tty ? "\r\033[K" : "\n") << std::flush;
     }
 
@@ -199,6 +222,25 @@ int partition_command::run() const {
     row("orphans", [](const mesh_partition& r) { return grouped(r.summary.orphans); });
     row("degenerate faces", [](const mesh_partition& r) { return grouped(r.codes.degenerate); });
     if (distortion_) row("L2,1 distortion / area", [](const mesh_partition& r) { return fixed(r.l21_distortion, 4); });
+    if (!mask_reports.empty()) {
+      std::size_t i = 0;
+      const auto mask_row = [&](const std::string& label, auto cell) {
+        i = 0;
+        row(label, [&](const mesh_partition&) { return cell(mask_reports[i++]); });
+      };
+      out << "\n";
+      mask_row("masks flattened", [](const mask_report& m) { return grouped(m.masks.reasons[0]); });
+      mask_row("  exact: too curved", [](const mask_report& m) { return grouped(m.masks.reasons[1]); });
+      mask_row("  exact: not a disk", [](const mask_report& m) { return grouped(m.masks.reasons[2]); });
+      mask_row("  exact: folded", [](const mask_report& m) { return grouped(m.masks.reasons[3]); });
+      mask_row("mask triangles", [](const mask_report& m) { return grouped(m.masks.mask_triangles); });
+      mask_row("reduction (%)", [](const mask_report& m) {
+        return fixed(100.0 * (1.0 - static_cast<double>(m.masks.mask_triangles) / m.masks.fragment_triangles), 1);
+      });
+      mask_row("mask error max (%)", [](const mask_report& m) { return fixed(100.0 * m.error.max, 3); });
+      mask_row("mask error mean (%)", [](const mask_report& m) { return fixed(100.0 * m.error.mean, 4); });
+      mask_row("masks (ms)", [](const mask_report& m) { return fixed(m.ms, 1); });
+    }
     out << "\n";
     row("load (ms)", [&](const mesh_partition&) { return fixed(load_ms, 1); });
     row("code-book (ms)", [](const mesh_partition& r) { return fixed(r.timings_ms.code_book, 1); });
@@ -242,10 +284,36 @@ int partition_command::run() const {
                             {"weed", r.timings_ms.weed}}},
         });
       }
+      for (std::size_t i = 0; i < mask_reports.size(); ++i) {
+        const auto& m = mask_reports[i];
+        all[i]["masks"] = {{"tolerance", mask_tolerance_},
+                           {"flattened", m.masks.reasons[0]},
+                           {"exact_too_curved", m.masks.reasons[1]},
+                           {"exact_not_a_disk", m.masks.reasons[2]},
+                           {"exact_folded", m.masks.reasons[3]},
+                           {"fragment_triangles", m.masks.fragment_triangles},
+                           {"mask_triangles", m.masks.mask_triangles},
+                           {"error_max_of_diagonal", m.error.max},
+                           {"error_mean_of_diagonal", m.error.mean},
+                           {"ms", m.ms}};
+      }
       // The first schema's figures at top level (the documented keys); every schema in "runs".
       nlohmann::json doc = all.front();
       doc["runs"] = all;
       write_file_atomically(json_, doc.dump(2) + "\n");
+    }
+    if (!mask_mesh_.empty()) {
+      triangle_mesh masks_mesh;
+      masks_mesh.vertices = mesh.vertices;
+      std::vector<std::uint32_t> labels;
+      const auto& ms = mask_reports.front().masks.masks;
+      for (std::uint32_t k = 0; k < ms.size(); ++k)
+        for (const auto& t : ms[k].triangles) {
+          masks_mesh.faces.push_back(t);
+          labels.push_back(k);
+        }
+      write_colored_ply(mask_mesh_, masks_mesh, labels);
+      std::cerr << "wrote " << mask_mesh_ << " (" << grouped(masks_mesh.faces.size()) << " mask triangles)\n";
     }
     if (!colored_mesh_.empty()) {
       const auto& r = runs.front();

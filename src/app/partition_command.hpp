@@ -30,6 +30,9 @@ private:
   double weed_below_ = 0.0;
   std::vector<double> weights_{0.5, 0.5};
   bool distortion_ = false;
+  bool masks_ = false;
+  double mask_tolerance_ = 0.002;
+  std::string mask_mesh_;
 };
 
 } // namespace ecove::app

@@ -11,6 +11,7 @@ add_library(ecove_geometry STATIC
   mesh_source.cpp
   refine_schema.cpp
   weed_orphans.cpp
+  flatten_fragment.cpp
   gaea_sphere_mesh.cpp
   write_colored_ply.cpp
   write_file_atomically.cpp
