@@ -9,11 +9,12 @@ add_executable(ecove_tests
   geometry/refine_schema_test.cpp
   geometry/weed_orphans_test.cpp
   geometry/flatten_fragment_test.cpp
+  geometry/partition_file_test.cpp
   geometry/numerical_extremes_test.cpp
   app/partition_command_test.cpp
 )
 target_include_directories(ecove_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(ecove_tests PRIVATE ecove_geometry Catch2::Catch2 nlohmann_json::nlohmann_json)
+target_link_libraries(ecove_tests PRIVATE ecove_geometry PkgConfig::sodium Catch2::Catch2 nlohmann_json::nlohmann_json)
 target_compile_definitions(ecove_tests PRIVATE
   ECOVE_DEFAULT_MESH_DIR="${PROJECT_SOURCE_DIR}/../shared/meshes"
   ECOVE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

@@ -11,6 +11,7 @@
 
 #include "geometry/flatten_fragment.hpp"
 #include "geometry/mesh_source.hpp"
+#include "geometry/partition_file.hpp"
 #include "geometry/partition_mesh.hpp"
 #include "geometry/refine_schema.hpp"
 #include "geometry/write_colored_ply.hpp"
@@ -93,6 +94,9 @@ partition_command::partition_command(CLI::App& parent) {
                    "mesh's bounding-box diagonal (0: exact masks; larger: fewer triangles, more error)")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
+  cmd_->add_option("--out", out_,
+                   "Write the partition file (fragments, masks, schema, source checksum; of the first --schema) to "
+                   "FILE, for the renderer and the data server");
   cmd_->add_option("--mask-mesh", mask_mesh_, "Write the masks (of the first --schema) as a colored PLY to FILE");
   cmd_->add_flag("--progress", progress_, "Show progress even for small meshes or when stderr is not a terminal");
 }
@@ -174,7 +178,7 @@ int partition_command::run() const {
                     << (tty ? "\033[K" : "") << std::flush;
         };
       runs.push_back(partition_mesh(mesh, options));
-      if (masks_ || !mask_mesh_.empty()) {
+      if (masks_ || !mask_mesh_.empty() || (!out_.empty() && runs.size() == 1)) {
         mask_options mo;
         mo.tolerance = mask_tolerance_;
         const auto m0 = clock::now();
@@ -301,6 +305,14 @@ int partition_command::run() const {
       nlohmann::json doc = all.front();
       doc["runs"] = all;
       write_file_atomically(json_, doc.dump(2) + "\n");
+    }
+    if (!out_.empty()) {
+      const auto& r = runs.front();
+      const partition_data data = make_partition_data(mesh, r.schema, rule, connectivity, r.fragments, r.codes.codes,
+                                                      mask_reports.front().masks);
+      write_partition_file(out_, data);
+      std::cerr << "wrote " << out_ << " (" << r.schema.name() << ", " << grouped(data.fragments.size())
+                << " fragments with masks)\n";
     }
     if (!mask_mesh_.empty()) {
       triangle_mesh masks_mesh;

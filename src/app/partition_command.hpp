@@ -33,6 +33,7 @@ private:
   bool masks_ = false;
   double mask_tolerance_ = 0.002;
   std::string mask_mesh_;
+  std::string out_;
 };
 
 } // namespace ecove::app

@@ -12,9 +12,10 @@ add_library(ecove_geometry STATIC
   refine_schema.cpp
   weed_orphans.cpp
   flatten_fragment.cpp
+  partition_file.cpp
   gaea_sphere_mesh.cpp
   write_colored_ply.cpp
   write_file_atomically.cpp
 )
 target_include_directories(ecove_geometry PUBLIC ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(ecove_geometry PUBLIC glm::glm PRIVATE OpenMeshCore)
+target_link_libraries(ecove_geometry PUBLIC glm::glm PRIVATE OpenMeshCore PkgConfig::sodium)
