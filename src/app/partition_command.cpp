@@ -233,10 +233,10 @@ int partition_command::run() const {
         row(label, [&](const mesh_partition&) { return cell(mask_reports[i++]); });
       };
       out << "\n";
-      mask_row("masks flattened", [](const mask_report& m) { return grouped(m.masks.reasons[0]); });
-      mask_row("  exact: too curved", [](const mask_report& m) { return grouped(m.masks.reasons[1]); });
-      mask_row("  exact: not a disk", [](const mask_report& m) { return grouped(m.masks.reasons[2]); });
-      mask_row("  exact: folded", [](const mask_report& m) { return grouped(m.masks.reasons[3]); });
+      mask_row("masks flattened", [](const mask_report& m) { return grouped(m.masks.kinds[0]); });
+      mask_row("masks simplified", [](const mask_report& m) { return grouped(m.masks.kinds[1]); });
+      mask_row("exact: too curved", [](const mask_report& m) { return grouped(m.masks.kinds[2]); });
+      mask_row("exact: irreducible", [](const mask_report& m) { return grouped(m.masks.kinds[3]); });
       mask_row("mask triangles", [](const mask_report& m) { return grouped(m.masks.mask_triangles); });
       mask_row("reduction (%)", [](const mask_report& m) {
         return fixed(100.0 * (1.0 - static_cast<double>(m.masks.mask_triangles) / m.masks.fragment_triangles), 1);
@@ -291,10 +291,10 @@ int partition_command::run() const {
       for (std::size_t i = 0; i < mask_reports.size(); ++i) {
         const auto& m = mask_reports[i];
         all[i]["masks"] = {{"tolerance", mask_tolerance_},
-                           {"flattened", m.masks.reasons[0]},
-                           {"exact_too_curved", m.masks.reasons[1]},
-                           {"exact_not_a_disk", m.masks.reasons[2]},
-                           {"exact_folded", m.masks.reasons[3]},
+                           {"flattened", m.masks.kinds[0]},
+                           {"simplified", m.masks.kinds[1]},
+                           {"exact_too_curved", m.masks.kinds[2]},
+                           {"exact_irreducible", m.masks.kinds[3]},
                            {"fragment_triangles", m.masks.fragment_triangles},
                            {"mask_triangles", m.masks.mask_triangles},
                            {"error_max_of_diagonal", m.error.max},

@@ -12,18 +12,22 @@
 
 namespace ecove::geometry {
 
-/// Triangles over the mesh's own vertex indices. A flattened mask uses only the fragment's
-/// boundary vertices; an exact one is the fragment's faces themselves.
+/// How a mask was made, best first.
+enum class mask_kind : std::uint8_t {
+  flattened,    ///< a disk: its boundary loop re-triangulated in the fragment's plane (no interior vertex)
+  simplified,   ///< holes, a pinched boundary or a folded projection: interior vertices collapsed
+                ///< onto neighbours while no triangle flips, the boundary kept exactly
+  exact_curved, ///< farther from its plane than the tolerance: the fragment itself
+  exact,        ///< nothing could be removed: the fragment itself
+};
+inline constexpr std::size_t mask_kind_count = 4;
+
+/// Triangles over the mesh's own vertex indices: a subset of the fragment's vertices, always
+/// including every boundary vertex, with the fragment's boundary edges as the mask's boundary.
 struct fragment_mask {
   std::vector<std::array<std::uint32_t, 3>> triangles;
-  bool flattened = false;
-};
-
-enum class mask_fallback_reason : std::uint8_t {
-  none,           ///< flattened
-  too_curved,     ///< deviates from its plane by more than the tolerance
-  not_a_disk,     ///< no boundary, several boundary loops (holes), or a pinched boundary
-  folded,         ///< the boundary, projected onto the fragment's plane, crosses itself or turns backwards
+  mask_kind kind = mask_kind::exact;
+  bool is_exact() const { return kind == mask_kind::exact_curved || kind == mask_kind::exact; }
 };
 
 struct mask_options {
@@ -34,15 +38,15 @@ struct mask_options {
   double tolerance = 0.002;
 };
 
-/// The mask of one fragment (its faces, ascending or not). Never fails: a fragment that
-/// cannot be flattened validly gets an exact mask (its own faces), with the reason.
+/// The mask of one fragment (its faces, ascending or not). Never fails and never returns a
+/// broken mask: a fragment that cannot be flattened is simplified with its boundary locked,
+/// and one that cannot be simplified either keeps its own faces.
 fragment_mask flatten_fragment(const triangle_mesh& mesh, std::span<const std::uint32_t> faces,
-                               const mask_options& options, double mesh_diagonal,
-                               mask_fallback_reason* why = nullptr);
+                               const mask_options& options, double mesh_diagonal);
 
 struct mask_set {
   std::vector<fragment_mask> masks;          ///< one per fragment
-  std::array<std::size_t, 4> reasons{};      ///< count per mask_fallback_reason
+  std::array<std::size_t, mask_kind_count> kinds{}; ///< masks of each mask_kind
   std::size_t fragment_triangles = 0, mask_triangles = 0;
 };
 

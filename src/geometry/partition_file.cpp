@@ -22,7 +22,7 @@ static_assert(std::endian::native == std::endian::little, "the partition file is
 
 constexpr char magic[8] = {'E', 'C', 'O', 'V', 'E', 'P', 'F', '\0'};
 constexpr std::size_t header_bytes = 8 + 4 + 4 + 8, trailer_bytes = 32;
-constexpr std::size_t fragment_record_bytes = 4 * 4 + 10 * 8;
+constexpr std::size_t fragment_record_bytes = 4 * 4 + 10 * 8; // as serialize_partition writes it
 
 void init_sodium() {
   if (sodium_init() < 0) throw std::runtime_error("libsodium failed to initialise");
@@ -143,7 +143,7 @@ partition_data make_partition_data(const triangle_mesh& mesh, const gaea_schema&
     fragment_record& f = d.fragments[k];
     if (f.area > 0.0) f.centroid /= f.area;
     else f.centroid = 0.5 * (f.bbox_min + f.bbox_max); // all faces degenerate
-    f.mask_flattened = masks.masks[k].flattened;
+    f.mask_type = masks.masks[k].kind;
     for (const auto& t : masks.masks[k].triangles) {
       std::array<std::uint32_t, 3> local{};
       for (int i = 0; i < 3; ++i) {
@@ -170,7 +170,7 @@ std::string serialize_partition(const partition_data& d) {
     w.put(f.code);
     w.put(static_cast<std::uint32_t>(f.faces.size()));
     w.put(static_cast<std::uint32_t>(f.mask.size()));
-    w.put(static_cast<std::uint32_t>(f.mask_flattened ? 1 : 0));
+    w.put(static_cast<std::uint32_t>(f.mask_type));
     w.put_vec(f.centroid);
     w.put_vec(f.bbox_min);
     w.put_vec(f.bbox_max);
@@ -245,10 +245,10 @@ partition_data parse_partition(std::string_view bytes, const std::string& name) 
     if (f.code >= code_book_size) r.fail("fragment code " + std::to_string(f.code) + " beyond the code-book");
     const auto faces = r.get<std::uint32_t>("fragment face count");
     const auto mask = r.get<std::uint32_t>("fragment mask count");
-    const auto flags = r.get<std::uint32_t>("fragment flags");
+    const auto kind = r.get<std::uint32_t>("fragment mask kind");
     if (faces == 0 || mask == 0) r.fail("a fragment without faces or mask");
-    if (flags > 1) r.fail("unknown fragment flags");
-    f.mask_flattened = flags & 1;
+    if (kind >= mask_kind_count) r.fail("unknown mask kind " + std::to_string(kind));
+    f.mask_type = static_cast<mask_kind>(kind);
     total_faces += faces;
     total_mask += mask;
     f.centroid = r.get_vec("centroid");

@@ -6,7 +6,7 @@
 ///   "ECOVEPF\0", u32 version, u32 0, u64 payload bytes, payload, BLAKE2b-256 of all before it.
 ///   payload: i32 nx ny nz, u32 code-vector rule, u32 adjacency; u64 source vertices, u64 source
 ///   faces, 32-byte BLAKE2b-256 of the source mesh (mesh_checksum); u64 fragments; per fragment
-///   u32 code, u32 faces, u32 mask triangles, u32 flags (bit 0: flattened), f64 centroid[3],
+///   u32 code, u32 faces, u32 mask triangles, u32 mask_kind, f64 centroid[3],
 ///   bbox min[3], bbox max[3], area; then every fragment's face indices (u32, fragment order);
 ///   u64 mask vertices, f64[3] each; every fragment's mask triangles (u32[3] into the mask
 ///   vertices, fragment order).
@@ -49,7 +49,7 @@ struct fragment_record {
   glm::dvec3 bbox_min{0.0}, bbox_max{0.0};
   double area = 0.0;                      ///< squared mesh units
   std::vector<std::array<std::uint32_t, 3>> mask; ///< into partition_data::mask_vertices
-  bool mask_flattened = false;
+  mask_kind mask_type = mask_kind::exact;
 };
 
 struct partition_data {

@@ -4,6 +4,8 @@
 #include <map>
 #include <set>
 
+#include <glm/geometric.hpp>
+
 #include "geometry/flatten_fragment.hpp"
 #include "geometry/partition_mesh.hpp"
 #include "test_meshes.hpp"
@@ -49,10 +51,8 @@ std::vector<std::uint32_t> all_faces(const triangle_mesh& m) {
 
 TEST_CASE("flatten_fragment: a flat disk keeps only its boundary", "[geometry]") {
   const triangle_mesh m = grid(10);
-  mask_fallback_reason why{};
-  const auto mask = flatten_fragment(m, all_faces(m), {}, bounding_diagonal(m), &why);
-  CHECK(why == mask_fallback_reason::none);
-  REQUIRE(mask.flattened);
+  const auto mask = flatten_fragment(m, all_faces(m), {}, bounding_diagonal(m));
+  REQUIRE(mask.kind == mask_kind::flattened);
   CHECK(mask.triangles.size() == 40 - 2); // 40 boundary corners
   CHECK(boundary_of(mask.triangles) == boundary_of(m.faces));
   fragmentation one;
@@ -67,30 +67,44 @@ TEST_CASE("flatten_fragment: curved beyond the tolerance stays exact", "[geometr
   const triangle_mesh m = grid(10, 0.01); // sags by 0.25 over a 14-unit diagonal
   mask_options strict;
   strict.tolerance = 0.001;
-  mask_fallback_reason why{};
-  const auto exact = flatten_fragment(m, all_faces(m), strict, bounding_diagonal(m), &why);
-  CHECK(why == mask_fallback_reason::too_curved);
-  CHECK_FALSE(exact.flattened);
+  const auto exact = flatten_fragment(m, all_faces(m), strict, bounding_diagonal(m));
+  CHECK(exact.kind == mask_kind::exact_curved);
   CHECK(exact.triangles == m.faces);
   mask_options loose;
   loose.tolerance = 0.1;
-  CHECK(flatten_fragment(m, all_faces(m), loose, bounding_diagonal(m), &why).flattened);
+  CHECK(flatten_fragment(m, all_faces(m), loose, bounding_diagonal(m)).kind == mask_kind::flattened);
 }
 
-TEST_CASE("flatten_fragment: a hole or a fold gives an exact mask", "[geometry]") {
-  triangle_mesh ring = grid(6);
+TEST_CASE("flatten_fragment: a holed fragment is simplified with its boundary kept", "[geometry]") {
+  triangle_mesh ring = grid(8);
   std::vector<std::uint32_t> faces;
+  std::vector<tri> kept;
   for (std::uint32_t f = 0; f < ring.faces.size(); ++f) {
-    const int square = static_cast<int>(f / 2), i = square / 6, j = square % 6;
-    if (!(i >= 2 && i <= 3 && j >= 2 && j <= 3)) faces.push_back(f); // a 2x2 hole in the middle
+    const int square = static_cast<int>(f / 2), i = square / 8, j = square % 8;
+    if (!(i >= 3 && i <= 4 && j >= 3 && j <= 4)) { // a 2x2 hole in the middle
+      faces.push_back(f);
+      kept.push_back(ring.faces[f]);
+    }
   }
   mask_options any;
   any.tolerance = INFINITY;
-  mask_fallback_reason why{};
-  CHECK_FALSE(flatten_fragment(ring, faces, any, bounding_diagonal(ring), &why).flattened);
-  CHECK(why == mask_fallback_reason::not_a_disk);
+  const auto mask = flatten_fragment(ring, faces, any, bounding_diagonal(ring));
+  REQUIRE(mask.kind == mask_kind::simplified);
+  CHECK(boundary_of(mask.triangles) == boundary_of(kept));
+  CHECK(mask.triangles.size() < kept.size());
+  // Flat: the mask covers the same area, once (every triangle faces +Z).
+  double area = 0.0;
+  for (const auto& t : mask.triangles) {
+    const glm::dvec3 c = glm::cross(ring.vertices[t[1]] - ring.vertices[t[0]], ring.vertices[t[2]] - ring.vertices[t[0]]);
+    REQUIRE(c.z > 0.0);
+    area += 0.5 * c.z;
+  }
+  CHECK(area == Approx(64.0 - 4.0));
+}
 
-  // A strip wrapped 300 degrees around the Z axis: projected onto its mean plane it folds.
+TEST_CASE("flatten_fragment: a folded strip with no interior vertex stays exact", "[geometry]") {
+  // A strip wrapped 300 degrees around the Z axis: projected onto its mean plane it folds, and
+  // every vertex is on its boundary, so nothing can be removed.
   triangle_mesh strip;
   const int steps = 30;
   for (int s = 0; s <= steps; ++s) {
@@ -103,9 +117,10 @@ TEST_CASE("flatten_fragment: a hole or a fold gives an exact mask", "[geometry]"
     strip.faces.push_back({a, a + 2, a + 3});
     strip.faces.push_back({a, a + 3, a + 1});
   }
-  const auto folded = flatten_fragment(strip, all_faces(strip), any, bounding_diagonal(strip), &why);
-  CHECK_FALSE(folded.flattened);
-  CHECK(why == mask_fallback_reason::folded);
+  mask_options any;
+  any.tolerance = INFINITY;
+  const auto folded = flatten_fragment(strip, all_faces(strip), any, bounding_diagonal(strip));
+  CHECK(folded.kind == mask_kind::exact);
   CHECK(folded.triangles == strip.faces);
 }
 
@@ -131,8 +146,8 @@ TEST_CASE("flatten_fragments: every mask covers its fragment's boundary on real 
         REQUIRE(!mask.triangles.empty());
         REQUIRE(mask.triangles.size() <= faces_of[k].size());
         REQUIRE(boundary_of(mask.triangles) == boundary_of(faces_of[k]));
-        if (!mask.flattened) REQUIRE(mask.triangles == faces_of[k]);
-        flattened += mask.flattened;
+        if (mask.is_exact()) REQUIRE(mask.triangles == faces_of[k]);
+        flattened += !mask.is_exact();
       }
       if (tolerance == 0.0) CHECK(flattened == 0);
       const auto err = measure_mask_error(*m, p.fragments, set);

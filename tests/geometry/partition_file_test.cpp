@@ -34,7 +34,7 @@ bool same(const partition_data& a, const partition_data& b) {
   for (std::size_t k = 0; k < a.fragments.size(); ++k) {
     const auto &x = a.fragments[k], &y = b.fragments[k];
     if (x.code != y.code || x.faces != y.faces || x.centroid != y.centroid || x.bbox_min != y.bbox_min ||
-        x.bbox_max != y.bbox_max || x.area != y.area || x.mask != y.mask || x.mask_flattened != y.mask_flattened)
+        x.bbox_max != y.bbox_max || x.area != y.area || x.mask != y.mask || x.mask_type != y.mask_type)
       return false;
   }
   return true;
