@@ -78,6 +78,9 @@ partition_command::partition_command(CLI::App& parent) {
       ->capture_default_str();
   cmd_->add_flag("--weed", weed_, "Weed orphans (thesis 2.2.3): single-face fragments join a neighbour");
   cmd_->add_option("--weed-to", weed_to_, "Weed the least popular fragments until K are left")->check(CLI::PositiveNumber);
+  cmd_->add_option("--merge-to", merge_to_,
+                   "After weeding, merge neighbouring fragments by least L2,1 distortion until K are left")
+      ->check(CLI::PositiveNumber);
   cmd_->add_option("--weed-below", weed_below_,
                    "Weed every fragment whose popularity (a share, 0 to 1) is below this")
       ->check(CLI::Range(0.0, 1.0));
@@ -163,6 +166,7 @@ int partition_command::run() const {
       options.rule = rule;
       options.connectivity = connectivity;
       options.distortion = distortion_;
+      options.merge_to = merge_to_;
       if (weed_ || weed_to_ > 0 || weed_below_ > 0.0) {
         weeding_options w;
         w.strength_weight = weights_[0];
@@ -251,6 +255,7 @@ int partition_command::run() const {
     row("classify (ms)", [](const mesh_partition& r) { return fixed(r.timings_ms.classify, 1); });
     row("group (ms)", [](const mesh_partition& r) { return fixed(r.timings_ms.group, 1); });
     if (weeded) row("weed (ms)", [](const mesh_partition& r) { return fixed(r.timings_ms.weed, 1); });
+    if (merge_to_ > 0) row("merge (ms)", [](const mesh_partition& r) { return fixed(r.timings_ms.merge, 1); });
     out << "\ndegenerate faces (zero area) take the code of an edge-neighbour; orphans are single-face fragments\n";
     std::cout << search_log.str() << out.str() << std::flush;
 
@@ -285,7 +290,8 @@ int partition_command::run() const {
                             {"code_book", r.timings_ms.code_book},
                             {"classify", r.timings_ms.classify},
                             {"group", r.timings_ms.group},
-                            {"weed", r.timings_ms.weed}}},
+                            {"weed", r.timings_ms.weed},
+                            {"merge", r.timings_ms.merge}}},
         });
       }
       for (std::size_t i = 0; i < mask_reports.size(); ++i) {

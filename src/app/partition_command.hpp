@@ -27,6 +27,7 @@ private:
   bool progress_ = false;
   bool weed_ = false;
   std::size_t weed_to_ = 0;
+  std::size_t merge_to_ = 0;
   double weed_below_ = 0.0;
   std::vector<double> weights_{0.5, 0.5};
   bool distortion_ = false;

@@ -11,6 +11,7 @@ add_library(ecove_geometry STATIC
   mesh_source.cpp
   refine_schema.cpp
   weed_orphans.cpp
+  merge_fragments.cpp
   flatten_fragment.cpp
   partition_file.cpp
   gaea_sphere_mesh.cpp

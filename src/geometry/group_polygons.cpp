@@ -60,27 +60,9 @@ fragmentation group_polygons(const triangle_mesh& mesh, const vertex_faces& inci
           }
     }
   } else {
-    // Around each vertex a, list (b, face) for every edge (a, b) with b > a of every face at a;
-    // equal b means the faces share edge (a, b). Each edge is seen once, from its lower end.
-    std::vector<std::pair<std::uint32_t, std::uint32_t>> spokes;
-    for (std::uint32_t a = 0; a < incidence.vertex_count(); ++a) {
-      spokes.clear();
-      for (std::uint32_t g : incidence[a])
-        for (std::uint32_t b : mesh.faces[g])
-          if (b > a) spokes.emplace_back(b, g);
-      std::sort(spokes.begin(), spokes.end());
-      for (std::size_t i = 0; i < spokes.size();) {
-        std::size_t j = i + 1;
-        while (j < spokes.size() && spokes[j].first == spokes[i].first) ++j;
-        for (std::size_t k = i + 1; k < j; ++k) // a run of faces on one edge, usually two
-          for (std::size_t m = i; m < k; ++m)
-            if (codes[spokes[k].second] == codes[spokes[m].second]) {
-              sets.unite(spokes[k].second, spokes[m].second);
-              break;
-            }
-        i = j;
-      }
-    }
+    for_each_shared_edge(mesh, incidence, [&](std::uint32_t f, std::uint32_t g) {
+      if (codes[f] == codes[g]) sets.unite(f, g);
+    });
   }
   fragmentation out;
   out.fragment_of_face.resize(n);

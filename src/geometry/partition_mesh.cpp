@@ -3,6 +3,7 @@
 #include <chrono>
 
 #include "geometry/face_normals.hpp"
+#include "geometry/merge_fragments.hpp"
 
 
 namespace ecove::geometry {
@@ -47,7 +48,7 @@ mesh_partition partition_mesh(const triangle_mesh& mesh, const partition_options
   out.density = code_densities(out.codes.codes, book.size());
   out.summary = out.before_weeding = summarize_fragments(out.fragments);
 
-  if (options.weeding || options.distortion) {
+  if (options.weeding || options.distortion || options.merge_to > 0) {
     t0 = clock::now();
     std::vector<glm::dvec3> normals(mesh.faces.size());
     std::vector<double> areas(mesh.faces.size());
@@ -57,6 +58,7 @@ mesh_partition partition_mesh(const triangle_mesh& mesh, const partition_options
       normals[f] = triangle_normal(a, b, c);
       areas[f] = triangle_area(a, b, c);
     }
+    const double normals_ms = ms_since(t0); // charged to the first step that needs them
     if (options.weeding) {
       weeding_result w = weed_orphans(mesh, incidence, out.codes.codes, out.fragments, normals, areas, book.vectors(),
                                       *options.weeding);
@@ -66,6 +68,17 @@ mesh_partition partition_mesh(const triangle_mesh& mesh, const partition_options
       out.stranded = w.stranded;
       out.summary = summarize_fragments(out.fragments);
       out.timings_ms.weed = ms_since(t0);
+    }
+    if (options.merge_to > 0) {
+      t0 = clock::now();
+      out.fragments = merge_fragments(mesh, incidence, out.fragments, normals, areas, options.merge_to);
+      std::vector<glm::dvec3> mean(out.fragments.count(), glm::dvec3(0.0));
+      for (std::size_t f = 0; f < mesh.faces.size(); ++f) mean[out.fragments.fragment_of_face[f]] += areas[f] * normals[f];
+      std::vector<std::uint32_t> code(mean.size());
+      classifier.classify(mean, code); // scale does not matter; a zero sum gets code 0
+      for (std::size_t f = 0; f < mesh.faces.size(); ++f) out.codes.codes[f] = code[out.fragments.fragment_of_face[f]];
+      out.summary = summarize_fragments(out.fragments);
+      out.timings_ms.merge = ms_since(t0) + (options.weeding ? 0.0 : normals_ms);
     }
     if (options.distortion) out.l21_distortion = l21_distortion(out.fragments, normals, areas);
   }

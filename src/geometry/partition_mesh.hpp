@@ -21,6 +21,10 @@ struct partition_options {
   adjacency connectivity = adjacency::edge;
   /// Orphan weeding after grouping (thesis 2.2.3); none when empty.
   std::optional<weeding_options> weeding;
+  /// After weeding, merge neighbouring fragments by least L2,1 cost until this many remain
+  /// (merge_fragments); 0: no merging. A merged fragment's code is the code-vector nearest its
+  /// area-weighted mean normal.
+  std::size_t merge_to = 0;
   /// Also measure the L2,1 distortion of the final fragments.
   bool distortion = false;
   /// Called as (stage, fraction done) during the long steps; may be empty.
@@ -33,6 +37,7 @@ struct partition_timings {
   double classify = 0.0;  ///< face normals and their classification
   double group = 0.0;     ///< adjacency and fragments
   double weed = 0.0;      ///< face normals and areas, popularity, regrouping (0 without weeding)
+  double merge = 0.0;     ///< merging to options.merge_to (0 without)
 };
 
 struct mesh_partition {

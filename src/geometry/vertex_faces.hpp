@@ -1,6 +1,7 @@
 #pragma once
 /// Vertex-to-face incidence in compressed (CSR) form: the adjacency every grouping step walks.
 
+#include <algorithm>
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -23,6 +24,29 @@ private:
   std::vector<std::uint32_t> offsets_;
   std::vector<std::uint32_t> faces_;
 };
+
+/// Calls visit(f, g) once for every pair of distinct faces that share an edge (both ends), in
+/// a fixed order. Around each vertex a, the edges (a, b) with b > a of the faces at a are
+/// sorted by b; equal b means a shared edge, so each edge is seen once, from its lower end,
+/// and the faces' corners are read once per vertex (no per-edge search).
+template <class Visit>
+void for_each_shared_edge(const triangle_mesh& mesh, const vertex_faces& incidence, Visit&& visit) {
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> spokes; // (b, face)
+  for (std::uint32_t a = 0; a < incidence.vertex_count(); ++a) {
+    spokes.clear();
+    for (std::uint32_t g : incidence[a])
+      for (std::uint32_t b : mesh.faces[g])
+        if (b > a) spokes.emplace_back(b, g);
+    std::sort(spokes.begin(), spokes.end());
+    for (std::size_t i = 0; i < spokes.size();) {
+      std::size_t j = i + 1;
+      while (j < spokes.size() && spokes[j].first == spokes[i].first) ++j;
+      for (std::size_t k = i + 1; k < j; ++k) // a run of faces on one edge: two unless non-manifold
+        for (std::size_t m = i; m < k; ++m) visit(spokes[m].second, spokes[k].second);
+      i = j;
+    }
+  }
+}
 
 /// True when face `f` of `mesh` has vertex `v` among its corners.
 inline bool face_has_vertex(const triangle_mesh& mesh, std::uint32_t f, std::uint32_t v) {
