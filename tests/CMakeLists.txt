@@ -11,6 +11,7 @@ add_executable(ecove_tests
   geometry/flatten_fragment_test.cpp
   geometry/partition_file_test.cpp
   geometry/emp_invariants_test.cpp
+  geometry/merge_fragments_test.cpp
   geometry/numerical_extremes_test.cpp
   app/partition_command_test.cpp
 )
