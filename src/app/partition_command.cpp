@@ -234,7 +234,8 @@ int partition_command::run() const {
       std::size_t i = 0;
       const auto mask_row = [&](const std::string& label, auto cell) {
         i = 0;
-        row(label, [&](const mesh_partition&) { return cell(mask_reports[i++]); });
+        // Masks exist for every schema with --masks, else for the first only (--out).
+        row(label, [&](const mesh_partition&) { return i < mask_reports.size() ? cell(mask_reports[i++]) : std::string("-"); });
       };
       out << "\n";
       mask_row("masks flattened", [](const mask_report& m) { return grouped(m.masks.kinds[0]); });

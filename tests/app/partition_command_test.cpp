@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "geometry/mesh_dir.hpp"
+#include "geometry/partition_file.hpp"
 
 namespace fs = std::filesystem;
 
@@ -84,6 +85,11 @@ TEST_CASE("ecove partition: bad input is a clear error and a non-zero exit", "[a
       {"partition gaea-sphere:5 --adjacency face", "adjacency"},
       {"partition gaea-sphere:5 --json /nonexistent/dir/x.json", "x.json"},
       {"partition", "mesh"},
+      {"partition gaea-sphere:5 --schema auto:3", "expected auto or best"},
+      {"partition gaea-sphere:5 --weed-to 0", "weed-to"},
+      {"partition gaea-sphere:5 --mask-tolerance -1", "mask-tolerance"},
+      {"partition gaea-sphere:5 --weights 0.5", "weights"},
+      {"partition gaea-sphere:5 --out /nonexistent/dir/p.ecp", "p.ecp"},
   };
   for (const auto& c : cases) {
     const auto r = run_ecove(c.args);
@@ -110,4 +116,20 @@ TEST_CASE("ecove partition: the bunny table matches the thesis through the comma
   CHECK_THAT(r.output, Catch::Contains("21.05") && Catch::Contains("6.89") && Catch::Contains("3.14") &&
                            Catch::Contains("4.66") && Catch::Contains("13.84") && Catch::Contains("0.58") &&
                            Catch::Contains("0.20") && Catch::Contains("0.51"));
+}
+
+TEST_CASE("ecove partition: --out writes a partition file that reads back", "[app]") {
+  const fs::path dir = temp_dir();
+  const auto r = run_ecove("partition gaea-sphere:6 -s auto:60 --weed --masks --out \"" + (dir / "s.ecp").string() +
+                           "\" --mask-mesh \"" + (dir / "m.ply").string() + "\"");
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.output, Catch::Contains("schema search (auto:60)") && Catch::Contains("masks flattened"));
+  const auto data = ecove::geometry::read_partition_file(dir / "s.ecp");
+  CHECK(data.source_faces == 432);
+  std::size_t faces = 0;
+  for (const auto& f : data.fragments) faces += f.faces.size();
+  CHECK(faces == 432);
+  CHECK(fs::file_size(dir / "m.ply") > 0);
+  fs::remove_all(dir);
 }
