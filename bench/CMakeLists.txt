@@ -1,3 +1,12 @@
 # Benchmarks: one folder per question. Built by default (cheap), never run by the tests.
+function(ecove_add_bench target source)
+  add_executable(${target} ${source})
+  target_include_directories(${target} PRIVATE ${PROJECT_SOURCE_DIR}/bench)
+  target_link_libraries(${target} PRIVATE ecove_geometry CLI11::CLI11 nlohmann_json::nlohmann_json)
+  target_compile_definitions(${target} PRIVATE
+    ECOVE_DEFAULT_MESH_DIR="${PROJECT_SOURCE_DIR}/../shared/meshes"
+    ECOVE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+endfunction()
+
 add_subdirectory(partition_time)
 add_subdirectory(vsa_compare)

@@ -15,6 +15,7 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "bench_util.hpp"
 #include "geometry/classify_faces.hpp"
 #include "geometry/face_normals.hpp"
 #include "geometry/group_polygons.hpp"
@@ -30,11 +31,6 @@ double ms(clock_type::time_point a, clock_type::time_point b) {
   return std::chrono::duration<double, std::milli>(b - a).count();
 }
 
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
 
 // Thesis Table 4.6 (ms), by mesh and Gaea-N.
 const std::map<std::string, std::map<int, double>> thesis = {
@@ -80,16 +76,6 @@ timing partition_once(const triangle_mesh& m, const code_book& book, const norma
   return t;
 }
 
-std::vector<std::string> split(const std::string& s) {
-  std::vector<std::string> out;
-  std::size_t start = 0;
-  for (std::size_t i = 0; i <= s.size(); ++i)
-    if (i == s.size() || s[i] == ',') {
-      if (i > start) out.push_back(s.substr(start, i - start));
-      start = i + 1;
-    }
-  return out;
-}
 
 } // namespace
 
@@ -109,7 +95,7 @@ int main(int argc, char** argv) {
   nlohmann::json results = nlohmann::json::array();
   std::printf("%-11s %9s %8s  %-8s %7s %9s %9s %9s %9s  %11s %10s %10s %9s\n", "mesh", "faces", "load ms", "schema",
               "codes", "classify", "group", "total ms", "grid ms", "brute ms", "thesis ms", "x thesis", "x brute");
-  for (const auto& name : split(meshes)) {
+  for (const auto& name : ecove::bench::split_list(meshes)) {
     const auto path = find_mesh(name);
     if (!path) {
       std::fprintf(stderr, "%s: not in the mesh folder (set ECOVE_MESH_DIR or run deploy/fetch-meshes.sh)\n", name.c_str());
@@ -118,7 +104,7 @@ int main(int argc, char** argv) {
     const auto l0 = clock_type::now();
     const triangle_mesh mesh = read_mesh(*path);
     const double load_ms = ms(l0, clock_type::now());
-    for (const auto& s : split(schemas)) {
+    for (const auto& s : ecove::bench::split_list(schemas)) {
       const int n = std::stoi(s);
       const auto b0 = clock_type::now();
       const code_book book(gaea_schema::uniform(n));
@@ -143,8 +129,8 @@ int main(int argc, char** argv) {
           }
           brute.push_back(bt.total);
         }
-      const double total = median(tot);
-      const double brute_ms = brute.empty() ? -1.0 : median(brute);
+      const double total = ecove::bench::median(tot);
+      const double brute_ms = brute.empty() ? -1.0 : ecove::bench::median(brute);
       double thesis_ms = -1.0;
       if (auto m = thesis.find(name); m != thesis.end())
         if (auto t = m->second.find(n); t != m->second.end()) thesis_ms = t->second;
@@ -154,26 +140,17 @@ int main(int argc, char** argv) {
       if (thesis_ms >= 0) std::snprintf(thesis_s, sizeof thesis_s, "%.0f", thesis_ms);
       if (thesis_ms >= 0) std::snprintf(xt, sizeof xt, "%.0f", thesis_ms / total);
       std::printf("%-11s %9zu %8.1f  gaea-%-3d %7zu %9.1f %9.1f %9.1f %9.1f  %11s %10s %10s %9s\n", name.c_str(),
-                  mesh.faces.size(), load_ms, n, book.size(), median(cl), median(gr), total, build_ms, brute_s,
+                  mesh.faces.size(), load_ms, n, book.size(), ecove::bench::median(cl), ecove::bench::median(gr), total, build_ms, brute_s,
                   thesis_s, xt, xb);
       std::fflush(stdout);
       results.push_back({{"mesh", name}, {"faces", mesh.faces.size()}, {"load_ms", load_ms}, {"schema", n},
-                         {"code_book_size", book.size()}, {"classify_ms", median(cl)}, {"group_ms", median(gr)},
+                         {"code_book_size", book.size()}, {"classify_ms", ecove::bench::median(cl)}, {"group_ms", ecove::bench::median(gr)},
                          {"total_ms", total}, {"code_book_build_ms", build_ms},
                          {"brute_force_total_ms", brute_ms < 0 ? nlohmann::json() : nlohmann::json(brute_ms)},
                          {"thesis_ms", thesis_ms < 0 ? nlohmann::json() : nlohmann::json(thesis_ms)},
                          {"fragments", last.fragments}, {"reps", reps}});
     }
   }
-  if (!json_file.empty()) {
-    std::FILE* f = std::fopen(json_file.c_str(), "w");
-    if (!f) {
-      std::perror(json_file.c_str());
-      return 1;
-    }
-    const std::string text = results.dump(2) + "\n";
-    std::fwrite(text.data(), 1, text.size(), f);
-    std::fclose(f);
-  }
+  if (!json_file.empty() && !ecove::bench::write_json(json_file, results)) return 1;
   return 0;
 }

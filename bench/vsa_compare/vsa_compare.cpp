@@ -16,6 +16,7 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "bench_util.hpp"
 #include "geometry/mesh_dir.hpp"
 #include "geometry/mesh_io.hpp"
 #include "geometry/partition_mesh.hpp"
@@ -32,16 +33,6 @@ const std::map<std::string, std::map<std::size_t, std::pair<double, double>>> vs
     {"dragon.ply", {{200, {11.1, 0.74}}, {1000, {13.7, 0.195}}}},
 };
 
-std::vector<std::string> split(const std::string& s) {
-  std::vector<std::string> out;
-  std::size_t start = 0;
-  for (std::size_t i = 0; i <= s.size(); ++i)
-    if (i == s.size() || s[i] == ',') {
-      if (i > start) out.push_back(s.substr(start, i - start));
-      start = i + 1;
-    }
-  return out;
-}
 
 } // namespace
 
@@ -59,16 +50,16 @@ int main(int argc, char** argv) {
   nlohmann::json results = nlohmann::json::array();
   std::printf("%-11s %5s  %-8s %9s %8s %10s  %9s %9s %9s %9s\n", "mesh", "K", "schema", "regions", "ms", "L2,1/area",
               "VSA s", "VSA L21", "x VSA L21", "VSA/ours t");
-  for (const auto& name : split(meshes)) {
+  for (const auto& name : ecove::bench::split_list(meshes)) {
     const auto path = find_mesh(name);
     if (!path) {
       std::fprintf(stderr, "%s: not in the mesh folder\n", name.c_str());
       return 1;
     }
     const triangle_mesh mesh = read_mesh(*path);
-    for (const auto& ks : split(counts)) {
+    for (const auto& ks : ecove::bench::split_list(counts)) {
       const std::size_t k = std::stoul(ks);
-      for (const auto& s : split(schemas)) {
+      for (const auto& s : ecove::bench::split_list(schemas)) {
         partition_options o;
         o.schema = gaea_schema::parse(s);
         o.merge_to = k;
@@ -101,15 +92,6 @@ int main(int argc, char** argv) {
       }
     }
   }
-  if (!json_file.empty()) {
-    std::FILE* f = std::fopen(json_file.c_str(), "w");
-    if (!f) {
-      std::perror(json_file.c_str());
-      return 1;
-    }
-    const std::string text = results.dump(2) + "\n";
-    std::fwrite(text.data(), 1, text.size(), f);
-    std::fclose(f);
-  }
+  if (!json_file.empty() && !ecove::bench::write_json(json_file, results)) return 1;
   return 0;
 }

@@ -3,61 +3,18 @@
 // neighbour, every mask has its fragment's boundary, the schema search's largest share falls.
 #include <catch2/catch.hpp>
 
-#include <deque>
-#include <map>
-#include <set>
-
 #include "geometry/flatten_fragment.hpp"
 #include "geometry/partition_mesh.hpp"
 #include "geometry/refine_schema.hpp"
+#include "mesh_checks.hpp"
 #include "test_meshes.hpp"
 
 using namespace ecove::geometry;
 
 namespace {
 
-using tri = std::array<std::uint32_t, 3>;
-
-std::set<std::pair<std::uint32_t, std::uint32_t>> boundary_of(const std::vector<tri>& tris) {
-  std::map<std::pair<std::uint32_t, std::uint32_t>, int> count;
-  for (const auto& t : tris)
-    for (int e = 0; e < 3; ++e) ++count[{t[e], t[(e + 1) % 3]}];
-  std::set<std::pair<std::uint32_t, std::uint32_t>> b;
-  for (const auto& [e, c] : count)
-    if (!count.count({e.second, e.first})) b.insert(e);
-  return b;
-}
-
-// Pieces of each fragment under edge adjacency (1 each when connected), by flood fill.
-std::vector<int> pieces(const triangle_mesh& m, const fragmentation& f) {
-  std::map<std::pair<std::uint32_t, std::uint32_t>, std::vector<std::uint32_t>> by_edge;
-  for (std::uint32_t face = 0; face < m.faces.size(); ++face)
-    for (int e = 0; e < 3; ++e) {
-      const auto a = m.faces[face][e], b = m.faces[face][(e + 1) % 3];
-      by_edge[{std::min(a, b), std::max(a, b)}].push_back(face);
-    }
-  std::vector<char> seen(m.faces.size(), 0);
-  std::vector<int> count(f.count(), 0);
-  for (std::uint32_t s = 0; s < m.faces.size(); ++s) {
-    if (seen[s]) continue;
-    ++count[f.fragment_of_face[s]];
-    std::deque<std::uint32_t> q{s};
-    seen[s] = 1;
-    while (!q.empty()) {
-      const auto face = q.front();
-      q.pop_front();
-      for (int e = 0; e < 3; ++e) {
-        const auto a = m.faces[face][e], b = m.faces[face][(e + 1) % 3];
-        for (auto g : by_edge[{std::min(a, b), std::max(a, b)}])
-          if (!seen[g] && f.fragment_of_face[g] == f.fragment_of_face[s]) {
-            seen[g] = 1;
-            q.push_back(g);
-          }
-      }
-    }
-  }
-  return count;
-}
+using ecove::testing::boundary_of;
+using ecove::testing::tri;
 
 void check_invariants(const std::string& name, const triangle_mesh& m) {
   for (const char* schema : {"gaea-1", "gaea-3", "gaea-3,2,4"}) {
@@ -71,8 +28,7 @@ void check_invariants(const std::string& name, const triangle_mesh& m) {
       std::size_t sum = 0;
       for (auto s : p->fragments.fragment_size) sum += s;
       REQUIRE(sum == m.faces.size());
-      const auto c = pieces(m, p->fragments);
-      REQUIRE(std::all_of(c.begin(), c.end(), [](int k) { return k == 1; }));
+      REQUIRE(ecove::testing::fragments_connected(m, p->fragments));
     }
     CHECK(weeded.summary.orphans == weeded.stranded);
     mask_options mo;

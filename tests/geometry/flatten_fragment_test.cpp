@@ -8,24 +8,15 @@
 
 #include "geometry/flatten_fragment.hpp"
 #include "geometry/partition_mesh.hpp"
+#include "mesh_checks.hpp"
 #include "test_meshes.hpp"
 
 using namespace ecove::geometry;
 
 namespace {
 
-using tri = std::array<std::uint32_t, 3>;
-
-// Directed edges used once: the boundary of a set of consistently wound triangles.
-std::set<std::pair<std::uint32_t, std::uint32_t>> boundary_of(const std::vector<tri>& tris) {
-  std::map<std::pair<std::uint32_t, std::uint32_t>, int> count;
-  for (const auto& t : tris)
-    for (int e = 0; e < 3; ++e) ++count[{t[e], t[(e + 1) % 3]}];
-  std::set<std::pair<std::uint32_t, std::uint32_t>> b;
-  for (const auto& [e, c] : count)
-    if (!count.count({e.second, e.first})) b.insert(e);
-  return b;
-}
+using ecove::testing::boundary_of;
+using ecove::testing::tri;
 
 // An n x n grid of squares in the plane z = 0, two triangles each, counter-clockwise from +Z.
 triangle_mesh grid(int n, double bend = 0.0) {

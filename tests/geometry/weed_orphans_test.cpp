@@ -9,42 +9,14 @@
 #include "geometry/face_normals.hpp"
 #include "geometry/partition_mesh.hpp"
 #include "geometry/weed_orphans.hpp"
+#include "mesh_checks.hpp"
 #include "test_meshes.hpp"
 
 using namespace ecove::geometry;
 
 namespace {
 
-// Each fragment is one connected piece under edge adjacency (checked by a flood fill here).
-bool fragments_connected(const triangle_mesh& m, const fragmentation& f) {
-  std::map<std::pair<std::uint32_t, std::uint32_t>, std::vector<std::uint32_t>> by_edge;
-  for (std::uint32_t face = 0; face < m.faces.size(); ++face)
-    for (int e = 0; e < 3; ++e) {
-      const auto a = m.faces[face][e], b = m.faces[face][(e + 1) % 3];
-      by_edge[{std::min(a, b), std::max(a, b)}].push_back(face);
-    }
-  std::vector<char> seen(m.faces.size(), 0);
-  std::vector<int> pieces(f.count(), 0);
-  for (std::uint32_t s = 0; s < m.faces.size(); ++s) {
-    if (seen[s]) continue;
-    ++pieces[f.fragment_of_face[s]];
-    std::deque<std::uint32_t> q{s};
-    seen[s] = 1;
-    while (!q.empty()) {
-      const auto face = q.front();
-      q.pop_front();
-      for (int e = 0; e < 3; ++e) {
-        const auto a = m.faces[face][e], b = m.faces[face][(e + 1) % 3];
-        for (auto g : by_edge[{std::min(a, b), std::max(a, b)}])
-          if (!seen[g] && f.fragment_of_face[g] == f.fragment_of_face[s]) {
-            seen[g] = 1;
-            q.push_back(g);
-          }
-      }
-    }
-  }
-  return std::all_of(pieces.begin(), pieces.end(), [](int p) { return p == 1; });
-}
+using ecove::testing::fragments_connected;
 
 mesh_partition run(const triangle_mesh& m, const char* schema, std::optional<weeding_options> w) {
   partition_options o;
