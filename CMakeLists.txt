@@ -25,6 +25,7 @@ add_compile_options(-Wall -Wextra -ffp-contract=off)
 include(cmake/dependencies.cmake)
 
 add_subdirectory(src/geometry)
+add_subdirectory(src/render)
 add_subdirectory(src/app)
 
 if(ECOVE_BUILD_TESTS)

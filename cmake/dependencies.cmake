@@ -4,6 +4,8 @@ find_package(glm REQUIRED)                 # glm::glm
 find_package(CLI11 REQUIRED)               # CLI11::CLI11
 find_package(nlohmann_json 3 REQUIRED)     # nlohmann_json::nlohmann_json
 find_package(Threads REQUIRED)
+find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)   # OpenGL::OpenGL (no GLX), OpenGL::EGL
+find_package(PNG REQUIRED)                             # PNG::PNG
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(sodium REQUIRED IMPORTED_TARGET libsodium)   # PkgConfig::sodium
 if(ECOVE_BUILD_TESTS)

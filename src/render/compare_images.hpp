@@ -1,0 +1,25 @@
+#pragma once
+/// How far an image is from the reference.
+
+#include <cstddef>
+
+#include "render/image.hpp"
+
+namespace ecove::render {
+
+struct image_difference {
+  std::size_t pixels = 0;     ///< in the image
+  std::size_t mismatched = 0; ///< pixels with any channel different
+  double mismatched_share = 0.0;
+  int max_channel_error = 0;  ///< 0..255
+  double psnr_db = 0.0;       ///< over RGBA; infinity when identical
+};
+
+/// Throws render_error when the sizes differ.
+image_difference compare_images(const rgba_image& reference, const rgba_image& image);
+
+/// A picture of the difference (like the thesis's Figure 4.8): matching pixels as a faint gray
+/// copy of the reference, mismatches in red, brighter for larger errors.
+rgba_image difference_image(const rgba_image& reference, const rgba_image& image);
+
+} // namespace ecove::render

@@ -1,0 +1,108 @@
+#include "render/composite.hpp"
+
+#include <cstring>
+#include <string>
+#include <vector>
+
+namespace ecove::render {
+namespace {
+
+void check_sizes(std::span<const encoded_sub_image> parts) {
+  if (parts.empty()) throw render_error("composite: no sub-images");
+  for (const auto& p : parts)
+    if (p.width != parts[0].width || p.height != parts[0].height)
+      throw render_error("composite: sub-image " + std::to_string(p.width) + "x" + std::to_string(p.height) +
+                         " in a " + std::to_string(parts[0].width) + "x" + std::to_string(parts[0].height) + " frame");
+}
+
+std::uint32_t get_u32(const std::uint8_t* p) {
+  std::uint32_t v;
+  std::memcpy(&v, p, 4);
+  return v;
+}
+
+void corrupt() { throw render_error("composite: sub-image stream is malformed"); }
+
+} // namespace
+
+rgba_image composite_jigsaw(std::span<const encoded_sub_image> parts, jigsaw_counts* counts) {
+  check_sizes(parts);
+  const std::size_t n = static_cast<std::size_t>(parts[0].width) * parts[0].height;
+  rgba_image frame{parts[0].width, parts[0].height, std::vector<std::uint8_t>(4 * n, 0)};
+  std::vector<std::uint8_t> covered(counts ? n : 0, 0);
+  jigsaw_counts c;
+  for (const auto& part : parts) {
+    const std::uint8_t* p = part.bytes.data();
+    const std::uint8_t* end = p + part.bytes.size();
+    std::size_t pixel = 0;
+    while (p < end) {
+      if (end - p < 4) corrupt();
+      const std::uint32_t header = get_u32(p);
+      p += 4;
+      const std::uint32_t type = header >> 30, length = header & 0x3fffffffu;
+      if (pixel + length > n || type > 2) corrupt();
+      if (type == 2) {
+        if (static_cast<std::size_t>(end - p) < 3ull * length) corrupt();
+        std::uint8_t* d = frame.pixels.data() + 4 * pixel;
+        for (std::uint32_t k = 0; k < length; ++k, d += 4, p += 3) {
+          if (d[3] == alpha_owned) { // claimed by an earlier part
+            ++c.conflicts;
+            continue;
+          }
+          std::memcpy(d, p, 3);
+          d[3] = alpha_owned;
+        }
+      } else if (type == 1 && counts) {
+        std::memset(covered.data() + pixel, 1, length);
+      }
+      pixel += length;
+    }
+    if (pixel != n) corrupt();
+  }
+  if (counts) {
+    for (std::size_t i = 0; i < n; ++i) {
+      const bool owned = frame.pixels[4 * i + 3] == alpha_owned;
+      c.claimed += owned;
+      c.holes += covered[i] && !owned;
+    }
+    *counts = c;
+  }
+  return frame;
+}
+
+rgba_image composite_depth(std::span<const encoded_sub_image> parts) {
+  check_sizes(parts);
+  const std::size_t n = static_cast<std::size_t>(parts[0].width) * parts[0].height;
+  rgba_image frame{parts[0].width, parts[0].height, std::vector<std::uint8_t>(4 * n, 0)};
+  std::vector<float> z(n, 1.0f);
+  for (const auto& part : parts) {
+    const std::uint8_t* p = part.bytes.data();
+    const std::uint8_t* end = p + part.bytes.size();
+    std::size_t pixel = 0;
+    while (p < end) {
+      if (end - p < 4) corrupt();
+      const std::uint32_t header = get_u32(p);
+      p += 4;
+      const std::uint32_t length = header & 0x7fffffffu;
+      if (pixel + length > n) corrupt();
+      if (header & 0x80000000u) {
+        if (static_cast<std::size_t>(end - p) < 7ull * length) corrupt();
+        for (std::uint32_t k = 0; k < length; ++k, p += 7) {
+          float d;
+          std::memcpy(&d, p + 3, 4);
+          const std::size_t i = pixel + k;
+          if (d < z[i]) { // strict: ties keep the earlier part
+            z[i] = d;
+            std::memcpy(frame.pixels.data() + 4 * i, p, 3);
+            frame.pixels[4 * i + 3] = alpha_owned;
+          }
+        }
+      }
+      pixel += length;
+    }
+    if (pixel != n) corrupt();
+  }
+  return frame;
+}
+
+} // namespace ecove::render

@@ -1,0 +1,121 @@
+#include "render/egl_context.hpp"
+
+#include <vector>
+
+#define EGL_EGLEXT_PROTOTYPES
+#include <EGL/egl.h>
+#include <EGL/eglext.h>
+#define GL_GLEXT_PROTOTYPES
+#include <GL/glcorearb.h>
+
+namespace ecove::render {
+
+namespace {
+
+struct egl_handles {
+  EGLDisplay display = EGL_NO_DISPLAY;
+  EGLContext context = EGL_NO_CONTEXT;
+};
+
+std::string egl_error_name(EGLint e) {
+  switch (e) {
+  case EGL_NOT_INITIALIZED: return "EGL_NOT_INITIALIZED";
+  case EGL_BAD_ALLOC: return "EGL_BAD_ALLOC";
+  case EGL_BAD_CONFIG: return "EGL_BAD_CONFIG";
+  case EGL_BAD_DISPLAY: return "EGL_BAD_DISPLAY";
+  case EGL_BAD_MATCH: return "EGL_BAD_MATCH";
+  case EGL_BAD_ATTRIBUTE: return "EGL_BAD_ATTRIBUTE";
+  default: return "EGL error " + std::to_string(e);
+  }
+}
+
+// Initializes `d` and creates a 4.5 core context on it; false (and `why`) on failure.
+bool try_display(EGLDisplay d, egl_handles& out, std::string& why) {
+  if (d == EGL_NO_DISPLAY) {
+    why = "no display";
+    return false;
+  }
+  EGLint major = 0, minor = 0;
+  if (!eglInitialize(d, &major, &minor)) {
+    why = "eglInitialize: " + egl_error_name(eglGetError());
+    return false;
+  }
+  if (!eglBindAPI(EGL_OPENGL_API)) {
+    why = "eglBindAPI(OpenGL): " + egl_error_name(eglGetError());
+    eglTerminate(d);
+    return false;
+  }
+  const EGLint config_attribs[] = {EGL_SURFACE_TYPE, EGL_PBUFFER_BIT, EGL_RENDERABLE_TYPE, EGL_OPENGL_BIT,
+                                   EGL_RED_SIZE, 8, EGL_GREEN_SIZE, 8, EGL_BLUE_SIZE, 8, EGL_ALPHA_SIZE, 8,
+                                   EGL_DEPTH_SIZE, 24, EGL_NONE};
+  EGLConfig config = nullptr;
+  EGLint configs = 0;
+  if (!eglChooseConfig(d, config_attribs, &config, 1, &configs) || configs < 1) {
+    // Surfaceless drawing needs no config at all where EGL_KHR_no_config_context exists.
+    config = EGL_NO_CONFIG_KHR;
+  }
+  const EGLint context_attribs[] = {EGL_CONTEXT_MAJOR_VERSION, 4, EGL_CONTEXT_MINOR_VERSION, 5,
+                                    EGL_CONTEXT_OPENGL_PROFILE_MASK, EGL_CONTEXT_OPENGL_CORE_PROFILE_BIT, EGL_NONE};
+  const EGLContext c = eglCreateContext(d, config, EGL_NO_CONTEXT, context_attribs);
+  if (c == EGL_NO_CONTEXT) {
+    why = "eglCreateContext(OpenGL 4.5 core): " + egl_error_name(eglGetError());
+    eglTerminate(d);
+    return false;
+  }
+  if (!eglMakeCurrent(d, EGL_NO_SURFACE, EGL_NO_SURFACE, c)) {
+    why = "eglMakeCurrent: " + egl_error_name(eglGetError());
+    eglDestroyContext(d, c);
+    eglTerminate(d);
+    return false;
+  }
+  out.display = d;
+  out.context = c;
+  return true;
+}
+
+} // namespace
+
+struct egl_context::impl : egl_handles {
+  std::string platform;
+};
+
+egl_context::egl_context() : impl_(std::make_unique<impl>()) {
+  std::string why_surfaceless, why_device = "no EGL device found";
+  if (try_display(eglGetPlatformDisplay(EGL_PLATFORM_SURFACELESS_MESA, EGL_DEFAULT_DISPLAY, nullptr), *impl_,
+                  why_surfaceless)) {
+    impl_->platform = "surfaceless";
+    return;
+  }
+  const auto query_devices =
+      reinterpret_cast<PFNEGLQUERYDEVICESEXTPROC>(eglGetProcAddress("eglQueryDevicesEXT"));
+  if (query_devices) {
+    EGLDeviceEXT devices[16];
+    EGLint count = 0;
+    if (query_devices(16, devices, &count))
+      for (EGLint i = 0; i < count; ++i)
+        if (try_display(eglGetPlatformDisplay(EGL_PLATFORM_DEVICE_EXT, devices[i], nullptr), *impl_, why_device)) {
+          impl_->platform = "device";
+          return;
+        }
+  }
+  throw egl_error("no EGL display for OpenGL 4.5 core: surfaceless platform: " + why_surfaceless +
+                  "; EGL devices: " + why_device + " (install libegl-mesa0 and libgl1-mesa-dri, or a GPU driver)");
+}
+
+egl_context::~egl_context() {
+  if (impl_->display != EGL_NO_DISPLAY) {
+    eglMakeCurrent(impl_->display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
+    if (impl_->context != EGL_NO_CONTEXT) eglDestroyContext(impl_->display, impl_->context);
+    eglTerminate(impl_->display);
+  }
+}
+
+const std::string& egl_context::platform() const { return impl_->platform; }
+
+std::string egl_context::renderer() const {
+  const auto* r = reinterpret_cast<const char*>(glGetString(GL_RENDERER));
+  const auto* v = reinterpret_cast<const char*>(glGetString(GL_VERSION));
+  return std::string(r ? r : "?") + ", OpenGL " + (v ? v : "?");
+}
+
+} // namespace ecove::render

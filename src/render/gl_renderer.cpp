@@ -1,0 +1,324 @@
+#include "render/gl_renderer.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <string>
+
+#define GL_GLEXT_PROTOTYPES
+#include <GL/glcorearb.h>
+
+#include <glm/geometric.hpp>
+#include <glm/gtc/type_ptr.hpp>
+
+namespace ecove::render {
+namespace {
+
+// Modes of the fragment shader.
+constexpr int mode_shaded = 0, mode_masked = 1, mode_owner = 2;
+
+const char* const vertex_source = R"(#version 450 core
+layout(location = 0) in vec3 position;
+layout(location = 1) in vec3 normal;
+uniform mat4 u_mvp;
+uniform mat4 u_view;
+out vec3 v_normal;
+invariant gl_Position;  // every pass rasterizes a face identically: exact masks rely on it
+void main() {
+  gl_Position = u_mvp * vec4(position, 1.0);
+  v_normal = mat3(u_view) * normal;
+}
+)";
+
+const char* const fragment_source = R"(#version 450 core
+in vec3 v_normal;
+uniform int u_mode;
+uniform uint u_agent;
+layout(binding = 0) uniform usamplerBuffer u_owner;
+out vec4 color;
+void main() {
+  if (u_mode == 1 || (u_mode == 2 && texelFetch(u_owner, gl_PrimitiveID).r != u_agent)) {
+    color = vec4(0.0, 0.0, 0.0, 1.0 / 255.0);  // alpha_masked
+    return;
+  }
+  float light = abs(normalize(v_normal).z);  // headlight, two-sided
+  color = vec4(vec3(0.86, 0.80, 0.70) * (0.18 + 0.82 * light), 1.0);
+}
+)";
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+GLuint compile(GLenum type, const char* source) {
+  const GLuint s = glCreateShader(type);
+  glShaderSource(s, 1, &source, nullptr);
+  glCompileShader(s);
+  GLint ok = 0;
+  glGetShaderiv(s, GL_COMPILE_STATUS, &ok);
+  if (!ok) {
+    char log[2048];
+    glGetShaderInfoLog(s, sizeof log, nullptr, log);
+    throw render_error(std::string("shader compile failed: ") + log);
+  }
+  return s;
+}
+
+} // namespace
+
+class gl_renderer::triangle_set {
+public:
+  GLuint vao = 0, vbo = 0, ibo = 0;
+  GLsizei count = 0; // indices
+  bool own_vertices = false;
+  ~triangle_set() {
+    if (ibo) glDeleteBuffers(1, &ibo);
+    if (own_vertices && vbo) glDeleteBuffers(1, &vbo);
+    if (vao) glDeleteVertexArrays(1, &vao);
+  }
+};
+
+struct gl_renderer::gl_state {
+  GLuint fbo = 0, color = 0, depth = 0, program = 0;
+  GLuint scene_vbo = 0, owner_buffer = 0, owner_texture = 0;
+  std::shared_ptr<triangle_set> scene; // every face, in mesh order
+  GLint u_mvp = -1, u_view = -1, u_mode = -1, u_agent = -1;
+  glm::mat4 mvp{1.0f}, view{1.0f};
+};
+
+gl_renderer::gl_renderer(int width, int height) : width_(width), height_(height), gl_(std::make_unique<gl_state>()) {
+  GLint max_rb = 0, max_vp[2] = {0, 0};
+  glGetIntegerv(GL_MAX_RENDERBUFFER_SIZE, &max_rb);
+  glGetIntegerv(GL_MAX_VIEWPORT_DIMS, max_vp);
+  const int limit = std::min({max_rb, max_vp[0], max_vp[1]});
+  if (limit <= 0) throw render_error("no current OpenGL context");
+  if (width <= 0 || height <= 0 || width > limit || height > limit)
+    throw render_error("image size " + std::to_string(width) + "x" + std::to_string(height) +
+                       ": each side must be 1 to " + std::to_string(limit) + " (this driver's limit)");
+  glGenFramebuffers(1, &gl_->fbo);
+  glBindFramebuffer(GL_FRAMEBUFFER, gl_->fbo);
+  glGenRenderbuffers(1, &gl_->color);
+  glBindRenderbuffer(GL_RENDERBUFFER, gl_->color);
+  glRenderbufferStorage(GL_RENDERBUFFER, GL_RGBA8, width, height);
+  glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, gl_->color);
+  glGenRenderbuffers(1, &gl_->depth);
+  glBindRenderbuffer(GL_RENDERBUFFER, gl_->depth);
+  glRenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT32F, width, height);
+  glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, gl_->depth);
+  if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
+    throw render_error("framebuffer " + std::to_string(width) + "x" + std::to_string(height) + " incomplete");
+  const GLuint vs = compile(GL_VERTEX_SHADER, vertex_source), fs = compile(GL_FRAGMENT_SHADER, fragment_source);
+  gl_->program = glCreateProgram();
+  glAttachShader(gl_->program, vs);
+  glAttachShader(gl_->program, fs);
+  glLinkProgram(gl_->program);
+  glDeleteShader(vs);
+  glDeleteShader(fs);
+  GLint ok = 0;
+  glGetProgramiv(gl_->program, GL_LINK_STATUS, &ok);
+  if (!ok) throw render_error("shader link failed");
+  gl_->u_mvp = glGetUniformLocation(gl_->program, "u_mvp");
+  gl_->u_view = glGetUniformLocation(gl_->program, "u_view");
+  gl_->u_mode = glGetUniformLocation(gl_->program, "u_mode");
+  gl_->u_agent = glGetUniformLocation(gl_->program, "u_agent");
+  glEnable(GL_DEPTH_TEST);
+  glDepthFunc(GL_LESS);
+  glDisable(GL_CULL_FACE); // open meshes show their inside
+  glDisable(GL_DITHER);
+  glDisable(GL_MULTISAMPLE);
+  glPixelStorei(GL_PACK_ALIGNMENT, 1);
+  glViewport(0, 0, width, height);
+}
+
+gl_renderer::~gl_renderer() {
+  gl_->scene.reset();
+  if (gl_->scene_vbo) glDeleteBuffers(1, &gl_->scene_vbo);
+  if (gl_->owner_texture) glDeleteTextures(1, &gl_->owner_texture);
+  if (gl_->owner_buffer) glDeleteBuffers(1, &gl_->owner_buffer);
+  if (gl_->program) glDeleteProgram(gl_->program);
+  if (gl_->color) glDeleteRenderbuffers(1, &gl_->color);
+  if (gl_->depth) glDeleteRenderbuffers(1, &gl_->depth);
+  if (gl_->fbo) glDeleteFramebuffers(1, &gl_->fbo);
+}
+
+namespace {
+
+// A VAO over an interleaved (position, normal) float buffer and a fresh index buffer.
+std::shared_ptr<gl_renderer::triangle_set> make_set(GLuint vbo, const std::vector<std::uint32_t>& indices, bool own) {
+  auto s = std::make_shared<gl_renderer::triangle_set>();
+  s->vbo = vbo;
+  s->own_vertices = own;
+  glGenVertexArrays(1, &s->vao);
+  glBindVertexArray(s->vao);
+  glBindBuffer(GL_ARRAY_BUFFER, vbo);
+  glEnableVertexAttribArray(0);
+  glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 6 * sizeof(float), nullptr);
+  glEnableVertexAttribArray(1);
+  glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, 6 * sizeof(float), reinterpret_cast<void*>(3 * sizeof(float)));
+  glGenBuffers(1, &s->ibo);
+  glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, s->ibo);
+  glBufferData(GL_ELEMENT_ARRAY_BUFFER, static_cast<GLsizeiptr>(indices.size() * 4), indices.data(), GL_STATIC_DRAW);
+  s->count = static_cast<GLsizei>(indices.size());
+  glBindVertexArray(0);
+  return s;
+}
+
+} // namespace
+
+void gl_renderer::set_scene(const geometry::triangle_mesh& mesh, const bounding_sphere& bounds) {
+  center_ = bounds.center;
+  std::vector<glm::dvec3> normal(mesh.vertices.size(), glm::dvec3(0.0));
+  for (const auto& t : mesh.faces) {
+    const glm::dvec3 n = glm::cross(mesh.vertices[t[1]] - mesh.vertices[t[0]], mesh.vertices[t[2]] - mesh.vertices[t[0]]);
+    for (auto v : t) normal[v] += n; // |n| = twice the area: area weighting
+  }
+  std::vector<float> data(mesh.vertices.size() * 6);
+  for (std::size_t v = 0; v < mesh.vertices.size(); ++v) {
+    const glm::dvec3 p = mesh.vertices[v] - bounds.center;
+    const double l = glm::length(normal[v]);
+    const glm::dvec3 n = l > 0.0 ? normal[v] / l : glm::dvec3(0, 0, 1);
+    for (int k = 0; k < 3; ++k) {
+      data[6 * v + k] = static_cast<float>(p[k]);
+      data[6 * v + 3 + k] = static_cast<float>(n[k]);
+    }
+  }
+  gl_->scene.reset();
+  if (gl_->scene_vbo) glDeleteBuffers(1, &gl_->scene_vbo);
+  glGenBuffers(1, &gl_->scene_vbo);
+  glBindBuffer(GL_ARRAY_BUFFER, gl_->scene_vbo);
+  glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(data.size() * 4), data.data(), GL_STATIC_DRAW);
+  std::vector<std::uint32_t> indices(mesh.faces.size() * 3);
+  for (std::size_t f = 0; f < mesh.faces.size(); ++f)
+    for (int k = 0; k < 3; ++k) indices[3 * f + k] = mesh.faces[f][k];
+  gl_->scene = make_set(gl_->scene_vbo, indices, false);
+  scene_index_ = std::move(indices);
+}
+
+std::shared_ptr<gl_renderer::triangle_set> gl_renderer::scene_faces(std::span<const std::uint32_t> faces) {
+  if (!gl_->scene) throw render_error("scene_faces before set_scene");
+  std::vector<std::uint32_t> indices;
+  indices.reserve(faces.size() * 3);
+  for (std::uint32_t f : faces)
+    for (int k = 0; k < 3; ++k) indices.push_back(scene_index_[3 * static_cast<std::size_t>(f) + k]);
+  return make_set(gl_->scene_vbo, indices, false);
+}
+
+std::shared_ptr<gl_renderer::triangle_set> gl_renderer::mask_triangles(const std::vector<glm::dvec3>& vertices,
+                                                                        std::span<const std::array<std::uint32_t, 3>> triangles) {
+  std::vector<float> data(vertices.size() * 6, 0.0f);
+  for (std::size_t v = 0; v < vertices.size(); ++v)
+    for (int k = 0; k < 3; ++k) data[6 * v + k] = static_cast<float>(vertices[v][k] - center_[k]);
+  GLuint vbo = 0;
+  glGenBuffers(1, &vbo);
+  glBindBuffer(GL_ARRAY_BUFFER, vbo);
+  glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(data.size() * 4), data.data(), GL_STATIC_DRAW);
+  std::vector<std::uint32_t> indices;
+  indices.reserve(triangles.size() * 3);
+  for (const auto& t : triangles) indices.insert(indices.end(), t.begin(), t.end());
+  return make_set(vbo, indices, true);
+}
+
+void gl_renderer::set_owners(std::span<const std::uint32_t> owner_of_face) {
+  if (!gl_->owner_buffer) glGenBuffers(1, &gl_->owner_buffer);
+  glBindBuffer(GL_TEXTURE_BUFFER, gl_->owner_buffer);
+  glBufferData(GL_TEXTURE_BUFFER, static_cast<GLsizeiptr>(owner_of_face.size() * 4), owner_of_face.data(), GL_STATIC_DRAW);
+  if (!gl_->owner_texture) glGenTextures(1, &gl_->owner_texture);
+  glBindTexture(GL_TEXTURE_BUFFER, gl_->owner_texture);
+  glTexBuffer(GL_TEXTURE_BUFFER, GL_R32UI, gl_->owner_buffer);
+}
+
+void gl_renderer::begin(const camera& cam, int mode, int agent) {
+  glBindFramebuffer(GL_FRAMEBUFFER, gl_->fbo);
+  glViewport(0, 0, width_, height_);
+  glClearColor(0.0f, 0.0f, 0.0f, 0.0f);
+  glClearDepth(1.0);
+  glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+  glUseProgram(gl_->program);
+  const glm::mat4 mvp = cam.projection * cam.view;
+  glUniformMatrix4fv(gl_->u_mvp, 1, GL_FALSE, glm::value_ptr(mvp));
+  glUniformMatrix4fv(gl_->u_view, 1, GL_FALSE, glm::value_ptr(cam.view));
+  glUniform1i(gl_->u_mode, mode);
+  glUniform1ui(gl_->u_agent, static_cast<GLuint>(agent));
+  glActiveTexture(GL_TEXTURE0);
+  glBindTexture(GL_TEXTURE_BUFFER, gl_->owner_texture);
+}
+
+namespace {
+void draw(const gl_renderer::triangle_set& s) {
+  glBindVertexArray(s.vao);
+  glDrawElements(GL_TRIANGLES, s.count, GL_UNSIGNED_INT, nullptr);
+}
+} // namespace
+
+rgba_image gl_renderer::read_color() {
+  rgba_image img{width_, height_, std::vector<std::uint8_t>(static_cast<std::size_t>(width_) * height_ * 4)};
+  const auto t0 = std::chrono::steady_clock::now();
+  glReadPixels(0, 0, width_, height_, GL_RGBA, GL_UNSIGNED_BYTE, img.pixels.data());
+  // GL's row 0 is the bottom.
+  const std::size_t row = static_cast<std::size_t>(width_) * 4;
+  std::vector<std::uint8_t> tmp(row);
+  for (int y = 0; y < height_ / 2; ++y) {
+    std::uint8_t* a = img.pixels.data() + y * row;
+    std::uint8_t* b = img.pixels.data() + (height_ - 1 - y) * row;
+    std::copy(a, a + row, tmp.data());
+    std::copy(b, b + row, a);
+    std::copy(tmp.data(), tmp.data() + row, b);
+  }
+  timing_.readback = ms_since(t0);
+  return img;
+}
+
+rgba_image gl_renderer::render_reference(const camera& cam) {
+  if (!gl_->scene) throw render_error("render before set_scene");
+  const auto t0 = std::chrono::steady_clock::now();
+  begin(cam, mode_shaded, 0);
+  draw(*gl_->scene);
+  glFinish();
+  timing_.draw = ms_since(t0);
+  return read_color();
+}
+
+rgba_image gl_renderer::render_agent_exact(const camera& cam, std::uint32_t agent) {
+  if (!gl_->scene || !gl_->owner_texture) throw render_error("render_agent_exact needs set_scene and set_owners");
+  const auto t0 = std::chrono::steady_clock::now();
+  begin(cam, mode_owner, static_cast<int>(agent));
+  draw(*gl_->scene);
+  glFinish();
+  timing_.draw = ms_since(t0);
+  return read_color();
+}
+
+rgba_image gl_renderer::render_agent(const camera& cam, const triangle_set& own, const triangle_set* masks) {
+  const auto t0 = std::chrono::steady_clock::now();
+  begin(cam, mode_shaded, 0);
+  draw(own);
+  if (masks) {
+    glUniform1i(gl_->u_mode, mode_masked);
+    draw(*masks);
+  }
+  glFinish();
+  timing_.draw = ms_since(t0);
+  return read_color();
+}
+
+rgba_image gl_renderer::render_with_depth(const camera& cam, const triangle_set& faces, depth_image& depth) {
+  const auto t0 = std::chrono::steady_clock::now();
+  begin(cam, mode_shaded, 0);
+  draw(faces);
+  glFinish();
+  timing_.draw = ms_since(t0);
+  rgba_image color = read_color();
+  const auto t1 = std::chrono::steady_clock::now();
+  depth.width = width_;
+  depth.height = height_;
+  depth.depth.resize(static_cast<std::size_t>(width_) * height_);
+  glReadPixels(0, 0, width_, height_, GL_DEPTH_COMPONENT, GL_FLOAT, depth.depth.data());
+  const std::size_t row = static_cast<std::size_t>(width_);
+  for (int y = 0; y < height_ / 2; ++y)
+    std::swap_ranges(depth.depth.begin() + y * row, depth.depth.begin() + (y + 1) * row,
+                     depth.depth.begin() + (height_ - 1 - y) * row);
+  timing_.readback += ms_since(t1);
+  return color;
+}
+
+} // namespace ecove::render

@@ -1,0 +1,80 @@
+#pragma once
+/// Offscreen OpenGL 4.5 rendering of a triangle mesh: the reference image, an agent's
+/// sub-image (own fragments shaded, everyone else's masks in depth only), and the classical
+/// sort-last node's color and depth. Needs a current context (egl_context); includes no EGL.
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <vector>
+
+#include <glm/vec3.hpp>
+
+#include "geometry/triangle_mesh.hpp"
+#include "render/camera.hpp"
+#include "render/image.hpp"
+
+namespace ecove::render {
+
+/// Wall-clock milliseconds of the last render: drawing (until glFinish) and reading back.
+struct render_timing {
+  double draw = 0.0;
+  double readback = 0.0;
+};
+
+class gl_renderer {
+public:
+  /// An RGBA8 + 32-bit float depth framebuffer of width x height. Throws render_error for a
+  /// size of 0 or beyond the driver's limit (named in the message).
+  gl_renderer(int width, int height);
+  ~gl_renderer();
+  gl_renderer(const gl_renderer&) = delete;
+  gl_renderer& operator=(const gl_renderer&) = delete;
+
+  int width() const { return width_; }
+  int height() const { return height_; }
+
+  /// Uploads the scene: positions relative to `bounds.center` (so float keeps precision far
+  /// from the origin), smooth vertex normals (area-weighted), one triangle per face.
+  void set_scene(const geometry::triangle_mesh& mesh, const bounding_sphere& bounds);
+
+  /// Agent of each face, for render_agent_exact.
+  void set_owners(std::span<const std::uint32_t> owner_of_face);
+
+  /// A set of triangles uploaded once and drawn many times: faces of the scene, or mask
+  /// triangles with their own vertices.
+  class triangle_set;
+  std::shared_ptr<triangle_set> scene_faces(std::span<const std::uint32_t> faces);
+  std::shared_ptr<triangle_set> mask_triangles(const std::vector<glm::dvec3>& vertices,
+                                               std::span<const std::array<std::uint32_t, 3>> triangles);
+
+  /// Every face shaded, alpha 255; background alpha 0.
+  rgba_image render_reference(const camera& cam);
+
+  /// Exact masks: every face drawn in mesh order; faces owned by `agent` shaded (alpha 255),
+  /// all others write depth and color (0, 0, 0, 1) (alpha_masked): they hide what is behind
+  /// them and show nothing. Rasterization is the reference's, so the sub-images of all agents
+  /// piece together into the reference pixel for pixel.
+  rgba_image render_agent_exact(const camera& cam, std::uint32_t agent);
+
+  /// Approximate masks: `own` shaded, then `masks` (everyone else's masks) as alpha_masked.
+  rgba_image render_agent(const camera& cam, const triangle_set& own, const triangle_set* masks);
+
+  /// Classical sort-last node: `faces` shaded; color and window depth read back.
+  rgba_image render_with_depth(const camera& cam, const triangle_set& faces, depth_image& depth);
+
+  const render_timing& last_timing() const { return timing_; }
+
+private:
+  struct gl_state;
+  void begin(const camera& cam, int mode, int agent);
+  rgba_image read_color();
+  int width_, height_;
+  std::unique_ptr<gl_state> gl_;
+  std::vector<std::uint32_t> scene_index_; // three per face
+  glm::dvec3 center_{0.0};
+  render_timing timing_;
+};
+
+} // namespace ecove::render

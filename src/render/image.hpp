@@ -1,0 +1,37 @@
+#pragma once
+/// Images as they leave the GPU: RGBA8 color and float depth, row 0 at the top.
+
+#include <cstdint>
+#include <filesystem>
+#include <stdexcept>
+#include <vector>
+
+namespace ecove::render {
+
+/// Thrown for sizes of 0 or beyond the GL limit, and for GL failures.
+class render_error : public std::runtime_error {
+public:
+  using std::runtime_error::runtime_error;
+};
+
+struct rgba_image {
+  int width = 0, height = 0;
+  std::vector<std::uint8_t> pixels; ///< width * height * 4, RGBA, row 0 at the top
+  std::uint8_t* at(int x, int y) { return pixels.data() + 4 * (static_cast<std::size_t>(y) * width + x); }
+  const std::uint8_t* at(int x, int y) const { return pixels.data() + 4 * (static_cast<std::size_t>(y) * width + x); }
+};
+
+struct depth_image {
+  int width = 0, height = 0;
+  std::vector<float> depth; ///< window depth in [0, 1]; 1 where nothing was drawn
+};
+
+/// Alpha of a sub-image pixel says who it belongs to (see gl_renderer::render_agent).
+inline constexpr std::uint8_t alpha_empty = 0;  ///< nothing drawn: background
+inline constexpr std::uint8_t alpha_masked = 1; ///< another agent's mask is in front: no color
+inline constexpr std::uint8_t alpha_owned = 255;///< this agent's shaded surface
+
+/// Writes an 8-bit RGBA PNG atomically; throws std::runtime_error naming the file.
+void write_png(const std::filesystem::path& file, const rgba_image& image);
+
+} // namespace ecove::render

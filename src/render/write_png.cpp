@@ -1,0 +1,44 @@
+#include <cstdio>
+#include <cstring>
+#include <string>
+
+#include <png.h>
+#include <unistd.h>
+
+#include "render/image.hpp"
+
+namespace ecove::render {
+
+void write_png(const std::filesystem::path& file, const rgba_image& image) {
+  if (image.width <= 0 || image.height <= 0) throw std::runtime_error(file.string() + ": empty image");
+  const std::filesystem::path tmp = file.string() + ".tmp." + std::to_string(::getpid());
+  std::FILE* f = std::fopen(tmp.c_str(), "wb");
+  if (!f) throw std::runtime_error(file.string() + ": cannot write (" + std::strerror(errno) + ")");
+  png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
+  png_infop info = png ? png_create_info_struct(png) : nullptr;
+  volatile bool ok = png && info; // volatile: survives libpng's longjmp on error
+  if (ok && setjmp(png_jmpbuf(png))) ok = false;
+  else if (ok) {
+    png_init_io(png, f);
+    png_set_compression_level(png, 1); // speed over size: these are inspection images
+    png_set_IHDR(png, info, static_cast<png_uint_32>(image.width), static_cast<png_uint_32>(image.height), 8,
+                 PNG_COLOR_TYPE_RGBA, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+    png_write_info(png, info);
+    for (int y = 0; y < image.height; ++y) png_write_row(png, const_cast<png_bytep>(image.at(0, y)));
+    png_write_end(png, nullptr);
+  }
+  png_destroy_write_struct(png ? &png : nullptr, info ? &info : nullptr);
+  const bool closed = std::fclose(f) == 0;
+  std::error_code ec;
+  if (!ok || !closed) {
+    std::filesystem::remove(tmp, ec);
+    throw std::runtime_error(file.string() + ": PNG write failed");
+  }
+  std::filesystem::rename(tmp, file, ec);
+  if (ec) {
+    std::filesystem::remove(tmp, ec);
+    throw std::runtime_error(file.string() + ": cannot replace (" + ec.message() + ")");
+  }
+}
+
+} // namespace ecove::render
