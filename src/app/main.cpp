@@ -3,12 +3,15 @@
 #include <CLI/CLI.hpp>
 
 #include "app/partition_command.hpp"
+#include "app/render_command.hpp"
 
 int main(int argc, char** argv) {
   CLI::App app{"ecove: Ellipsoidal Mesh Partitioning and collaborative rendering"};
   app.require_subcommand(1);
   ecove::app::partition_command partition(app);
+  ecove::app::render_command render(app);
   CLI11_PARSE(app, argc, argv);
   if (partition.parsed()) return partition.run();
+  if (render.parsed()) return render.run();
   return 0;
 }

@@ -14,6 +14,7 @@ add_library(ecove_geometry STATIC
   merge_fragments.cpp
   flatten_fragment.cpp
   partition_file.cpp
+  slice_owners.cpp
   gaea_sphere_mesh.cpp
   write_colored_ply.cpp
   write_file_atomically.cpp

@@ -133,3 +133,35 @@ TEST_CASE("ecove partition: --out writes a partition file that reads back", "[ap
   CHECK(fs::file_size(dir / "m.ply") > 0);
   fs::remove_all(dir);
 }
+
+TEST_CASE("ecove render: exact jigsaw frames equal the reference; bad sizes and inputs are refused", "[app][render]") {
+  const fs::path dir = temp_dir();
+  const auto r = run_ecove("render gaea-sphere:10 -p 3 -n 2 --masks exact --width 200 --height 150 -o \"" +
+                           (dir / "exact").string() + "\"");
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.output, Catch::Contains("0 mismatched pixels") && Catch::Contains("conflicts 0, holes 0"));
+  for (const char* f : {"frame_0000.png", "reference_0001.png", "diff_0001.png", "timings.json"})
+    CHECK(fs::exists(dir / "exact" / f));
+  std::ifstream in(dir / "exact" / "timings.json");
+  const auto j = nlohmann::json::parse(in);
+  REQUIRE(j["frames"].size() == 2);
+  for (const char* key : {"DS", "RT_max", "CLT_encode", "CMP"}) CHECK(j["frames"][0]["timings_ms"].contains(key));
+
+  // A partition file renders against its own mesh, and refuses another one.
+  REQUIRE(run_ecove("partition gaea-sphere:10 --weed --out \"" + (dir / "s.ecp").string() + "\"").exit_code == 0);
+  const auto from_file = run_ecove("render \"" + (dir / "s.ecp").string() + "\" --mesh gaea-sphere:10 -p 2 -n 1 --no-png "
+                                   "--width 64 --height 48 -o \"" + (dir / "f").string() + "\"");
+  CHECK(from_file.exit_code == 0);
+  const auto wrong = run_ecove("render \"" + (dir / "s.ecp").string() + "\" --mesh gaea-sphere:9 -p 2 -n 1 -o \"" +
+                               (dir / "g").string() + "\"");
+  CHECK(wrong.exit_code != 0);
+  CHECK_THAT(wrong.output, Catch::Contains("s.ecp") && Catch::Contains("not this one"));
+  for (const char* size : {"--width 0", "--height 0", "--width 100000"}) {
+    const auto bad = run_ecove(std::string("render gaea-sphere:3 -n 1 ") + size + " -o \"" + (dir / "b").string() + "\"");
+    INFO(size << "\n" << bad.output);
+    CHECK(bad.exit_code != 0);
+    CHECK_THAT(bad.output, Catch::Contains("image size"));
+  }
+  fs::remove_all(dir);
+}

@@ -3,6 +3,7 @@
 #include <random>
 
 #include "geometry/gaea_sphere_mesh.hpp"
+#include "geometry/flatten_fragment.hpp"
 #include "geometry/partition_mesh.hpp"
 #include "render/compare_images.hpp"
 #include "render/composite.hpp"
@@ -156,4 +157,43 @@ TEST_CASE("composite_depth: classical sort-last of random polygon sets matches t
   WARN("classic sort-last, 4 random sets: " << d.mismatched << " of " << d.pixels << " pixels differ");
   // Only exact depth ties between different nodes can resolve otherwise than in one pass.
   CHECK(d.mismatched_share < 1e-3);
+}
+
+TEST_CASE("composite_jigsaw: flattened masks stay close to the reference on the bunny", "[render]") {
+  const auto* bunny = testing::need_mesh("bunny.ply", "mask error is measured on the thesis's bunny");
+  if (!bunny) return;
+  context();
+  geometry::partition_options o;
+  o.schema = geometry::gaea_schema::uniform(3);
+  o.weeding = geometry::weeding_options{};
+  const auto p = geometry::partition_mesh(*bunny, o);
+  geometry::mask_options mo;
+  mo.tolerance = 0.005;
+  const auto masks = geometry::flatten_fragments(*bunny, p.fragments, mo);
+  const auto bounds = bounds_of(*bunny);
+  gl_renderer r(512, 384);
+  r.set_scene(*bunny, bounds);
+  const std::uint32_t agents = 4;
+  std::vector<encoded_sub_image> parts;
+  const camera cam = orbit_camera(bounds, 60.0, 15.0, 512.0 / 384.0);
+  for (std::uint32_t a = 0; a < agents; ++a) {
+    std::vector<std::uint32_t> own;
+    std::vector<glm::dvec3> vertices = bunny->vertices;
+    std::vector<std::array<std::uint32_t, 3>> others;
+    for (std::uint32_t f = 0; f < bunny->faces.size(); ++f)
+      if (p.fragments.fragment_of_face[f] % agents == a) own.push_back(f);
+    for (std::size_t k = 0; k < masks.masks.size(); ++k)
+      if (k % agents != a) others.insert(others.end(), masks.masks[k].triangles.begin(), masks.masks[k].triangles.end());
+    const auto own_set = r.scene_faces(own);
+    const auto mask_set = r.mask_triangles(vertices, others);
+    parts.push_back(encode_active_pixels(r.render_agent(cam, *own_set, mask_set.get())));
+  }
+  jigsaw_counts counts;
+  const auto frame = composite_jigsaw(parts, &counts);
+  const auto d = compare_images(r.render_reference(cam), frame);
+  WARN("flattened masks (tolerance 0.005), 4 agents: " << d.mismatched << " of " << counts.claimed
+                                                       << " covered pixels differ, conflicts " << counts.conflicts
+                                                       << ", holes " << counts.holes << ", PSNR " << d.psnr_db << " dB");
+  CHECK(d.mismatched_share < 0.01);
+  CHECK(d.psnr_db > 30.0);
 }

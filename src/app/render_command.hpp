@@ -1,0 +1,26 @@
+#pragma once
+/// `ecove render`: every role in one process (data server, P agents, compositor), jigsaw or
+/// classical sort-last, PNG frames, accuracy against the single-node reference, timings.
+
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+namespace ecove::app {
+
+class render_command {
+public:
+  explicit render_command(CLI::App& parent);
+  bool parsed() const { return cmd_->parsed(); }
+  int run() const;
+
+private:
+  CLI::App* cmd_;
+  std::string input_, mesh_, out_, mode_ = "jigsaw", masks_ = "flattened", split_ = "random", schema_ = "gaea-3";
+  unsigned agents_ = 4, frames_ = 8;
+  int width_ = 1024, height_ = 768;
+  double mask_tolerance_ = 0.005, pitch_ = 15.0;
+  bool no_png_ = false;
+};
+
+} // namespace ecove::app
