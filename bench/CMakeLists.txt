@@ -10,3 +10,4 @@ endfunction()
 
 add_subdirectory(partition_time)
 add_subdirectory(vsa_compare)
+add_subdirectory(compositing)

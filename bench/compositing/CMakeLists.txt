@@ -1,0 +1,2 @@
+ecove_add_bench(ecove_bench_compositing compositing.cpp)
+target_link_libraries(ecove_bench_compositing PRIVATE ecove_render PkgConfig::lz4)
