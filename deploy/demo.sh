@@ -14,3 +14,7 @@ mkdir -p "$root/out"
   --weed --json "$root/out/dragon-partition.json" --colored-mesh "$root/out/dragon-fragments.ply" \
   --out "$root/out/dragon.ecp" "$@"
 echo "wrote $root/out/dragon-partition.json"
+# Four agents render the partition with flattened masks; the compositor pieces their sub-images
+# together with no depth and compares each frame with the single-node reference.
+"$root/build/src/app/ecove" render "$root/out/dragon.ecp" --mesh "$root/data/meshes/dragon.ply" \
+  --agents 4 --frames 4 --out "$root/out/render"

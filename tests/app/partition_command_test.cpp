@@ -22,9 +22,9 @@ struct result {
 };
 
 // Runs the built `ecove` binary with `args` (a shell-quoted string).
-result run_ecove(const std::string& args) {
+result run_ecove(const std::string& args, const std::string& env = "") {
   const fs::path out = fs::temp_directory_path() / ("ecove_cli_" + std::to_string(std::rand()) + ".txt");
-  const std::string cmd = std::string("\"") + ECOVE_BINARY + "\" " + args + " > \"" + out.string() + "\" 2>&1";
+  const std::string cmd = env + "\"" + ECOVE_BINARY + "\" " + args + " > \"" + out.string() + "\" 2>&1";
   const int status = std::system(cmd.c_str());
   std::ifstream in(out);
   std::stringstream s;
@@ -164,4 +164,13 @@ TEST_CASE("ecove render: exact jigsaw frames equal the reference; bad sizes and 
     CHECK_THAT(bad.output, Catch::Contains("image size"));
   }
   fs::remove_all(dir);
+}
+
+TEST_CASE("ecove render: no EGL display is a clear error", "[app][render]") {
+  // glvnd with no vendor library: as on a machine without Mesa's EGL or a GPU driver.
+  const auto r = run_ecove("render gaea-sphere:3 -n 1 -o \"" + (fs::temp_directory_path() / "ecove_no_egl").string() + "\"",
+                           "__EGL_VENDOR_LIBRARY_FILENAMES=/nonexistent/vendor.json ");
+  INFO(r.output);
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.output, Catch::Contains("no EGL display"));
 }
