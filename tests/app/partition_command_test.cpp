@@ -7,6 +7,8 @@
 #include <sstream>
 #include <string>
 
+#include <unistd.h>
+
 #include <nlohmann/json.hpp>
 
 #include "geometry/mesh_dir.hpp"
@@ -16,6 +18,12 @@ namespace fs = std::filesystem;
 
 namespace {
 
+// Unique across the test processes ctest runs in parallel (each would start std::rand alike).
+std::string unique_suffix() {
+  static int counter = 0;
+  return std::to_string(::getpid()) + "_" + std::to_string(++counter);
+}
+
 struct result {
   int exit_code;
   std::string output; // stdout and stderr together
@@ -23,7 +31,7 @@ struct result {
 
 // Runs the built `ecove` binary with `args` (a shell-quoted string).
 result run_ecove(const std::string& args, const std::string& env = "") {
-  const fs::path out = fs::temp_directory_path() / ("ecove_cli_" + std::to_string(std::rand()) + ".txt");
+  const fs::path out = fs::temp_directory_path() / ("ecove_cli_" + unique_suffix() + ".txt");
   const std::string cmd = env + "\"" + ECOVE_BINARY + "\" " + args + " > \"" + out.string() + "\" 2>&1";
   const int status = std::system(cmd.c_str());
   std::ifstream in(out);
@@ -34,7 +42,7 @@ result run_ecove(const std::string& args, const std::string& env = "") {
 }
 
 fs::path temp_dir() {
-  const fs::path d = fs::temp_directory_path() / ("ecove_cli_test_" + std::to_string(std::rand()));
+  const fs::path d = fs::temp_directory_path() / ("ecove_cli_test_" + unique_suffix());
   fs::create_directories(d);
   return d;
 }
