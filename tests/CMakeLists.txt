@@ -12,6 +12,7 @@ add_executable(ecove_tests
   geometry/partition_file_test.cpp
   geometry/emp_invariants_test.cpp
   geometry/merge_fragments_test.cpp
+  geometry/choose_owner_sets_test.cpp
   geometry/numerical_extremes_test.cpp
   render/jigsaw_test.cpp
   app/partition_command_test.cpp

@@ -15,6 +15,7 @@ add_library(ecove_geometry STATIC
   flatten_fragment.cpp
   partition_file.cpp
   slice_owners.cpp
+  choose_owner_sets.cpp
   gaea_sphere_mesh.cpp
   write_colored_ply.cpp
   write_file_atomically.cpp

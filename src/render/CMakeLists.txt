@@ -6,6 +6,7 @@ add_library(ecove_render STATIC
   composite.cpp
   compare_images.cpp
   encode_active_pixels.cpp
+  footprint.cpp
 )
 target_include_directories(ecove_render PUBLIC ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(ecove_render PUBLIC ecove_geometry glm::glm PRIVATE OpenGL::OpenGL OpenGL::EGL PNG::PNG)

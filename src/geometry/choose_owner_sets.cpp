@@ -1,0 +1,318 @@
+#include "geometry/choose_owner_sets.hpp"
+
+#include <algorithm>
+#include <limits>
+#include <numeric>
+#include <stdexcept>
+
+#include <glm/geometric.hpp>
+
+namespace ecove::geometry {
+namespace {
+
+double dist2(const glm::dvec3& a, const glm::dvec3& b) { return glm::dot(a - b, a - b); }
+
+// Incremental state of a partition: per-set render time, per-set per-cell coverage counts.
+class partition_state {
+public:
+  partition_state(const std::vector<camp_fragment>& f, std::vector<std::uint32_t> set_of, const camp_options& o)
+      : f_(f), o_(o), set_of_(std::move(set_of)), rt_(o.nodes, 0.0), fps_(o.nodes, 0),
+        cover_(static_cast<std::size_t>(o.nodes) * o.grid_cells, 0), sum_(o.nodes, glm::dvec3(0.0)), count_(o.nodes, 0) {
+    for (std::size_t k = 0; k < f_.size(); ++k) add(k, set_of_[k]);
+  }
+
+  void move(std::size_t k, std::uint32_t to) {
+    remove(k, set_of_[k]);
+    add(k, to);
+    set_of_[k] = to;
+  }
+  double load(std::uint32_t s) const { return rt_[s] + o_.cell_ms * static_cast<double>(fps_[s]); }
+  double max_load() const {
+    double m = 0.0;
+    for (std::uint32_t s = 0; s < o_.nodes; ++s) m = std::max(m, load(s));
+    return m;
+  }
+  double transmission() const {
+    return o_.cell_ms * static_cast<double>(std::accumulate(fps_.begin(), fps_.end(), std::size_t{0}));
+  }
+  double cost() const { return std::max(max_load(), transmission()); }
+  glm::dvec3 centre(std::uint32_t s) const { return count_[s] ? sum_[s] / double(count_[s]) : glm::dvec3(0.0); }
+  std::size_t count(std::uint32_t s) const { return count_[s]; }
+  const std::vector<std::uint32_t>& set_of() const { return set_of_; }
+
+  owner_sets result(std::size_t moves) const {
+    owner_sets r;
+    r.set_of = set_of_;
+    r.render_ms = rt_;
+    r.footprint = fps_;
+    for (std::uint32_t s = 0; s < o_.nodes; ++s) r.load_ms.push_back(load(s));
+    r.max_load_ms = max_load();
+    r.transmission_ms = transmission();
+    r.cost_ms = std::max(r.max_load_ms, r.transmission_ms);
+    r.moves = moves;
+    for (std::size_t k = 0; k < f_.size(); ++k) {
+      const double own = dist2(f_[k].centroid, centre(set_of_[k]));
+      for (std::uint32_t s = 0; s < o_.nodes; ++s)
+        if (s != set_of_[k] && count_[s] && dist2(f_[k].centroid, centre(s)) < own) {
+          ++r.locality_violations;
+          break;
+        }
+    }
+    return r;
+  }
+
+private:
+  void add(std::size_t k, std::uint32_t s) {
+    rt_[s] += f_[k].render_ms;
+    sum_[s] += f_[k].centroid;
+    ++count_[s];
+    for (auto c : f_[k].cells)
+      if (cover_[s * o_.grid_cells + c]++ == 0) ++fps_[s];
+  }
+  void remove(std::size_t k, std::uint32_t s) {
+    rt_[s] -= f_[k].render_ms;
+    sum_[s] -= f_[k].centroid;
+    --count_[s];
+    for (auto c : f_[k].cells)
+      if (--cover_[s * o_.grid_cells + c] == 0) --fps_[s];
+  }
+
+  const std::vector<camp_fragment>& f_;
+  const camp_options& o_;
+  std::vector<std::uint32_t> set_of_;
+  std::vector<double> rt_;
+  std::vector<std::size_t> fps_;
+  std::vector<std::uint32_t> cover_;
+  std::vector<glm::dvec3> sum_;
+  std::vector<std::size_t> count_;
+};
+
+void check(const std::vector<camp_fragment>& fragments, const camp_options& o) {
+  if (o.nodes < 1) throw std::invalid_argument("CAMP: at least one node");
+  if (o.grid_cells < 1 || o.grid_cells > 65536) throw std::invalid_argument("CAMP: grid cells must be 1..65536");
+  for (const auto& f : fragments)
+    for (auto c : f.cells)
+      if (c >= o.grid_cells) throw std::invalid_argument("CAMP: footprint cell beyond the grid");
+}
+
+std::uint32_t nearest(const glm::dvec3& p, const std::vector<glm::dvec3>& centres) {
+  std::uint32_t best = 0;
+  double d = std::numeric_limits<double>::infinity();
+  for (std::uint32_t s = 0; s < centres.size(); ++s)
+    if (const double e = dist2(p, centres[s]); e < d) { // strict: ties to the lower set
+      d = e;
+      best = s;
+    }
+  return best;
+}
+
+} // namespace
+
+owner_sets evaluate_owner_sets(const std::vector<camp_fragment>& fragments, std::vector<std::uint32_t> set_of,
+                               const camp_options& options) {
+  check(fragments, options);
+  if (set_of.size() != fragments.size()) throw std::invalid_argument("CAMP: one set per fragment");
+  for (auto s : set_of)
+    if (s >= options.nodes) throw std::invalid_argument("CAMP: set beyond the node count");
+  return partition_state(fragments, std::move(set_of), options).result(0);
+}
+
+owner_sets kmeans_owner_sets(const std::vector<camp_fragment>& fragments, const camp_options& options) {
+  check(fragments, options);
+  const std::size_t n = fragments.size();
+  const std::uint32_t p = options.nodes;
+  std::vector<std::uint32_t> set_of(n, 0);
+  if (n == 0 || p == 1) return partition_state(fragments, set_of, options).result(0);
+  // Seeds: the fragment with the most render time (lowest index on ties), then farthest-point.
+  std::vector<glm::dvec3> centres;
+  std::vector<char> chosen(n, 0);
+  std::size_t first = 0;
+  for (std::size_t k = 1; k < n; ++k)
+    if (fragments[k].render_ms > fragments[first].render_ms) first = k;
+  centres.push_back(fragments[first].centroid);
+  chosen[first] = 1;
+  std::vector<double> d(n);
+  for (std::size_t k = 0; k < n; ++k) d[k] = dist2(fragments[k].centroid, centres[0]);
+  while (centres.size() < std::min<std::size_t>(p, n)) {
+    std::size_t far = n;
+    for (std::size_t k = 0; k < n; ++k)
+      if (!chosen[k] && (far == n || d[k] > d[far])) far = k; // coincident centroids: by index
+    chosen[far] = 1;
+    centres.push_back(fragments[far].centroid);
+    for (std::size_t k = 0; k < n; ++k) d[k] = std::min(d[k], dist2(fragments[k].centroid, centres.back()));
+  }
+  if (n <= p) { // each fragment alone; sets n..P-1 stay empty
+    for (std::size_t k = 0; k < n; ++k) set_of[k] = static_cast<std::uint32_t>(k);
+    return partition_state(fragments, set_of, options).result(0);
+  }
+  for (std::size_t it = 0; it < options.max_kmeans_iterations; ++it) {
+    bool changed = false;
+    for (std::size_t k = 0; k < n; ++k) {
+      const std::uint32_t s = nearest(fragments[k].centroid, centres);
+      changed |= s != set_of[k] || it == 0;
+      set_of[k] = s;
+    }
+    std::vector<glm::dvec3> sum(p, glm::dvec3(0.0));
+    std::vector<std::size_t> count(p, 0);
+    for (std::size_t k = 0; k < n; ++k) {
+      sum[set_of[k]] += fragments[k].centroid;
+      ++count[set_of[k]];
+    }
+    for (std::uint32_t s = 0; s < p; ++s) {
+      if (count[s]) {
+        centres[s] = sum[s] / double(count[s]);
+        continue;
+      }
+      // Empty cluster: take the fragment farthest from its centre in the largest cluster.
+      std::uint32_t big = 0;
+      for (std::uint32_t t = 1; t < p; ++t)
+        if (count[t] > count[big]) big = t;
+      std::size_t far = n;
+      for (std::size_t k = 0; k < n; ++k)
+        if (set_of[k] == big && (far == n || dist2(fragments[k].centroid, centres[big]) > dist2(fragments[far].centroid, centres[big])))
+          far = k;
+      set_of[far] = s;
+      --count[big];
+      count[s] = 1;
+      centres[s] = fragments[far].centroid;
+      changed = true;
+    }
+    if (!changed) break;
+  }
+  // Coincident centroids can leave clusters that share a centre and so get no fragment from
+  // `nearest`; give each empty set one fragment of the largest set, by index.
+  std::vector<std::size_t> count(p, 0);
+  for (auto s : set_of) ++count[s];
+  for (std::uint32_t s = 0; s < p; ++s)
+    if (!count[s]) {
+      std::uint32_t big = 0;
+      for (std::uint32_t t = 1; t < p; ++t)
+        if (count[t] > count[big]) big = t;
+      for (std::size_t k = n; k-- > 0;)
+        if (set_of[k] == big) {
+          set_of[k] = s;
+          --count[big];
+          ++count[s];
+          break;
+        }
+    }
+  return partition_state(fragments, set_of, options).result(0);
+}
+
+owner_sets rebalance_owner_sets(const std::vector<camp_fragment>& fragments, std::vector<std::uint32_t> set_of,
+                                const camp_options& options) {
+  check(fragments, options);
+  partition_state state(fragments, std::move(set_of), options);
+  std::size_t moves = 0;
+  while (moves < options.max_moves) {
+    const double cost = state.cost();
+    if (state.transmission() >= state.max_load()) break; // the load term no longer sets the cost
+    std::uint32_t worst = 0;
+    for (std::uint32_t s = 1; s < options.nodes; ++s)
+      if (state.load(s) > state.load(worst)) worst = s;
+    // Candidates: fragments of the most loaded set, towards every other set, nearest first.
+    struct candidate {
+      double d;
+      std::size_t k;
+      std::uint32_t to;
+    };
+    std::vector<candidate> candidates;
+    std::vector<glm::dvec3> centre(options.nodes);
+    for (std::uint32_t s = 0; s < options.nodes; ++s) centre[s] = state.centre(s);
+    for (std::size_t k = 0; k < fragments.size(); ++k)
+      if (state.set_of()[k] == worst && state.count(worst) > 1)
+        for (std::uint32_t s = 0; s < options.nodes; ++s)
+          if (s != worst)
+            candidates.push_back({state.count(s) ? dist2(fragments[k].centroid, centre[s]) : std::numeric_limits<double>::max(), k, s});
+    std::sort(candidates.begin(), candidates.end(), [](const candidate& a, const candidate& b) {
+      return a.d != b.d ? a.d < b.d : a.k != b.k ? a.k < b.k : a.to < b.to;
+    });
+    bool moved = false;
+    for (const auto& c : candidates) {
+      state.move(c.k, c.to);
+      if (state.cost() < cost) {
+        moved = true;
+        ++moves;
+        break;
+      }
+      state.move(c.k, worst); // undo
+    }
+    if (!moved) break;
+  }
+  return state.result(moves);
+}
+
+owner_sets choose_owner_sets(const std::vector<camp_fragment>& fragments, const camp_options& options) {
+  return rebalance_owner_sets(fragments, kmeans_owner_sets(fragments, options).set_of, options);
+}
+
+owner_sets owner_sets_after_leave(const std::vector<camp_fragment>& fragments, const owner_sets& before,
+                                  std::uint32_t leaving, const camp_options& options) {
+  if (options.nodes < 2 || leaving >= options.nodes) throw std::invalid_argument("CAMP: no such node to leave");
+  camp_options after = options;
+  after.nodes = options.nodes - 1;
+  partition_state old(fragments, before.set_of, options);
+  std::vector<glm::dvec3> centres;
+  for (std::uint32_t s = 0; s < options.nodes; ++s)
+    if (s != leaving) centres.push_back(old.centre(s));
+  std::vector<std::uint32_t> set_of(fragments.size());
+  for (std::size_t k = 0; k < fragments.size(); ++k) {
+    const std::uint32_t s = before.set_of[k];
+    set_of[k] = s == leaving ? nearest(fragments[k].centroid, centres) : s - (s > leaving ? 1 : 0);
+  }
+  return rebalance_owner_sets(fragments, set_of, after);
+}
+
+owner_sets owner_sets_after_join(const std::vector<camp_fragment>& fragments, const owner_sets& before,
+                                 const camp_options& options) {
+  camp_options after = options;
+  after.nodes = options.nodes + 1;
+  partition_state old(fragments, before.set_of, options);
+  std::uint32_t worst = 0;
+  for (std::uint32_t s = 1; s < options.nodes; ++s)
+    if (old.load(s) > old.load(worst)) worst = s;
+  std::vector<std::uint32_t> set_of = before.set_of;
+  std::size_t seed = fragments.size();
+  for (std::size_t k = 0; k < fragments.size(); ++k)
+    if (set_of[k] == worst && (seed == fragments.size() || dist2(fragments[k].centroid, old.centre(worst)) >
+                                                               dist2(fragments[seed].centroid, old.centre(worst))))
+      seed = k;
+  if (seed == fragments.size()) return evaluate_owner_sets(fragments, set_of, after); // nothing to take
+  const glm::dvec3 c = fragments[seed].centroid;
+  for (std::size_t k = 0; k < fragments.size(); ++k)
+    if (dist2(fragments[k].centroid, c) < dist2(fragments[k].centroid, old.centre(set_of[k]))) set_of[k] = options.nodes;
+  set_of[seed] = options.nodes;
+  return rebalance_owner_sets(fragments, set_of, after);
+}
+
+double expected_frame_time(const owner_sets& this_frame, const owner_sets& previous_frame) {
+  return std::max(this_frame.max_load_ms, previous_frame.transmission_ms);
+}
+
+std::size_t fragments_moved(const std::vector<std::uint32_t>& a, const std::vector<std::uint32_t>& b, std::uint32_t sets) {
+  if (a.size() != b.size()) throw std::invalid_argument("fragments_moved: sizes differ");
+  std::vector<std::size_t> overlap(static_cast<std::size_t>(sets) * sets, 0);
+  for (std::size_t k = 0; k < a.size(); ++k) ++overlap[static_cast<std::size_t>(a[k]) * sets + b[k]];
+  // Greedy matching of labels, largest overlap first.
+  std::vector<std::uint32_t> map(sets, sets);
+  std::vector<char> used(sets, 0);
+  for (std::uint32_t round = 0; round < sets; ++round) {
+    std::size_t best = 0, bi = sets, bj = sets;
+    for (std::uint32_t i = 0; i < sets; ++i)
+      if (map[i] == sets)
+        for (std::uint32_t j = 0; j < sets; ++j)
+          if (!used[j] && (bi == sets || overlap[std::size_t(i) * sets + j] > best)) {
+            best = overlap[std::size_t(i) * sets + j];
+            bi = i;
+            bj = j;
+          }
+    if (bi == sets) break;
+    map[bi] = bj;
+    used[bj] = 1;
+  }
+  std::size_t moved = 0;
+  for (std::size_t k = 0; k < a.size(); ++k) moved += map[a[k]] != b[k];
+  return moved;
+}
+
+} // namespace ecove::geometry

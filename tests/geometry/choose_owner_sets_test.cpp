@@ -1,0 +1,199 @@
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <numeric>
+#include <random>
+
+#include "geometry/buddy_ring.hpp"
+#include "geometry/choose_owner_sets.hpp"
+#include "geometry/partition_mesh.hpp"
+#include "test_meshes.hpp"
+
+using namespace ecove::geometry;
+
+namespace {
+
+camp_fragment frag(double x, double y, double ms, std::vector<std::uint16_t> cells) {
+  camp_fragment f;
+  f.centroid = {x, y, 0.0};
+  f.render_ms = ms;
+  f.cells = std::move(cells);
+  return f;
+}
+
+std::vector<camp_fragment> random_fragments(std::mt19937_64& rng, std::size_t n, std::size_t cells) {
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::vector<camp_fragment> out;
+  for (std::size_t k = 0; k < n; ++k) {
+    const double x = u(rng), y = u(rng);
+    // Footprints follow position, as projected boxes do: a 2x2 block of a 10 x 8 grid.
+    const int cx = std::min(8, int(x * 9)), cy = std::min(6, int(y * 7));
+    std::vector<std::uint16_t> c;
+    for (int dy = 0; dy < 2; ++dy)
+      for (int dx = 0; dx < 2; ++dx) c.push_back(static_cast<std::uint16_t>((cy + dy) * 10 + cx + dx));
+    (void)cells;
+    out.push_back(frag(x, y, 0.1 + 2.0 * u(rng) * u(rng), c));
+  }
+  return out;
+}
+
+// Fragments of a real mesh: centroids and render time from the face count.
+std::vector<camp_fragment> mesh_fragments(const triangle_mesh& m) {
+  partition_options o;
+  o.schema = gaea_schema::uniform(3);
+  o.weeding = weeding_options{};
+  const auto p = partition_mesh(m, o);
+  std::vector<camp_fragment> out(p.fragments.count());
+  for (std::size_t f = 0; f < m.faces.size(); ++f) {
+    auto& c = out[p.fragments.fragment_of_face[f]];
+    const auto& t = m.faces[f];
+    c.centroid += (m.vertices[t[0]] + m.vertices[t[1]] + m.vertices[t[2]]) / 3.0;
+    c.render_ms += 1e-4; // 0.1 us per face
+  }
+  for (std::size_t k = 0; k < out.size(); ++k) out[k].centroid /= double(p.fragments.fragment_size[k]);
+  return out;
+}
+
+} // namespace
+
+TEST_CASE("evaluate_owner_sets: loads and footprints by eq. 3.1", "[geometry]") {
+  const std::vector<camp_fragment> f{frag(0, 0, 2.0, {0, 1}), frag(1, 0, 3.0, {1, 2}), frag(5, 0, 1.0, {7})};
+  camp_options o;
+  o.nodes = 2;
+  o.grid_cells = 8;
+  o.cell_ms = 0.5;
+  const auto r = evaluate_owner_sets(f, {0, 0, 1}, o);
+  CHECK(r.render_ms == std::vector<double>{5.0, 1.0});
+  CHECK(r.footprint == std::vector<std::size_t>{3, 1}); // cells {0,1,2} and {7}: a union, not a sum
+  CHECK(r.load_ms == std::vector<double>{6.5, 1.5});
+  CHECK(r.max_load_ms == 6.5);
+  CHECK(r.transmission_ms == 2.0);
+  CHECK(r.cost_ms == 6.5);
+  CHECK(r.locality_violations == 0);
+  CHECK_THROWS_AS(evaluate_owner_sets(f, {0, 2, 1}, o), std::invalid_argument);
+  CHECK_THROWS_AS(evaluate_owner_sets({frag(0, 0, 1, {9})}, {0}, o), std::invalid_argument);
+}
+
+TEST_CASE("kmeans_owner_sets: edge cases P = 1, P > N, coincident centroids, determinism", "[geometry]") {
+  camp_options o;
+  o.grid_cells = 80;
+  std::mt19937_64 rng(1);
+  const auto f = random_fragments(rng, 200, 80);
+  o.nodes = 1;
+  CHECK(kmeans_owner_sets(f, o).set_of == std::vector<std::uint32_t>(200, 0));
+  o.nodes = 7;
+  CHECK(kmeans_owner_sets(f, o).set_of == kmeans_owner_sets(f, o).set_of);
+  // P larger than the fragment count: one fragment per set, the rest idle.
+  const std::vector<camp_fragment> three{frag(0, 0, 1, {0}), frag(1, 0, 1, {1}), frag(2, 0, 1, {2})};
+  o.nodes = 5;
+  const auto big = kmeans_owner_sets(three, o);
+  CHECK(big.set_of == std::vector<std::uint32_t>{0, 1, 2}); // each alone
+  CHECK(big.load_ms.size() == 5);
+  // All centroids in one point: every set still gets fragments.
+  std::vector<camp_fragment> same(10, frag(3, 3, 1.0, {5}));
+  o.nodes = 3;
+  const auto s = kmeans_owner_sets(same, o);
+  std::vector<int> count(3, 0);
+  for (auto k : s.set_of) ++count[k];
+  CHECK(count[0] > 0);
+  CHECK(count[1] > 0);
+  CHECK(count[2] > 0);
+  // Two far-apart groups split cleanly.
+  std::vector<camp_fragment> groups;
+  for (int i = 0; i < 5; ++i) groups.push_back(frag(0.01 * i, 0, 1, {0}));
+  for (int i = 0; i < 5; ++i) groups.push_back(frag(100 + 0.01 * i, 0, 1, {1}));
+  o.nodes = 2;
+  const auto g = kmeans_owner_sets(groups, o);
+  for (int i = 1; i < 5; ++i) CHECK(g.set_of[i] == g.set_of[0]);
+  for (int i = 6; i < 10; ++i) CHECK(g.set_of[i] == g.set_of[5]);
+  CHECK(g.set_of[0] != g.set_of[5]);
+  CHECK(g.locality_violations == 0);
+  CHECK(kmeans_owner_sets({}, o).set_of.empty());
+}
+
+TEST_CASE("choose_owner_sets: never worse than k-means alone on cost and maximum load", "[geometry]") {
+  std::mt19937_64 rng(2026);
+  std::size_t strictly_better = 0, cases = 0;
+  for (int trial = 0; trial < 60; ++trial) {
+    const auto f = random_fragments(rng, 50 + trial * 7, 80);
+    for (std::uint32_t p : {2u, 3u, 4u, 8u}) {
+      camp_options o;
+      o.nodes = p;
+      o.cell_ms = 0.01 * (trial % 5);
+      const auto km = kmeans_owner_sets(f, o);
+      const auto camp = choose_owner_sets(f, o);
+      INFO("trial " << trial << " P " << p);
+      REQUIRE(camp.cost_ms <= km.cost_ms + 1e-12);
+      REQUIRE(camp.max_load_ms <= km.max_load_ms + 1e-12);
+      // The figures are those of the assignment returned.
+      REQUIRE(evaluate_owner_sets(f, camp.set_of, o).cost_ms == Approx(camp.cost_ms));
+      strictly_better += camp.max_load_ms < km.max_load_ms - 1e-9;
+      ++cases;
+    }
+  }
+  WARN("CAMP lowered the maximum load below k-means in " << strictly_better << " of " << cases << " random cases");
+  CHECK(strictly_better > cases / 2);
+}
+
+TEST_CASE("choose_owner_sets: balances the bunny's fragments and stays near the locality criterion", "[geometry]") {
+  const auto* bunny = ecove::testing::need_mesh("bunny.ply", "owner sets are chosen for the thesis's bunny");
+  if (!bunny) return;
+  const auto f = mesh_fragments(*bunny);
+  for (std::uint32_t p : {2u, 4u, 8u}) {
+    camp_options o;
+    o.nodes = p;
+    o.cell_ms = 0.0; // footprints left out: pure load balance
+    const auto km = kmeans_owner_sets(f, o);
+    const auto camp = choose_owner_sets(f, o);
+    const double ideal = std::accumulate(camp.render_ms.begin(), camp.render_ms.end(), 0.0) / p;
+    INFO("P " << p << ": k-means max " << km.max_load_ms << ", CAMP max " << camp.max_load_ms << ", ideal " << ideal
+              << ", CAMP locality violations " << camp.locality_violations << " of " << f.size());
+    CHECK(camp.max_load_ms < km.max_load_ms);
+    CHECK(camp.max_load_ms < 1.05 * ideal);
+  }
+}
+
+TEST_CASE("owner_sets_after_leave and _after_join move fewer fragments than a full re-run", "[geometry]") {
+  const auto* bunny = ecove::testing::need_mesh("bunny.ply", "membership changes are replayed on the bunny");
+  if (!bunny) return;
+  const auto f = mesh_fragments(*bunny);
+  camp_options o;
+  o.nodes = 4;
+  o.cell_ms = 0.0;
+  const auto before = choose_owner_sets(f, o);
+  const auto left = owner_sets_after_leave(f, before, 1, o);
+  camp_options three = o;
+  three.nodes = 3;
+  const auto rerun3 = choose_owner_sets(f, three);
+  // Compare with the old assignment, the leaving node's fragments mapped anywhere.
+  std::vector<std::uint32_t> old_without(before.set_of);
+  for (auto& s : old_without) s = s == 1 ? 0 : s - (s > 1);
+  const std::size_t own = before.render_ms.size() ? std::count(before.set_of.begin(), before.set_of.end(), 1u) : 0;
+  const std::size_t moved_incremental = fragments_moved(old_without, left.set_of, 3);
+  const std::size_t moved_rerun = fragments_moved(old_without, rerun3.set_of, 3);
+  WARN("leave: incremental moved " << moved_incremental << ", full re-run " << moved_rerun << " (the node held " << own << ")");
+  CHECK(moved_incremental < moved_rerun);
+  CHECK(left.max_load_ms < 1.1 * rerun3.max_load_ms);
+
+  const auto joined = owner_sets_after_join(f, before, o);
+  camp_options five = o;
+  five.nodes = 5;
+  const auto rerun5 = choose_owner_sets(f, five);
+  std::vector<std::uint32_t> old5 = before.set_of;
+  const std::size_t join_inc = fragments_moved(old5, joined.set_of, 5), join_rerun = fragments_moved(old5, rerun5.set_of, 5);
+  WARN("join: incremental moved " << join_inc << ", full re-run " << join_rerun);
+  CHECK(join_inc < join_rerun);
+  CHECK(joined.max_load_ms < before.max_load_ms);
+}
+
+TEST_CASE("expected_frame_time and the buddy ring", "[geometry]") {
+  owner_sets now, before;
+  now.max_load_ms = 10.0;
+  before.transmission_ms = 12.0;
+  CHECK(expected_frame_time(now, before) == 12.0);
+  before.transmission_ms = 3.0;
+  CHECK(expected_frame_time(now, before) == 10.0);
+  CHECK(assign_buddies({5, 9, 2}) == std::vector<std::uint64_t>{9, 2, 5});
+  CHECK(assign_buddies({7}) == std::vector<std::uint64_t>{7});
+  CHECK(assign_buddies({}).empty());
+}
