@@ -2,5 +2,6 @@ add_executable(ecove
   main.cpp
   partition_command.cpp
   render_command.cpp
+  owner_sets_report.cpp
 )
 target_link_libraries(ecove PRIVATE ecove_geometry ecove_render CLI11::CLI11 nlohmann_json::nlohmann_json)

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <unistd.h>
 
+#include "app/owner_sets_report.hpp"
 #include "geometry/flatten_fragment.hpp"
 #include "geometry/mesh_source.hpp"
 #include "geometry/partition_file.hpp"
@@ -100,6 +101,10 @@ partition_command::partition_command(CLI::App& parent) {
   cmd_->add_option("--out", out_,
                    "Write the partition file (fragments, masks, schema, source checksum; of the first --schema) to "
                    "FILE, for the renderer and the data server");
+  cmd_->add_option("--owners", owners_,
+                   "Group the fragments (of the first --schema) into P owner sets with CAMP (thesis 3.2) and print them")
+      ->check(CLI::Range(1u, 4096u));
+  cmd_->add_option("--owners-png", owners_png_, "With --owners: render the mesh colored by owner set to FILE.png");
   cmd_->add_option("--mask-mesh", mask_mesh_, "Write the masks (of the first --schema) as a colored PLY to FILE");
   cmd_->add_flag("--progress", progress_, "Show progress even for small meshes or when stderr is not a terminal");
 }
@@ -258,6 +263,14 @@ int partition_command::run() const {
     if (weeded) row("weed (ms)", [](const mesh_partition& r) { return fixed(r.timings_ms.weed, 1); });
     if (merge_to_ > 0) row("merge (ms)", [](const mesh_partition& r) { return fixed(r.timings_ms.merge, 1); });
     out << "\ndegenerate faces (zero area) take the code of an edge-neighbour; orphans are single-face fragments\n";
+    if (owners_ > 0) {
+      owner_sets_request request;
+      request.nodes = owners_;
+      request.png = owners_png_;
+      report_owner_sets(out, mesh, runs.front().fragments, request);
+    } else if (!owners_png_.empty()) {
+      throw std::invalid_argument("--owners-png needs --owners P");
+    }
     std::cout << search_log.str() << out.str() << std::flush;
 
     if (!json_.empty()) {

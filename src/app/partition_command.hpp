@@ -35,6 +35,8 @@ private:
   double mask_tolerance_ = 0.002;
   std::string mask_mesh_;
   std::string out_;
+  unsigned owners_ = 0;
+  std::string owners_png_;
 };
 
 } // namespace ecove::app

@@ -205,8 +205,10 @@ owner_sets rebalance_owner_sets(const std::vector<camp_fragment>& fragments, std
   partition_state state(fragments, std::move(set_of), options);
   std::size_t moves = 0;
   while (moves < options.max_moves) {
-    const double cost = state.cost();
-    if (state.transmission() >= state.max_load()) break; // the load term no longer sets the cost
+    // A move must lower (cost, maximum load) lexicographically: while the load term sets the
+    // cost that is Algorithm 3.2's rule; once the transmission term sets it, the maximum load
+    // still falls as long as the cost does not rise.
+    const double cost = state.cost(), load = state.max_load();
     std::uint32_t worst = 0;
     for (std::uint32_t s = 1; s < options.nodes; ++s)
       if (state.load(s) > state.load(worst)) worst = s;
@@ -230,7 +232,8 @@ owner_sets rebalance_owner_sets(const std::vector<camp_fragment>& fragments, std
     bool moved = false;
     for (const auto& c : candidates) {
       state.move(c.k, c.to);
-      if (state.cost() < cost) {
+      const double new_cost = state.cost();
+      if (new_cost < cost || (new_cost == cost && state.max_load() < load)) {
         moved = true;
         ++moves;
         break;

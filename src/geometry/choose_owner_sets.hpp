@@ -50,8 +50,9 @@ owner_sets kmeans_owner_sets(const std::vector<camp_fragment>& fragments, const 
 
 /// Algorithms 3.1 and 3.2: k-means, then, while the cost is set by the load term, move the
 /// fragment of the most loaded set that lies nearest another set's centroid, trying nearer
-/// candidates first, accepting a move only when eq. 3.1's cost falls. Stops when no move
-/// lowers the cost, when the transmission term sets it, or after max_moves.
+/// candidates first, accepting a move only when eq. 3.1's cost falls. Beyond the thesis: once
+/// the transmission term sets the cost, moves that lower the maximum load without raising the
+/// cost are still taken. Stops when no move helps, or after max_moves.
 owner_sets choose_owner_sets(const std::vector<camp_fragment>& fragments, const camp_options& options);
 
 /// Algorithm 3.2 from a given assignment (the rebalance after membership changes).

@@ -182,3 +182,17 @@ TEST_CASE("ecove render: no EGL display is a clear error", "[app][render]") {
   CHECK(r.exit_code == 1);
   CHECK_THAT(r.output, Catch::Contains("no EGL display"));
 }
+
+TEST_CASE("ecove partition --owners: prints owner sets and colors the mesh by them", "[app][render]") {
+  const fs::path dir = temp_dir();
+  const auto r = run_ecove("partition gaea-sphere:12 --weed --owners 3 --owners-png \"" + (dir / "o.png").string() + "\"");
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.output, Catch::Contains("owner sets (CAMP, 3 nodes") && Catch::Contains("k-means alone") &&
+                           Catch::Contains("expected frame (eq. 3.2)"));
+  CHECK(fs::file_size(dir / "o.png") > 1000);
+  const auto bad = run_ecove("partition gaea-sphere:3 --owners-png \"" + (dir / "x.png").string() + "\"");
+  CHECK(bad.exit_code != 0);
+  CHECK_THAT(bad.output, Catch::Contains("--owners-png needs --owners"));
+  fs::remove_all(dir);
+}

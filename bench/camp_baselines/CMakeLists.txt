@@ -1,0 +1,2 @@
+ecove_add_bench(ecove_bench_camp camp_baselines.cpp)
+target_link_libraries(ecove_bench_camp PRIVATE ecove_render)
