@@ -321,4 +321,54 @@ rgba_image gl_renderer::render_with_depth(const camera& cam, const triangle_set&
   return color;
 }
 
+std::vector<double> gl_renderer::time_face_groups(const camera& cam, std::span<const std::uint32_t> group_of_face,
+                                                  std::size_t groups, double* wall_ms) {
+  if (!gl_->scene) throw render_error("time_face_groups before set_scene");
+  if (group_of_face.size() * 3 != scene_index_.size()) throw render_error("time_face_groups: one group per face");
+  const auto t0 = std::chrono::steady_clock::now();
+  // Faces sorted by group into one index buffer; each group is one contiguous range.
+  std::vector<std::size_t> first(groups + 1, 0);
+  for (auto g : group_of_face) ++first[g + 1];
+  for (std::size_t g = 0; g < groups; ++g) first[g + 1] += first[g];
+  std::vector<std::uint32_t> faces(group_of_face.size());
+  std::vector<std::size_t> cursor(first.begin(), first.end() - 1);
+  for (std::uint32_t f = 0; f < group_of_face.size(); ++f) faces[cursor[group_of_face[f]]++] = f;
+  const auto set = scene_faces(faces);
+  std::vector<double> ms(groups);
+  begin(cam, mode_shaded, 0);
+  glBindVertexArray(set->vao);
+  const auto* renderer = reinterpret_cast<const char*>(glGetString(GL_RENDERER));
+  if (renderer && std::string(renderer).find("llvmpipe") != std::string::npos) {
+    // llvmpipe's GL_TIME_ELAPSED adds up its threads' queued work (its per-fragment sums came
+    // out 10-100x the wall time here), so time each draw on the CPU, finished.
+    glFinish();
+    for (std::size_t g = 0; g < groups; ++g) {
+      const auto d0 = std::chrono::steady_clock::now();
+      glDrawElements(GL_TRIANGLES, static_cast<GLsizei>(3 * (first[g + 1] - first[g])), GL_UNSIGNED_INT,
+                     reinterpret_cast<void*>(3 * first[g] * sizeof(std::uint32_t)));
+      glFinish();
+      ms[g] = ms_since(d0);
+    }
+    if (wall_ms) *wall_ms = ms_since(t0);
+    return ms;
+  }
+  std::vector<GLuint> queries(groups);
+  glGenQueries(static_cast<GLsizei>(groups), queries.data());
+  for (std::size_t g = 0; g < groups; ++g) {
+    glBeginQuery(GL_TIME_ELAPSED, queries[g]);
+    glDrawElements(GL_TRIANGLES, static_cast<GLsizei>(3 * (first[g + 1] - first[g])), GL_UNSIGNED_INT,
+                   reinterpret_cast<void*>(3 * first[g] * sizeof(std::uint32_t)));
+    glEndQuery(GL_TIME_ELAPSED);
+  }
+  glFinish();
+  for (std::size_t g = 0; g < groups; ++g) {
+    GLuint64 ns = 0;
+    glGetQueryObjectui64v(queries[g], GL_QUERY_RESULT, &ns);
+    ms[g] = static_cast<double>(ns) * 1e-6;
+  }
+  glDeleteQueries(static_cast<GLsizei>(groups), queries.data());
+  if (wall_ms) *wall_ms = ms_since(t0);
+  return ms;
+}
+
 } // namespace ecove::render

@@ -64,6 +64,13 @@ public:
   /// Classical sort-last node: `faces` shaded; color and window depth read back.
   rgba_image render_with_depth(const camera& cam, const triangle_set& faces, depth_image& depth);
 
+  /// Render time of each group of faces from `cam` (thesis 3.2.1: last frame's time predicts
+  /// the next), one draw per group timed by a GL_TIME_ELAPSED query, or on llvmpipe (whose
+  /// queries overlap its threads) by the CPU around a finished draw; in ms. `wall_ms` gets what
+  /// the measurement itself cost (all draws, queries and their read-back).
+  std::vector<double> time_face_groups(const camera& cam, std::span<const std::uint32_t> group_of_face,
+                                       std::size_t groups, double* wall_ms = nullptr);
+
   const render_timing& last_timing() const { return timing_; }
 
 private:

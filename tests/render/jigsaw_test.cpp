@@ -197,3 +197,19 @@ TEST_CASE("composite_jigsaw: flattened masks stay close to the reference on the 
   CHECK(d.mismatched_share < 0.01);
   CHECK(d.psnr_db > 30.0);
 }
+
+TEST_CASE("gl_renderer: time_face_groups gives every group a time", "[render]") {
+  context();
+  const auto sphere = geometry::gaea_sphere_mesh(16);
+  const auto bounds = bounds_of(sphere);
+  gl_renderer r(320, 240);
+  r.set_scene(sphere, bounds);
+  std::vector<std::uint32_t> group(sphere.faces.size());
+  for (std::size_t f = 0; f < group.size(); ++f) group[f] = static_cast<std::uint32_t>(f % 7);
+  double wall = 0.0;
+  const auto ms = r.time_face_groups(orbit_camera(bounds, 0, 0, 320.0 / 240), group, 7, &wall);
+  REQUIRE(ms.size() == 7);
+  for (double t : ms) CHECK(t > 0.0);
+  CHECK(wall > 0.0);
+  CHECK_THROWS_AS(r.time_face_groups(orbit_camera(bounds, 0, 0, 1.0), std::vector<std::uint32_t>(3, 0), 1), render_error);
+}
