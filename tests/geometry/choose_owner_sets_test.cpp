@@ -123,8 +123,11 @@ TEST_CASE("choose_owner_sets: never worse than k-means alone on cost and maximum
       const auto km = kmeans_owner_sets(f, o);
       const auto camp = choose_owner_sets(f, o);
       INFO("trial " << trial << " P " << p);
-      REQUIRE(camp.cost_ms <= km.cost_ms + 1e-12);
-      REQUIRE(camp.max_load_ms <= km.max_load_ms + 1e-12);
+      // Model costs computed from the inputs (eq. 3.1), not timings: exact to compare.
+      const double camp_cost = camp.cost_ms, kmeans_cost = km.cost_ms;
+      const double camp_load = camp.max_load_ms, kmeans_load = km.max_load_ms;
+      REQUIRE(camp_cost <= kmeans_cost + 1e-12);
+      REQUIRE(camp_load <= kmeans_load + 1e-12);
       // The figures are those of the assignment returned.
       REQUIRE(evaluate_owner_sets(f, camp.set_of, o).cost_ms == Approx(camp.cost_ms));
       strictly_better += camp.max_load_ms < km.max_load_ms - 1e-9;
