@@ -42,6 +42,9 @@ int main(int argc, char** argv) {
   app.add_option("--height", height)->capture_default_str();
   app.add_option("--mbps", mbps, "Network to the compositor, Mbit/s")->capture_default_str();
   app.add_option("--yaw", yaw)->capture_default_str();
+  bool mask_model = true;
+  app.add_option("--mask-model", mask_model, "Charge agents for drawing the others' masks (false: the thesis's model)")
+      ->capture_default_str();
   app.add_option("--json", json_file);
   CLI11_PARSE(app, argc, argv);
 
@@ -93,7 +96,11 @@ int main(int argc, char** argv) {
       }
       frags[k].render_ms += face_ms;
     }
-    for (std::size_t k = 0; k < frags.size(); ++k) frags[k].cells = footprint_cells(lo[k], hi[k], cam, bounds, grid);
+    for (std::size_t k = 0; k < frags.size(); ++k) {
+      frags[k].cells = footprint_cells(lo[k], hi[k], cam, bounds, grid);
+      // Every other agent draws this fragment's mask: charged at the same time per triangle.
+      if (mask_model) frags[k].mask_ms = face_ms * double(masks.masks[k].triangles.size());
+    }
     // Per polygon, for the polygon baselines.
     std::vector<camp_fragment> polys(mesh.faces.size());
     for (std::size_t f = 0; f < mesh.faces.size(); ++f) {

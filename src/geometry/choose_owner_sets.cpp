@@ -18,7 +18,10 @@ public:
   partition_state(const std::vector<camp_fragment>& f, std::vector<std::uint32_t> set_of, const camp_options& o)
       : f_(f), o_(o), set_of_(std::move(set_of)), rt_(o.nodes, 0.0), fps_(o.nodes, 0),
         cover_(static_cast<std::size_t>(o.nodes) * o.grid_cells, 0), sum_(o.nodes, glm::dvec3(0.0)), count_(o.nodes, 0) {
-    for (std::size_t k = 0; k < f_.size(); ++k) add(k, set_of_[k]);
+    for (std::size_t k = 0; k < f_.size(); ++k) {
+      add(k, set_of_[k]);
+      mask_total_ += f_[k].mask_ms;
+    }
   }
 
   void move(std::size_t k, std::uint32_t to) {
@@ -26,7 +29,8 @@ public:
     add(k, to);
     set_of_[k] = to;
   }
-  double load(std::uint32_t s) const { return rt_[s] + o_.cell_ms * static_cast<double>(fps_[s]); }
+  double render(std::uint32_t s) const { return rt_[s] + (mask_total_ - mask_[s]); }
+  double load(std::uint32_t s) const { return render(s) + o_.cell_ms * static_cast<double>(fps_[s]); }
   double max_load() const {
     double m = 0.0;
     for (std::uint32_t s = 0; s < o_.nodes; ++s) m = std::max(m, load(s));
@@ -43,7 +47,7 @@ public:
   owner_sets result(std::size_t moves) const {
     owner_sets r;
     r.set_of = set_of_;
-    r.render_ms = rt_;
+    for (std::uint32_t s = 0; s < o_.nodes; ++s) r.render_ms.push_back(render(s));
     r.footprint = fps_;
     for (std::uint32_t s = 0; s < o_.nodes; ++s) r.load_ms.push_back(load(s));
     r.max_load_ms = max_load();
@@ -64,6 +68,7 @@ public:
 private:
   void add(std::size_t k, std::uint32_t s) {
     rt_[s] += f_[k].render_ms;
+    mask_[s] += f_[k].mask_ms;
     sum_[s] += f_[k].centroid;
     ++count_[s];
     for (auto c : f_[k].cells)
@@ -71,6 +76,7 @@ private:
   }
   void remove(std::size_t k, std::uint32_t s) {
     rt_[s] -= f_[k].render_ms;
+    mask_[s] -= f_[k].mask_ms;
     sum_[s] -= f_[k].centroid;
     --count_[s];
     for (auto c : f_[k].cells)
@@ -81,6 +87,8 @@ private:
   const camp_options& o_;
   std::vector<std::uint32_t> set_of_;
   std::vector<double> rt_;
+  std::vector<double> mask_ = std::vector<double>(o_.nodes, 0.0); // mask time of the set's own fragments
+  double mask_total_ = 0.0;
   std::vector<std::size_t> fps_;
   std::vector<std::uint32_t> cover_;
   std::vector<glm::dvec3> sum_;

@@ -15,6 +15,9 @@ namespace ecove::geometry {
 struct camp_fragment {
   glm::dvec3 centroid{0.0};           ///< zeta(o), mesh units
   double render_ms = 0.0;             ///< RT(o, v): measured last frame, or estimated from polygons
+  /// Time to draw its mask, which every *other* node draws (the jigsaw's masks; 0 leaves them out,
+  /// as the thesis's model does). A node's load then adds the masks of all fragments it does not own.
+  double mask_ms = 0.0;
   std::vector<std::uint16_t> cells;   ///< footprint: grid cells (y * W + x) its bounding box covers
 };
 
@@ -29,7 +32,7 @@ struct camp_options {
 /// A P-way partition and its figures. Sets may be empty (P larger than the fragment count).
 struct owner_sets {
   std::vector<std::uint32_t> set_of;  ///< per fragment, 0..P-1
-  std::vector<double> render_ms;      ///< RT(S_i)
+  std::vector<double> render_ms;      ///< RT(S_i), plus the masks of the fragments outside S_i
   std::vector<std::size_t> footprint; ///< FPS(S_i), cells
   std::vector<double> load_ms;        ///< L(S_i) = RT(S_i) + C_T FPS(S_i)
   double max_load_ms = 0.0;
