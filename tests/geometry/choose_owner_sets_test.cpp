@@ -71,6 +71,12 @@ TEST_CASE("evaluate_owner_sets: loads and footprints by eq. 3.1", "[geometry]") 
   CHECK(r.cost_ms == 6.5);
   CHECK(r.locality_violations == 0);
   CHECK_THROWS_AS(evaluate_owner_sets(f, {0, 2, 1}, o), std::invalid_argument);
+  // With masks: a node also draws the masks of the fragments it does not own.
+  auto masked = f;
+  masked[0].mask_ms = 0.25, masked[1].mask_ms = 0.5, masked[2].mask_ms = 1.0;
+  const auto m = evaluate_owner_sets(masked, {0, 0, 1}, o);
+  CHECK(m.render_ms == std::vector<double>{5.0 + 1.0, 1.0 + 0.75});
+  CHECK(m.load_ms == std::vector<double>{7.5, 2.25});
   CHECK_THROWS_AS(evaluate_owner_sets({frag(0, 0, 1, {9})}, {0}, o), std::invalid_argument);
 }
 
