@@ -14,11 +14,13 @@
 #include "geometry/mesh_source.hpp"
 #include "geometry/partition_file.hpp"
 #include "geometry/partition_mesh.hpp"
+#include "geometry/choose_owner_sets.hpp"
 #include "geometry/slice_owners.hpp"
 #include "geometry/write_file_atomically.hpp"
 #include "render/compare_images.hpp"
 #include "render/composite.hpp"
 #include "render/egl_context.hpp"
+#include "render/footprint.hpp"
 #include "render/gl_renderer.hpp"
 
 namespace ecove::app {
@@ -66,6 +68,9 @@ render_command::render_command(CLI::App& parent) {
   cmd_->add_option("--split", split_, "classic polygon split: random (the thesis's baseline) or slices (ParaView)")
       ->check(CLI::IsMember({"random", "slices"}))
       ->capture_default_str();
+  cmd_->add_option("--owners", owners_, "jigsaw owner sets: camp (thesis 3.2) or slices along the longest axis")
+      ->check(CLI::IsMember({"camp", "slices"}))
+      ->capture_default_str();
   cmd_->add_option("--schema", schema_, "Schema when partitioning a mesh here")->capture_default_str();
   cmd_->add_option("--width", width_, "Image width in pixels")->capture_default_str();
   cmd_->add_option("--height", height_, "Image height in pixels")->capture_default_str();
@@ -101,21 +106,42 @@ int render_command::run() const {
       data = make_partition_data(mesh, o.schema, o.rule, o.connectivity, p.fragments, p.codes.codes, masks);
     }
     const bounding_sphere bounds = bounds_of(mesh);
-    // Owner sets: contiguous slices along the longest axis (CAMP replaces this in issue 5).
-    std::vector<glm::dvec3> centroids;
-    std::vector<std::uint32_t> sizes;
-    for (const auto& f : data.fragments) {
-      centroids.push_back(f.centroid);
-      sizes.push_back(static_cast<std::uint32_t>(f.faces.size()));
+    // Owner sets for the first frame's view: CAMP (thesis 3.2) on centroids, a render time
+    // estimated from polygon counts and the footprints of the fragments' bounding boxes; or
+    // contiguous slices along the longest axis.
+    std::vector<std::uint32_t> fragment_owner;
+    const camera first_view = orbit_camera(bounds, 0.0, pitch_, double(width_) / height_);
+    const footprint_grid grid{10, 8};
+    if (owners_ == "camp") {
+      std::vector<camp_fragment> frags;
+      for (const auto& f : data.fragments) {
+        camp_fragment c;
+        c.centroid = f.centroid;
+        c.render_ms = 1e-4 * double(f.faces.size()); // 0.1 us per polygon: only ratios matter here
+        c.cells = footprint_cells(f.bbox_min, f.bbox_max, first_view, bounds, grid);
+        frags.push_back(std::move(c));
+      }
+      camp_options co;
+      co.nodes = agents_;
+      co.grid_cells = 80;
+      co.cell_ms = double(width_) / 10 * double(height_) / 8 * 3.0 / 125e3; // 3 bytes a pixel at 1 Gbit/s
+      fragment_owner = choose_owner_sets(frags, co).set_of;
+    } else {
+      std::vector<glm::dvec3> centroids;
+      std::vector<std::uint32_t> sizes;
+      for (const auto& f : data.fragments) {
+        centroids.push_back(f.centroid);
+        sizes.push_back(static_cast<std::uint32_t>(f.faces.size()));
+      }
+      glm::dvec3 lo(1e300), hi(-1e300);
+      for (const auto& v : mesh.vertices) {
+        lo = glm::min(lo, v);
+        hi = glm::max(hi, v);
+      }
+      const glm::dvec3 extent = hi - lo;
+      const int axis = extent.x >= extent.y && extent.x >= extent.z ? 0 : extent.y >= extent.z ? 1 : 2;
+      fragment_owner = slice_owners(centroids, sizes, agents_, axis);
     }
-    glm::dvec3 lo(1e300), hi(-1e300);
-    for (const auto& v : mesh.vertices) {
-      lo = glm::min(lo, v);
-      hi = glm::max(hi, v);
-    }
-    const glm::dvec3 extent = hi - lo;
-    const int axis = extent.x >= extent.y && extent.x >= extent.z ? 0 : extent.y >= extent.z ? 1 : 2;
-    const auto fragment_owner = slice_owners(centroids, sizes, agents_, axis);
 
     egl_context context;
     gl_renderer renderer(width_, height_);
@@ -208,6 +234,7 @@ int render_command::run() const {
       return v[v.size() / 2];
     };
     nlohmann::json doc = {{"input", input_}, {"mode", mode_}, {"masks", classic ? "-" : masks_},
+                          {"owners", classic ? "-" : owners_},
                           {"split", classic ? split_ : "-"}, {"agents", agents_}, {"width", width_}, {"height", height_},
                           {"faces", mesh.faces.size()}, {"fragments", data.fragments.size()},
                           {"mask_triangles_per_agent", agents_ ? mask_triangles / agents_ : 0},

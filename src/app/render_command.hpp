@@ -16,7 +16,7 @@ public:
 
 private:
   CLI::App* cmd_;
-  std::string input_, mesh_, out_, mode_ = "jigsaw", masks_ = "flattened", split_ = "random", schema_ = "gaea-3";
+  std::string input_, mesh_, out_, mode_ = "jigsaw", masks_ = "flattened", split_ = "random", schema_ = "gaea-3", owners_ = "camp";
   unsigned agents_ = 4, frames_ = 8;
   int width_ = 1024, height_ = 768;
   double mask_tolerance_ = 0.005, pitch_ = 15.0;
