@@ -85,19 +85,8 @@ int main(int argc, char** argv) {
     mo.tolerance = 0.005;
     const auto masks = flatten_fragments(mesh, p.fragments, mo);
     // Per fragment: centroid, time, footprint of its tight bounding box.
-    std::vector<camp_fragment> frags(p.fragments.count());
-    std::vector<glm::dvec3> lo(frags.size(), glm::dvec3(1e300)), hi(frags.size(), glm::dvec3(-1e300));
-    for (std::size_t f = 0; f < mesh.faces.size(); ++f) {
-      const auto k = p.fragments.fragment_of_face[f];
-      for (auto v : mesh.faces[f]) {
-        lo[k] = glm::min(lo[k], mesh.vertices[v]);
-        hi[k] = glm::max(hi[k], mesh.vertices[v]);
-        frags[k].centroid += mesh.vertices[v] / (3.0 * p.fragments.fragment_size[k]);
-      }
-      frags[k].render_ms += face_ms;
-    }
+    auto frags = camp_fragments_for_view(mesh, p.fragments, face_ms, cam, bounds, grid);
     for (std::size_t k = 0; k < frags.size(); ++k) {
-      frags[k].cells = footprint_cells(lo[k], hi[k], cam, bounds, grid);
       // Every other agent draws this fragment's mask: charged at the same time per triangle.
       if (mask_model) frags[k].mask_ms = face_ms * double(masks.masks[k].triangles.size());
     }

@@ -19,18 +19,7 @@ void report_owner_sets(std::ostream& out, const triangle_mesh& mesh, const fragm
   const bounding_sphere bounds = bounds_of(mesh);
   const camera cam = orbit_camera(bounds, request.yaw, request.pitch, double(request.width) / request.height);
   const footprint_grid grid{10, 8};
-  std::vector<camp_fragment> frags(fragments.count());
-  std::vector<glm::dvec3> lo(frags.size(), glm::dvec3(1e300)), hi(frags.size(), glm::dvec3(-1e300));
-  for (std::size_t f = 0; f < mesh.faces.size(); ++f) {
-    const auto k = fragments.fragment_of_face[f];
-    for (auto v : mesh.faces[f]) {
-      lo[k] = glm::min(lo[k], mesh.vertices[v]);
-      hi[k] = glm::max(hi[k], mesh.vertices[v]);
-      frags[k].centroid += mesh.vertices[v] / (3.0 * fragments.fragment_size[k]);
-    }
-    frags[k].render_ms += request.face_us * 1e-3;
-  }
-  for (std::size_t k = 0; k < frags.size(); ++k) frags[k].cells = footprint_cells(lo[k], hi[k], cam, bounds, grid);
+  const auto frags = camp_fragments_for_view(mesh, fragments, request.face_us * 1e-3, cam, bounds, grid);
   camp_options o;
   o.nodes = request.nodes;
   o.grid_cells = 80;

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include <glm/common.hpp>
 #include <glm/mat4x4.hpp>
 #include <glm/vec4.hpp>
 
@@ -35,6 +36,25 @@ std::vector<std::uint16_t> footprint_cells(const glm::dvec3& lo, const glm::dvec
   for (int y = ry0; y <= ry1; ++y)
     for (int x = cx0; x <= cx1; ++x) cells.push_back(static_cast<std::uint16_t>(y * grid.width + x));
   return cells;
+}
+
+std::vector<geometry::camp_fragment> camp_fragments_for_view(const geometry::triangle_mesh& mesh,
+                                                             const geometry::fragmentation& fragments, double face_ms,
+                                                             const camera& cam, const bounding_sphere& bounds,
+                                                             const footprint_grid& grid) {
+  std::vector<geometry::camp_fragment> frags(fragments.count());
+  std::vector<glm::dvec3> lo(frags.size(), glm::dvec3(1e300)), hi(frags.size(), glm::dvec3(-1e300));
+  for (std::size_t f = 0; f < mesh.faces.size(); ++f) {
+    const auto k = fragments.fragment_of_face[f];
+    for (auto v : mesh.faces[f]) {
+      lo[k] = glm::min(lo[k], mesh.vertices[v]);
+      hi[k] = glm::max(hi[k], mesh.vertices[v]);
+      frags[k].centroid += mesh.vertices[v] / (3.0 * fragments.fragment_size[k]);
+    }
+    frags[k].render_ms += face_ms;
+  }
+  for (std::size_t k = 0; k < frags.size(); ++k) frags[k].cells = footprint_cells(lo[k], hi[k], cam, bounds, grid);
+  return frags;
 }
 
 } // namespace ecove::render

@@ -7,6 +7,8 @@
 
 #include <glm/vec3.hpp>
 
+#include "geometry/choose_owner_sets.hpp"
+#include "geometry/group_polygons.hpp"
 #include "render/camera.hpp"
 
 namespace ecove::render {
@@ -21,5 +23,13 @@ struct footprint_grid {
 /// A box reaching behind the eye covers the whole grid; one outside the view covers none.
 std::vector<std::uint16_t> footprint_cells(const glm::dvec3& lo, const glm::dvec3& hi, const camera& cam,
                                            const bounding_sphere& bounds, const footprint_grid& grid);
+
+/// CAMP's inputs for one view: per fragment its centroid (mean of its faces' corners), a render
+/// time of `face_ms` per polygon (the estimate before any frame), and the footprint of its tight
+/// bounding box. Masks are left out (mask_ms 0).
+std::vector<geometry::camp_fragment> camp_fragments_for_view(const geometry::triangle_mesh& mesh,
+                                                             const geometry::fragmentation& fragments, double face_ms,
+                                                             const camera& cam, const bounding_sphere& bounds,
+                                                             const footprint_grid& grid);
 
 } // namespace ecove::render
