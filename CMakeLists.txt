@@ -26,6 +26,7 @@ include(cmake/dependencies.cmake)
 
 add_subdirectory(src/geometry)
 add_subdirectory(src/render)
+add_subdirectory(src/actors)
 add_subdirectory(src/app)
 
 if(ECOVE_BUILD_TESTS)

@@ -13,3 +13,13 @@ if(ECOVE_BUILD_TESTS)
   find_package(Catch2 2 REQUIRED)          # Catch2::Catch2
   include(Catch)
 endif()
+find_package(tomlplusplus 3 REQUIRED)      # tomlplusplus::tomlplusplus
+# CAF 0.17 ships no CMake config and no .pc file: wrap the Debian libraries as imported targets.
+find_path(CAF_INCLUDE_DIR caf/all.hpp REQUIRED)
+find_library(CAF_CORE_LIBRARY caf_core REQUIRED)
+find_library(CAF_IO_LIBRARY caf_io REQUIRED)
+add_library(caf::core UNKNOWN IMPORTED)
+set_target_properties(caf::core PROPERTIES IMPORTED_LOCATION "${CAF_CORE_LIBRARY}"
+  INTERFACE_INCLUDE_DIRECTORIES "${CAF_INCLUDE_DIR}" INTERFACE_LINK_LIBRARIES Threads::Threads)
+add_library(caf::io UNKNOWN IMPORTED)
+set_target_properties(caf::io PROPERTIES IMPORTED_LOCATION "${CAF_IO_LIBRARY}" INTERFACE_LINK_LIBRARIES caf::core)

@@ -3,5 +3,6 @@ add_executable(ecove
   partition_command.cpp
   render_command.cpp
   owner_sets_report.cpp
+  cluster_command.cpp
 )
-target_link_libraries(ecove PRIVATE ecove_geometry ecove_render CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(ecove PRIVATE ecove_geometry ecove_render ecove_actors CLI11::CLI11 nlohmann_json::nlohmann_json)

@@ -2,6 +2,7 @@
 // Run `ecove --help` for the sub-commands.
 #include <CLI/CLI.hpp>
 
+#include "app/cluster_command.hpp"
 #include "app/partition_command.hpp"
 #include "app/render_command.hpp"
 
@@ -10,8 +11,12 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   ecove::app::partition_command partition(app);
   ecove::app::render_command render(app);
+  ecove::app::cluster_command cluster(app);
+  ecove::app::node_command node(app);
   CLI11_PARSE(app, argc, argv);
   if (partition.parsed()) return partition.run();
   if (render.parsed()) return render.run();
+  if (cluster.parsed()) return cluster.run();
+  if (node.parsed()) return node.run();
   return 0;
 }

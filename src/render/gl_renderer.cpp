@@ -165,21 +165,36 @@ std::shared_ptr<gl_renderer::triangle_set> make_set(GLuint vbo, const std::vecto
 
 } // namespace
 
-void gl_renderer::set_scene(const geometry::triangle_mesh& mesh, const bounding_sphere& bounds) {
-  center_ = bounds.center;
+std::vector<glm::vec3> smooth_vertex_normals(const geometry::triangle_mesh& mesh) {
   std::vector<glm::dvec3> normal(mesh.vertices.size(), glm::dvec3(0.0));
   for (const auto& t : mesh.faces) {
     const glm::dvec3 n = glm::cross(mesh.vertices[t[1]] - mesh.vertices[t[0]], mesh.vertices[t[2]] - mesh.vertices[t[0]]);
     for (auto v : t) normal[v] += n; // |n| = twice the area: area weighting
   }
+  std::vector<glm::vec3> unit(mesh.vertices.size());
+  for (std::size_t v = 0; v < mesh.vertices.size(); ++v) {
+    const double l = glm::length(normal[v]);
+    unit[v] = glm::vec3(l > 0.0 ? normal[v] / l : glm::dvec3(0, 0, 1));
+  }
+  return unit;
+}
+
+void gl_renderer::set_scene(const geometry::triangle_mesh& mesh, const bounding_sphere& bounds) {
+  set_scene(mesh, smooth_vertex_normals(mesh), bounds);
+}
+
+void gl_renderer::set_scene(const geometry::triangle_mesh& mesh, std::span<const glm::vec3> normals,
+                            const bounding_sphere& bounds) {
+  if (normals.size() != mesh.vertices.size())
+    throw render_error("set_scene: " + std::to_string(normals.size()) + " normals for " +
+                       std::to_string(mesh.vertices.size()) + " vertices");
+  center_ = bounds.center;
   std::vector<float> data(mesh.vertices.size() * 6);
   for (std::size_t v = 0; v < mesh.vertices.size(); ++v) {
     const glm::dvec3 p = mesh.vertices[v] - bounds.center;
-    const double l = glm::length(normal[v]);
-    const glm::dvec3 n = l > 0.0 ? normal[v] / l : glm::dvec3(0, 0, 1);
     for (int k = 0; k < 3; ++k) {
       data[6 * v + k] = static_cast<float>(p[k]);
-      data[6 * v + 3 + k] = static_cast<float>(n[k]);
+      data[6 * v + 3 + k] = normals[v][k];
     }
   }
   gl_->scene.reset();

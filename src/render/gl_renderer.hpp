@@ -23,6 +23,10 @@ struct render_timing {
   double readback = 0.0;
 };
 
+/// Unit area-weighted vertex normals, as set_scene computes them; (0, 0, 1) for a vertex no
+/// face with area touches.
+std::vector<glm::vec3> smooth_vertex_normals(const geometry::triangle_mesh& mesh);
+
 class gl_renderer {
 public:
   /// An RGBA8 + 32-bit float depth framebuffer of width x height. Throws render_error for a
@@ -38,6 +42,10 @@ public:
   /// Uploads the scene: positions relative to `bounds.center` (so float keeps precision far
   /// from the origin), smooth vertex normals (area-weighted), one triangle per face.
   void set_scene(const geometry::triangle_mesh& mesh, const bounding_sphere& bounds);
+
+  /// The same with the vertex normals given (one per vertex): a node that holds part of a mesh
+  /// shades it exactly as the whole mesh would be shaded when it gets the whole mesh's normals.
+  void set_scene(const geometry::triangle_mesh& mesh, std::span<const glm::vec3> normals, const bounding_sphere& bounds);
 
   /// Agent of each face, for render_agent_exact.
   void set_owners(std::span<const std::uint32_t> owner_of_face);

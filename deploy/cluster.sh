@@ -1,0 +1,79 @@
+#!/usr/bin/env bash
+# Launches every node of a cluster config as a local process (`ecove node --config F --id NAME`),
+# waits until the ring is ready, waits for the run to end, and stops every process it started,
+# by PID, on any exit (also Ctrl-C). Exit status: the data server's.
+#
+#   deploy/cluster.sh CONFIG [ecove node overrides: --out DIR --frames N --mode M --masks K ...]
+#
+# Environment: ECOVE (the binary, default build/src/app/ecove), ECOVE_LOG_DIR (one log per node
+# and a "pids" file of "name pid" lines; default a fresh temporary folder).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+if [ $# -lt 1 ]; then
+  echo "usage: deploy/cluster.sh CONFIG [overrides]" >&2
+  exit 2
+fi
+config=$1
+shift
+ecove=${ECOVE:-build/src/app/ecove}
+[ -x "$ecove" ] || { echo "deploy/cluster.sh: no $ecove (run deploy/build.sh first)" >&2; exit 2; }
+logdir=${ECOVE_LOG_DIR:-$(mktemp -d -t ecove-cluster.XXXXXX)}
+mkdir -p "$logdir"
+: >"$logdir/pids"
+
+names=$("$ecove" node --config "$config" "$@" --list) || exit 2 # the config's error, if any, is printed
+ds=$(echo "$names" | head -n1)
+
+pids=()
+stop_all() {
+  local p
+  for p in "${pids[@]}"; do kill -TERM "$p" 2>/dev/null || true; done
+  for _ in $(seq 50); do
+    local alive=0
+    for p in "${pids[@]}"; do kill -0 "$p" 2>/dev/null && alive=1; done
+    [ $alive -eq 0 ] && break
+    sleep 0.1
+  done
+  for p in "${pids[@]}"; do kill -KILL "$p" 2>/dev/null || true; done
+  for p in "${pids[@]}"; do wait "$p" 2>/dev/null || true; done
+}
+trap stop_all EXIT
+trap 'exit 130' INT TERM
+
+wait_for() { # file pattern seconds pid
+  local i
+  for i in $(seq $(($3 * 10))); do
+    grep -q "$2" "$1" 2>/dev/null && return 0
+    kill -0 "$4" 2>/dev/null || return 1
+    sleep 0.1
+  done
+  return 1
+}
+
+for n in $names; do
+  "$ecove" node --config "$config" --id "$n" "$@" >"$logdir/$n.log" 2>&1 &
+  pids+=($!)
+  echo "$n $!" >>"$logdir/pids"
+  if [ "$n" = "$ds" ]; then
+    ds_pid=$!
+    if ! wait_for "$logdir/$n.log" "listening on" 120 "$ds_pid"; then
+      echo "deploy/cluster.sh: the data server $n did not start:" >&2
+      cat "$logdir/$n.log" >&2
+      exit 1
+    fi
+  fi
+done
+echo "deploy/cluster.sh: started $(echo "$names" | wc -l) nodes (logs and pids in $logdir)"
+if wait_for "$logdir/$ds.log" "cluster ready" 120 "$ds_pid"; then
+  echo "deploy/cluster.sh: $(grep -m1 'cluster ready' "$logdir/$ds.log")"
+fi
+rc=0
+wait "$ds_pid" || rc=$?
+grep -v '^frame ' "$logdir/$ds.log" | tail -n 5
+if [ $rc -ne 0 ]; then
+  for n in $names; do
+    [ "$n" = "$ds" ] && continue
+    grep -H "error" "$logdir/$n.log" >&2 || true
+  done
+fi
+exit $rc

@@ -1,0 +1,71 @@
+#pragma once
+/// The four roles of Figure 3.2 as CAF 0.17 actors. Each handler receives, asks a CAF-free
+/// function what to do (token_logic, frame_assembler, scene_slicer, static_membership), and sends.
+
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include <caf/all.hpp>
+
+#include "actors/cluster_config.hpp"
+#include "actors/scene_slicer.hpp"
+
+namespace ecove::actors {
+
+/// How a run ended, filled in by the data server (rc 0: every frame written).
+struct run_outcome {
+  std::mutex mutex;
+  int rc = -1;
+  std::string message;
+  void set(int code, std::string text) {
+    std::lock_guard lock(mutex);
+    if (rc < 0) {
+      rc = code;
+      message = std::move(text);
+    }
+  }
+};
+
+/// Who may join and in which running order (thesis 3.4, step 1), CAF-free. Peer IDs are given
+/// in order of joining; only the configured agent names, each once.
+class static_membership {
+public:
+  explicit static_membership(std::vector<std::string> agent_names) : expected_(std::move(agent_names)) {}
+  /// The peer ID given to `name`, or a reason it is refused.
+  struct verdict {
+    bool accepted = false;
+    std::uint32_t peer = 0;
+    std::string reason;
+  };
+  verdict admit(const std::string& name);
+  bool complete() const { return joined_.size() == expected_.size(); }
+  const std::vector<std::string>& running_order() const { return joined_; }
+  std::vector<std::string> missing() const;
+
+private:
+  std::vector<std::string> expected_, joined_;
+};
+
+/// Data server: serves `s` (loaded here) to the agents named in `config`, dispatches each frame's
+/// viewpoint and ends the run (outcome) when the last frame is written or anything fails.
+caf::actor spawn_data_server(caf::actor_system& sys, std::shared_ptr<const scene> s, const cluster_config& config,
+                             std::shared_ptr<run_outcome> outcome);
+
+/// Agent (detached: it owns an EGL context on its own thread). It does nothing until it is sent
+/// the data server's handle (a caf::actor message): then it joins as `name`.
+caf::actor spawn_agent(caf::actor_system& sys, const std::string& name);
+
+/// Compositor (detached: with config.reference it renders the single-node reference of
+/// `reference_scene`, which may then not be null). Joins when sent the data server's handle.
+caf::actor spawn_compositor(caf::actor_system& sys, const std::string& name, const cluster_config& config,
+                            std::shared_ptr<const scene> reference_scene);
+
+/// Buddy monitor of peer `watcher`: watches `buddy` (peer `buddy_peer`) through CAF's down_msg
+/// and tells `agent` and `data_server` (buddy_down) when it goes; stops on stop_atom.
+caf::actor spawn_buddy_monitor(caf::actor_system& sys, caf::actor agent, caf::actor data_server, std::uint32_t watcher,
+                               std::uint32_t buddy_peer, caf::actor buddy);
+
+} // namespace ecove::actors

@@ -1,0 +1,245 @@
+#include <chrono>
+#include <iostream>
+#include <map>
+#include <optional>
+
+#include "actors/actors.hpp"
+#include "actors/messages.hpp"
+#include "actors/token_logic.hpp"
+#include "render/egl_context.hpp"
+#include "render/encode_active_pixels.hpp"
+#include "render/gl_renderer.hpp"
+
+namespace ecove::actors {
+namespace {
+
+using clock_type = std::chrono::steady_clock;
+
+struct agent_state {
+  std::string node;
+  caf::actor ds, monitor;
+  std::optional<scene_part> part; ///< this node's share of the scene: kept, it is what the node holds
+  std::optional<buddy_set> buddy; ///< the owner set it takes over if its buddy dies
+  std::unique_ptr<render::egl_context> egl;
+  std::unique_ptr<render::gl_renderer> gl;
+  std::shared_ptr<render::gl_renderer::triangle_set> own_set, mask_set;
+  render::bounding_sphere bounds;
+  std::optional<token_logic> tokens;
+  std::map<std::uint64_t, frame_token> views; ///< viewpoint of each frame this agent has seen
+  std::map<std::uint64_t, sub_image> unsent;
+  bool ready = false;
+  static inline const char* name = "ecove.agent";
+};
+
+using agent_actor = caf::stateful_actor<agent_state>;
+
+/// Appends the faces of `b` (ascending global ids) to a local mesh; returns their global ids.
+void append_block(const face_block& b, geometry::triangle_mesh& mesh, std::vector<glm::vec3>& normals) {
+  const auto base = static_cast<std::uint32_t>(mesh.vertices.size());
+  for (std::size_t v = 0; v * 3 < b.positions.size(); ++v) {
+    mesh.vertices.emplace_back(b.positions[3 * v], b.positions[3 * v + 1], b.positions[3 * v + 2]);
+    normals.push_back(b.normals.empty() ? glm::vec3(0, 0, 1)
+                                        : glm::vec3(b.normals[3 * v], b.normals[3 * v + 1], b.normals[3 * v + 2]));
+  }
+  for (std::size_t f = 0; f < b.face_ids.size(); ++f)
+    mesh.faces.push_back({base + b.triangles[3 * f], base + b.triangles[3 * f + 1], base + b.triangles[3 * f + 2]});
+}
+
+/// Uploads the node's share of the scene. Exact masks: own faces and every other face merged
+/// back into global face order, so rasterization is the single node's (owner flag 1 = own).
+void upload(agent_state& st) {
+  const scene_part& p = *st.part;
+  const auto& s = p.settings;
+  st.bounds.center = glm::dvec3(s.cx, s.cy, s.cz);
+  st.bounds.radius = s.radius;
+  if (!st.egl) st.egl = std::make_unique<render::egl_context>();
+  st.gl = std::make_unique<render::gl_renderer>(s.width, s.height);
+  geometry::triangle_mesh mesh;
+  std::vector<glm::vec3> normals;
+  if (s.mode == "jigsaw" && s.masks == "exact") {
+    geometry::triangle_mesh a, b;
+    std::vector<glm::vec3> na, nb;
+    append_block(p.own, a, na);
+    append_block(p.exact_masks, b, nb);
+    // Merge the two ascending face lists; vertices of b follow a's.
+    mesh.vertices = a.vertices;
+    mesh.vertices.insert(mesh.vertices.end(), b.vertices.begin(), b.vertices.end());
+    normals = na;
+    normals.insert(normals.end(), nb.begin(), nb.end());
+    const auto shift = static_cast<std::uint32_t>(a.vertices.size());
+    std::vector<std::uint32_t> owner;
+    std::size_t i = 0, j = 0;
+    while (i < a.faces.size() || j < b.faces.size()) {
+      if (j == b.faces.size() || (i < a.faces.size() && p.own.face_ids[i] < p.exact_masks.face_ids[j])) {
+        mesh.faces.push_back(a.faces[i++]);
+        owner.push_back(1);
+      } else {
+        const auto& t = b.faces[j++];
+        mesh.faces.push_back({t[0] + shift, t[1] + shift, t[2] + shift});
+        owner.push_back(0);
+      }
+    }
+    st.gl->set_scene(mesh, normals, st.bounds);
+    st.gl->set_owners(owner);
+    return;
+  }
+  append_block(p.own, mesh, normals);
+  st.gl->set_scene(mesh, normals, st.bounds);
+  std::vector<std::uint32_t> all(mesh.faces.size());
+  for (std::uint32_t f = 0; f < all.size(); ++f) all[f] = f;
+  st.own_set = st.gl->scene_faces(all);
+  if (s.mode == "jigsaw") {
+    std::vector<glm::dvec3> mv;
+    for (std::size_t v = 0; v * 3 < p.masks.positions.size(); ++v)
+      mv.emplace_back(p.masks.positions[3 * v], p.masks.positions[3 * v + 1], p.masks.positions[3 * v + 2]);
+    std::vector<std::array<std::uint32_t, 3>> tris;
+    for (std::size_t t = 0; t * 3 < p.masks.triangles.size(); ++t)
+      tris.push_back({p.masks.triangles[3 * t], p.masks.triangles[3 * t + 1], p.masks.triangles[3 * t + 2]});
+    st.mask_set = st.gl->mask_triangles(mv, tris);
+  }
+}
+
+sub_image render_frame(agent_state& st, std::uint64_t frame) {
+  const scene_part& p = *st.part;
+  const auto& s = p.settings;
+  const frame_token& view = st.views.at(frame);
+  const render::camera cam = render::orbit_camera(st.bounds, view.yaw, s.pitch, double(s.width) / s.height);
+  sub_image out;
+  out.frame = frame;
+  out.peer = p.peer;
+  out.version = p.version;
+  out.digest = p.digest;
+  out.dispatched_ns = view.dispatched_ns;
+  render::rgba_image color;
+  render::depth_image depth;
+  const bool classic = s.mode == "classic";
+  if (classic) color = st.gl->render_with_depth(cam, *st.own_set, depth);
+  else if (s.masks == "exact") color = st.gl->render_agent_exact(cam, 1);
+  else color = st.gl->render_agent(cam, *st.own_set, st.mask_set.get());
+  out.draw_ms = st.gl->last_timing().draw;
+  out.readback_ms = st.gl->last_timing().readback;
+  const auto e0 = clock_type::now();
+  auto enc = classic ? render::encode_color_depth(color, depth) : render::encode_active_pixels(color);
+  out.encode_ms = std::chrono::duration<double, std::milli>(clock_type::now() - e0).count();
+  out.width = enc.width;
+  out.height = enc.height;
+  out.bytes = std::move(enc.bytes);
+  return out;
+}
+
+void maybe_ready(agent_actor* self) {
+  auto& st = self->state;
+  if (st.ready || !st.part || !st.buddy) return;
+  st.ready = true;
+  memory_report m;
+  m.peer = st.part->peer;
+  m.own_bytes = block_bytes(st.part->own);
+  m.buddy_bytes = st.part->agents > 1 ? block_bytes(st.buddy->block) : 0;
+  m.mask_bytes = block_bytes(st.part->masks) + block_bytes(st.part->exact_masks);
+  m.own_faces = st.part->own.face_ids.size();
+  m.buddy_faces = st.part->agents > 1 ? st.buddy->block.face_ids.size() : 0;
+  m.mask_triangles = st.part->masks.triangles.size() / 3 + st.part->exact_masks.face_ids.size();
+  self->send(st.ds, node_ready{m});
+}
+
+void run(agent_actor* self, std::vector<token_action> actions) {
+  auto& st = self->state;
+  for (std::size_t i = 0; i < actions.size(); ++i) {
+    const token_action a = actions[i];
+    switch (a.what) {
+    case token_action::render: {
+      st.unsent.emplace(a.frame, render_frame(st, a.frame));
+      auto more = st.tokens->on_rendered(a.frame);
+      actions.insert(actions.end(), more.begin(), more.end());
+      break;
+    }
+    case token_action::forward_token: {
+      // To the first agent the token only says "go on"; the viewpoint comes from the data server.
+      frame_token t{a.frame, 0.0, 0};
+      if (auto it = st.views.find(a.frame); it != st.views.end()) t = it->second;
+      self->send(st.part->next, t);
+      break;
+    }
+    case token_action::send_image: {
+      auto node = st.unsent.extract(a.frame);
+      node.mapped().sent_ns = now_ns();
+      self->send(st.part->compositor, std::move(node.mapped()));
+      st.views.erase(a.frame);
+      break;
+    }
+    case token_action::pass_turn: self->send(st.part->next, send_turn{a.frame}); break;
+    }
+  }
+}
+
+caf::behavior agent(agent_actor* self, std::string node) {
+  self->state.node = std::move(node);
+  self->set_down_handler([=](caf::down_msg& msg) {
+    if (msg.source == self->state.ds.address()) {
+      std::cerr << self->state.node << ": the data server went down (" << caf::to_string(msg.reason) << ")\n";
+      if (self->state.monitor) self->send(self->state.monitor, stop_atom::value);
+      self->quit(msg.reason);
+    }
+  });
+  return {
+      // The data server's handle: join.
+      [=](caf::actor& ds) {
+        auto& st = self->state;
+        st.ds = ds;
+        self->monitor(ds);
+        self->send(ds, join_request{st.node, "agent", caf::actor_cast<caf::actor>(self)});
+      },
+      // Promise: uploads the share, hands the owner set to the peer that watches us, and reports
+      // ready once the buddy's set is in too (the ring is complete when every agent is).
+      [=](scene_part& part) {
+        auto& st = self->state;
+        st.part = std::move(part);
+        try {
+          upload(st);
+        } catch (const std::exception& e) {
+          self->send(st.ds, cluster_failure{st.node + ": cannot render: " + e.what()});
+          return;
+        }
+        const auto& p = *st.part;
+        st.tokens.emplace(p.settings.token == "chain" ? token_mode::chain : token_mode::overlap, p.peer, p.agents);
+        if (p.agents > 1) {
+          self->send(p.previous, buddy_set{p.peer, p.version, p.digest, p.own});
+          st.monitor = spawn_buddy_monitor(self->system(), caf::actor_cast<caf::actor>(self), st.ds, p.peer,
+                                           (p.peer + 1) % p.agents, p.next);
+        } else {
+          st.buddy = buddy_set{p.peer, p.version, p.digest, {}}; // alone: nobody to watch
+        }
+        maybe_ready(self);
+      },
+      [=](buddy_set& b) {
+        self->state.buddy = std::move(b);
+        maybe_ready(self);
+      },
+      [=](viewpoint& v) {
+        auto& st = self->state;
+        st.views[v.frame] = frame_token{v.frame, v.yaw, v.dispatched_ns};
+        run(self, st.tokens->on_viewpoint(v.frame));
+      },
+      [=](frame_token& t) {
+        auto& st = self->state;
+        if (!st.tokens->first()) st.views[t.frame] = t;
+        run(self, st.tokens->on_token(t.frame));
+      },
+      [=](send_turn& t) { run(self, self->state.tokens->on_turn(t.frame)); },
+      [=](buddy_down&) {
+        // Takeover of the buddy set arrives with failure handling (issue 7); the data server stops the run.
+      },
+      [=](stop_atom) {
+        if (self->state.monitor) self->send(self->state.monitor, stop_atom::value);
+        self->quit();
+      },
+  };
+}
+
+} // namespace
+
+caf::actor spawn_agent(caf::actor_system& sys, const std::string& name) {
+  return sys.spawn<caf::detached>(agent, name);
+}
+
+} // namespace ecove::actors

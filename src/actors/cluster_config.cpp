@@ -1,0 +1,276 @@
+#include "actors/cluster_config.hpp"
+
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include <toml++/toml.h>
+
+#include "geometry/mesh_dir.hpp"
+
+namespace ecove::actors {
+namespace {
+
+std::string where(const std::string& source, const toml::node& n) {
+  const auto& s = n.source();
+  return s.begin.line ? source + ":" + std::to_string(s.begin.line) : source;
+}
+
+[[noreturn]] void fail(const std::string& at, const std::string& key, const std::string& what) {
+  throw config_error(at + ": " + key + ": " + what);
+}
+
+/// Reads each known key of one table with its type, rejecting unknown keys.
+class table_reader {
+public:
+  table_reader(const toml::table& t, std::string name, const std::string& source)
+      : t_(t), name_(std::move(name)), source_(source) {}
+  ~table_reader() noexcept(false) {
+    if (std::uncaught_exceptions()) return;
+    for (const auto& [k, v] : t_)
+      if (!seen_.count(std::string(k.str())))
+        fail(where(source_, v), name_ + "." + std::string(k.str()), "unknown key (see config/defaults.toml)");
+  }
+
+  void get(const char* key, std::string& out) {
+    if (auto* n = find(key)) {
+      if (!n->is_string()) fail(where(source_, *n), full(key), "expected a string");
+      out = n->as_string()->get();
+    }
+  }
+  void get(const char* key, bool& out) {
+    if (auto* n = find(key)) {
+      if (!n->is_boolean()) fail(where(source_, *n), full(key), "expected true or false");
+      out = n->as_boolean()->get();
+    }
+  }
+  void get(const char* key, double& out) {
+    if (auto* n = find(key)) {
+      if (n->is_integer()) out = double(n->as_integer()->get());
+      else if (n->is_floating_point()) out = n->as_floating_point()->get();
+      else fail(where(source_, *n), full(key), "expected a number");
+    }
+  }
+  template <class Int> void get_int(const char* key, Int& out, long long lo, long long hi) {
+    if (auto* n = find(key)) {
+      if (!n->is_integer()) fail(where(source_, *n), full(key), "expected an integer");
+      const long long v = n->as_integer()->get();
+      if (v < lo || v > hi)
+        fail(where(source_, *n), full(key), "expected " + std::to_string(lo) + " to " + std::to_string(hi) + ", got " +
+                                                 std::to_string(v));
+      out = static_cast<Int>(v);
+    }
+  }
+  void get(const char* key, std::vector<std::string>& out) {
+    if (auto* n = find(key)) {
+      if (!n->is_array()) fail(where(source_, *n), full(key), "expected an array of strings");
+      out.clear();
+      for (const auto& e : *n->as_array()) {
+        if (!e.is_string()) fail(where(source_, e), full(key), "expected an array of strings");
+        out.push_back(e.as_string()->get());
+      }
+    }
+  }
+  const toml::node* find(const char* key) {
+    seen_.insert(key);
+    return t_.get(key);
+  }
+  std::string full(const char* key) const { return name_ + "." + key; }
+
+private:
+  const toml::table& t_;
+  std::string name_;
+  const std::string& source_;
+  std::set<std::string> seen_;
+};
+
+void one_of(const std::string& at, const std::string& key, const std::string& v, std::initializer_list<const char*> ok) {
+  std::string list;
+  for (const char* o : ok) {
+    if (v == o) return;
+    list += (list.empty() ? "" : ", ") + std::string(o);
+  }
+  fail(at, key, "expected one of " + list + ", got \"" + v + "\"");
+}
+
+} // namespace
+
+bool node_config::has(const std::string& role) const {
+  for (const auto& r : roles)
+    if (r == role) return true;
+  return false;
+}
+
+std::vector<const node_config*> cluster_config::agents() const {
+  std::vector<const node_config*> out;
+  for (const auto& n : nodes)
+    if (n.has("agent")) out.push_back(&n);
+  return out;
+}
+
+const node_config& cluster_config::data_server() const {
+  for (const auto& n : nodes)
+    if (n.has("data-server")) return n;
+  throw config_error(source + ": node: no node has the role \"data-server\"");
+}
+
+const node_config* cluster_config::compositor() const {
+  for (const auto& n : nodes)
+    if (n.has("compositor") && !n.has("data-server")) return &n;
+  return nullptr;
+}
+
+const node_config& cluster_config::node(const std::string& name) const {
+  std::string known;
+  for (const auto& n : nodes) {
+    if (n.name == name) return n;
+    known += (known.empty() ? "" : ", ") + n.name;
+  }
+  throw config_error(source + ": no node named \"" + name + "\" (nodes: " + known + ")");
+}
+
+std::string cluster_config::resolved_mesh() const {
+  namespace fs = std::filesystem;
+  if (mesh.rfind("gaea-sphere:", 0) == 0) return mesh;
+  std::error_code ec;
+  const fs::path p(mesh);
+  if (p.is_absolute() && fs::is_regular_file(p, ec)) return mesh;
+  if (source.front() != '(') {
+    const fs::path beside = fs::path(source).parent_path() / p;
+    if (fs::is_regular_file(beside, ec)) return beside.string();
+  }
+  if (fs::is_regular_file(p, ec)) return mesh;
+  if (auto found = geometry::find_mesh(mesh)) return found->string();
+  throw config_error(source + ": scene.mesh: no file \"" + mesh +
+                     "\" (looked beside the config file, in the working folder and in the mesh folder: "
+                     "ECOVE_MESH_DIR, ../shared/meshes, data/meshes)");
+}
+
+std::vector<node_config> default_nodes(unsigned agents, std::uint16_t base_port) {
+  std::vector<node_config> out;
+  out.push_back({"ds", {"data-server", "compositor"}, "127.0.0.1", base_port});
+  for (unsigned a = 1; a <= agents; ++a)
+    out.push_back({"agent-" + std::to_string(a), {"agent"}, "127.0.0.1", static_cast<std::uint16_t>(base_port + a)});
+  return out;
+}
+
+void validate(const cluster_config& c) {
+  const std::string& at = c.source;
+  one_of(at, "scene.owners", c.owners, {"camp", "slices"});
+  one_of(at, "scene.masks", c.masks, {"flattened", "exact"});
+  one_of(at, "render.mode", c.mode, {"jigsaw", "classic"});
+  one_of(at, "render.split", c.split, {"random", "slices"});
+  one_of(at, "render.token", c.token, {"chain", "overlap"});
+  if (!(c.mask_tolerance >= 0.0 && c.mask_tolerance < 1.0)) fail(at, "scene.mask_tolerance", "expected 0 <= t < 1");
+  if (!(c.pitch > -90.0 && c.pitch < 90.0)) fail(at, "render.pitch", "expected degrees in (-90, 90)");
+  if (!(c.frame_timeout > 0.0)) fail(at, "runtime.frame_timeout", "expected seconds > 0");
+  if (!(c.startup_timeout > 0.0)) fail(at, "runtime.startup_timeout", "expected seconds > 0");
+  if (c.heartbeat_interval && c.connection_timeout <= c.heartbeat_interval)
+    fail(at, "runtime.connection_timeout", "expected more than runtime.heartbeat_interval");
+  std::set<std::string> names;
+  std::set<std::pair<std::string, std::uint16_t>> ports;
+  unsigned servers = 0, compositors = 0, agents = 0;
+  for (const auto& n : c.nodes) {
+    if (n.name.empty()) fail(at, "node.name", "expected a non-empty name");
+    if (!names.insert(n.name).second) fail(at, "node.name", "\"" + n.name + "\" appears twice");
+    if (n.port == 0) fail(at, "node \"" + n.name + "\".port", "expected a port 1 to 65535");
+    if (!ports.insert({n.host, n.port}).second)
+      fail(at, "node \"" + n.name + "\".port", n.host + ":" + std::to_string(n.port) + " is given to two nodes");
+    if (n.roles.empty()) fail(at, "node \"" + n.name + "\".roles", "expected at least one role");
+    for (const auto& r : n.roles) one_of(at, "node \"" + n.name + "\".roles", r, {"data-server", "compositor", "agent"});
+    servers += n.has("data-server");
+    compositors += n.has("compositor");
+    agents += n.has("agent");
+    if (n.has("agent") && n.roles.size() > 1)
+      fail(at, "node \"" + n.name + "\".roles", "an agent node renders and nothing else");
+  }
+  if (servers != 1) fail(at, "node.roles", "expected exactly one \"data-server\", found " + std::to_string(servers));
+  if (compositors != 1) fail(at, "node.roles", "expected exactly one \"compositor\", found " + std::to_string(compositors));
+  if (agents < 1 || agents > 64) fail(at, "node.roles", "expected 1 to 64 agents, found " + std::to_string(agents));
+}
+
+cluster_config parse_cluster_config(const std::string& text, const std::string& source) {
+  toml::table root;
+  try {
+    root = toml::parse(text, source);
+  } catch (const toml::parse_error& e) {
+    throw config_error(source + ":" + std::to_string(e.source().begin.line) + ": " + std::string(e.description()));
+  }
+  cluster_config c;
+  c.source = source;
+  bool saw_nodes = false;
+  unsigned agents_shorthand = 0;
+  {
+    table_reader top(root, "(top level)", source);
+    for (const char* section : {"scene", "render", "output", "runtime"}) {
+      const toml::node* n = top.find(section);
+      if (n && !n->is_table()) fail(where(source, *n), section, "expected a table [" + std::string(section) + "]");
+    }
+    if (auto* n = root.get("scene")) {
+      table_reader r(*n->as_table(), "scene", source);
+      r.get("mesh", c.mesh);
+      r.get("schema", c.schema);
+      r.get("owners", c.owners);
+      r.get("masks", c.masks);
+      r.get("mask_tolerance", c.mask_tolerance);
+    }
+    if (auto* n = root.get("render")) {
+      table_reader r(*n->as_table(), "render", source);
+      r.get("mode", c.mode);
+      r.get("split", c.split);
+      r.get_int("width", c.width, 1, 16384);
+      r.get_int("height", c.height, 1, 16384);
+      r.get("pitch", c.pitch);
+      r.get_int("frames", c.frames, 1, 1000000);
+      r.get("token", c.token);
+    }
+    if (auto* n = root.get("output")) {
+      table_reader r(*n->as_table(), "output", source);
+      r.get("dir", c.out_dir);
+      r.get("png", c.png);
+      r.get("reference", c.reference);
+    }
+    if (auto* n = root.get("runtime")) {
+      table_reader r(*n->as_table(), "runtime", source);
+      r.get_int("threads", c.threads, 1, 256);
+      r.get_int("window", c.window, 1, 64);
+      r.get("frame_timeout", c.frame_timeout);
+      r.get("startup_timeout", c.startup_timeout);
+      r.get_int("heartbeat_interval", c.heartbeat_interval, 0, 600000);
+      r.get_int("connection_timeout", c.connection_timeout, 0, 600000);
+    }
+    if (const toml::node* n = top.find("agents")) {
+      if (!n->is_integer() || n->as_integer()->get() < 1 || n->as_integer()->get() > 64)
+        fail(where(source, *n), "agents", "expected an integer 1 to 64 (shorthand for the default nodes)");
+      agents_shorthand = static_cast<unsigned>(n->as_integer()->get());
+    }
+    if (const toml::node* n = top.find("node")) {
+      saw_nodes = true;
+      if (!n->is_array_of_tables()) fail(where(source, *n), "node", "expected [[node]] tables");
+      for (const auto& e : *n->as_array()) {
+        node_config nc;
+        table_reader r(*e.as_table(), "node", source);
+        r.get("name", nc.name);
+        r.get("roles", nc.roles);
+        r.get("host", nc.host);
+        r.get_int("port", nc.port, 1, 65535);
+        c.nodes.push_back(std::move(nc));
+      }
+    }
+  }
+  if (saw_nodes && agents_shorthand) fail(source, "agents", "give either agents = N or [[node]] tables, not both");
+  if (!saw_nodes) c.nodes = default_nodes(agents_shorthand ? agents_shorthand : 4);
+  validate(c);
+  return c;
+}
+
+cluster_config read_cluster_config(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw config_error(path + ": cannot read the config file");
+  std::ostringstream text;
+  text << in.rdbuf();
+  return parse_cluster_config(text.str(), path);
+}
+
+} // namespace ecove::actors

@@ -1,0 +1,78 @@
+#pragma once
+/// A cluster described in TOML (config/defaults.toml documents every key): the scene, how it is
+/// rendered, where the output goes, the runtime's knobs and the nodes. CAF-free.
+
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace ecove::actors {
+
+/// Bad configuration: the message names the file, the line where known, and the key.
+class config_error : public std::runtime_error {
+public:
+  using std::runtime_error::runtime_error;
+};
+
+struct node_config {
+  std::string name;
+  std::vector<std::string> roles; ///< "data-server", "compositor", "agent"
+  std::string host = "127.0.0.1";
+  std::uint16_t port = 0;
+  bool has(const std::string& role) const;
+};
+
+struct cluster_config {
+  std::string source = "(built-in defaults)"; ///< the file it came from
+
+  // [scene]
+  std::string mesh = "bunny.ply"; ///< file (relative to the config file, else in the mesh folder) or gaea-sphere:N
+  std::string schema = "gaea-3";
+  std::string owners = "camp";    ///< camp | slices
+  std::string masks = "flattened"; ///< flattened | exact
+  double mask_tolerance = 0.005;  ///< of the bounding diagonal
+
+  // [render]
+  std::string mode = "jigsaw"; ///< jigsaw | classic
+  std::string split = "random"; ///< classic: random | slices
+  int width = 640, height = 480;
+  double pitch = 20.0;         ///< degrees
+  std::uint64_t frames = 36;
+  std::string token = "overlap"; ///< chain | overlap
+
+  // [output]
+  std::string out_dir = "out/cluster";
+  bool png = true;       ///< write frame PNGs
+  bool reference = true; ///< compositor renders the single-node reference: diff images, mismatch counts
+
+  // [runtime]
+  unsigned threads = 2;            ///< CAF scheduler threads per process
+  unsigned window = 2;             ///< frames in flight (viewpoints dispatched ahead)
+  double frame_timeout = 10.0;     ///< s: a frame still incomplete after this fails the run
+  double startup_timeout = 60.0;   ///< s: to connect to the data server and complete the ring
+  unsigned heartbeat_interval = 100; ///< ms (CAF middleman heartbeats, needed to see a frozen peer)
+  unsigned connection_timeout = 500; ///< ms without traffic before a peer counts as down
+
+  std::vector<node_config> nodes;
+
+  std::vector<const node_config*> agents() const;
+  const node_config& data_server() const;
+  const node_config* compositor() const; ///< nullptr: the data server's node composites
+  const node_config& node(const std::string& name) const; ///< config_error naming the known nodes
+  /// The mesh as load_mesh_source takes it (path resolved against the config file's folder,
+  /// then the mesh folder); config_error when no such file.
+  std::string resolved_mesh() const;
+};
+
+/// n agents named agent-1..agent-n, one data server + compositor "ds", loopback ports from
+/// base_port: the embedded default.
+std::vector<node_config> default_nodes(unsigned agents, std::uint16_t base_port = 4700);
+
+cluster_config parse_cluster_config(const std::string& text, const std::string& source);
+cluster_config read_cluster_config(const std::string& path);
+
+/// Checks ranges and cross-field rules (also after command-line overrides).
+void validate(const cluster_config& c);
+
+} // namespace ecove::actors

@@ -1,0 +1,257 @@
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <map>
+
+#include <nlohmann/json.hpp>
+#include <unistd.h>
+
+#include "actors/actors.hpp"
+#include "actors/frame_assembler.hpp"
+#include "actors/messages.hpp"
+#include "geometry/write_file_atomically.hpp"
+#include "render/compare_images.hpp"
+#include "render/composite.hpp"
+#include "render/egl_context.hpp"
+#include "render/gl_renderer.hpp"
+
+namespace ecove::actors {
+namespace {
+
+namespace fs = std::filesystem;
+using clock_type = std::chrono::steady_clock;
+
+/// Eq. 3.3's times of one sub-image, kept until its frame is written.
+struct part_timing {
+  std::uint32_t peer;
+  double rt, encode, clt; ///< ms
+  std::int64_t dispatched_ns;
+};
+
+struct compositor_state {
+  std::string node;
+  cluster_config cfg;
+  caf::actor ds;
+  std::shared_ptr<const scene> ref_scene;
+  std::unique_ptr<render::egl_context> egl;
+  std::unique_ptr<render::gl_renderer> gl;
+  std::optional<frame_assembler> assembler;
+  nlohmann::json run = nlohmann::json::object();
+  nlohmann::json frames = nlohmann::json::array();
+  std::map<std::string, std::size_t> rejected;
+  std::map<std::uint64_t, std::vector<part_timing>> timings; ///< per frame, in arrival order
+  std::int64_t last_written_ns = 0, first_written_ns = 0;
+  std::uint64_t frames_total = 0, mismatched_total = 0, holes_total = 0, conflicts_total = 0, bytes_total = 0;
+  bool failed = false;
+  static inline const char* name = "ecove.compositor";
+};
+
+using compositor_actor = caf::stateful_actor<compositor_state>;
+
+std::string frame_name(const char* what, std::uint64_t f) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%s_%04llu.png", what, static_cast<unsigned long long>(f));
+  return buf;
+}
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+void write_stats(compositor_state& st) {
+  std::vector<double> interval, rt, clt, cmp, latency;
+  for (const auto& f : st.frames) {
+    if (f.contains("interval_ms")) interval.push_back(f["interval_ms"]);
+    rt.push_back(f["timings_ms"]["RT_max"]);
+    clt.push_back(f["timings_ms"]["CLT_max"]);
+    cmp.push_back(f["timings_ms"]["CMP"]);
+    latency.push_back(f["timings_ms"]["latency"]);
+  }
+  const double span_s = double(st.last_written_ns - st.first_written_ns) * 1e-9;
+  nlohmann::json summary = {
+      {"frames", st.frames.size()},
+      {"fps", st.frames.size() > 1 && span_s > 0 ? double(st.frames.size() - 1) / span_s : 0.0},
+      {"median_ms", {{"frame_interval", median(interval)}, {"RT_max", median(rt)}, {"CLT_max", median(clt)},
+                     {"CMP", median(cmp)}, {"latency", median(latency)}}},
+      {"bytes_per_frame", st.frames.empty() ? 0.0 : double(st.bytes_total) / double(st.frames.size())},
+      {"mismatched_pixels", st.mismatched_total}, {"holes", st.holes_total}, {"conflicts", st.conflicts_total},
+      {"rejected_parts", st.rejected}};
+  nlohmann::json doc = st.run;
+  doc["summary"] = summary;
+  doc["frames"] = st.frames;
+  geometry::write_file_atomically(fs::path(st.cfg.out_dir) / "stats.json", doc.dump(2) + "\n");
+  std::printf("%s: %zu frames, %.2f fps; median frame interval %.1f ms, RT (slowest agent) %.1f ms, CLT %.2f ms, "
+              "CMP %.2f ms, %.0f bytes a frame\n",
+              st.node.c_str(), st.frames.size(), summary["fps"].get<double>(), median(interval), median(rt), median(clt),
+              median(cmp), summary["bytes_per_frame"].get<double>());
+  if (st.gl)
+    std::printf("%s: against the single-node reference: %llu mismatched pixels in all, %llu holes, %llu conflicts\n",
+                st.node.c_str(), static_cast<unsigned long long>(st.mismatched_total),
+                static_cast<unsigned long long>(st.holes_total), static_cast<unsigned long long>(st.conflicts_total));
+  std::printf("%s: wrote %s/stats.json%s\n", st.node.c_str(), st.cfg.out_dir.c_str(),
+              st.cfg.png ? " and frame_NNNN.png (with reference_, diff_ when checking)" : "");
+  std::fflush(stdout);
+}
+
+void write_frame(compositor_actor* self, complete_frame& cf) {
+  auto& st = self->state;
+  const std::int64_t t_now = now_ns();
+  std::vector<render::encoded_sub_image> parts;
+  double rt_max = 0.0, clt_max = 0.0, encode_max = 0.0;
+  std::int64_t dispatched = 0;
+  std::size_t bytes = 0;
+  nlohmann::json arrivals = nlohmann::json::array();
+  for (auto& p : cf.parts) {
+    bytes += p.image.bytes.size();
+    parts.push_back(std::move(p.image));
+  }
+  const auto c0 = clock_type::now();
+  render::jigsaw_counts counts;
+  const bool classic = st.cfg.mode == "classic";
+  const render::rgba_image frame = classic ? render::composite_depth(parts) : render::composite_jigsaw(parts, &counts);
+  const double cmp = std::chrono::duration<double, std::milli>(clock_type::now() - c0).count();
+  nlohmann::json f = {{"frame", cf.frame}, {"bytes", bytes}, {"conflicts", counts.conflicts}, {"holes", counts.holes}};
+  for (const auto& t : st.timings[cf.frame]) {
+    rt_max = std::max(rt_max, t.rt);
+    clt_max = std::max(clt_max, t.clt);
+    encode_max = std::max(encode_max, t.encode);
+    dispatched = t.dispatched_ns;
+    arrivals.push_back(t.peer);
+  }
+  st.timings.erase(cf.frame);
+  f["arrival_order"] = arrivals;
+  f["timings_ms"] = {{"RT_max", rt_max}, {"encode_max", encode_max}, {"CLT_max", clt_max}, {"CMP", cmp},
+                     {"latency", dispatched ? double(now_ns() - dispatched) * 1e-6 : 0.0}};
+  if (st.frames_total && !st.frames.empty()) f["interval_ms"] = double(t_now - st.last_written_ns) * 1e-6;
+  if (st.frames.empty()) st.first_written_ns = t_now;
+  st.last_written_ns = t_now;
+  const fs::path out(st.cfg.out_dir);
+  if (st.gl) {
+    const double yaw = 360.0 * double(cf.frame) / double(st.cfg.frames);
+    const auto& sc = *st.ref_scene;
+    const auto cam = render::orbit_camera(sc.bounds, yaw, st.cfg.pitch, double(st.cfg.width) / st.cfg.height);
+    const auto reference = st.gl->render_reference(cam);
+    const auto diff = render::compare_images(reference, frame);
+    f["mismatched_pixels"] = diff.mismatched;
+    f["psnr_db"] = std::isfinite(diff.psnr_db) ? nlohmann::json(diff.psnr_db) : nlohmann::json("inf");
+    st.mismatched_total += diff.mismatched;
+    if (st.cfg.png) {
+      render::write_png(out / frame_name("reference", cf.frame), reference);
+      render::write_png(out / frame_name("diff", cf.frame), render::difference_image(reference, frame));
+    }
+  }
+  if (st.cfg.png) render::write_png(out / frame_name("frame", cf.frame), frame);
+  st.holes_total += counts.holes;
+  st.conflicts_total += counts.conflicts;
+  st.bytes_total += bytes;
+  st.frames.push_back(std::move(f));
+  ++st.frames_total;
+  const std::uint64_t n = st.frames.size();
+  if (::isatty(STDERR_FILENO)) std::cerr << "\rframe " << n << "/" << st.cfg.frames << std::flush;
+  else if (n == st.cfg.frames || n % std::max<std::uint64_t>(1, st.cfg.frames / 10) == 0)
+    std::cerr << "frame " << n << "/" << st.cfg.frames << "\n";
+  if (n == st.cfg.frames) {
+    if (::isatty(STDERR_FILENO)) std::cerr << "\r\033[K";
+    write_stats(st);
+  }
+}
+
+caf::behavior compositor(compositor_actor* self, std::string node, cluster_config cfg, std::shared_ptr<const scene> ref) {
+  auto& st = self->state;
+  st.node = std::move(node);
+  st.cfg = std::move(cfg);
+  st.ref_scene = std::move(ref);
+  self->set_down_handler([=](caf::down_msg& msg) {
+    if (msg.source == self->state.ds.address()) self->quit(msg.reason);
+  });
+  return {
+      [=](caf::actor& ds) {
+        auto& st = self->state;
+        st.ds = ds;
+        self->monitor(ds);
+        try {
+          std::error_code ec;
+          fs::create_directories(st.cfg.out_dir, ec);
+          if (ec || !fs::is_directory(st.cfg.out_dir))
+            throw std::runtime_error(st.cfg.out_dir + ": cannot create the output folder (output.dir)");
+          if (st.cfg.reference && st.ref_scene) {
+            st.egl = std::make_unique<render::egl_context>();
+            st.gl = std::make_unique<render::gl_renderer>(st.cfg.width, st.cfg.height);
+            st.gl->set_scene(st.ref_scene->mesh, st.ref_scene->normals, st.ref_scene->bounds);
+          }
+        } catch (const std::exception& e) {
+          self->send(ds, cluster_failure{st.node + ": " + e.what()});
+          return;
+        }
+        self->send(ds, join_request{st.node, "compositor", caf::actor_cast<caf::actor>(self)});
+      },
+      [=](frame_plan& plan) {
+        auto& st = self->state;
+        st.assembler.emplace(st.cfg.width, st.cfg.height);
+        st.assembler->expect(plan.first_frame, plan.frames, plan.digests);
+        st.run = nlohmann::json::parse(plan.run_json);
+        self->delayed_send(self, std::chrono::milliseconds(100), tick_atom::value);
+      },
+      // Promise: frames are written in order, each only with every planned owner set's pixels;
+      // anything else is counted by reason and dropped.
+      [=](sub_image& img) {
+        auto& st = self->state;
+        if (!st.assembler || st.failed) return;
+        const std::int64_t arrived = now_ns();
+        const auto frame = img.frame;
+        const auto peer = img.peer;
+        const part_timing timing{peer, img.draw_ms + img.readback_ms, img.encode_ms, double(arrived - img.sent_ns) * 1e-6,
+                                 img.dispatched_ns};
+        arriving_part part{img.frame, img.peer, img.digest, {img.width, img.height, std::move(img.bytes)}, arrived};
+        const auto v = st.assembler->add(std::move(part));
+        if (v != part_verdict::accepted) {
+          ++st.rejected[to_string(v)];
+          std::cerr << st.node << ": dropped frame " << frame << " from peer " << peer << ": " << to_string(v) << "\n";
+          return;
+        }
+        st.timings[frame].push_back(timing);
+        while (auto cf = st.assembler->pop_ready()) {
+          try {
+            write_frame(self, *cf);
+          } catch (const std::exception& e) {
+            st.failed = true;
+            self->send(st.ds, cluster_failure{st.node + ": frame " + std::to_string(cf->frame) + ": " + e.what()});
+            return;
+          }
+          self->send(st.ds, frame_done{cf->frame});
+        }
+      },
+      [=](tick_atom) {
+        auto& st = self->state;
+        if (st.failed || !st.assembler) return;
+        const auto timeout = static_cast<std::int64_t>(st.cfg.frame_timeout * 1e9);
+        if (auto o = st.assembler->overdue(now_ns(), timeout)) {
+          std::string who;
+          const auto& nodes = st.run["nodes"];
+          for (auto q : o->missing)
+            who += (who.empty() ? "" : ", ") + (q < nodes.size() ? nodes[q]["name"].get<std::string>() : "peer " + std::to_string(q));
+          st.failed = true;
+          char secs[32];
+          std::snprintf(secs, sizeof secs, "%g", st.cfg.frame_timeout);
+          self->send(st.ds, cluster_failure{"frame " + std::to_string(o->frame) + " still incomplete after " + secs +
+                                            " s (runtime.frame_timeout): no sub-image from " + who});
+          return;
+        }
+        self->delayed_send(self, std::chrono::milliseconds(100), tick_atom::value);
+      },
+      [=](stop_atom) { self->quit(); },
+  };
+}
+
+} // namespace
+
+caf::actor spawn_compositor(caf::actor_system& sys, const std::string& name, const cluster_config& config,
+                            std::shared_ptr<const scene> reference_scene) {
+  return sys.spawn<caf::detached>(compositor, name, config, std::move(reference_scene));
+}
+
+} // namespace ecove::actors

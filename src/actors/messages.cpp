@@ -1,0 +1,30 @@
+#include "actors/messages.hpp"
+
+#include <chrono>
+
+namespace ecove::actors {
+
+void register_messages(caf::actor_system_config& cfg) {
+  cfg.add_message_type<face_block>("ecove::face_block");
+  cfg.add_message_type<mask_block>("ecove::mask_block");
+  cfg.add_message_type<render_settings>("ecove::render_settings");
+  cfg.add_message_type<scene_part>("ecove::scene_part");
+  cfg.add_message_type<buddy_set>("ecove::buddy_set");
+  cfg.add_message_type<memory_report>("ecove::memory_report");
+  cfg.add_message_type<viewpoint>("ecove::viewpoint");
+  cfg.add_message_type<frame_token>("ecove::frame_token");
+  cfg.add_message_type<send_turn>("ecove::send_turn");
+  cfg.add_message_type<sub_image>("ecove::sub_image");
+  cfg.add_message_type<frame_plan>("ecove::frame_plan");
+  cfg.add_message_type<join_request>("ecove::join_request");
+  cfg.add_message_type<node_ready>("ecove::node_ready");
+  cfg.add_message_type<frame_done>("ecove::frame_done");
+  cfg.add_message_type<cluster_failure>("ecove::cluster_failure");
+  cfg.add_message_type<buddy_down>("ecove::buddy_down");
+}
+
+std::int64_t now_ns() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+} // namespace ecove::actors

@@ -1,0 +1,198 @@
+#pragma once
+/// Every message that crosses between ecove's actors, declared and registered in one place.
+/// Remote nodes must register the same types before their actor_system starts (register_messages),
+/// or CAF 0.17 delivers empty messages.
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <caf/all.hpp>
+
+namespace ecove::actors {
+
+using stop_atom = caf::atom_constant<caf::atom("stop")>;
+using tick_atom = caf::atom_constant<caf::atom("tick")>;
+
+/// Whole faces of the scene with their global numbers, ascending (the reference's draw order).
+struct face_block {
+  std::vector<std::uint32_t> fragments; ///< fragment ids the block holds
+  std::vector<std::uint32_t> face_ids;  ///< global face numbers, ascending
+  std::vector<double> positions;        ///< x, y, z per local vertex (scene units)
+  std::vector<float> normals;           ///< x, y, z per local vertex: the whole mesh's smooth normals
+  std::vector<std::uint32_t> triangles; ///< three local vertex indices per face
+};
+
+/// Flattened masks: triangles that only write depth.
+struct mask_block {
+  std::vector<double> positions;
+  std::vector<std::uint32_t> triangles;
+};
+
+/// How every agent renders; the same for the whole run.
+struct render_settings {
+  std::string mode;  ///< "jigsaw" or "classic"
+  std::string masks; ///< "flattened" or "exact" (jigsaw only)
+  std::string token; ///< "chain" or "overlap"
+  std::int32_t width = 0, height = 0;
+  double pitch = 0.0;                        ///< camera elevation, degrees
+  double cx = 0.0, cy = 0.0, cz = 0.0, radius = 1.0; ///< the whole scene's bounding sphere
+};
+
+/// Data server -> agent: its place in the ring, its owner set and the masks of everyone else.
+struct scene_part {
+  std::uint32_t peer = 0;   ///< position in running order, 0 = first
+  std::uint32_t agents = 0; ///< ring size
+  std::uint32_t version = 0;
+  std::uint64_t digest = 0; ///< of the owner set's fragment ids
+  render_settings settings;
+  face_block own;
+  face_block exact_masks; ///< exact masks: every other face (no normals)
+  mask_block masks;       ///< flattened masks of every other fragment
+  caf::actor next;        ///< the buddy: gets the token, is watched by our monitor
+  caf::actor previous;    ///< watches us: gets our owner set as its buddy set
+  caf::actor compositor;
+};
+
+/// Agent -> the peer that monitors it: the owner set it would take over.
+struct buddy_set {
+  std::uint32_t owner = 0;
+  std::uint32_t version = 0;
+  std::uint64_t digest = 0;
+  face_block block;
+};
+
+/// What a node holds, in bytes, against the whole mesh (positions, normals, triangles).
+struct memory_report {
+  std::uint32_t peer = 0;
+  std::uint64_t own_bytes = 0, buddy_bytes = 0, mask_bytes = 0, whole_mesh_bytes = 0;
+  std::uint64_t own_faces = 0, buddy_faces = 0, mask_triangles = 0;
+};
+
+/// Data server -> first agent: the viewpoint of a frame. The thesis sends a rotation angle.
+struct viewpoint {
+  std::uint64_t frame = 0;
+  double yaw = 0.0;
+  std::int64_t dispatched_ns = 0; ///< steady clock at dispatch (same host only)
+};
+
+/// The chain-reaction frame token (thesis 3.4, step 3), passed agent to buddy.
+struct frame_token {
+  std::uint64_t frame = 0;
+  double yaw = 0.0;
+  std::int64_t dispatched_ns = 0;
+};
+
+/// Overlap mode: the sender has sent its sub-image; the receiver may send frame `frame`.
+struct send_turn {
+  std::uint64_t frame = 0;
+};
+
+/// Agent -> compositor: one owner set's pixels of one frame (encode_active_pixels or
+/// encode_color_depth), with eq. 3.3's times.
+struct sub_image {
+  std::uint64_t frame = 0;
+  std::uint32_t peer = 0, version = 0;
+  std::uint64_t digest = 0;
+  std::int32_t width = 0, height = 0;
+  std::vector<std::uint8_t> bytes;
+  double draw_ms = 0.0, readback_ms = 0.0, encode_ms = 0.0;
+  std::int64_t dispatched_ns = 0, sent_ns = 0;
+};
+
+/// Data server -> compositor: who must deliver which owner set, from which frame on, and the
+/// run's description for the statistics.
+struct frame_plan {
+  std::uint32_t version = 0;
+  std::uint64_t first_frame = 0, frames = 0;
+  std::vector<std::uint64_t> digests; ///< per peer
+  std::string run_json;               ///< mesh, owner sets, memory per node
+};
+
+/// Any node -> data server on connecting. role: "agent" or "compositor".
+struct join_request {
+  std::string name, role;
+  caf::actor handle;
+};
+
+/// Agent -> data server: scene uploaded and buddy set in hand.
+struct node_ready {
+  memory_report memory;
+};
+
+/// Compositor -> data server: frame written, complete.
+struct frame_done {
+  std::uint64_t frame = 0;
+};
+
+/// Anyone -> data server: the run cannot go on; the reason names the node.
+struct cluster_failure {
+  std::string reason;
+};
+
+/// Buddy monitor -> its agent and the data server: the watched peer is gone.
+struct buddy_down {
+  std::uint32_t watcher = 0, buddy = 0;
+  std::string reason;
+};
+
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, face_block& x) {
+  return f(caf::meta::type_name("face_block"), x.fragments, x.face_ids, x.positions, x.normals, x.triangles);
+}
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, mask_block& x) {
+  return f(caf::meta::type_name("mask_block"), x.positions, x.triangles);
+}
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, render_settings& x) {
+  return f(caf::meta::type_name("render_settings"), x.mode, x.masks, x.token, x.width, x.height, x.pitch, x.cx, x.cy, x.cz,
+           x.radius);
+}
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, scene_part& x) {
+  return f(caf::meta::type_name("scene_part"), x.peer, x.agents, x.version, x.digest, x.settings, x.own, x.exact_masks,
+           x.masks, x.next, x.previous, x.compositor);
+}
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, buddy_set& x) {
+  return f(caf::meta::type_name("buddy_set"), x.owner, x.version, x.digest, x.block);
+}
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, memory_report& x) {
+  return f(caf::meta::type_name("memory_report"), x.peer, x.own_bytes, x.buddy_bytes, x.mask_bytes, x.whole_mesh_bytes,
+           x.own_faces, x.buddy_faces, x.mask_triangles);
+}
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, viewpoint& x) {
+  return f(caf::meta::type_name("viewpoint"), x.frame, x.yaw, x.dispatched_ns);
+}
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, frame_token& x) {
+  return f(caf::meta::type_name("frame_token"), x.frame, x.yaw, x.dispatched_ns);
+}
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, send_turn& x) {
+  return f(caf::meta::type_name("send_turn"), x.frame);
+}
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, sub_image& x) {
+  return f(caf::meta::type_name("sub_image"), x.frame, x.peer, x.version, x.digest, x.width, x.height, x.bytes, x.draw_ms,
+           x.readback_ms, x.encode_ms, x.dispatched_ns, x.sent_ns);
+}
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, frame_plan& x) {
+  return f(caf::meta::type_name("frame_plan"), x.version, x.first_frame, x.frames, x.digests, x.run_json);
+}
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, join_request& x) {
+  return f(caf::meta::type_name("join_request"), x.name, x.role, x.handle);
+}
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, node_ready& x) {
+  return f(caf::meta::type_name("node_ready"), x.memory);
+}
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, frame_done& x) {
+  return f(caf::meta::type_name("frame_done"), x.frame);
+}
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, cluster_failure& x) {
+  return f(caf::meta::type_name("cluster_failure"), x.reason);
+}
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, buddy_down& x) {
+  return f(caf::meta::type_name("buddy_down"), x.watcher, x.buddy, x.reason);
+}
+
+/// Registers every type above; call on every node before constructing its actor_system.
+void register_messages(caf::actor_system_config& cfg);
+
+/// Steady-clock nanoseconds (CLOCK_MONOTONIC: comparable between processes of one host).
+std::int64_t now_ns();
+
+} // namespace ecove::actors

@@ -1,0 +1,185 @@
+#include "actors/scene_slicer.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <random>
+#include <unordered_map>
+
+#include "actors/frame_assembler.hpp"
+#include "geometry/choose_owner_sets.hpp"
+#include "geometry/flatten_fragment.hpp"
+#include "geometry/mesh_source.hpp"
+#include "geometry/partition_mesh.hpp"
+#include "geometry/slice_owners.hpp"
+#include "render/footprint.hpp"
+#include "render/gl_renderer.hpp"
+
+namespace ecove::actors {
+namespace {
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+} // namespace
+
+scene load_scene(const cluster_config& config, const std::function<void(std::string_view, double)>& progress) {
+  scene s;
+  s.name = config.mesh;
+  auto t0 = std::chrono::steady_clock::now();
+  s.mesh = geometry::load_mesh_source(config.resolved_mesh());
+  s.load_ms = ms_since(t0);
+  t0 = std::chrono::steady_clock::now();
+  geometry::partition_options o;
+  o.schema = geometry::gaea_schema::parse(config.schema);
+  o.weeding = geometry::weeding_options{};
+  if (progress) o.progress = progress;
+  const auto p = geometry::partition_mesh(s.mesh, o);
+  geometry::mask_options mo;
+  mo.tolerance = config.masks == "exact" ? 0.0 : config.mask_tolerance;
+  const auto masks = geometry::flatten_fragments(s.mesh, p.fragments, mo);
+  s.data = geometry::make_partition_data(s.mesh, o.schema, o.rule, o.connectivity, p.fragments, p.codes.codes, masks);
+  s.partition_ms = ms_since(t0);
+  s.bounds = render::bounds_of(s.mesh);
+  s.normals = render::smooth_vertex_normals(s.mesh);
+  return s;
+}
+
+owner_plan plan_owners(const scene& s, const cluster_config& config, std::uint32_t peers) {
+  owner_plan plan;
+  plan.faces_of.resize(peers);
+  if (config.mode == "classic") {
+    // The thesis's sort-last baseline: polygons dealt at random (fixed seed), or in index slices.
+    std::mt19937 rng(1);
+    const std::size_t n = s.mesh.faces.size();
+    for (std::uint32_t f = 0; f < n; ++f)
+      plan.faces_of[config.split == "random" ? rng() % peers : static_cast<std::size_t>(std::uint64_t{f} * peers / n)]
+          .push_back(f);
+    for (const auto& faces : plan.faces_of) plan.digests.push_back(owner_set_digest(faces));
+    return plan;
+  }
+  std::vector<std::uint32_t> owner;
+  const auto& frags = s.data.fragments;
+  if (config.owners == "camp") {
+    // CAMP (thesis 3.2) on the first view: polygon counts as the render-time estimate (0.1 us
+    // each: only ratios matter before a frame is measured) and bounding-box footprints.
+    const render::camera first = render::orbit_camera(s.bounds, 0.0, config.pitch, double(config.width) / config.height);
+    const render::footprint_grid grid{10, 8};
+    std::vector<geometry::camp_fragment> cf;
+    for (const auto& f : frags) {
+      geometry::camp_fragment c;
+      c.centroid = f.centroid;
+      c.render_ms = 1e-4 * double(f.faces.size());
+      c.cells = render::footprint_cells(f.bbox_min, f.bbox_max, first, s.bounds, grid);
+      cf.push_back(std::move(c));
+    }
+    geometry::camp_options co;
+    co.nodes = peers;
+    co.grid_cells = 80;
+    co.cell_ms = double(config.width) / 10 * double(config.height) / 8 * 3.0 / 125e3; // 3 bytes a pixel, 1 Gbit/s
+    owner = geometry::choose_owner_sets(cf, co).set_of;
+  } else {
+    std::vector<glm::dvec3> centroids;
+    std::vector<std::uint32_t> sizes;
+    glm::dvec3 lo(1e300), hi(-1e300);
+    for (const auto& f : frags) {
+      centroids.push_back(f.centroid);
+      sizes.push_back(static_cast<std::uint32_t>(f.faces.size()));
+    }
+    for (const auto& v : s.mesh.vertices) {
+      lo = glm::min(lo, v);
+      hi = glm::max(hi, v);
+    }
+    const glm::dvec3 e = hi - lo;
+    owner = geometry::slice_owners(centroids, sizes, peers, e.x >= e.y && e.x >= e.z ? 0 : e.y >= e.z ? 1 : 2);
+  }
+  plan.fragments_of.resize(peers);
+  for (std::uint32_t k = 0; k < frags.size(); ++k) {
+    plan.fragments_of[owner[k]].push_back(k);
+    auto& faces = plan.faces_of[owner[k]];
+    faces.insert(faces.end(), frags[k].faces.begin(), frags[k].faces.end());
+  }
+  for (std::uint32_t p = 0; p < peers; ++p) {
+    std::sort(plan.faces_of[p].begin(), plan.faces_of[p].end());
+    plan.digests.push_back(owner_set_digest(plan.fragments_of[p]));
+  }
+  return plan;
+}
+
+face_block make_face_block(const scene& s, const std::vector<std::uint32_t>& faces, bool with_normals) {
+  face_block b;
+  b.face_ids = faces;
+  std::sort(b.face_ids.begin(), b.face_ids.end());
+  std::unordered_map<std::uint32_t, std::uint32_t> local;
+  local.reserve(faces.size() * 2);
+  b.triangles.reserve(faces.size() * 3);
+  for (std::uint32_t f : b.face_ids)
+    for (std::uint32_t v : s.mesh.faces[f]) {
+      auto [it, fresh] = local.try_emplace(v, static_cast<std::uint32_t>(local.size()));
+      if (fresh) {
+        const auto& p = s.mesh.vertices[v];
+        b.positions.insert(b.positions.end(), {p.x, p.y, p.z});
+        if (with_normals) b.normals.insert(b.normals.end(), {s.normals[v].x, s.normals[v].y, s.normals[v].z});
+      }
+      b.triangles.push_back(it->second);
+    }
+  return b;
+}
+
+scene_part make_scene_part(const scene& s, const cluster_config& config, const owner_plan& plan, std::uint32_t peer) {
+  scene_part part;
+  const auto peers = static_cast<std::uint32_t>(plan.faces_of.size());
+  part.peer = peer;
+  part.agents = peers;
+  part.version = 1;
+  part.digest = plan.digests[peer];
+  auto& st = part.settings;
+  st.mode = config.mode;
+  st.masks = config.masks;
+  st.token = config.token;
+  st.width = config.width;
+  st.height = config.height;
+  st.pitch = config.pitch;
+  st.cx = s.bounds.center.x;
+  st.cy = s.bounds.center.y;
+  st.cz = s.bounds.center.z;
+  st.radius = s.bounds.radius;
+  part.own = make_face_block(s, plan.faces_of[peer], true);
+  if (!plan.fragments_of.empty()) part.own.fragments = plan.fragments_of[peer];
+  if (config.mode != "jigsaw") return part;
+  if (config.masks == "exact") {
+    std::vector<std::uint32_t> others;
+    for (std::uint32_t q = 0; q < peers; ++q)
+      if (q != peer) others.insert(others.end(), plan.faces_of[q].begin(), plan.faces_of[q].end());
+    part.exact_masks = make_face_block(s, others, false);
+    return part;
+  }
+  // Flattened masks of every fragment outside the owner set, their vertices renumbered.
+  std::unordered_map<std::uint32_t, std::uint32_t> local;
+  for (std::uint32_t q = 0; q < peers; ++q) {
+    if (q == peer) continue;
+    for (std::uint32_t k : plan.fragments_of[q])
+      for (const auto& t : s.data.fragments[k].mask)
+        for (std::uint32_t v : t) {
+          auto [it, fresh] = local.try_emplace(v, static_cast<std::uint32_t>(local.size()));
+          if (fresh) {
+            const auto& p = s.data.mask_vertices[v];
+            part.masks.positions.insert(part.masks.positions.end(), {p.x, p.y, p.z});
+          }
+          part.masks.triangles.push_back(it->second);
+        }
+  }
+  return part;
+}
+
+std::uint64_t block_bytes(const face_block& b) {
+  return 4 * (b.fragments.size() + b.face_ids.size() + b.triangles.size() + b.normals.size()) + 8 * b.positions.size();
+}
+
+std::uint64_t block_bytes(const mask_block& b) { return 8 * b.positions.size() + 4 * b.triangles.size(); }
+
+std::uint64_t whole_mesh_bytes(const scene& s) {
+  return s.mesh.vertices.size() * (24 + 12) + s.mesh.faces.size() * 12;
+}
+
+} // namespace ecove::actors

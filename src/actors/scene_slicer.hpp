@@ -1,0 +1,58 @@
+#pragma once
+/// The data server's decisions, CAF-free: the scene it serves, the owner set of each peer, and
+/// exactly what each peer is sent (its own faces, and the masks of everyone else's).
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include <glm/vec3.hpp>
+
+#include "actors/cluster_config.hpp"
+#include "actors/messages.hpp"
+#include "geometry/partition_file.hpp"
+#include "geometry/triangle_mesh.hpp"
+#include "render/camera.hpp"
+
+namespace ecove::actors {
+
+/// What the data server holds: the whole mesh, its fragments and masks.
+struct scene {
+  std::string name;
+  geometry::triangle_mesh mesh;
+  geometry::partition_data data;
+  render::bounding_sphere bounds;
+  std::vector<glm::vec3> normals; ///< the whole mesh's smooth vertex normals (render::smooth_vertex_normals)
+  double load_ms = 0.0, partition_ms = 0.0;
+};
+
+/// Loads config.scene.mesh and partitions it (weeding orphans; masks flattened at
+/// mask_tolerance, or exact). `progress` gets (stage, fraction) and may be empty.
+scene load_scene(const cluster_config& config, const std::function<void(std::string_view, double)>& progress = {});
+
+/// Who renders what. Jigsaw: each peer a set of fragments (CAMP on the first view, or slices);
+/// classic: each peer a set of faces (random polygons as the thesis's baseline, or contiguous).
+struct owner_plan {
+  std::vector<std::vector<std::uint32_t>> fragments_of; ///< jigsaw: per peer, ascending
+  std::vector<std::vector<std::uint32_t>> faces_of;     ///< per peer, ascending
+  std::vector<std::uint64_t> digests;                   ///< per peer
+};
+owner_plan plan_owners(const scene& s, const cluster_config& config, std::uint32_t peers);
+
+/// The faces as a self-contained block: their vertices (once each), the whole mesh's normals of
+/// those vertices when with_normals, and triangles into them, in ascending face order.
+face_block make_face_block(const scene& s, const std::vector<std::uint32_t>& faces, bool with_normals);
+
+/// What peer `peer` is sent: settings, its own faces and, in jigsaw mode, everyone else's masks
+/// (flattened triangles, or with exact masks every other face). Handles are left empty.
+scene_part make_scene_part(const scene& s, const cluster_config& config, const owner_plan& plan, std::uint32_t peer);
+
+/// Bytes a block occupies in memory (payload only).
+std::uint64_t block_bytes(const face_block& b);
+std::uint64_t block_bytes(const mask_block& b);
+/// The whole mesh as a node would hold it: positions (f64), normals (f32), triangles (u32).
+std::uint64_t whole_mesh_bytes(const scene& s);
+
+} // namespace ecove::actors

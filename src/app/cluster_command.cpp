@@ -1,0 +1,96 @@
+#include "app/cluster_command.hpp"
+
+#include <iostream>
+
+#include "actors/cluster_config.hpp"
+#include "actors/runtime.hpp"
+
+namespace ecove::app {
+namespace {
+
+actors::cluster_config load(const config_overrides& o) {
+  actors::cluster_config c;
+  if (!o.config.empty()) c = actors::read_cluster_config(o.config);
+  if (!o.mesh.empty()) c.mesh = o.mesh;
+  if (!o.mode.empty()) c.mode = o.mode;
+  if (!o.masks.empty()) c.masks = o.masks;
+  if (!o.token.empty()) c.token = o.token;
+  if (!o.owners.empty()) c.owners = o.owners;
+  if (!o.out.empty()) c.out_dir = o.out;
+  if (o.frames) c.frames = *o.frames;
+  if (o.width) c.width = *o.width;
+  if (o.height) c.height = *o.height;
+  if (o.no_png) c.png = false;
+  if (o.no_reference) c.reference = false;
+  if (o.agents) c.nodes = actors::default_nodes(*o.agents);
+  else if (c.nodes.empty()) c.nodes = actors::default_nodes(4);
+  actors::validate(c);
+  c.resolved_mesh(); // a missing mesh is reported before anything starts
+  return c;
+}
+
+} // namespace
+
+void config_overrides::add_to(CLI::App& cmd, bool with_agents) {
+  cmd.add_option("--config,-c", config, "Cluster config (TOML; every key in config/defaults.toml)");
+  if (with_agents)
+    cmd.add_option("--agents,-p", agents, "Agents (replaces the config's nodes with agent-1..N and ds)")
+        ->check(CLI::Range(1u, 64u));
+  cmd.add_option("--mesh", mesh, "scene.mesh: mesh file, a name in the mesh folder, or gaea-sphere:N");
+  cmd.add_option("--frames,-n", frames, "render.frames")->check(CLI::Range(1u, 1000000u));
+  cmd.add_option("--mode", mode, "render.mode: jigsaw | classic");
+  cmd.add_option("--masks", masks, "scene.masks: flattened | exact");
+  cmd.add_option("--token", token, "render.token: chain | overlap");
+  cmd.add_option("--owners", owners, "scene.owners: camp | slices");
+  cmd.add_option("--width", width, "render.width, pixels")->check(CLI::Range(1, 16384));
+  cmd.add_option("--height", height, "render.height, pixels")->check(CLI::Range(1, 16384));
+  cmd.add_option("--out,-o", out, "output.dir: frames, diff images, stats.json");
+  cmd.add_flag("--no-png", no_png, "output.png = false");
+  cmd.add_flag("--no-reference", no_reference, "output.reference = false (no single-node check)");
+}
+
+cluster_command::cluster_command(CLI::App& parent) {
+  cmd_ = parent.add_subcommand("cluster", "Run a whole cluster in one process: data server, agents, buddy monitors "
+                                          "and compositor as CAF actors; frames, diff images and stats.json");
+  o_.add_to(*cmd_, true);
+}
+
+int cluster_command::run() const {
+  try {
+    const auto c = load(o_);
+    const auto r = actors::run_in_process(c);
+    if (r.rc != 0) std::cerr << "ecove cluster: error: " << r.message << "\n";
+    return r.rc;
+  } catch (const std::exception& e) {
+    std::cerr << "ecove cluster: error: " << e.what() << "\n";
+    return 1;
+  }
+}
+
+node_command::node_command(CLI::App& parent) {
+  cmd_ = parent.add_subcommand("node", "Run one node of a cluster config in this process, over CAF's middleman "
+                                       "(deploy/cluster.sh starts them all)");
+  o_.add_to(*cmd_, false);
+  cmd_->add_option("--id", id_, "The node's name in the config");
+  cmd_->add_flag("--list", list_, "Print the config's node names, data server first, and exit");
+}
+
+int node_command::run() const {
+  try {
+    if (o_.config.empty()) throw std::invalid_argument("--config FILE is required");
+    const auto c = load(o_);
+    if (list_) {
+      std::cout << c.data_server().name << "\n";
+      for (const auto& n : c.nodes)
+        if (!n.has("data-server")) std::cout << n.name << "\n";
+      return 0;
+    }
+    if (id_.empty()) throw std::invalid_argument("--id NAME is required (or --list)");
+    actors::run_node_and_exit(c, id_, "ecove node");
+  } catch (const std::exception& e) {
+    std::cerr << "ecove node: error: " << e.what() << "\n";
+    return 1;
+  }
+}
+
+} // namespace ecove::app

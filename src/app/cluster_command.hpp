@@ -1,0 +1,46 @@
+#pragma once
+/// `ecove cluster`: a whole cluster of one config in one process (the embedded default).
+/// `ecove node`: one node of a config in this process, over CAF's middleman.
+
+#include <optional>
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+namespace ecove::app {
+
+/// Command-line settings that override the config file's.
+struct config_overrides {
+  std::string config, mesh, mode, masks, token, owners, out;
+  std::optional<unsigned> agents;
+  std::optional<std::uint64_t> frames;
+  std::optional<int> width, height;
+  bool no_png = false, no_reference = false;
+  void add_to(CLI::App& cmd, bool with_agents);
+};
+
+class cluster_command {
+public:
+  explicit cluster_command(CLI::App& parent);
+  bool parsed() const { return cmd_->parsed(); }
+  int run() const;
+
+private:
+  CLI::App* cmd_;
+  config_overrides o_;
+};
+
+class node_command {
+public:
+  explicit node_command(CLI::App& parent);
+  bool parsed() const { return cmd_->parsed(); }
+  int run() const;
+
+private:
+  CLI::App* cmd_;
+  config_overrides o_;
+  std::string id_;
+  bool list_ = false;
+};
+
+} // namespace ecove::app
