@@ -16,9 +16,14 @@ add_executable(ecove_tests
   geometry/numerical_extremes_test.cpp
   render/jigsaw_test.cpp
   app/partition_command_test.cpp
+  actors/token_logic_test.cpp
+  actors/frame_assembler_test.cpp
+  actors/cluster_config_test.cpp
+  actors/scene_slicer_test.cpp
+  actors/runtime_test.cpp
 )
 target_include_directories(ecove_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(ecove_tests PRIVATE ecove_geometry ecove_render PkgConfig::sodium Catch2::Catch2 nlohmann_json::nlohmann_json)
+target_link_libraries(ecove_tests PRIVATE ecove_geometry ecove_render ecove_actors PkgConfig::sodium Catch2::Catch2 nlohmann_json::nlohmann_json)
 target_compile_definitions(ecove_tests PRIVATE
   ECOVE_DEFAULT_MESH_DIR="${PROJECT_SOURCE_DIR}/../shared/meshes"
   ECOVE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

@@ -163,7 +163,7 @@ void run(agent_actor* self, std::vector<token_action> actions) {
     case token_action::send_image: {
       auto node = st.unsent.extract(a.frame);
       node.mapped().sent_ns = now_ns();
-      self->send(st.part->compositor, std::move(node.mapped()));
+      if (!st.part->silent) self->send(st.part->compositor, std::move(node.mapped()));
       st.views.erase(a.frame);
       break;
     }

@@ -185,6 +185,8 @@ void validate(const cluster_config& c) {
     if (n.has("agent") && n.roles.size() > 1)
       fail(at, "node \"" + n.name + "\".roles", "an agent node renders and nothing else");
   }
+  for (const auto& s : c.silent_agents)
+    if (!names.count(s)) fail(at, "faults.silent_agents", "no node named \"" + s + "\"");
   if (servers != 1) fail(at, "node.roles", "expected exactly one \"data-server\", found " + std::to_string(servers));
   if (compositors != 1) fail(at, "node.roles", "expected exactly one \"compositor\", found " + std::to_string(compositors));
   if (agents < 1 || agents > 64) fail(at, "node.roles", "expected 1 to 64 agents, found " + std::to_string(agents));
@@ -239,6 +241,11 @@ cluster_config parse_cluster_config(const std::string& text, const std::string& 
       r.get("startup_timeout", c.startup_timeout);
       r.get_int("heartbeat_interval", c.heartbeat_interval, 0, 600000);
       r.get_int("connection_timeout", c.connection_timeout, 0, 600000);
+    }
+    if (auto* n = top.find("faults")) {
+      if (!n->is_table()) fail(where(source, *n), "faults", "expected a table [faults]");
+      table_reader r(*n->as_table(), "faults", source);
+      r.get("silent_agents", c.silent_agents);
     }
     if (const toml::node* n = top.find("agents")) {
       if (!n->is_integer() || n->as_integer()->get() < 1 || n->as_integer()->get() > 64)

@@ -54,6 +54,9 @@ struct cluster_config {
   unsigned heartbeat_interval = 100; ///< ms (CAF middleman heartbeats, needed to see a frozen peer)
   unsigned connection_timeout = 500; ///< ms without traffic before a peer counts as down
 
+  // [faults] (fault injection, for tests of failure handling)
+  std::vector<std::string> silent_agents; ///< these agents render every frame and never send it
+
   std::vector<node_config> nodes;
 
   std::vector<const node_config*> agents() const;

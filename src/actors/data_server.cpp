@@ -104,6 +104,7 @@ void start_ring(ds_actor* self) {
     part.next = st.agents[(p + 1) % peers];
     part.previous = st.agents[(p + peers - 1) % peers];
     part.compositor = st.compositor;
+    for (const auto& s : st.cfg.silent_agents) part.silent |= s == st.members->running_order()[p];
     self->send(st.agents[p], std::move(part));
   }
 }

@@ -52,6 +52,7 @@ struct scene_part {
   caf::actor next;        ///< the buddy: gets the token, is watched by our monitor
   caf::actor previous;    ///< watches us: gets our owner set as its buddy set
   caf::actor compositor;
+  bool silent = false; ///< fault injection (faults.silent_agents): render, never send
 };
 
 /// Agent -> the peer that monitors it: the owner set it would take over.
@@ -148,7 +149,7 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, scene_part& x) {
   return f(caf::meta::type_name("scene_part"), x.peer, x.agents, x.version, x.digest, x.settings, x.own, x.exact_masks,
-           x.masks, x.next, x.previous, x.compositor);
+           x.masks, x.next, x.previous, x.compositor, x.silent);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, buddy_set& x) {
   return f(caf::meta::type_name("buddy_set"), x.owner, x.version, x.digest, x.block);

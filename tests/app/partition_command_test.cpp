@@ -13,41 +13,13 @@
 
 #include "geometry/mesh_dir.hpp"
 #include "geometry/partition_file.hpp"
+#include "run_ecove.hpp"
 
 namespace fs = std::filesystem;
 
-namespace {
-
-// Unique across the test processes ctest runs in parallel (each would start std::rand alike).
-std::string unique_suffix() {
-  static int counter = 0;
-  return std::to_string(::getpid()) + "_" + std::to_string(++counter);
-}
-
-struct result {
-  int exit_code;
-  std::string output; // stdout and stderr together
-};
-
-// Runs the built `ecove` binary with `args` (a shell-quoted string).
-result run_ecove(const std::string& args, const std::string& env = "") {
-  const fs::path out = fs::temp_directory_path() / ("ecove_cli_" + unique_suffix() + ".txt");
-  const std::string cmd = env + "\"" + ECOVE_BINARY + "\" " + args + " > \"" + out.string() + "\" 2>&1";
-  const int status = std::system(cmd.c_str());
-  std::ifstream in(out);
-  std::stringstream s;
-  s << in.rdbuf();
-  fs::remove(out);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, s.str()};
-}
-
-fs::path temp_dir() {
-  const fs::path d = fs::temp_directory_path() / ("ecove_cli_test_" + unique_suffix());
-  fs::create_directories(d);
-  return d;
-}
-
-} // namespace
+using ecove::testing::result;
+using ecove::testing::run_ecove;
+using ecove::testing::temp_dir;
 
 TEST_CASE("ecove partition: prints the density table and writes JSON and a colored mesh", "[app]") {
   const fs::path dir = temp_dir();

@@ -1,0 +1,92 @@
+#include <catch2/catch.hpp>
+
+#include "actors/actors.hpp"
+#include "actors/cluster_config.hpp"
+
+using namespace ecove::actors;
+
+namespace {
+
+std::string error_of(const std::string& text) {
+  try {
+    parse_cluster_config(text, "t.toml");
+  } catch (const config_error& e) {
+    return e.what();
+  }
+  return "(no error)";
+}
+
+} // namespace
+
+TEST_CASE("cluster config: the shipped files parse, and defaults.toml repeats the built-in defaults", "[actors][config]") {
+  const auto d = read_cluster_config(ECOVE_SOURCE_DIR "/config/defaults.toml");
+  const cluster_config built_in;
+  CHECK(d.mesh == built_in.mesh);
+  CHECK(d.schema == built_in.schema);
+  CHECK(d.masks == built_in.masks);
+  CHECK(d.mask_tolerance == built_in.mask_tolerance);
+  CHECK(d.mode == built_in.mode);
+  CHECK(d.token == built_in.token);
+  CHECK(d.width == built_in.width);
+  CHECK(d.height == built_in.height);
+  CHECK(d.pitch == built_in.pitch);
+  CHECK(d.frames == built_in.frames);
+  CHECK(d.out_dir == built_in.out_dir);
+  CHECK(d.threads == built_in.threads);
+  CHECK(d.window == built_in.window);
+  CHECK(d.frame_timeout == built_in.frame_timeout);
+  CHECK(d.heartbeat_interval == built_in.heartbeat_interval);
+  CHECK(d.connection_timeout == built_in.connection_timeout);
+  CHECK(d.agents().size() == 4);
+  const auto l = read_cluster_config(ECOVE_SOURCE_DIR "/config/local-4.toml");
+  CHECK(l.agents().size() == 4);
+  CHECK(l.data_server().name == "ds");
+  CHECK(l.data_server().port == 4700);
+  CHECK(l.compositor() == nullptr); // the data server's node composites
+  CHECK(l.masks == "exact");
+}
+
+TEST_CASE("cluster config: bad input names the file, the line and the key", "[actors][config]") {
+  CHECK_THAT(error_of("[render]\nwidht = 3\n"), Catch::Contains("t.toml:2") && Catch::Contains("render.widht") &&
+                                                     Catch::Contains("unknown key"));
+  CHECK_THAT(error_of("[render]\nwidth = \"big\"\n"), Catch::Contains("t.toml:2") && Catch::Contains("render.width") &&
+                                                           Catch::Contains("expected an integer"));
+  CHECK_THAT(error_of("[render]\nwidth = 0\n"), Catch::Contains("render.width") && Catch::Contains("1 to 16384"));
+  CHECK_THAT(error_of("[render]\nmode = \"sort-first\"\n"), Catch::Contains("render.mode") && Catch::Contains("jigsaw, classic"));
+  CHECK_THAT(error_of("[output]\npng = 1\n"), Catch::Contains("output.png") && Catch::Contains("true or false"));
+  CHECK_THAT(error_of("[runtime]\nframe_timeout = -1\n"), Catch::Contains("runtime.frame_timeout"));
+  CHECK_THAT(error_of("bogus = 1\n"), Catch::Contains("t.toml:1") && Catch::Contains("bogus"));
+  CHECK_THAT(error_of("[render\n"), Catch::Contains("t.toml:1"));
+  CHECK_THAT(error_of("render = 3\n"), Catch::Contains("expected a table [render]"));
+  const std::string two = "[[node]]\nname='a'\nroles=['data-server','compositor']\nport=1\n"
+                          "[[node]]\nname='b'\nroles=['agent']\nport=2\n";
+  CHECK(error_of(two) == "(no error)");
+  CHECK_THAT(error_of(two + "[[node]]\nname='b'\nroles=['agent']\nport=3\n"), Catch::Contains("\"b\" appears twice"));
+  CHECK_THAT(error_of(two + "[[node]]\nname='c'\nroles=['agent']\nport=2\n"), Catch::Contains("given to two nodes"));
+  CHECK_THAT(error_of(two + "[[node]]\nname='c'\nroles=['renderer']\nport=3\n"), Catch::Contains("renderer"));
+  CHECK_THAT(error_of("[[node]]\nname='b'\nroles=['agent']\nport=2\n"), Catch::Contains("exactly one \"data-server\""));
+  CHECK_THAT(error_of(two + "[[node]]\nname='c'\nroles=['agent']\nport=70000\n"), Catch::Contains("node.port") &&
+                                                                                     Catch::Contains("70000"));
+  CHECK_THAT(error_of("agents = 2\n" + two), Catch::Contains("not both"));
+  CHECK_THAT(error_of("[faults]\nsilent_agents = ['nobody']\n"), Catch::Contains("faults.silent_agents"));
+}
+
+TEST_CASE("cluster config: a mesh that is not there is named", "[actors][config]") {
+  auto c = parse_cluster_config("[scene]\nmesh = \"no_such_mesh.ply\"\n", "t.toml");
+  CHECK_THROWS_WITH(c.resolved_mesh(), Catch::Contains("scene.mesh") && Catch::Contains("no_such_mesh.ply"));
+  c.mesh = "gaea-sphere:5";
+  CHECK(c.resolved_mesh() == "gaea-sphere:5");
+}
+
+TEST_CASE("static membership: peer IDs in joining order, configured names once each", "[actors]") {
+  static_membership m({"a", "b", "c"});
+  CHECK(m.admit("b").peer == 0);
+  CHECK(m.admit("c").peer == 1);
+  CHECK_FALSE(m.admit("b").accepted);
+  CHECK_THAT(m.admit("z").reason, Catch::Contains("no agent named \"z\""));
+  CHECK(m.missing() == std::vector<std::string>{"a"});
+  CHECK_FALSE(m.complete());
+  CHECK(m.admit("a").peer == 2);
+  CHECK(m.complete());
+  CHECK(m.running_order() == std::vector<std::string>{"b", "c", "a"});
+}

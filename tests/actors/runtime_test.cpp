@@ -1,0 +1,171 @@
+// The runtime end to end, through the built binary and deploy/cluster.sh: every test bounds its
+// run with `timeout`, so a hang fails the test instead of the suite.
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <fstream>
+
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <nlohmann/json.hpp>
+
+#include "run_ecove.hpp"
+#include "test_meshes.hpp"
+
+namespace fs = std::filesystem;
+using ecove::testing::run_ecove;
+using ecove::testing::run_shell;
+using ecove::testing::temp_dir;
+
+namespace {
+
+nlohmann::json stats_of(const fs::path& dir) {
+  std::ifstream in(dir / "stats.json");
+  REQUIRE(in);
+  return nlohmann::json::parse(in);
+}
+
+// A loopback cluster config with `agents` agents on ports from a base unlikely to collide
+// between test processes.
+fs::path write_config(const fs::path& dir, unsigned agents, const std::string& extra) {
+  const int base = 20000 + static_cast<int>(::getpid() % 2000) * 20;
+  std::ofstream out(dir / "cluster.toml");
+  out << extra << "\n";
+  out << "[[node]]\nname = \"ds\"\nroles = [\"data-server\", \"compositor\"]\nport = " << base << "\n";
+  for (unsigned a = 1; a <= agents; ++a)
+    out << "[[node]]\nname = \"agent-" << a << "\"\nroles = [\"agent\"]\nport = " << base + int(a) << "\n";
+  return dir / "cluster.toml";
+}
+
+} // namespace
+
+TEST_CASE("ecove cluster: one frame end to end in one process, exact masks equal the single node", "[actors][runtime]") {
+  if (!ecove::testing::need_mesh("bunny.ply", "the runtime renders the bunny")) return;
+  const fs::path dir = temp_dir();
+  const auto r = run_ecove("cluster --mesh bunny.ply --agents 3 --frames 1 --masks exact --width 160 --height 120 --out \"" +
+                               dir.string() + "\"",
+                           "timeout 120 ");
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  const auto s = stats_of(dir);
+  CHECK(s["agents"] == 3);
+  REQUIRE(s["frames"].size() == 1);
+  CHECK(s["summary"]["mismatched_pixels"] == 0);
+  CHECK(s["frames"][0]["mismatched_pixels"] == 0);
+  CHECK(s["frames"][0]["holes"] == 0);
+  CHECK(s["frames"][0]["arrival_order"].size() == 3);
+  CHECK(fs::file_size(dir / "frame_0000.png") > 100);
+  CHECK(fs::exists(dir / "diff_0000.png"));
+  CHECK(fs::exists(dir / "reference_0000.png"));
+  CHECK_THAT(r.output, Catch::Contains("cluster ready: 3 agents"));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("ecove cluster: token order in both modes; overlap sends arrive in ring order", "[actors][runtime]") {
+  if (!ecove::testing::need_mesh("bunny.ply", "the runtime renders the bunny")) return;
+  for (const char* token : {"chain", "overlap"}) {
+    const fs::path dir = temp_dir();
+    const auto r = run_ecove(std::string("cluster --mesh bunny.ply --agents 4 --frames 6 --token ") + token +
+                                 " --width 160 --height 120 --no-png --out \"" + dir.string() + "\"",
+                             "timeout 120 ");
+    INFO(token << "\n" << r.output);
+    REQUIRE(r.exit_code == 0);
+    const auto s = stats_of(dir);
+    CHECK(s["token"] == token);
+    REQUIRE(s["frames"].size() == 6);
+    for (std::size_t f = 0; f < 6; ++f) {
+      CHECK(s["frames"][f]["frame"] == f); // written in order, none skipped
+      CHECK(s["frames"][f]["arrival_order"].size() == 4);
+      // In one process a send turn is enqueued after the sub-image it follows, so the
+      // compositor sees the ring's order (chain sends are ordered only by render time).
+      if (std::string(token) == "overlap")
+        CHECK(s["frames"][f]["arrival_order"] == nlohmann::json({0, 1, 2, 3}));
+    }
+    fs::remove_all(dir);
+  }
+}
+
+TEST_CASE("ecove cluster: an agent that never sends stops the run, named, within the frame timeout", "[actors][runtime]") {
+  if (!ecove::testing::need_mesh("bunny.ply", "the runtime renders the bunny")) return;
+  const fs::path dir = temp_dir();
+  std::ofstream(dir / "silent.toml") << "agents = 3\n[faults]\nsilent_agents = [\"agent-2\"]\n[runtime]\nframe_timeout = 1.0\n"
+                                     << "[render]\nwidth = 160\nheight = 120\nframes = 5\n";
+  const auto r = run_ecove("cluster --config \"" + (dir / "silent.toml").string() + "\" --out \"" + dir.string() + "\"",
+                           "timeout 60 ");
+  INFO(r.output);
+  CHECK(r.exit_code == 1); // not 124: it did not hang
+  CHECK_THAT(r.output, Catch::Contains("frame 0 still incomplete after 1 s") && Catch::Contains("no sub-image from agent-2"));
+  CHECK_FALSE(fs::exists(dir / "stats.json"));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("ecove cluster / node: bad configs and a port in use are clear errors", "[actors][runtime]") {
+  const fs::path dir = temp_dir();
+  std::ofstream(dir / "bad.toml") << "[render]\nframes = 3\ncolour = \"red\"\n";
+  auto r = run_ecove("cluster --config \"" + (dir / "bad.toml").string() + "\"", "timeout 30 ");
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.output, Catch::Contains("bad.toml:3: render.colour: unknown key"));
+  r = run_ecove("cluster --config \"" + (dir / "missing.toml").string() + "\"", "timeout 30 ");
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.output, Catch::Contains("missing.toml: cannot read the config file"));
+  r = run_ecove("cluster --mesh nothing_here.ply", "timeout 30 ");
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.output, Catch::Contains("scene.mesh: no file \"nothing_here.ply\""));
+
+  // Hold a port, then ask the data server to listen on it.
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  REQUIRE(fd >= 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  addr.sin_port = 0;
+  REQUIRE(::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 0);
+  REQUIRE(::listen(fd, 1) == 0);
+  socklen_t len = sizeof addr;
+  ::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len);
+  const int port = ntohs(addr.sin_port);
+  std::ofstream(dir / "busy.toml") << "[scene]\nmesh = \"gaea-sphere:5\"\n[[node]]\nname = \"ds\"\nroles = [\"data-server\", \"compositor\"]\nport = "
+                                   << port << "\n[[node]]\nname = \"a\"\nroles = [\"agent\"]\nport = " << port + 1 << "\n";
+  r = run_ecove("node --config \"" + (dir / "busy.toml").string() + "\" --id ds", "timeout 30 ");
+  ::close(fd);
+  INFO(r.output);
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.output, Catch::Contains("node ds: cannot listen on 127.0.0.1:" + std::to_string(port)));
+  r = run_ecove("node --config \"" + (dir / "busy.toml").string() + "\" --id nobody", "timeout 30 ");
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.output, Catch::Contains("no node named \"nobody\" (nodes: ds, a)"));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("deploy/cluster.sh: 4 agent processes on loopback, 100 frames equal to the single-node reference",
+          "[actors][runtime][multiprocess]") {
+  if (!ecove::testing::need_mesh("bunny.ply", "the runtime renders the bunny")) return;
+  const fs::path dir = temp_dir();
+  const auto config = write_config(dir, 4, "[scene]\nmesh = \"bunny.ply\"\nmasks = \"exact\"\n"
+                                           "[render]\nwidth = 160\nheight = 120\nframes = 100\n[output]\npng = false\n");
+  const auto r = run_shell("ECOVE=\"" ECOVE_BINARY "\" ECOVE_LOG_DIR=\"" + (dir / "logs").string() + "\" timeout 300 \"" +
+                           ECOVE_SOURCE_DIR "/deploy/cluster.sh\" \"" + config.string() + "\" --out \"" +
+                           (dir / "out").string() + "\"");
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  const auto s = stats_of(dir / "out");
+  REQUIRE(s["frames"].size() == 100);
+  for (std::size_t f = 0; f < 100; ++f) {
+    CHECK(s["frames"][f]["frame"] == f);
+    CHECK(s["frames"][f]["mismatched_pixels"] == 0);
+  }
+  CHECK(s["summary"]["holes"] == 0);
+  CHECK(s["summary"]["conflicts"] == 0);
+  // Every node process was started by the script and is gone.
+  std::ifstream pids(dir / "logs" / "pids");
+  std::string name;
+  int pid = 0, count = 0;
+  while (pids >> name >> pid) {
+    ++count;
+    CHECK(::kill(pid, 0) != 0);
+  }
+  CHECK(count == 5);
+  fs::remove_all(dir);
+}
