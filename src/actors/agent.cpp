@@ -24,6 +24,7 @@ struct agent_state {
   std::unique_ptr<render::gl_renderer> gl;
   std::shared_ptr<render::gl_renderer::triangle_set> own_set, mask_set;
   render::bounding_sphere bounds;
+  std::vector<glm::vec3> own_points; ///< own vertices relative to the centre: the scissor rectangle
   std::optional<token_logic> tokens;
   std::map<std::uint64_t, frame_token> views; ///< viewpoint of each frame this agent has seen
   std::map<std::uint64_t, sub_image> unsent;
@@ -81,10 +82,12 @@ void upload(agent_state& st) {
     }
     st.gl->set_scene(mesh, normals, st.bounds);
     st.gl->set_owners(owner);
+    for (const auto& v : a.vertices) st.own_points.emplace_back(v - st.bounds.center);
     return;
   }
   append_block(p.own, mesh, normals);
   st.gl->set_scene(mesh, normals, st.bounds);
+  for (const auto& v : mesh.vertices) st.own_points.emplace_back(v - st.bounds.center);
   std::vector<std::uint32_t> all(mesh.faces.size());
   for (std::uint32_t f = 0; f < all.size(); ++f) all[f] = f;
   st.own_set = st.gl->scene_faces(all);
@@ -113,6 +116,7 @@ sub_image render_frame(agent_state& st, std::uint64_t frame) {
   render::rgba_image color;
   render::depth_image depth;
   const bool classic = s.mode == "classic";
+  if (!classic && s.scissor) st.gl->set_agent_scissor(render::screen_rect(st.own_points, cam, s.width, s.height));
   if (classic) color = st.gl->render_with_depth(cam, *st.own_set, depth);
   else if (s.masks == "exact") color = st.gl->render_agent_exact(cam, 1);
   else color = st.gl->render_agent(cam, *st.own_set, st.mask_set.get());

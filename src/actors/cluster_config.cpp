@@ -226,6 +226,7 @@ cluster_config parse_cluster_config(const std::string& text, const std::string& 
       r.get("pitch", c.pitch);
       r.get_int("frames", c.frames, 1, 1000000);
       r.get("token", c.token);
+      r.get("scissor", c.scissor);
     }
     if (auto* n = root.get("output")) {
       table_reader r(*n->as_table(), "output", source);

@@ -40,6 +40,7 @@ struct cluster_config {
   double pitch = 20.0;         ///< degrees
   std::uint64_t frames = 36;
   std::string token = "overlap"; ///< chain | overlap
+  bool scissor = true;           ///< jigsaw agents draw only inside their own faces' screen rectangle
 
   // [output]
   std::string out_dir = "out/cluster";

@@ -36,6 +36,7 @@ struct render_settings {
   std::string token; ///< "chain" or "overlap"
   std::int32_t width = 0, height = 0;
   double pitch = 0.0;                        ///< camera elevation, degrees
+  bool scissor = true;                       ///< draw only inside the own faces' screen rectangle
   double cx = 0.0, cy = 0.0, cz = 0.0, radius = 1.0; ///< the whole scene's bounding sphere
 };
 
@@ -144,7 +145,7 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
   return f(caf::meta::type_name("mask_block"), x.positions, x.triangles);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, render_settings& x) {
-  return f(caf::meta::type_name("render_settings"), x.mode, x.masks, x.token, x.width, x.height, x.pitch, x.cx, x.cy, x.cz,
+  return f(caf::meta::type_name("render_settings"), x.mode, x.masks, x.token, x.width, x.height, x.pitch, x.scissor, x.cx, x.cy, x.cz,
            x.radius);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, scene_part& x) {

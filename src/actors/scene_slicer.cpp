@@ -140,6 +140,7 @@ scene_part make_scene_part(const scene& s, const cluster_config& config, const o
   st.width = config.width;
   st.height = config.height;
   st.pitch = config.pitch;
+  st.scissor = config.scissor;
   st.cx = s.bounds.center.x;
   st.cy = s.bounds.center.y;
   st.cz = s.bounds.center.z;

@@ -22,6 +22,7 @@ actors::cluster_config load(const config_overrides& o) {
   if (o.height) c.height = *o.height;
   if (o.no_png) c.png = false;
   if (o.no_reference) c.reference = false;
+  if (o.no_scissor) c.scissor = false;
   if (o.agents) c.nodes = actors::default_nodes(*o.agents);
   else if (c.nodes.empty()) c.nodes = actors::default_nodes(4);
   actors::validate(c);
@@ -47,6 +48,7 @@ void config_overrides::add_to(CLI::App& cmd, bool with_agents) {
   cmd.add_option("--out,-o", out, "output.dir: frames, diff images, stats.json");
   cmd.add_flag("--no-png", no_png, "output.png = false");
   cmd.add_flag("--no-reference", no_reference, "output.reference = false (no single-node check)");
+  cmd.add_flag("--no-scissor", no_scissor, "render.scissor = false (agents draw masks over the whole frame)");
 }
 
 cluster_command::cluster_command(CLI::App& parent) {

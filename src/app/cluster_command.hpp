@@ -15,7 +15,7 @@ struct config_overrides {
   std::optional<unsigned> agents;
   std::optional<std::uint64_t> frames;
   std::optional<int> width, height;
-  bool no_png = false, no_reference = false;
+  bool no_png = false, no_reference = false, no_scissor = false;
   void add_to(CLI::App& cmd, bool with_agents);
 };
 

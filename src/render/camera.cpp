@@ -35,4 +35,24 @@ camera orbit_camera(const bounding_sphere& bounds, double yaw_degrees, double pi
   return c;
 }
 
+pixel_rect screen_rect(std::span<const glm::vec3> points, const camera& cam, int width, int height) {
+  if (points.empty()) return {};
+  const glm::mat4 mvp = cam.projection * cam.view;
+  float lo_x = 1e30f, lo_y = 1e30f, hi_x = -1e30f, hi_y = -1e30f;
+  for (const auto& p : points) {
+    const glm::vec4 c = mvp * glm::vec4(p, 1.0f);
+    if (!(c.w > 1e-6f)) return {0, 0, width, height};
+    const float x = c.x / c.w, y = c.y / c.w; // NDC, y up
+    lo_x = std::min(lo_x, x);
+    hi_x = std::max(hi_x, x);
+    lo_y = std::min(lo_y, y);
+    hi_y = std::max(hi_y, y);
+  }
+  const auto px = [&](float ndc) { return (ndc + 1.0f) * 0.5f * float(width); };
+  const auto py = [&](float ndc) { return (1.0f - ndc) * 0.5f * float(height); }; // from the top
+  const auto clamp = [](double v, int hi) { return static_cast<int>(std::min<double>(std::max<double>(v, 0.0), hi)); };
+  return {clamp(std::floor(px(lo_x)) - 1, width), clamp(std::floor(py(hi_y)) - 1, height), clamp(std::ceil(px(hi_x)) + 2, width),
+          clamp(std::ceil(py(lo_y)) + 2, height)};
+}
+
 } // namespace ecove::render

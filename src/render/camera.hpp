@@ -1,6 +1,8 @@
 #pragma once
 /// Where the scene is seen from: an orbit around the scene's bounding sphere.
 
+#include <span>
+
 #include <glm/mat4x4.hpp>
 #include <glm/vec3.hpp>
 
@@ -26,5 +28,16 @@ struct camera {
 /// radii away, 40-degree vertical field of view; near and far planes hug the sphere so depth
 /// precision is spent on the scene. The thesis sends one rotation angle per frame: that is yaw.
 camera orbit_camera(const bounding_sphere& bounds, double yaw_degrees, double pitch_degrees, double aspect);
+
+/// Pixels [x0, x1) x [y0, y1), rows counted from the top of the image.
+struct pixel_rect {
+  int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+  bool empty() const { return x1 <= x0 || y1 <= y0; }
+};
+
+/// The pixels that points (relative to the bounds' centre, as uploaded) can touch from `cam`:
+/// the bounding rectangle of their projections widened by one pixel for rounding, clipped to
+/// the image; the whole image if any point lies behind the eye. Empty for no points.
+pixel_rect screen_rect(std::span<const glm::vec3> centred_points, const camera& cam, int width, int height);
 
 } // namespace ecove::render

@@ -242,12 +242,18 @@ void gl_renderer::set_owners(std::span<const std::uint32_t> owner_of_face) {
   glTexBuffer(GL_TEXTURE_BUFFER, GL_R32UI, gl_->owner_buffer);
 }
 
-void gl_renderer::begin(const camera& cam, int mode, int agent) {
+void gl_renderer::begin(const camera& cam, int mode, int agent, bool scissor) {
   glBindFramebuffer(GL_FRAMEBUFFER, gl_->fbo);
   glViewport(0, 0, width_, height_);
+  glDisable(GL_SCISSOR_TEST);
   glClearColor(0.0f, 0.0f, 0.0f, 0.0f);
   glClearDepth(1.0);
   glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+  if (scissor && scissor_) {
+    const pixel_rect& r = *scissor_;
+    glEnable(GL_SCISSOR_TEST);
+    glScissor(r.x0, height_ - r.y1, std::max(0, r.x1 - r.x0), std::max(0, r.y1 - r.y0)); // GL counts rows from the bottom
+  }
   glUseProgram(gl_->program);
   const glm::mat4 mvp = cam.projection * cam.view;
   glUniformMatrix4fv(gl_->u_mvp, 1, GL_FALSE, glm::value_ptr(mvp));
@@ -296,7 +302,7 @@ rgba_image gl_renderer::render_reference(const camera& cam) {
 rgba_image gl_renderer::render_agent_exact(const camera& cam, std::uint32_t agent) {
   if (!gl_->scene || !gl_->owner_texture) throw render_error("render_agent_exact needs set_scene and set_owners");
   const auto t0 = std::chrono::steady_clock::now();
-  begin(cam, mode_owner, static_cast<int>(agent));
+  begin(cam, mode_owner, static_cast<int>(agent), true);
   draw(*gl_->scene);
   glFinish();
   timing_.draw = ms_since(t0);
@@ -305,7 +311,7 @@ rgba_image gl_renderer::render_agent_exact(const camera& cam, std::uint32_t agen
 
 rgba_image gl_renderer::render_agent(const camera& cam, const triangle_set& own, const triangle_set* masks) {
   const auto t0 = std::chrono::steady_clock::now();
-  begin(cam, mode_shaded, 0);
+  begin(cam, mode_shaded, 0, true);
   draw(own);
   if (masks) {
     glUniform1i(gl_->u_mode, mode_masked);

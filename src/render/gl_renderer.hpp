@@ -6,6 +6,7 @@
 #include <array>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <span>
 #include <vector>
 
@@ -81,15 +82,22 @@ public:
 
   const render_timing& last_timing() const { return timing_; }
 
+  /// Agent renders (render_agent, render_agent_exact) draw only inside `r` (the rest of the
+  /// image stays empty): an agent passes the screen rectangle of its own faces, since a mask
+  /// beyond it cannot hide any pixel of its own. The owned pixels do not change. nullopt: the
+  /// whole frame.
+  void set_agent_scissor(std::optional<pixel_rect> r) { scissor_ = r; }
+
 private:
   struct gl_state;
-  void begin(const camera& cam, int mode, int agent);
+  void begin(const camera& cam, int mode, int agent, bool scissor = false);
   rgba_image read_color();
   int width_, height_;
   std::unique_ptr<gl_state> gl_;
   std::vector<std::uint32_t> scene_index_; // three per face
   glm::dvec3 center_{0.0};
   render_timing timing_;
+  std::optional<pixel_rect> scissor_;
 };
 
 } // namespace ecove::render
