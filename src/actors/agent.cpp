@@ -159,8 +159,9 @@ void run(agent_actor* self, std::vector<token_action> actions) {
     }
     case token_action::forward_token: {
       // To the first agent the token only says "go on"; the viewpoint comes from the data server.
-      frame_token t{a.frame, 0.0, 0};
+      frame_token t{a.frame, st.part->version, 0.0, 0};
       if (auto it = st.views.find(a.frame); it != st.views.end()) t = it->second;
+      t.version = st.part->version;
       self->send(st.part->next, t);
       break;
     }
@@ -171,7 +172,7 @@ void run(agent_actor* self, std::vector<token_action> actions) {
       st.views.erase(a.frame);
       break;
     }
-    case token_action::pass_turn: self->send(st.part->next, send_turn{a.frame}); break;
+    case token_action::pass_turn: self->send(st.part->next, send_turn{a.frame, st.part->version}); break;
     }
   }
 }
@@ -221,15 +222,21 @@ caf::behavior agent(agent_actor* self, std::string node) {
       },
       [=](viewpoint& v) {
         auto& st = self->state;
-        st.views[v.frame] = frame_token{v.frame, v.yaw, v.dispatched_ns};
+        st.views[v.frame] = frame_token{v.frame, st.part->version, v.yaw, v.dispatched_ns};
         run(self, st.tokens->on_viewpoint(v.frame));
       },
+      // Tokens and turns of another ring (an earlier owner-set version) are stale: dropped.
       [=](frame_token& t) {
         auto& st = self->state;
+        if (!st.tokens || t.version != st.part->version) return;
         if (!st.tokens->first()) st.views[t.frame] = t;
         run(self, st.tokens->on_token(t.frame));
       },
-      [=](send_turn& t) { run(self, self->state.tokens->on_turn(t.frame)); },
+      [=](send_turn& t) {
+        auto& st = self->state;
+        if (!st.tokens || t.version != st.part->version) return;
+        run(self, st.tokens->on_turn(t.frame));
+      },
       [=](buddy_down&) {
         // Takeover of the buddy set arrives with failure handling (issue 7); the data server stops the run.
       },

@@ -192,7 +192,7 @@ caf::behavior compositor(compositor_actor* self, std::string node, cluster_confi
       [=](frame_plan& plan) {
         auto& st = self->state;
         st.assembler.emplace(st.cfg.width, st.cfg.height);
-        st.assembler->expect(plan.first_frame, plan.frames, plan.digests);
+        st.assembler->expect(plan.first_frame, plan.frames, plan.digests, plan.version);
         st.run = nlohmann::json::parse(plan.run_json);
         self->delayed_send(self, std::chrono::milliseconds(100), tick_atom::value);
       },
@@ -206,7 +206,7 @@ caf::behavior compositor(compositor_actor* self, std::string node, cluster_confi
         const auto peer = img.peer;
         const part_timing timing{peer, img.draw_ms + img.readback_ms, img.encode_ms, double(arrived - img.sent_ns) * 1e-6,
                                  img.dispatched_ns};
-        arriving_part part{img.frame, img.peer, img.digest, {img.width, img.height, std::move(img.bytes)}, arrived};
+        arriving_part part{img.frame, img.peer, img.version, img.digest, {img.width, img.height, std::move(img.bytes)}, arrived};
         const auto v = st.assembler->add(std::move(part));
         if (v != part_verdict::accepted) {
           ++st.rejected[to_string(v)];

@@ -9,6 +9,7 @@ const char* to_string(part_verdict v) {
   case part_verdict::accepted: return "accepted";
   case part_verdict::unplanned_frame: return "frame not planned";
   case part_verdict::already_written: return "frame already written";
+  case part_verdict::stale_version: return "owner-set version differs from the frame's plan";
   case part_verdict::unknown_peer: return "peer not in the frame's plan";
   case part_verdict::duplicate: return "second part from the same peer";
   case part_verdict::wrong_owner_set: return "owner set differs from the plan";
@@ -27,8 +28,11 @@ std::uint64_t owner_set_digest(const std::vector<std::uint32_t>& fragments) {
   return h;
 }
 
-void frame_assembler::expect(std::uint64_t first, std::uint64_t count, std::vector<std::uint64_t> digests) {
-  plans_.push_back({first, count, std::move(digests)});
+void frame_assembler::expect(std::uint64_t first, std::uint64_t count, std::vector<std::uint64_t> digests,
+                             std::uint32_t version) {
+  plans_.push_back({first, count, std::move(digests), version});
+  for (auto it = pending_.lower_bound(first); it != pending_.end() && it->first - first < count; ++it)
+    std::erase_if(it->second, [&](const auto& kv) { return kv.second.version != version; });
 }
 
 const frame_assembler::plan* frame_assembler::plan_of(std::uint64_t frame) const {
@@ -41,6 +45,7 @@ part_verdict frame_assembler::add(arriving_part part) {
   if (part.frame < next_) return part_verdict::already_written;
   const plan* p = plan_of(part.frame);
   if (!p) return part_verdict::unplanned_frame;
+  if (part.version != p->version) return part_verdict::stale_version;
   if (part.peer >= p->digests.size()) return part_verdict::unknown_peer;
   if (p->digests[part.peer] != part.digest) return part_verdict::wrong_owner_set;
   if (part.image.width != width_ || part.image.height != height_) return part_verdict::wrong_size;

@@ -16,12 +16,13 @@ namespace ecove::actors {
 struct arriving_part {
   std::uint64_t frame = 0;
   std::uint32_t peer = 0;
-  std::uint64_t digest = 0; ///< of the owner set the agent rendered
+  std::uint32_t version = 0; ///< owner-set version the agent rendered under
+  std::uint64_t digest = 0;  ///< of the owner set the agent rendered
   render::encoded_sub_image image;
   std::int64_t arrived_ns = 0;
 };
 
-enum class part_verdict { accepted, unplanned_frame, already_written, unknown_peer, duplicate, wrong_owner_set, wrong_size };
+enum class part_verdict { accepted, unplanned_frame, already_written, stale_version, unknown_peer, duplicate, wrong_owner_set, wrong_size };
 const char* to_string(part_verdict v);
 
 struct complete_frame {
@@ -33,8 +34,10 @@ class frame_assembler {
 public:
   frame_assembler(int width, int height) : width_(width), height_(height) {}
 
-  /// Frames [first, first + count) expect one part from each peer, peer p with digests[p].
-  void expect(std::uint64_t first, std::uint64_t count, std::vector<std::uint64_t> digests);
+  /// Frames [first, first + count) expect one part from each peer, peer p with digests[p],
+  /// rendered under owner-set `version`. A later plan overrides earlier ones where they overlap;
+  /// parts already in for those frames under another version are dropped.
+  void expect(std::uint64_t first, std::uint64_t count, std::vector<std::uint64_t> digests, std::uint32_t version = 0);
 
   part_verdict add(arriving_part part);
 
@@ -55,6 +58,7 @@ private:
   struct plan {
     std::uint64_t first, count;
     std::vector<std::uint64_t> digests;
+    std::uint32_t version;
   };
   const plan* plan_of(std::uint64_t frame) const;
   int width_, height_;

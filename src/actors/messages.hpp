@@ -23,10 +23,12 @@ struct face_block {
   std::vector<std::uint32_t> triangles; ///< three local vertex indices per face
 };
 
-/// Flattened masks: triangles that only write depth.
+/// Flattened masks: triangles that only write depth, grouped by fragment.
 struct mask_block {
   std::vector<double> positions;
   std::vector<std::uint32_t> triangles;
+  std::vector<std::uint32_t> fragments; ///< fragment ids, in block order
+  std::vector<std::uint32_t> offsets;   ///< first triangle of each fragment, and the total at the end
 };
 
 /// How every agent renders; the same for the whole run.
@@ -81,6 +83,7 @@ struct viewpoint {
 /// The chain-reaction frame token (thesis 3.4, step 3), passed agent to buddy.
 struct frame_token {
   std::uint64_t frame = 0;
+  std::uint32_t version = 0; ///< owner-set version of the ring that passes it
   double yaw = 0.0;
   std::int64_t dispatched_ns = 0;
 };
@@ -88,6 +91,7 @@ struct frame_token {
 /// Overlap mode: the sender has sent its sub-image; the receiver may send frame `frame`.
 struct send_turn {
   std::uint64_t frame = 0;
+  std::uint32_t version = 0;
 };
 
 /// Agent -> compositor: one owner set's pixels of one frame (encode_active_pixels or
@@ -142,7 +146,7 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
   return f(caf::meta::type_name("face_block"), x.fragments, x.face_ids, x.positions, x.normals, x.triangles);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, mask_block& x) {
-  return f(caf::meta::type_name("mask_block"), x.positions, x.triangles);
+  return f(caf::meta::type_name("mask_block"), x.positions, x.triangles, x.fragments, x.offsets);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, render_settings& x) {
   return f(caf::meta::type_name("render_settings"), x.mode, x.masks, x.token, x.width, x.height, x.pitch, x.scissor, x.cx, x.cy, x.cz,
@@ -163,10 +167,10 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
   return f(caf::meta::type_name("viewpoint"), x.frame, x.yaw, x.dispatched_ns);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, frame_token& x) {
-  return f(caf::meta::type_name("frame_token"), x.frame, x.yaw, x.dispatched_ns);
+  return f(caf::meta::type_name("frame_token"), x.frame, x.version, x.yaw, x.dispatched_ns);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, send_turn& x) {
-  return f(caf::meta::type_name("send_turn"), x.frame);
+  return f(caf::meta::type_name("send_turn"), x.frame, x.version);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, sub_image& x) {
   return f(caf::meta::type_name("sub_image"), x.frame, x.peer, x.version, x.digest, x.width, x.height, x.bytes, x.draw_ms,

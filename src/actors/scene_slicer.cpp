@@ -159,7 +159,9 @@ scene_part make_scene_part(const scene& s, const cluster_config& config, const o
   std::unordered_map<std::uint32_t, std::uint32_t> local;
   for (std::uint32_t q = 0; q < peers; ++q) {
     if (q == peer) continue;
-    for (std::uint32_t k : plan.fragments_of[q])
+    for (std::uint32_t k : plan.fragments_of[q]) {
+      part.masks.fragments.push_back(k);
+      part.masks.offsets.push_back(static_cast<std::uint32_t>(part.masks.triangles.size() / 3));
       for (const auto& t : s.data.fragments[k].mask)
         for (std::uint32_t v : t) {
           auto [it, fresh] = local.try_emplace(v, static_cast<std::uint32_t>(local.size()));
@@ -169,7 +171,9 @@ scene_part make_scene_part(const scene& s, const cluster_config& config, const o
           }
           part.masks.triangles.push_back(it->second);
         }
+    }
   }
+  part.masks.offsets.push_back(static_cast<std::uint32_t>(part.masks.triangles.size() / 3));
   return part;
 }
 
@@ -177,7 +181,9 @@ std::uint64_t block_bytes(const face_block& b) {
   return 4 * (b.fragments.size() + b.face_ids.size() + b.triangles.size() + b.normals.size()) + 8 * b.positions.size();
 }
 
-std::uint64_t block_bytes(const mask_block& b) { return 8 * b.positions.size() + 4 * b.triangles.size(); }
+std::uint64_t block_bytes(const mask_block& b) {
+  return 8 * b.positions.size() + 4 * (b.triangles.size() + b.fragments.size() + b.offsets.size());
+}
 
 std::uint64_t whole_mesh_bytes(const scene& s) {
   return s.mesh.vertices.size() * (24 + 12) + s.mesh.faces.size() * 12;

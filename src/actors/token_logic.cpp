@@ -4,12 +4,12 @@
 
 namespace ecove::actors {
 
-token_logic::token_logic(token_mode mode, std::uint32_t position, std::uint32_t ring)
-    : mode_(mode), position_(position), ring_(ring) {
+token_logic::token_logic(token_mode mode, std::uint32_t position, std::uint32_t ring, std::uint64_t first_frame)
+    : mode_(mode), position_(position), ring_(ring), next_render_(first_frame), next_send_(first_frame) {
   if (ring == 0 || position >= ring) throw std::invalid_argument("token_logic: position outside the ring");
   if (first()) {
-    tokens_.insert(0);
-    turns_.insert(0);
+    tokens_.insert(first_frame);
+    turns_.insert(first_frame);
   }
 }
 

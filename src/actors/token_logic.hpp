@@ -27,8 +27,9 @@ struct token_action {
 
 class token_logic {
 public:
-  /// position in [0, ring); the first agent holds frame 0's token and send turn from the start.
-  token_logic(token_mode mode, std::uint32_t position, std::uint32_t ring);
+  /// position in [0, ring); frames start at first_frame (a ring re-formed mid-run starts at the
+  /// first frame not yet written), whose token and send turn the first agent holds from the start.
+  token_logic(token_mode mode, std::uint32_t position, std::uint32_t ring, std::uint64_t first_frame = 0);
 
   /// First agent only: the data server's viewpoint of `frame` arrived.
   std::vector<token_action> on_viewpoint(std::uint64_t frame);

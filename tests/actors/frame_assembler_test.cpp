@@ -9,8 +9,10 @@ using namespace ecove::actors;
 
 namespace {
 
-arriving_part part(std::uint64_t frame, std::uint32_t peer, std::uint64_t digest, std::int64_t t = 0, int w = 4, int h = 3) {
+arriving_part part(std::uint64_t frame, std::uint32_t peer, std::uint64_t digest, std::int64_t t = 0, int w = 4, int h = 3,
+                   std::uint32_t version = 0) {
   arriving_part p;
+  p.version = version;
   p.frame = frame;
   p.peer = peer;
   p.digest = digest;
@@ -63,10 +65,14 @@ TEST_CASE("frame assembler: what does not fit the plan is refused with its reaso
   CHECK(a.add(part(0, 1, 22)) == part_verdict::accepted);
   REQUIRE(a.pop_ready());
   CHECK(a.add(part(0, 1, 22)) == part_verdict::already_written);
-  // A later plan (new owner sets from frame 1 on) takes over the frames it covers.
-  a.expect(1, 1, {99});
-  CHECK(a.add(part(1, 0, 11)) == part_verdict::wrong_owner_set);
-  CHECK(a.add(part(1, 0, 99)) == part_verdict::accepted);
+  // A later plan (new owner sets from frame 1 on, version 1) takes over the frames it covers and
+  // drops the parts already in for them under the old version.
+  CHECK(a.add(part(1, 0, 11)) == part_verdict::accepted);
+  a.expect(1, 3, {99}, 1);
+  CHECK_FALSE(a.pop_ready()); // frame 1's old part is gone
+  CHECK(a.add(part(1, 0, 99)) == part_verdict::stale_version);
+  CHECK(a.add(part(1, 0, 11, 0, 4, 3, 1)) == part_verdict::wrong_owner_set);
+  CHECK(a.add(part(1, 0, 99, 0, 4, 3, 1)) == part_verdict::accepted);
   CHECK(a.pop_ready());
   CHECK(std::string(to_string(part_verdict::wrong_owner_set)) == "owner set differs from the plan");
 }

@@ -145,7 +145,7 @@ TEST_CASE("sealed channel: replays are dropped; reordering within the window is 
   sealer s(ring, 5, 1);
   opener o(ring);
   std::vector<std::vector<std::uint8_t>> msgs;
-  for (int i = 0; i < 5; ++i) msgs.push_back(s.seal(bytes_of("m" + std::to_string(i))));
+  for (int i = 0; i < 5; ++i) msgs.push_back(s.seal(bytes_of(std::string("m").append(std::to_string(i)))));
 
   SECTION("exact copy") {
     REQUIRE(o.open(msgs[0]));
@@ -180,20 +180,22 @@ TEST_CASE("sealed channel: the replay window's edges", "[security]") {
   require_dropped(o, msgs[last - opener::window + 1], drop_reason::replayed);
   REQUIRE(o.open(msgs[last - 1]));
 
-  // A jump of more than a window forgets everything older; slots reused after the slide are free.
+  // A slide of less than a window clears exactly the slots it passes over.
   opener p(ring);
-  REQUIRE(p.open(msgs[0]));
-  REQUIRE(p.open(msgs[opener::window + 50])); // reuses slot 50's bit, which must have been cleared
-  REQUIRE(p.open(msgs[opener::window + 49]));
-  require_dropped(p, msgs[0], drop_reason::replayed);
-  require_dropped(p, msgs[50], drop_reason::replayed); // below the window
-  // A slide of less than a window clears exactly the skipped slots.
+  for (std::uint64_t i = 0; i <= 60; ++i) REQUIRE(p.open(msgs[i]));
+  REQUIRE(p.open(msgs[opener::window + 50]));           // slides over slots 61 .. 1023 and 0 .. 50
+  REQUIRE(p.open(msgs[opener::window + 49]));           // slot 49, marked by msgs[49], was cleared
+  require_dropped(p, msgs[opener::window + 49], drop_reason::replayed);
+  require_dropped(p, msgs[50], drop_reason::replayed);  // just below the window now
+  require_dropped(p, msgs[51], drop_reason::replayed);  // in the window, seen, slot not cleared
+  REQUIRE(p.open(msgs[64])); // in the window, never seen
+
+  // A jump of a window or more forgets every slot.
   opener q(ring);
-  for (std::uint64_t i = 0; i < 10; ++i) REQUIRE(q.open(msgs[i]));
-  REQUIRE(q.open(msgs[opener::window + 5])); // slides over slots 10 .. window + 5
-  require_dropped(q, msgs[9], drop_reason::replayed); // below the window now
-  REQUIRE(q.open(msgs[opener::window + 2]));           // slot 2, marked by msgs[2], was cleared
-  require_dropped(q, msgs[opener::window + 2], drop_reason::replayed);
+  for (std::uint64_t i = 0; i <= 10; ++i) REQUIRE(q.open(msgs[i]));
+  REQUIRE(q.open(msgs[opener::window + 20]));
+  REQUIRE(q.open(msgs[opener::window + 5])); // slot 5, marked by msgs[5]
+  require_dropped(q, msgs[10], drop_reason::replayed);
 }
 
 TEST_CASE("sealed channel: incarnations: stale ones dropped, a restarted sender accepted", "[security]") {

@@ -79,7 +79,7 @@ public:
 
   /// The text form (for `ecove keygen`): the returned string is ordinary memory, secret.
   std::string to_text() const;
-  key_id id() const { return id_; }
+  const key_id& id() const { return id_; }
   /// The raw 32 bytes, for the AEAD calls. Throws key_error on a moved-from key.
   const std::uint8_t* secret() const;
 
