@@ -74,6 +74,7 @@ void dispatch(ds_actor* self) {
 
 std::string run_json(const ds_state& st) {
   nlohmann::json nodes = nlohmann::json::array();
+  const std::uint64_t whole = whole_mesh_bytes(*st.sc);
   for (std::size_t p = 0; p < st.agents.size(); ++p) {
     const auto& m = st.memory[p];
     nodes.push_back({{"peer", p}, {"name", st.members->running_order()[p]},
@@ -81,9 +82,8 @@ std::string run_json(const ds_state& st) {
                      {"fragments", st.plan.fragments_of.empty() ? 0 : st.plan.fragments_of[p].size()},
                      {"own_faces", m.own_faces}, {"buddy_faces", m.buddy_faces}, {"mask_triangles", m.mask_triangles},
                      {"bytes", {{"own", m.own_bytes}, {"buddy", m.buddy_bytes}, {"masks", m.mask_bytes},
-                                {"total", m.own_bytes + m.buddy_bytes + m.mask_bytes}, {"whole_mesh", m.whole_mesh_bytes}}},
-                     {"share_of_whole_mesh",
-                      double(m.own_bytes + m.buddy_bytes + m.mask_bytes) / double(std::max<std::uint64_t>(1, m.whole_mesh_bytes))}});
+                                {"total", m.own_bytes + m.buddy_bytes + m.mask_bytes}, {"whole_mesh", whole}}},
+                     {"share_of_whole_mesh", double(m.own_bytes + m.buddy_bytes + m.mask_bytes) / double(whole)}});
   }
   return nlohmann::json{{"config", st.cfg.source}, {"mesh", st.sc->name}, {"faces", st.sc->mesh.faces.size()},
                         {"fragments", st.sc->data.fragments.size()}, {"mode", st.cfg.mode},

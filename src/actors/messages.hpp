@@ -66,10 +66,11 @@ struct buddy_set {
   face_block block;
 };
 
-/// What a node holds, in bytes, against the whole mesh (positions, normals, triangles).
+/// What a node holds, in bytes (positions f64, normals f32, indices u32).
 struct memory_report {
   std::uint32_t peer = 0;
-  std::uint64_t own_bytes = 0, buddy_bytes = 0, mask_bytes = 0, whole_mesh_bytes = 0;
+  std::uint32_t version = 0; ///< the owner-set version the node is ready for
+  std::uint64_t own_bytes = 0, buddy_bytes = 0, mask_bytes = 0;
   std::uint64_t own_faces = 0, buddy_faces = 0, mask_triangles = 0;
 };
 
@@ -160,7 +161,7 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
   return f(caf::meta::type_name("buddy_set"), x.owner, x.version, x.digest, x.block);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, memory_report& x) {
-  return f(caf::meta::type_name("memory_report"), x.peer, x.own_bytes, x.buddy_bytes, x.mask_bytes, x.whole_mesh_bytes,
+  return f(caf::meta::type_name("memory_report"), x.peer, x.version, x.own_bytes, x.buddy_bytes, x.mask_bytes,
            x.own_faces, x.buddy_faces, x.mask_triangles);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, viewpoint& x) {

@@ -22,7 +22,10 @@ void configure(caf::actor_system_config& cfg, const cluster_config& c, bool netw
   if (!network) return;
   cfg.load<caf::io::middleman>();
   cfg.set("middleman.workers", std::size_t{0});
-  cfg.set("middleman.enable-automatic-connections", true);
+  // Off: with CAF 0.17's automatic (direct) connections and heartbeats both on, a healthy peer
+  // is sometimes reported unreachable during ring setup (2 of 8 four-agent runs here; 0 of 24
+  // without). So agent-to-agent messages route through the data server's node.
+  cfg.set("middleman.enable-automatic-connections", false);
   if (c.heartbeat_interval) {
     cfg.set("middleman.heartbeat-interval", caf::timespan{std::chrono::milliseconds(c.heartbeat_interval)});
     cfg.set("middleman.connection-timeout", caf::timespan{std::chrono::milliseconds(c.connection_timeout)});
