@@ -8,18 +8,23 @@
 # Environment: ECOVE (the binary, default build/src/app/ecove), ECOVE_LOG_DIR (one log per node
 # and a "pids" file of "name pid" lines; default a fresh temporary folder).
 set -euo pipefail
-cd "$(dirname "$0")/.."
+root="$(cd "$(dirname "$0")/.." && pwd)"
 if [ $# -lt 1 ]; then
   echo "usage: deploy/cluster.sh CONFIG [overrides]" >&2
   exit 2
 fi
 config=$1
 shift
-ecove=${ECOVE:-build/src/app/ecove}
+ecove=${ECOVE:-$root/build/src/app/ecove}
 [ -x "$ecove" ] || { echo "deploy/cluster.sh: no $ecove (run deploy/build.sh first)" >&2; exit 2; }
+[ -f "$config" ] || { echo "deploy/cluster.sh: no config file $config" >&2; exit 2; }
+config=$(cd "$(dirname "$config")" && pwd)/$(basename "$config")
 logdir=${ECOVE_LOG_DIR:-$(mktemp -d -t ecove-cluster.XXXXXX)}
 mkdir -p "$logdir"
 : >"$logdir/pids"
+# How to start one more node like these (deploy/chaos.sh restart).
+printf '%q ' "$ecove" --config "$config" "$@" >"$logdir/command"
+export ECOVE_TRACE_TOKEN=1
 
 names=$("$ecove" node --config "$config" "$@" --list) || exit 2 # the config's error, if any, is printed
 ds=$(echo "$names" | head -n1)

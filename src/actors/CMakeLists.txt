@@ -4,6 +4,7 @@ add_library(ecove_actors STATIC
   token_logic.cpp
   frame_assembler.cpp
   scene_slicer.cpp
+  ring_change.cpp
   messages.cpp
   data_server.cpp
   agent.cpp

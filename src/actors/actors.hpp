@@ -2,6 +2,7 @@
 /// The four roles of Figure 3.2 as CAF 0.17 actors. Each handler receives, asks a CAF-free
 /// function what to do (token_logic, frame_assembler, scene_slicer, static_membership), and sends.
 
+#include <atomic>
 #include <cstdint>
 #include <memory>
 #include <mutex>
@@ -55,8 +56,10 @@ caf::actor spawn_data_server(caf::actor_system& sys, std::shared_ptr<const scene
                              std::shared_ptr<run_outcome> outcome);
 
 /// Agent (detached: it owns an EGL context on its own thread). It does nothing until it is sent
-/// the data server's handle (a caf::actor message): then it joins as `name`.
-caf::actor spawn_agent(caf::actor_system& sys, const std::string& name);
+/// the data server's handle (a caf::actor message): then it joins as `name`. `stopped` (may be
+/// null) is set when the data server ends the run, as opposed to the agent losing it.
+caf::actor spawn_agent(caf::actor_system& sys, const std::string& name,
+                       std::shared_ptr<std::atomic<bool>> stopped = nullptr);
 
 /// Compositor (detached: with config.reference it renders the single-node reference of
 /// `reference_scene`, which may then not be null). Joins when sent the data server's handle.
@@ -65,7 +68,7 @@ caf::actor spawn_compositor(caf::actor_system& sys, const std::string& name, con
 
 /// Buddy monitor of peer `watcher`: watches `buddy` (peer `buddy_peer`) through CAF's down_msg
 /// and tells `agent` and `data_server` (buddy_down) when it goes; stops on stop_atom.
-caf::actor spawn_buddy_monitor(caf::actor_system& sys, caf::actor agent, caf::actor data_server, std::uint32_t watcher,
-                               std::uint32_t buddy_peer, caf::actor buddy);
+caf::actor spawn_buddy_monitor(caf::actor_system& sys, caf::actor agent, caf::actor data_server, std::uint32_t version,
+                               std::uint32_t watcher, std::uint32_t buddy_peer, caf::actor buddy);
 
 } // namespace ecove::actors

@@ -1,10 +1,13 @@
 #include <chrono>
+#include <cstdlib>
 #include <iostream>
 #include <map>
 #include <optional>
 
 #include "actors/actors.hpp"
 #include "actors/messages.hpp"
+#include "actors/frame_assembler.hpp"
+#include "actors/ring_change.hpp"
 #include "actors/token_logic.hpp"
 #include "render/egl_context.hpp"
 #include "render/encode_active_pixels.hpp"
@@ -17,9 +20,10 @@ using clock_type = std::chrono::steady_clock;
 
 struct agent_state {
   std::string node;
+  bool trace_token = std::getenv("ECOVE_TRACE_TOKEN") != nullptr; ///< "token F held/passed" lines for deploy/chaos.sh
   caf::actor ds, monitor;
   std::optional<scene_part> part; ///< this node's share of the scene: kept, it is what the node holds
-  std::optional<buddy_set> buddy; ///< the owner set it takes over if its buddy dies
+  std::map<std::uint32_t, buddy_set> buddies; ///< by version: the owner set it takes over if its buddy dies
   std::unique_ptr<render::egl_context> egl;
   std::unique_ptr<render::gl_renderer> gl;
   std::shared_ptr<render::gl_renderer::triangle_set> own_set, mask_set;
@@ -55,6 +59,9 @@ void upload(agent_state& st) {
   st.bounds.radius = s.radius;
   if (!st.egl) st.egl = std::make_unique<render::egl_context>();
   st.gl = std::make_unique<render::gl_renderer>(s.width, s.height);
+  st.own_points.clear();
+  st.own_set.reset();
+  st.mask_set.reset();
   geometry::triangle_mesh mesh;
   std::vector<glm::vec3> normals;
   if (s.mode == "jigsaw" && s.masks == "exact") {
@@ -133,16 +140,23 @@ sub_image render_frame(agent_state& st, std::uint64_t frame) {
 
 void maybe_ready(agent_actor* self) {
   auto& st = self->state;
-  if (st.ready || !st.part || !st.buddy) return;
+  if (st.ready || !st.part) return;
+  const auto& p = *st.part;
+  auto buddy = st.buddies.find(p.version);
+  if (p.agents > 1 && buddy == st.buddies.end()) return;
   st.ready = true;
+  if (st.trace_token) std::cerr << "ready for version " << p.version << std::endl;
+  // Only the current buddy set is worth holding now.
+  std::erase_if(st.buddies, [&](const auto& kv) { return kv.first < p.version; });
   memory_report m;
-  m.peer = st.part->peer;
-  m.own_bytes = block_bytes(st.part->own);
-  m.buddy_bytes = st.part->agents > 1 ? block_bytes(st.buddy->block) : 0;
-  m.mask_bytes = block_bytes(st.part->masks) + block_bytes(st.part->exact_masks);
-  m.own_faces = st.part->own.face_ids.size();
-  m.buddy_faces = st.part->agents > 1 ? st.buddy->block.face_ids.size() : 0;
-  m.mask_triangles = st.part->masks.triangles.size() / 3 + st.part->exact_masks.face_ids.size();
+  m.peer = p.peer;
+  m.version = p.version;
+  m.own_bytes = block_bytes(p.own);
+  m.buddy_bytes = p.agents > 1 ? block_bytes(buddy->second.block) : 0;
+  m.mask_bytes = block_bytes(p.masks) + block_bytes(p.exact_masks);
+  m.own_faces = p.own.face_ids.size();
+  m.buddy_faces = p.agents > 1 ? buddy->second.block.face_ids.size() : 0;
+  m.mask_triangles = p.masks.triangles.size() / 3 + p.exact_masks.face_ids.size();
   self->send(st.ds, node_ready{m});
 }
 
@@ -152,6 +166,7 @@ void run(agent_actor* self, std::vector<token_action> actions) {
     const token_action a = actions[i];
     switch (a.what) {
     case token_action::render: {
+      if (st.trace_token && st.tokens->mode() == token_mode::chain) std::cerr << "token " << a.frame << " held" << std::endl;
       st.unsent.emplace(a.frame, render_frame(st, a.frame));
       auto more = st.tokens->on_rendered(a.frame);
       actions.insert(actions.end(), more.begin(), more.end());
@@ -163,6 +178,7 @@ void run(agent_actor* self, std::vector<token_action> actions) {
       if (auto it = st.views.find(a.frame); it != st.views.end()) t = it->second;
       t.version = st.part->version;
       self->send(st.part->next, t);
+      if (st.trace_token && st.tokens->mode() == token_mode::chain) std::cerr << "token " << a.frame << " passed" << std::endl;
       break;
     }
     case token_action::send_image: {
@@ -177,7 +193,33 @@ void run(agent_actor* self, std::vector<token_action> actions) {
   }
 }
 
-caf::behavior agent(agent_actor* self, std::string node) {
+/// (Re-)enters the ring described by st.part: uploads the share, restarts the token at
+/// from_frame, hands the owner set to the peer that watches us and watches the next one. Ready
+/// once the buddy's set of this version is in too.
+void enter_ring(agent_actor* self) {
+  auto& st = self->state;
+  st.ready = false;
+  st.views.clear();
+  st.unsent.clear();
+  if (st.monitor) self->send(st.monitor, stop_atom::value);
+  st.monitor = nullptr;
+  try {
+    upload(st);
+  } catch (const std::exception& e) {
+    self->send(st.ds, cluster_failure{st.node + ": cannot render: " + e.what()});
+    return;
+  }
+  const auto& p = *st.part;
+  st.tokens.emplace(p.settings.token == "chain" ? token_mode::chain : token_mode::overlap, p.peer, p.agents, p.from_frame);
+  if (p.agents > 1) {
+    self->send(p.previous, buddy_set{p.peer, p.version, p.digest, p.own});
+    st.monitor = spawn_buddy_monitor(self->system(), caf::actor_cast<caf::actor>(self), st.ds, p.version, p.peer,
+                                     (p.peer + 1) % p.agents, p.next);
+  }
+  maybe_ready(self);
+}
+
+caf::behavior agent(agent_actor* self, std::string node, std::shared_ptr<std::atomic<bool>> stopped) {
   self->state.node = std::move(node);
   self->set_down_handler([=](caf::down_msg& msg) {
     if (msg.source == self->state.ds.address()) {
@@ -197,27 +239,50 @@ caf::behavior agent(agent_actor* self, std::string node) {
       // Promise: uploads the share, hands the owner set to the peer that watches us, and reports
       // ready once the buddy's set is in too (the ring is complete when every agent is).
       [=](scene_part& part) {
+        if (self->state.trace_token) std::cerr << "scene part of version " << part.version << std::endl;
+        self->state.part = std::move(part);
+        enter_ring(self);
+      },
+      // Promise: renders its own set plus the sets it takes over from u.from_frame on, having
+      // checked that they add up to the owner set the data server planned (u.digest).
+      [=](ring_update& u) {
         auto& st = self->state;
-        st.part = std::move(part);
-        try {
-          upload(st);
-        } catch (const std::exception& e) {
-          self->send(st.ds, cluster_failure{st.node + ": cannot render: " + e.what()});
+        if (!st.part || u.version <= st.part->version) return;
+        auto& p = *st.part;
+        face_block own = p.own;
+        if (u.take_buddy) {
+          auto it = st.buddies.find(p.version);
+          if (it == st.buddies.end()) {
+            self->send(st.ds, cluster_failure{st.node + ": told to take over a buddy set of version " +
+                                              std::to_string(p.version) + " it does not hold"});
+            return;
+          }
+          own = merge_blocks(own, it->second.block);
+        }
+        if (!u.extra.face_ids.empty()) own = merge_blocks(own, u.extra);
+        const auto digest = owner_set_digest(p.settings.mode == "classic" ? own.face_ids : own.fragments);
+        if (digest != u.digest) {
+          self->send(st.ds, cluster_failure{st.node + ": the owner set after the takeover differs from the plan"});
           return;
         }
-        const auto& p = *st.part;
-        st.tokens.emplace(p.settings.token == "chain" ? token_mode::chain : token_mode::overlap, p.peer, p.agents);
-        if (p.agents > 1) {
-          self->send(p.previous, buddy_set{p.peer, p.version, p.digest, p.own});
-          st.monitor = spawn_buddy_monitor(self->system(), caf::actor_cast<caf::actor>(self), st.ds, p.peer,
-                                           (p.peer + 1) % p.agents, p.next);
-        } else {
-          st.buddy = buddy_set{p.peer, p.version, p.digest, {}}; // alone: nobody to watch
-        }
-        maybe_ready(self);
+        if (p.settings.mode == "jigsaw" && p.settings.masks == "exact") p.exact_masks = remove_faces(p.exact_masks, own.face_ids);
+        else if (p.settings.mode == "jigsaw") p.masks = remove_fragments(p.masks, own.fragments);
+        p.own = std::move(own);
+        p.peer = u.peer;
+        p.agents = u.agents;
+        p.version = u.version;
+        p.from_frame = u.from_frame;
+        p.digest = u.digest;
+        p.next = u.next;
+        p.previous = u.previous;
+        p.compositor = u.compositor;
+        enter_ring(self);
       },
       [=](buddy_set& b) {
-        self->state.buddy = std::move(b);
+        auto& st = self->state;
+        const auto v = b.version;
+        if (st.trace_token) std::cerr << "buddy set of version " << v << " from peer " << b.owner << std::endl;
+        st.buddies[v] = std::move(b);
         maybe_ready(self);
       },
       [=](viewpoint& v) {
@@ -238,9 +303,10 @@ caf::behavior agent(agent_actor* self, std::string node) {
         run(self, st.tokens->on_turn(t.frame));
       },
       [=](buddy_down&) {
-        // Takeover of the buddy set arrives with failure handling (issue 7); the data server stops the run.
+        // The data server decides the takeover (ring_update): it also hears of the loss directly.
       },
       [=](stop_atom) {
+        if (stopped) stopped->store(true);
         if (self->state.monitor) self->send(self->state.monitor, stop_atom::value);
         self->quit();
       },
@@ -249,8 +315,8 @@ caf::behavior agent(agent_actor* self, std::string node) {
 
 } // namespace
 
-caf::actor spawn_agent(caf::actor_system& sys, const std::string& name) {
-  return sys.spawn<caf::detached>(agent, name);
+caf::actor spawn_agent(caf::actor_system& sys, const std::string& name, std::shared_ptr<std::atomic<bool>> stopped) {
+  return sys.spawn<caf::detached>(agent, name, std::move(stopped));
 }
 
 } // namespace ecove::actors

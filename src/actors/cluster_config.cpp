@@ -238,6 +238,7 @@ cluster_config parse_cluster_config(const std::string& text, const std::string& 
       table_reader r(*n->as_table(), "runtime", source);
       r.get_int("threads", c.threads, 1, 256);
       r.get_int("window", c.window, 1, 64);
+      r.get("rebalance", c.rebalance);
       r.get("frame_timeout", c.frame_timeout);
       r.get("startup_timeout", c.startup_timeout);
       r.get_int("heartbeat_interval", c.heartbeat_interval, 0, 600000);

@@ -50,6 +50,7 @@ struct cluster_config {
   // [runtime]
   unsigned threads = 2;            ///< CAF scheduler threads per process
   unsigned window = 2;             ///< frames in flight (viewpoints dispatched ahead)
+  bool rebalance = true;           ///< after a takeover, re-plan the owner sets with CAMP
   double frame_timeout = 10.0;     ///< s: a frame still incomplete after this fails the run
   double startup_timeout = 60.0;   ///< s: to connect to the data server and complete the ring
   unsigned heartbeat_interval = 100; ///< ms (CAF middleman heartbeats, needed to see a frozen peer)

@@ -25,7 +25,7 @@ using clock_type = std::chrono::steady_clock;
 
 /// Eq. 3.3's times of one sub-image, kept until its frame is written.
 struct part_timing {
-  std::uint32_t peer;
+  std::uint32_t peer, version;
   double rt, encode, clt; ///< ms
   std::int64_t dispatched_ns;
 };
@@ -49,6 +49,10 @@ struct compositor_state {
 };
 
 using compositor_actor = caf::stateful_actor<compositor_state>;
+
+std::int64_t wall_ns() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
 
 std::string frame_name(const char* what, std::uint64_t f) {
   char buf[64];
@@ -104,6 +108,7 @@ void write_frame(compositor_actor* self, complete_frame& cf) {
   double rt_max = 0.0, clt_max = 0.0, encode_max = 0.0;
   std::int64_t dispatched = 0;
   std::size_t bytes = 0;
+  const std::uint32_t version = cf.parts.empty() ? 0 : cf.parts[0].version;
   nlohmann::json arrivals = nlohmann::json::array();
   for (auto& p : cf.parts) {
     bytes += p.image.bytes.size();
@@ -114,8 +119,10 @@ void write_frame(compositor_actor* self, complete_frame& cf) {
   const bool classic = st.cfg.mode == "classic";
   const render::rgba_image frame = classic ? render::composite_depth(parts) : render::composite_jigsaw(parts, &counts);
   const double cmp = std::chrono::duration<double, std::milli>(clock_type::now() - c0).count();
-  nlohmann::json f = {{"frame", cf.frame}, {"bytes", bytes}, {"conflicts", counts.conflicts}, {"holes", counts.holes}};
+  nlohmann::json f = {{"frame", cf.frame}, {"version", version}, {"bytes", bytes},
+                      {"conflicts", counts.conflicts}, {"holes", counts.holes}, {"written_wall_ns", wall_ns()}};
   for (const auto& t : st.timings[cf.frame]) {
+    if (t.version != version) continue; // a part of an earlier ring, dropped by a later plan
     rt_max = std::max(rt_max, t.rt);
     clt_max = std::max(clt_max, t.clt);
     encode_max = std::max(encode_max, t.encode);
@@ -189,12 +196,14 @@ caf::behavior compositor(compositor_actor* self, std::string node, cluster_confi
         }
         self->send(ds, join_request{st.node, "compositor", caf::actor_cast<caf::actor>(self)});
       },
+      // The first plan, and each re-formed ring's from its first frame on.
       [=](frame_plan& plan) {
         auto& st = self->state;
-        st.assembler.emplace(st.cfg.width, st.cfg.height);
+        const bool first = !st.assembler;
+        if (first) st.assembler.emplace(st.cfg.width, st.cfg.height);
         st.assembler->expect(plan.first_frame, plan.frames, plan.digests, plan.version);
         st.run = nlohmann::json::parse(plan.run_json);
-        self->delayed_send(self, std::chrono::milliseconds(100), tick_atom::value);
+        if (first) self->delayed_send(self, std::chrono::milliseconds(100), tick_atom::value);
       },
       // Promise: frames are written in order, each only with every planned owner set's pixels;
       // anything else is counted by reason and dropped.
@@ -204,13 +213,15 @@ caf::behavior compositor(compositor_actor* self, std::string node, cluster_confi
         const std::int64_t arrived = now_ns();
         const auto frame = img.frame;
         const auto peer = img.peer;
-        const part_timing timing{peer, img.draw_ms + img.readback_ms, img.encode_ms, double(arrived - img.sent_ns) * 1e-6,
+        const part_timing timing{peer, img.version, img.draw_ms + img.readback_ms, img.encode_ms, double(arrived - img.sent_ns) * 1e-6,
                                  img.dispatched_ns};
         arriving_part part{img.frame, img.peer, img.version, img.digest, {img.width, img.height, std::move(img.bytes)}, arrived};
         const auto v = st.assembler->add(std::move(part));
         if (v != part_verdict::accepted) {
           ++st.rejected[to_string(v)];
-          std::cerr << st.node << ": dropped frame " << frame << " from peer " << peer << ": " << to_string(v) << "\n";
+          // After a ring re-forms, frames already written and parts of the old ring are expected.
+          if (v != part_verdict::already_written && v != part_verdict::stale_version)
+            std::cerr << st.node << ": dropped frame " << frame << " from peer " << peer << ": " << to_string(v) << "\n";
           return;
         }
         st.timings[frame].push_back(timing);

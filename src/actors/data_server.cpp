@@ -1,9 +1,12 @@
+#include <chrono>
+#include <cstdio>
 #include <iostream>
 
 #include <nlohmann/json.hpp>
 
 #include "actors/actors.hpp"
 #include "actors/messages.hpp"
+#include "actors/ring_change.hpp"
 
 namespace ecove::actors {
 
@@ -33,15 +36,21 @@ struct ds_state {
   std::shared_ptr<const scene> sc;
   cluster_config cfg;
   std::shared_ptr<run_outcome> outcome;
-  std::unique_ptr<static_membership> members;
-  std::vector<caf::actor> agents; ///< by peer ID
+  std::unique_ptr<static_membership> members; ///< the first ring's admission
+  std::vector<std::string> names;  ///< the ring in running order (position = peer ID)
+  std::vector<caf::actor> agents;  ///< the same positions; empty handles until joined
   caf::actor compositor;
   std::string compositor_name;
-  owner_plan plan;
+  owner_plan plan;                 ///< of the current version, by position
   std::vector<memory_report> memory;
+  std::uint32_t version = 0;       ///< 0 until the first ring is planned
+  std::uint64_t from_frame = 0;    ///< the current ring renders from here
   std::size_t ready = 0;
+  bool running = false;            ///< every agent ready for the current version
+  bool rebalance_pending = false;
   std::uint64_t next_dispatch = 0, done = 0;
-  bool started = false, finished = false;
+  bool finished = false;
+  nlohmann::json events = nlohmann::json::array(); ///< membership changes, for stats.json
   static inline const char* name = "ecove.data_server";
 };
 
@@ -53,18 +62,24 @@ std::string names_of(const std::vector<std::string>& v) {
   return s;
 }
 
+std::int64_t wall_ns() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
+
 void finish(ds_actor* self, int rc, const std::string& message) {
   auto& st = self->state;
   if (st.finished) return;
   st.finished = true;
   st.outcome->set(rc, message);
-  for (const auto& a : st.agents) self->send(a, stop_atom::value);
+  for (const auto& a : st.agents)
+    if (a) self->send(a, stop_atom::value);
   if (st.compositor) self->send(st.compositor, stop_atom::value);
   self->quit();
 }
 
 void dispatch(ds_actor* self) {
   auto& st = self->state;
+  if (!st.running) return;
   // Viewpoints go ahead of the frames being written by at most `window` frames.
   while (st.next_dispatch < st.cfg.frames && st.next_dispatch < st.done + st.cfg.window) {
     const std::uint64_t f = st.next_dispatch++;
@@ -77,8 +92,7 @@ std::string run_json(const ds_state& st) {
   const std::uint64_t whole = whole_mesh_bytes(*st.sc);
   for (std::size_t p = 0; p < st.agents.size(); ++p) {
     const auto& m = st.memory[p];
-    nodes.push_back({{"peer", p}, {"name", st.members->running_order()[p]},
-                     {"buddy", st.members->running_order()[(p + 1) % st.agents.size()]},
+    nodes.push_back({{"peer", p}, {"name", st.names[p]}, {"buddy", st.names[(p + 1) % st.agents.size()]},
                      {"fragments", st.plan.fragments_of.empty() ? 0 : st.plan.fragments_of[p].size()},
                      {"own_faces", m.own_faces}, {"buddy_faces", m.buddy_faces}, {"mask_triangles", m.mask_triangles},
                      {"bytes", {{"own", m.own_bytes}, {"buddy", m.buddy_bytes}, {"masks", m.mask_bytes},
@@ -90,23 +104,94 @@ std::string run_json(const ds_state& st) {
                         {"masks", st.cfg.mode == "jigsaw" ? st.cfg.masks : "-"}, {"token", st.cfg.token},
                         {"owners", st.cfg.mode == "jigsaw" ? st.cfg.owners : st.cfg.split}, {"agents", st.agents.size()},
                         {"width", st.cfg.width}, {"height", st.cfg.height}, {"window", st.cfg.window},
-                        {"load_ms", st.sc->load_ms}, {"partition_ms", st.sc->partition_ms}, {"nodes", nodes}}
+                        {"version", st.version}, {"load_ms", st.sc->load_ms}, {"partition_ms", st.sc->partition_ms},
+                        {"nodes", nodes}, {"membership_events", st.events}}
       .dump();
 }
 
+/// Plans owner sets for the ring as it stands (CAMP) and sends every agent its full share: the
+/// first ring, and every re-plan (a node joined, or the rebalance after a loss).
 void start_ring(ds_actor* self) {
   auto& st = self->state;
   const auto peers = static_cast<std::uint32_t>(st.agents.size());
+  ++st.version;
+  st.from_frame = st.done;
+  st.next_dispatch = st.done;
+  st.running = false;
+  st.ready = 0;
   st.plan = plan_owners(*st.sc, st.cfg, peers);
-  st.memory.resize(peers);
+  st.memory.assign(peers, {});
   for (std::uint32_t p = 0; p < peers; ++p) {
     scene_part part = make_scene_part(*st.sc, st.cfg, st.plan, p);
+    part.version = st.version;
+    part.from_frame = st.from_frame;
     part.next = st.agents[(p + 1) % peers];
     part.previous = st.agents[(p + peers - 1) % peers];
     part.compositor = st.compositor;
-    for (const auto& s : st.cfg.silent_agents) part.silent |= s == st.members->running_order()[p];
+    for (const auto& s : st.cfg.silent_agents) part.silent |= s == st.names[p];
     self->send(st.agents[p], std::move(part));
   }
+}
+
+/// Agent at `position` is gone: its set goes to the nearest live agent before it, from the
+/// first frame not yet written (thesis 3.4, step 4). The new ring regenerates the token.
+void lose_agent(ds_actor* self, std::uint32_t position, const std::string& how) {
+  auto& st = self->state;
+  const std::int64_t t = wall_ns();
+  const std::string name = st.names[position];
+  std::vector<std::uint8_t> alive(st.agents.size(), 1);
+  alive[position] = 0;
+  const takeover to = plan_takeover(alive, st.running);
+  if (to.survivors.empty()) return finish(self, 1, "agent " + name + " went down (" + how + ") and no agent is left");
+  const owner_plan next = plan_after_takeover(st.plan, to);
+  std::vector<std::string> names;
+  std::vector<caf::actor> agents;
+  for (auto p : to.survivors) {
+    names.push_back(st.names[p]);
+    agents.push_back(st.agents[p]);
+  }
+  ++st.version;
+  st.from_frame = st.done;
+  st.next_dispatch = st.done;
+  st.running = false;
+  st.ready = 0;
+  const auto peers = static_cast<std::uint32_t>(agents.size());
+  std::string takers;
+  for (std::uint32_t i = 0; i < peers; ++i) {
+    ring_update u;
+    u.version = st.version;
+    u.from_frame = st.from_frame;
+    u.peer = i;
+    u.agents = peers;
+    u.digest = next.digests[i];
+    u.take_buddy = to.takes_buddy[i];
+    if (!to.from_data_server[i].empty()) {
+      std::vector<std::uint32_t> faces, frags;
+      for (auto d : to.from_data_server[i]) {
+        faces.insert(faces.end(), st.plan.faces_of[d].begin(), st.plan.faces_of[d].end());
+        if (!st.plan.fragments_of.empty())
+          frags.insert(frags.end(), st.plan.fragments_of[d].begin(), st.plan.fragments_of[d].end());
+      }
+      u.extra = make_face_block(*st.sc, faces, true);
+      std::sort(frags.begin(), frags.end());
+      u.extra.fragments = frags;
+      takers += (takers.empty() ? "" : "; ") + names[i] + " gets its set from the data server's copy";
+    }
+    if (u.take_buddy) takers += (takers.empty() ? "" : "; ") + names[i] + " takes over its buddy set";
+    u.next = agents[(i + 1) % peers];
+    u.previous = agents[(i + peers - 1) % peers];
+    u.compositor = st.compositor;
+    self->send(agents[i], std::move(u));
+  }
+  st.names = std::move(names);
+  st.agents = std::move(agents);
+  st.plan = next;
+  st.memory.assign(peers, {});
+  st.rebalance_pending = true;
+  st.events.push_back({{"event", "lost"}, {"agent", name}, {"how", how}, {"wall_ns", t}, {"version", st.version},
+                       {"from_frame", st.from_frame}, {"agents_left", peers}});
+  std::cerr << "data server: agent " << name << " lost (" << how << "); " << takers << "; ring of " << peers
+            << " from frame " << st.from_frame << " (version " << st.version << ")" << std::endl;
 }
 
 caf::behavior data_server(ds_actor* self, std::shared_ptr<const scene> s, cluster_config cfg,
@@ -122,18 +207,22 @@ caf::behavior data_server(ds_actor* self, std::shared_ptr<const scene> s, cluste
   self->set_down_handler([=](caf::down_msg& msg) {
     auto& st = self->state;
     if (st.finished) return;
-    std::string who = "a node";
-    for (std::size_t p = 0; p < st.agents.size(); ++p)
-      if (st.agents[p] && st.agents[p].address() == msg.source)
-        who = "agent " + st.members->running_order()[p] + " (peer " + std::to_string(p) + ")";
-    if (st.compositor && st.compositor.address() == msg.source) who = "compositor " + st.compositor_name;
-    finish(self, 1, who + " went down (" + caf::to_string(msg.reason) +
-                        "); membership is static in this runtime, so the run stops");
+    if (st.compositor && st.compositor.address() == msg.source)
+      return finish(self, 1, "compositor " + st.compositor_name + " went down (" + caf::to_string(msg.reason) + ")");
+    for (std::uint32_t p = 0; p < st.agents.size(); ++p)
+      if (st.agents[p] && st.agents[p].address() == msg.source) {
+        if (st.version == 0)
+          return finish(self, 1, "agent " + st.members->running_order()[p] + " went down (" + caf::to_string(msg.reason) +
+                                     ") before the first ring formed");
+        return lose_agent(self, p, "seen by the data server: " + caf::to_string(msg.reason));
+      }
   });
   self->delayed_send(self, std::chrono::milliseconds(static_cast<long>(st.cfg.startup_timeout * 1000)), tick_atom::value);
   return {
-      // Promise: each agent name is admitted once, in running order; the ring starts once the
-      // compositor and every configured agent have joined.
+      // Promise: each configured agent is admitted once into the first ring, in running order; the
+      // ring starts once the compositor and every configured agent have joined. Later, a
+      // configured agent not in the ring (restarted, or back from a freeze) rejoins and the
+      // owner sets are planned again.
       [=](join_request& j) {
         auto& st = self->state;
         if (st.finished) return;
@@ -144,50 +233,80 @@ caf::behavior data_server(ds_actor* self, std::shared_ptr<const scene> s, cluste
           }
           st.compositor = j.handle;
           st.compositor_name = j.name;
-        } else {
+        } else if (st.version == 0) {
           auto v = st.members->admit(j.name);
           if (!v.accepted) {
             std::cerr << "data server: refused " << j.name << ": " << v.reason << "\n";
             return;
           }
           st.agents[v.peer] = j.handle;
+        } else {
+          bool configured = false, in_ring = false;
+          for (const auto* a : st.cfg.agents()) configured |= a->name == j.name;
+          for (const auto& n : st.names) in_ring |= n == j.name;
+          if (!configured || in_ring) {
+            std::cerr << "data server: refused " << j.name << ": "
+                      << (configured ? "already in the ring" : "no agent of that name in the config") << "\n";
+            return;
+          }
+          st.names.push_back(j.name);
+          st.agents.push_back(j.handle);
+          self->monitor(j.handle);
+          st.events.push_back({{"event", "joined"}, {"agent", j.name}, {"wall_ns", wall_ns()}, {"from_frame", st.done}});
+          std::cerr << "data server: agent " << j.name << " joins; planning " << st.agents.size() << " owner sets from frame "
+                    << st.done << std::endl;
+          st.rebalance_pending = false;
+          start_ring(self);
+          return;
         }
         self->monitor(j.handle);
-        if (st.members->complete() && st.compositor && st.plan.digests.empty()) start_ring(self);
+        if (st.members->complete() && st.compositor && st.version == 0) {
+          st.names = st.members->running_order();
+          start_ring(self);
+        }
       },
       [=](node_ready& r) {
         auto& st = self->state;
-        if (st.finished || r.memory.peer >= st.memory.size()) return;
+        if (st.finished || r.memory.version != st.version || r.memory.peer >= st.memory.size()) return;
         st.memory[r.memory.peer] = r.memory;
         if (++st.ready < st.agents.size()) return;
-        st.started = true;
-        self->send(st.compositor, frame_plan{1, 0, st.cfg.frames, st.plan.digests, run_json(st)});
-        std::cerr << "cluster ready: " << st.agents.size() << " agents in ring order " << names_of(st.members->running_order())
-                  << std::endl;
+        st.running = true;
+        self->send(st.compositor, frame_plan{st.version, st.from_frame, st.cfg.frames - st.from_frame, st.plan.digests,
+                                             run_json(st)});
+        std::cerr << (st.version == 1 ? "cluster ready: " : "ring ready again: ") << st.agents.size()
+                  << " agents in ring order " << names_of(st.names) << std::endl;
         dispatch(self);
       },
       [=](frame_done& d) {
         auto& st = self->state;
         st.done = std::max(st.done, d.frame + 1);
         if (st.done >= st.cfg.frames) return finish(self, 0, "all " + std::to_string(st.cfg.frames) + " frames written");
+        // After a takeover the ring runs on at once; CAMP then re-plans the sets (thesis 3.4,
+        // step 4) once the takeover ring has written a frame.
+        if (st.rebalance_pending && st.running && st.cfg.rebalance && st.done > st.from_frame) {
+          st.rebalance_pending = false;
+          st.events.push_back({{"event", "rebalanced"}, {"wall_ns", wall_ns()}, {"from_frame", st.done}});
+          std::cerr << "data server: rebalancing " << st.agents.size() << " owner sets (CAMP) from frame " << st.done << std::endl;
+          return start_ring(self);
+        }
         dispatch(self);
       },
       [=](cluster_failure& f) { finish(self, 1, f.reason); },
       [=](buddy_down& d) {
         auto& st = self->state;
-        if (st.finished) return;
-        const auto& order = st.members->running_order();
-        finish(self, 1, "agent " + (d.buddy < order.size() ? order[d.buddy] : std::to_string(d.buddy)) +
-                            " went down (seen by its buddy monitor on " +
-                            (d.watcher < order.size() ? order[d.watcher] : std::to_string(d.watcher)) + ": " + d.reason +
-                            "); membership is static in this runtime, so the run stops");
+        // The monitor's report names positions of its ring's version; a stale one is ignored
+        // (the data server's own down_msg covers the same loss).
+        if (st.finished || d.version != st.version || d.buddy >= st.agents.size()) return;
+        lose_agent(self, d.buddy, "seen by its buddy monitor on " + st.names[d.watcher] + ": " + d.reason);
       },
       [=](tick_atom) {
         auto& st = self->state;
-        if (st.started || st.finished) return;
+        if (st.version > 0 || st.finished) return;
         std::string why = st.members->complete() ? "the ring did not complete" : "agents never joined: " + names_of(st.members->missing());
         if (!st.compositor) why += st.members->complete() ? "; no compositor joined" : "; nor did a compositor";
-        finish(self, 1, "startup timed out after " + std::to_string(st.cfg.startup_timeout) + " s: " + why);
+        char secs[32];
+        std::snprintf(secs, sizeof secs, "%g", st.cfg.startup_timeout);
+        finish(self, 1, std::string("startup timed out after ") + secs + " s (runtime.startup_timeout): " + why);
       },
   };
 }

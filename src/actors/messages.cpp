@@ -10,6 +10,7 @@ void register_messages(caf::actor_system_config& cfg) {
   cfg.add_message_type<render_settings>("ecove::render_settings");
   cfg.add_message_type<scene_part>("ecove::scene_part");
   cfg.add_message_type<buddy_set>("ecove::buddy_set");
+  cfg.add_message_type<ring_update>("ecove::ring_update");
   cfg.add_message_type<memory_report>("ecove::memory_report");
   cfg.add_message_type<viewpoint>("ecove::viewpoint");
   cfg.add_message_type<frame_token>("ecove::frame_token");

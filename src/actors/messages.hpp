@@ -47,6 +47,7 @@ struct scene_part {
   std::uint32_t peer = 0;   ///< position in running order, 0 = first
   std::uint32_t agents = 0; ///< ring size
   std::uint32_t version = 0;
+  std::uint64_t from_frame = 0; ///< the ring renders from this frame on
   std::uint64_t digest = 0; ///< of the owner set's fragment ids
   render_settings settings;
   face_block own;
@@ -56,6 +57,19 @@ struct scene_part {
   caf::actor previous;    ///< watches us: gets our owner set as its buddy set
   caf::actor compositor;
   bool silent = false; ///< fault injection (faults.silent_agents): render, never send
+};
+
+/// Data server -> surviving agent after agents died (thesis 3.4, step 4): its new place in the
+/// re-formed ring and what it renders from frame from_frame on: its own set, plus the buddy set it
+/// holds when take_buddy, plus `extra` (sets whose watcher died too, from the data server's copy).
+struct ring_update {
+  std::uint32_t version = 0;
+  std::uint64_t from_frame = 0;
+  std::uint32_t peer = 0, agents = 0;
+  std::uint64_t digest = 0; ///< of the new owner set
+  bool take_buddy = false;
+  face_block extra;
+  caf::actor next, previous, compositor;
 };
 
 /// Agent -> the peer that monitors it: the owner set it would take over.
@@ -139,6 +153,7 @@ struct cluster_failure {
 
 /// Buddy monitor -> its agent and the data server: the watched peer is gone.
 struct buddy_down {
+  std::uint32_t version = 0; ///< of the ring in which watcher and buddy are positions
   std::uint32_t watcher = 0, buddy = 0;
   std::string reason;
 };
@@ -154,8 +169,12 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
            x.radius);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, scene_part& x) {
-  return f(caf::meta::type_name("scene_part"), x.peer, x.agents, x.version, x.digest, x.settings, x.own, x.exact_masks,
+  return f(caf::meta::type_name("scene_part"), x.peer, x.agents, x.version, x.from_frame, x.digest, x.settings, x.own, x.exact_masks,
            x.masks, x.next, x.previous, x.compositor, x.silent);
+}
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, ring_update& x) {
+  return f(caf::meta::type_name("ring_update"), x.version, x.from_frame, x.peer, x.agents, x.digest, x.take_buddy, x.extra,
+           x.next, x.previous, x.compositor);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, buddy_set& x) {
   return f(caf::meta::type_name("buddy_set"), x.owner, x.version, x.digest, x.block);
@@ -193,7 +212,7 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
   return f(caf::meta::type_name("cluster_failure"), x.reason);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, buddy_down& x) {
-  return f(caf::meta::type_name("buddy_down"), x.watcher, x.buddy, x.reason);
+  return f(caf::meta::type_name("buddy_down"), x.version, x.watcher, x.buddy, x.reason);
 }
 
 /// Registers every type above; call on every node before constructing its actor_system.

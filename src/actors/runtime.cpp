@@ -4,6 +4,9 @@
 #include <cstdio>
 #include <cstdlib>
 #include <iostream>
+#include <atomic>
+#include <fstream>
+#include <vector>
 #include <thread>
 
 #include <caf/io/all.hpp>
@@ -71,6 +74,23 @@ run_result run_in_process(const cluster_config& c) {
 
 namespace {
 
+/// Replaces this process with a fresh run of the same command line, ECOVE_INCARNATION set.
+[[noreturn]] void rejoin_as_fresh_process(int incarnation) {
+  std::ifstream in("/proc/self/cmdline", std::ios::binary);
+  std::vector<std::string> args;
+  std::string arg;
+  while (std::getline(in, arg, '\0')) args.push_back(arg);
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  ::setenv("ECOVE_INCARNATION", std::to_string(incarnation).c_str(), 1);
+  std::fflush(stdout);
+  std::cerr.flush();
+  ::execv("/proc/self/exe", argv.data());
+  std::cerr << "cannot restart this node: execv failed\n";
+  std::_Exit(1);
+}
+
 [[noreturn]] void end_process(const run_result& r, const std::string& who) {
   if (r.rc != 0) std::cerr << who << ": error: " << r.message << "\n";
   std::fflush(stdout);
@@ -99,7 +119,9 @@ run_result run_node(const cluster_config& c, const std::string& name) {
     sys.await_all_actors_done();
     end_process(outcome_of(outcome), "node " + name);
   }
-  caf::actor self = me.has("agent") ? spawn_agent(sys, name) : spawn_compositor(sys, name, c, s);
+  // Agents and the compositor reach the data server (retrying until runtime.startup_timeout).
+  auto stopped = std::make_shared<std::atomic<bool>>(false);
+  caf::actor self = me.has("agent") ? spawn_agent(sys, name, stopped) : spawn_compositor(sys, name, c, s);
   if (auto port = mm.publish(self, me.port, me.host.c_str(), true); !port) {
     caf::anon_send_exit(self, caf::exit_reason::user_shutdown);
     return {1, "node " + name + ": cannot listen on " + where + " (port in use?): " + sys.render(port.error())};
@@ -119,8 +141,18 @@ run_result run_node(const cluster_config& c, const std::string& name) {
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
-  std::cerr << "node " << name << ": joined the data server at " << dsn.host << ":" << dsn.port << std::endl;
+  const char* inc = std::getenv("ECOVE_INCARNATION");
+  const int incarnation = inc ? std::atoi(inc) : 1;
+  std::cerr << "node " << name << ": joined the data server at " << dsn.host << ":" << dsn.port
+            << (incarnation > 1 ? " again (incarnation " + std::to_string(incarnation) + ")" : "") << std::endl;
   sys.await_all_actors_done();
+  if (me.has("agent") && !stopped->load()) {
+    // The data server is gone for this process but not stopped: the node was frozen (or cut
+    // off) and the cluster moved on. Rejoin under a new incarnation as a fresh process image
+    // (same PID): CAF 0.17's middleman keeps stale routes to the peers it lost.
+    std::cerr << "node " << name << ": lost the data server while the run goes on; rejoining" << std::endl;
+    rejoin_as_fresh_process(incarnation + 1);
+  }
   end_process({0, "node " + name + " stopped"}, "node " + name);
 }
 
