@@ -48,9 +48,9 @@ case "$action" in
     exit 1
     ;;
   wait-ready)
-    ds=$(head -n1 "$logdir/pids" | cut -d' ' -f1)
     for _ in $(seq $((${3:-60} * 20))); do
-      grep -q "cluster ready" "$logdir/$ds.log" 2>/dev/null && exit 0
+      ds=$(head -n1 "$logdir/pids" 2>/dev/null | cut -d' ' -f1 || true)
+      [ -n "$ds" ] && grep -q "cluster ready" "$logdir/$ds.log" 2>/dev/null && exit 0
       sleep 0.05
     done
     echo "deploy/chaos.sh: the ring did not become ready" >&2

@@ -1,0 +1,52 @@
+#!/usr/bin/env bash
+# One failure-injection scenario on a loopback cluster (deploy/cluster.sh + deploy/chaos.sh):
+#
+#   deploy/scenario.sh SCENARIO DIR [AGENTS] [FRAMES]
+#
+# SCENARIO: kill-one | kill-two-apart | kill-two-adjacent | freeze-resume | kill-and-replace |
+#           kill-token-holder | none
+# DIR gets cluster.toml, logs/ (node logs, pids, chaos.log with wall-clock ns of each action)
+# and out/stats.json (frames, membership events with wall-clock ns). Exit status: the cluster's.
+# The mesh is bunny.ply (exact masks, 160x120) unless ECOVE_SCENARIO_MESH names another.
+set -euo pipefail
+root="$(cd "$(dirname "$0")/.." && pwd)"
+scenario=$1
+dir=$2
+agents=${3:-4}
+frames=${4:-80}
+mesh=${ECOVE_SCENARIO_MESH:-bunny.ply}
+token=overlap
+[ "$scenario" = kill-token-holder ] && token=chain
+[ "$scenario" = kill-two-apart ] && [ "$agents" -lt 4 ] && agents=4
+mkdir -p "$dir"
+base=$((20000 + ($$ % 2000) * 20))
+{
+  printf '[scene]\nmesh = "%s"\nmasks = "exact"\n' "$mesh"
+  printf '[render]\nwidth = 160\nheight = 120\nframes = %d\ntoken = "%s"\n' "$frames" "$token"
+  printf '[output]\npng = false\n'
+  printf '[[node]]\nname = "ds"\nroles = ["data-server", "compositor"]\nport = %d\n' "$base"
+  for a in $(seq "$agents"); do printf '[[node]]\nname = "agent-%d"\nroles = ["agent"]\nport = %d\n' "$a" $((base + a)); done
+} >"$dir/cluster.toml"
+logs="$dir/logs"
+rm -rf "$logs" "$dir/out"
+ECOVE_LOG_DIR="$logs" "$root/deploy/cluster.sh" "$dir/cluster.toml" --out "$dir/out" >"$dir/cluster.out" 2>&1 &
+cluster=$!
+chaos="$root/deploy/chaos.sh"
+"$chaos" "$logs" wait-ready 120 >/dev/null || { wait "$cluster" || true; cat "$dir/cluster.out" >&2; exit 1; }
+# Ring order, as the data server printed it: "cluster ready: N agents in ring order a, b, c".
+read -r -a ring <<<"$(grep -m1 'cluster ready' "$logs/ds.log" | sed 's/.*ring order //; s/,//g')"
+sleep 1.5 # let a few frames go by
+case "$scenario" in
+  none) ;;
+  kill-one) "$chaos" "$logs" kill "${ring[1]}" ;;
+  kill-two-apart) "$chaos" "$logs" kill "${ring[0]}"; "$chaos" "$logs" kill "${ring[2]}" ;;
+  kill-two-adjacent) "$chaos" "$logs" kill "${ring[1]}"; "$chaos" "$logs" kill "${ring[2]}" ;;
+  freeze-resume) "$chaos" "$logs" freeze "${ring[1]}"; sleep 2; "$chaos" "$logs" resume "${ring[1]}" ;;
+  kill-and-replace) "$chaos" "$logs" kill "${ring[1]}"; sleep 1; "$chaos" "$logs" restart "${ring[1]}" ;;
+  kill-token-holder) "$chaos" "$logs" kill-holder ;;
+  *) echo "deploy/scenario.sh: unknown scenario $scenario" >&2; kill "$cluster"; exit 2 ;;
+esac >>"$dir/actions.txt"
+rc=0
+wait "$cluster" || rc=$?
+cat "$dir/cluster.out"
+exit $rc
