@@ -3,6 +3,7 @@
 #include <iostream>
 #include <map>
 #include <optional>
+#include <array>
 
 #include "actors/actors.hpp"
 #include "actors/messages.hpp"
@@ -29,6 +30,11 @@ struct agent_state {
   std::shared_ptr<render::gl_renderer::triangle_set> own_set, mask_set;
   render::bounding_sphere bounds;
   std::vector<glm::vec3> own_points; ///< own vertices relative to the centre: the scissor rectangle
+  /// Flattened masks, per fragment: its triangles in the mask set and its box's 8 corners
+  /// (relative to the centre). A mask whose box projects outside the own faces' rectangle
+  /// cannot hide any own pixel and is not drawn (with render.scissor).
+  std::vector<render::gl_renderer::triangle_range> mask_range;
+  std::vector<std::array<glm::vec3, 8>> mask_box;
   std::optional<token_logic> tokens;
   std::map<std::uint64_t, frame_token> views; ///< viewpoint of each frame this agent has seen
   std::map<std::uint64_t, sub_image> unsent;
@@ -106,6 +112,24 @@ void upload(agent_state& st) {
     for (std::size_t t = 0; t * 3 < p.masks.triangles.size(); ++t)
       tris.push_back({p.masks.triangles[3 * t], p.masks.triangles[3 * t + 1], p.masks.triangles[3 * t + 2]});
     st.mask_set = st.gl->mask_triangles(mv, tris);
+    st.mask_range.clear();
+    st.mask_box.clear();
+    for (std::size_t k = 0; k + 1 < p.masks.offsets.size(); ++k) {
+      const std::uint32_t first = p.masks.offsets[k], end = p.masks.offsets[k + 1];
+      if (first == end) continue;
+      glm::dvec3 lo(1e300), hi(-1e300);
+      for (std::uint32_t t = first; t < end; ++t)
+        for (auto v : tris[t]) {
+          lo = glm::min(lo, mv[v]);
+          hi = glm::max(hi, mv[v]);
+        }
+      lo -= st.bounds.center;
+      hi -= st.bounds.center;
+      std::array<glm::vec3, 8> box;
+      for (int c = 0; c < 8; ++c) box[c] = glm::vec3(c & 1 ? hi.x : lo.x, c & 2 ? hi.y : lo.y, c & 4 ? hi.z : lo.z);
+      st.mask_range.push_back({first, end - first});
+      st.mask_box.push_back(box);
+    }
   }
 }
 
@@ -123,10 +147,24 @@ sub_image render_frame(agent_state& st, std::uint64_t frame) {
   render::rgba_image color;
   render::depth_image depth;
   const bool classic = s.mode == "classic";
-  if (!classic && s.scissor) st.gl->set_agent_scissor(render::screen_rect(st.own_points, cam, s.width, s.height));
-  if (classic) color = st.gl->render_with_depth(cam, *st.own_set, depth);
-  else if (s.masks == "exact") color = st.gl->render_agent_exact(cam, 1);
-  else color = st.gl->render_agent(cam, *st.own_set, st.mask_set.get());
+  const render::pixel_rect own_rect = render::screen_rect(st.own_points, cam, s.width, s.height);
+  if (!classic && s.scissor) st.gl->set_agent_scissor(own_rect);
+  if (classic) {
+    color = st.gl->render_with_depth(cam, *st.own_set, depth);
+  } else if (s.masks == "exact") {
+    color = st.gl->render_agent_exact(cam, 1);
+  } else if (s.scissor) {
+    std::vector<render::gl_renderer::triangle_range> draw;
+    for (std::size_t k = 0; k < st.mask_range.size(); ++k) {
+      const auto r = render::screen_rect(st.mask_box[k], cam, s.width, s.height);
+      if (r.x1 <= own_rect.x0 || r.x0 >= own_rect.x1 || r.y1 <= own_rect.y0 || r.y0 >= own_rect.y1) continue;
+      if (!draw.empty() && draw.back().first + draw.back().count == st.mask_range[k].first) draw.back().count += st.mask_range[k].count;
+      else draw.push_back(st.mask_range[k]);
+    }
+    color = st.gl->render_agent(cam, *st.own_set, *st.mask_set, draw);
+  } else {
+    color = st.gl->render_agent(cam, *st.own_set, st.mask_set.get());
+  }
   out.draw_ms = st.gl->last_timing().draw;
   out.readback_ms = st.gl->last_timing().readback;
   const auto e0 = clock_type::now();

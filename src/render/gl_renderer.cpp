@@ -322,6 +322,27 @@ rgba_image gl_renderer::render_agent(const camera& cam, const triangle_set& own,
   return read_color();
 }
 
+rgba_image gl_renderer::render_agent(const camera& cam, const triangle_set& own, const triangle_set& masks,
+                                      std::span<const triangle_range> mask_ranges) {
+  const auto t0 = std::chrono::steady_clock::now();
+  begin(cam, mode_shaded, 0, true);
+  draw(own);
+  if (!mask_ranges.empty()) {
+    glUniform1i(gl_->u_mode, mode_masked);
+    std::vector<GLsizei> counts;
+    std::vector<const void*> offsets;
+    for (const auto& r : mask_ranges) {
+      counts.push_back(static_cast<GLsizei>(3 * r.count));
+      offsets.push_back(reinterpret_cast<const void*>(std::uintptr_t{r.first} * 3 * sizeof(std::uint32_t)));
+    }
+    glBindVertexArray(masks.vao);
+    glMultiDrawElements(GL_TRIANGLES, counts.data(), GL_UNSIGNED_INT, offsets.data(), static_cast<GLsizei>(counts.size()));
+  }
+  glFinish();
+  timing_.draw = ms_since(t0);
+  return read_color();
+}
+
 rgba_image gl_renderer::render_with_depth(const camera& cam, const triangle_set& faces, depth_image& depth) {
   const auto t0 = std::chrono::steady_clock::now();
   begin(cam, mode_shaded, 0);

@@ -70,6 +70,14 @@ public:
   /// Approximate masks: `own` shaded, then `masks` (everyone else's masks) as alpha_masked.
   rgba_image render_agent(const camera& cam, const triangle_set& own, const triangle_set* masks);
 
+  /// Triangles [first, first + count) of a triangle set.
+  struct triangle_range {
+    std::uint32_t first = 0, count = 0;
+  };
+  /// The same, drawing only the given ranges of `masks` (those that can cover the agent's pixels).
+  rgba_image render_agent(const camera& cam, const triangle_set& own, const triangle_set& masks,
+                          std::span<const triangle_range> mask_ranges);
+
   /// Classical sort-last node: `faces` shaded; color and window depth read back.
   rgba_image render_with_depth(const camera& cam, const triangle_set& faces, depth_image& depth);
 

@@ -169,3 +169,27 @@ TEST_CASE("deploy/cluster.sh: 4 agent processes on loopback, 100 frames equal to
   CHECK(count == 5);
   fs::remove_all(dir);
 }
+
+TEST_CASE("ecove cluster: drawing only the masks that can cover an agent's pixels changes no pixel", "[actors][runtime]") {
+  if (!ecove::testing::need_mesh("bunny.ply", "the runtime renders the bunny")) return;
+  nlohmann::json runs[2];
+  const char* flags[2] = {"", " --no-scissor"};
+  for (int k = 0; k < 2; ++k) {
+    const fs::path dir = temp_dir();
+    const auto r = run_ecove(std::string("cluster --mesh bunny.ply --agents 4 --frames 4 --width 320 --height 240 --no-png") +
+                                 flags[k] + " --out \"" + dir.string() + "\"",
+                             "timeout 120 ");
+    INFO(r.output);
+    REQUIRE(r.exit_code == 0);
+    runs[k] = stats_of(dir);
+    fs::remove_all(dir);
+  }
+  // Flattened masks differ from the reference at a few pixels; culling must not change which.
+  CHECK(runs[0]["summary"]["mismatched_pixels"] == runs[1]["summary"]["mismatched_pixels"]);
+  CHECK(runs[0]["summary"]["conflicts"] == runs[1]["summary"]["conflicts"]);
+  for (std::size_t f = 0; f < 4; ++f) {
+    CHECK(runs[0]["frames"][f]["mismatched_pixels"] == runs[1]["frames"][f]["mismatched_pixels"]);
+    CHECK(runs[0]["frames"][f]["psnr_db"] == runs[1]["frames"][f]["psnr_db"]);
+  }
+  CHECK(runs[1]["summary"]["mismatched_pixels"].get<int>() > 0); // the comparison has something to compare
+}

@@ -201,7 +201,7 @@ void member_list::start(time_ms now) {
   next_reconnect_ = opt_.reconnect_interval > 0 ? now + opt_.reconnect_interval : never;
 }
 
-// ---- the index: open addressing with linear probing, load <= 3/4, no deletions
+// ---- the index: open addressing with linear probing, load <= 1/2, no deletions
 
 member_list::record* member_list::rec(node_id id) {
   return const_cast<record*>(static_cast<const member_list*>(this)->rec(id));
@@ -231,7 +231,7 @@ std::uint32_t* member_list::slot_of(node_id id) {
 
 void member_list::rebuild_index() {
   std::size_t cap = 16;
-  while (cap * 3 < members_.size() * 4) cap *= 2;
+  while (cap < members_.size() * 2) cap *= 2;
   index_.assign(cap, 0);
   for (std::uint32_t p = 0; p < members_.size(); ++p) index_put(p);
 }
@@ -247,7 +247,7 @@ member_list::record& member_list::add_member(const member_update& u, time_ms now
   members_.push_back(r);
   ++live_;
   const auto n = static_cast<std::uint32_t>(members_.size() - 1);
-  if (members_.size() * 4 > index_.size() * 3) rebuild_index();
+  if (members_.size() * 2 > index_.size()) rebuild_index();
   else index_put(n);
   // A random place in the probe order (memberlist: otherwise newcomers wait a whole round).
   const auto o = static_cast<std::uint32_t>(random_below(members_.size()));
@@ -289,7 +289,7 @@ void member_list::assume_alive(std::span<const node_id> ids, time_ms now) {
     r.info = {id, 0, now, 0, member_state::alive};
     members_.push_back(r);
     ++live_;
-    if (members_.size() * 4 > index_.size() * 3) rebuild_index();
+    if (members_.size() * 2 > index_.size()) rebuild_index();
     else index_put(static_cast<std::uint32_t>(members_.size() - 1));
   }
   shuffle_members();
@@ -453,8 +453,8 @@ void member_list::apply_alive(const member_update& u, time_ms now, bool announce
   const std::uint64_t old_version = r->info.owner_set_version;
   r->info.incarnation = u.incarnation;
   r->info.owner_set_version = u.owner_set_version;
+  if (old == member_state::suspect) drop_suspicion(u.node);
   set_state(*r, member_state::alive, now);
-  drop_suspicion(u.node);
   queue(*r, u.node);
   if (old == member_state::suspect) emit(event::alive, *r, now);
   else if (!is_live(old)) emit(event::joined, *r, now);
@@ -468,24 +468,28 @@ bool member_list::confirm(suspicion& s, node_id accused, node_id from) {
   // Lifeguard: max - (max - min) * log(n + 1) / log(k + 1), never below min.
   const double frac = std::log(s.n + 1.0) / std::log(s.k + 1.0);
   const auto timeout = std::max(s.min, static_cast<time_ms>(std::floor(static_cast<double>(s.max) - frac * static_cast<double>(s.max - s.min))));
-  suspicion_deadlines_.erase({s.deadline, accused});
   s.deadline = s.start + timeout;
-  suspicion_deadlines_.insert({s.deadline, accused});
+  suspicion_deadlines_.push({s.deadline, accused});
   return true;
 }
 
-void member_list::drop_suspicion(node_id id) {
-  const auto it = suspicions_.find(id);
-  if (it == suspicions_.end()) return;
-  suspicion_deadlines_.erase({it->second.deadline, id});
-  suspicions_.erase(it);
+void member_list::drop_suspicion(node_id id) { suspicions_.erase(id); }
+
+void member_list::drop_stale_deadlines() {
+  while (!suspicion_deadlines_.empty()) {
+    const auto [t, id] = suspicion_deadlines_.top();
+    const auto it = suspicions_.find(id);
+    if (it != suspicions_.end() && it->second.deadline == t) return;
+    suspicion_deadlines_.pop();
+  }
 }
 
 void member_list::apply_suspect(const member_update& u, time_ms now) {
   record* r = rec(u.node);
   if (!r || u.incarnation < r->info.incarnation) return;
-  if (const auto it = suspicions_.find(u.node); it != suspicions_.end()) {
-    if (confirm(it->second, u.node, u.from)) queue(*r, u.from); // pass the new accuser on
+  if (r->info.state == member_state::suspect) { // a suspicion exists exactly while suspect
+    if (const auto it = suspicions_.find(u.node); it != suspicions_.end() && confirm(it->second, u.node, u.from))
+      queue(*r, u.from); // pass the new accuser on
     return;
   }
   if (r->info.state != member_state::alive) return;
@@ -502,7 +506,7 @@ void member_list::apply_suspect(const member_update& u, time_ms now) {
   const time_ms min = suspicion_timeout(opt_.suspicion_mult, live_, opt_.probe_interval);
   const time_ms max = std::max<time_ms>(1, opt_.suspicion_max_timeout_mult) * min;
   suspicion s{now, min, max, now + (k < 1 ? min : max), k, 0, {u.from}};
-  suspicion_deadlines_.insert({s.deadline, u.node});
+  suspicion_deadlines_.push({s.deadline, u.node});
   suspicions_.insert_or_assign(u.node, std::move(s));
   emit(event::suspected, *r, now);
 }
@@ -510,7 +514,7 @@ void member_list::apply_suspect(const member_update& u, time_ms now) {
 void member_list::apply_dead(const member_update& u, time_ms now) {
   record* r = rec(u.node);
   if (!r || u.incarnation < r->info.incarnation) return;
-  drop_suspicion(u.node);
+  if (r->info.state == member_state::suspect) drop_suspicion(u.node);
   if (!is_live(r->info.state)) return;
   if (u.node == self_) {
     if (!leaving_) refute(u.incarnation);
@@ -640,8 +644,9 @@ std::vector<outgoing> member_list::tick(time_ms now) {
   }
 
   // Suspicions that ran out: dead.
-  while (!suspicion_deadlines_.empty() && suspicion_deadlines_.begin()->first <= now) {
-    const node_id id = suspicion_deadlines_.begin()->second;
+  for (drop_stale_deadlines(); !suspicion_deadlines_.empty() && suspicion_deadlines_.top().first <= now; drop_stale_deadlines()) {
+    const node_id id = suspicion_deadlines_.top().second;
+    suspicion_deadlines_.pop();
     const record* r = rec(id);
     if (r && r->info.state == member_state::suspect)
       apply_dead({member_state::dead, id, r->info.incarnation, r->info.owner_set_version, self_}, now);
@@ -716,7 +721,7 @@ time_ms member_list::next_deadline() const {
   if (queued_ > 0) t = std::min(t, next_gossip_);
   if (!leaving_) t = std::min({t, next_push_pull_, next_reconnect_});
   for (const auto& r : relays_) t = std::min(t, r.nack_at);
-  if (!suspicion_deadlines_.empty()) t = std::min(t, suspicion_deadlines_.begin()->first);
+  if (!suspicion_deadlines_.empty()) t = std::min(t, suspicion_deadlines_.top().first); // may be stale: early
   if (join_seed_) t = std::min(t, join_retry_at_);
   return t;
 }

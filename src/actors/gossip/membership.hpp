@@ -43,7 +43,8 @@
 #include <optional>
 #include <span>
 #include <unordered_map>
-#include <set>
+#include <functional>
+#include <queue>
 #include <vector>
 
 namespace ecove::gossip {
@@ -258,6 +259,7 @@ private:
   void adjust_awareness(int delta);
 
   bool confirm(suspicion& s, node_id accused, node_id from);
+  void drop_stale_deadlines();
   void drop_suspicion(node_id id);
   void start_probe(std::vector<outgoing>& out, time_ms now);
   void probe_failed(time_ms now);
@@ -270,7 +272,7 @@ private:
   std::uint64_t rng_;
   bool started_ = false, leaving_ = false;
   std::vector<record> members_;           ///< in probe order (shuffled at every wrap)
-  std::vector<std::uint32_t> index_;      ///< open addressing: position + 1, 0 = empty
+  std::vector<std::uint32_t> index_;      ///< open addressing, load <= 1/2: position + 1, 0 = empty
   std::size_t probe_index_ = 0, live_ = 0, queued_ = 0;
   std::uint32_t seq_ = 0;
   int awareness_ = 0;
@@ -278,7 +280,8 @@ private:
   std::optional<probe_state> probe_;
   std::vector<relay> relays_;
   std::unordered_map<node_id, suspicion> suspicions_;
-  std::set<std::pair<time_ms, node_id>> suspicion_deadlines_;
+  /// (deadline, member), earliest first; lazy: an entry counts only while it matches suspicions_.
+  std::priority_queue<std::pair<time_ms, node_id>, std::vector<std::pair<time_ms, node_id>>, std::greater<>> suspicion_deadlines_;
   std::vector<std::vector<queued_ref>> broadcasts_; ///< by transmissions so far; newest at the back
   std::size_t refs_ = 0;                  ///< entries in broadcasts_, stale ones included
 
