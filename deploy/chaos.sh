@@ -14,19 +14,21 @@ logdir=$1
 action=$2
 name=${3:-}
 pid_of() { awk -v n="$1" '$1 == n { p = $2 } END { if (p) print p }' "$logdir/pids"; }
-record() { local line="$1 $2 $3 $(date +%s%N)"; echo "$line" >>"$logdir/chaos.log"; echo "$line"; }
+# The wall-clock time is taken just before the action (so a detection is never earlier).
+record() { local line="$1 $2 $3 $4"; echo "$line" >>"$logdir/chaos.log"; echo "$line"; }
 case "$action" in
-  kill) p=$(pid_of "$name"); kill -KILL "$p"; record kill "$name" "$p" ;;
-  freeze) p=$(pid_of "$name"); kill -STOP "$p"; record freeze "$name" "$p" ;;
-  resume) p=$(pid_of "$name"); kill -CONT "$p"; record resume "$name" "$p" ;;
+  kill) p=$(pid_of "$name"); t=$(date +%s%N); kill -KILL "$p"; record kill "$name" "$p" "$t" ;;
+  freeze) p=$(pid_of "$name"); t=$(date +%s%N); kill -STOP "$p"; record freeze "$name" "$p" "$t" ;;
+  resume) p=$(pid_of "$name"); t=$(date +%s%N); kill -CONT "$p"; record resume "$name" "$p" "$t" ;;
   restart)
     # shellcheck disable=SC2046
     eval "set -- $(cat "$logdir/command")"
     ecove=$1
     shift
+    t=$(date +%s%N)
     "$ecove" node "$@" --id "$name" >>"$logdir/$name.log" 2>&1 &
     echo "$name $!" >>"$logdir/pids"
-    record restart "$name" $!
+    record restart "$name" $! "$t"
     ;;
   kill-holder)
     # Agents log "token F held" when they start rendering frame F and "token F passed" when they
@@ -37,8 +39,9 @@ case "$action" in
         last=$(grep '^token ' "$log" 2>/dev/null | tail -n1 || true)
         if [[ "$last" == *held ]]; then
           p=$(pid_of "$n")
+          t=$(date +%s%N)
           kill -KILL "$p"
-          record kill-holder "$n" "$p"
+          record kill-holder "$n" "$p" "$t"
           exit 0
         fi
       done
