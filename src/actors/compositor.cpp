@@ -159,7 +159,7 @@ void write_frame(compositor_actor* self, complete_frame& cf) {
   ++st.frames_total;
   const std::uint64_t n = st.frames.size();
   if (::isatty(STDERR_FILENO)) std::cerr << "\rframe " << n << "/" << st.cfg.frames << std::flush;
-  else if (n == st.cfg.frames || n % std::max<std::uint64_t>(1, st.cfg.frames / 10) == 0)
+  else if (n == st.cfg.frames || n % std::clamp<std::uint64_t>(st.cfg.frames / 10, 1, 100) == 0)
     std::cerr << "frame " << n << "/" << st.cfg.frames << "\n";
   if (n == st.cfg.frames) {
     if (::isatty(STDERR_FILENO)) std::cerr << "\r\033[K";
