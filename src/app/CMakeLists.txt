@@ -4,5 +4,6 @@ add_executable(ecove
   render_command.cpp
   owner_sets_report.cpp
   cluster_command.cpp
+  keygen_command.cpp
 )
-target_link_libraries(ecove PRIVATE ecove_geometry ecove_render ecove_actors CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(ecove PRIVATE ecove_geometry ecove_render ecove_actors ecove_security CLI11::CLI11 nlohmann_json::nlohmann_json)

@@ -3,6 +3,7 @@
 #include <CLI/CLI.hpp>
 
 #include "app/cluster_command.hpp"
+#include "app/keygen_command.hpp"
 #include "app/partition_command.hpp"
 #include "app/render_command.hpp"
 
@@ -13,10 +14,12 @@ int main(int argc, char** argv) {
   ecove::app::render_command render(app);
   ecove::app::cluster_command cluster(app);
   ecove::app::node_command node(app);
+  ecove::app::keygen_command keygen(app);
   CLI11_PARSE(app, argc, argv);
   if (partition.parsed()) return partition.run();
   if (render.parsed()) return render.run();
   if (cluster.parsed()) return cluster.run();
   if (node.parsed()) return node.run();
+  if (keygen.parsed()) return keygen.run();
   return 0;
 }

@@ -11,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "actors/security/sealed_channel.hpp"
 #include "run_ecove.hpp"
 #include "test_meshes.hpp"
 
@@ -192,4 +193,24 @@ TEST_CASE("ecove cluster: drawing only the masks that can cover an agent's pixel
     CHECK(runs[0]["frames"][f]["psnr_db"] == runs[1]["frames"][f]["psnr_db"]);
   }
   CHECK(runs[1]["summary"]["mismatched_pixels"].get<int>() > 0); // the comparison has something to compare
+}
+
+TEST_CASE("ecove keygen: a key the sealed channel reads back; a key file is new and private", "[actors][security]") {
+  auto r = run_ecove("keygen", "timeout 30 ");
+  REQUIRE(r.exit_code == 0);
+  const auto line = r.output.substr(0, r.output.find('\n'));
+  CHECK_NOTHROW(ecove::security::cluster_key::from_text(line));
+  CHECK_THAT(r.output, Catch::Contains("key id " + ecove::security::cluster_key::from_text(line).id().hex()));
+  const fs::path dir = temp_dir();
+  const auto file = dir / "cluster.key";
+  r = run_ecove("keygen --out \"" + file.string() + "\"", "timeout 30 ");
+  REQUIRE(r.exit_code == 0);
+  CHECK((fs::status(file).permissions() & (fs::perms::group_all | fs::perms::others_all)) == fs::perms::none);
+  CHECK_NOTHROW(ecove::security::cluster_key::from_file(file));
+  const auto before = fs::file_size(file);
+  r = run_ecove("keygen --out \"" + file.string() + "\"", "timeout 30 "); // never overwrites a key
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.output, Catch::Contains("File exists"));
+  CHECK(fs::file_size(file) == before);
+  fs::remove_all(dir);
 }
