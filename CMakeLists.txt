@@ -26,6 +26,8 @@ include(cmake/dependencies.cmake)
 
 add_subdirectory(src/geometry)
 add_subdirectory(src/render)
+add_subdirectory(src/actors/security)
+add_subdirectory(src/actors/gossip)
 add_subdirectory(src/actors)
 add_subdirectory(src/app)
 

@@ -21,9 +21,14 @@ add_executable(ecove_tests
   actors/cluster_config_test.cpp
   actors/scene_slicer_test.cpp
   actors/runtime_test.cpp
+  actors/failover_test.cpp
+  actors/ring_change_test.cpp
+  actors/gossip_membership_test.cpp
+  actors/sealed_channel_test.cpp
 )
 target_include_directories(ecove_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(ecove_tests PRIVATE ecove_geometry ecove_render ecove_actors PkgConfig::sodium Catch2::Catch2 nlohmann_json::nlohmann_json)
+target_link_libraries(ecove_tests PRIVATE ecove_geometry ecove_render ecove_actors ecove_security PkgConfig::sodium Catch2::Catch2 nlohmann_json::nlohmann_json)
+target_link_libraries(ecove_tests PRIVATE ecove_gossip)
 target_compile_definitions(ecove_tests PRIVATE
   ECOVE_DEFAULT_MESH_DIR="${PROJECT_SOURCE_DIR}/../shared/meshes"
   ECOVE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

@@ -99,9 +99,11 @@ unsigned pick_base_port(unsigned run, unsigned ports) {
 
 /// The cluster config of a multi-process run: node "ds" (data server + compositor) on `base`,
 /// agent-1..agent-P on the ports after it. Scene and render settings come as command-line overrides.
-void write_cluster_config(const fs::path& file, unsigned agents, unsigned base) {
+/// connection_timeout_ms: runtime.connection_timeout (the dragon's 20 MB scene parts keep a
+/// 2-core machine's middleman busy past the 500 ms default while the ring forms).
+void write_cluster_config(const fs::path& file, unsigned agents, unsigned base, unsigned connection_timeout_ms) {
   std::ofstream f(file);
-  f << "# written by ecove_bench_cluster\n\n"
+  f << "# written by ecove_bench_cluster\n\n[runtime]\nconnection_timeout = " << connection_timeout_ms << "\n\n"
     << "[[node]]\nname = \"ds\"\nroles = [\"data-server\", \"compositor\"]\nhost = \"127.0.0.1\"\nport = " << base
     << "\n";
   for (unsigned a = 1; a <= agents; ++a)
@@ -238,6 +240,7 @@ json scaling(const json& rows) {
 
 int main(int argc, char** argv) {
   CLI::App app{"fps and per-stage times (RT, CLT, CMP) of the ecove cluster runtime, in process and one process per node"};
+  unsigned connection_timeout_ms = 3000;
   std::string meshes = "bunny.ply,dragon.ply", agents_list = "1,2,4,8", modes = "jigsaw,classic",
               tokens = "chain,overlap", runtimes = "in-process,multi-process", masks = "flattened", json_file, work_dir,
               ecove = ECOVE_BINARY, cluster_sh = std::string(ECOVE_SOURCE_DIR) + "/deploy/cluster.sh";
@@ -247,6 +250,9 @@ int main(int argc, char** argv) {
   app.add_option("--modes", modes, "jigsaw | classic")->capture_default_str();
   app.add_option("--tokens", tokens, "chain | overlap")->capture_default_str();
   app.add_option("--runtimes", runtimes, "in-process | multi-process")->capture_default_str();
+  app.add_option("--connection-timeout", connection_timeout_ms,
+                 "multi-process: runtime.connection_timeout, ms (the dragon's scene parts need more than the 500 ms default)")
+      ->capture_default_str();
   app.add_option("--frames", frames, "Frames per run")->capture_default_str()->check(CLI::Range(1, 1000000));
   app.add_option("--width", width, "Pixels")->capture_default_str()->check(CLI::Range(1, 16384));
   app.add_option("--height", height, "Pixels")->capture_default_str()->check(CLI::Range(1, 16384));
@@ -323,7 +329,7 @@ int main(int argc, char** argv) {
               command = timeout + sh_quote(ecove) + " cluster --agents " + std::to_string(agents) + args;
             } else {
               const unsigned base = pick_base_port(mp_index++, agents + 1);
-              write_cluster_config(dir / "cluster.toml", agents, base);
+              write_cluster_config(dir / "cluster.toml", agents, base, connection_timeout_ms);
               row["base_port"] = base;
               command = "ECOVE=" + sh_quote(ecove) + " ECOVE_LOG_DIR=" + sh_quote((dir / "nodes").string()) + " " +
                         timeout + sh_quote(cluster_sh) + " " + sh_quote((dir / "cluster.toml").string()) + args;

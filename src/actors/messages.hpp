@@ -4,6 +4,7 @@
 /// or CAF 0.17 delivers empty messages.
 
 #include <cstdint>
+#include <cstring>
 #include <string>
 #include <vector>
 
@@ -158,11 +159,67 @@ struct buddy_down {
   std::string reason;
 };
 
+/// Geometry crosses the wire as one byte blob per block: CAF 0.17 serializes a vector of
+/// numbers element by element (about 150 MB/s here) but a byte vector at memory speed, and a
+/// middleman busy for seconds misses its heartbeats. Host byte order: the nodes of a cluster
+/// share it (x86-64 and ARM64 are both little-endian).
+namespace wire {
+template <class T> void put(std::vector<std::uint8_t>& out, const std::vector<T>& v) {
+  const std::uint64_t n = v.size();
+  const auto* p = reinterpret_cast<const std::uint8_t*>(&n);
+  out.insert(out.end(), p, p + sizeof n);
+  const auto* q = reinterpret_cast<const std::uint8_t*>(v.data());
+  out.insert(out.end(), q, q + n * sizeof(T));
+}
+template <class T> bool get(const std::vector<std::uint8_t>& in, std::size_t& pos, std::vector<T>& v) {
+  std::uint64_t n = 0;
+  if (in.size() - pos < sizeof n) return false;
+  std::memcpy(&n, in.data() + pos, sizeof n);
+  pos += sizeof n;
+  if (n > (in.size() - pos) / sizeof(T)) return false;
+  v.resize(n);
+  std::memcpy(v.data(), in.data() + pos, n * sizeof(T));
+  pos += n * sizeof(T);
+  return true;
+}
+inline std::vector<std::uint8_t> pack(const face_block& x) {
+  std::vector<std::uint8_t> out;
+  put(out, x.fragments), put(out, x.face_ids), put(out, x.positions), put(out, x.normals), put(out, x.triangles);
+  return out;
+}
+inline bool unpack(const std::vector<std::uint8_t>& in, face_block& x) {
+  std::size_t pos = 0;
+  return get(in, pos, x.fragments) && get(in, pos, x.face_ids) && get(in, pos, x.positions) && get(in, pos, x.normals) &&
+         get(in, pos, x.triangles) && pos == in.size();
+}
+inline std::vector<std::uint8_t> pack(const mask_block& x) {
+  std::vector<std::uint8_t> out;
+  put(out, x.positions), put(out, x.triangles), put(out, x.fragments), put(out, x.offsets);
+  return out;
+}
+inline bool unpack(const std::vector<std::uint8_t>& in, mask_block& x) {
+  std::size_t pos = 0;
+  return get(in, pos, x.positions) && get(in, pos, x.triangles) && get(in, pos, x.fragments) && get(in, pos, x.offsets) &&
+         pos == in.size();
+}
+template <class Inspector, class Block> typename Inspector::result_type inspect_block(Inspector& f, Block& x, const char* name) {
+  if constexpr (Inspector::writes_state) {
+    std::vector<std::uint8_t> bytes;
+    return f(caf::meta::type_name(name), bytes, caf::meta::load_callback([&]() -> caf::error {
+               return unpack(bytes, x) ? caf::error{} : caf::make_error(caf::sec::invalid_argument);
+             }));
+  } else {
+    std::vector<std::uint8_t> bytes = pack(x);
+    return f(caf::meta::type_name(name), bytes);
+  }
+}
+} // namespace wire
+
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, face_block& x) {
-  return f(caf::meta::type_name("face_block"), x.fragments, x.face_ids, x.positions, x.normals, x.triangles);
+  return wire::inspect_block(f, x, "face_block");
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, mask_block& x) {
-  return f(caf::meta::type_name("mask_block"), x.positions, x.triangles, x.fragments, x.offsets);
+  return wire::inspect_block(f, x, "mask_block");
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, render_settings& x) {
   return f(caf::meta::type_name("render_settings"), x.mode, x.masks, x.token, x.width, x.height, x.pitch, x.scissor, x.cx, x.cy, x.cz,

@@ -10,17 +10,15 @@
 #include <nlohmann/json.hpp>
 #include <unistd.h>
 
+#include "actors/scene_slicer.hpp"
 #include "geometry/flatten_fragment.hpp"
 #include "geometry/mesh_source.hpp"
 #include "geometry/partition_file.hpp"
 #include "geometry/partition_mesh.hpp"
-#include "geometry/choose_owner_sets.hpp"
-#include "geometry/slice_owners.hpp"
 #include "geometry/write_file_atomically.hpp"
 #include "render/compare_images.hpp"
 #include "render/composite.hpp"
 #include "render/egl_context.hpp"
-#include "render/footprint.hpp"
 #include "render/gl_renderer.hpp"
 
 namespace ecove::app {
@@ -106,42 +104,23 @@ int render_command::run() const {
       data = make_partition_data(mesh, o.schema, o.rule, o.connectivity, p.fragments, p.codes.codes, masks);
     }
     const bounding_sphere bounds = bounds_of(mesh);
-    // Owner sets for the first frame's view: CAMP (thesis 3.2) on centroids, a render time
-    // estimated from polygon counts and the footprints of the fragments' bounding boxes; or
-    // contiguous slices along the longest axis.
-    std::vector<std::uint32_t> fragment_owner;
-    const camera first_view = orbit_camera(bounds, 0.0, pitch_, double(width_) / height_);
-    const footprint_grid grid{10, 8};
-    if (owners_ == "camp") {
-      std::vector<camp_fragment> frags;
-      for (const auto& f : data.fragments) {
-        camp_fragment c;
-        c.centroid = f.centroid;
-        c.render_ms = 1e-4 * double(f.faces.size()); // 0.1 us per polygon: only ratios matter here
-        c.cells = footprint_cells(f.bbox_min, f.bbox_max, first_view, bounds, grid);
-        frags.push_back(std::move(c));
-      }
-      camp_options co;
-      co.nodes = agents_;
-      co.grid_cells = 80;
-      co.cell_ms = double(width_) / 10 * double(height_) / 8 * 3.0 / 125e3; // 3 bytes a pixel at 1 Gbit/s
-      fragment_owner = choose_owner_sets(frags, co).set_of;
-    } else {
-      std::vector<glm::dvec3> centroids;
-      std::vector<std::uint32_t> sizes;
-      for (const auto& f : data.fragments) {
-        centroids.push_back(f.centroid);
-        sizes.push_back(static_cast<std::uint32_t>(f.faces.size()));
-      }
-      glm::dvec3 lo(1e300), hi(-1e300);
-      for (const auto& v : mesh.vertices) {
-        lo = glm::min(lo, v);
-        hi = glm::max(hi, v);
-      }
-      const glm::dvec3 extent = hi - lo;
-      const int axis = extent.x >= extent.y && extent.x >= extent.z ? 0 : extent.y >= extent.z ? 1 : 2;
-      fragment_owner = slice_owners(centroids, sizes, agents_, axis);
-    }
+    // Owner sets for the first frame's view, as the cluster's data server plans them: CAMP
+    // (thesis 3.2) on centroids, polygon counts and bounding-box footprints, or slices along the
+    // longest axis.
+    actors::scene sc;
+    sc.mesh = mesh;
+    sc.data = data;
+    sc.bounds = bounds;
+    actors::cluster_config plan_config;
+    plan_config.mode = "jigsaw";
+    plan_config.owners = owners_;
+    plan_config.width = width_;
+    plan_config.height = height_;
+    plan_config.pitch = pitch_;
+    const auto plan = actors::plan_owners(sc, plan_config, agents_);
+    std::vector<std::uint32_t> fragment_owner(data.fragments.size(), 0);
+    for (std::uint32_t a = 0; a < agents_; ++a)
+      for (auto k : plan.fragments_of[a]) fragment_owner[k] = a;
 
     egl_context context;
     gl_renderer renderer(width_, height_);

@@ -215,6 +215,11 @@ const member_list::record* member_list::rec(node_id id) const {
   return nullptr;
 }
 
+member_list::record* member_list::rec(const queued_ref& q) {
+  if (q.pos < members_.size() && members_[q.pos].info.id == q.node) return &members_[q.pos];
+  return rec(q.node);
+}
+
 void member_list::index_put(std::uint32_t pos) {
   const std::size_t mask = index_.size() - 1;
   std::size_t h = mix(members_[pos].info.id) & mask;
@@ -322,7 +327,7 @@ void member_list::queue(record& r, node_id from) {
     ++queued_;
   }
   if (broadcasts_.empty()) broadcasts_.resize(1);
-  broadcasts_[0].push_back({r.info.id, r.gen});
+  broadcasts_[0].push_back({r.info.id, r.gen, static_cast<std::uint32_t>(&r - members_.data())});
   if (++refs_ > 2 * queued_ + 64) compact_broadcasts();
 }
 
@@ -331,7 +336,7 @@ void member_list::compact_broadcasts() {
   for (std::size_t t = 0; t < broadcasts_.size(); ++t) {
     auto& b = broadcasts_[t];
     std::erase_if(b, [&](const queued_ref& q) {
-      const record* r = rec(q.node);
+      const record* r = rec(q);
       return !r || !r->in_queue || r->gen != q.gen || r->transmits != t;
     });
     refs_ += b.size();
@@ -350,10 +355,10 @@ std::vector<member_update> member_list::take_broadcasts(std::size_t max_count) {
   for (std::size_t t = 0; t < broadcasts_.size() && out.size() < max_count; ++t) {
     auto& b = broadcasts_[t];
     while (!b.empty() && out.size() < max_count) {
-      const queued_ref q = b.back();
+      queued_ref q = b.back();
       b.pop_back();
       --refs_;
-      record* r = rec(q.node);
+      record* r = rec(q);
       if (!r || !r->in_queue || r->gen != q.gen) continue; // replaced by a newer update
       if (t < limit) {
         out.push_back(update_of(*r));
@@ -363,6 +368,7 @@ std::vector<member_update> member_list::take_broadcasts(std::size_t max_count) {
         r->in_queue = false;
         --queued_;
       } else {
+        q.pos = static_cast<std::uint32_t>(r - members_.data());
         moved.push_back({t + 1, q});
       }
     }

@@ -31,20 +31,24 @@
 /// like memberlist past 32 members. State merged from a push-pull cannot kill: dead entries
 /// arrive as suspicions. A member held dead is pinged now and then (serf's reconnect); if it
 /// answers, a push-pull with it makes the side that was wrong refute, which heals partitions
-/// that outlived the suspicion timeout. Unlike memberlist, members new to the receiver are gossiped on only
-/// when they are the push-pull peer itself (the joiner, at the seed): a push-pull repairs its
-/// two ends, and a joiner of a 10^4-member cluster does not re-gossip 10^4 alive messages.
+/// that outlived the suspicion timeout. Unlike memberlist, members new to the receiver are
+/// gossiped on only when they are the push-pull peer itself (the joiner, at the seed): a
+/// push-pull repairs its two ends, and a joiner of a 10^4-member cluster does not re-gossip 10^4
+/// alive messages.
+///
+/// Local health (Lifeguard): a failed probe without the relays' nacks, or having to refute,
+/// raises a score; a successful probe lowers it; the period is probe_interval * (score + 1).
 ///
 /// Metadata: owner_set_version is gossiped with alive, like memberlist's node meta: set_metadata
 /// bumps the incarnation, so one order (the incarnation) covers liveness and metadata, and a
 /// newer version always wins.
 
 #include <cstdint>
+#include <functional>
 #include <optional>
+#include <queue>
 #include <span>
 #include <unordered_map>
-#include <functional>
-#include <queue>
 #include <vector>
 
 namespace ecove::gossip {
@@ -71,13 +75,15 @@ struct options {
   int awareness_max_multiplier = 8;      ///< local health: the period grows to at most this * interval
   std::size_t max_packet_bytes = 1400;   ///< piggybacked gossip stops at this encoded size (UDP-safe)
 
-  /// memberlist's DefaultLANConfig: detects a crash in about 5 s (N = 10) to 17 s (N = 10^4),
-  /// with a few hundred bytes per second per member when nothing happens.
+  /// memberlist's DefaultLANConfig: a crash is dead everywhere after about 5.6 s (N = 10) to 18 s
+  /// (N = 10^4); 150 B/s (N = 10) to 1.9 KB/s (N = 10^4, mostly push-pull) per member when idle.
+  /// Measured in docs/gossip.md.
   static options lan();
-  /// Loopback / one switch: 10x faster probes, dead in ~0.5 s for 8 members, 10x the probe
-  /// traffic; a member that cannot answer for ~0.3 s (a long render, a stalled process) is
-  /// suspected and, unless it refutes within 2 * max(1, log10 N) periods, declared dead (it then
-  /// rejoins by refuting with a higher incarnation). Use for tests and a single host.
+  /// Loopback / one switch: 10x faster probes, dead everywhere in ~0.5 s for 8 members, 10x the
+  /// probe traffic (~1.5 KB/s per member at N = 8); a member that cannot answer for ~0.3 s (a
+  /// long render, a stalled process) is suspected and, unless it refutes within
+  /// 2 * max(1, log10 N) periods, declared dead (it then rejoins by refuting with a higher
+  /// incarnation). Use for tests and a single host.
   static options fast();
 };
 
@@ -179,7 +185,7 @@ public:
   std::size_t live_members() const { return live_; }
   node_id self() const { return self_; }
 
-  /// Bumps this member's incarnation and gossips the new version.
+  /// Bumps this member's incarnation and gossips the new version (nothing if it is unchanged).
   void set_metadata(std::uint64_t owner_set_version, time_ms now);
   /// Gossips "left"; probes stop, gossip goes on until the goodbye is sent out.
   void leave(time_ms now);
@@ -225,6 +231,7 @@ private:
   struct queued_ref {
     node_id node;
     std::uint32_t gen;
+    std::uint32_t pos; ///< where the member was when queued: checked, then looked up if moved
   };
 
   void start(time_ms now);
@@ -233,6 +240,7 @@ private:
 
   record* rec(node_id id);
   const record* rec(node_id id) const;
+  record* rec(const queued_ref& q);
   record& add_member(const member_update& u, time_ms now);
   void index_put(std::uint32_t pos);
   std::uint32_t* slot_of(node_id id);

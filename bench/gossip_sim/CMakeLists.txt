@@ -1,0 +1,2 @@
+ecove_add_bench(ecove_bench_gossip gossip_sim.cpp)
+target_link_libraries(ecove_bench_gossip PRIVATE ecove_gossip)
