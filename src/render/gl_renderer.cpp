@@ -30,18 +30,32 @@ void main() {
 }
 )";
 
-const char* const fragment_source = R"(#version 450 core
+// Two fragment programs: reading gl_PrimitiveID costs llvmpipe about 20% of a frame (bunny,
+// 1024x768: 78.6 against 63.3 ms), so only the exact-mask owner pass uses it.
+const char* const fragment_plain = R"(#version 450 core
 in vec3 v_normal;
 uniform int u_mode;
-uniform uint u_agent;
-layout(binding = 0) uniform usamplerBuffer u_owner;
 out vec4 color;
 void main() {
-  if (u_mode == 1 || (u_mode == 2 && texelFetch(u_owner, gl_PrimitiveID).r != u_agent)) {
+  if (u_mode == 1) {
     color = vec4(0.0, 0.0, 0.0, 1.0 / 255.0);  // alpha_masked
     return;
   }
   float light = abs(normalize(v_normal).z);  // headlight, two-sided
+  color = vec4(vec3(0.86, 0.80, 0.70) * (0.18 + 0.82 * light), 1.0);
+}
+)";
+const char* const fragment_owner = R"(#version 450 core
+in vec3 v_normal;
+uniform uint u_agent;
+layout(binding = 0) uniform usamplerBuffer u_owner;
+out vec4 color;
+void main() {
+  if (texelFetch(u_owner, gl_PrimitiveID).r != u_agent) {
+    color = vec4(0.0, 0.0, 0.0, 1.0 / 255.0);  // alpha_masked
+    return;
+  }
+  float light = abs(normalize(v_normal).z);  // the same shading as fragment_plain
   color = vec4(vec3(0.86, 0.80, 0.70) * (0.18 + 0.82 * light), 1.0);
 }
 )";
@@ -79,10 +93,14 @@ public:
 };
 
 struct gl_renderer::gl_state {
-  GLuint fbo = 0, color = 0, depth = 0, program = 0;
+  GLuint fbo = 0, color = 0, depth = 0;
+  struct program_info {
+    GLuint id = 0;
+    GLint u_mvp = -1, u_view = -1, u_mode = -1, u_agent = -1;
+  } plain, owner;
+  const program_info* active = nullptr;
   GLuint scene_vbo = 0, owner_buffer = 0, owner_texture = 0;
   std::shared_ptr<triangle_set> scene; // every face, in mesh order
-  GLint u_mvp = -1, u_view = -1, u_mode = -1, u_agent = -1;
   glm::mat4 mvp{1.0f}, view{1.0f};
 };
 
@@ -107,20 +125,23 @@ gl_renderer::gl_renderer(int width, int height) : width_(width), height_(height)
   glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, gl_->depth);
   if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
     throw render_error("framebuffer " + std::to_string(width) + "x" + std::to_string(height) + " incomplete");
-  const GLuint vs = compile(GL_VERTEX_SHADER, vertex_source), fs = compile(GL_FRAGMENT_SHADER, fragment_source);
-  gl_->program = glCreateProgram();
-  glAttachShader(gl_->program, vs);
-  glAttachShader(gl_->program, fs);
-  glLinkProgram(gl_->program);
+  const GLuint vs = compile(GL_VERTEX_SHADER, vertex_source);
+  for (auto [info, source] : {std::pair{&gl_->plain, fragment_plain}, std::pair{&gl_->owner, fragment_owner}}) {
+    const GLuint fs = compile(GL_FRAGMENT_SHADER, source);
+    info->id = glCreateProgram();
+    glAttachShader(info->id, vs);
+    glAttachShader(info->id, fs);
+    glLinkProgram(info->id);
+    glDeleteShader(fs);
+    GLint ok = 0;
+    glGetProgramiv(info->id, GL_LINK_STATUS, &ok);
+    if (!ok) throw render_error("shader link failed");
+    info->u_mvp = glGetUniformLocation(info->id, "u_mvp");
+    info->u_view = glGetUniformLocation(info->id, "u_view");
+    info->u_mode = glGetUniformLocation(info->id, "u_mode");
+    info->u_agent = glGetUniformLocation(info->id, "u_agent");
+  }
   glDeleteShader(vs);
-  glDeleteShader(fs);
-  GLint ok = 0;
-  glGetProgramiv(gl_->program, GL_LINK_STATUS, &ok);
-  if (!ok) throw render_error("shader link failed");
-  gl_->u_mvp = glGetUniformLocation(gl_->program, "u_mvp");
-  gl_->u_view = glGetUniformLocation(gl_->program, "u_view");
-  gl_->u_mode = glGetUniformLocation(gl_->program, "u_mode");
-  gl_->u_agent = glGetUniformLocation(gl_->program, "u_agent");
   glEnable(GL_DEPTH_TEST);
   glDepthFunc(GL_LESS);
   glDisable(GL_CULL_FACE); // open meshes show their inside
@@ -135,7 +156,8 @@ gl_renderer::~gl_renderer() {
   if (gl_->scene_vbo) glDeleteBuffers(1, &gl_->scene_vbo);
   if (gl_->owner_texture) glDeleteTextures(1, &gl_->owner_texture);
   if (gl_->owner_buffer) glDeleteBuffers(1, &gl_->owner_buffer);
-  if (gl_->program) glDeleteProgram(gl_->program);
+  if (gl_->plain.id) glDeleteProgram(gl_->plain.id);
+  if (gl_->owner.id) glDeleteProgram(gl_->owner.id);
   if (gl_->color) glDeleteRenderbuffers(1, &gl_->color);
   if (gl_->depth) glDeleteRenderbuffers(1, &gl_->depth);
   if (gl_->fbo) glDeleteFramebuffers(1, &gl_->fbo);
@@ -254,12 +276,13 @@ void gl_renderer::begin(const camera& cam, int mode, int agent, bool scissor) {
     glEnable(GL_SCISSOR_TEST);
     glScissor(r.x0, height_ - r.y1, std::max(0, r.x1 - r.x0), std::max(0, r.y1 - r.y0)); // GL counts rows from the bottom
   }
-  glUseProgram(gl_->program);
+  gl_->active = mode == mode_owner ? &gl_->owner : &gl_->plain;
+  glUseProgram(gl_->active->id);
   const glm::mat4 mvp = cam.projection * cam.view;
-  glUniformMatrix4fv(gl_->u_mvp, 1, GL_FALSE, glm::value_ptr(mvp));
-  glUniformMatrix4fv(gl_->u_view, 1, GL_FALSE, glm::value_ptr(cam.view));
-  glUniform1i(gl_->u_mode, mode);
-  glUniform1ui(gl_->u_agent, static_cast<GLuint>(agent));
+  glUniformMatrix4fv(gl_->active->u_mvp, 1, GL_FALSE, glm::value_ptr(mvp));
+  glUniformMatrix4fv(gl_->active->u_view, 1, GL_FALSE, glm::value_ptr(cam.view));
+  if (gl_->active->u_mode >= 0) glUniform1i(gl_->active->u_mode, mode);
+  if (gl_->active->u_agent >= 0) glUniform1ui(gl_->active->u_agent, static_cast<GLuint>(agent));
   glActiveTexture(GL_TEXTURE0);
   glBindTexture(GL_TEXTURE_BUFFER, gl_->owner_texture);
 }
@@ -314,7 +337,7 @@ rgba_image gl_renderer::render_agent(const camera& cam, const triangle_set& own,
   begin(cam, mode_shaded, 0, true);
   draw(own);
   if (masks) {
-    glUniform1i(gl_->u_mode, mode_masked);
+    glUniform1i(gl_->active->u_mode, mode_masked);
     draw(*masks);
   }
   glFinish();
@@ -328,7 +351,7 @@ rgba_image gl_renderer::render_agent(const camera& cam, const triangle_set& own,
   begin(cam, mode_shaded, 0, true);
   draw(own);
   if (!mask_ranges.empty()) {
-    glUniform1i(gl_->u_mode, mode_masked);
+    glUniform1i(gl_->active->u_mode, mode_masked);
     std::vector<GLsizei> counts;
     std::vector<const void*> offsets;
     for (const auto& r : mask_ranges) {
