@@ -63,7 +63,7 @@ std::string target_of(const std::string& action_line) { // "kill agent-3 1234 17
 
 } // namespace
 
-TEST_CASE("failover: kill -9 one agent mid-run; its buddy takes over, no frame lost", "[slow][failover]") {
+TEST_CASE("failover: kill -9 one agent mid-run, its buddy takes over, no frame lost", "[slow][failover]") {
   if (!ecove::testing::need_mesh("bunny.ply", "the scenarios render the bunny")) return;
   const auto r = run_scenario("kill-one", 4, 60);
   check_frames(r, 60);
@@ -90,7 +90,7 @@ TEST_CASE("failover: kill two neighbours (a node and the buddy holding its set)"
   CHECK(r.stats["agents"] == 2);
 }
 
-TEST_CASE("failover: freeze an agent (SIGSTOP) and resume it; it rejoins", "[slow][failover]") {
+TEST_CASE("failover: freeze an agent (SIGSTOP) and resume it, it rejoins", "[slow][failover]") {
   if (!ecove::testing::need_mesh("bunny.ply", "the scenarios render the bunny")) return;
   const auto r = run_scenario("freeze-resume", 4, 80);
   check_frames(r, 80);
@@ -111,7 +111,7 @@ TEST_CASE("failover: kill one agent and start a new node in its place", "[slow][
   CHECK(r.stats["agents"] == 4);
 }
 
-TEST_CASE("failover: kill the agent holding the frame token (chain mode); the token is regenerated", "[slow][failover]") {
+TEST_CASE("failover: kill the agent holding the frame token (chain mode), the token is regenerated", "[slow][failover]") {
   if (!ecove::testing::need_mesh("bunny.ply", "the scenarios render the bunny")) return;
   const auto r = run_scenario("kill-token-holder", 4, 40);
   check_frames(r, 40);

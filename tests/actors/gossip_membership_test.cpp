@@ -304,7 +304,7 @@ TEST_CASE("gossip: 10% message loss: joins converge, no live member dies, a cras
   CHECK(n.sent > n.decoded); // the loss was real
 }
 
-TEST_CASE("gossip: precedence by incarnation; stale updates are ignored", "[gossip]") {
+TEST_CASE("gossip: precedence by incarnation, stale updates are ignored", "[gossip]") {
   member_list m(1, options::lan(), 42);
   auto up = [](member_state s, std::uint32_t inc, std::uint64_t v = 0, node_id from = 9) {
     return member_update{s, 2, inc, v, from};
@@ -441,7 +441,7 @@ TEST_CASE("gossip: a lost join is retried until the seed answers", "[gossip]") {
   REQUIRE(n.run_until(1000, [&] { return n.converged(); }));
 }
 
-TEST_CASE("gossip: encode/decode round-trip; truncated, padded and random bytes are refused", "[gossip]") {
+TEST_CASE("gossip: encode/decode round-trip, truncated, padded and random bytes are refused", "[gossip]") {
   message m;
   m.type = message_type::join_reply;
   m.from = 0x0102030405060708ull;

@@ -64,7 +64,7 @@ TEST_CASE("ecove cluster: one frame end to end in one process, exact masks equal
   fs::remove_all(dir);
 }
 
-TEST_CASE("ecove cluster: token order in both modes; overlap sends arrive in ring order", "[actors][runtime]") {
+TEST_CASE("ecove cluster: token order in both modes, overlap sends arrive in ring order", "[actors][runtime]") {
   if (!ecove::testing::need_mesh("bunny.ply", "the runtime renders the bunny")) return;
   for (const char* token : {"chain", "overlap"}) {
     const fs::path dir = temp_dir();
@@ -195,7 +195,7 @@ TEST_CASE("ecove cluster: drawing only the masks that can cover an agent's pixel
   CHECK(runs[1]["summary"]["mismatched_pixels"].get<int>() > 0); // the comparison has something to compare
 }
 
-TEST_CASE("ecove keygen: a key the sealed channel reads back; a key file is new and private", "[actors][security]") {
+TEST_CASE("ecove keygen: a key the sealed channel reads back, a key file is new and private", "[actors][security]") {
   auto r = run_ecove("keygen", "timeout 30 ");
   REQUIRE(r.exit_code == 0);
   const auto line = r.output.substr(0, r.output.find('\n'));

@@ -140,7 +140,7 @@ TEST_CASE("sealed channel: every truncation is rejected", "[security]") {
   REQUIRE(o.open(msg));
 }
 
-TEST_CASE("sealed channel: replays are dropped; reordering within the window is accepted once", "[security]") {
+TEST_CASE("sealed channel: replays are dropped, reordering within the window is accepted once", "[security]") {
   keyring ring(cluster_key::generate());
   sealer s(ring, 5, 1);
   opener o(ring);

@@ -114,7 +114,7 @@ TEST_CASE("ecove partition: --out writes a partition file that reads back", "[ap
   fs::remove_all(dir);
 }
 
-TEST_CASE("ecove render: exact jigsaw frames equal the reference; bad sizes and inputs are refused", "[app][render]") {
+TEST_CASE("ecove render: exact jigsaw frames equal the reference, bad sizes and inputs are refused", "[app][render]") {
   const fs::path dir = temp_dir();
   const auto r = run_ecove("render gaea-sphere:10 -p 3 -n 2 --masks exact --width 200 --height 150 -o \"" +
                            (dir / "exact").string() + "\"");
