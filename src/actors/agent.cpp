@@ -44,7 +44,7 @@ struct agent_state {
 
 using agent_actor = caf::stateful_actor<agent_state>;
 
-/// Appends the faces of `b` (ascending global ids) to a local mesh; returns their global ids.
+/// Appends the faces of `b` (ascending global ids) and their vertices and normals to a local mesh.
 void append_block(const face_block& b, geometry::triangle_mesh& mesh, std::vector<glm::vec3>& normals) {
   const auto base = static_cast<std::uint32_t>(mesh.vertices.size());
   for (std::size_t v = 0; v * 3 < b.positions.size(); ++v) {
@@ -64,10 +64,11 @@ void upload(agent_state& st) {
   st.bounds.center = glm::dvec3(s.cx, s.cy, s.cz);
   st.bounds.radius = s.radius;
   if (!st.egl) st.egl = std::make_unique<render::egl_context>();
+  st.own_set.reset(); // GL objects of the previous share go before its renderer does
+  st.mask_set.reset();
+  st.gl.reset();
   st.gl = std::make_unique<render::gl_renderer>(s.width, s.height);
   st.own_points.clear();
-  st.own_set.reset();
-  st.mask_set.reset();
   geometry::triangle_mesh mesh;
   std::vector<glm::vec3> normals;
   if (s.mode == "jigsaw" && s.masks == "exact") {
