@@ -43,7 +43,7 @@ struct compositor_state {
   std::map<std::string, std::size_t> rejected;
   std::map<std::uint64_t, std::vector<part_timing>> timings; ///< per frame, in arrival order
   std::int64_t last_written_ns = 0, first_written_ns = 0;
-  std::uint64_t frames_total = 0, mismatched_total = 0, holes_total = 0, conflicts_total = 0, bytes_total = 0;
+  std::uint64_t mismatched_total = 0, holes_total = 0, conflicts_total = 0, bytes_total = 0;
   bool failed = false;
   static inline const char* name = "ecove.compositor";
 };
@@ -133,7 +133,7 @@ void write_frame(compositor_actor* self, complete_frame& cf) {
   f["arrival_order"] = arrivals;
   f["timings_ms"] = {{"RT_max", rt_max}, {"encode_max", encode_max}, {"CLT_max", clt_max}, {"CMP", cmp},
                      {"latency", dispatched ? double(now_ns() - dispatched) * 1e-6 : 0.0}};
-  if (st.frames_total && !st.frames.empty()) f["interval_ms"] = double(t_now - st.last_written_ns) * 1e-6;
+  if (!st.frames.empty()) f["interval_ms"] = double(t_now - st.last_written_ns) * 1e-6;
   if (st.frames.empty()) st.first_written_ns = t_now;
   st.last_written_ns = t_now;
   const fs::path out(st.cfg.out_dir);
@@ -156,7 +156,6 @@ void write_frame(compositor_actor* self, complete_frame& cf) {
   st.conflicts_total += counts.conflicts;
   st.bytes_total += bytes;
   st.frames.push_back(std::move(f));
-  ++st.frames_total;
   const std::uint64_t n = st.frames.size();
   if (::isatty(STDERR_FILENO)) std::cerr << "\rframe " << n << "/" << st.cfg.frames << std::flush;
   else if (n == st.cfg.frames || n % std::clamp<std::uint64_t>(st.cfg.frames / 10, 1, 100) == 0)
