@@ -50,16 +50,6 @@ struct compositor_state {
 
 using compositor_actor = caf::stateful_actor<compositor_state>;
 
-std::int64_t wall_ns() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
-}
-
-std::string frame_name(const char* what, std::uint64_t f) {
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%s_%04llu.png", what, static_cast<unsigned long long>(f));
-  return buf;
-}
-
 double median(std::vector<double> v) {
   if (v.empty()) return 0.0;
   std::sort(v.begin(), v.end());
@@ -147,11 +137,11 @@ void write_frame(compositor_actor* self, complete_frame& cf) {
     f["psnr_db"] = std::isfinite(diff.psnr_db) ? nlohmann::json(diff.psnr_db) : nlohmann::json("inf");
     st.mismatched_total += diff.mismatched;
     if (st.cfg.png) {
-      render::write_png(out / frame_name("reference", cf.frame), reference);
-      render::write_png(out / frame_name("diff", cf.frame), render::difference_image(reference, frame));
+      render::write_png(out / render::frame_file_name("reference", cf.frame), reference);
+      render::write_png(out / render::frame_file_name("diff", cf.frame), render::difference_image(reference, frame));
     }
   }
-  if (st.cfg.png) render::write_png(out / frame_name("frame", cf.frame), frame);
+  if (st.cfg.png) render::write_png(out / render::frame_file_name("frame", cf.frame), frame);
   st.holes_total += counts.holes;
   st.conflicts_total += counts.conflicts;
   st.bytes_total += bytes;

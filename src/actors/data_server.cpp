@@ -62,10 +62,6 @@ std::string names_of(const std::vector<std::string>& v) {
   return s;
 }
 
-std::int64_t wall_ns() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
-}
-
 void finish(ds_actor* self, int rc, const std::string& message) {
   auto& st = self->state;
   if (st.finished) return;

@@ -278,4 +278,8 @@ void register_messages(caf::actor_system_config& cfg);
 /// Steady-clock nanoseconds (CLOCK_MONOTONIC: comparable between processes of one host).
 std::int64_t now_ns();
 
+/// Wall-clock nanoseconds since the epoch: membership events and written frames, comparable
+/// with `date +%s%N` in deploy/chaos.sh.
+std::int64_t wall_ns();
+
 } // namespace ecove::actors

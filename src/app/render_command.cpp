@@ -5,7 +5,6 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
-#include <random>
 
 #include <nlohmann/json.hpp>
 #include <unistd.h>
@@ -30,12 +29,6 @@ using clock_type = std::chrono::steady_clock;
 
 double ms(clock_type::time_point a, clock_type::time_point b) {
   return std::chrono::duration<double, std::milli>(b - a).count();
-}
-
-std::string frame_name(const char* what, unsigned f) {
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%s_%04u.png", what, f);
-  return buf;
 }
 
 bool is_partition_file(const std::string& path) {
@@ -85,8 +78,9 @@ int render_command::run() const {
     if (ec || !fs::is_directory(out_)) throw std::runtime_error(out_ + ": cannot create the output folder");
 
     // Data server: the scene, its fragments and masks.
-    triangle_mesh mesh;
-    partition_data data;
+    actors::scene sc; // what the data server holds: the scene is built in place
+    triangle_mesh& mesh = sc.mesh;
+    partition_data& data = sc.data;
     if (is_partition_file(input_)) {
       if (mesh_.empty()) throw std::invalid_argument(input_ + ": a partition file needs --mesh (its source mesh)");
       data = read_partition_file(input_);
@@ -104,22 +98,19 @@ int render_command::run() const {
       data = make_partition_data(mesh, o.schema, o.rule, o.connectivity, p.fragments, p.codes.codes, masks);
     }
     const bounding_sphere bounds = bounds_of(mesh);
-    // Owner sets for the first frame's view, as the cluster's data server plans them: CAMP
-    // (thesis 3.2) on centroids, polygon counts and bounding-box footprints, or slices along the
-    // longest axis.
-    actors::scene sc;
-    sc.mesh = mesh;
-    sc.data = data;
+    // Owner sets as the cluster's data server plans them: jigsaw, CAMP (thesis 3.2) on the first
+    // view or slices along the longest axis; classic, random polygons or index slices.
     sc.bounds = bounds;
     actors::cluster_config plan_config;
-    plan_config.mode = "jigsaw";
+    plan_config.mode = mode_;
+    plan_config.split = split_;
     plan_config.owners = owners_;
     plan_config.width = width_;
     plan_config.height = height_;
     plan_config.pitch = pitch_;
     const auto plan = actors::plan_owners(sc, plan_config, agents_);
     std::vector<std::uint32_t> fragment_owner(data.fragments.size(), 0);
-    for (std::uint32_t a = 0; a < agents_; ++a)
+    for (std::uint32_t a = 0; a < plan.fragments_of.size(); ++a)
       for (auto k : plan.fragments_of[a]) fragment_owner[k] = a;
 
     egl_context context;
@@ -133,22 +124,13 @@ int render_command::run() const {
     std::vector<std::shared_ptr<gl_renderer::triangle_set>> own(agents_), others(agents_);
     std::size_t mask_triangles = 0;
     if (classic) {
-      std::vector<std::vector<std::uint32_t>> sets(agents_);
-      std::mt19937 rng(1);
-      for (std::uint32_t f = 0; f < mesh.faces.size(); ++f)
-        sets[split_ == "random" ? rng() % agents_ : static_cast<std::size_t>(std::uint64_t{f} * agents_ / mesh.faces.size())]
-            .push_back(f);
-      for (unsigned a = 0; a < agents_; ++a) own[a] = renderer.scene_faces(sets[a]);
+      for (unsigned a = 0; a < agents_; ++a) own[a] = renderer.scene_faces(plan.faces_of[a]);
     } else if (!exact) {
       for (unsigned a = 0; a < agents_; ++a) {
-        std::vector<std::uint32_t> faces;
         std::vector<std::array<std::uint32_t, 3>> masks;
-        for (std::size_t k = 0; k < data.fragments.size(); ++k) {
-          if (fragment_owner[k] == a) faces.insert(faces.end(), data.fragments[k].faces.begin(), data.fragments[k].faces.end());
-          else masks.insert(masks.end(), data.fragments[k].mask.begin(), data.fragments[k].mask.end());
-        }
-        std::sort(faces.begin(), faces.end()); // mesh order, as the reference draws them
-        own[a] = renderer.scene_faces(faces);
+        for (std::size_t k = 0; k < data.fragments.size(); ++k)
+          if (fragment_owner[k] != a) masks.insert(masks.end(), data.fragments[k].mask.begin(), data.fragments[k].mask.end());
+        own[a] = renderer.scene_faces(plan.faces_of[a]); // ascending: mesh order, as the reference draws them
         others[a] = renderer.mask_triangles(data.mask_vertices, masks);
         mask_triangles += masks.size();
       }
@@ -190,9 +172,9 @@ int render_command::run() const {
       const rgba_image reference = renderer.render_reference(cam);
       const auto diff = compare_images(reference, frame);
       if (!no_png_) {
-        write_png(fs::path(out_) / frame_name("frame", f), frame);
-        write_png(fs::path(out_) / frame_name("reference", f), reference);
-        write_png(fs::path(out_) / frame_name("diff", f), difference_image(reference, frame));
+        write_png(fs::path(out_) / frame_file_name("frame", f), frame);
+        write_png(fs::path(out_) / frame_file_name("reference", f), reference);
+        write_png(fs::path(out_) / frame_file_name("diff", f), difference_image(reference, frame));
       }
       rt_max_all.push_back(rt_max);
       clt_all.push_back(encode);

@@ -3,6 +3,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <string>
 #include <stdexcept>
 #include <vector>
 
@@ -33,5 +34,8 @@ inline constexpr std::uint8_t alpha_owned = 255;///< this agent's shaded surface
 
 /// Writes an 8-bit RGBA PNG atomically; throws std::runtime_error naming the file.
 void write_png(const std::filesystem::path& file, const rgba_image& image);
+
+/// "frame_0007.png" for ("frame", 7): the names of a run's per-frame images.
+std::string frame_file_name(const char* what, std::uint64_t frame);
 
 } // namespace ecove::render

@@ -41,4 +41,10 @@ void write_png(const std::filesystem::path& file, const rgba_image& image) {
   }
 }
 
+std::string frame_file_name(const char* what, std::uint64_t frame) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%s_%04llu.png", what, static_cast<unsigned long long>(frame));
+  return buf;
+}
+
 } // namespace ecove::render
