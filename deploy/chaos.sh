@@ -5,6 +5,8 @@
 #   deploy/chaos.sh LOGDIR freeze NAME     # SIGSTOP: the socket stays open, nothing answers
 #   deploy/chaos.sh LOGDIR resume NAME     # SIGCONT
 #   deploy/chaos.sh LOGDIR restart NAME    # start the node again (same config and overrides)
+#   deploy/chaos.sh LOGDIR join NAME SEED PORT  # start a new agent, not in the config, that knows
+#                                          # only SEED (host:port of any member); it listens on PORT
 #   deploy/chaos.sh LOGDIR kill-holder     # kill -9 the agent holding the frame token (chain mode)
 #   deploy/chaos.sh LOGDIR wait-ready [S]  # wait until the ring is ready (S seconds, default 60)
 #
@@ -29,6 +31,18 @@ case "$action" in
     "$ecove" node "$@" --id "$name" >>"$logdir/$name.log" 2>&1 &
     echo "$name $!" >>"$logdir/pids"
     record restart "$name" $! "$t"
+    ;;
+  join)
+    seed=$4
+    port=$5
+    # shellcheck disable=SC2046
+    eval "set -- $(cat "$logdir/command")"
+    ecove=$1
+    shift
+    t=$(date +%s%N)
+    "$ecove" node "$@" --join "$seed" --id "$name" --listen "127.0.0.1:$port" >>"$logdir/$name.log" 2>&1 &
+    echo "$name $!" >>"$logdir/pids"
+    record join "$name" $! "$t"
     ;;
   kill-holder)
     # Agents log "token F held" when they start rendering frame F and "token F passed" when they

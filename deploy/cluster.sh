@@ -6,7 +6,8 @@
 #   deploy/cluster.sh CONFIG [ecove node overrides: --out DIR --frames N --mode M --masks K ...]
 #
 # Environment: ECOVE (the binary, default build/src/app/ecove), ECOVE_LOG_DIR (one log per node
-# and a "pids" file of "name pid" lines; default a fresh temporary folder).
+# and a "pids" file of "name pid" lines; default a fresh temporary folder). The config's cluster
+# key (runtime.key_file) is made when it does not exist yet.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 if [ $# -lt 1 ]; then
@@ -28,6 +29,12 @@ export ECOVE_TRACE_TOKEN=1
 
 names=$("$ecove" node --config "$config" "$@" --list) || exit 2 # the config's error, if any, is printed
 ds=$(echo "$names" | head -n1)
+# Every node seals its messages with the config's cluster key: make one on first use (never
+# overwritten; copy it to the other machines of a real cluster).
+key=$("$ecove" node --config "$config" "$@" --key-path)
+if [ ! -f "$key" ]; then
+  "$ecove" keygen --out "$key" >/dev/null
+fi
 
 pids=()
 stop_all() {

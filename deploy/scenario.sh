@@ -4,7 +4,10 @@
 #   deploy/scenario.sh SCENARIO DIR [AGENTS] [FRAMES]
 #
 # SCENARIO: kill-one | kill-two-apart | kill-two-adjacent | freeze-resume | kill-and-replace |
-#           kill-token-holder | none
+#           kill-token-holder | none | freeze-gossip-only (CAF heartbeats off: only the overlay
+#           can see the freeze) | freeze-gossip-lan (the same with runtime.gossip = "lan",
+#           hashicorp/memberlist's LAN timing; frozen for 12 s) | join-new (an agent not in the config joins through another
+#           agent's address) | intruders (two nodes with another cluster key try to join)
 # DIR gets cluster.toml, logs/ (node logs, pids, chaos.log with wall-clock ns of each action)
 # and out/stats.json (frames, membership events with wall-clock ns). Exit status: the cluster's.
 # The mesh is bunny.ply (exact masks, 160x120) unless ECOVE_SCENARIO_MESH names another.
@@ -24,6 +27,11 @@ base=$((20000 + ($$ % 2000) * 20))
   printf '[scene]\nmesh = "%s"\nmasks = "exact"\n' "$mesh"
   printf '[render]\nwidth = 160\nheight = 120\nframes = %d\ntoken = "%s"\n' "$frames" "$token"
   printf '[output]\npng = false\n'
+  printf '[runtime]\nstartup_timeout = 60\n'
+  case "$scenario" in
+    freeze-gossip-only) printf 'heartbeat_interval = 0\n' ;;
+    freeze-gossip-lan) printf 'heartbeat_interval = 0\ngossip = "lan"\nframe_timeout = 60\n' ;;
+  esac
   printf '[[node]]\nname = "ds"\nroles = ["data-server", "compositor"]\nport = %d\n' "$base"
   for a in $(seq "$agents"); do printf '[[node]]\nname = "agent-%d"\nroles = ["agent"]\nport = %d\n' "$a" $((base + a)); done
 } >"$dir/cluster.toml"
@@ -44,6 +52,23 @@ case "$scenario" in
   freeze-resume) "$chaos" "$logs" freeze "${ring[1]}"; sleep 2; "$chaos" "$logs" resume "${ring[1]}" ;;
   kill-and-replace) "$chaos" "$logs" kill "${ring[1]}"; sleep 1; "$chaos" "$logs" restart "${ring[1]}" ;;
   kill-token-holder) "$chaos" "$logs" kill-holder ;;
+  freeze-gossip-only) "$chaos" "$logs" freeze "${ring[1]}"; sleep 2; "$chaos" "$logs" resume "${ring[1]}" ;;
+  freeze-gossip-lan) "$chaos" "$logs" freeze "${ring[1]}"; sleep 12; "$chaos" "$logs" resume "${ring[1]}" ;;
+  join-new) "$chaos" "$logs" join agent-new "127.0.0.1:$((base + 1))" $((base + agents + 1)) ;;
+  intruders)
+    # Same cluster, another key: one knows only an agent's address (gossip), one the config's
+    # data server (sealed TCP). Both must fail; the run must not notice.
+    ecove=${ECOVE:-$root/build/src/app/ecove}
+    "$ecove" keygen --out "$dir/other.key" >/dev/null
+    sed 's/^startup_timeout = 60$/startup_timeout = 3\nkey_file = "other.key"/' "$dir/cluster.toml" >"$dir/intruder.toml"
+    rc1=0 rc2=0
+    "$ecove" node --config "$dir/intruder.toml" --join "127.0.0.1:$((base + 1))" --id intruder-1 \
+      --listen "127.0.0.1:$((base + agents + 1))" >"$logs/intruder-1.log" 2>&1 || rc1=$?
+    printf '[[node]]\nname = "intruder-2"\nroles = ["agent"]\nport = %d\n' $((base + agents + 2)) >>"$dir/intruder.toml"
+    "$ecove" node --config "$dir/intruder.toml" --id intruder-2 >"$logs/intruder-2.log" 2>&1 || rc2=$?
+    echo "intruder-1 exit $rc1"
+    echo "intruder-2 exit $rc2"
+    ;;
   *) echo "deploy/scenario.sh: unknown scenario $scenario" >&2; kill "$cluster"; exit 2 ;;
 esac >>"$dir/actions.txt"
 rc=0

@@ -24,7 +24,9 @@ add_executable(ecove_tests
   actors/failover_test.cpp
   actors/ring_change_test.cpp
   actors/gossip_membership_test.cpp
+  actors/gossip_udp_test.cpp
   actors/sealed_channel_test.cpp
+  actors/sealed_tunnel_test.cpp
 )
 target_include_directories(ecove_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(ecove_tests PRIVATE ecove_geometry ecove_render ecove_actors ecove_security PkgConfig::sodium Catch2::Catch2 nlohmann_json::nlohmann_json)

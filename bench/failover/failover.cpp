@@ -4,6 +4,8 @@
 //   pause      = the longest gap between two written frames after the action (ms)
 //   delayed    = frames written after the action more than 2x the median interval before it
 //   lost       = frames missing or out of order in stats.json (must be 0)
+//   detector   = what saw the first loss: "gossip" (SWIM declared it dead) or "connection"
+//                (CAF lost the connection: socket closed, or middleman heartbeats missed)
 //
 //   build/bench/failover/ecove_bench_failover [--scenarios LIST] [--repeats 3] [--agents 4]
 //       [--frames 80] [--json FILE]
@@ -33,6 +35,7 @@ struct run_figures {
   bool ok = false;
   double detection_ms = -1, pause_ms = 0;
   int delayed = 0, lost = 0, frames = 0;
+  std::string detector; ///< of the first "lost" event; empty when none
 };
 
 run_figures run_once(const std::string& scenario, unsigned agents, unsigned frames, const fs::path& dir) {
@@ -64,6 +67,8 @@ run_figures run_once(const std::string& scenario, unsigned agents, unsigned fram
   for (const auto& e : s["membership_events"])
     if (e.contains("wall_ns") && e["wall_ns"].get<std::int64_t>() >= t0 - 1'000'000'000) {
       r.detection_ms = double(e["wall_ns"].get<std::int64_t>() - t0) * 1e-6;
+      if (e["event"] == "lost")
+        r.detector = e["how"].get<std::string>().find("gossip") != std::string::npos ? "gossip" : "connection";
       break;
     }
   std::vector<double> before;
@@ -83,7 +88,8 @@ run_figures run_once(const std::string& scenario, unsigned agents, unsigned fram
 
 int main(int argc, char** argv) {
   CLI::App app{"ecove failure-injection benchmark: detection time, pause, frames delayed and lost"};
-  std::string scenarios = "none,kill-one,kill-two-apart,kill-two-adjacent,freeze-resume,kill-and-replace,kill-token-holder";
+  std::string scenarios = "none,kill-one,kill-two-apart,kill-two-adjacent,freeze-resume,kill-and-replace,kill-token-holder,"
+                          "freeze-gossip-only,freeze-gossip-lan";
   unsigned repeats = 3, agents = 4, frames = 80;
   std::string json_file;
   app.add_option("--scenarios", scenarios, "Comma-separated deploy/scenario.sh scenarios")->capture_default_str();
@@ -95,10 +101,10 @@ int main(int argc, char** argv) {
 
   const fs::path work = fs::temp_directory_path() / ("ecove-bench-failover-" + std::to_string(::getpid()));
   json rows = json::array();
-  std::printf("%-18s %5s %14s %12s %9s %6s\n", "scenario", "runs", "detection ms", "pause ms", "delayed", "lost");
+  std::printf("%-18s %5s %14s %12s %9s %6s  %s\n", "scenario", "runs", "detection ms", "pause ms", "delayed", "lost", "detector");
   for (const auto& sc : bench::split_list(scenarios)) {
     std::vector<double> detection, pause, delayed;
-    int lost = 0, failed = 0;
+    int lost = 0, failed = 0, by_gossip = 0, by_connection = 0;
     json runs = json::array();
     for (unsigned k = 0; k < repeats; ++k) {
       const unsigned p = sc == "kill-two-apart" ? agents + 1 : agents;
@@ -109,15 +115,21 @@ int main(int argc, char** argv) {
       if (r.detection_ms >= 0) detection.push_back(r.detection_ms);
       pause.push_back(r.pause_ms);
       delayed.push_back(r.delayed);
+      by_gossip += r.detector == "gossip";
+      by_connection += r.detector == "connection";
       runs.push_back({{"ok", r.ok}, {"agents", p}, {"frames", r.frames}, {"lost", r.lost}, {"detection_ms", r.detection_ms},
-                      {"pause_ms", r.pause_ms}, {"delayed", r.delayed}});
+                      {"pause_ms", r.pause_ms}, {"delayed", r.delayed}, {"detector", r.detector}});
     }
     const double det = detection.empty() ? -1 : bench::median(detection);
-    std::printf("%-18s %5u %14s %12.0f %9.0f %6d%s\n", sc.c_str(), repeats,
+    std::string detector = by_gossip || by_connection ? "gossip " + std::to_string(by_gossip) + ", connection " +
+                                                            std::to_string(by_connection)
+                                                      : "-";
+    std::printf("%-18s %5u %14s %12.0f %9.0f %6d  %s%s\n", sc.c_str(), repeats,
                 det < 0 ? "-" : std::to_string(int(det + 0.5)).c_str(), bench::median(pause), bench::median(delayed), lost,
-                failed ? ("  (" + std::to_string(failed) + " runs failed)").c_str() : "");
+                detector.c_str(), failed ? ("  (" + std::to_string(failed) + " runs failed)").c_str() : "");
     rows.push_back({{"scenario", sc}, {"median_detection_ms", det}, {"median_pause_ms", bench::median(pause)},
-                    {"median_delayed", bench::median(delayed)}, {"lost", lost}, {"failed_runs", failed}, {"runs", runs}});
+                    {"median_delayed", bench::median(delayed)}, {"lost", lost}, {"failed_runs", failed},
+                    {"detected_by_gossip", by_gossip}, {"detected_by_connection", by_connection}, {"runs", runs}});
   }
   fs::remove_all(work);
   if (!json_file.empty() &&

@@ -13,7 +13,7 @@ add_library(ecove_actors STATIC
   runtime.cpp
 )
 target_include_directories(ecove_actors PUBLIC ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(ecove_actors PUBLIC ecove_geometry ecove_render caf::core caf::io
+target_link_libraries(ecove_actors PUBLIC ecove_geometry ecove_render ecove_gossip ecove_security caf::core caf::io
   PRIVATE tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json)
 # Where scene.mesh names are looked up (after ECOVE_MESH_DIR): see geometry/mesh_dir.hpp.
 set_source_files_properties(cluster_config.cpp PROPERTIES COMPILE_DEFINITIONS

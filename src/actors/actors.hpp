@@ -14,6 +14,10 @@
 #include "actors/cluster_config.hpp"
 #include "actors/scene_slicer.hpp"
 
+namespace ecove::gossip {
+class udp_node;
+}
+
 namespace ecove::actors {
 
 /// How a run ended, filled in by the data server (rc 0: every frame written).
@@ -57,18 +61,23 @@ caf::actor spawn_data_server(caf::actor_system& sys, std::shared_ptr<const scene
 
 /// Agent (detached: it owns an EGL context on its own thread). It does nothing until it is sent
 /// the data server's handle (a caf::actor message): then it joins as `name`. `stopped` (may be
-/// null) is set when the data server ends the run, as opposed to the agent losing it.
+/// null) is set when the data server ends the run, as opposed to the agent losing it. `overlay`
+/// (null in one process) is this node's gossip member: the agent announces its owner-set version
+/// there and hears of its buddy's (gossip_event messages from the node's gossip thread).
 caf::actor spawn_agent(caf::actor_system& sys, const std::string& name,
-                       std::shared_ptr<std::atomic<bool>> stopped = nullptr);
+                       std::shared_ptr<std::atomic<bool>> stopped = nullptr,
+                       std::shared_ptr<gossip::udp_node> overlay = nullptr);
 
 /// Compositor (detached: with config.reference it renders the single-node reference of
 /// `reference_scene`, which may then not be null). Joins when sent the data server's handle.
 caf::actor spawn_compositor(caf::actor_system& sys, const std::string& name, const cluster_config& config,
                             std::shared_ptr<const scene> reference_scene);
 
-/// Buddy monitor of peer `watcher`: watches `buddy` (peer `buddy_peer`) through CAF's down_msg
-/// and tells `agent` and `data_server` (buddy_down) when it goes; stops on stop_atom.
+/// Buddy monitor of peer `watcher`: watches `buddy` (peer `buddy_peer`, gossip member
+/// `buddy_gossip`, 0: none) through the overlay (gossip_event failed/left, forwarded by the
+/// agent) and CAF's down_msg, and tells `agent` and `data_server` (buddy_down) when it goes;
+/// stops on stop_atom.
 caf::actor spawn_buddy_monitor(caf::actor_system& sys, caf::actor agent, caf::actor data_server, std::uint32_t version,
-                               std::uint32_t watcher, std::uint32_t buddy_peer, caf::actor buddy);
+                               std::uint32_t watcher, std::uint32_t buddy_peer, caf::actor buddy, std::uint64_t buddy_gossip);
 
 } // namespace ecove::actors

@@ -2,6 +2,7 @@
 #include <cstdlib>
 #include <iostream>
 #include <map>
+#include <set>
 #include <optional>
 #include <array>
 
@@ -10,6 +11,7 @@
 #include "actors/frame_assembler.hpp"
 #include "actors/ring_change.hpp"
 #include "actors/token_logic.hpp"
+#include "actors/gossip/udp_node.hpp"
 #include "render/egl_context.hpp"
 #include "render/encode_active_pixels.hpp"
 #include "render/gl_renderer.hpp"
@@ -25,6 +27,11 @@ struct agent_state {
   caf::actor ds, monitor;
   std::optional<scene_part> part; ///< this node's share of the scene: kept, it is what the node holds
   std::map<std::uint32_t, buddy_set> buddies; ///< by version: the owner set it takes over if its buddy dies
+  std::shared_ptr<gossip::udp_node> overlay;  ///< null in one process: announcements then go directly
+  /// Owner-set versions announced, as (owner's gossip id, version); gossip id 0: announced
+  /// directly by the owner (one process). The buddy set is pulled once the buddy announces ours.
+  std::set<std::pair<std::uint64_t, std::uint32_t>> announced;
+  std::uint32_t pulled = 0; ///< the latest version whose buddy set was requested
   std::unique_ptr<render::egl_context> egl;
   std::unique_ptr<render::gl_renderer> gl;
   std::shared_ptr<render::gl_renderer::triangle_set> own_set, mask_set;
@@ -199,6 +206,18 @@ void maybe_ready(agent_actor* self) {
   self->send(st.ds, node_ready{m});
 }
 
+/// Requests the buddy's owner set of the current version once the buddy has announced it.
+void maybe_pull(agent_actor* self) {
+  auto& st = self->state;
+  if (!st.part || st.part->agents < 2) return;
+  const auto& p = *st.part;
+  if (st.pulled >= p.version || st.buddies.count(p.version) || !st.announced.count({p.next_gossip, p.version})) return;
+  st.pulled = p.version;
+  if (st.trace_token) std::cerr << "pulling the buddy set of version " << p.version << std::endl;
+  self->send(p.next, buddy_set_request{p.version, caf::actor_cast<caf::actor>(self)});
+  std::erase_if(st.announced, [&](const auto& a) { return a.second < p.version; });
+}
+
 void run(agent_actor* self, std::vector<token_action> actions) {
   auto& st = self->state;
   for (std::size_t i = 0; i < actions.size(); ++i) {
@@ -251,15 +270,24 @@ void enter_ring(agent_actor* self) {
   const auto& p = *st.part;
   st.tokens.emplace(p.settings.token == "chain" ? token_mode::chain : token_mode::overlap, p.peer, p.agents, p.from_frame);
   if (p.agents > 1) {
-    self->send(p.previous, buddy_set{p.peer, p.version, p.digest, p.own});
+    // Our set of this version is in place: say so (gossip metadata), and the peer that watches
+    // us pulls it. We watch the next peer and pull its set once it says the same.
+    if (st.overlay) st.overlay->set_metadata(gossip::pack_metadata(gossip::role::agent, p.version));
+    else self->send(p.previous, owner_set_version{0, p.version});
     st.monitor = spawn_buddy_monitor(self->system(), caf::actor_cast<caf::actor>(self), st.ds, p.version, p.peer,
-                                     (p.peer + 1) % p.agents, p.next);
+                                     (p.peer + 1) % p.agents, p.next, p.next_gossip);
+    if (st.overlay)
+      for (const auto& m : st.overlay->members())
+        if (m.id == p.next_gossip) st.announced.insert({m.id, static_cast<std::uint32_t>(gossip::version_of(m.owner_set_version))});
+    maybe_pull(self);
   }
   maybe_ready(self);
 }
 
-caf::behavior agent(agent_actor* self, std::string node, std::shared_ptr<std::atomic<bool>> stopped) {
+caf::behavior agent(agent_actor* self, std::string node, std::shared_ptr<std::atomic<bool>> stopped,
+                    std::shared_ptr<gossip::udp_node> overlay) {
   self->state.node = std::move(node);
+  self->state.overlay = std::move(overlay);
   self->set_down_handler([=](caf::down_msg& msg) {
     if (msg.source == self->state.ds.address()) {
       std::cerr << self->state.node << ": the data server went down (" << caf::to_string(msg.reason) << ")\n";
@@ -273,7 +301,7 @@ caf::behavior agent(agent_actor* self, std::string node, std::shared_ptr<std::at
         auto& st = self->state;
         st.ds = ds;
         self->monitor(ds);
-        self->send(ds, join_request{st.node, "agent", caf::actor_cast<caf::actor>(self)});
+        self->send(ds, join_request{st.node, "agent", caf::actor_cast<caf::actor>(self), st.overlay ? st.overlay->id() : 0});
       },
       // Promise: uploads the share, hands the owner set to the peer that watches us, and reports
       // ready once the buddy's set is in too (the ring is complete when every agent is).
@@ -315,6 +343,7 @@ caf::behavior agent(agent_actor* self, std::string node, std::shared_ptr<std::at
         p.next = u.next;
         p.previous = u.previous;
         p.compositor = u.compositor;
+        p.next_gossip = u.next_gossip;
         enter_ring(self);
       },
       [=](buddy_set& b) {
@@ -323,6 +352,36 @@ caf::behavior agent(agent_actor* self, std::string node, std::shared_ptr<std::at
         if (st.trace_token) std::cerr << "buddy set of version " << v << " from peer " << b.owner << std::endl;
         st.buddies[v] = std::move(b);
         maybe_ready(self);
+      },
+      // Promise: the owner set of r.version goes to the requester if this agent holds that version.
+      [=](buddy_set_request& r) {
+        auto& st = self->state;
+        if (!st.part || st.part->version != r.version) return;
+        const auto& p = *st.part;
+        self->send(r.requester, buddy_set{p.peer, p.version, p.digest, p.own});
+      },
+      [=](owner_set_version& a) {
+        self->state.announced.insert({a.node, a.version});
+        maybe_pull(self);
+      },
+      // From this node's gossip thread: announcements are remembered, failures go to the monitor.
+      [=](gossip_event& e) {
+        auto& st = self->state;
+        using k = gossip::event;
+        if (e.what == k::joined || e.what == k::alive || e.what == k::metadata_changed) {
+          if (gossip::role_of(e.metadata) != gossip::role::agent) return;
+          st.announced.insert({e.node, static_cast<std::uint32_t>(gossip::version_of(e.metadata))});
+          maybe_pull(self);
+        } else if ((e.what == k::failed || e.what == k::left) && st.monitor) {
+          self->send(st.monitor, e);
+        }
+      },
+      [=](evicted_atom) {
+        // The data server dropped us from the ring (declared dead while frozen, say): leave the
+        // run without `stopped`, so the node rejoins as a fresh process.
+        std::cerr << self->state.node << ": evicted from the ring by the data server" << std::endl;
+        if (self->state.monitor) self->send(self->state.monitor, stop_atom::value);
+        self->quit();
       },
       [=](viewpoint& v) {
         auto& st = self->state;
@@ -354,8 +413,9 @@ caf::behavior agent(agent_actor* self, std::string node, std::shared_ptr<std::at
 
 } // namespace
 
-caf::actor spawn_agent(caf::actor_system& sys, const std::string& name, std::shared_ptr<std::atomic<bool>> stopped) {
-  return sys.spawn<caf::detached>(agent, name, std::move(stopped));
+caf::actor spawn_agent(caf::actor_system& sys, const std::string& name, std::shared_ptr<std::atomic<bool>> stopped,
+                       std::shared_ptr<gossip::udp_node> overlay) {
+  return sys.spawn<caf::detached>(agent, name, std::move(stopped), std::move(overlay));
 }
 
 } // namespace ecove::actors

@@ -1,21 +1,33 @@
 #include "actors/actors.hpp"
 #include "actors/messages.hpp"
+#include "actors/gossip/membership.hpp"
 
 namespace ecove::actors {
 
 caf::actor spawn_buddy_monitor(caf::actor_system& sys, caf::actor agent, caf::actor data_server, std::uint32_t version,
-                               std::uint32_t watcher, std::uint32_t buddy_peer, caf::actor buddy) {
+                               std::uint32_t watcher, std::uint32_t buddy_peer, caf::actor buddy, std::uint64_t buddy_gossip) {
   return sys.spawn([=](caf::event_based_actor* self) -> caf::behavior {
-    self->monitor(buddy);
-    self->set_down_handler([=](caf::down_msg& msg) {
-      if (msg.source != buddy.address()) return;
-      // Promise: one buddy_down per lost buddy, to both the agent and the data server.
-      buddy_down d{version, watcher, buddy_peer, caf::to_string(msg.reason)};
+    // Promise: one buddy_down per lost buddy, to both the agent and the data server, from
+    // whichever evidence comes first: the overlay stops hearing it (SWIM declares it dead), or
+    // CAF loses its connection.
+    auto report = [=](std::string reason) {
+      buddy_down d{version, watcher, buddy_peer, std::move(reason)};
       self->send(agent, d);
       self->send(data_server, d);
       self->quit();
+    };
+    self->monitor(buddy);
+    self->set_down_handler([=](caf::down_msg& msg) {
+      if (msg.source == buddy.address()) report("connection lost: " + caf::to_string(msg.reason));
     });
-    return {[=](stop_atom) { self->quit(); }};
+    return {
+        [=](gossip_event& e) {
+          if (buddy_gossip == 0 || e.node != buddy_gossip) return;
+          if (e.what == gossip::event::failed) report("gossip: declared dead (SWIM)");
+          else if (e.what == gossip::event::left) report("gossip: left the cluster");
+        },
+        [=](stop_atom) { self->quit(); },
+    };
   });
 }
 

@@ -147,6 +147,13 @@ std::string cluster_config::resolved_mesh() const {
                      "ECOVE_MESH_DIR, ../shared/meshes, data/meshes)");
 }
 
+std::string cluster_config::resolved_key_file(const std::string& file) const {
+  namespace fs = std::filesystem;
+  const fs::path p(file.empty() ? (key_file.empty() ? "cluster.key" : key_file) : file);
+  if (p.is_absolute() || source.front() == '(') return p.string();
+  return (fs::path(source).parent_path() / p).string();
+}
+
 std::vector<node_config> default_nodes(unsigned agents, std::uint16_t base_port) {
   std::vector<node_config> out;
   out.push_back({"ds", {"data-server", "compositor"}, "127.0.0.1", base_port});
@@ -162,6 +169,7 @@ void validate(const cluster_config& c) {
   one_of(at, "render.mode", c.mode, {"jigsaw", "classic"});
   one_of(at, "render.split", c.split, {"random", "slices"});
   one_of(at, "render.token", c.token, {"chain", "overlap"});
+  one_of(at, "runtime.gossip", c.gossip, {"fast", "lan"});
   if (!(c.mask_tolerance >= 0.0 && c.mask_tolerance < 1.0)) fail(at, "scene.mask_tolerance", "expected 0 <= t < 1");
   if (!(c.pitch > -90.0 && c.pitch < 90.0)) fail(at, "render.pitch", "expected degrees in (-90, 90)");
   if (!(c.frame_timeout > 0.0)) fail(at, "runtime.frame_timeout", "expected seconds > 0");
@@ -243,6 +251,9 @@ cluster_config parse_cluster_config(const std::string& text, const std::string& 
       r.get("startup_timeout", c.startup_timeout);
       r.get_int("heartbeat_interval", c.heartbeat_interval, 0, 600000);
       r.get_int("connection_timeout", c.connection_timeout, 0, 600000);
+      r.get("gossip", c.gossip);
+      r.get("key_file", c.key_file);
+      r.get("accept_key_files", c.accept_key_files);
     }
     if (auto* n = top.find("faults")) {
       if (!n->is_table()) fail(where(source, *n), "faults", "expected a table [faults]");

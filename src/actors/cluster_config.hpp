@@ -55,6 +55,11 @@ struct cluster_config {
   double startup_timeout = 60.0;   ///< s: to connect to the data server and complete the ring
   unsigned heartbeat_interval = 100; ///< ms (CAF middleman heartbeats, needed to see a frozen peer)
   unsigned connection_timeout = 500; ///< ms without traffic before a peer counts as down
+  std::string gossip = "fast";       ///< SWIM profile: fast (loopback, one switch) | lan (memberlist's LAN defaults)
+  /// The cluster key sealing every message between nodes (ecove keygen --out F). Relative paths
+  /// are against the config file's folder; empty: "cluster.key" there. resolved_key_file().
+  std::string key_file;
+  std::vector<std::string> accept_key_files; ///< older keys still accepted while a rotation rolls out
 
   // [faults] (fault injection, for tests of failure handling)
   std::vector<std::string> silent_agents; ///< these agents render every frame and never send it
@@ -68,6 +73,8 @@ struct cluster_config {
   /// The mesh as load_mesh_source takes it (path resolved against the config file's folder,
   /// then the mesh folder); config_error when no such file.
   std::string resolved_mesh() const;
+  /// runtime.key_file (or accept_key_files[i]) against the config file's folder.
+  std::string resolved_key_file(const std::string& file = "") const;
 };
 
 /// n agents named agent-1..agent-n, one data server + compositor "ds", loopback ports from

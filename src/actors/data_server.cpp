@@ -7,6 +7,7 @@
 #include "actors/actors.hpp"
 #include "actors/messages.hpp"
 #include "actors/ring_change.hpp"
+#include "actors/gossip/membership.hpp"
 
 namespace ecove::actors {
 
@@ -39,6 +40,9 @@ struct ds_state {
   std::unique_ptr<static_membership> members; ///< the first ring's admission
   std::vector<std::string> names;  ///< the ring in running order (position = peer ID)
   std::vector<caf::actor> agents;  ///< the same positions; empty handles until joined
+  std::vector<std::uint64_t> gossip_ids; ///< the same positions: members on the overlay (0: none)
+  std::vector<join_request> newcomers;   ///< nodes not in the config that joined before the first ring
+  std::uint64_t compositor_gossip = 0;
   caf::actor compositor;
   std::string compositor_name;
   owner_plan plan;                 ///< of the current version, by position
@@ -124,6 +128,7 @@ void start_ring(ds_actor* self) {
     part.next = st.agents[(p + 1) % peers];
     part.previous = st.agents[(p + peers - 1) % peers];
     part.compositor = st.compositor;
+    part.next_gossip = st.gossip_ids[(p + 1) % peers];
     for (const auto& s : st.cfg.silent_agents) part.silent |= s == st.names[p];
     self->send(st.agents[p], std::move(part));
   }
@@ -142,10 +147,14 @@ void lose_agent(ds_actor* self, std::uint32_t position, const std::string& how) 
   const owner_plan next = plan_after_takeover(st.plan, to);
   std::vector<std::string> names;
   std::vector<caf::actor> agents;
+  std::vector<std::uint64_t> gossip_ids;
   for (auto p : to.survivors) {
     names.push_back(st.names[p]);
     agents.push_back(st.agents[p]);
+    gossip_ids.push_back(st.gossip_ids[p]);
   }
+  // If it is alive after all (frozen, cut off), it must not go on as if in the ring: it rejoins.
+  self->send(st.agents[position], evicted_atom::value);
   ++st.version;
   st.from_frame = st.done;
   st.next_dispatch = st.done;
@@ -177,10 +186,12 @@ void lose_agent(ds_actor* self, std::uint32_t position, const std::string& how) 
     u.next = agents[(i + 1) % peers];
     u.previous = agents[(i + peers - 1) % peers];
     u.compositor = st.compositor;
+    u.next_gossip = gossip_ids[(i + 1) % peers];
     self->send(agents[i], std::move(u));
   }
   st.names = std::move(names);
   st.agents = std::move(agents);
+  st.gossip_ids = std::move(gossip_ids);
   st.plan = next;
   st.memory.assign(peers, {});
   st.rebalance_pending = true;
@@ -199,6 +210,7 @@ caf::behavior data_server(ds_actor* self, std::shared_ptr<const scene> s, cluste
   for (const auto* a : cfg.agents()) names.push_back(a->name);
   st.members = std::make_unique<static_membership>(names);
   st.agents.resize(names.size());
+  st.gossip_ids.resize(names.size());
   st.cfg = std::move(cfg);
   self->set_down_handler([=](caf::down_msg& msg) {
     auto& st = self->state;
@@ -216,12 +228,16 @@ caf::behavior data_server(ds_actor* self, std::shared_ptr<const scene> s, cluste
   self->delayed_send(self, std::chrono::milliseconds(static_cast<long>(st.cfg.startup_timeout * 1000)), tick_atom::value);
   return {
       // Promise: each configured agent is admitted once into the first ring, in running order; the
-      // ring starts once the compositor and every configured agent have joined. Later, a
-      // configured agent not in the ring (restarted, or back from a freeze) rejoins and the
-      // owner sets are planned again.
+      // ring starts once the compositor and every configured agent have joined (nodes not in the
+      // config that joined by then come after them). Later, any agent not in the ring (restarted,
+      // back from a freeze, or new: started with a seed address) joins and the owner sets are
+      // planned again (CAMP).
       [=](join_request& j) {
         auto& st = self->state;
         if (st.finished) return;
+        bool configured = false, in_ring = false;
+        for (const auto* a : st.cfg.agents()) configured |= a->name == j.name;
+        for (const auto& n : st.names) in_ring |= n == j.name;
         if (j.role == "compositor") {
           if (st.compositor) {
             std::cerr << "data server: refused a second compositor \"" << j.name << "\"\n";
@@ -229,6 +245,15 @@ caf::behavior data_server(ds_actor* self, std::shared_ptr<const scene> s, cluste
           }
           st.compositor = j.handle;
           st.compositor_name = j.name;
+          st.compositor_gossip = j.gossip_id;
+        } else if (st.version == 0 && !configured) {
+          for (const auto& n : st.newcomers)
+            if (n.name == j.name) {
+              std::cerr << "data server: refused " << j.name << ": already joined\n";
+              return;
+            }
+          std::cerr << "data server: agent " << j.name << " (not in the config) joins the first ring" << std::endl;
+          st.newcomers.push_back(j);
         } else if (st.version == 0) {
           auto v = st.members->admit(j.name);
           if (!v.accepted) {
@@ -236,21 +261,20 @@ caf::behavior data_server(ds_actor* self, std::shared_ptr<const scene> s, cluste
             return;
           }
           st.agents[v.peer] = j.handle;
+          st.gossip_ids[v.peer] = j.gossip_id;
         } else {
-          bool configured = false, in_ring = false;
-          for (const auto* a : st.cfg.agents()) configured |= a->name == j.name;
-          for (const auto& n : st.names) in_ring |= n == j.name;
-          if (!configured || in_ring) {
-            std::cerr << "data server: refused " << j.name << ": "
-                      << (configured ? "already in the ring" : "no agent of that name in the config") << "\n";
+          if (in_ring) {
+            std::cerr << "data server: refused " << j.name << ": already in the ring\n";
             return;
           }
           st.names.push_back(j.name);
           st.agents.push_back(j.handle);
+          st.gossip_ids.push_back(j.gossip_id);
           self->monitor(j.handle);
-          st.events.push_back({{"event", "joined"}, {"agent", j.name}, {"wall_ns", wall_ns()}, {"from_frame", st.done}});
-          std::cerr << "data server: agent " << j.name << " joins; planning " << st.agents.size() << " owner sets from frame "
-                    << st.done << std::endl;
+          st.events.push_back({{"event", "joined"}, {"agent", j.name}, {"configured", configured}, {"wall_ns", wall_ns()},
+                               {"from_frame", st.done}});
+          std::cerr << "data server: agent " << j.name << (configured ? "" : " (new)") << " joins; planning "
+                    << st.agents.size() << " owner sets from frame " << st.done << std::endl;
           st.rebalance_pending = false;
           start_ring(self);
           return;
@@ -258,8 +282,27 @@ caf::behavior data_server(ds_actor* self, std::shared_ptr<const scene> s, cluste
         self->monitor(j.handle);
         if (st.members->complete() && st.compositor && st.version == 0) {
           st.names = st.members->running_order();
+          for (const auto& n : st.newcomers) {
+            st.names.push_back(n.name);
+            st.agents.push_back(n.handle);
+            st.gossip_ids.push_back(n.gossip_id);
+          }
           start_ring(self);
         }
+      },
+      // From this node's gossip thread: a member declared dead (or gone) is lost like one whose
+      // connection dropped; whichever evidence comes first counts, the rest finds it gone.
+      [=](gossip_event& e) {
+        auto& st = self->state;
+        if (st.finished || (e.what != gossip::event::failed && e.what != gossip::event::left) || e.node == 0) return;
+        const std::string how = e.what == gossip::event::failed ? "gossip: declared dead (SWIM)" : "gossip: left";
+        if (e.node == st.compositor_gossip) return finish(self, 1, "compositor " + st.compositor_name + " went down (" + how + ")");
+        for (std::uint32_t p = 0; p < st.gossip_ids.size(); ++p)
+          if (st.gossip_ids[p] == e.node && st.agents[p]) {
+            if (st.version == 0)
+              return finish(self, 1, "agent " + st.members->running_order()[p] + " went down (" + how + ") before the first ring formed");
+            return lose_agent(self, p, "seen by the data server: " + how);
+          }
       },
       [=](node_ready& r) {
         auto& st = self->state;

@@ -22,6 +22,9 @@ void register_messages(caf::actor_system_config& cfg) {
   cfg.add_message_type<frame_done>("ecove::frame_done");
   cfg.add_message_type<cluster_failure>("ecove::cluster_failure");
   cfg.add_message_type<buddy_down>("ecove::buddy_down");
+  cfg.add_message_type<owner_set_version>("ecove::owner_set_version");
+  cfg.add_message_type<buddy_set_request>("ecove::buddy_set_request");
+  cfg.add_message_type<gossip_event>("ecove::gossip_event");
 }
 
 std::int64_t now_ns() {

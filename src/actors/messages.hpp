@@ -14,6 +14,8 @@ namespace ecove::actors {
 
 using stop_atom = caf::atom_constant<caf::atom("stop")>;
 using tick_atom = caf::atom_constant<caf::atom("tick")>;
+/// Data server -> an agent it dropped from the ring (declared dead, e.g. after a freeze): rejoin.
+using evicted_atom = caf::atom_constant<caf::atom("evicted")>;
 
 /// Whole faces of the scene with their global numbers, ascending (the reference's draw order).
 struct face_block {
@@ -57,6 +59,7 @@ struct scene_part {
   caf::actor next;        ///< the buddy: gets the token, is watched by our monitor
   caf::actor previous;    ///< watches us: gets our owner set as its buddy set
   caf::actor compositor;
+  std::uint64_t next_gossip = 0; ///< the buddy's gossip member id (0: no overlay, one process)
   bool silent = false; ///< fault injection (faults.silent_agents): render, never send
 };
 
@@ -71,6 +74,7 @@ struct ring_update {
   bool take_buddy = false;
   face_block extra;
   caf::actor next, previous, compositor;
+  std::uint64_t next_gossip = 0;
 };
 
 /// Agent -> the peer that monitors it: the owner set it would take over.
@@ -79,6 +83,28 @@ struct buddy_set {
   std::uint32_t version = 0;
   std::uint64_t digest = 0;
   face_block block;
+};
+
+/// An owner announces that its owner set of `version` is in place (gossiped as its metadata,
+/// delivered by the node's gossip bridge; sent directly in one process, where there is no
+/// overlay). Its watcher then pulls the set with a buddy_set_request.
+struct owner_set_version {
+  std::uint64_t node = 0; ///< the owner's gossip member id (0: sent directly by the owner)
+  std::uint32_t version = 0;
+};
+
+/// Watcher -> owner: send me your owner set of `version` (a buddy_set) if you hold it.
+struct buddy_set_request {
+  std::uint32_t version = 0;
+  caf::actor requester;
+};
+
+/// The node's gossip thread -> its actors: one membership event (gossip::event), local only.
+struct gossip_event {
+  std::uint8_t what = 0; ///< gossip::event::kind
+  std::uint64_t node = 0, metadata = 0;
+  std::uint32_t incarnation = 0;
+  std::int64_t wall_ns = 0; ///< when this node heard of it
 };
 
 /// What a node holds, in bytes (positions f64, normals f32, indices u32).
@@ -135,6 +161,7 @@ struct frame_plan {
 struct join_request {
   std::string name, role;
   caf::actor handle;
+  std::uint64_t gossip_id = 0; ///< its member id on the overlay (0: one process, no overlay)
 };
 
 /// Agent -> data server: scene uploaded and buddy set in hand.
@@ -227,14 +254,23 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, scene_part& x) {
   return f(caf::meta::type_name("scene_part"), x.peer, x.agents, x.version, x.from_frame, x.digest, x.settings, x.own, x.exact_masks,
-           x.masks, x.next, x.previous, x.compositor, x.silent);
+           x.masks, x.next, x.previous, x.compositor, x.next_gossip, x.silent);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, ring_update& x) {
   return f(caf::meta::type_name("ring_update"), x.version, x.from_frame, x.peer, x.agents, x.digest, x.take_buddy, x.extra,
-           x.next, x.previous, x.compositor);
+           x.next, x.previous, x.compositor, x.next_gossip);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, buddy_set& x) {
   return f(caf::meta::type_name("buddy_set"), x.owner, x.version, x.digest, x.block);
+}
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, owner_set_version& x) {
+  return f(caf::meta::type_name("owner_set_version"), x.node, x.version);
+}
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, buddy_set_request& x) {
+  return f(caf::meta::type_name("buddy_set_request"), x.version, x.requester);
+}
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, gossip_event& x) {
+  return f(caf::meta::type_name("gossip_event"), x.what, x.node, x.metadata, x.incarnation, x.wall_ns);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, memory_report& x) {
   return f(caf::meta::type_name("memory_report"), x.peer, x.version, x.own_bytes, x.buddy_bytes, x.mask_bytes,
@@ -257,7 +293,7 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
   return f(caf::meta::type_name("frame_plan"), x.version, x.first_frame, x.frames, x.digests, x.run_json);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, join_request& x) {
-  return f(caf::meta::type_name("join_request"), x.name, x.role, x.handle);
+  return f(caf::meta::type_name("join_request"), x.name, x.role, x.handle, x.gossip_id);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, node_ready& x) {
   return f(caf::meta::type_name("node_ready"), x.memory);

@@ -5,7 +5,9 @@
 #include <cstdlib>
 #include <iostream>
 #include <atomic>
+#include <filesystem>
 #include <fstream>
+#include <optional>
 #include <vector>
 #include <thread>
 
@@ -14,6 +16,8 @@
 
 #include "actors/actors.hpp"
 #include "actors/messages.hpp"
+#include "actors/gossip/udp_node.hpp"
+#include "actors/security/sealed_tunnel.hpp"
 
 namespace ecove::actors {
 namespace {
@@ -98,68 +102,200 @@ namespace {
   std::_Exit(r.rc);
 }
 
-run_result run_node(const cluster_config& c, const std::string& name) {
+/// Everything a node says to other nodes goes through here, sealed with the cluster key: its
+/// gossip member (UDP, one sealed datagram per message) and its TCP links (CAF's middleman
+/// listens and connects on 127.0.0.1 only; sealed tunnels carry its bytes between nodes).
+struct node_links {
+  security::keyring keys;
+  std::shared_ptr<gossip::udp_node> overlay;
+  std::unique_ptr<security::tunnel_server> server;
+  std::unique_ptr<security::tunnel_client> to_data_server;
+
+  explicit node_links(security::keyring k) : keys(std::move(k)) {}
+
+  /// One line for the node's log: what its seals let in and kept out.
+  std::string report() const {
+    security::drop_counts d;
+    std::uint64_t accepted = 0, refused = 0, broken = 0;
+    auto add = [&](const security::tunnel_counters& t) {
+      accepted += t.accepted, refused += t.refused, broken += t.broken;
+      d.truncated += t.drops.truncated, d.bad_version += t.drops.bad_version, d.unknown_key += t.drops.unknown_key;
+      d.forged_or_tampered += t.drops.forged_or_tampered, d.replayed += t.drops.replayed;
+      d.stale_incarnation += t.drops.stale_incarnation;
+    };
+    if (server) add(server->counters());
+    if (to_data_server) add(to_data_server->counters());
+    std::string out = "sealed links: " + std::to_string(accepted) + " accepted, " + std::to_string(refused) +
+                      " refused, " + std::to_string(broken) + " broken";
+    if (overlay) {
+      const auto g = overlay->stats();
+      out += "; gossip: " + std::to_string(g.packets_in) + " packets in, " + std::to_string(g.packets_out) + " out, " +
+             std::to_string(g.undecodable) + " undecodable, " + std::to_string(g.spoofed) + " spoofed";
+      d.truncated += g.drops.truncated, d.bad_version += g.drops.bad_version, d.unknown_key += g.drops.unknown_key;
+      d.forged_or_tampered += g.drops.forged_or_tampered, d.replayed += g.drops.replayed;
+      d.stale_incarnation += g.drops.stale_incarnation;
+    }
+    out += "; dropped " + std::to_string(d.total());
+    for (auto r : {security::drop_reason::truncated, security::drop_reason::bad_version, security::drop_reason::unknown_key,
+                   security::drop_reason::forged_or_tampered, security::drop_reason::replayed,
+                   security::drop_reason::stale_incarnation})
+      if (d.of(r)) out += std::string(" ") + security::to_string(r) + "=" + std::to_string(d.of(r));
+    return out;
+  }
+};
+
+security::keyring load_keys(const cluster_config& c) {
+  const std::string file = c.resolved_key_file();
+  std::error_code ec;
+  if (!std::filesystem::exists(file, ec))
+    throw security::key_error(c.source + ": runtime.key_file: no cluster key at " + file +
+                              " (every node needs the same one: `ecove keygen --out " + file + "`, then copy it to each node)");
+  security::keyring keys(security::cluster_key::from_file(file));
+  for (const auto& f : c.accept_key_files) keys.accept(security::cluster_key::from_file(c.resolved_key_file(f)));
+  return keys;
+}
+
+gossip::options gossip_options(const cluster_config& c) {
+  return c.gossip == "lan" ? gossip::options::lan() : gossip::options::fast();
+}
+
+/// Starts the node's gossip thread; events go to `target` (and failures to the log).
+void start_gossip(gossip::udp_node& g, caf::actor target, const std::string& name) {
+  g.start([target, name](const gossip::event& e) {
+    if (e.what != gossip::event::metadata_changed)
+      std::cerr << "node " << name << ": gossip: " << gossip::address_text(e.node) << " " << gossip::to_string(e.what)
+                << " (incarnation " << e.incarnation << ")" << std::endl;
+    if (target) caf::anon_send(target, gossip_event{static_cast<std::uint8_t>(e.what), e.node, e.owner_set_version, e.incarnation, wall_ns()});
+  });
+}
+
+struct address {
+  std::string host;
+  std::uint16_t port = 0;
+};
+
+/// The data server's address: from the config, or (a node started with only a seed) from the
+/// overlay, where the data server's member carries the data-server role.
+std::optional<address> find_data_server(const cluster_config& c, const gossip::udp_node& g, bool from_overlay,
+                                        std::chrono::steady_clock::time_point deadline) {
+  if (!from_overlay) return address{c.data_server().host, c.data_server().port};
+  for (;;) {
+    for (const auto& m : g.members())
+      if (m.state == gossip::member_state::alive && gossip::role_of(m.owner_set_version) == gossip::role::data_server) {
+        const std::string text = gossip::address_text(m.id);
+        const auto colon = text.rfind(':');
+        return address{text.substr(0, colon), static_cast<std::uint16_t>(std::stoi(text.substr(colon + 1)))};
+      }
+    if (std::chrono::steady_clock::now() > deadline) return std::nullopt;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+}
+
+/// Ends the process itself once its actor_system exists (see run_node_and_exit).
+[[noreturn]] void run_node(const cluster_config& c, const std::string& name, const std::optional<std::string>& seed,
+                           const std::string& who) {
   const node_config& me = c.node(name);
   caf::actor_system_config cfg;
   configure(cfg, c, true);
   auto outcome = std::make_shared<run_outcome>();
+  const std::string where = me.host + ":" + std::to_string(me.port);
+  node_links links(load_keys(c));
+  auto fail = [&](std::string why) { end_process({1, "node " + name + ": " + std::move(why)}, who); };
+  const std::uint8_t role = me.has("data-server") ? gossip::role::data_server
+                            : me.has("agent")     ? gossip::role::agent
+                                                  : gossip::role::compositor;
+  try {
+    links.overlay = std::make_shared<gossip::udp_node>(links.keys, me.host, me.port, gossip_options(c), gossip::pack_metadata(role, 0));
+  } catch (const std::exception& e) {
+    fail("cannot listen on " + where + " (UDP, gossip; port in use?): " + e.what());
+  }
   std::shared_ptr<const scene> s;
   if (me.has("data-server") || (me.has("compositor") && c.reference)) s = load_with_progress(c, name);
   caf::actor_system sys{cfg};
   auto& mm = sys.middleman();
-  const std::string where = me.host + ":" + std::to_string(me.port);
   if (me.has("data-server")) {
     auto ds = spawn_data_server(sys, s, c, outcome);
-    if (auto port = mm.publish(ds, me.port, me.host.c_str(), true); !port) {
-      caf::anon_send_exit(ds, caf::exit_reason::user_shutdown);
-      return {1, "node " + name + ": cannot listen on " + where + " (port in use?): " + sys.render(port.error())};
+    auto inner = mm.publish(ds, 0, "127.0.0.1", true);
+    if (!inner) fail("cannot listen on 127.0.0.1: " + sys.render(inner.error()));
+    try {
+      links.server = std::make_unique<security::tunnel_server>(links.keys, links.overlay->id(), me.host, me.port, *inner);
+    } catch (const std::exception& e) {
+      fail("cannot listen on " + where + " (port in use?): " + e.what());
     }
+    start_gossip(*links.overlay, ds, name);
     if (me.has("compositor")) caf::anon_send(spawn_compositor(sys, name, c, c.reference ? s : nullptr), ds);
-    std::cerr << "node " << name << ": data server listening on " << where << std::endl;
+    std::cerr << "node " << name << ": data server listening on " << where << " (sealed, key id "
+              << links.keys.primary().id().hex() << ")" << std::endl;
     sys.await_all_actors_done();
-    end_process(outcome_of(outcome), "node " + name);
+    std::cerr << "node " << name << ": " << links.report() << std::endl;
+    end_process(outcome_of(outcome), who);
   }
-  // Agents and the compositor reach the data server (retrying until runtime.startup_timeout).
+  // Agents and the compositor join the overlay through the data server (or the seed given) and
+  // reach the data server through a sealed tunnel (retrying until runtime.startup_timeout).
   auto stopped = std::make_shared<std::atomic<bool>>(false);
-  caf::actor self = me.has("agent") ? spawn_agent(sys, name, stopped) : spawn_compositor(sys, name, c, s);
-  if (auto port = mm.publish(self, me.port, me.host.c_str(), true); !port) {
-    caf::anon_send_exit(self, caf::exit_reason::user_shutdown);
-    return {1, "node " + name + ": cannot listen on " + where + " (port in use?): " + sys.render(port.error())};
+  caf::actor self = me.has("agent") ? spawn_agent(sys, name, stopped, links.overlay) : spawn_compositor(sys, name, c, s);
+  start_gossip(*links.overlay, me.has("agent") ? self : caf::actor{}, name);
+  const auto deadline = std::chrono::steady_clock::now() +
+                        std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(c.startup_timeout));
+  const std::string seed_text = seed ? *seed : c.data_server().host + ":" + std::to_string(c.data_server().port);
+  {
+    const auto colon = seed_text.rfind(':');
+    links.overlay->join(seed_text.substr(0, colon), static_cast<std::uint16_t>(std::stoi(seed_text.substr(colon + 1))));
   }
-  const auto& dsn = c.data_server();
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(c.startup_timeout);
+  const auto ds_at = find_data_server(c, *links.overlay, seed.has_value(), deadline);
+  if (!ds_at)
+    fail("no data server found through the seed " + seed_text + " after " + std::to_string(int(c.startup_timeout)) +
+                   " s (is the seed up, and does this node have the cluster's key? key id " + links.keys.primary().id().hex() + ")");
+  const std::string ds_text = ds_at->host + ":" + std::to_string(ds_at->port);
+  links.to_data_server = std::make_unique<security::tunnel_client>(links.keys, links.overlay->id(), ds_at->host, ds_at->port);
+  int refusals = 0;
   for (;;) {
-    auto ds = mm.remote_actor(dsn.host, dsn.port);
+    auto ds = mm.remote_actor("127.0.0.1", links.to_data_server->local_port());
     if (ds) {
       caf::anon_send(self, *ds);
       break;
     }
-    if (std::chrono::steady_clock::now() > deadline) {
-      caf::anon_send_exit(self, caf::exit_reason::user_shutdown);
-      return {1, "node " + name + ": no data server at " + dsn.host + ":" + std::to_string(dsn.port) + " after " +
-                     std::to_string(int(c.startup_timeout)) + " s (runtime.startup_timeout)"};
-    }
+    // A wrong key is not going to get better: give up after a few refused handshakes.
+    if (links.to_data_server->counters().refused > 0 || links.to_data_server->last_error().find("handshake") != std::string::npos)
+      ++refusals;
+    if (refusals >= 3)
+      fail("the data server at " + ds_text + " refused the sealed handshake: " + links.to_data_server->last_error() +
+                     " (this node's key id " + links.keys.primary().id().hex() + ")");
+    if (std::chrono::steady_clock::now() > deadline)
+      fail("no data server at " + ds_text + " after " + std::to_string(int(c.startup_timeout)) +
+                     " s (runtime.startup_timeout)" +
+                     (links.to_data_server->last_error().empty() ? "" : ": " + links.to_data_server->last_error()));
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
   const char* inc = std::getenv("ECOVE_INCARNATION");
   const int incarnation = inc ? std::atoi(inc) : 1;
-  std::cerr << "node " << name << ": joined the data server at " << dsn.host << ":" << dsn.port
+  std::cerr << "node " << name << ": joined the data server at " << ds_text
             << (incarnation > 1 ? " again (incarnation " + std::to_string(incarnation) + ")" : "") << std::endl;
   sys.await_all_actors_done();
+  std::cerr << "node " << name << ": " << links.report() << std::endl;
   if (me.has("agent") && !stopped->load()) {
     // The data server is gone for this process but not stopped: the node was frozen (or cut
     // off) and the cluster moved on. Rejoin under a new incarnation as a fresh process image
     // (same PID): CAF 0.17's middleman keeps stale routes to the peers it lost.
     std::cerr << "node " << name << ": lost the data server while the run goes on; rejoining" << std::endl;
+    links.overlay->leave();
+    links.to_data_server.reset();
+    links.overlay.reset();
     rejoin_as_fresh_process(incarnation + 1);
   }
-  end_process({0, "node " + name + " stopped"}, "node " + name);
+  links.overlay->leave();
+  end_process({0, "node " + name + " stopped"}, who);
 }
 
 } // namespace
 
-void run_node_and_exit(const cluster_config& c, const std::string& name, const std::string& who) {
-  end_process(run_node(c, name), who);
+void run_node_and_exit(const cluster_config& c, const std::string& name, const std::string& who,
+                       const std::optional<std::string>& seed) {
+  try {
+    run_node(c, name, seed, who);
+  } catch (const std::exception& e) { // key files, addresses: the message names the file or field
+    end_process({1, e.what()}, who);
+  }
 }
 
 } // namespace ecove::actors

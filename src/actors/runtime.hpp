@@ -2,6 +2,7 @@
 /// Running a cluster: every node as actors of one actor_system (the embedded default), or one
 /// node of the config per process over CAF's middleman.
 
+#include <optional>
 #include <string>
 
 #include "actors/cluster_config.hpp"
@@ -16,12 +17,17 @@ struct run_result {
 /// All nodes of `config` in this process; returns when the run ends.
 run_result run_in_process(const cluster_config& config);
 
-/// Node `name` of `config` in this process: the data server publishes itself at its port and
-/// waits for the others; every other node publishes at its port and connects to the data server
-/// (retrying until runtime.startup_timeout). When the node's actors have ended it prints the
-/// outcome (errors prefixed with `who`) and ends the process with its status: CAF 0.17's
-/// actor_system destructor waits forever for a detached actor that another node still holds a
-/// proxy of, so the process exits without running it.
-[[noreturn]] void run_node_and_exit(const cluster_config& config, const std::string& name, const std::string& who);
+/// Node `name` of `config` in this process. Every node is a gossip member at its host:port (UDP)
+/// and seals everything it sends with the cluster key (runtime.key_file). The data server
+/// listens at its port (TCP, a sealed tunnel to its middleman on 127.0.0.1) and waits for the
+/// others; every other node joins the overlay through `seed` ("host:port" of any member; none:
+/// the config's data server), finds the data server there and connects to it (retrying until
+/// runtime.startup_timeout; a refused handshake, i.e. another key, ends it at once). When the
+/// node's actors have ended it prints the outcome (errors prefixed with `who`) and its seals'
+/// counters and ends the process with its status: CAF 0.17's actor_system destructor waits
+/// forever for a detached actor that another node still holds a proxy of, so the process exits
+/// without running it.
+[[noreturn]] void run_node_and_exit(const cluster_config& config, const std::string& name, const std::string& who,
+                                    const std::optional<std::string>& seed = std::nullopt);
 
 } // namespace ecove::actors

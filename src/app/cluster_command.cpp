@@ -1,5 +1,6 @@
 #include "app/cluster_command.hpp"
 
+#include <filesystem>
 #include <iostream>
 
 #include "actors/cluster_config.hpp"
@@ -70,17 +71,59 @@ int cluster_command::run() const {
 }
 
 node_command::node_command(CLI::App& parent) {
-  cmd_ = parent.add_subcommand("node", "Run one node of a cluster config in this process, over CAF's middleman "
-                                       "(deploy/cluster.sh starts them all)");
+  cmd_ = parent.add_subcommand("node", "Run one node of a cluster in this process: a gossip member and CAF actors, "
+                                       "every message sealed with the cluster key (deploy/cluster.sh starts a config's nodes)");
   o_.add_to(*cmd_, false);
-  cmd_->add_option("--id", id_, "The node's name in the config");
+  cmd_->add_option("--id", id_, "The node's name (in the config, or new with --join)");
   cmd_->add_flag("--list", list_, "Print the config's node names, data server first, and exit");
+  cmd_->add_flag("--key-path", key_path_, "Print where the config's cluster key is looked for, and exit");
+  cmd_->add_option("--join", join_, "HOST:PORT of any member: join through it (an agent not in the config "
+                                    "needs --listen; the config, if given, supplies the runtime settings)");
+  cmd_->add_option("--listen", listen_, "HOST:PORT this node listens on (UDP gossip), with --join");
+  cmd_->add_option("--key", key_, "The cluster key file (overrides runtime.key_file)");
 }
+
+namespace {
+
+std::pair<std::string, std::uint16_t> host_port(const std::string& text, const char* option) {
+  const auto colon = text.rfind(':');
+  int port = 0;
+  try {
+    if (colon != std::string::npos && colon > 0) port = std::stoi(text.substr(colon + 1));
+  } catch (const std::exception&) {
+  }
+  if (port < 1 || port > 65535)
+    throw std::invalid_argument(std::string(option) + " " + text + ": expected HOST:PORT with a port 1 to 65535");
+  return {text.substr(0, colon), static_cast<std::uint16_t>(port)};
+}
+
+} // namespace
 
 int node_command::run() const {
   try {
-    if (o_.config.empty()) throw std::invalid_argument("--config FILE is required");
-    const auto c = load(o_);
+    if (o_.config.empty() && join_.empty()) throw std::invalid_argument("--config FILE is required (or --join HOST:PORT)");
+    if (!join_.empty()) host_port(join_, "--join");
+    actors::cluster_config c;
+    if (o_.config.empty()) {
+      c.source = "(command line)";
+      c.nodes.clear();
+    } else {
+      c = load(o_);
+    }
+    if (!key_.empty()) c.key_file = std::filesystem::absolute(key_).string();
+    if (key_path_) {
+      std::cout << c.resolved_key_file() << "\n";
+      return 0;
+    }
+    if (!join_.empty() && !id_.empty()) {
+      bool known = false;
+      for (const auto& n : c.nodes) known |= n.name == id_;
+      if (!known) {
+        if (listen_.empty()) throw std::invalid_argument("--listen HOST:PORT is required for a node not in the config");
+        const auto [host, port] = host_port(listen_, "--listen");
+        c.nodes.push_back({id_, {"agent"}, host, port});
+      }
+    }
     if (list_) {
       std::cout << c.data_server().name << "\n";
       for (const auto& n : c.nodes)
@@ -88,7 +131,7 @@ int node_command::run() const {
       return 0;
     }
     if (id_.empty()) throw std::invalid_argument("--id NAME is required (or --list)");
-    actors::run_node_and_exit(c, id_, "ecove node");
+    actors::run_node_and_exit(c, id_, "ecove node", join_.empty() ? std::nullopt : std::optional<std::string>(join_));
   } catch (const std::exception& e) {
     std::cerr << "ecove node: error: " << e.what() << "\n";
     return 1;

@@ -39,8 +39,8 @@ public:
 private:
   CLI::App* cmd_;
   config_overrides o_;
-  std::string id_;
-  bool list_ = false;
+  std::string id_, join_, listen_, key_;
+  bool list_ = false, key_path_ = false;
 };
 
 } // namespace ecove::app

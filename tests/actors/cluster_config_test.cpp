@@ -37,6 +37,9 @@ TEST_CASE("cluster config: the shipped files parse, and defaults.toml repeats th
   CHECK(d.frame_timeout == built_in.frame_timeout);
   CHECK(d.heartbeat_interval == built_in.heartbeat_interval);
   CHECK(d.connection_timeout == built_in.connection_timeout);
+  CHECK(d.gossip == built_in.gossip);
+  CHECK(d.key_file == built_in.key_file);
+  CHECK(d.accept_key_files == built_in.accept_key_files);
   CHECK(d.agents().size() == 4);
   const auto l = read_cluster_config(ECOVE_SOURCE_DIR "/config/local-4.toml");
   CHECK(l.agents().size() == 4);
@@ -69,6 +72,19 @@ TEST_CASE("cluster config: bad input names the file, the line and the key", "[ac
                                                                                      Catch::Contains("70000"));
   CHECK_THAT(error_of("agents = 2\n" + two), Catch::Contains("not both"));
   CHECK_THAT(error_of("[faults]\nsilent_agents = ['nobody']\n"), Catch::Contains("faults.silent_agents"));
+  CHECK_THAT(error_of("[runtime]\ngossip = \"wan\"\n"), Catch::Contains("runtime.gossip") && Catch::Contains("fast, lan"));
+  CHECK_THAT(error_of("[runtime]\nkey_file = 7\n"), Catch::Contains("t.toml:2") && Catch::Contains("runtime.key_file"));
+}
+
+TEST_CASE("cluster config: key files resolve against the config file's folder", "[actors][config][security]") {
+  auto c = parse_cluster_config("[runtime]\naccept_key_files = ['old.key', '/abs/older.key']\n", "/etc/ecove/c.toml");
+  CHECK(c.resolved_key_file() == "/etc/ecove/cluster.key"); // the default: beside the config
+  CHECK(c.resolved_key_file(c.accept_key_files[0]) == "/etc/ecove/old.key");
+  CHECK(c.resolved_key_file(c.accept_key_files[1]) == "/abs/older.key");
+  c.key_file = "keys/now.key";
+  CHECK(c.resolved_key_file() == "/etc/ecove/keys/now.key");
+  const cluster_config built_in; // no file: relative to the working folder
+  CHECK(built_in.resolved_key_file() == "cluster.key");
 }
 
 TEST_CASE("cluster config: a mesh that is not there is named", "[actors][config]") {

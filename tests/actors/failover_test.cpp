@@ -5,6 +5,8 @@
 
 #include <filesystem>
 #include <fstream>
+#include <iterator>
+#include <map>
 #include <set>
 
 #include <nlohmann/json.hpp>
@@ -20,7 +22,32 @@ struct scenario_result {
   int exit_code = -1;
   nlohmann::json stats;
   std::vector<std::string> actions; // chaos.log lines: "action name pid wall_ns"
+  std::map<std::string, std::string> logs; // node name -> its log
+  std::string printed;                    // what the scenario's actions printed
 };
+
+std::string log_of(const scenario_result& r, const std::string& node) {
+  auto it = r.logs.find(node);
+  return it == r.logs.end() ? std::string() : it->second;
+}
+
+/// The number just before (or, with after = true, just after) `word` on the node's last
+/// "sealed links:" line (runtime.cpp's report), or -1.
+long long seal_counter(const std::string& log, const std::string& word, bool after = false) {
+  const auto line_at = log.rfind("sealed links:");
+  if (line_at == std::string::npos) return -1;
+  const std::string line = log.substr(line_at, log.find('\n', line_at) - line_at);
+  const auto w = line.find(word);
+  if (w == std::string::npos) return -1;
+  if (after) return std::stoll(line.substr(w + word.size()));
+  auto b = line.rfind(' ', w - 2);
+  return std::stoll(line.substr(b + 1, w - b - 1));
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
 
 scenario_result run_scenario(const std::string& name, unsigned agents, unsigned frames) {
   const fs::path dir = ecove::testing::temp_dir();
@@ -34,6 +61,9 @@ scenario_result run_scenario(const std::string& name, unsigned agents, unsigned 
   if (stats) out.stats = nlohmann::json::parse(stats);
   std::ifstream chaos(dir / "logs" / "chaos.log");
   for (std::string line; std::getline(chaos, line);) out.actions.push_back(line);
+  for (const auto& e : fs::directory_iterator(dir / "logs"))
+    if (e.path().extension() == ".log" && e.path().stem() != "chaos") out.logs[e.path().stem().string()] = slurp(e.path());
+  out.printed = slurp(dir / "actions.txt");
   fs::remove_all(dir);
   return out;
 }
@@ -59,6 +89,16 @@ std::multiset<std::string> events_of(const scenario_result& r, const std::string
 std::string target_of(const std::string& action_line) { // "kill agent-3 1234 1797..." -> agent-3
   const auto a = action_line.find(' ');
   return action_line.substr(a + 1, action_line.find(' ', a + 1) - a - 1);
+}
+
+// Freeze-and-resume scenarios: the frozen agent is lost once, rejoins once, the ring is whole again.
+void check_freeze_and_rejoin(const scenario_result& r, unsigned frames) {
+  check_frames(r, frames);
+  REQUIRE(r.actions.size() == 2);
+  const auto frozen = target_of(r.actions[0]);
+  CHECK(events_of(r, "lost") == std::multiset<std::string>{frozen});
+  CHECK(events_of(r, "joined") == std::multiset<std::string>{frozen});
+  CHECK(r.stats["agents"] == 4);
 }
 
 } // namespace
@@ -92,13 +132,7 @@ TEST_CASE("failover: kill two neighbours (a node and the buddy holding its set)"
 
 TEST_CASE("failover: freeze an agent (SIGSTOP) and resume it, it rejoins", "[slow][failover]") {
   if (!ecove::testing::need_mesh("bunny.ply", "the scenarios render the bunny")) return;
-  const auto r = run_scenario("freeze-resume", 4, 80);
-  check_frames(r, 80);
-  REQUIRE(r.actions.size() == 2);
-  const auto frozen = target_of(r.actions[0]);
-  CHECK(events_of(r, "lost") == std::multiset<std::string>{frozen});
-  CHECK(events_of(r, "joined") == std::multiset<std::string>{frozen});
-  CHECK(r.stats["agents"] == 4);
+  check_freeze_and_rejoin(run_scenario("freeze-resume", 4, 80), 80);
 }
 
 TEST_CASE("failover: kill one agent and start a new node in its place", "[slow][failover]") {
@@ -118,4 +152,46 @@ TEST_CASE("failover: kill the agent holding the frame token (chain mode), the to
   REQUIRE(r.actions.size() == 1);
   CHECK(events_of(r, "lost") == std::multiset<std::string>{target_of(r.actions[0])});
   CHECK(r.stats["token"] == "chain");
+}
+
+TEST_CASE("failover: freeze an agent with CAF heartbeats off, the gossip overlay alone sees it", "[slow][failover][gossip]") {
+  if (!ecove::testing::need_mesh("bunny.ply", "the scenarios render the bunny")) return;
+  const auto r = run_scenario("freeze-gossip-only", 4, 80);
+  check_freeze_and_rejoin(r, 80);
+  // Nothing but SWIM could have noticed: no connection dropped.
+  for (const auto& e : r.stats["membership_events"])
+    if (e["event"] == "lost") CHECK_THAT(e["how"].get<std::string>(), Catch::Contains("gossip"));
+}
+
+TEST_CASE("join: an agent not in the config joins through another agent's address, the load rebalances", "[slow][failover][gossip]") {
+  if (!ecove::testing::need_mesh("bunny.ply", "the scenarios render the bunny")) return;
+  const auto r = run_scenario("join-new", 3, 60);
+  check_frames(r, 60);
+  CHECK(events_of(r, "joined") == std::multiset<std::string>{"agent-new"});
+  CHECK(events_of(r, "lost").empty());
+  REQUIRE(r.stats["agents"] == 4); // the last plan: CAMP over four owner sets
+  bool planned = false;
+  for (const auto& n : r.stats["nodes"])
+    if (n["name"] == "agent-new") planned = n["fragments"].get<int>() > 0;
+  CHECK(planned);
+  CHECK_THAT(log_of(r, "agent-new"), Catch::Contains("joined the data server"));
+}
+
+TEST_CASE("security: nodes with another cluster key cannot join, and the run does not notice", "[slow][failover][security]") {
+  if (!ecove::testing::need_mesh("bunny.ply", "the scenarios render the bunny")) return;
+  const auto r = run_scenario("intruders", 3, 60);
+  check_frames(r, 60);
+  CHECK(events_of(r, "joined").empty());
+  CHECK(events_of(r, "lost").empty());
+  CHECK(r.stats["agents"] == 3);
+  CHECK_THAT(r.printed, Catch::Contains("intruder-1 exit 1") && Catch::Contains("intruder-2 exit 1"));
+  CHECK_THAT(log_of(r, "intruder-1"), Catch::Contains("no data server found through the seed"));
+  CHECK_THAT(log_of(r, "intruder-2"), Catch::Contains("refused the sealed handshake"));
+  // The cluster dropped and counted what they sent: sealed TCP at the data server, gossip at
+  // the agent the first one tried.
+  INFO(log_of(r, "ds"));
+  CHECK(seal_counter(log_of(r, "ds"), "refused") >= 1);
+  CHECK(seal_counter(log_of(r, "agent-1"), "dropped ", true) >= 1);
+  // No key material in any log.
+  for (const auto& [name, log] : r.logs) CHECK(log.find("ecove-key-v1:") == std::string::npos);
 }

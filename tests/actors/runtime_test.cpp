@@ -129,6 +129,19 @@ TEST_CASE("ecove cluster / node: bad configs and a port in use are clear errors"
   const int port = ntohs(addr.sin_port);
   std::ofstream(dir / "busy.toml") << "[scene]\nmesh = \"gaea-sphere:5\"\n[[node]]\nname = \"ds\"\nroles = [\"data-server\", \"compositor\"]\nport = "
                                    << port << "\n[[node]]\nname = \"a\"\nroles = [\"agent\"]\nport = " << port + 1 << "\n";
+  // No cluster key yet: the error names the key file and how to make one.
+  r = run_ecove("node --config \"" + (dir / "busy.toml").string() + "\" --id ds", "timeout 30 ");
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.output, Catch::Contains("busy.toml: runtime.key_file: no cluster key at " + (dir / "cluster.key").string()) &&
+                           Catch::Contains("ecove keygen --out"));
+  // A key file that is not a key: named, and its text not echoed.
+  std::ofstream(dir / "cluster.key") << "ecove-key-v1:not-base64-at-all-but-secret\n";
+  r = run_ecove("node --config \"" + (dir / "busy.toml").string() + "\" --id ds", "timeout 30 ");
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.output, Catch::Contains("cluster.key"));
+  CHECK_THAT(r.output, !Catch::Contains("not-base64-at-all-but-secret"));
+  fs::remove(dir / "cluster.key");
+  REQUIRE(run_ecove("keygen --out \"" + (dir / "cluster.key").string() + "\"", "timeout 30 ").exit_code == 0);
   r = run_ecove("node --config \"" + (dir / "busy.toml").string() + "\" --id ds", "timeout 30 ");
   ::close(fd);
   INFO(r.output);

@@ -211,10 +211,15 @@ sealer::sealer(const keyring& keys, std::uint64_t self_id, std::uint64_t incarna
   init_sodium();
 }
 
+sealer::sealer(const cluster_key& key, std::uint64_t self_id, std::uint64_t incarnation)
+    : pinned_(&key), self_(self_id), incarnation_(incarnation) {
+  init_sodium();
+}
+
 std::vector<std::uint8_t> sealer::seal(std::span<const std::uint8_t> plaintext) {
   if (next_ == std::numeric_limits<std::uint64_t>::max())
     throw std::overflow_error("sealer: sequence numbers exhausted for this incarnation");
-  const cluster_key& key = keys_->primary();
+  const cluster_key& key = pinned_ ? *pinned_ : keys_->primary();
   std::vector<std::uint8_t> out(wire::min_bytes + plaintext.size());
   std::uint8_t* h = out.data();
   h[0] = wire::magic;

@@ -134,6 +134,9 @@ public:
   /// `incarnation` must be strictly greater on each start of this node (e.g. wall-clock ns at
   /// start): receivers drop any message from a lower incarnation than one they have opened.
   sealer(const keyring& keys, std::uint64_t self_id, std::uint64_t incarnation);
+  /// Seals with `key` whatever the primary (it must outlive the sealer): a sealed tunnel answers
+  /// with the key its peer used, so a peer not yet given a rotated key still connects.
+  sealer(const cluster_key& key, std::uint64_t self_id, std::uint64_t incarnation);
 
   /// plaintext.size() + wire::min_bytes bytes; sequence numbers 0, 1, 2, ...
   std::vector<std::uint8_t> seal(std::span<const std::uint8_t> plaintext);
@@ -141,7 +144,8 @@ public:
   std::uint64_t next_sequence() const { return next_; }
 
 private:
-  const keyring* keys_;
+  const keyring* keys_ = nullptr;
+  const cluster_key* pinned_ = nullptr;
   std::uint64_t self_, incarnation_, next_ = 0;
 };
 

@@ -1,0 +1,246 @@
+#include "actors/gossip/udp_node.hpp"
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/eventfd.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <chrono>
+#include <cstring>
+#include <optional>
+#include <stdexcept>
+
+namespace ecove::gossip {
+
+namespace {
+
+constexpr std::size_t max_datagram = 64 * 1024; // bytes: the largest UDP payload, and more
+constexpr time_ms max_poll_ms = 50;             // the thread looks at stop_/paused_ at least this often
+constexpr int max_reads_per_wake = 256;         // datagrams drained before ticking again
+
+time_ms now_ms() {
+  using namespace std::chrono;
+  return duration_cast<milliseconds>(steady_clock::now().time_since_epoch()).count();
+}
+
+sockaddr_in sockaddr_of(node_id id) {
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(static_cast<std::uint32_t>(id >> 16));
+  a.sin_port = htons(static_cast<std::uint16_t>(id));
+  return a;
+}
+
+void drain(int fd) {
+  std::uint64_t n;
+  while (::read(fd, &n, sizeof n) > 0) {}
+}
+
+} // namespace
+
+node_id address_id(std::uint32_t ipv4_host_order, std::uint16_t port) {
+  return node_id{ipv4_host_order} << 16 | port;
+}
+
+node_id address_id(const std::string& dotted_ipv4, std::uint16_t port) {
+  in_addr a{};
+  const std::string& text = dotted_ipv4 == "localhost" ? std::string("127.0.0.1") : dotted_ipv4;
+  if (::inet_pton(AF_INET, text.c_str(), &a) != 1)
+    throw std::invalid_argument("not a dotted IPv4 address: '" + dotted_ipv4 + "'");
+  return address_id(ntohl(a.s_addr), port);
+}
+
+std::string address_text(node_id id) {
+  const auto ip = static_cast<std::uint32_t>(id >> 16);
+  return std::to_string(ip >> 24) + "." + std::to_string(ip >> 16 & 0xff) + "." + std::to_string(ip >> 8 & 0xff) +
+         "." + std::to_string(ip & 0xff) + ":" + std::to_string(id & 0xffff);
+}
+
+udp_node::bound udp_node::bind_udp(const std::string& host, std::uint16_t port) {
+  const std::string where = host + ":" + std::to_string(port);
+  node_id wanted;
+  try {
+    wanted = address_id(host, port);
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error("cannot bind " + where + ": " + e.what());
+  }
+  if (wanted >> 16 == 0) throw std::runtime_error("cannot bind " + where + ": the host must be a reachable address (it is the node id)");
+  const int fd = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
+  if (fd < 0) throw std::runtime_error("cannot bind " + where + ": socket: " + std::strerror(errno));
+  sockaddr_in a = sockaddr_of(wanted);
+  socklen_t len = sizeof a;
+  if (::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0 ||
+      ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len) != 0) {
+    const int err = errno;
+    ::close(fd);
+    throw std::runtime_error("cannot bind " + where + ": " + std::strerror(err));
+  }
+  return {fd, address_id(ntohl(a.sin_addr.s_addr), ntohs(a.sin_port))};
+}
+
+udp_node::udp_node(const security::keyring& keys, std::string host, std::uint16_t port, options opt,
+                   std::uint64_t metadata)
+    : opt_(opt),
+      incarnation_(static_cast<std::uint64_t>(std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                                  std::chrono::system_clock::now().time_since_epoch())
+                                                  .count())),
+      sock_(bind_udp(host, port)), id_(sock_.id), list_(id_, opt, incarnation_ ^ id_),
+      sealer_(keys, id_, incarnation_), opener_(keys) {
+  wake_fd_ = ::eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
+  if (wake_fd_ < 0) {
+    ::close(sock_.fd);
+    throw std::runtime_error("udp_node " + host + ":" + std::to_string(port) + ": eventfd: " + std::strerror(errno));
+  }
+  list_.set_metadata(metadata, now_ms());
+}
+
+udp_node::~udp_node() {
+  stop_ = true;
+  wake();
+  if (thread_.joinable()) thread_.join();
+  ::close(sock_.fd);
+  ::close(wake_fd_);
+}
+
+void udp_node::start(std::function<void(const event&)> on_event) {
+  on_event_ = std::move(on_event);
+  thread_ = std::thread([this] { run(); });
+}
+
+void udp_node::wake() {
+  const std::uint64_t one = 1;
+  [[maybe_unused]] auto r = ::write(wake_fd_, &one, sizeof one);
+}
+
+void udp_node::join(const std::string& seed_host, std::uint16_t seed_port) {
+  const node_id seed = address_id(seed_host, seed_port);
+  {
+    std::lock_guard lock(mu_);
+    list_.join(seed, now_ms());
+  }
+  wake();
+}
+
+void udp_node::set_metadata(std::uint64_t metadata) {
+  {
+    std::lock_guard lock(mu_);
+    list_.set_metadata(metadata, now_ms());
+  }
+  wake();
+}
+
+void udp_node::leave() {
+  {
+    std::lock_guard lock(mu_);
+    list_.leave(now_ms());
+  }
+  wake();
+  std::this_thread::sleep_for(std::chrono::milliseconds(2 * opt_.gossip_interval));
+}
+
+std::vector<member_info> udp_node::members() const {
+  std::lock_guard lock(mu_);
+  return list_.members();
+}
+
+udp_node::counters udp_node::stats() const {
+  std::lock_guard lock(mu_);
+  counters c = counters_;
+  c.drops = opener_.drops();
+  return c;
+}
+
+void udp_node::pause(bool paused) {
+  paused_ = paused;
+  wake();
+}
+
+void udp_node::send_all(const std::vector<outgoing>& out) {
+  for (const outgoing& o : out) {
+    const std::vector<std::uint8_t> sealed = sealer_.seal(encode(o.msg));
+    const sockaddr_in to = sockaddr_of(o.to);
+    // Best effort, like any UDP: a full buffer or an unreachable peer loses the datagram.
+    if (::sendto(sock_.fd, sealed.data(), sealed.size(), 0, reinterpret_cast<const sockaddr*>(&to), sizeof to) >= 0) {
+      ++counters_.packets_out;
+      counters_.bytes_out += sealed.size();
+    }
+  }
+}
+
+void udp_node::handle_datagram(std::span<const std::uint8_t> bytes, std::uint32_t src_ip, std::uint16_t src_port,
+                               time_ms now, std::vector<outgoing>& out) {
+  ++counters_.packets_in;
+  counters_.bytes_in += bytes.size();
+  const std::optional<security::opened> o = opener_.open(bytes); // counts its own drops
+  if (!o) return;
+  const std::optional<message> m = decode(o->plaintext);
+  if (!m) {
+    ++counters_.undecodable;
+    return;
+  }
+  // The sealer must be the member the message speaks for, and it must send from that member's
+  // address (the address replies go to). A key holder could still lie; an outsider cannot.
+  if (o->sender != m->from || address_id(src_ip, src_port) != m->from) {
+    ++counters_.spoofed;
+    return;
+  }
+  std::vector<outgoing> replies = list_.receive(*m, now);
+  out.insert(out.end(), std::make_move_iterator(replies.begin()), std::make_move_iterator(replies.end()));
+}
+
+std::vector<event> udp_node::step(bool readable, std::vector<std::uint8_t>& buf) {
+  std::lock_guard lock(mu_);
+  std::vector<outgoing> out;
+  for (int i = 0; readable && i < max_reads_per_wake; ++i) {
+    sockaddr_in src{};
+    socklen_t len = sizeof src;
+    const ssize_t n = ::recvfrom(sock_.fd, buf.data(), buf.size(), 0, reinterpret_cast<sockaddr*>(&src), &len);
+    if (n < 0) {
+      if (errno == EAGAIN || errno == EWOULDBLOCK) break;
+      continue; // e.g. ECONNREFUSED left by an earlier send: nothing to read in it
+    }
+    handle_datagram({buf.data(), static_cast<std::size_t>(n)}, ntohl(src.sin_addr.s_addr), ntohs(src.sin_port),
+                    now_ms(), out);
+  }
+  const time_ms now = now_ms();
+  if (now >= list_.next_deadline()) {
+    std::vector<outgoing> timed = list_.tick(now);
+    out.insert(out.end(), std::make_move_iterator(timed.begin()), std::make_move_iterator(timed.end()));
+  }
+  send_all(out);
+  std::vector<event> events = list_.take_events();
+  std::erase_if(events, [this](const event& e) { return e.node == id_; });
+  return events;
+}
+
+void udp_node::run() {
+  std::vector<std::uint8_t> buf(max_datagram);
+  while (!stop_) {
+    if (paused_) { // frozen: only the wake fd is watched, datagrams pile up in the socket buffer
+      pollfd p{wake_fd_, POLLIN, 0};
+      ::poll(&p, 1, static_cast<int>(max_poll_ms));
+      drain(wake_fd_);
+      continue;
+    }
+    time_ms deadline;
+    {
+      std::lock_guard lock(mu_);
+      deadline = list_.next_deadline(); // INT64_MIN before the first tick: poll returns at once
+    }
+    const time_ms now = now_ms();
+    const time_ms timeout = deadline <= now ? 0 : std::min(deadline - now, max_poll_ms);
+    pollfd fds[2] = {{sock_.fd, POLLIN, 0}, {wake_fd_, POLLIN, 0}};
+    ::poll(fds, 2, static_cast<int>(timeout));
+    if (fds[1].revents & POLLIN) drain(wake_fd_);
+    if (stop_ || paused_) continue;
+    // on_event runs without the lock (step() has released it), so it may call members() etc.
+    for (const event& e : step(fds[0].revents & POLLIN, buf))
+      if (on_event_) on_event_(e);
+  }
+}
+
+} // namespace ecove::gossip

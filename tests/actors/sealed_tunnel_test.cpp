@@ -1,0 +1,514 @@
+// Sealed TCP tunnel: round trips, wrong keys, rotation, garbage, replays, tampering, secrecy.
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <array>
+#include <atomic>
+#include <chrono>
+#include <functional>
+#include <list>
+#include <mutex>
+#include <optional>
+#include <span>
+#include <string>
+#include <string_view>
+#include <thread>
+#include <utility>
+#include <vector>
+
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <sodium.h>
+
+#include "actors/security/sealed_tunnel.hpp"
+
+using namespace ecove::security;
+using namespace std::chrono_literals;
+using bytes = std::vector<std::uint8_t>;
+using steady = std::chrono::steady_clock;
+
+namespace {
+
+constexpr auto io_timeout = 10s; // any single test socket operation
+
+keyring ring_of(const cluster_key& k) { return keyring(cluster_key::from_text(k.to_text())); }
+bytes bytes_of(std::string_view s) { return {s.begin(), s.end()}; }
+
+bool contains(const bytes& hay, std::string_view needle) {
+  return std::search(hay.begin(), hay.end(), needle.begin(), needle.end()) != hay.end();
+}
+
+bool wait_until(const std::function<bool()>& ok, std::chrono::milliseconds limit = 5000ms) {
+  const auto end = steady::now() + limit;
+  while (!ok()) {
+    if (steady::now() > end) return false;
+    std::this_thread::sleep_for(2ms);
+  }
+  return true;
+}
+
+class sock {
+public:
+  explicit sock(int fd = -1) : fd_(fd) {}
+  sock(sock&& o) noexcept : fd_(std::exchange(o.fd_, -1)) {}
+  sock& operator=(sock&& o) noexcept {
+    std::swap(fd_, o.fd_);
+    return *this;
+  }
+  ~sock() {
+    if (fd_ >= 0) ::close(fd_);
+  }
+  int get() const { return fd_; }
+
+private:
+  int fd_;
+};
+
+void set_timeouts(int fd) {
+  const timeval tv{static_cast<time_t>(io_timeout.count()), 0};
+  ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  ::setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &tv, sizeof tv);
+}
+
+sockaddr_in loopback(std::uint16_t port) {
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_port = htons(port);
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  return a;
+}
+
+// Invalid when the connect fails.
+sock try_connect(std::uint16_t port) {
+  sock s(::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0));
+  const sockaddr_in a = loopback(port);
+  if (::connect(s.get(), reinterpret_cast<const sockaddr*>(&a), sizeof a) != 0) return sock();
+  set_timeouts(s.get());
+  const int one = 1;
+  ::setsockopt(s.get(), IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+  return s;
+}
+
+sock connect_local(std::uint16_t port) {
+  sock s = try_connect(port);
+  REQUIRE(s.get() >= 0);
+  return s;
+}
+
+sock listen_local(std::uint16_t& port) {
+  sock s(::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0));
+  const sockaddr_in a = loopback(0);
+  REQUIRE(::bind(s.get(), reinterpret_cast<const sockaddr*>(&a), sizeof a) == 0);
+  REQUIRE(::listen(s.get(), 16) == 0);
+  sockaddr_in bound{};
+  socklen_t len = sizeof bound;
+  ::getsockname(s.get(), reinterpret_cast<sockaddr*>(&bound), &len);
+  port = ntohs(bound.sin_port);
+  return s;
+}
+
+bool send_all(int fd, std::span<const std::uint8_t> b) {
+  for (std::size_t at = 0; at < b.size();) {
+    const ssize_t n = ::send(fd, b.data() + at, b.size() - at, MSG_NOSIGNAL);
+    if (n <= 0) return false;
+    at += static_cast<std::size_t>(n);
+  }
+  return true;
+}
+
+std::optional<bytes> recv_exact(int fd, std::size_t n) {
+  bytes out(n);
+  for (std::size_t at = 0; at < n;) {
+    const ssize_t r = ::recv(fd, out.data() + at, n - at, 0);
+    if (r <= 0) return std::nullopt;
+    at += static_cast<std::size_t>(r);
+  }
+  return out;
+}
+
+// True when the peer closes fd (EOF or reset) within `limit`, discarding anything it still sends.
+bool closed_within(int fd, std::chrono::milliseconds limit) {
+  const auto end = steady::now() + limit;
+  std::array<std::uint8_t, 4096> buf{};
+  for (;;) {
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(end - steady::now()).count();
+    if (left <= 0) return false;
+    pollfd p{fd, POLLIN, 0};
+    if (::poll(&p, 1, static_cast<int>(left)) <= 0) continue;
+    if (::recv(fd, buf.data(), buf.size(), 0) <= 0) return true;
+  }
+}
+
+// Runs `body(fd)` on a thread for each connection accepted on 127.0.0.1 (ephemeral port), until
+// destroyed. `body` polls `stop`.
+class test_listener {
+public:
+  using body = std::function<void(sock, const std::atomic<bool>& stop)>;
+  explicit test_listener(body b) : body_(std::move(b)), listener_(listen_local(port_)) {
+    acceptor_ = std::thread([this] {
+      while (!stop_) {
+        pollfd p{listener_.get(), POLLIN, 0};
+        if (::poll(&p, 1, 10) != 1) continue;
+        sock s(::accept4(listener_.get(), nullptr, nullptr, SOCK_CLOEXEC));
+        if (s.get() < 0) continue;
+        set_timeouts(s.get());
+        ++connections;
+        std::lock_guard lock(mutex_);
+        threads_.emplace_back([this, s = std::move(s)]() mutable { body_(std::move(s), stop_); });
+      }
+    });
+  }
+  ~test_listener() {
+    stop_ = true;
+    acceptor_.join();
+    for (auto& t : threads_) t.join();
+  }
+  std::uint16_t port() const { return port_; }
+  std::atomic<int> connections{0};
+
+private:
+  body body_;
+  std::uint16_t port_ = 0;
+  sock listener_;
+  std::atomic<bool> stop_{false};
+  std::mutex mutex_;
+  std::list<std::thread> threads_;
+  std::thread acceptor_;
+};
+
+// Reads what arrives within 10 ms into `got` (maybe nothing); false at EOF or error.
+bool read_some(int from, bytes& got) {
+  got.clear();
+  pollfd p{from, POLLIN, 0};
+  if (::poll(&p, 1, 10) != 1) return true;
+  got.resize(65536);
+  const ssize_t n = ::recv(from, got.data(), got.size(), 0);
+  got.resize(static_cast<std::size_t>(std::max<ssize_t>(n, 0)));
+  return n > 0;
+}
+
+// The "inner" service: echoes everything, counts connections and bytes.
+struct echo_server {
+  std::atomic<std::uint64_t> received{0};
+  test_listener l{[this](sock s, const std::atomic<bool>& stop) {
+    bytes got;
+    while (!stop && read_some(s.get(), got)) {
+      received += got.size(); // before echoing: once a sender has its echo, this counts it
+      if (!send_all(s.get(), got)) break;
+    }
+  }};
+  std::uint16_t port() const { return l.port(); }
+};
+
+// A TCP relay to 127.0.0.1:target that records both directions and can flip one bit of the
+// client -> server stream.
+class relay {
+public:
+  explicit relay(std::uint16_t target, std::optional<std::size_t> flip_at = {})
+      : l_([this, target, flip_at](sock s, const std::atomic<bool>& stop) {
+          sock up = try_connect(target); // a failure closes s at once (send/recv fail on -1)
+          std::thread back([&] {
+            bytes got;
+            while (!stop && read_some(up.get(), got)) {
+              record(down_, got);
+              if (!send_all(s.get(), got)) break;
+            }
+            ::shutdown(s.get(), SHUT_RDWR);
+          });
+          bytes got;
+          while (!stop && read_some(s.get(), got)) {
+            {
+              std::lock_guard lock(mutex_);
+              const std::size_t at = up_.size();
+              if (flip_at && *flip_at >= at && *flip_at < at + got.size()) got[*flip_at - at] ^= 0x10;
+              up_.insert(up_.end(), got.begin(), got.end());
+            }
+            if (!send_all(up.get(), got)) break;
+          }
+          ::shutdown(up.get(), SHUT_RDWR);
+          back.join();
+        }) {}
+  std::uint16_t port() const { return l_.port(); }
+  bytes up() const {
+    std::lock_guard lock(mutex_);
+    return up_;
+  }
+  bytes down() const {
+    std::lock_guard lock(mutex_);
+    return down_;
+  }
+
+private:
+  void record(bytes& to, const bytes& got) {
+    std::lock_guard lock(mutex_);
+    to.insert(to.end(), got.begin(), got.end());
+  }
+  mutable std::mutex mutex_;
+  bytes up_, down_;
+  test_listener l_; // last: its threads use the members above
+};
+
+// Sends `data` into the tunnel on `port` and reads as many bytes back (echoed).
+bytes round_trip(int fd, const bytes& data) {
+  std::thread writer([&] { send_all(fd, data); });
+  auto back = recv_exact(fd, data.size());
+  writer.join();
+  return back.value_or(bytes{});
+}
+
+bytes round_trip(std::uint16_t port, const bytes& data) {
+  const sock s = connect_local(port);
+  return round_trip(s.get(), data);
+}
+
+bytes random_bytes(std::size_t n) {
+  bytes b(n);
+  randombytes_buf(b.data(), b.size());
+  return b;
+}
+
+// A raw TCP connection to the server that has read its hello.
+sock raw_after_hello(std::uint16_t port) {
+  sock s = connect_local(port);
+  const auto hello = recv_exact(s.get(), tunnel_wire::hello_bytes);
+  REQUIRE(hello);
+  REQUIRE(std::equal(tunnel_wire::magic.begin(), tunnel_wire::magic.end(), hello->begin()));
+  return s;
+}
+
+bytes with_length(std::uint32_t n, const bytes& body) {
+  bytes out(tunnel_wire::length_bytes + body.size());
+  for (int i = 0; i < 4; ++i) out[i] = static_cast<std::uint8_t>(n >> (8 * i));
+  std::copy(body.begin(), body.end(), out.begin() + tunnel_wire::length_bytes);
+  return out;
+}
+
+// Bytes of the client's handshake frame on the wire: length + sealed "client" + Cs + Cc.
+constexpr std::size_t client_hello_frame = tunnel_wire::length_bytes + wire::min_bytes + 6 + 2 * 32;
+
+} // namespace
+
+TEST_CASE("sealed tunnel: bytes round trip unchanged, small and 5 MB, sealed bytes exceed plain", "[security][tunnel]") {
+  const cluster_key k = cluster_key::generate();
+  const keyring server_ring = ring_of(k), client_ring = ring_of(k);
+  echo_server echo;
+  tunnel_server server(server_ring, 1, "127.0.0.1", 0, echo.port());
+  tunnel_client client(client_ring, 2, "127.0.0.1", server.port());
+  REQUIRE(client.local_port() != 0);
+
+  const sock s = connect_local(client.local_port());
+  REQUIRE((round_trip(s.get(), bytes_of("hello through the tunnel")) == bytes_of("hello through the tunnel")));
+  // Latency: small messages one after another (Nagle or batching would cost ~40 ms each).
+  const auto t0 = steady::now();
+  for (int i = 0; i < 200; ++i) {
+    const bytes msg = random_bytes(100);
+    REQUIRE((round_trip(s.get(), msg) == msg));
+  }
+  CHECK(steady::now() - t0 < 2s);
+  const bytes big = random_bytes(5 * 1024 * 1024);
+  REQUIRE((round_trip(s.get(), big) == big));
+  // A second connection while the first is open: each has its own pipe.
+  const bytes other = random_bytes(300000);
+  REQUIRE((round_trip(client.local_port(), other) == other));
+
+  const std::uint64_t plain = 24 + 200 * 100 + big.size() + other.size();
+  REQUIRE(wait_until([&] { return server.counters().bytes_plain_out == plain && client.counters().bytes_plain_out == plain; }));
+  const tunnel_counters c = client.counters(), sv = server.counters();
+  CHECK(c.accepted == 2);
+  CHECK(sv.accepted == 2);
+  CHECK(c.refused + c.broken + sv.refused + sv.broken == 0);
+  CHECK(c.drops.total() + sv.drops.total() == 0);
+  CHECK(c.bytes_plain_in == plain);
+  CHECK(sv.bytes_plain_in == plain);
+  CHECK(c.bytes_sealed_out > c.bytes_plain_in);
+  CHECK(c.bytes_sealed_in > c.bytes_plain_out);
+  CHECK(sv.bytes_sealed_in == c.bytes_sealed_out);
+  CHECK(echo.received == plain);
+  CHECK(client.last_error().empty());
+}
+
+TEST_CASE("sealed tunnel: a client with another cluster key is refused before reaching the inner service", "[security][tunnel]") {
+  const cluster_key ours = cluster_key::generate(), theirs = cluster_key::generate();
+  const keyring server_ring = ring_of(ours), client_ring = ring_of(theirs);
+  echo_server echo;
+  tunnel_server server(server_ring, 1, "127.0.0.1", 0, echo.port());
+  tunnel_client client(client_ring, 2, "127.0.0.1", server.port());
+
+  const sock s = connect_local(client.local_port());
+  send_all(s.get(), bytes_of("should never arrive"));
+  REQUIRE(closed_within(s.get(), 5000ms));
+  REQUIRE(wait_until([&] { return server.counters().refused == 1; }));
+  const tunnel_counters sv = server.counters();
+  CHECK(sv.drops.unknown_key + sv.drops.forged_or_tampered == 1);
+  CHECK(sv.accepted == 0);
+  CHECK(echo.l.connections == 0);
+  CHECK(client.counters().refused == 1);
+  const std::string e = client.last_error();
+  INFO(e);
+  CHECK(e.find("handshake") != std::string::npos);
+  CHECK(e.find("127.0.0.1:" + std::to_string(server.port())) != std::string::npos);
+  for (const cluster_key* k : {&ours, &theirs}) {
+    const std::string text = k->to_text();
+    CHECK(e.find(text) == std::string::npos);
+    CHECK(e.find(text.substr(cluster_key::text_prefix.size())) == std::string::npos);
+  }
+}
+
+TEST_CASE("sealed tunnel: rotation, a server with primary K2 and accepted K1 takes a K1 client", "[security][tunnel]") {
+  const cluster_key k1 = cluster_key::generate(), k2 = cluster_key::generate();
+  keyring server_ring = ring_of(k2);
+  server_ring.accept(cluster_key::from_text(k1.to_text()));
+  const keyring client_ring = ring_of(k1);
+  echo_server echo;
+  tunnel_server server(server_ring, 1, "127.0.0.1", 0, echo.port());
+  tunnel_client client(client_ring, 2, "127.0.0.1", server.port());
+  const bytes msg = random_bytes(100000);
+  REQUIRE((round_trip(client.local_port(), msg) == msg));
+  CHECK(server.counters().accepted == 1);
+  CHECK(client.counters().accepted == 1);
+  CHECK(server.counters().drops.total() == 0);
+
+  // And the other way round: a server still on K1 that accepts K2 takes a client already on K2.
+  keyring old_server_ring = ring_of(k1), new_client_ring = ring_of(k1);
+  old_server_ring.accept(cluster_key::from_text(k2.to_text()));
+  new_client_ring.rotate(cluster_key::from_text(k2.to_text()));
+  tunnel_server old_server(old_server_ring, 3, "127.0.0.1", 0, echo.port());
+  tunnel_client new_client(new_client_ring, 4, "127.0.0.1", old_server.port());
+  REQUIRE((round_trip(new_client.local_port(), msg) == msg));
+  CHECK(old_server.counters().accepted == 1);
+}
+
+TEST_CASE("sealed tunnel: raw garbage, truncated frames and silence after the hello are refused", "[security][tunnel]") {
+  const cluster_key k = cluster_key::generate();
+  const keyring server_ring = ring_of(k), client_ring = ring_of(k);
+  echo_server echo;
+  tunnel_server server(server_ring, 1, "127.0.0.1", 0, echo.port());
+  tunnel_client client(client_ring, 2, "127.0.0.1", server.port());
+  const std::size_t frame = client_hello_frame - tunnel_wire::length_bytes;
+
+  // Silence: refused at the 2 s handshake timeout; meanwhile the server serves others.
+  const auto t0 = steady::now();
+  const sock silent = raw_after_hello(server.port());
+
+  struct bad {
+    const char* what;
+    bytes sent;
+    drop_reason reason;
+  };
+  bytes keyless(frame, 0x55);
+  keyless[0] = wire::magic;
+  keyless[1] = wire::version;
+  const bad cases[] = {
+      {"garbage", with_length(frame, bytes(frame, 'x')), drop_reason::bad_version},
+      {"garbage with our magic", with_length(frame, keyless), drop_reason::unknown_key},
+      {"huge length field", with_length(0xffffffffu, bytes(16, 'x')), drop_reason::forged_or_tampered},
+      {"truncated frame", with_length(frame, bytes(50, 'x')), drop_reason::truncated},
+      {"too short to be sealed", with_length(10, bytes(10, 'x')), drop_reason::truncated},
+  };
+  std::uint64_t refused = 0;
+  for (const bad& b : cases) {
+    INFO(b.what);
+    const drop_counts before = server.counters().drops;
+    const sock s = raw_after_hello(server.port());
+    send_all(s.get(), b.sent);
+    if (b.reason == drop_reason::truncated && b.sent.size() < frame) ::shutdown(s.get(), SHUT_WR);
+    CHECK(closed_within(s.get(), 5000ms));
+    ++refused;
+    REQUIRE(wait_until([&] { return server.counters().refused >= refused; })); // + silence, if it is over already
+    const drop_counts after = server.counters().drops;
+    CHECK(after.of(b.reason) == before.of(b.reason) + 1);
+    CHECK(after.total() == before.total() + 1);
+    const bytes msg = random_bytes(1000);
+    CHECK((round_trip(client.local_port(), msg) == msg)); // still serving
+  }
+  CHECK(echo.l.connections == static_cast<int>(std::size(cases)));
+
+  REQUIRE(closed_within(silent.get(), 5000ms));
+  CHECK(steady::now() - t0 >= 1900ms);
+  REQUIRE(wait_until([&] { return server.counters().refused == refused + 1; }));
+  CHECK(server.counters().drops.total() == std::size(cases)); // silence has no drop reason
+  CHECK(server.counters().accepted == std::size(cases));
+}
+
+TEST_CASE("sealed tunnel: a recorded connection replayed on a new one is refused and reveals no plaintext", "[security][tunnel]") {
+  const cluster_key k = cluster_key::generate();
+  const keyring server_ring = ring_of(k), client_ring = ring_of(k);
+  echo_server echo;
+  tunnel_server server(server_ring, 1, "127.0.0.1", 0, echo.port());
+  relay tap(server.port());
+  tunnel_client client(client_ring, 2, "127.0.0.1", tap.port());
+
+  const std::string marker = "ECOVE-MARKER-7f3a-this-must-never-travel-in-clear";
+  std::string text;
+  for (int i = 0; i < 100; ++i) text += marker;
+  const bytes msg = bytes_of(text);
+  REQUIRE((round_trip(client.local_port(), msg) == msg));
+  const bytes recorded = tap.up();
+  REQUIRE(recorded.size() > client_hello_frame + msg.size());
+  CHECK_FALSE(contains(recorded, marker));
+  CHECK_FALSE(contains(tap.down(), marker));
+  CHECK_FALSE(contains(recorded, marker.substr(0, 12)));
+
+  const std::uint64_t echoed = echo.received;
+  const sock s = raw_after_hello(server.port());
+  send_all(s.get(), recorded);
+  REQUIRE(closed_within(s.get(), 5000ms));
+  REQUIRE(wait_until([&] { return server.counters().refused == 1; }));
+  CHECK(server.counters().drops.replayed == 1);
+  CHECK(server.counters().accepted == 1);
+  CHECK(echo.l.connections == 1);
+  CHECK(echo.received == echoed);
+}
+
+TEST_CASE("sealed tunnel: one flipped bit in an established connection breaks it", "[security][tunnel]") {
+  const cluster_key k = cluster_key::generate();
+  const keyring server_ring = ring_of(k), client_ring = ring_of(k);
+  echo_server echo;
+  tunnel_server server(server_ring, 1, "127.0.0.1", 0, echo.port());
+  // The first data frame follows the client's handshake frame: flip a ciphertext bit of it.
+  relay tamper(server.port(), client_hello_frame + tunnel_wire::length_bytes + wire::header_bytes + 3);
+  tunnel_client client(client_ring, 2, "127.0.0.1", tamper.port());
+
+  const sock s = connect_local(client.local_port());
+  send_all(s.get(), bytes_of("a frame that will be tampered with"));
+  REQUIRE(closed_within(s.get(), 5000ms));
+  REQUIRE(wait_until([&] { return server.counters().broken == 1; }));
+  CHECK(server.counters().drops.forged_or_tampered == 1);
+  CHECK(server.counters().accepted == 1);
+  CHECK(server.counters().refused == 0);
+  CHECK(echo.received == 0);
+}
+
+TEST_CASE("sealed tunnel: stopping closes connections promptly, a busy port names host and port", "[security][tunnel]") {
+  const cluster_key k = cluster_key::generate();
+  const keyring server_ring = ring_of(k), client_ring = ring_of(k);
+  echo_server echo;
+  auto server = std::make_unique<tunnel_server>(server_ring, 1, "127.0.0.1", 0, echo.port());
+  const std::uint16_t port = server->port();
+  try {
+    tunnel_server clash(server_ring, 1, "127.0.0.1", port, echo.port());
+    FAIL("a second server bound the same port");
+  } catch (const std::runtime_error& e) {
+    CHECK(std::string(e.what()).find("127.0.0.1:" + std::to_string(port)) != std::string::npos);
+  }
+
+  tunnel_client client(client_ring, 2, "127.0.0.1", port);
+  const sock s = connect_local(client.local_port());
+  REQUIRE((round_trip(s.get(), bytes_of("ping")) == bytes_of("ping")));
+  const sock idle = raw_after_hello(port); // mid-handshake too
+  const auto t0 = steady::now();
+  server.reset(); // the remote goes away: the local side must see it
+  CHECK(steady::now() - t0 < 300ms);
+  CHECK(closed_within(s.get(), 1000ms));
+  CHECK(closed_within(idle.get(), 1000ms));
+
+  // Nothing listens now: the client reports why.
+  const sock again = connect_local(client.local_port());
+  CHECK(closed_within(again.get(), 5000ms));
+  REQUIRE(wait_until([&] { return !client.last_error().empty(); }));
+  CHECK(client.last_error().find("refused") != std::string::npos);
+}
