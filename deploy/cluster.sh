@@ -39,6 +39,13 @@ fi
 pids=()
 stop_all() {
   local p
+  # Nodes started later by deploy/chaos.sh (restart, join) are in the pids file too; a PID
+  # there is only ours while its process is still an `ecove node` of this config.
+  if [ -f "$logdir/pids" ]; then
+    while read -r _ p; do
+      tr '\0' ' ' <"/proc/$p/cmdline" 2>/dev/null | grep -qF -- "$config" && pids+=("$p")
+    done <"$logdir/pids"
+  fi
   for p in "${pids[@]}"; do kill -TERM "$p" 2>/dev/null || true; done
   for _ in $(seq 50); do
     local alive=0

@@ -61,11 +61,16 @@ case "$scenario" in
     ecove=${ECOVE:-$root/build/src/app/ecove}
     "$ecove" keygen --out "$dir/other.key" >/dev/null
     sed 's/^startup_timeout = 60$/startup_timeout = 3\nkey_file = "other.key"/' "$dir/cluster.toml" >"$dir/intruder.toml"
-    rc1=0 rc2=0
+    cp "$dir/intruder.toml" "$dir/intruder-2.toml"
+    printf '[[node]]\nname = "intruder-2"\nroles = ["agent"]\nport = %d\n' $((base + agents + 2)) >>"$dir/intruder-2.toml"
     "$ecove" node --config "$dir/intruder.toml" --join "127.0.0.1:$((base + 1))" --id intruder-1 \
-      --listen "127.0.0.1:$((base + agents + 1))" >"$logs/intruder-1.log" 2>&1 || rc1=$?
-    printf '[[node]]\nname = "intruder-2"\nroles = ["agent"]\nport = %d\n' $((base + agents + 2)) >>"$dir/intruder.toml"
-    "$ecove" node --config "$dir/intruder.toml" --id intruder-2 >"$logs/intruder-2.log" 2>&1 || rc2=$?
+      --listen "127.0.0.1:$((base + agents + 1))" >"$logs/intruder-1.log" 2>&1 &
+    i1=$!
+    "$ecove" node --config "$dir/intruder-2.toml" --id intruder-2 >"$logs/intruder-2.log" 2>&1 &
+    i2=$!
+    rc1=0 rc2=0
+    wait $i1 || rc1=$?
+    wait $i2 || rc2=$?
     echo "intruder-1 exit $rc1"
     echo "intruder-2 exit $rc2"
     ;;

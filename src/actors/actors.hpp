@@ -69,9 +69,10 @@ caf::actor spawn_agent(caf::actor_system& sys, const std::string& name,
                        std::shared_ptr<gossip::udp_node> overlay = nullptr);
 
 /// Compositor (detached: with config.reference it renders the single-node reference of
-/// `reference_scene`, which may then not be null). Joins when sent the data server's handle.
+/// `reference_scene`, which may then not be null). Joins when sent the data server's handle;
+/// `gossip_id` is its node's member on the overlay (0: none), so the data server can watch it.
 caf::actor spawn_compositor(caf::actor_system& sys, const std::string& name, const cluster_config& config,
-                            std::shared_ptr<const scene> reference_scene);
+                            std::shared_ptr<const scene> reference_scene, std::uint64_t gossip_id = 0);
 
 /// Buddy monitor of peer `watcher`: watches `buddy` (peer `buddy_peer`, gossip member
 /// `buddy_gossip`, 0: none) through the overlay (gossip_event failed/left, forwarded by the

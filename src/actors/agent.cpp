@@ -206,6 +206,10 @@ void maybe_ready(agent_actor* self) {
   self->send(st.ds, node_ready{m});
 }
 
+/// Until its buddy set is in, a watcher looks again this often: a gossip update can be missed
+/// (the periodic push-pull repairs it) and a request can reach a buddy not yet at the version.
+constexpr auto pull_retry = std::chrono::milliseconds(1000);
+
 /// Requests the buddy's owner set of the current version once the buddy has announced it.
 void maybe_pull(agent_actor* self) {
   auto& st = self->state;
@@ -280,6 +284,7 @@ void enter_ring(agent_actor* self) {
       for (const auto& m : st.overlay->members())
         if (m.id == p.next_gossip) st.announced.insert({m.id, static_cast<std::uint32_t>(gossip::version_of(m.owner_set_version))});
     maybe_pull(self);
+    self->delayed_send(self, pull_retry, pull_retry_atom::value, p.version);
   }
   maybe_ready(self);
 }
@@ -301,7 +306,13 @@ caf::behavior agent(agent_actor* self, std::string node, std::shared_ptr<std::at
         auto& st = self->state;
         st.ds = ds;
         self->monitor(ds);
-        self->send(ds, join_request{st.node, "agent", caf::actor_cast<caf::actor>(self), st.overlay ? st.overlay->id() : 0});
+        join_request j{st.node, "agent", caf::actor_cast<caf::actor>(self)};
+        if (st.overlay) {
+          j.gossip_id = st.overlay->id();
+          for (const auto& m : st.overlay->members())
+            if (m.id == j.gossip_id) j.gossip_incarnation = m.incarnation;
+        }
+        self->send(ds, j);
       },
       // Promise: uploads the share, hands the owner set to the peer that watches us, and reports
       // ready once the buddy's set is in too (the ring is complete when every agent is).
@@ -360,6 +371,18 @@ caf::behavior agent(agent_actor* self, std::string node, std::shared_ptr<std::at
         const auto& p = *st.part;
         self->send(r.requester, buddy_set{p.peer, p.version, p.digest, p.own});
       },
+      [=](pull_retry_atom, std::uint32_t version) {
+        auto& st = self->state;
+        if (!st.part || st.part->version != version || st.buddies.count(version) || st.part->agents < 2) return;
+        const auto& p = *st.part;
+        if (st.overlay)
+          for (const auto& m : st.overlay->members())
+            if (m.id == p.next_gossip && gossip::role_of(m.owner_set_version) == gossip::role::agent)
+              st.announced.insert({m.id, static_cast<std::uint32_t>(gossip::version_of(m.owner_set_version))});
+        st.pulled = version - 1; // ask again
+        maybe_pull(self);
+        self->delayed_send(self, pull_retry, pull_retry_atom::value, version);
+      },
       [=](owner_set_version& a) {
         self->state.announced.insert({a.node, a.version});
         maybe_pull(self);
@@ -372,6 +395,11 @@ caf::behavior agent(agent_actor* self, std::string node, std::shared_ptr<std::at
           if (gossip::role_of(e.metadata) != gossip::role::agent) return;
           st.announced.insert({e.node, static_cast<std::uint32_t>(gossip::version_of(e.metadata))});
           maybe_pull(self);
+        } else if (e.what == k::left && gossip::role_of(e.metadata) == gossip::role::data_server) {
+          // The data server said goodbye: the run is over (its stop may have been cut short).
+          if (stopped) stopped->store(true);
+          if (st.monitor) self->send(st.monitor, stop_atom::value);
+          self->quit();
         } else if ((e.what == k::failed || e.what == k::left) && st.monitor) {
           self->send(st.monitor, e);
         }

@@ -10,8 +10,8 @@ caf::actor spawn_buddy_monitor(caf::actor_system& sys, caf::actor agent, caf::ac
     // Promise: one buddy_down per lost buddy, to both the agent and the data server, from
     // whichever evidence comes first: the overlay stops hearing it (SWIM declares it dead), or
     // CAF loses its connection.
-    auto report = [=](std::string reason) {
-      buddy_down d{version, watcher, buddy_peer, std::move(reason)};
+    auto report = [=](std::string reason, bool by_gossip = false, std::uint32_t incarnation = 0) {
+      buddy_down d{version, watcher, buddy_peer, std::move(reason), by_gossip, incarnation};
       self->send(agent, d);
       self->send(data_server, d);
       self->quit();
@@ -23,8 +23,8 @@ caf::actor spawn_buddy_monitor(caf::actor_system& sys, caf::actor agent, caf::ac
     return {
         [=](gossip_event& e) {
           if (buddy_gossip == 0 || e.node != buddy_gossip) return;
-          if (e.what == gossip::event::failed) report("gossip: declared dead (SWIM)");
-          else if (e.what == gossip::event::left) report("gossip: left the cluster");
+          if (e.what == gossip::event::failed) report("gossip: declared dead (SWIM)", true, e.incarnation);
+          else if (e.what == gossip::event::left) report("gossip: left the cluster", true, e.incarnation);
         },
         [=](stop_atom) { self->quit(); },
     };

@@ -5,6 +5,8 @@
 #include <set>
 #include <sstream>
 
+#include <arpa/inet.h>
+
 #include <toml++/toml.h>
 
 #include "geometry/mesh_dir.hpp"
@@ -183,6 +185,10 @@ void validate(const cluster_config& c) {
     if (n.name.empty()) fail(at, "node.name", "expected a non-empty name");
     if (!names.insert(n.name).second) fail(at, "node.name", "\"" + n.name + "\" appears twice");
     if (n.port == 0) fail(at, "node \"" + n.name + "\".port", "expected a port 1 to 65535");
+    in_addr ipv4{};
+    if (n.host != "localhost" && ::inet_pton(AF_INET, n.host.c_str(), &ipv4) != 1)
+      fail(at, "node \"" + n.name + "\".host",
+           "expected a dotted IPv4 address or localhost, not \"" + n.host + "\" (the gossip overlay names nodes by IPv4 address)");
     if (!ports.insert({n.host, n.port}).second)
       fail(at, "node \"" + n.name + "\".port", n.host + ":" + std::to_string(n.port) + " is given to two nodes");
     if (n.roles.empty()) fail(at, "node \"" + n.name + "\".roles", "expected at least one role");

@@ -156,7 +156,8 @@ void write_frame(compositor_actor* self, complete_frame& cf) {
   }
 }
 
-caf::behavior compositor(compositor_actor* self, std::string node, cluster_config cfg, std::shared_ptr<const scene> ref) {
+caf::behavior compositor(compositor_actor* self, std::string node, cluster_config cfg, std::shared_ptr<const scene> ref,
+                         std::uint64_t gossip_id) {
   auto& st = self->state;
   st.node = std::move(node);
   st.cfg = std::move(cfg);
@@ -183,7 +184,7 @@ caf::behavior compositor(compositor_actor* self, std::string node, cluster_confi
           self->send(ds, cluster_failure{st.node + ": " + e.what()});
           return;
         }
-        self->send(ds, join_request{st.node, "compositor", caf::actor_cast<caf::actor>(self)});
+        self->send(ds, join_request{st.node, "compositor", caf::actor_cast<caf::actor>(self), gossip_id});
       },
       // The first plan, and each re-formed ring's from its first frame on.
       [=](frame_plan& plan) {
@@ -250,8 +251,8 @@ caf::behavior compositor(compositor_actor* self, std::string node, cluster_confi
 } // namespace
 
 caf::actor spawn_compositor(caf::actor_system& sys, const std::string& name, const cluster_config& config,
-                            std::shared_ptr<const scene> reference_scene) {
-  return sys.spawn<caf::detached>(compositor, name, config, std::move(reference_scene));
+                            std::shared_ptr<const scene> reference_scene, std::uint64_t gossip_id) {
+  return sys.spawn<caf::detached>(compositor, name, config, std::move(reference_scene), gossip_id);
 }
 
 } // namespace ecove::actors

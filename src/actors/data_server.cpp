@@ -40,7 +40,13 @@ struct ds_state {
   std::unique_ptr<static_membership> members; ///< the first ring's admission
   std::vector<std::string> names;  ///< the ring in running order (position = peer ID)
   std::vector<caf::actor> agents;  ///< the same positions; empty handles until joined
-  std::vector<std::uint64_t> gossip_ids; ///< the same positions: members on the overlay (0: none)
+  /// The same positions: each agent's member on the overlay (id 0: none, one process) and the
+  /// SWIM incarnation it joined with.
+  struct member {
+    std::uint64_t id = 0;
+    std::uint32_t incarnation = 0;
+  };
+  std::vector<member> gossip;
   std::vector<join_request> newcomers;   ///< nodes not in the config that joined before the first ring
   std::uint64_t compositor_gossip = 0;
   caf::actor compositor;
@@ -128,7 +134,7 @@ void start_ring(ds_actor* self) {
     part.next = st.agents[(p + 1) % peers];
     part.previous = st.agents[(p + peers - 1) % peers];
     part.compositor = st.compositor;
-    part.next_gossip = st.gossip_ids[(p + 1) % peers];
+    part.next_gossip = st.gossip[(p + 1) % peers].id;
     for (const auto& s : st.cfg.silent_agents) part.silent |= s == st.names[p];
     self->send(st.agents[p], std::move(part));
   }
@@ -147,11 +153,11 @@ void lose_agent(ds_actor* self, std::uint32_t position, const std::string& how) 
   const owner_plan next = plan_after_takeover(st.plan, to);
   std::vector<std::string> names;
   std::vector<caf::actor> agents;
-  std::vector<std::uint64_t> gossip_ids;
+  std::vector<ds_state::member> gossip;
   for (auto p : to.survivors) {
     names.push_back(st.names[p]);
     agents.push_back(st.agents[p]);
-    gossip_ids.push_back(st.gossip_ids[p]);
+    gossip.push_back(st.gossip[p]);
   }
   // If it is alive after all (frozen, cut off), it must not go on as if in the ring: it rejoins.
   self->send(st.agents[position], evicted_atom::value);
@@ -186,12 +192,12 @@ void lose_agent(ds_actor* self, std::uint32_t position, const std::string& how) 
     u.next = agents[(i + 1) % peers];
     u.previous = agents[(i + peers - 1) % peers];
     u.compositor = st.compositor;
-    u.next_gossip = gossip_ids[(i + 1) % peers];
+    u.next_gossip = gossip[(i + 1) % peers].id;
     self->send(agents[i], std::move(u));
   }
   st.names = std::move(names);
   st.agents = std::move(agents);
-  st.gossip_ids = std::move(gossip_ids);
+  st.gossip = std::move(gossip);
   st.plan = next;
   st.memory.assign(peers, {});
   st.rebalance_pending = true;
@@ -210,13 +216,15 @@ caf::behavior data_server(ds_actor* self, std::shared_ptr<const scene> s, cluste
   for (const auto* a : cfg.agents()) names.push_back(a->name);
   st.members = std::make_unique<static_membership>(names);
   st.agents.resize(names.size());
-  st.gossip_ids.resize(names.size());
+  st.gossip.resize(names.size());
   st.cfg = std::move(cfg);
   self->set_down_handler([=](caf::down_msg& msg) {
     auto& st = self->state;
     if (st.finished) return;
     if (st.compositor && st.compositor.address() == msg.source)
       return finish(self, 1, "compositor " + st.compositor_name + " went down (" + caf::to_string(msg.reason) + ")");
+    if (std::erase_if(st.newcomers, [&](const join_request& n) { return n.handle.address() == msg.source; }))
+      return; // not in a ring yet: it is simply not in the first one
     for (std::uint32_t p = 0; p < st.agents.size(); ++p)
       if (st.agents[p] && st.agents[p].address() == msg.source) {
         if (st.version == 0)
@@ -261,7 +269,7 @@ caf::behavior data_server(ds_actor* self, std::shared_ptr<const scene> s, cluste
             return;
           }
           st.agents[v.peer] = j.handle;
-          st.gossip_ids[v.peer] = j.gossip_id;
+          st.gossip[v.peer] = {j.gossip_id, j.gossip_incarnation};
         } else {
           if (in_ring) {
             std::cerr << "data server: refused " << j.name << ": already in the ring\n";
@@ -269,7 +277,7 @@ caf::behavior data_server(ds_actor* self, std::shared_ptr<const scene> s, cluste
           }
           st.names.push_back(j.name);
           st.agents.push_back(j.handle);
-          st.gossip_ids.push_back(j.gossip_id);
+          st.gossip.push_back({j.gossip_id, j.gossip_incarnation});
           self->monitor(j.handle);
           st.events.push_back({{"event", "joined"}, {"agent", j.name}, {"configured", configured}, {"wall_ns", wall_ns()},
                                {"from_frame", st.done}});
@@ -285,7 +293,7 @@ caf::behavior data_server(ds_actor* self, std::shared_ptr<const scene> s, cluste
           for (const auto& n : st.newcomers) {
             st.names.push_back(n.name);
             st.agents.push_back(n.handle);
-            st.gossip_ids.push_back(n.gossip_id);
+            st.gossip.push_back({n.gossip_id, n.gossip_incarnation});
           }
           start_ring(self);
         }
@@ -297,10 +305,14 @@ caf::behavior data_server(ds_actor* self, std::shared_ptr<const scene> s, cluste
         if (st.finished || (e.what != gossip::event::failed && e.what != gossip::event::left) || e.node == 0) return;
         const std::string how = e.what == gossip::event::failed ? "gossip: declared dead (SWIM)" : "gossip: left";
         if (e.node == st.compositor_gossip) return finish(self, 1, "compositor " + st.compositor_name + " went down (" + how + ")");
-        for (std::uint32_t p = 0; p < st.gossip_ids.size(); ++p)
-          if (st.gossip_ids[p] == e.node && st.agents[p]) {
-            if (st.version == 0)
-              return finish(self, 1, "agent " + st.members->running_order()[p] + " went down (" + how + ") before the first ring formed");
+        std::erase_if(st.newcomers, [&](const join_request& n) { return n.gossip_id == e.node && n.gossip_incarnation <= e.incarnation; });
+        // While the first ring forms, agents are busy receiving their scene parts: only a lost
+        // connection counts then (a slow start is not a death).
+        if (st.version == 0) return;
+        for (std::uint32_t p = 0; p < st.gossip.size(); ++p)
+          if (st.gossip[p].id == e.node && st.agents[p]) {
+            // About an earlier process at the same address (this one joined later): stale.
+            if (e.incarnation < st.gossip[p].incarnation) return;
             return lose_agent(self, p, "seen by the data server: " + how);
           }
       },
@@ -336,6 +348,7 @@ caf::behavior data_server(ds_actor* self, std::shared_ptr<const scene> s, cluste
         // The monitor's report names positions of its ring's version; a stale one is ignored
         // (the data server's own down_msg covers the same loss).
         if (st.finished || d.version != st.version || d.buddy >= st.agents.size()) return;
+        if (d.by_gossip && d.incarnation < st.gossip[d.buddy].incarnation) return; // an earlier process there
         lose_agent(self, d.buddy, "seen by its buddy monitor on " + st.names[d.watcher] + ": " + d.reason);
       },
       [=](tick_atom) {

@@ -16,6 +16,8 @@ using stop_atom = caf::atom_constant<caf::atom("stop")>;
 using tick_atom = caf::atom_constant<caf::atom("tick")>;
 /// Data server -> an agent it dropped from the ring (declared dead, e.g. after a freeze): rejoin.
 using evicted_atom = caf::atom_constant<caf::atom("evicted")>;
+/// Agent -> itself: pull the buddy set of this version again if it has not arrived.
+using pull_retry_atom = caf::atom_constant<caf::atom("pullretry")>;
 
 /// Whole faces of the scene with their global numbers, ascending (the reference's draw order).
 struct face_block {
@@ -162,6 +164,9 @@ struct join_request {
   std::string name, role;
   caf::actor handle;
   std::uint64_t gossip_id = 0; ///< its member id on the overlay (0: one process, no overlay)
+  /// Its SWIM incarnation once it joined the overlay: a failure the overlay reports about an
+  /// earlier incarnation (the process it replaced at the same address) is not about this one.
+  std::uint32_t gossip_incarnation = 0;
 };
 
 /// Agent -> data server: scene uploaded and buddy set in hand.
@@ -184,6 +189,8 @@ struct buddy_down {
   std::uint32_t version = 0; ///< of the ring in which watcher and buddy are positions
   std::uint32_t watcher = 0, buddy = 0;
   std::string reason;
+  bool by_gossip = false;        ///< seen by the overlay (else: the connection to it was lost)
+  std::uint32_t incarnation = 0; ///< by_gossip: the SWIM incarnation declared dead
 };
 
 /// Geometry crosses the wire as one byte blob per block: CAF 0.17 serializes a vector of
@@ -293,7 +300,7 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
   return f(caf::meta::type_name("frame_plan"), x.version, x.first_frame, x.frames, x.digests, x.run_json);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, join_request& x) {
-  return f(caf::meta::type_name("join_request"), x.name, x.role, x.handle, x.gossip_id);
+  return f(caf::meta::type_name("join_request"), x.name, x.role, x.handle, x.gossip_id, x.gossip_incarnation);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, node_ready& x) {
   return f(caf::meta::type_name("node_ready"), x.memory);
@@ -305,7 +312,7 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
   return f(caf::meta::type_name("cluster_failure"), x.reason);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, buddy_down& x) {
-  return f(caf::meta::type_name("buddy_down"), x.version, x.watcher, x.buddy, x.reason);
+  return f(caf::meta::type_name("buddy_down"), x.version, x.watcher, x.buddy, x.reason, x.by_gossip, x.incarnation);
 }
 
 /// Registers every type above; call on every node before constructing its actor_system.

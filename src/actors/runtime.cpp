@@ -223,17 +223,22 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
       fail("cannot listen on " + where + " (port in use?): " + e.what());
     }
     start_gossip(*links.overlay, ds, name);
-    if (me.has("compositor")) caf::anon_send(spawn_compositor(sys, name, c, c.reference ? s : nullptr), ds);
+    if (me.has("compositor")) caf::anon_send(spawn_compositor(sys, name, c, c.reference ? s : nullptr, links.overlay->id()), ds);
     std::cerr << "node " << name << ": data server listening on " << where << " (sealed, key id "
               << links.keys.primary().id().hex() << ")" << std::endl;
     sys.await_all_actors_done();
+    // Say goodbye on the overlay, and let the last messages (the agents' stop) leave through
+    // the tunnels: the agents close their connections when they end (at most 2 s).
+    links.overlay->leave();
+    for (int i = 0; i < 100 && links.server->open_connections() > 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(20));
     std::cerr << "node " << name << ": " << links.report() << std::endl;
     end_process(outcome_of(outcome), who);
   }
   // Agents and the compositor join the overlay through the data server (or the seed given) and
   // reach the data server through a sealed tunnel (retrying until runtime.startup_timeout).
   auto stopped = std::make_shared<std::atomic<bool>>(false);
-  caf::actor self = me.has("agent") ? spawn_agent(sys, name, stopped, links.overlay) : spawn_compositor(sys, name, c, s);
+  caf::actor self = me.has("agent") ? spawn_agent(sys, name, stopped, links.overlay)
+                                     : spawn_compositor(sys, name, c, s, links.overlay->id());
   start_gossip(*links.overlay, me.has("agent") ? self : caf::actor{}, name);
   const auto deadline = std::chrono::steady_clock::now() +
                         std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(c.startup_timeout));
@@ -241,6 +246,17 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
   {
     const auto colon = seed_text.rfind(':');
     links.overlay->join(seed_text.substr(0, colon), static_cast<std::uint16_t>(std::stoi(seed_text.substr(colon + 1))));
+  }
+  // In the overlay before asking to join: our SWIM incarnation is then settled (a node restarted
+  // at an address the overlay still suspects has refuted by now), and it goes with the join.
+  // A node that cannot join the overlay (another key) still tries the data server's tunnel, so
+  // that the error names the handshake.
+  const auto joined_by = std::min(deadline, std::chrono::steady_clock::now() + std::chrono::seconds(1));
+  while (std::chrono::steady_clock::now() < joined_by) {
+    bool others = false;
+    for (const auto& m : links.overlay->members()) others |= m.id != links.overlay->id() && m.state == gossip::member_state::alive;
+    if (others) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   const auto ds_at = find_data_server(c, *links.overlay, seed.has_value(), deadline);
   if (!ds_at)
@@ -250,21 +266,22 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
   links.to_data_server = std::make_unique<security::tunnel_client>(links.keys, links.overlay->id(), ds_at->host, ds_at->port);
   int refusals = 0;
   for (;;) {
+    const auto refused_before = links.to_data_server->counters().refused;
     auto ds = mm.remote_actor("127.0.0.1", links.to_data_server->local_port());
     if (ds) {
       caf::anon_send(self, *ds);
       break;
     }
-    // A wrong key is not going to get better: give up after a few refused handshakes.
-    if (links.to_data_server->counters().refused > 0 || links.to_data_server->last_error().find("handshake") != std::string::npos)
-      ++refusals;
-    if (refusals >= 3)
-      fail("the data server at " + ds_text + " refused the sealed handshake: " + links.to_data_server->last_error() +
-                     " (this node's key id " + links.keys.primary().id().hex() + ")");
+    // A wrong key is not going to get better: give up after three handshakes the data server
+    // closed (a handshake that timed out on a slow network does not count).
+    const std::string why = links.to_data_server->last_error();
+    if (links.to_data_server->counters().refused > refused_before &&
+        why.find("closed the connection during the handshake") != std::string::npos && ++refusals >= 3)
+      fail("the data server at " + ds_text + " refused the sealed handshake 3 times: " + why + " (this node's key id " +
+           links.keys.primary().id().hex() + ")");
     if (std::chrono::steady_clock::now() > deadline)
       fail("no data server at " + ds_text + " after " + std::to_string(int(c.startup_timeout)) +
-                     " s (runtime.startup_timeout)" +
-                     (links.to_data_server->last_error().empty() ? "" : ": " + links.to_data_server->last_error()));
+           " s (runtime.startup_timeout)" + (why.empty() ? "" : ": " + why));
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
   const char* inc = std::getenv("ECOVE_INCARNATION");

@@ -72,6 +72,9 @@ TEST_CASE("cluster config: bad input names the file, the line and the key", "[ac
                                                                                      Catch::Contains("70000"));
   CHECK_THAT(error_of("agents = 2\n" + two), Catch::Contains("not both"));
   CHECK_THAT(error_of("[faults]\nsilent_agents = ['nobody']\n"), Catch::Contains("faults.silent_agents"));
+  CHECK_THAT(error_of(two + "[[node]]\nname='c'\nroles=['agent']\nhost='render-7.lan'\nport=3\n"),
+             Catch::Contains("node \"c\".host") && Catch::Contains("IPv4"));
+  CHECK(error_of(two + "[[node]]\nname='c'\nroles=['agent']\nhost='localhost'\nport=3\n") == "(no error)");
   CHECK_THAT(error_of("[runtime]\ngossip = \"wan\"\n"), Catch::Contains("runtime.gossip") && Catch::Contains("fast, lan"));
   CHECK_THAT(error_of("[runtime]\nkey_file = 7\n"), Catch::Contains("t.toml:2") && Catch::Contains("runtime.key_file"));
 }

@@ -179,8 +179,8 @@ TEST_CASE("join: an agent not in the config joins through another agent's addres
 
 TEST_CASE("security: nodes with another cluster key cannot join, and the run does not notice", "[slow][failover][security]") {
   if (!ecove::testing::need_mesh("bunny.ply", "the scenarios render the bunny")) return;
-  const auto r = run_scenario("intruders", 3, 60);
-  check_frames(r, 60);
+  const auto r = run_scenario("intruders", 3, 150); // long enough to outlast both intruders
+  check_frames(r, 150);
   CHECK(events_of(r, "joined").empty());
   CHECK(events_of(r, "lost").empty());
   CHECK(r.stats["agents"] == 3);

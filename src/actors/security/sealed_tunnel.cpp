@@ -25,6 +25,7 @@
 #include <unistd.h>
 
 #include <sodium.h>
+#include <system_error>
 
 namespace ecove::security {
 namespace {
@@ -137,6 +138,7 @@ struct tunnel_core {
     std::atomic<bool> done{false};
   };
   std::list<worker> workers;
+  static constexpr std::size_t max_connections = 256; ///< open or in handshake, per listener
   std::function<void(unique_fd)> handler; // runs on a worker thread per accepted connection
   std::thread acceptor;
 
@@ -152,7 +154,7 @@ struct tunnel_core {
   void listen_on(const std::string& host, std::uint16_t want) {
     const std::string where = host_port(host, want);
     addrinfo hints{};
-    hints.ai_family = AF_UNSPEC;
+    hints.ai_family = AF_INET; // the overlay names nodes by IPv4 address: the same address here
     hints.ai_socktype = SOCK_STREAM;
     hints.ai_flags = AI_PASSIVE;
     addrinfo* found = nullptr;
@@ -200,14 +202,25 @@ struct tunnel_core {
           w.thread.join();
           return true;
         });
+        // A cluster has at most 64 agents: more connections than this are a flood, refused
+        // (closed at once) rather than given a thread each.
+        if (workers.size() >= max_connections) {
+          ++refused;
+          continue;
+        }
         worker& w = workers.emplace_back();
-        w.thread = std::thread([this, &w, fd = std::move(fd)]() mutable {
-          try {
-            handler(std::move(fd));
-          } catch (...) { // only bad_alloc and the like: the connection closes
-          }
-          w.done = true;
-        });
+        try {
+          w.thread = std::thread([this, &w, fd = std::move(fd)]() mutable {
+            try {
+              handler(std::move(fd));
+            } catch (...) { // only bad_alloc and the like: the connection closes
+            }
+            w.done = true;
+          });
+        } catch (const std::system_error&) { // no thread to be had: refuse this one, keep serving
+          workers.pop_back();
+          ++refused;
+        }
       }
     });
   }
@@ -332,7 +345,7 @@ struct tunnel_core {
   // Connects to host:port (non-blocking, until `deadline`); an invalid fd and `why` on failure.
   unique_fd connect_to(const std::string& host, std::uint16_t port_, clk::time_point deadline, std::string& why) {
     addrinfo hints{};
-    hints.ai_family = AF_UNSPEC;
+    hints.ai_family = AF_INET; // the overlay names nodes by IPv4 address: the same address here
     hints.ai_socktype = SOCK_STREAM;
     addrinfo* found = nullptr;
     const std::string service = std::to_string(port_);
@@ -582,6 +595,12 @@ tunnel_server::tunnel_server(const keyring& keys, std::uint64_t self_id, std::st
 tunnel_server::~tunnel_server() = default;
 std::uint16_t tunnel_server::port() const { return core_->port; }
 tunnel_counters tunnel_server::counters() const { return core_->snapshot(); }
+std::size_t tunnel_server::open_connections() const {
+  std::lock_guard lock(core_->mutex);
+  std::size_t n = 0;
+  for (const auto& w : core_->workers) n += !w.done;
+  return n;
+}
 
 tunnel_client::tunnel_client(const keyring& keys, std::uint64_t self_id, std::string remote_host,
                              std::uint16_t remote_port)

@@ -89,6 +89,8 @@ public:
   /// The port listened on (`port`, or the one the system chose for port 0).
   std::uint16_t port() const;
   tunnel_counters counters() const;
+  /// Connections in handshake or piping now (at most 256: more are refused at once).
+  std::size_t open_connections() const;
 
 private:
   std::unique_ptr<detail::tunnel_core> core_;
