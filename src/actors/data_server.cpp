@@ -125,7 +125,11 @@ void start_ring(ds_actor* self) {
   st.next_dispatch = st.done;
   st.running = false;
   st.ready = 0;
-  st.plan = plan_owners(*st.sc, st.cfg, peers);
+  // The first ring: CAMP from scratch; after a join or a takeover: its incremental re-plan.
+  owner_plan next = st.version == 1 ? plan_owners(*st.sc, st.cfg, peers) : replan_owners(*st.sc, st.cfg, st.plan, peers);
+  if (st.version > 1 && !st.events.empty() && st.cfg.mode == "jigsaw")
+    st.events.back()["fragments_moved"] = fragments_moved(st.plan, next);
+  st.plan = std::move(next);
   st.memory.assign(peers, {});
   for (std::uint32_t p = 0; p < peers; ++p) {
     scene_part part = make_scene_part(*st.sc, st.cfg, st.plan, p);

@@ -45,55 +45,34 @@ scene load_scene(const cluster_config& config, const std::function<void(std::str
   return s;
 }
 
-owner_plan plan_owners(const scene& s, const cluster_config& config, std::uint32_t peers) {
+namespace {
+
+/// CAMP's inputs (thesis 3.2) on the first view: polygon counts as the render-time estimate
+/// (0.1 us each: only ratios matter before a frame is measured) and bounding-box footprints.
+std::vector<geometry::camp_fragment> camp_inputs(const scene& s, const cluster_config& config, geometry::camp_options& co,
+                                                 std::uint32_t peers) {
+  const render::camera first = render::orbit_camera(s.bounds, 0.0, config.pitch, double(config.width) / config.height);
+  const render::footprint_grid grid{10, 8};
+  std::vector<geometry::camp_fragment> cf;
+  for (const auto& f : s.data.fragments) {
+    geometry::camp_fragment c;
+    c.centroid = f.centroid;
+    c.render_ms = 1e-4 * double(f.faces.size());
+    c.cells = render::footprint_cells(f.bbox_min, f.bbox_max, first, s.bounds, grid);
+    cf.push_back(std::move(c));
+  }
+  co.nodes = peers;
+  co.grid_cells = 80;
+  co.cell_ms = double(config.width) / 10 * double(config.height) / 8 * 3.0 / 125e3; // 3 bytes a pixel, 1 Gbit/s
+  return cf;
+}
+
+/// The plan of a fragment -> peer assignment.
+owner_plan plan_of(const scene& s, const std::vector<std::uint32_t>& owner, std::uint32_t peers) {
   owner_plan plan;
   plan.faces_of.resize(peers);
-  if (config.mode == "classic") {
-    // The thesis's sort-last baseline: polygons dealt at random (fixed seed), or in index slices.
-    std::mt19937 rng(1);
-    const std::size_t n = s.mesh.faces.size();
-    for (std::uint32_t f = 0; f < n; ++f)
-      plan.faces_of[config.split == "random" ? rng() % peers : static_cast<std::size_t>(std::uint64_t{f} * peers / n)]
-          .push_back(f);
-    for (const auto& faces : plan.faces_of) plan.digests.push_back(owner_set_digest(faces));
-    return plan;
-  }
-  std::vector<std::uint32_t> owner;
-  const auto& frags = s.data.fragments;
-  if (config.owners == "camp") {
-    // CAMP (thesis 3.2) on the first view: polygon counts as the render-time estimate (0.1 us
-    // each: only ratios matter before a frame is measured) and bounding-box footprints.
-    const render::camera first = render::orbit_camera(s.bounds, 0.0, config.pitch, double(config.width) / config.height);
-    const render::footprint_grid grid{10, 8};
-    std::vector<geometry::camp_fragment> cf;
-    for (const auto& f : frags) {
-      geometry::camp_fragment c;
-      c.centroid = f.centroid;
-      c.render_ms = 1e-4 * double(f.faces.size());
-      c.cells = render::footprint_cells(f.bbox_min, f.bbox_max, first, s.bounds, grid);
-      cf.push_back(std::move(c));
-    }
-    geometry::camp_options co;
-    co.nodes = peers;
-    co.grid_cells = 80;
-    co.cell_ms = double(config.width) / 10 * double(config.height) / 8 * 3.0 / 125e3; // 3 bytes a pixel, 1 Gbit/s
-    owner = geometry::choose_owner_sets(cf, co).set_of;
-  } else {
-    std::vector<glm::dvec3> centroids;
-    std::vector<std::uint32_t> sizes;
-    glm::dvec3 lo(1e300), hi(-1e300);
-    for (const auto& f : frags) {
-      centroids.push_back(f.centroid);
-      sizes.push_back(static_cast<std::uint32_t>(f.faces.size()));
-    }
-    for (const auto& v : s.mesh.vertices) {
-      lo = glm::min(lo, v);
-      hi = glm::max(hi, v);
-    }
-    const glm::dvec3 e = hi - lo;
-    owner = geometry::slice_owners(centroids, sizes, peers, e.x >= e.y && e.x >= e.z ? 0 : e.y >= e.z ? 1 : 2);
-  }
   plan.fragments_of.resize(peers);
+  const auto& frags = s.data.fragments;
   for (std::uint32_t k = 0; k < frags.size(); ++k) {
     plan.fragments_of[owner[k]].push_back(k);
     auto& faces = plan.faces_of[owner[k]];
@@ -104,6 +83,72 @@ owner_plan plan_owners(const scene& s, const cluster_config& config, std::uint32
     plan.digests.push_back(owner_set_digest(plan.fragments_of[p]));
   }
   return plan;
+}
+
+} // namespace
+
+owner_plan plan_owners(const scene& s, const cluster_config& config, std::uint32_t peers) {
+  if (config.mode == "classic") {
+    // The thesis's sort-last baseline: polygons dealt at random (fixed seed), or in index slices.
+    owner_plan plan;
+    plan.faces_of.resize(peers);
+    std::mt19937 rng(1);
+    const std::size_t n = s.mesh.faces.size();
+    for (std::uint32_t f = 0; f < n; ++f)
+      plan.faces_of[config.split == "random" ? rng() % peers : static_cast<std::size_t>(std::uint64_t{f} * peers / n)]
+          .push_back(f);
+    for (const auto& faces : plan.faces_of) plan.digests.push_back(owner_set_digest(faces));
+    return plan;
+  }
+  const auto& frags = s.data.fragments;
+  if (config.owners == "camp") {
+    geometry::camp_options co;
+    const auto cf = camp_inputs(s, config, co, peers);
+    return plan_of(s, geometry::choose_owner_sets(cf, co).set_of, peers);
+  }
+  std::vector<glm::dvec3> centroids;
+  std::vector<std::uint32_t> sizes;
+  glm::dvec3 lo(1e300), hi(-1e300);
+  for (const auto& f : frags) {
+    centroids.push_back(f.centroid);
+    sizes.push_back(static_cast<std::uint32_t>(f.faces.size()));
+  }
+  for (const auto& v : s.mesh.vertices) {
+    lo = glm::min(lo, v);
+    hi = glm::max(hi, v);
+  }
+  const glm::dvec3 e = hi - lo;
+  return plan_of(s, geometry::slice_owners(centroids, sizes, peers, e.x >= e.y && e.x >= e.z ? 0 : e.y >= e.z ? 1 : 2), peers);
+}
+
+owner_plan replan_owners(const scene& s, const cluster_config& config, const owner_plan& before, std::uint32_t peers) {
+  const auto had = static_cast<std::uint32_t>(before.fragments_of.size());
+  if (config.mode != "jigsaw" || config.owners != "camp" || had == 0 || (peers != had && peers != had + 1))
+    return plan_owners(s, config, peers);
+  std::vector<std::uint32_t> set_of(s.data.fragments.size(), had);
+  for (std::uint32_t p = 0; p < had; ++p)
+    for (auto k : before.fragments_of[p]) set_of[k] = p;
+  for (auto o : set_of)
+    if (o == had) return plan_owners(s, config, peers); // `before` does not cover the scene
+  geometry::camp_options co;
+  const auto cf = camp_inputs(s, config, co, had);
+  if (peers == had) return plan_of(s, geometry::rebalance_owner_sets(cf, std::move(set_of), co).set_of, peers);
+  geometry::owner_sets old;
+  old.set_of = std::move(set_of);
+  return plan_of(s, geometry::owner_sets_after_join(cf, old, co).set_of, peers);
+}
+
+std::size_t fragments_moved(const owner_plan& before, const owner_plan& after) {
+  std::vector<std::uint32_t> owner_before;
+  for (std::uint32_t p = 0; p < before.fragments_of.size(); ++p)
+    for (auto k : before.fragments_of[p]) {
+      if (owner_before.size() <= k) owner_before.resize(k + 1, UINT32_MAX);
+      owner_before[k] = p;
+    }
+  std::size_t moved = 0;
+  for (std::uint32_t p = 0; p < after.fragments_of.size(); ++p)
+    for (auto k : after.fragments_of[p]) moved += k >= owner_before.size() || owner_before[k] != p;
+  return moved;
 }
 
 face_block make_face_block(const scene& s, const std::vector<std::uint32_t>& faces, bool with_normals) {

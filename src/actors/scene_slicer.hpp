@@ -41,6 +41,16 @@ struct owner_plan {
 };
 owner_plan plan_owners(const scene& s, const cluster_config& config, std::uint32_t peers);
 
+/// The ring changed: CAMP's incremental re-plan from `before` (the sets of the ring that renders
+/// now, by position) instead of a fresh one, so few fragments move. `peers` == before's count:
+/// Algorithm 3.2's rebalance from the current assignment (after a takeover); one more: the new
+/// last peer is seeded in the most loaded set and the rebalance runs (a node joined). Anything
+/// else, classic mode, or slices: plan_owners.
+owner_plan replan_owners(const scene& s, const cluster_config& config, const owner_plan& before, std::uint32_t peers);
+
+/// Fragments whose peer differs between two plans (positions compared as they are).
+std::size_t fragments_moved(const owner_plan& before, const owner_plan& after);
+
 /// The faces as a self-contained block: their vertices (once each), the whole mesh's normals of
 /// those vertices when with_normals, and triangles into them, in ascending face order.
 face_block make_face_block(const scene& s, const std::vector<std::uint32_t>& faces, bool with_normals);

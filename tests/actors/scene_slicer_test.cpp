@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <set>
 
+#include "actors/ring_change.hpp"
 #include "actors/scene_slicer.hpp"
+#include "geometry/choose_owner_sets.hpp"
 #include "test_meshes.hpp"
 
 using namespace ecove::actors;
@@ -79,4 +81,74 @@ TEST_CASE("scene slicer: owner sets split the faces, each peer gets its faces an
       }
     }
   }
+}
+
+namespace {
+
+std::vector<std::uint32_t> owner_of(const owner_plan& plan, std::size_t fragments) {
+  std::vector<std::uint32_t> out(fragments, UINT32_MAX);
+  for (std::uint32_t p = 0; p < plan.fragments_of.size(); ++p)
+    for (auto k : plan.fragments_of[p]) {
+      REQUIRE(out[k] == UINT32_MAX); // each fragment in one set
+      out[k] = p;
+    }
+  for (auto o : out) REQUIRE(o != UINT32_MAX); // and every fragment in one
+  return out;
+}
+
+std::size_t max_faces(const owner_plan& plan) {
+  std::size_t m = 0;
+  for (const auto& f : plan.faces_of) m = std::max(m, f.size());
+  return m;
+}
+
+} // namespace
+
+TEST_CASE("scene slicer: a join or a takeover re-plans incrementally, keeping peers' sets",
+          "[actors][camp]") {
+  if (!ecove::testing::need_mesh("bunny.ply", "CAMP's incremental re-plan is checked on a real mesh")) return;
+  const auto c = config_for("jigsaw", "flattened", "camp");
+  const scene s = load_scene(c);
+  const std::size_t n = s.data.fragments.size();
+  const owner_plan three = plan_owners(s, c, 3);
+  const auto before = owner_of(three, n);
+
+  // A node joins as the fourth peer.
+  const owner_plan joined = replan_owners(s, c, three, 4);
+  REQUIRE(joined.fragments_of.size() == 4);
+  const auto after_join = owner_of(joined, n);
+  for (const auto& f : joined.fragments_of) CHECK_FALSE(f.empty());
+  const std::size_t moved_incremental = ecove::geometry::fragments_moved(before, after_join, 4);
+  // Positions are kept (old peers keep their labels): what the data server moves is the
+  // positional count, which for the fresh plan means its labels matched at best, done here.
+  CHECK(fragments_moved(three, joined) == moved_incremental);
+  CHECK(moved_incremental < n / 2);
+  // Not every join moves fewer fragments than the best-matched fresh plan (on the bunny 3 of the
+  // 5 joins 2->3 .. 6->7 do), but together they move fewer, at a comparable largest set.
+  std::size_t total_incremental = 0, total_fresh = 0;
+  for (std::uint32_t P = 2; P <= 6; ++P) {
+    const owner_plan b = plan_owners(s, c, P);
+    const auto inc = replan_owners(s, c, b, P + 1);
+    const auto fr = plan_owners(s, c, P + 1);
+    total_incremental += ecove::geometry::fragments_moved(owner_of(b, n), owner_of(inc, n), P + 1);
+    total_fresh += ecove::geometry::fragments_moved(owner_of(b, n), owner_of(fr, n), P + 1);
+    CHECK(max_faces(inc) <= max_faces(fr) * 5 / 4);
+  }
+  INFO("fragments moved by joins 2->3 .. 6->7: incremental " << total_incremental << ", fresh " << total_fresh);
+  CHECK(total_incremental < total_fresh);
+  CHECK(std::set<std::uint64_t>(joined.digests.begin(), joined.digests.end()).size() == 4);
+
+  // Peer 1 died and peer 0 took its set over: the rebalance spreads the doubled load again.
+  std::vector<std::uint8_t> alive{1, 0, 1};
+  const owner_plan taken = plan_after_takeover(three, plan_takeover(alive, true));
+  REQUIRE(taken.fragments_of.size() == 2);
+  const owner_plan rebalanced = replan_owners(s, c, taken, 2);
+  owner_of(rebalanced, n);
+  CHECK(max_faces(rebalanced) < max_faces(taken));
+  CHECK(fragments_moved(taken, rebalanced) > 0);
+  CHECK(fragments_moved(taken, rebalanced) < n / 2);
+
+  // Classic mode has nothing to keep: a fresh plan.
+  const auto cl = config_for("classic", "flattened", "random");
+  CHECK(replan_owners(s, cl, plan_owners(s, cl, 3), 4).faces_of == plan_owners(s, cl, 4).faces_of);
 }
