@@ -40,10 +40,14 @@ pids=()
 stop_all() {
   local p
   # Nodes started later by deploy/chaos.sh (restart, join) are in the pids file too; a PID
-  # there is only ours while its process is still an `ecove node` of this config.
+  # there is only ours while its process is still this ecove binary running `node --config
+  # $config` (a PID can be reused once its process is gone).
+  local exe
+  exe=$(readlink -f "$ecove")
   if [ -f "$logdir/pids" ]; then
     while read -r _ p; do
-      tr '\0' ' ' <"/proc/$p/cmdline" 2>/dev/null | grep -qF -- "$config" && pids+=("$p")
+      [ "$(readlink -f "/proc/$p/exe" 2>/dev/null)" = "$exe" ] || continue
+      tr '\0' '\n' <"/proc/$p/cmdline" 2>/dev/null | grep -qxF -- "$config" && pids+=("$p")
     done <"$logdir/pids"
   fi
   for p in "${pids[@]}"; do kill -TERM "$p" 2>/dev/null || true; done

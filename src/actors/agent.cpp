@@ -32,6 +32,10 @@ struct agent_state {
   /// directly by the owner (one process). The buddy set is pulled once the buddy announces ours.
   std::set<std::pair<std::uint64_t, std::uint32_t>> announced;
   std::uint32_t pulled = 0; ///< the latest version whose buddy set was requested
+  /// The data server's member on the overlay when this agent joined (0: none): its goodbye
+  /// ends the run for us, a goodbye of an earlier data server process does not.
+  std::uint64_t ds_member = 0;
+  std::uint32_t ds_incarnation = 0;
   std::unique_ptr<render::egl_context> egl;
   std::unique_ptr<render::gl_renderer> gl;
   std::shared_ptr<render::gl_renderer::triangle_set> own_set, mask_set;
@@ -206,9 +210,10 @@ void maybe_ready(agent_actor* self) {
   self->send(st.ds, node_ready{m});
 }
 
-/// Until its buddy set is in, a watcher looks again this often: a gossip update can be missed
-/// (the periodic push-pull repairs it) and a request can reach a buddy not yet at the version.
-constexpr auto pull_retry = std::chrono::milliseconds(1000);
+/// Until its buddy set is in, a watcher looks again after 1 s, then 2, 4 and 8 s (a set can take
+/// long to arrive on a busy machine): a gossip update can be missed (the periodic push-pull
+/// repairs it) and a request can reach a buddy not yet at the version.
+constexpr std::uint32_t pull_retry_ms = 1000, pull_retry_max_ms = 8000;
 
 /// Requests the buddy's owner set of the current version once the buddy has announced it.
 void maybe_pull(agent_actor* self) {
@@ -284,7 +289,7 @@ void enter_ring(agent_actor* self) {
       for (const auto& m : st.overlay->members())
         if (m.id == p.next_gossip) st.announced.insert({m.id, static_cast<std::uint32_t>(gossip::version_of(m.owner_set_version))});
     maybe_pull(self);
-    self->delayed_send(self, pull_retry, pull_retry_atom::value, p.version);
+    self->delayed_send(self, std::chrono::milliseconds(pull_retry_ms), pull_retry_atom::value, p.version, pull_retry_ms);
   }
   maybe_ready(self);
 }
@@ -309,8 +314,13 @@ caf::behavior agent(agent_actor* self, std::string node, std::shared_ptr<std::at
         join_request j{st.node, "agent", caf::actor_cast<caf::actor>(self)};
         if (st.overlay) {
           j.gossip_id = st.overlay->id();
-          for (const auto& m : st.overlay->members())
+          for (const auto& m : st.overlay->members()) {
             if (m.id == j.gossip_id) j.gossip_incarnation = m.incarnation;
+            if (m.state == gossip::member_state::alive && gossip::role_of(m.owner_set_version) == gossip::role::data_server) {
+              st.ds_member = m.id;
+              st.ds_incarnation = m.incarnation;
+            }
+          }
         }
         self->send(ds, j);
       },
@@ -371,7 +381,7 @@ caf::behavior agent(agent_actor* self, std::string node, std::shared_ptr<std::at
         const auto& p = *st.part;
         self->send(r.requester, buddy_set{p.peer, p.version, p.digest, p.own});
       },
-      [=](pull_retry_atom, std::uint32_t version) {
+      [=](pull_retry_atom, std::uint32_t version, std::uint32_t waited_ms) {
         auto& st = self->state;
         if (!st.part || st.part->version != version || st.buddies.count(version) || st.part->agents < 2) return;
         const auto& p = *st.part;
@@ -381,7 +391,8 @@ caf::behavior agent(agent_actor* self, std::string node, std::shared_ptr<std::at
               st.announced.insert({m.id, static_cast<std::uint32_t>(gossip::version_of(m.owner_set_version))});
         st.pulled = version - 1; // ask again
         maybe_pull(self);
-        self->delayed_send(self, pull_retry, pull_retry_atom::value, version);
+        const std::uint32_t next = std::min(2 * waited_ms, pull_retry_max_ms);
+        self->delayed_send(self, std::chrono::milliseconds(next), pull_retry_atom::value, version, next);
       },
       [=](owner_set_version& a) {
         self->state.announced.insert({a.node, a.version});
@@ -395,7 +406,7 @@ caf::behavior agent(agent_actor* self, std::string node, std::shared_ptr<std::at
           if (gossip::role_of(e.metadata) != gossip::role::agent) return;
           st.announced.insert({e.node, static_cast<std::uint32_t>(gossip::version_of(e.metadata))});
           maybe_pull(self);
-        } else if (e.what == k::left && gossip::role_of(e.metadata) == gossip::role::data_server) {
+        } else if (e.what == k::left && e.node == st.ds_member && e.incarnation >= st.ds_incarnation) {
           // The data server said goodbye: the run is over (its stop may have been cut short).
           if (stopped) stopped->store(true);
           if (st.monitor) self->send(st.monitor, stop_atom::value);

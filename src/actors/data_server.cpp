@@ -60,6 +60,7 @@ struct ds_state {
   bool rebalance_pending = false;
   std::uint64_t next_dispatch = 0, done = 0;
   bool finished = false;
+  bool ever_running = false;       ///< the first ring became ready (runtime.startup_timeout is met)
   nlohmann::json events = nlohmann::json::array(); ///< membership changes, for stats.json
   static inline const char* name = "ecove.data_server";
 };
@@ -299,6 +300,7 @@ caf::behavior data_server(ds_actor* self, std::shared_ptr<const scene> s, cluste
             st.agents.push_back(n.handle);
             st.gossip.push_back({n.gossip_id, n.gossip_incarnation});
           }
+          st.newcomers.clear();
           start_ring(self);
         }
       },
@@ -310,9 +312,6 @@ caf::behavior data_server(ds_actor* self, std::shared_ptr<const scene> s, cluste
         const std::string how = e.what == gossip::event::failed ? "gossip: declared dead (SWIM)" : "gossip: left";
         if (e.node == st.compositor_gossip) return finish(self, 1, "compositor " + st.compositor_name + " went down (" + how + ")");
         std::erase_if(st.newcomers, [&](const join_request& n) { return n.gossip_id == e.node && n.gossip_incarnation <= e.incarnation; });
-        // While the first ring forms, agents are busy receiving their scene parts: only a lost
-        // connection counts then (a slow start is not a death).
-        if (st.version == 0) return;
         for (std::uint32_t p = 0; p < st.gossip.size(); ++p)
           if (st.gossip[p].id == e.node && st.agents[p]) {
             // About an earlier process at the same address (this one joined later): stale.
@@ -326,6 +325,7 @@ caf::behavior data_server(ds_actor* self, std::shared_ptr<const scene> s, cluste
         st.memory[r.memory.peer] = r.memory;
         if (++st.ready < st.agents.size()) return;
         st.running = true;
+        st.ever_running = true;
         self->send(st.compositor, frame_plan{st.version, st.from_frame, st.cfg.frames - st.from_frame, st.plan.digests,
                                              run_json(st)});
         std::cerr << (st.version == 1 ? "cluster ready: " : "ring ready again: ") << st.agents.size()
@@ -357,9 +357,17 @@ caf::behavior data_server(ds_actor* self, std::shared_ptr<const scene> s, cluste
       },
       [=](tick_atom) {
         auto& st = self->state;
-        if (st.version > 0 || st.finished) return;
-        std::string why = st.members->complete() ? "the ring did not complete" : "agents never joined: " + names_of(st.members->missing());
-        if (!st.compositor) why += st.members->complete() ? "; no compositor joined" : "; nor did a compositor";
+        if (st.ever_running || st.finished) return;
+        std::string why;
+        if (st.version > 0) {
+          std::vector<std::string> waiting;
+          for (std::uint32_t p = 0; p < st.memory.size(); ++p)
+            if (st.memory[p].version != st.version) waiting.push_back(st.names[p]);
+          why = "the ring formed but these agents never became ready: " + names_of(waiting);
+        } else {
+          why = st.members->complete() ? "the ring did not complete" : "agents never joined: " + names_of(st.members->missing());
+          if (!st.compositor) why += st.members->complete() ? "; no compositor joined" : "; nor did a compositor";
+        }
         char secs[32];
         std::snprintf(secs, sizeof secs, "%g", st.cfg.startup_timeout);
         finish(self, 1, std::string("startup timed out after ") + secs + " s (runtime.startup_timeout): " + why);

@@ -273,10 +273,12 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
       break;
     }
     // A wrong key is not going to get better: give up after three handshakes the data server
-    // closed (a handshake that timed out on a slow network does not count).
+    // refused (one that timed out on a slow network, or a server that is full, does not count).
     const std::string why = links.to_data_server->last_error();
-    if (links.to_data_server->counters().refused > refused_before &&
-        why.find("closed the connection during the handshake") != std::string::npos && ++refusals >= 3)
+    // (The tunnel says "wrong cluster key?" once its sealed frame was sent and the data server
+    // closed or answered with a frame that does not open; a full server closes before its hello.)
+    if (links.to_data_server->counters().refused > refused_before && why.find("wrong cluster key?") != std::string::npos &&
+        why.find(" in time ") == std::string::npos && ++refusals >= 3)
       fail("the data server at " + ds_text + " refused the sealed handshake 3 times: " + why + " (this node's key id " +
            links.keys.primary().id().hex() + ")");
     if (std::chrono::steady_clock::now() > deadline)

@@ -173,11 +173,12 @@ time_ms push_pull_scale(time_ms interval, std::size_t n) {
 
 // ------------------------------------------------------------------------- member list
 
-member_list::member_list(node_id self, options opt, std::uint64_t seed)
+member_list::member_list(node_id self, options opt, std::uint64_t seed, std::uint32_t incarnation)
     : self_(self), opt_(opt), rng_(mix(seed + mix(self))) {
   opt_.awareness_max_multiplier = std::max(1, opt_.awareness_max_multiplier);
   member_update me;
   me.node = me.from = self;
+  me.incarnation = incarnation;
   queue(add_member(me, 0), self); // announce ourselves, as memberlist does on creation
 }
 

@@ -167,7 +167,10 @@ time_ms push_pull_scale(time_ms interval, std::size_t n);
 
 class member_list {
 public:
-  member_list(node_id self, options opt, std::uint64_t seed);
+  /// `incarnation`: this member's first one. A process that restarts at the same address should
+  /// start above its predecessor (udp_node uses its start time), so that reports about the old
+  /// process never apply to the new one.
+  member_list(node_id self, options opt, std::uint64_t seed, std::uint32_t incarnation = 0);
 
   /// Push-pull with `seed_node`, retried every probe_interval until it answers.
   void join(node_id seed_node, time_ms now);

@@ -15,8 +15,15 @@
 #include <stdexcept>
 
 namespace ecove::gossip {
-
 namespace {
+
+/// Tenths of a second since 2026-01-01 at `start_ns` (wall clock): a restarted process starts
+/// above its predecessor unless that one raised its incarnation (once per metadata change or
+/// refutation) more than 10 times a second over its life. Fits 32 bits until 2039.
+std::uint32_t first_incarnation(std::uint64_t start_ns) {
+  constexpr std::uint64_t epoch_2026_ns = 1767225600ull * 1000000000ull;
+  return static_cast<std::uint32_t>(start_ns > epoch_2026_ns ? (start_ns - epoch_2026_ns) / 100000000ull : 0);
+}
 
 constexpr std::size_t max_datagram = 64 * 1024; // bytes: the largest UDP payload, and more
 constexpr time_ms max_poll_ms = 50;             // the thread looks at stop_/paused_ at least this often
@@ -88,7 +95,7 @@ udp_node::udp_node(const security::keyring& keys, std::string host, std::uint16_
       incarnation_(static_cast<std::uint64_t>(std::chrono::duration_cast<std::chrono::nanoseconds>(
                                                   std::chrono::system_clock::now().time_since_epoch())
                                                   .count())),
-      sock_(bind_udp(host, port)), id_(sock_.id), list_(id_, opt, incarnation_ ^ id_),
+      sock_(bind_udp(host, port)), id_(sock_.id), list_(id_, opt, incarnation_ ^ id_, first_incarnation(incarnation_)),
       sealer_(keys, id_, incarnation_), opener_(keys) {
   wake_fd_ = ::eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
   if (wake_fd_ < 0) {
