@@ -215,6 +215,15 @@ void maybe_ready(agent_actor* self) {
 /// repairs it) and a request can reach a buddy not yet at the version.
 constexpr std::uint32_t pull_retry_ms = 1000, pull_retry_max_ms = 8000;
 
+/// Remembers the owner-set version the overlay holds for the buddy now: its announcement may
+/// have come before this ring did, or been missed as an event.
+void note_buddy_version(agent_state& st) {
+  if (!st.overlay || !st.part) return;
+  for (const auto& m : st.overlay->members())
+    if (m.id == st.part->next_gossip && gossip::role_of(m.owner_set_version) == gossip::role::agent)
+      st.announced.insert({m.id, static_cast<std::uint32_t>(gossip::version_of(m.owner_set_version))});
+}
+
 /// Requests the buddy's owner set of the current version once the buddy has announced it.
 void maybe_pull(agent_actor* self) {
   auto& st = self->state;
@@ -285,9 +294,7 @@ void enter_ring(agent_actor* self) {
     else self->send(p.previous, owner_set_version{0, p.version});
     st.monitor = spawn_buddy_monitor(self->system(), caf::actor_cast<caf::actor>(self), st.ds, p.version, p.peer,
                                      (p.peer + 1) % p.agents, p.next, p.next_gossip);
-    if (st.overlay)
-      for (const auto& m : st.overlay->members())
-        if (m.id == p.next_gossip) st.announced.insert({m.id, static_cast<std::uint32_t>(gossip::version_of(m.owner_set_version))});
+    note_buddy_version(st);
     maybe_pull(self);
     self->delayed_send(self, std::chrono::milliseconds(pull_retry_ms), pull_retry_atom::value, p.version, pull_retry_ms);
   }
@@ -384,11 +391,7 @@ caf::behavior agent(agent_actor* self, std::string node, std::shared_ptr<std::at
       [=](pull_retry_atom, std::uint32_t version, std::uint32_t waited_ms) {
         auto& st = self->state;
         if (!st.part || st.part->version != version || st.buddies.count(version) || st.part->agents < 2) return;
-        const auto& p = *st.part;
-        if (st.overlay)
-          for (const auto& m : st.overlay->members())
-            if (m.id == p.next_gossip && gossip::role_of(m.owner_set_version) == gossip::role::agent)
-              st.announced.insert({m.id, static_cast<std::uint32_t>(gossip::version_of(m.owner_set_version))});
+        note_buddy_version(st);
         st.pulled = version - 1; // ask again
         maybe_pull(self);
         const std::uint32_t next = std::min(2 * waited_ms, pull_retry_max_ms);

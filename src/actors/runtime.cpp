@@ -119,9 +119,7 @@ struct node_links {
     std::uint64_t accepted = 0, refused = 0, broken = 0;
     auto add = [&](const security::tunnel_counters& t) {
       accepted += t.accepted, refused += t.refused, broken += t.broken;
-      d.truncated += t.drops.truncated, d.bad_version += t.drops.bad_version, d.unknown_key += t.drops.unknown_key;
-      d.forged_or_tampered += t.drops.forged_or_tampered, d.replayed += t.drops.replayed;
-      d.stale_incarnation += t.drops.stale_incarnation;
+      d += t.drops;
     };
     if (server) add(server->counters());
     if (to_data_server) add(to_data_server->counters());
@@ -131,14 +129,10 @@ struct node_links {
       const auto g = overlay->stats();
       out += "; gossip: " + std::to_string(g.packets_in) + " packets in, " + std::to_string(g.packets_out) + " out, " +
              std::to_string(g.undecodable) + " undecodable, " + std::to_string(g.spoofed) + " spoofed";
-      d.truncated += g.drops.truncated, d.bad_version += g.drops.bad_version, d.unknown_key += g.drops.unknown_key;
-      d.forged_or_tampered += g.drops.forged_or_tampered, d.replayed += g.drops.replayed;
-      d.stale_incarnation += g.drops.stale_incarnation;
+      d += g.drops;
     }
     out += "; dropped " + std::to_string(d.total());
-    for (auto r : {security::drop_reason::truncated, security::drop_reason::bad_version, security::drop_reason::unknown_key,
-                   security::drop_reason::forged_or_tampered, security::drop_reason::replayed,
-                   security::drop_reason::stale_incarnation})
+    for (auto r : security::all_drop_reasons)
       if (d.of(r)) out += std::string(" ") + security::to_string(r) + "=" + std::to_string(d.of(r));
     return out;
   }

@@ -255,6 +255,12 @@ std::uint64_t drop_counts::total() const {
   return truncated + bad_version + unknown_key + forged_or_tampered + replayed + stale_incarnation;
 }
 
+drop_counts& drop_counts::operator+=(const drop_counts& o) {
+  truncated += o.truncated, bad_version += o.bad_version, unknown_key += o.unknown_key;
+  forged_or_tampered += o.forged_or_tampered, replayed += o.replayed, stale_incarnation += o.stale_incarnation;
+  return *this;
+}
+
 std::uint64_t drop_counts::of(drop_reason r) const {
   switch (r) {
   case drop_reason::truncated: return truncated;

@@ -170,7 +170,13 @@ struct drop_counts {
   std::uint64_t stale_incarnation = 0;  ///< lower incarnation than one already opened from that sender
   std::uint64_t total() const;
   std::uint64_t of(drop_reason r) const;
+  drop_counts& operator+=(const drop_counts& o);
 };
+
+/// Every drop_reason, in the order of the checks.
+inline constexpr drop_reason all_drop_reasons[] = {
+    drop_reason::truncated, drop_reason::bad_version, drop_reason::unknown_key,
+    drop_reason::forged_or_tampered, drop_reason::replayed, drop_reason::stale_incarnation};
 
 /// Opens the messages of all senders and drops the rest. Per sender it keeps the highest
 /// incarnation opened and, for it, a sliding window over the last `window` sequence numbers
