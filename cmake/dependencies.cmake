@@ -4,6 +4,7 @@ find_package(glm REQUIRED)                 # glm::glm
 find_package(CLI11 REQUIRED)               # CLI11::CLI11
 find_package(nlohmann_json 3 REQUIRED)     # nlohmann_json::nlohmann_json
 find_package(Threads REQUIRED)
+find_package(meshoptimizer REQUIRED)       # meshoptimizer::meshoptimizer (Debian libmeshoptimizer-dev 0.18)
 find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)   # OpenGL::OpenGL (no GLX), OpenGL::EGL
 find_package(PNG REQUIRED)                             # PNG::PNG
 find_package(PkgConfig REQUIRED)

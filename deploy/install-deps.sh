@@ -7,7 +7,7 @@ packages=(
   build-essential cmake ccache pkg-config git ca-certificates
   libopenmesh-dev libglm-dev catch2 libcli11-dev nlohmann-json3-dev
   libcaf-dev libegl-dev libgl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri libgbm-dev
-  libsodium-dev libpng-dev liblz4-dev libtomlplusplus-dev
+  libsodium-dev libpng-dev liblz4-dev libtomlplusplus-dev libmeshoptimizer-dev
 )
 
 missing=()

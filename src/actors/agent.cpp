@@ -14,6 +14,7 @@
 #include "actors/gossip/udp_node.hpp"
 #include "render/egl_context.hpp"
 #include "render/encode_active_pixels.hpp"
+#include "render/agent_scene.hpp"
 #include "render/gl_renderer.hpp"
 
 namespace ecove::actors {
@@ -38,14 +39,10 @@ struct agent_state {
   std::uint32_t ds_incarnation = 0;
   std::unique_ptr<render::egl_context> egl;
   std::unique_ptr<render::gl_renderer> gl;
-  std::shared_ptr<render::gl_renderer::triangle_set> own_set, mask_set;
+  /// Own triangles and masks in culling clusters (classic, complement and flattened masks).
+  std::unique_ptr<render::agent_scene> view;
   render::bounding_sphere bounds;
-  std::vector<glm::vec3> own_points; ///< own vertices relative to the centre: the scissor rectangle
-  /// Flattened masks, per fragment: its triangles in the mask set and its box's 8 corners
-  /// (relative to the centre). A mask whose box projects outside the own faces' rectangle
-  /// cannot hide any own pixel and is not drawn (with render.scissor).
-  std::vector<render::gl_renderer::triangle_range> mask_range;
-  std::vector<std::array<glm::vec3, 8>> mask_box;
+  std::vector<glm::vec3> own_points; ///< exact masks: own vertices relative to the centre (the scissor rectangle)
   std::optional<token_logic> tokens;
   std::map<std::uint64_t, frame_token> views; ///< viewpoint of each frame this agent has seen
   std::map<std::uint64_t, sub_image> unsent;
@@ -75,10 +72,10 @@ void upload(agent_state& st) {
   st.bounds.center = glm::dvec3(s.cx, s.cy, s.cz);
   st.bounds.radius = s.radius;
   if (!st.egl) st.egl = std::make_unique<render::egl_context>();
-  st.own_set.reset(); // GL objects of the previous share go before its renderer does
-  st.mask_set.reset();
+  st.view.reset(); // GL objects of the previous share go before its renderer does
   st.gl.reset();
   st.gl = std::make_unique<render::gl_renderer>(s.width, s.height);
+  st.gl->set_cull(s.cull_back, s.front_ccw);
   st.own_points.clear();
   geometry::triangle_mesh mesh;
   std::vector<glm::vec3> normals;
@@ -112,37 +109,22 @@ void upload(agent_state& st) {
   }
   append_block(p.own, mesh, normals);
   st.gl->set_scene(mesh, normals, st.bounds);
-  for (const auto& v : mesh.vertices) st.own_points.emplace_back(v - st.bounds.center);
-  std::vector<std::uint32_t> all(mesh.faces.size());
-  for (std::uint32_t f = 0; f < all.size(); ++f) all[f] = f;
-  st.own_set = st.gl->scene_faces(all);
+  std::vector<glm::vec3> centred(mesh.vertices.size());
+  for (std::size_t v = 0; v < mesh.vertices.size(); ++v) centred[v] = glm::vec3(mesh.vertices[v] - st.bounds.center);
+  std::vector<glm::dvec3> mv;
+  std::vector<std::array<std::uint32_t, 3>> tris;
   if (s.mode == "jigsaw") {
-    std::vector<glm::dvec3> mv;
     for (std::size_t v = 0; v * 3 < p.masks.positions.size(); ++v)
       mv.emplace_back(p.masks.positions[3 * v], p.masks.positions[3 * v + 1], p.masks.positions[3 * v + 2]);
-    std::vector<std::array<std::uint32_t, 3>> tris;
     for (std::size_t t = 0; t * 3 < p.masks.triangles.size(); ++t)
       tris.push_back({p.masks.triangles[3 * t], p.masks.triangles[3 * t + 1], p.masks.triangles[3 * t + 2]});
-    st.mask_set = st.gl->mask_triangles(mv, tris);
-    st.mask_range.clear();
-    st.mask_box.clear();
-    for (std::size_t k = 0; k + 1 < p.masks.offsets.size(); ++k) {
-      const std::uint32_t first = p.masks.offsets[k], end = p.masks.offsets[k + 1];
-      if (first == end) continue;
-      glm::dvec3 lo(1e300), hi(-1e300);
-      for (std::uint32_t t = first; t < end; ++t)
-        for (auto v : tris[t]) {
-          lo = glm::min(lo, mv[v]);
-          hi = glm::max(hi, mv[v]);
-        }
-      lo -= st.bounds.center;
-      hi -= st.bounds.center;
-      std::array<glm::vec3, 8> box;
-      for (int c = 0; c < 8; ++c) box[c] = glm::vec3(c & 1 ? hi.x : lo.x, c & 2 ? hi.y : lo.y, c & 4 ? hi.z : lo.z);
-      st.mask_range.push_back({first, end - first});
-      st.mask_box.push_back(box);
-    }
   }
+  render::agent_scene_options o;
+  o.cull_back = s.cull_back;
+  o.front_ccw = s.front_ccw;
+  o.scissor = s.scissor;
+  o.depth_cull = s.depth_cull;
+  st.view = std::make_unique<render::agent_scene>(*st.gl, centred, mesh.faces, mv, tris, st.bounds.center, o);
 }
 
 sub_image render_frame(agent_state& st, std::uint64_t frame) {
@@ -159,23 +141,13 @@ sub_image render_frame(agent_state& st, std::uint64_t frame) {
   render::rgba_image color;
   render::depth_image depth;
   const bool classic = s.mode == "classic";
-  const render::pixel_rect own_rect = render::screen_rect(st.own_points, cam, s.width, s.height);
-  if (!classic && s.scissor) st.gl->set_agent_scissor(own_rect);
   if (classic) {
-    color = st.gl->render_with_depth(cam, *st.own_set, depth);
+    color = st.view->render_with_depth(cam, depth);
   } else if (s.masks == "exact") {
+    if (s.scissor) st.gl->set_agent_scissor(render::screen_rect(st.own_points, cam, s.width, s.height));
     color = st.gl->render_agent_exact(cam, 1);
-  } else if (s.scissor) {
-    std::vector<render::gl_renderer::triangle_range> draw;
-    for (std::size_t k = 0; k < st.mask_range.size(); ++k) {
-      const auto r = render::screen_rect(st.mask_box[k], cam, s.width, s.height);
-      if (r.x1 <= own_rect.x0 || r.x0 >= own_rect.x1 || r.y1 <= own_rect.y0 || r.y0 >= own_rect.y1) continue;
-      if (!draw.empty() && draw.back().first + draw.back().count == st.mask_range[k].first) draw.back().count += st.mask_range[k].count;
-      else draw.push_back(st.mask_range[k]);
-    }
-    color = st.gl->render_agent(cam, *st.own_set, *st.mask_set, draw);
   } else {
-    color = st.gl->render_agent(cam, *st.own_set, st.mask_set.get());
+    color = st.view->render(cam);
   }
   out.draw_ms = st.gl->last_timing().draw;
   out.readback_ms = st.gl->last_timing().readback;
@@ -361,7 +333,8 @@ caf::behavior agent(agent_actor* self, std::string node, std::shared_ptr<std::at
           return;
         }
         if (p.settings.mode == "jigsaw" && p.settings.masks == "exact") p.exact_masks = remove_faces(p.exact_masks, own.face_ids);
-        else if (p.settings.mode == "jigsaw") p.masks = remove_fragments(p.masks, own.fragments);
+        else if (u.new_masks) p.masks = std::move(u.masks);
+        else if (p.settings.mode == "jigsaw" && p.settings.masks == "flattened") p.masks = remove_fragments(p.masks, own.fragments);
         p.own = std::move(own);
         p.peer = u.peer;
         p.agents = u.agents;

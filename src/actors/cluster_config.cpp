@@ -167,7 +167,12 @@ std::vector<node_config> default_nodes(unsigned agents, std::uint16_t base_port)
 void validate(const cluster_config& c) {
   const std::string& at = c.source;
   one_of(at, "scene.owners", c.owners, {"camp", "slices"});
-  one_of(at, "scene.masks", c.masks, {"flattened", "exact"});
+  one_of(at, "scene.masks", c.masks, {"complement", "flattened", "exact"});
+  one_of(at, "scene.mask_simplifier", c.mask_simplifier, {"meshopt", "openmesh"});
+  one_of(at, "render.cull", c.cull, {"auto", "back", "none"});
+  if (!(c.mask_budget > 0.0 && c.mask_budget <= 1e6))
+    fail(at, "scene.mask_budget", "expected a fraction of the own triangles above 0 (0.1: a tenth)");
+  if (!(c.mask_error >= 0.0 && c.mask_error <= 1.0)) fail(at, "scene.mask_error", "expected 0 <= e <= 1 (a fraction of the extent)");
   one_of(at, "render.mode", c.mode, {"jigsaw", "classic"});
   one_of(at, "render.split", c.split, {"random", "slices"});
   one_of(at, "render.token", c.token, {"chain", "overlap"});
@@ -230,6 +235,9 @@ cluster_config parse_cluster_config(const std::string& text, const std::string& 
       r.get("owners", c.owners);
       r.get("masks", c.masks);
       r.get("mask_tolerance", c.mask_tolerance);
+      r.get("mask_budget", c.mask_budget);
+      r.get("mask_error", c.mask_error);
+      r.get("mask_simplifier", c.mask_simplifier);
     }
     if (auto* n = root.get("render")) {
       table_reader r(*n->as_table(), "render", source);
@@ -241,6 +249,8 @@ cluster_config parse_cluster_config(const std::string& text, const std::string& 
       r.get_int("frames", c.frames, 1, 1000000);
       r.get("token", c.token);
       r.get("scissor", c.scissor);
+      r.get("cull", c.cull);
+      r.get("depth_cull", c.depth_cull);
     }
     if (auto* n = root.get("output")) {
       table_reader r(*n->as_table(), "output", source);

@@ -30,8 +30,11 @@ struct cluster_config {
   std::string mesh = "bunny.ply"; ///< file (relative to the config file, else in the mesh folder) or gaea-sphere:N
   std::string schema = "gaea-3";
   std::string owners = "camp";    ///< camp | slices
-  std::string masks = "flattened"; ///< flattened | exact
-  double mask_tolerance = 0.005;  ///< of the bounding diagonal
+  std::string masks = "complement"; ///< complement | flattened | exact
+  double mask_tolerance = 0.005;  ///< flattened: of the bounding diagonal
+  double mask_budget = 0.1;       ///< complement: triangles per agent, fraction of its own faces, > 0
+  double mask_error = 0.01;       ///< complement: simplifier's error bound, fraction of the mesh's extent, >= 0
+  std::string mask_simplifier = "meshopt"; ///< complement: meshopt | openmesh
 
   // [render]
   std::string mode = "jigsaw"; ///< jigsaw | classic
@@ -41,6 +44,8 @@ struct cluster_config {
   std::uint64_t frames = 36;
   std::string token = "overlap"; ///< chain | overlap
   bool scissor = true;           ///< jigsaw agents draw only inside their own faces' screen rectangle
+  std::string cull = "auto";     ///< auto (back faces culled when the mesh is closed) | back | none
+  bool depth_cull = true;        ///< jigsaw: skip mask clusters behind the agent's own surface (coarse depth test)
 
   // [output]
   std::string out_dir = "out/cluster";

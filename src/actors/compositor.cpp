@@ -179,6 +179,8 @@ caf::behavior compositor(compositor_actor* self, std::string node, cluster_confi
             st.egl = std::make_unique<render::egl_context>();
             st.gl = std::make_unique<render::gl_renderer>(st.cfg.width, st.cfg.height);
             st.gl->set_scene(st.ref_scene->mesh, st.ref_scene->normals, st.ref_scene->bounds);
+            const cull_choice cull = choose_cull(st.cfg.cull, st.ref_scene->closure); // as every agent draws
+            st.gl->set_cull(cull.back, cull.front_ccw);
           }
         } catch (const std::exception& e) {
           self->send(ds, cluster_failure{st.node + ": " + e.what()});

@@ -133,7 +133,9 @@ void start_ring(ds_actor* self) {
   st.plan = std::move(next);
   st.memory.assign(peers, {});
   for (std::uint32_t p = 0; p < peers; ++p) {
-    scene_part part = make_scene_part(*st.sc, st.cfg, st.plan, p);
+    std::string note;
+    scene_part part = make_scene_part(*st.sc, st.cfg, st.plan, p, &note);
+    if (!note.empty()) std::cerr << "data server: " << note << std::endl;
     part.version = st.version;
     part.from_frame = st.from_frame;
     part.next = st.agents[(p + 1) % peers];
@@ -194,6 +196,10 @@ void lose_agent(ds_actor* self, std::uint32_t position, const std::string& how) 
       takers += (takers.empty() ? "" : "; ") + names[i] + " gets its set from the data server's copy";
     }
     if (u.take_buddy) takers += (takers.empty() ? "" : "; ") + names[i] + " takes over its buddy set";
+    if (st.cfg.mode == "jigsaw" && st.cfg.masks == "complement" && (u.take_buddy || !u.extra.face_ids.empty())) {
+      u.new_masks = true; // its old complement covers faces it now owns
+      u.masks = complement_block(*st.sc, st.cfg, next.faces_of[i]);
+    }
     u.next = agents[(i + 1) % peers];
     u.previous = agents[(i + peers - 1) % peers];
     u.compositor = st.compositor;

@@ -28,7 +28,8 @@ struct face_block {
   std::vector<std::uint32_t> triangles; ///< three local vertex indices per face
 };
 
-/// Flattened masks: triangles that only write depth, grouped by fragment.
+/// Masks: triangles that only write depth. Flattened masks are grouped by fragment; a
+/// complement mask is one surface (no fragment ids, offsets {0, total}).
 struct mask_block {
   std::vector<double> positions;
   std::vector<std::uint32_t> triangles;
@@ -39,11 +40,14 @@ struct mask_block {
 /// How every agent renders; the same for the whole run.
 struct render_settings {
   std::string mode;  ///< "jigsaw" or "classic"
-  std::string masks; ///< "flattened" or "exact" (jigsaw only)
+  std::string masks; ///< "complement", "flattened" or "exact" (jigsaw only)
   std::string token; ///< "chain" or "overlap"
   std::int32_t width = 0, height = 0;
   double pitch = 0.0;                        ///< camera elevation, degrees
   bool scissor = true;                       ///< draw only inside the own faces' screen rectangle
+  bool cull_back = false;                    ///< back faces (and clusters facing away) are not drawn
+  bool front_ccw = true;                     ///< front faces wind counter-clockwise (false: the mesh winds inward)
+  bool depth_cull = true;                    ///< skip mask clusters behind the own surface
   double cx = 0.0, cy = 0.0, cz = 0.0, radius = 1.0; ///< the whole scene's bounding sphere
 };
 
@@ -57,7 +61,7 @@ struct scene_part {
   render_settings settings;
   face_block own;
   face_block exact_masks; ///< exact masks: every other face (no normals)
-  mask_block masks;       ///< flattened masks of every other fragment
+  mask_block masks;       ///< flattened masks of every other fragment, or the complement mask
   caf::actor next;        ///< the buddy: gets the token, is watched by our monitor
   caf::actor previous;    ///< watches us: gets our owner set as its buddy set
   caf::actor compositor;
@@ -75,6 +79,10 @@ struct ring_update {
   std::uint64_t digest = 0; ///< of the new owner set
   bool take_buddy = false;
   face_block extra;
+  /// Complement masks: the mask of the new owner set's complement replaces the agent's (its old
+  /// one covers faces it now owns). Otherwise the agent removes what it took from its masks.
+  bool new_masks = false;
+  mask_block masks;
   caf::actor next, previous, compositor;
   std::uint64_t next_gossip = 0;
 };
@@ -256,8 +264,8 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
   return wire::inspect_block(f, x, "mask_block");
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, render_settings& x) {
-  return f(caf::meta::type_name("render_settings"), x.mode, x.masks, x.token, x.width, x.height, x.pitch, x.scissor, x.cx, x.cy, x.cz,
-           x.radius);
+  return f(caf::meta::type_name("render_settings"), x.mode, x.masks, x.token, x.width, x.height, x.pitch, x.scissor, x.cull_back,
+           x.front_ccw, x.depth_cull, x.cx, x.cy, x.cz, x.radius);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, scene_part& x) {
   return f(caf::meta::type_name("scene_part"), x.peer, x.agents, x.version, x.from_frame, x.digest, x.settings, x.own, x.exact_masks,
@@ -265,7 +273,7 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, ring_update& x) {
   return f(caf::meta::type_name("ring_update"), x.version, x.from_frame, x.peer, x.agents, x.digest, x.take_buddy, x.extra,
-           x.next, x.previous, x.compositor, x.next_gossip);
+           x.new_masks, x.masks, x.next, x.previous, x.compositor, x.next_gossip);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, buddy_set& x) {
   return f(caf::meta::type_name("buddy_set"), x.owner, x.version, x.digest, x.block);

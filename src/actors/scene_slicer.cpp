@@ -35,14 +35,59 @@ scene load_scene(const cluster_config& config, const std::function<void(std::str
   o.weeding = geometry::weeding_options{};
   if (progress) o.progress = progress;
   const auto p = geometry::partition_mesh(s.mesh, o);
+  // Complement masks are built per owner set when the sets are planned (make_scene_part);
+  // only flattened masks come from the fragments.
+  geometry::mask_set masks;
+  masks.masks.resize(p.fragments.count());
   geometry::mask_options mo;
-  mo.tolerance = config.masks == "exact" ? 0.0 : config.mask_tolerance;
-  const auto masks = geometry::flatten_fragments(s.mesh, p.fragments, mo);
+  mo.tolerance = config.mask_tolerance;
+  if (config.masks == "flattened") masks = geometry::flatten_fragments(s.mesh, p.fragments, mo);
   s.data = geometry::make_partition_data(s.mesh, o.schema, o.rule, o.connectivity, p.fragments, p.codes.codes, masks);
   s.partition_ms = ms_since(t0);
   s.bounds = render::bounds_of(s.mesh);
   s.normals = render::smooth_vertex_normals(s.mesh);
+  s.closure = geometry::measure_closure(s.mesh);
   return s;
+}
+
+cull_choice choose_cull(const std::string& cull, const geometry::mesh_closure& c) {
+  cull_choice out;
+  out.front_ccw = c.signed_volume >= 0.0;
+  const std::string open = std::to_string(c.unpaired_edges) + " unpaired edges, " + std::to_string(c.boundary_edges) + " on a boundary";
+  if (cull == "back") {
+    out.back = true;
+    if (!c.closed())
+      out.note = "warning: render.cull = back on an open mesh (" + open +
+                 "): back faces seen through its holes will be missing, in the reference too";
+  } else if (cull == "auto") {
+    out.back = c.closed();
+    out.note = c.closed() ? std::string("back faces culled (the mesh is closed)")
+                          : "back faces drawn (the mesh is open: " + open + ")";
+  }
+  return out;
+}
+
+mask_block complement_block(const scene& s, const cluster_config& config, const std::vector<std::uint32_t>& faces,
+                            geometry::complement_mask* report) {
+  std::vector<std::uint8_t> owned(s.mesh.faces.size(), 0);
+  for (auto f : faces) owned[f] = 1;
+  geometry::complement_options o;
+  o.budget = config.mask_budget;
+  o.error = config.mask_error;
+  o.with = geometry::parse_mask_simplifier(config.mask_simplifier);
+  auto m = geometry::build_complement_mask(s.mesh, owned, o);
+  mask_block b;
+  b.positions.reserve(m.vertices.size() * 3);
+  for (const auto& v : m.vertices) b.positions.insert(b.positions.end(), {v.x, v.y, v.z});
+  b.triangles.reserve(m.triangles.size() * 3);
+  for (const auto& t : m.triangles) b.triangles.insert(b.triangles.end(), t.begin(), t.end());
+  b.offsets = {0, static_cast<std::uint32_t>(m.triangles.size())};
+  if (report) {
+    m.vertices.clear();
+    m.triangles.clear();
+    *report = std::move(m);
+  }
+  return b;
 }
 
 namespace {
@@ -171,7 +216,14 @@ face_block make_face_block(const scene& s, const std::vector<std::uint32_t>& fac
   return b;
 }
 
-scene_part make_scene_part(const scene& s, const cluster_config& config, const owner_plan& plan, std::uint32_t peer) {
+std::string complement_note(const geometry::complement_mask& m, std::uint32_t peer) {
+  if (m.simplified || m.source_triangles == 0) return {};
+  return "masks of peer " + std::to_string(peer) + " stay exact: its complement (" + std::to_string(m.source_triangles) +
+         " triangles) is too small to simplify within scene.mask_budget";
+}
+
+scene_part make_scene_part(const scene& s, const cluster_config& config, const owner_plan& plan, std::uint32_t peer,
+                           std::string* note) {
   scene_part part;
   const auto peers = static_cast<std::uint32_t>(plan.faces_of.size());
   part.peer = peer;
@@ -186,6 +238,10 @@ scene_part make_scene_part(const scene& s, const cluster_config& config, const o
   st.height = config.height;
   st.pitch = config.pitch;
   st.scissor = config.scissor;
+  const cull_choice cull = choose_cull(config.cull, s.closure);
+  st.cull_back = cull.back;
+  st.front_ccw = cull.front_ccw;
+  st.depth_cull = config.depth_cull;
   st.cx = s.bounds.center.x;
   st.cy = s.bounds.center.y;
   st.cz = s.bounds.center.z;
@@ -198,6 +254,12 @@ scene_part make_scene_part(const scene& s, const cluster_config& config, const o
     for (std::uint32_t q = 0; q < peers; ++q)
       if (q != peer) others.insert(others.end(), plan.faces_of[q].begin(), plan.faces_of[q].end());
     part.exact_masks = make_face_block(s, others, false);
+    return part;
+  }
+  if (config.masks == "complement") {
+    geometry::complement_mask report;
+    part.masks = complement_block(s, config, plan.faces_of[peer], &report);
+    if (note) *note = complement_note(report, peer);
     return part;
   }
   // Flattened masks of every fragment outside the owner set, their vertices renumbered.

@@ -12,6 +12,8 @@
 
 #include "actors/cluster_config.hpp"
 #include "actors/messages.hpp"
+#include "geometry/complement_mask.hpp"
+#include "geometry/mesh_closure.hpp"
 #include "geometry/partition_file.hpp"
 #include "geometry/triangle_mesh.hpp"
 #include "render/camera.hpp"
@@ -25,8 +27,23 @@ struct scene {
   geometry::partition_data data;
   render::bounding_sphere bounds;
   std::vector<glm::vec3> normals; ///< the whole mesh's smooth vertex normals (render::smooth_vertex_normals)
+  geometry::mesh_closure closure;  ///< whether back faces can show (render.cull = auto)
   double load_ms = 0.0, partition_ms = 0.0;
 };
+
+/// render.cull resolved for a mesh: whether every node (and the reference) culls back faces,
+/// which winding faces the eye, and what to tell the user (empty: nothing to say).
+struct cull_choice {
+  bool back = false;
+  bool front_ccw = true;
+  std::string note;
+};
+cull_choice choose_cull(const std::string& cull, const geometry::mesh_closure& c);
+
+/// The complement mask of `faces` (an owner set) as sent: one surface, offsets {0, total}.
+/// `m` gets the simplifier's report when given.
+mask_block complement_block(const scene& s, const cluster_config& config, const std::vector<std::uint32_t>& faces,
+                            geometry::complement_mask* m = nullptr);
 
 /// Loads config.scene.mesh and partitions it (weeding orphans; masks flattened at
 /// mask_tolerance, or exact). `progress` gets (stage, fraction) and may be empty.
@@ -57,7 +74,12 @@ face_block make_face_block(const scene& s, const std::vector<std::uint32_t>& fac
 
 /// What peer `peer` is sent: settings, its own faces and, in jigsaw mode, everyone else's masks
 /// (flattened triangles, or with exact masks every other face). Handles are left empty.
-scene_part make_scene_part(const scene& s, const cluster_config& config, const owner_plan& plan, std::uint32_t peer);
+/// `note` (when given) gets what the user should hear about this part's masks, or nothing.
+scene_part make_scene_part(const scene& s, const cluster_config& config, const owner_plan& plan, std::uint32_t peer,
+                           std::string* note = nullptr);
+
+/// What to say of a complement mask that could not be simplified (empty when it was).
+std::string complement_note(const geometry::complement_mask& m, std::uint32_t peer);
 
 /// Bytes a block occupies in memory (payload only).
 std::uint64_t block_bytes(const face_block& b);

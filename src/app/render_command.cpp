@@ -10,7 +10,9 @@
 #include <unistd.h>
 
 #include "actors/scene_slicer.hpp"
+#include "geometry/complement_mask.hpp"
 #include "geometry/flatten_fragment.hpp"
+#include "geometry/mesh_closure.hpp"
 #include "geometry/mesh_source.hpp"
 #include "geometry/partition_file.hpp"
 #include "geometry/partition_mesh.hpp"
@@ -18,6 +20,7 @@
 #include "render/compare_images.hpp"
 #include "render/composite.hpp"
 #include "render/egl_context.hpp"
+#include "render/agent_scene.hpp"
 #include "render/gl_renderer.hpp"
 
 namespace ecove::app {
@@ -50,12 +53,27 @@ render_command::render_command(CLI::App& parent) {
   cmd_->add_option("--mode", mode_, "jigsaw (no depth) or classic (color + depth, z-compositing)")
       ->check(CLI::IsMember({"jigsaw", "classic"}))
       ->capture_default_str();
-  cmd_->add_option("--masks", masks_, "jigsaw masks: flattened (real, approximate) or exact (the fragments themselves)")
-      ->check(CLI::IsMember({"flattened", "exact"}))
+  cmd_->add_option("--masks", masks_,
+                   "jigsaw masks: complement (everything not owned, simplified away from the own border), flattened "
+                   "(every other fragment's flattened mask) or exact (the fragments themselves)")
+      ->check(CLI::IsMember({"complement", "flattened", "exact"}))
       ->capture_default_str();
-  cmd_->add_option("--mask-tolerance", mask_tolerance_, "Flattening tolerance (fraction of the bounding diagonal)")
+  cmd_->add_option("--mask-tolerance", mask_tolerance_, "flattened: tolerance (fraction of the bounding diagonal)")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
+  cmd_->add_option("--mask-budget", mask_budget_, "complement: mask triangles per agent, fraction of its own faces (> 0)")
+      ->capture_default_str();
+  cmd_->add_option("--mask-error", mask_error_, "complement: simplifier's error bound, fraction of the extent (>= 0)")
+      ->capture_default_str();
+  cmd_->add_option("--mask-simplifier", simplifier_, "complement: meshopt or openmesh")
+      ->check(CLI::IsMember({"meshopt", "openmesh"}))
+      ->capture_default_str();
+  cmd_->add_option("--cull", cull_, "auto (back faces culled when the mesh is closed), back or none; the reference is drawn the same way")
+      ->check(CLI::IsMember({"auto", "back", "none"}))
+      ->capture_default_str();
+  cmd_->add_flag("--no-depth-cull", no_depth_cull_, "Draw mask clusters behind the agent's own surface too");
+  cmd_->add_flag("--no-scissor", no_scissor_, "Agents draw the whole frame, not just their own faces' rectangle");
+  cmd_->add_flag("--no-clusters", no_clusters_, "Draw every triangle (no per-view cluster culling)");
   cmd_->add_option("--split", split_, "classic polygon split: random (the thesis's baseline) or slices (ParaView)")
       ->check(CLI::IsMember({"random", "slices"}))
       ->capture_default_str();
@@ -93,14 +111,20 @@ int render_command::run() const {
       o.weeding = weeding_options{};
       const auto p = partition_mesh(mesh, o);
       mask_options mo;
-      mo.tolerance = masks_ == "exact" ? 0.0 : mask_tolerance_;
-      const auto masks = flatten_fragments(mesh, p.fragments, mo);
+      mo.tolerance = mask_tolerance_;
+      mask_set masks; // only flattened masks come from the fragments
+      masks.masks.resize(p.fragments.count());
+      if (masks_ == "flattened" && mode_ != "classic") masks = flatten_fragments(mesh, p.fragments, mo);
       data = make_partition_data(mesh, o.schema, o.rule, o.connectivity, p.fragments, p.codes.codes, masks);
     }
+    const bool classic = mode_ == "classic";
     const bounding_sphere bounds = bounds_of(mesh);
-    // Owner sets as the cluster's data server plans them: jigsaw, CAMP (thesis 3.2) on the first
-    // view or slices along the longest axis; classic, random polygons or index slices.
+    // Owner sets, masks and culling as the cluster's data server plans them: jigsaw, CAMP
+    // (thesis 3.2) on the first view or slices along the longest axis; classic, random polygons
+    // or index slices. Each agent's share is the scene part an agent node would be sent.
     sc.bounds = bounds;
+    sc.normals = smooth_vertex_normals(mesh);
+    sc.closure = measure_closure(mesh);
     actors::cluster_config plan_config;
     plan_config.mode = mode_;
     plan_config.split = split_;
@@ -108,6 +132,15 @@ int render_command::run() const {
     plan_config.width = width_;
     plan_config.height = height_;
     plan_config.pitch = pitch_;
+    plan_config.masks = masks_;
+    plan_config.mask_tolerance = mask_tolerance_;
+    plan_config.mask_budget = mask_budget_;
+    plan_config.mask_error = mask_error_;
+    plan_config.mask_simplifier = simplifier_;
+    plan_config.cull = cull_;
+    check_complement_options({mask_budget_, mask_error_, parse_mask_simplifier(simplifier_)});
+    const actors::cull_choice cull = actors::choose_cull(cull_, sc.closure);
+    if (!cull.note.empty()) std::cerr << "ecove render: " << cull.note << "\n";
     const auto plan = actors::plan_owners(sc, plan_config, agents_);
     std::vector<std::uint32_t> fragment_owner(data.fragments.size(), 0);
     for (std::uint32_t a = 0; a < plan.fragments_of.size(); ++a)
@@ -115,25 +148,67 @@ int render_command::run() const {
 
     egl_context context;
     gl_renderer renderer(width_, height_);
-    renderer.set_scene(mesh, bounds);
+    renderer.set_scene(mesh, sc.normals, bounds);
+    renderer.set_cull(cull.back, cull.front_ccw);
     std::vector<std::uint32_t> face_owner(mesh.faces.size(), 0);
-    for (std::size_t k = 0; k < data.fragments.size(); ++k)
-      for (std::uint32_t f : data.fragments[k].faces) face_owner[f] = fragment_owner[k];
-    renderer.set_owners(face_owner);
-    const bool classic = mode_ == "classic", exact = masks_ == "exact";
-    std::vector<std::shared_ptr<gl_renderer::triangle_set>> own(agents_), others(agents_);
-    std::size_t mask_triangles = 0;
     if (classic) {
-      for (unsigned a = 0; a < agents_; ++a) own[a] = renderer.scene_faces(plan.faces_of[a]);
-    } else if (!exact) {
-      for (unsigned a = 0; a < agents_; ++a) {
-        std::vector<std::array<std::uint32_t, 3>> masks;
-        for (std::size_t k = 0; k < data.fragments.size(); ++k)
-          if (fragment_owner[k] != a) masks.insert(masks.end(), data.fragments[k].mask.begin(), data.fragments[k].mask.end());
-        own[a] = renderer.scene_faces(plan.faces_of[a]); // ascending: mesh order, as the reference draws them
-        others[a] = renderer.mask_triangles(data.mask_vertices, masks);
-        mask_triangles += masks.size();
+      for (std::uint32_t a = 0; a < plan.faces_of.size(); ++a)
+        for (auto f : plan.faces_of[a]) face_owner[f] = a;
+    } else {
+      for (std::size_t k = 0; k < data.fragments.size(); ++k)
+        for (std::uint32_t f : data.fragments[k].faces) face_owner[f] = fragment_owner[k];
+    }
+    renderer.set_owners(face_owner);
+    const bool exact = masks_ == "exact";
+    std::vector<glm::vec3> centred(mesh.vertices.size());
+    for (std::size_t v = 0; v < mesh.vertices.size(); ++v) centred[v] = glm::vec3(mesh.vertices[v] - bounds.center);
+    agent_scene_options view_options;
+    view_options.cull_back = cull.back;
+    view_options.front_ccw = cull.front_ccw;
+    view_options.scissor = !no_scissor_;
+    view_options.depth_cull = !no_depth_cull_;
+    std::vector<std::unique_ptr<agent_scene>> views(agents_);
+    std::vector<std::vector<glm::vec3>> own_points(agents_); // exact masks: the scissor rectangle
+    std::size_t mask_triangles_max = 0;
+    std::vector<double> holds(agents_, 0.0); // own + buddy + masks, share of the whole mesh's bytes
+    nlohmann::json nodes = nlohmann::json::array();
+    const double whole = double(actors::whole_mesh_bytes(sc));
+    std::vector<actors::scene_part> parts(agents_);
+    for (unsigned a = 0; a < agents_; ++a) {
+      std::string note;
+      parts[a] = actors::make_scene_part(sc, plan_config, plan, a, &note);
+      if (!note.empty()) std::cerr << "ecove render: " << note << "\n";
+    }
+    for (unsigned a = 0; a < agents_; ++a) {
+      const auto& part = parts[a];
+      std::vector<std::array<std::uint32_t, 3>> own;
+      for (auto f : plan.faces_of[a]) own.push_back(mesh.faces[f]);
+      std::vector<glm::dvec3> mv;
+      std::vector<std::array<std::uint32_t, 3>> mt;
+      for (std::size_t v = 0; v * 3 < part.masks.positions.size(); ++v)
+        mv.emplace_back(part.masks.positions[3 * v], part.masks.positions[3 * v + 1], part.masks.positions[3 * v + 2]);
+      for (std::size_t t = 0; t * 3 < part.masks.triangles.size(); ++t)
+        mt.push_back({part.masks.triangles[3 * t], part.masks.triangles[3 * t + 1], part.masks.triangles[3 * t + 2]});
+      const std::size_t mask_tris = exact ? mesh.faces.size() - own.size() : mt.size();
+      mask_triangles_max = std::max(mask_triangles_max, mask_tris);
+      if (exact) {
+        for (const auto& t : own)
+          for (auto v : t) own_points[a].push_back(centred[v]);
+      } else {
+        agent_scene_options o = view_options;
+        o.cull_clusters = !no_clusters_;
+        views[a] = std::make_unique<agent_scene>(renderer, centred, own, mv, mt, bounds.center, o);
       }
+      const double own_b = double(actors::block_bytes(part.own));
+      const double buddy_b = agents_ > 1 ? double(actors::block_bytes(parts[(a + 1) % agents_].own)) : 0.0;
+      const double mask_b = double(actors::block_bytes(part.masks) + actors::block_bytes(part.exact_masks));
+      holds[a] = (own_b + buddy_b + mask_b) / whole;
+      nodes.push_back({{"agent", a}, {"own_faces", own.size()}, {"mask_triangles", mask_tris},
+                       {"mask_to_own", own.empty() ? 0.0 : double(mask_tris) / double(own.size())},
+                       {"own_bytes", own_b}, {"buddy_bytes", buddy_b}, {"mask_bytes", mask_b},
+                       {"share_of_whole_mesh", holds[a]},
+                       {"own_clusters", views[a] ? views[a]->own_clusters() : 0},
+                       {"mask_clusters", views[a] ? views[a]->mask_clusters() : 0}});
     }
 
     nlohmann::json frames = nlohmann::json::array();
@@ -149,20 +224,36 @@ int render_command::run() const {
       std::vector<encoded_sub_image> parts;
       double rt_max = 0.0, rt_sum = 0.0, readback_max = 0.0, encode = 0.0;
       std::size_t bytes = 0;
+      std::size_t drawn_max = 0;
+      double encode_max = 0.0;
+      nlohmann::json per_agent = nlohmann::json::array();
       for (unsigned a = 0; a < agents_; ++a) {
         rgba_image color;
         depth_image depth;
-        if (classic) color = renderer.render_with_depth(cam, *own[a], depth);
-        else if (exact) color = renderer.render_agent_exact(cam, a);
-        else color = renderer.render_agent(cam, *own[a], others[a].get());
+        if (classic) {
+          color = views[a]->render_with_depth(cam, depth);
+        } else if (exact) {
+          renderer.set_agent_scissor(no_scissor_ ? std::nullopt
+                                                 : std::optional<pixel_rect>(screen_rect(own_points[a], cam, width_, height_)));
+          color = renderer.render_agent_exact(cam, a);
+        } else {
+          color = views[a]->render(cam);
+        }
         const auto& t = renderer.last_timing();
+        drawn_max = std::max(drawn_max, t.triangles);
         rt_max = std::max(rt_max, t.draw + t.readback);
         rt_sum += t.draw + t.readback;
         readback_max = std::max(readback_max, t.readback);
         const auto e0 = clock_type::now();
         parts.push_back(classic ? encode_color_depth(color, depth) : encode_active_pixels(color));
-        encode += ms(e0, clock_type::now());
+        const double e = ms(e0, clock_type::now());
+        encode += e;
+        encode_max = std::max(encode_max, e);
         bytes += parts.back().bytes.size();
+        const auto counts = views[a] ? views[a]->last_counts() : agent_draw_counts{t.triangles, 0};
+        per_agent.push_back({{"draw_ms", t.draw}, {"readback_ms", t.readback}, {"encode_ms", e},
+                             {"bytes", parts.back().bytes.size()}, {"own_triangles", counts.own},
+                             {"mask_triangles", counts.masks}});
       }
       // CMP.
       const auto c0 = clock_type::now();
@@ -181,7 +272,9 @@ int render_command::run() const {
       cmp_all.push_back(cmp);
       frames.push_back({{"frame", f}, {"yaw_degrees", yaw},
                         {"timings_ms", {{"DS", ds}, {"RT_max", rt_max}, {"RT_sum", rt_sum}, {"readback_max", readback_max},
-                                        {"CLT_encode", encode}, {"CMP", cmp}}},
+                                        {"CLT_encode", encode}, {"encode_max", encode_max}, {"CMP", cmp}}},
+                        {"agents", per_agent},
+                        {"triangles_submitted_max", drawn_max},
                         {"bytes", bytes}, {"bytes_uncompressed_rgba", std::size_t(width_) * height_ * 4 * agents_},
                         {"conflicts", counts.conflicts}, {"holes", counts.holes},
                         {"mismatched_pixels", diff.mismatched}, {"mismatched_share", diff.mismatched_share},
@@ -198,8 +291,11 @@ int render_command::run() const {
                           {"owners", classic ? "-" : owners_},
                           {"split", classic ? split_ : "-"}, {"agents", agents_}, {"width", width_}, {"height", height_},
                           {"faces", mesh.faces.size()}, {"fragments", data.fragments.size()},
-                          {"mask_triangles_per_agent", agents_ ? mask_triangles / agents_ : 0},
-                          {"renderer", context.renderer()}, {"frames", frames}};
+                          {"mask_triangles_max", mask_triangles_max}, {"cull", cull.back ? "back" : "none"},
+                          {"depth_cull", !no_depth_cull_}, {"scissor", !no_scissor_},
+                          {"mask_budget", mask_budget_}, {"mask_error", mask_error_}, {"mask_simplifier", simplifier_},
+                          {"share_of_whole_mesh_max", *std::max_element(holds.begin(), holds.end())},
+                          {"nodes", nodes}, {"renderer", context.renderer()}, {"frames", frames}};
     write_file_atomically(fs::path(out_) / "timings.json", doc.dump(2) + "\n");
     std::size_t mismatched = 0, conflicts = 0, holes = 0, bytes = 0;
     for (const auto& fr : frames) {
@@ -211,6 +307,8 @@ int render_command::run() const {
     std::printf("%s, %s%s, %u agents, %dx%d, %u frames, %zu faces in %zu fragments (%s)\n", input_.c_str(), mode_.c_str(),
                 classic ? (" (" + split_ + " split)").c_str() : (" (" + masks_ + " masks)").c_str(), agents_, width_,
                 height_, frames_, mesh.faces.size(), data.fragments.size(), context.renderer().c_str());
+    std::printf("per agent: at most %zu mask triangles, holds at most %.3f of the whole mesh (own + buddy + masks)\n",
+                mask_triangles_max, *std::max_element(holds.begin(), holds.end()));
     std::printf("median per frame: RT (slowest agent) %.1f ms, CLT encode %.2f ms, CMP %.2f ms, %.0f bytes\n",
                 median(rt_max_all), median(clt_all), median(cmp_all), double(bytes) / frames_);
     std::printf("against the reference: %zu mismatched pixels in all (%.4f%%), conflicts %zu, holes %zu\n", mismatched,

@@ -19,6 +19,10 @@ add_library(ecove_geometry STATIC
   gaea_sphere_mesh.cpp
   write_colored_ply.cpp
   write_file_atomically.cpp
+  complement_mask.cpp
+  decimate_openmesh.cpp
+  build_clusters.cpp
+  mesh_closure.cpp
 )
 target_include_directories(ecove_geometry PUBLIC ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(ecove_geometry PUBLIC glm::glm PRIVATE OpenMeshCore PkgConfig::sodium)
+target_link_libraries(ecove_geometry PUBLIC glm::glm PRIVATE OpenMeshCore OpenMeshTools meshoptimizer::meshoptimizer PkgConfig::sodium)

@@ -7,6 +7,8 @@ add_library(ecove_render STATIC
   compare_images.cpp
   encode_active_pixels.cpp
   footprint.cpp
+  cull_clusters.cpp
+  agent_scene.cpp
 )
 target_include_directories(ecove_render PUBLIC ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(ecove_render PUBLIC ecove_geometry glm::glm PRIVATE OpenGL::OpenGL OpenGL::EGL PNG::PNG)

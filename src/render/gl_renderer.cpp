@@ -240,6 +240,14 @@ std::shared_ptr<gl_renderer::triangle_set> gl_renderer::scene_faces(std::span<co
   return make_set(gl_->scene_vbo, indices, false);
 }
 
+std::shared_ptr<gl_renderer::triangle_set> gl_renderer::scene_triangles(std::span<const std::array<std::uint32_t, 3>> triangles) {
+  if (!gl_->scene) throw render_error("scene_triangles before set_scene");
+  std::vector<std::uint32_t> indices;
+  indices.reserve(triangles.size() * 3);
+  for (const auto& t : triangles) indices.insert(indices.end(), t.begin(), t.end());
+  return make_set(gl_->scene_vbo, indices, false);
+}
+
 std::shared_ptr<gl_renderer::triangle_set> gl_renderer::mask_triangles(const std::vector<glm::dvec3>& vertices,
                                                                         std::span<const std::array<std::uint32_t, 3>> triangles) {
   std::vector<float> data(vertices.size() * 6, 0.0f);
@@ -253,6 +261,16 @@ std::shared_ptr<gl_renderer::triangle_set> gl_renderer::mask_triangles(const std
   indices.reserve(triangles.size() * 3);
   for (const auto& t : triangles) indices.insert(indices.end(), t.begin(), t.end());
   return make_set(vbo, indices, true);
+}
+
+void gl_renderer::set_cull(bool back, bool front_ccw) {
+  if (back) {
+    glEnable(GL_CULL_FACE);
+    glCullFace(GL_BACK);
+  } else {
+    glDisable(GL_CULL_FACE); // open meshes show their inside
+  }
+  glFrontFace(front_ccw ? GL_CCW : GL_CW);
 }
 
 void gl_renderer::set_owners(std::span<const std::uint32_t> owner_of_face) {
@@ -288,9 +306,33 @@ void gl_renderer::begin(const camera& cam, int mode, int agent, bool scissor) {
 }
 
 namespace {
-void draw(const gl_renderer::triangle_set& s) {
+std::size_t draw(const gl_renderer::triangle_set& s) {
   glBindVertexArray(s.vao);
   glDrawElements(GL_TRIANGLES, s.count, GL_UNSIGNED_INT, nullptr);
+  return static_cast<std::size_t>(s.count) / 3;
+}
+
+/// One multi-draw of the ranges, neighbours merged; returns the triangles submitted.
+std::size_t draw(const gl_renderer::triangle_set& s, std::span<const gl_renderer::triangle_range> ranges) {
+  std::vector<GLsizei> counts;
+  std::vector<const void*> offsets;
+  std::uint32_t end = UINT32_MAX;
+  std::size_t triangles = 0;
+  for (const auto& r : ranges) {
+    if (r.count == 0) continue;
+    triangles += r.count;
+    if (r.first == end) {
+      counts.back() += static_cast<GLsizei>(3 * r.count);
+    } else {
+      counts.push_back(static_cast<GLsizei>(3 * r.count));
+      offsets.push_back(reinterpret_cast<const void*>(std::uintptr_t{r.first} * 3 * sizeof(std::uint32_t)));
+    }
+    end = r.first + r.count;
+  }
+  if (counts.empty()) return 0;
+  glBindVertexArray(s.vao);
+  glMultiDrawElements(GL_TRIANGLES, counts.data(), GL_UNSIGNED_INT, offsets.data(), static_cast<GLsizei>(counts.size()));
+  return triangles;
 }
 } // namespace
 
@@ -316,7 +358,7 @@ rgba_image gl_renderer::render_reference(const camera& cam) {
   if (!gl_->scene) throw render_error("render before set_scene");
   const auto t0 = std::chrono::steady_clock::now();
   begin(cam, mode_shaded, 0);
-  draw(*gl_->scene);
+  timing_.triangles = draw(*gl_->scene);
   glFinish();
   timing_.draw = ms_since(t0);
   return read_color();
@@ -326,7 +368,7 @@ rgba_image gl_renderer::render_agent_exact(const camera& cam, std::uint32_t agen
   if (!gl_->scene || !gl_->owner_texture) throw render_error("render_agent_exact needs set_scene and set_owners");
   const auto t0 = std::chrono::steady_clock::now();
   begin(cam, mode_owner, static_cast<int>(agent), true);
-  draw(*gl_->scene);
+  timing_.triangles = draw(*gl_->scene);
   glFinish();
   timing_.draw = ms_since(t0);
   return read_color();
@@ -335,10 +377,10 @@ rgba_image gl_renderer::render_agent_exact(const camera& cam, std::uint32_t agen
 rgba_image gl_renderer::render_agent(const camera& cam, const triangle_set& own, const triangle_set* masks) {
   const auto t0 = std::chrono::steady_clock::now();
   begin(cam, mode_shaded, 0, true);
-  draw(own);
+  timing_.triangles = draw(own);
   if (masks) {
     glUniform1i(gl_->active->u_mode, mode_masked);
-    draw(*masks);
+    timing_.triangles += draw(*masks);
   }
   glFinish();
   timing_.draw = ms_since(t0);
@@ -349,31 +391,46 @@ rgba_image gl_renderer::render_agent(const camera& cam, const triangle_set& own,
                                       std::span<const triangle_range> mask_ranges) {
   const auto t0 = std::chrono::steady_clock::now();
   begin(cam, mode_shaded, 0, true);
-  draw(own);
-  if (!mask_ranges.empty()) {
-    glUniform1i(gl_->active->u_mode, mode_masked);
-    std::vector<GLsizei> counts;
-    std::vector<const void*> offsets;
-    for (const auto& r : mask_ranges) {
-      counts.push_back(static_cast<GLsizei>(3 * r.count));
-      offsets.push_back(reinterpret_cast<const void*>(std::uintptr_t{r.first} * 3 * sizeof(std::uint32_t)));
+  timing_.triangles = draw(own);
+  glUniform1i(gl_->active->u_mode, mode_masked);
+  timing_.triangles += draw(masks, mask_ranges);
+  glFinish();
+  timing_.draw = ms_since(t0);
+  return read_color();
+}
+
+rgba_image gl_renderer::render_agent(const camera& cam, const triangle_set& own, std::span<const triangle_range> own_ranges,
+                                      const triangle_set* masks, const mask_chooser& choose_masks, int tile) {
+  const auto t0 = std::chrono::steady_clock::now();
+  begin(cam, mode_shaded, 0, true);
+  timing_.triangles = draw(own, own_ranges);
+  if (masks) {
+    depth_tiles tiles;
+    if (tile > 0) {
+      // The own pass's depth, read back and reduced to the largest own depth per tile.
+      depth_image d;
+      read_depth(d);
+      tiles.tile = tile;
+      tiles.columns = (width_ + tile - 1) / tile;
+      tiles.rows = (height_ + tile - 1) / tile;
+      tiles.max_depth.assign(static_cast<std::size_t>(tiles.columns) * tiles.rows, -1.0f);
+      for (int y = 0; y < height_; ++y) {
+        float* row = tiles.max_depth.data() + static_cast<std::size_t>(y / tile) * tiles.columns;
+        const float* in = d.depth.data() + static_cast<std::size_t>(y) * width_;
+        for (int x = 0; x < width_; ++x)
+          if (in[x] < 1.0f) row[x / tile] = std::max(row[x / tile], in[x]);
+      }
     }
-    glBindVertexArray(masks.vao);
-    glMultiDrawElements(GL_TRIANGLES, counts.data(), GL_UNSIGNED_INT, offsets.data(), static_cast<GLsizei>(counts.size()));
+    const auto ranges = choose_masks(tile > 0 ? &tiles : nullptr);
+    glUniform1i(gl_->active->u_mode, mode_masked);
+    timing_.triangles += draw(*masks, ranges);
   }
   glFinish();
   timing_.draw = ms_since(t0);
   return read_color();
 }
 
-rgba_image gl_renderer::render_with_depth(const camera& cam, const triangle_set& faces, depth_image& depth) {
-  const auto t0 = std::chrono::steady_clock::now();
-  begin(cam, mode_shaded, 0);
-  draw(faces);
-  glFinish();
-  timing_.draw = ms_since(t0);
-  rgba_image color = read_color();
-  const auto t1 = std::chrono::steady_clock::now();
+void gl_renderer::read_depth(depth_image& depth) {
   depth.width = width_;
   depth.height = height_;
   depth.depth.resize(static_cast<std::size_t>(width_) * height_);
@@ -382,6 +439,23 @@ rgba_image gl_renderer::render_with_depth(const camera& cam, const triangle_set&
   for (int y = 0; y < height_ / 2; ++y)
     std::swap_ranges(depth.depth.begin() + y * row, depth.depth.begin() + (y + 1) * row,
                      depth.depth.begin() + (height_ - 1 - y) * row);
+}
+
+rgba_image gl_renderer::render_with_depth(const camera& cam, const triangle_set& faces, depth_image& depth) {
+  const triangle_range all{0, static_cast<std::uint32_t>(faces.count / 3)};
+  return render_with_depth(cam, faces, std::span<const triangle_range>(&all, 1), depth);
+}
+
+rgba_image gl_renderer::render_with_depth(const camera& cam, const triangle_set& faces, std::span<const triangle_range> ranges,
+                                          depth_image& depth) {
+  const auto t0 = std::chrono::steady_clock::now();
+  begin(cam, mode_shaded, 0);
+  timing_.triangles = draw(faces, ranges);
+  glFinish();
+  timing_.draw = ms_since(t0);
+  rgba_image color = read_color();
+  const auto t1 = std::chrono::steady_clock::now();
+  read_depth(depth);
   timing_.readback += ms_since(t1);
   return color;
 }

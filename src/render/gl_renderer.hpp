@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <span>
@@ -22,6 +23,14 @@ namespace ecove::render {
 struct render_timing {
   double draw = 0.0;
   double readback = 0.0;
+  std::size_t triangles = 0; ///< triangles submitted (after cluster culling; GL may still cull back faces)
+};
+
+/// Coarse depth of what an agent drew itself: per tile of `tile` x `tile` pixels (rows counted
+/// from the top of the image), the largest window depth of an own pixel, or -1 where none.
+struct depth_tiles {
+  int tile = 0, columns = 0, rows = 0;
+  std::vector<float> max_depth;
 };
 
 /// Unit area-weighted vertex normals, as set_scene computes them; (0, 0, 1) for a vertex no
@@ -48,6 +57,10 @@ public:
   /// shades it exactly as the whole mesh would be shaded when it gets the whole mesh's normals.
   void set_scene(const geometry::triangle_mesh& mesh, std::span<const glm::vec3> normals, const bounding_sphere& bounds);
 
+  /// Back-face culling for every draw, the reference's included: back faces are not drawn when
+  /// `back`; front faces wind counter-clockwise on screen when front_ccw. Off by default.
+  void set_cull(bool back, bool front_ccw = true);
+
   /// Agent of each face, for render_agent_exact.
   void set_owners(std::span<const std::uint32_t> owner_of_face);
 
@@ -55,6 +68,8 @@ public:
   /// triangles with their own vertices.
   class triangle_set;
   std::shared_ptr<triangle_set> scene_faces(std::span<const std::uint32_t> faces);
+  /// Triangles over the scene's vertices, in the order given.
+  std::shared_ptr<triangle_set> scene_triangles(std::span<const std::array<std::uint32_t, 3>> triangles);
   std::shared_ptr<triangle_set> mask_triangles(const std::vector<glm::dvec3>& vertices,
                                                std::span<const std::array<std::uint32_t, 3>> triangles);
 
@@ -78,8 +93,18 @@ public:
   rgba_image render_agent(const camera& cam, const triangle_set& own, const triangle_set& masks,
                           std::span<const triangle_range> mask_ranges);
 
+  /// Culled rendering: the given ranges of `own` shaded, then the ranges of `masks` that
+  /// `choose_masks` picks as alpha_masked. With tile > 0 the chooser sees the own pixels' depth
+  /// tiles (read back after the own pass), else nullptr. Scissored like render_agent.
+  using mask_chooser = std::function<std::vector<triangle_range>(const depth_tiles*)>;
+  rgba_image render_agent(const camera& cam, const triangle_set& own, std::span<const triangle_range> own_ranges,
+                          const triangle_set* masks, const mask_chooser& choose_masks, int tile);
+
   /// Classical sort-last node: `faces` shaded; color and window depth read back.
   rgba_image render_with_depth(const camera& cam, const triangle_set& faces, depth_image& depth);
+  /// The same, drawing only the given ranges of `faces`.
+  rgba_image render_with_depth(const camera& cam, const triangle_set& faces, std::span<const triangle_range> ranges,
+                               depth_image& depth);
 
   /// Render time of each group of faces from `cam` (thesis 3.2.1: last frame's time predicts
   /// the next), one draw per group timed by a GL_TIME_ELAPSED query, or on llvmpipe (whose
@@ -100,6 +125,7 @@ private:
   struct gl_state;
   void begin(const camera& cam, int mode, int agent, bool scissor = false);
   rgba_image read_color();
+  void read_depth(depth_image& depth);
   int width_, height_;
   std::unique_ptr<gl_state> gl_;
   std::vector<std::uint32_t> scene_index_; // three per face

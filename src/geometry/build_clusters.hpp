@@ -1,0 +1,42 @@
+#pragma once
+/// Triangles regrouped into clusters that a view can skip whole (issue 12): each cluster has a
+/// bounding sphere (frustum and coarse depth tests) and a normal cone (back-face test).
+
+#include <array>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include <glm/vec3.hpp>
+
+namespace ecove::geometry {
+
+struct cluster {
+  std::uint32_t first = 0, count = 0; ///< triangles [first, first + count) of clustered_triangles
+  glm::vec3 center{0.0f};             ///< bounding sphere, same frame as the positions given
+  float radius = 0.0f;
+  /// Normal cone (meshopt_computeMeshletBounds): seen from an eye E, every triangle of the
+  /// cluster faces away when dot(normalize(apex - E), axis) >= cutoff. cutoff 1: never.
+  glm::vec3 apex{0.0f}, axis{0.0f, 0.0f, 1.0f};
+  float cutoff = 1.0f;
+};
+
+struct clustered_triangles {
+  std::vector<std::array<std::uint32_t, 3>> triangles; ///< every input triangle once (winding kept), cluster by cluster
+  std::vector<cluster> clusters;
+};
+
+struct cluster_options {
+  std::size_t max_vertices = 255; ///< per cluster (meshoptimizer's limit)
+  std::size_t max_triangles = 512;
+  float cone_weight = 0.5f;       ///< 0: compact spheres only; toward 1: tighter normal cones
+  bool optimize_vertex_cache = true; ///< meshopt_optimizeVertexCache on the input order first
+};
+
+/// Clusters with meshoptimizer's meshlet builder. Positions are float, relative to the scene's
+/// centre. Zero-area triangles are kept but do not widen a cone (they rasterize nothing).
+/// Empty input: no clusters.
+clustered_triangles build_clusters(std::span<const glm::vec3> positions, std::span<const std::array<std::uint32_t, 3>> triangles,
+                                   const cluster_options& o = {});
+
+} // namespace ecove::geometry

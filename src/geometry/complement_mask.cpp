@@ -1,0 +1,117 @@
+#include "geometry/complement_mask.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <unordered_map>
+
+#include <glm/common.hpp>
+
+#include <meshoptimizer.h>
+
+#include "geometry/decimate_openmesh.hpp"
+
+namespace ecove::geometry {
+
+mask_simplifier parse_mask_simplifier(const std::string& s) {
+  if (s == "meshopt") return mask_simplifier::meshopt;
+  if (s == "openmesh") return mask_simplifier::openmesh;
+  throw std::invalid_argument("mask simplifier '" + s + "': expected meshopt or openmesh");
+}
+
+const char* to_string(mask_simplifier s) { return s == mask_simplifier::meshopt ? "meshopt" : "openmesh"; }
+
+void check_complement_options(const complement_options& o) {
+  if (!(o.budget > 0.0) || !std::isfinite(o.budget))
+    throw std::invalid_argument("mask_budget " + std::to_string(o.budget) +
+                                ": expected a fraction of the own triangles above 0 (0.1: a tenth)");
+  if (!(o.error >= 0.0) || !std::isfinite(o.error))
+    throw std::invalid_argument("mask_error " + std::to_string(o.error) +
+                                ": expected a fraction of the mesh's extent, 0 or more");
+}
+
+std::vector<std::uint32_t> border_vertices(std::span<const std::array<std::uint32_t, 3>> triangles) {
+  std::unordered_map<std::uint64_t, std::uint32_t> uses; // undirected edge -> triangles using it
+  uses.reserve(triangles.size() * 3);
+  for (const auto& t : triangles)
+    for (int k = 0; k < 3; ++k) {
+      const std::uint64_t a = t[k], b = t[(k + 1) % 3];
+      ++uses[std::min(a, b) << 32 | std::max(a, b)];
+    }
+  std::vector<std::uint32_t> out;
+  for (const auto& [e, n] : uses)
+    if (n == 1) out.insert(out.end(), {static_cast<std::uint32_t>(e >> 32), static_cast<std::uint32_t>(e)});
+  std::sort(out.begin(), out.end());
+  out.erase(std::unique(out.begin(), out.end()), out.end());
+  return out;
+}
+
+complement_mask build_complement_mask(const triangle_mesh& mesh, std::span<const std::uint8_t> owned,
+                                      const complement_options& o) {
+  check_complement_options(o);
+  if (owned.size() != mesh.faces.size())
+    throw std::invalid_argument("build_complement_mask: " + std::to_string(owned.size()) + " owner flags for " +
+                                std::to_string(mesh.faces.size()) + " faces");
+  std::vector<std::array<std::uint32_t, 3>> rest;
+  std::size_t own = 0;
+  for (std::size_t f = 0; f < mesh.faces.size(); ++f) {
+    if (owned[f]) ++own;
+    else rest.push_back(mesh.faces[f]);
+  }
+  complement_mask m;
+  m.source_triangles = rest.size();
+  m.border_vertices = border_vertices(rest).size();
+  const auto target = static_cast<std::size_t>(std::ceil(o.budget * double(own)));
+  std::vector<std::array<std::uint32_t, 3>> kept;
+  if (rest.size() > target) {
+    // Both simplifiers see positions relative to the box centre (float keeps its precision far
+    // from the origin) and return indices into the mesh's vertices: kept positions stay exact.
+    glm::dvec3 lo(std::numeric_limits<double>::max()), hi(std::numeric_limits<double>::lowest());
+    for (const auto& v : mesh.vertices) {
+      lo = glm::min(lo, v);
+      hi = glm::max(hi, v);
+    }
+    const glm::dvec3 c = 0.5 * (lo + hi);
+    const double extent = std::max({hi.x - lo.x, hi.y - lo.y, hi.z - lo.z});
+    if (o.with == mask_simplifier::meshopt) {
+      std::vector<float> xyz(mesh.vertices.size() * 3);
+      for (std::size_t v = 0; v < mesh.vertices.size(); ++v)
+        for (int k = 0; k < 3; ++k) xyz[3 * v + k] = static_cast<float>(mesh.vertices[v][k] - c[k]);
+      std::vector<std::uint32_t> in(rest.size() * 3), out(rest.size() * 3);
+      for (std::size_t t = 0; t < rest.size(); ++t)
+        for (int k = 0; k < 3; ++k) in[3 * t + k] = rest[t][k];
+      float reached = 0.0f;
+      const std::size_t n = meshopt_simplify(out.data(), in.data(), in.size(), xyz.data(), mesh.vertices.size(),
+                                             3 * sizeof(float), 3 * target, static_cast<float>(o.error),
+                                             meshopt_SimplifyLockBorder, &reached);
+      for (std::size_t t = 0; t < n / 3; ++t) kept.push_back({out[3 * t], out[3 * t + 1], out[3 * t + 2]});
+      m.error = reached; // meshopt's error is relative to the extent of the positions it was given
+    } else {
+      const auto d = decimate_openmesh(mesh.vertices, rest, target, o.error * extent);
+      kept = d.triangles;
+      m.error = extent > 0.0 ? d.error / extent : 0.0;
+    }
+    m.simplified = kept.size() < rest.size();
+  }
+  if (!m.simplified) {
+    kept = std::move(rest);
+    m.error = 0.0;
+  }
+  // Compact the vertices the kept triangles use, in first-use order.
+  std::unordered_map<std::uint32_t, std::uint32_t> local;
+  local.reserve(kept.size() * 2);
+  m.triangles.reserve(kept.size());
+  for (const auto& t : kept) {
+    std::array<std::uint32_t, 3> u{};
+    for (int k = 0; k < 3; ++k) {
+      auto [it, fresh] = local.try_emplace(t[k], static_cast<std::uint32_t>(m.vertices.size()));
+      if (fresh) m.vertices.push_back(mesh.vertices[t[k]]);
+      u[k] = it->second;
+    }
+    m.triangles.push_back(u);
+  }
+  return m;
+}
+
+} // namespace ecove::geometry

@@ -1,0 +1,63 @@
+#include "geometry/decimate_openmesh.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <unordered_map>
+
+#include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
+#include <OpenMesh/Tools/Decimater/DecimaterT.hh>
+#include <OpenMesh/Tools/Decimater/ModQuadricT.hh>
+
+namespace ecove::geometry {
+namespace {
+
+struct traits : OpenMesh::DefaultTraitsDouble {
+  VertexAttributes(OpenMesh::Attributes::Status);
+  EdgeAttributes(OpenMesh::Attributes::Status);
+  FaceAttributes(OpenMesh::Attributes::Status | OpenMesh::Attributes::Normal);
+};
+using om_mesh = OpenMesh::TriMesh_ArrayKernelT<traits>;
+
+} // namespace
+
+decimated decimate_openmesh(std::span<const glm::dvec3> vertices, std::span<const std::array<std::uint32_t, 3>> triangles,
+                            std::size_t target, double max_error) {
+  decimated out;
+  om_mesh m;
+  std::unordered_map<std::uint32_t, om_mesh::VertexHandle> handle;
+  std::vector<std::uint32_t> source; // mesh vertex of each OpenMesh vertex
+  handle.reserve(triangles.size());
+  for (const auto& t : triangles)
+    for (auto v : t)
+      if (handle.try_emplace(v).second) {
+        const auto& p = vertices[v];
+        handle[v] = m.add_vertex(om_mesh::Point(p.x, p.y, p.z));
+        source.push_back(v);
+      }
+  for (const auto& t : triangles) {
+    // Non-manifold faces come back invalid: they stay as they are, outside the decimation.
+    if (!m.add_face(handle[t[0]], handle[t[1]], handle[t[2]]).is_valid()) out.triangles.push_back(t);
+  }
+  const std::size_t refused = out.triangles.size();
+  for (auto v : m.vertices())
+    if (m.is_boundary(v)) m.status(v).set_locked(true);
+  m.update_face_normals();
+  OpenMesh::Decimater::DecimaterT<om_mesh> dec(m);
+  OpenMesh::Decimater::ModQuadricT<om_mesh>::Handle quadric;
+  dec.add(quadric);
+  dec.module(quadric).set_max_err(max_error * max_error, false); // quadrics measure squared distance
+  dec.initialize();
+  const std::size_t faces_wanted = target > refused ? target - refused : 0;
+  dec.decimate_to_faces(0, faces_wanted);
+  m.garbage_collection();
+  for (auto f : m.faces()) {
+    std::array<std::uint32_t, 3> t{};
+    int k = 0;
+    for (auto v : m.fv_range(f)) t[k++] = source[static_cast<std::size_t>(v.idx())];
+    out.triangles.push_back(t);
+  }
+  out.error = max_error; // a bound: the decimater takes no collapse that costs more
+  return out;
+}
+
+} // namespace ecove::geometry
