@@ -14,7 +14,11 @@ add_executable(ecove_tests
   geometry/merge_fragments_test.cpp
   geometry/choose_owner_sets_test.cpp
   geometry/numerical_extremes_test.cpp
+  geometry/complement_mask_test.cpp
+  geometry/build_clusters_test.cpp
+  geometry/mesh_closure_test.cpp
   render/jigsaw_test.cpp
+  render/cull_clusters_test.cpp
   app/partition_command_test.cpp
   actors/token_logic_test.cpp
   actors/frame_assembler_test.cpp

@@ -92,8 +92,11 @@ mask_block complement_block(const scene& s, const cluster_config& config, const 
 
 namespace {
 
-/// CAMP's inputs (thesis 3.2) on the first view: polygon counts as the render-time estimate
-/// (0.1 us each: only ratios matter before a frame is measured) and bounding-box footprints.
+/// CAMP's inputs (thesis 3.2) on the first view: polygon counts as the render-time estimate and
+/// bounding-box footprints. 0.4 us a polygon is what one llvmpipe thread measured at 1024x768
+/// (bunny: 17.4 k faces in 6.7 ms; the dragon's smaller faces 0.2 us): its ratio to a footprint
+/// cell's send time decides how far Algorithm 3.2 evens out render time. (0.1 us, the earlier
+/// guess, left the largest bunny set at 1.2x the mean polygons.)
 std::vector<geometry::camp_fragment> camp_inputs(const scene& s, const cluster_config& config, geometry::camp_options& co,
                                                  std::uint32_t peers) {
   const render::camera first = render::orbit_camera(s.bounds, 0.0, config.pitch, double(config.width) / config.height);
@@ -102,7 +105,7 @@ std::vector<geometry::camp_fragment> camp_inputs(const scene& s, const cluster_c
   for (const auto& f : s.data.fragments) {
     geometry::camp_fragment c;
     c.centroid = f.centroid;
-    c.render_ms = 1e-4 * double(f.faces.size());
+    c.render_ms = 4e-4 * double(f.faces.size());
     c.cells = render::footprint_cells(f.bbox_min, f.bbox_max, first, s.bounds, grid);
     cf.push_back(std::move(c));
   }

@@ -1,5 +1,7 @@
 // ecove: collaborative distributed rendering of large triangle meshes.
 // Run `ecove --help` for the sub-commands.
+#include <malloc.h>
+
 #include <CLI/CLI.hpp>
 
 #include "app/cluster_command.hpp"
@@ -8,6 +10,12 @@
 #include "app/render_command.hpp"
 
 int main(int argc, char** argv) {
+  // Keep freed memory for reuse instead of returning it to the kernel: every frame frees and
+  // allocates images of megabytes, and llvmpipe's first draw after such frees paid page faults
+  // (bunny, 2 agents, 1024x768, one thread: the first agent of each frame 35-60 ms against
+  // 10-15 ms for the same draw repeated; with these settings 10-13 ms). Peak memory is unchanged.
+  mallopt(M_MMAP_THRESHOLD, 256 << 20);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
   CLI::App app{"ecove: Ellipsoidal Mesh Partitioning and collaborative rendering"};
   app.require_subcommand(1);
   ecove::app::partition_command partition(app);

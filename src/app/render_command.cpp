@@ -150,6 +150,10 @@ int render_command::run() const {
     gl_renderer renderer(width_, height_);
     renderer.set_scene(mesh, sc.normals, bounds);
     renderer.set_cull(cull.back, cull.front_ccw);
+    // The single-node reference has a renderer of its own, as the compositor's node has.
+    gl_renderer reference_renderer(width_, height_);
+    reference_renderer.set_scene(mesh, sc.normals, bounds);
+    reference_renderer.set_cull(cull.back, cull.front_ccw);
     std::vector<std::uint32_t> face_owner(mesh.faces.size(), 0);
     if (classic) {
       for (std::uint32_t a = 0; a < plan.faces_of.size(); ++a)
@@ -260,7 +264,7 @@ int render_command::run() const {
       jigsaw_counts counts;
       const rgba_image frame = classic ? composite_depth(parts) : composite_jigsaw(parts, &counts);
       const double cmp = ms(c0, clock_type::now());
-      const rgba_image reference = renderer.render_reference(cam);
+      const rgba_image reference = reference_renderer.render_reference(cam);
       const auto diff = compare_images(reference, frame);
       if (!no_png_) {
         write_png(fs::path(out_) / frame_file_name("frame", f), frame);

@@ -9,6 +9,7 @@
 #include "render/composite.hpp"
 #include "render/egl_context.hpp"
 #include "render/gl_renderer.hpp"
+#include "egl_test_context.hpp"
 #include "test_meshes.hpp"
 
 using namespace ecove;
@@ -16,11 +17,9 @@ using namespace ecove::render;
 
 namespace {
 
-// One context per test process (contexts are cheap but shader compiles are not free).
-egl_context& context() {
-  static egl_context c;
-  return c;
-}
+// One context per test process (contexts are cheap but shader compiles are not free), shared
+// with the other render test files.
+egl_context& context() { return testing::egl_test_context(); }
 
 // Fragment owners: fragment k of a Gaea-3 edge partition goes to agent k mod P.
 std::vector<std::uint32_t> owners_for(const geometry::triangle_mesh& m, std::uint32_t agents) {
