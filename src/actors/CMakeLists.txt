@@ -1,5 +1,6 @@
 # CAF-free decisions (config, token, assembly, scene slicing) and the CAF actors that call them.
 add_library(ecove_actors STATIC
+  packed_block.cpp
   cluster_config.cpp
   token_logic.cpp
   frame_assembler.cpp

@@ -9,6 +9,7 @@
 #include "actors/actors.hpp"
 #include "actors/messages.hpp"
 #include "actors/frame_assembler.hpp"
+#include "actors/packed_block.hpp"
 #include "actors/ring_change.hpp"
 #include "actors/token_logic.hpp"
 #include "actors/gossip/udp_node.hpp"
@@ -27,7 +28,8 @@ struct agent_state {
   bool trace_token = std::getenv("ECOVE_TRACE_TOKEN") != nullptr; ///< "token F held/passed" lines for deploy/chaos.sh
   caf::actor ds, monitor;
   std::optional<scene_part> part; ///< this node's share of the scene: kept, it is what the node holds
-  std::map<std::uint32_t, buddy_set> buddies; ///< by version: the owner set it takes over if its buddy dies
+  /// By version: the owner set it takes over if its buddy dies, held packed (unpacked only then).
+  std::map<std::uint32_t, packed_block> buddies;
   std::shared_ptr<gossip::udp_node> overlay;  ///< null in one process: announcements then go directly
   /// Owner-set versions announced, as (owner's gossip id, version); gossip id 0: announced
   /// directly by the owner (one process). The buddy set is pulled once the buddy announces ours.
@@ -174,10 +176,10 @@ void maybe_ready(agent_actor* self) {
   m.peer = p.peer;
   m.version = p.version;
   m.own_bytes = block_bytes(p.own);
-  m.buddy_bytes = p.agents > 1 ? block_bytes(buddy->second.block) : 0;
+  m.buddy_bytes = p.agents > 1 ? block_bytes(buddy->second) : 0;
   m.mask_bytes = block_bytes(p.masks) + block_bytes(p.exact_masks);
   m.own_faces = p.own.face_ids.size();
-  m.buddy_faces = p.agents > 1 ? buddy->second.block.face_ids.size() : 0;
+  m.buddy_faces = p.agents > 1 ? buddy->second.faces : 0;
   m.mask_triangles = p.masks.triangles.size() / 3 + p.exact_masks.face_ids.size();
   self->send(st.ds, node_ready{m});
 }
@@ -324,7 +326,13 @@ caf::behavior agent(agent_actor* self, std::string node, std::shared_ptr<std::at
                                               std::to_string(p.version) + " it does not hold"});
             return;
           }
-          own = merge_blocks(own, it->second.block);
+          try {
+            own = merge_blocks(own, unpack_block(it->second));
+          } catch (const std::exception& e) {
+            self->send(st.ds, cluster_failure{st.node + ": its buddy set of version " + std::to_string(p.version) +
+                                              " does not unpack: " + e.what()});
+            return;
+          }
         }
         if (!u.extra.face_ids.empty()) own = merge_blocks(own, u.extra);
         const auto digest = owner_set_digest(p.settings.mode == "classic" ? own.face_ids : own.fragments);
@@ -351,7 +359,7 @@ caf::behavior agent(agent_actor* self, std::string node, std::shared_ptr<std::at
         auto& st = self->state;
         const auto v = b.version;
         if (st.trace_token) std::cerr << "buddy set of version " << v << " from peer " << b.owner << std::endl;
-        st.buddies[v] = std::move(b);
+        st.buddies[v] = pack_block(b.block);
         maybe_ready(self);
       },
       // Promise: the owner set of r.version goes to the requester if this agent holds that version.

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <unistd.h>
 
+#include "actors/packed_block.hpp"
 #include "actors/scene_slicer.hpp"
 #include "geometry/complement_mask.hpp"
 #include "geometry/flatten_fragment.hpp"
@@ -154,6 +155,12 @@ int render_command::run() const {
     gl_renderer reference_renderer(width_, height_);
     reference_renderer.set_scene(mesh, sc.normals, bounds);
     reference_renderer.set_cull(cull.back, cull.front_ccw);
+    // With back faces culled, also what the user loses against the mesh drawn whole.
+    std::unique_ptr<gl_renderer> whole_renderer;
+    if (cull.back) {
+      whole_renderer = std::make_unique<gl_renderer>(width_, height_);
+      whole_renderer->set_scene(mesh, sc.normals, bounds);
+    }
     std::vector<std::uint32_t> face_owner(mesh.faces.size(), 0);
     if (classic) {
       for (std::uint32_t a = 0; a < plan.faces_of.size(); ++a)
@@ -204,7 +211,8 @@ int render_command::run() const {
         views[a] = std::make_unique<agent_scene>(renderer, centred, own, mv, mt, bounds.center, o);
       }
       const double own_b = double(actors::block_bytes(part.own));
-      const double buddy_b = agents_ > 1 ? double(actors::block_bytes(parts[(a + 1) % agents_].own)) : 0.0;
+      // The buddy set is held packed, as an agent holds it until it takes it over.
+      const double buddy_b = agents_ > 1 ? double(actors::block_bytes(actors::pack_block(parts[(a + 1) % agents_].own))) : 0.0;
       const double mask_b = double(actors::block_bytes(part.masks) + actors::block_bytes(part.exact_masks));
       holds[a] = (own_b + buddy_b + mask_b) / whole;
       nodes.push_back({{"agent", a}, {"own_faces", own.size()}, {"mask_triangles", mask_tris},
@@ -266,6 +274,12 @@ int render_command::run() const {
       const double cmp = ms(c0, clock_type::now());
       const rgba_image reference = reference_renderer.render_reference(cam);
       const auto diff = compare_images(reference, frame);
+      nlohmann::json unculled = nullptr;
+      if (whole_renderer) {
+        const auto d = compare_images(whole_renderer->render_reference(cam), frame);
+        unculled = {{"mismatched_pixels", d.mismatched}, {"mismatched_share", d.mismatched_share},
+                    {"psnr_db", std::isfinite(d.psnr_db) ? nlohmann::json(d.psnr_db) : nlohmann::json("inf")}};
+      }
       if (!no_png_) {
         write_png(fs::path(out_) / frame_file_name("frame", f), frame);
         write_png(fs::path(out_) / frame_file_name("reference", f), reference);
@@ -283,7 +297,8 @@ int render_command::run() const {
                         {"conflicts", counts.conflicts}, {"holes", counts.holes},
                         {"mismatched_pixels", diff.mismatched}, {"mismatched_share", diff.mismatched_share},
                         {"max_channel_error", diff.max_channel_error},
-                        {"psnr_db", std::isfinite(diff.psnr_db) ? nlohmann::json(diff.psnr_db) : nlohmann::json("inf")}});
+                        {"psnr_db", std::isfinite(diff.psnr_db) ? nlohmann::json(diff.psnr_db) : nlohmann::json("inf")},
+                        {"against_unculled", unculled}});
       if (::isatty(STDERR_FILENO)) std::cerr << "\rframe " << f + 1 << "/" << frames_ << std::flush;
     }
     if (::isatty(STDERR_FILENO)) std::cerr << "\r\033[K";

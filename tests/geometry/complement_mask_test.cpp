@@ -16,6 +16,7 @@
 #include "geometry/complement_mask.hpp"
 #include "geometry/decimate_openmesh.hpp"
 #include "geometry/gaea_sphere_mesh.hpp"
+#include "geometry/partition_mesh.hpp"
 #include "test_meshes.hpp"
 
 using namespace ecove;
@@ -455,4 +456,29 @@ TEST_CASE("decimate_openmesh: triangles index the given vertices, border vertice
     flipped += glm::dot(glm::cross(b - a, c - a), a + b + c) < -1e-9; // rim-only triangles: 0 (plane through the centre)
   }
   CHECK(flipped == 0);
+}
+
+TEST_CASE("build_complement_mask: a scattered owner set (Gaea-3 fragments k % 4 == 0) keeps its whole border, bunny",
+          "[geometry]") {
+  const auto* bunny = testing::need_mesh("bunny.ply", "complement masks are checked on the thesis's bunny");
+  REQUIRE(bunny != nullptr);
+  partition_options po;
+  po.schema = gaea_schema::uniform(3);
+  const auto p = partition_mesh(*bunny, po);
+  std::vector<std::uint8_t> owned(bunny->faces.size());
+  for (std::size_t f = 0; f < owned.size(); ++f) owned[f] = p.fragments.fragment_of_face[f] % 4 == 0 ? 1 : 0;
+  const auto own = static_cast<std::size_t>(std::count(owned.begin(), owned.end(), 1));
+  REQUIRE(own > 5000);
+  REQUIRE(own < bunny->faces.size() - 5000);
+  for (auto with : {mask_simplifier::meshopt, mask_simplifier::openmesh}) {
+    INFO(to_string(with));
+    complement_options o;
+    o.with = with;
+    const auto m = build_complement_mask(*bunny, owned, o);
+    WARN(to_string(with) << ", scattered owners: " << m.source_triangles << " -> " << m.triangles.size() << " triangles (target "
+                         << std::ceil(o.budget * double(own)) << "), " << m.border_vertices << " border vertices");
+    check_mask_invariants(*bunny, owned, m);
+    CHECK(m.simplified);
+    CHECK(m.triangles.size() < m.source_triangles);
+  }
 }

@@ -1,0 +1,26 @@
+#pragma once
+/// A face block held for later, compressed without loss (issue 12): the buddy set a node keeps
+/// only to take it over if its buddy dies. Each array is one meshoptimizer vertex-codec stream
+/// (byte-wise deltas: positions read from float files, ascending face ids and first-use vertex
+/// numbers shrink well); unpacking gives back the identical block. CAF-free.
+
+#include <cstdint>
+#include <vector>
+
+#include "actors/messages.hpp"
+
+namespace ecove::actors {
+
+struct packed_block {
+  std::uint32_t fragments = 0, faces = 0, vertices = 0; ///< counts; normals present when has_normals
+  bool has_normals = false;
+  std::vector<std::uint8_t> bytes; ///< five streams: fragments, face ids, positions, normals, triangles
+};
+
+packed_block pack_block(const face_block& b);
+/// Throws std::runtime_error when the bytes do not decode to the counts they claim.
+face_block unpack_block(const packed_block& p);
+/// What a packed block holds in memory (its bytes and counts).
+std::uint64_t block_bytes(const packed_block& p);
+
+} // namespace ecove::actors
