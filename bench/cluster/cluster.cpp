@@ -6,7 +6,7 @@
 //
 //   build/bench/cluster/ecove_bench_cluster [--meshes bunny.ply,dragon.ply] [--agents 1,2,4,8]
 //       [--modes jigsaw,classic] [--tokens chain,overlap] [--runtimes in-process,multi-process]
-//       [--frames 20] [--width 1024 --height 768] [--masks flattened] [--json FILE] [--work-dir DIR]
+//       [--frames 20] [--width 1024 --height 768] [--masks complement] [--json FILE] [--work-dir DIR]
 //
 // Each run's folder under the work dir keeps its stats.json, log.txt (the child's stdout and
 // stderr) and, multi-process, cluster.toml and nodes/ (one log per node).
@@ -242,7 +242,7 @@ int main(int argc, char** argv) {
   CLI::App app{"fps and per-stage times (RT, CLT, CMP) of the ecove cluster runtime, in process and one process per node"};
   unsigned connection_timeout_ms = 3000;
   std::string meshes = "bunny.ply,dragon.ply", agents_list = "1,2,4,8", modes = "jigsaw,classic",
-              tokens = "chain,overlap", runtimes = "in-process,multi-process", masks = "flattened", json_file, work_dir,
+              tokens = "chain,overlap", runtimes = "in-process,multi-process", masks = "complement", json_file, work_dir,
               ecove = ECOVE_BINARY, cluster_sh = std::string(ECOVE_SOURCE_DIR) + "/deploy/cluster.sh";
   int frames = 20, width = 1024, height = 768, timeout_s = 600;
   app.add_option("--meshes", meshes, "Meshes (names in the mesh folder, resolved by ecove)")->capture_default_str();
@@ -256,7 +256,7 @@ int main(int argc, char** argv) {
   app.add_option("--frames", frames, "Frames per run")->capture_default_str()->check(CLI::Range(1, 1000000));
   app.add_option("--width", width, "Pixels")->capture_default_str()->check(CLI::Range(1, 16384));
   app.add_option("--height", height, "Pixels")->capture_default_str()->check(CLI::Range(1, 16384));
-  app.add_option("--masks", masks, "flattened | exact")->capture_default_str();
+  app.add_option("--masks", masks, "complement | flattened | exact")->capture_default_str();
   app.add_option("--json", json_file, "Write every row and the machine info here");
   app.add_option("--work-dir", work_dir, "Run folders go here (default: a fresh folder under /tmp)");
   app.add_option("--timeout", timeout_s, "Seconds before a run is killed")->capture_default_str()->check(CLI::PositiveNumber);

@@ -15,6 +15,7 @@ actors::cluster_config load(const config_overrides& o) {
   if (!o.mesh.empty()) c.mesh = o.mesh;
   if (!o.mode.empty()) c.mode = o.mode;
   if (!o.masks.empty()) c.masks = o.masks;
+  if (!o.cull.empty()) c.cull = o.cull;
   if (!o.token.empty()) c.token = o.token;
   if (!o.owners.empty()) c.owners = o.owners;
   if (!o.out.empty()) c.out_dir = o.out;
@@ -41,7 +42,8 @@ void config_overrides::add_to(CLI::App& cmd, bool with_agents) {
   cmd.add_option("--mesh", mesh, "scene.mesh: mesh file, a name in the mesh folder, or gaea-sphere:N");
   cmd.add_option("--frames,-n", frames, "render.frames")->check(CLI::Range(1u, 1000000u));
   cmd.add_option("--mode", mode, "render.mode: jigsaw | classic");
-  cmd.add_option("--masks", masks, "scene.masks: flattened | exact");
+  cmd.add_option("--masks", masks, "scene.masks: complement | flattened | exact");
+  cmd.add_option("--cull", cull, "render.cull: auto | back | none");
   cmd.add_option("--token", token, "render.token: chain | overlap");
   cmd.add_option("--owners", owners, "scene.owners: camp | slices");
   cmd.add_option("--width", width, "render.width, pixels")->check(CLI::Range(1, 16384));

@@ -11,7 +11,7 @@ namespace ecove::app {
 
 /// Command-line settings that override the config file's.
 struct config_overrides {
-  std::string config, mesh, mode, masks, token, owners, out;
+  std::string config, mesh, mode, masks, token, owners, out, cull;
   std::optional<unsigned> agents;
   std::optional<std::uint64_t> frames;
   std::optional<int> width, height;

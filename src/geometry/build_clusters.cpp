@@ -21,8 +21,9 @@ clustered_triangles build_clusters(std::span<const glm::vec3> positions, std::sp
     meshopt_optimizeVertexCache(ordered.data(), index.data(), n, positions.size());
     index.swap(ordered);
   }
-  const std::size_t max_v = std::min<std::size_t>(o.max_vertices, 255);
-  const std::size_t max_t = std::min<std::size_t>(o.max_triangles / 4 * 4, 512); // meshoptimizer: multiple of 4
+  // meshoptimizer asserts 3 <= vertices <= 255 and 4 <= triangles <= 512, a multiple of 4.
+  const std::size_t max_v = std::clamp<std::size_t>(o.max_vertices, 3, 255);
+  const std::size_t max_t = std::clamp<std::size_t>(o.max_triangles / 4 * 4, 4, 512);
   const std::size_t bound = meshopt_buildMeshletsBound(n, max_v, max_t);
   std::vector<meshopt_Meshlet> meshlets(bound);
   std::vector<unsigned int> meshlet_vertices(bound * max_v);

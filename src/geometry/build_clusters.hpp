@@ -27,8 +27,8 @@ struct clustered_triangles {
 };
 
 struct cluster_options {
-  std::size_t max_vertices = 255; ///< per cluster (meshoptimizer's limit)
-  std::size_t max_triangles = 512;
+  std::size_t max_vertices = 255; ///< per cluster, 3..255 (clamped to meshoptimizer's limits)
+  std::size_t max_triangles = 512; ///< per cluster, 4..512, rounded down to a multiple of 4
   float cone_weight = 0.5f;       ///< 0: compact spheres only; toward 1: tighter normal cones
   bool optimize_vertex_cache = true; ///< meshopt_optimizeVertexCache on the input order first
 };

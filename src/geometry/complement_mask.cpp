@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <sstream>
 #include <stdexcept>
 #include <unordered_map>
 
@@ -23,12 +24,16 @@ mask_simplifier parse_mask_simplifier(const std::string& s) {
 const char* to_string(mask_simplifier s) { return s == mask_simplifier::meshopt ? "meshopt" : "openmesh"; }
 
 void check_complement_options(const complement_options& o) {
+  const auto text = [](double v) {
+    std::ostringstream s;
+    s << v;
+    return s.str();
+  };
   if (!(o.budget > 0.0) || !std::isfinite(o.budget))
-    throw std::invalid_argument("mask_budget " + std::to_string(o.budget) +
+    throw std::invalid_argument("mask_budget " + text(o.budget) +
                                 ": expected a fraction of the own triangles above 0 (0.1: a tenth)");
   if (!(o.error >= 0.0) || !std::isfinite(o.error))
-    throw std::invalid_argument("mask_error " + std::to_string(o.error) +
-                                ": expected a fraction of the mesh's extent, 0 or more");
+    throw std::invalid_argument("mask_error " + text(o.error) + ": expected a fraction of the mesh's extent, 0 or more");
 }
 
 std::vector<std::uint32_t> border_vertices(std::span<const std::array<std::uint32_t, 3>> triangles) {
@@ -88,9 +93,8 @@ complement_mask build_complement_mask(const triangle_mesh& mesh, std::span<const
       for (std::size_t t = 0; t < n / 3; ++t) kept.push_back({out[3 * t], out[3 * t + 1], out[3 * t + 2]});
       m.error = reached; // meshopt's error is relative to the extent of the positions it was given
     } else {
-      const auto d = decimate_openmesh(mesh.vertices, rest, target, o.error * extent);
-      kept = d.triangles;
-      m.error = extent > 0.0 ? d.error / extent : 0.0;
+      kept = decimate_openmesh(mesh.vertices, rest, target, o.error, c, extent).triangles;
+      m.error = o.error; // the bound it was given (OpenMesh reports no distance)
     }
     m.simplified = kept.size() < rest.size();
   }

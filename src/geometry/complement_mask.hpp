@@ -28,8 +28,11 @@ const char* to_string(mask_simplifier s);
 struct complement_options {
   /// Target triangles as a fraction of the agent's own faces, > 0 (0.1: a tenth).
   double budget = 0.1;
-  /// Largest geometric error a collapse may introduce, as a fraction of the whole mesh's extent
-  /// (its bounding box's longest side), >= 0. The simplifier stops at whichever limit comes first.
+  /// Largest error a collapse may introduce, as a fraction of the whole mesh's extent (its
+  /// bounding box's longest side), >= 0. The simplifier stops at whichever limit comes first.
+  /// meshopt: its relative quadric error, about a distance (measured worst sampled distance 1.4x
+  /// the bound on the bunny). openmesh: a bound on the area-weighted quadric cost in units of
+  /// the extent, not a distance (measured 9.3x).
   double error = 0.01;
   mask_simplifier with = mask_simplifier::meshopt;
 };
@@ -42,7 +45,7 @@ struct complement_mask {
   std::vector<std::array<std::uint32_t, 3>> triangles; ///< into `vertices`
   std::size_t source_triangles = 0; ///< faces outside the owner set
   std::size_t border_vertices = 0;  ///< vertices on the complement's border (locked)
-  double error = 0.0; ///< meshopt: error reached; openmesh: the bound; fraction of the extent (0: exact)
+  double error = 0.0; ///< meshopt: the error reached; openmesh: the bound it was given (0: kept exact)
   /// False when the complement was kept as it is: it is already within the budget, or the
   /// simplifier could not remove a triangle (too small to simplify).
   bool simplified = false;

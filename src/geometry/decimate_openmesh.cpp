@@ -6,6 +6,7 @@
 
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
 #include <OpenMesh/Tools/Decimater/DecimaterT.hh>
+#include <OpenMesh/Tools/Decimater/ModNormalFlippingT.hh>
 #include <OpenMesh/Tools/Decimater/ModQuadricT.hh>
 
 namespace ecove::geometry {
@@ -21,7 +22,8 @@ using om_mesh = OpenMesh::TriMesh_ArrayKernelT<traits>;
 } // namespace
 
 decimated decimate_openmesh(std::span<const glm::dvec3> vertices, std::span<const std::array<std::uint32_t, 3>> triangles,
-                            std::size_t target, double max_error) {
+                            std::size_t target, double max_error, const glm::dvec3& centre, double extent) {
+  const double scale = extent > 0.0 ? 1.0 / extent : 1.0;
   decimated out;
   om_mesh m;
   std::unordered_map<std::uint32_t, om_mesh::VertexHandle> handle;
@@ -30,7 +32,7 @@ decimated decimate_openmesh(std::span<const glm::dvec3> vertices, std::span<cons
   for (const auto& t : triangles)
     for (auto v : t)
       if (handle.try_emplace(v).second) {
-        const auto& p = vertices[v];
+        const glm::dvec3 p = (vertices[v] - centre) * scale;
         handle[v] = m.add_vertex(om_mesh::Point(p.x, p.y, p.z));
         source.push_back(v);
       }
@@ -44,19 +46,21 @@ decimated decimate_openmesh(std::span<const glm::dvec3> vertices, std::span<cons
   m.update_face_normals();
   OpenMesh::Decimater::DecimaterT<om_mesh> dec(m);
   OpenMesh::Decimater::ModQuadricT<om_mesh>::Handle quadric;
+  OpenMesh::Decimater::ModNormalFlippingT<om_mesh>::Handle no_flip; // a flipped mask triangle would be culled
   dec.add(quadric);
+  dec.add(no_flip);
   dec.module(quadric).set_max_err(max_error * max_error, false); // quadrics measure squared distance
   dec.initialize();
   const std::size_t faces_wanted = target > refused ? target - refused : 0;
   dec.decimate_to_faces(0, faces_wanted);
-  m.garbage_collection();
+  // No garbage collection: it renumbers the vertices that `source` maps back.
   for (auto f : m.faces()) {
+    if (m.status(f).deleted()) continue;
     std::array<std::uint32_t, 3> t{};
     int k = 0;
     for (auto v : m.fv_range(f)) t[k++] = source[static_cast<std::size_t>(v.idx())];
     out.triangles.push_back(t);
   }
-  out.error = max_error; // a bound: the decimater takes no collapse that costs more
   return out;
 }
 

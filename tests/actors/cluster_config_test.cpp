@@ -109,3 +109,80 @@ TEST_CASE("static membership: peer IDs in joining order, configured names once e
   CHECK(m.complete());
   CHECK(m.running_order() == std::vector<std::string>{"b", "c", "a"});
 }
+
+TEST_CASE("cluster config: complement masks and culling keys parse, with their defaults", "[actors][config]") {
+  const cluster_config built_in;
+  CHECK(built_in.masks == "complement");
+  CHECK(built_in.mask_budget == 0.1);
+  CHECK(built_in.mask_error == 0.01);
+  CHECK(built_in.mask_simplifier == "meshopt");
+  CHECK(built_in.cull == "auto");
+  CHECK(built_in.depth_cull == true);
+  // An empty file gives the same defaults; defaults.toml repeats them.
+  const auto empty = parse_cluster_config("", "t.toml");
+  CHECK(empty.masks == "complement");
+  CHECK(empty.mask_budget == 0.1);
+  CHECK(empty.mask_error == 0.01);
+  CHECK(empty.mask_simplifier == "meshopt");
+  CHECK(empty.cull == "auto");
+  CHECK(empty.depth_cull);
+  const auto d = read_cluster_config(ECOVE_SOURCE_DIR "/config/defaults.toml");
+  CHECK(d.mask_budget == built_in.mask_budget);
+  CHECK(d.mask_error == built_in.mask_error);
+  CHECK(d.mask_simplifier == built_in.mask_simplifier);
+  CHECK(d.cull == built_in.cull);
+  CHECK(d.depth_cull == built_in.depth_cull);
+  // Each key read from TOML, away from its default.
+  const auto c = parse_cluster_config("[scene]\nmasks = \"flattened\"\nmask_budget = 0.25\nmask_error = 0.5\n"
+                                      "mask_simplifier = \"openmesh\"\n[render]\ncull = \"back\"\ndepth_cull = false\n",
+                                      "t.toml");
+  CHECK(c.masks == "flattened");
+  CHECK(c.mask_budget == 0.25);
+  CHECK(c.mask_error == 0.5);
+  CHECK(c.mask_simplifier == "openmesh");
+  CHECK(c.cull == "back");
+  CHECK_FALSE(c.depth_cull);
+  CHECK(parse_cluster_config("[render]\ncull = \"none\"\n", "t.toml").cull == "none");
+  CHECK(parse_cluster_config("[scene]\nmasks = \"exact\"\n", "t.toml").masks == "exact");
+  // Integers are numbers too; the edges of the ranges are accepted.
+  CHECK(parse_cluster_config("[scene]\nmask_budget = 2\n", "t.toml").mask_budget == 2.0);
+  CHECK(parse_cluster_config("[scene]\nmask_error = 0\n", "t.toml").mask_error == 0.0);
+  CHECK(parse_cluster_config("[scene]\nmask_error = 1.0\n", "t.toml").mask_error == 1.0);
+  CHECK(parse_cluster_config("[scene]\nmask_budget = 1e-6\n", "t.toml").mask_budget == 1e-6);
+}
+
+TEST_CASE("cluster config: bad complement-mask and culling values name the key", "[actors][config]") {
+  CHECK_THAT(error_of("[scene]\nmask_budget = 0\n"), Catch::Contains("scene.mask_budget"));
+  CHECK_THAT(error_of("[scene]\nmask_budget = 0.0\n"), Catch::Contains("scene.mask_budget"));
+  CHECK_THAT(error_of("[scene]\nmask_budget = -1\n"), Catch::Contains("scene.mask_budget"));
+  CHECK_THAT(error_of("[scene]\nmask_budget = nan\n"), Catch::Contains("scene.mask_budget"));
+  CHECK_THAT(error_of("[scene]\nmask_budget = inf\n"), Catch::Contains("scene.mask_budget"));
+  CHECK_THAT(error_of("[scene]\nmask_budget = \"a tenth\"\n"),
+             Catch::Contains("t.toml:2") && Catch::Contains("scene.mask_budget") && Catch::Contains("expected a number"));
+  CHECK_THAT(error_of("[scene]\nmask_error = -0.1\n"), Catch::Contains("scene.mask_error"));
+  CHECK_THAT(error_of("[scene]\nmask_error = 1.5\n"), Catch::Contains("scene.mask_error"));
+  CHECK_THAT(error_of("[scene]\nmask_error = nan\n"), Catch::Contains("scene.mask_error"));
+  CHECK_THAT(error_of("[scene]\nmask_simplifier = \"x\"\n"),
+             Catch::Contains("scene.mask_simplifier") && Catch::Contains("meshopt, openmesh"));
+  CHECK_THAT(error_of("[scene]\nmasks = \"approximate\"\n"),
+             Catch::Contains("scene.masks") && Catch::Contains("complement, flattened, exact"));
+  CHECK_THAT(error_of("[render]\ncull = \"front\"\n"), Catch::Contains("render.cull") && Catch::Contains("auto, back, none"));
+  CHECK_THAT(error_of("[render]\ncull = true\n"), Catch::Contains("render.cull") && Catch::Contains("expected a string"));
+  CHECK_THAT(error_of("[render]\ndepth_cull = \"yes\"\n"),
+             Catch::Contains("t.toml:2") && Catch::Contains("render.depth_cull") && Catch::Contains("true or false"));
+  CHECK_THAT(error_of("[render]\ndepth_culling = true\n"), Catch::Contains("render.depth_culling") && Catch::Contains("unknown key"));
+  // validate() alone (as after command-line overrides) names the keys too.
+  cluster_config c;
+  c.mask_budget = 0.0;
+  CHECK_THROWS_WITH(validate(c), Catch::Contains("scene.mask_budget"));
+  c = cluster_config{};
+  c.mask_error = -0.1;
+  CHECK_THROWS_WITH(validate(c), Catch::Contains("scene.mask_error"));
+  c = cluster_config{};
+  c.cull = "front";
+  CHECK_THROWS_AS(validate(c), config_error);
+  CHECK_THROWS_WITH(validate(c), Catch::Contains("render.cull"));
+  c = cluster_config{};
+  c.mask_simplifier = "x";
+  CHECK_THROWS_WITH(validate(c), Catch::Contains("scene.mask_simplifier"));
+}

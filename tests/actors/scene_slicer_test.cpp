@@ -6,6 +6,8 @@
 #include "actors/ring_change.hpp"
 #include "actors/scene_slicer.hpp"
 #include "geometry/choose_owner_sets.hpp"
+#include "geometry/gaea_sphere_mesh.hpp"
+#include "render/gl_renderer.hpp"
 #include "test_meshes.hpp"
 
 using namespace ecove::actors;
@@ -151,4 +153,179 @@ TEST_CASE("scene slicer: a join or a takeover re-plans incrementally, keeping pe
   // Classic mode has nothing to keep: a fresh plan.
   const auto cl = config_for("classic", "flattened", "random");
   CHECK(replan_owners(s, cl, plan_owners(s, cl, 3), 4).faces_of == plan_owners(s, cl, 4).faces_of);
+}
+
+namespace {
+
+ecove::geometry::mesh_closure closure_of(std::size_t boundary, std::size_t unpaired, double volume) {
+  ecove::geometry::mesh_closure c;
+  c.boundary_edges = boundary;
+  c.unpaired_edges = unpaired;
+  c.signed_volume = volume;
+  return c;
+}
+
+// A scene held by hand: a Gaea-8 sphere (closed, outward), or its mirror winding.
+scene sphere_scene(bool inward) {
+  scene s;
+  s.name = "gaea-sphere:8";
+  s.mesh = ecove::geometry::gaea_sphere_mesh(8);
+  if (inward)
+    for (auto& f : s.mesh.faces) std::swap(f[1], f[2]);
+  s.bounds = ecove::render::bounds_of(s.mesh);
+  s.normals = ecove::render::smooth_vertex_normals(s.mesh);
+  s.closure = ecove::geometry::measure_closure(s.mesh);
+  return s;
+}
+
+} // namespace
+
+TEST_CASE("choose_cull: auto culls closed meshes only, back warns on open ones, none never culls", "[actors]") {
+  const auto closed_out = closure_of(0, 0, 4.1), closed_in = closure_of(0, 0, -4.1);
+  const auto open_out = closure_of(223, 223, 0.0006), shuffled = closure_of(0, 18, 1.0);
+  {
+    const auto c = choose_cull("auto", closed_out);
+    CHECK(c.back);
+    CHECK(c.front_ccw);
+    CHECK_THAT(c.note, !Catch::Contains("warning"));
+  }
+  {
+    const auto c = choose_cull("auto", closed_in);
+    CHECK(c.back);
+    CHECK_FALSE(c.front_ccw); // the mesh winds inward
+  }
+  for (const auto& open : {open_out, shuffled}) {
+    INFO("boundary " << open.boundary_edges << ", unpaired " << open.unpaired_edges);
+    const auto a = choose_cull("auto", open);
+    CHECK_FALSE(a.back);
+    CHECK_THAT(a.note, !Catch::Contains("warning"));
+    const auto b = choose_cull("back", open);
+    CHECK(b.back);
+    CHECK_THAT(b.note, Catch::Contains("warning"));
+    CHECK_THAT(b.note, Catch::Contains(std::to_string(open.unpaired_edges) + " unpaired"));
+    const auto n = choose_cull("none", open);
+    CHECK_FALSE(n.back);
+  }
+  {
+    const auto b = choose_cull("back", closed_out);
+    CHECK(b.back);
+    CHECK(b.front_ccw);
+    CHECK(b.note.empty()); // nothing to warn about
+    const auto bi = choose_cull("back", closed_in);
+    CHECK(bi.back);
+    CHECK_FALSE(bi.front_ccw);
+  }
+  for (const auto& c : {closed_out, closed_in}) {
+    const auto n = choose_cull("none", c);
+    CHECK_FALSE(n.back);
+    CHECK(n.note.empty());
+  }
+  CHECK_FALSE(choose_cull("none", closed_in).front_ccw);
+  CHECK(choose_cull("none", closed_out).front_ccw);
+}
+
+TEST_CASE("choose_cull: measured closures of real meshes", "[actors]") {
+  for (auto [name, back] : {std::pair{"bunny.ply", false}, {"cube_shuffled.off", false}, {"two_triangles.off", false},
+                            {"armadillo.off", true}, {"horse.ply", true}}) {
+    INFO(name);
+    const auto* m = ecove::testing::need_mesh(name, "render.cull = auto on real meshes");
+    REQUIRE(m != nullptr);
+    const auto closure = ecove::geometry::measure_closure(*m);
+    const auto c = choose_cull("auto", closure);
+    CHECK(c.back == back);
+    CHECK(c.front_ccw == (closure.signed_volume >= 0.0));
+  }
+  // horse.ply winds inward (negative volume): culled, with clockwise fronts.
+  const auto* horse = ecove::testing::need_mesh("horse.ply", "an inward-wound closed mesh");
+  REQUIRE(horse != nullptr);
+  CHECK_FALSE(choose_cull("auto", ecove::geometry::measure_closure(*horse)).front_ccw);
+}
+
+TEST_CASE("complement_block: the complement mask as sent, one surface, with the config's options", "[actors]") {
+  const scene s = sphere_scene(false);
+  std::vector<std::uint32_t> faces;
+  std::vector<std::uint8_t> owned(s.mesh.faces.size(), 0);
+  for (std::uint32_t f = 0; f < s.mesh.faces.size(); ++f)
+    if (s.mesh.vertices[s.mesh.faces[f][0]].y < 0.0) {
+      faces.push_back(f);
+      owned[f] = 1;
+    }
+  REQUIRE(faces.size() > 100);
+  for (const char* with : {"meshopt", "openmesh"})
+    for (auto [budget, error] : {std::pair{0.1, 0.01}, {0.5, 0.0}}) {
+      INFO(with << " budget " << budget << " error " << error);
+      cluster_config c;
+      c.mask_budget = budget;
+      c.mask_error = error;
+      c.mask_simplifier = with;
+      ecove::geometry::complement_mask report;
+      const auto b = complement_block(s, c, faces, &report);
+      ecove::geometry::complement_options o;
+      o.budget = budget;
+      o.error = error;
+      o.with = ecove::geometry::parse_mask_simplifier(with);
+      const auto m = ecove::geometry::build_complement_mask(s.mesh, owned, o);
+      REQUIRE(b.positions.size() == 3 * m.vertices.size());
+      REQUIRE(b.triangles.size() == 3 * m.triangles.size());
+      std::size_t differ = 0;
+      for (std::size_t v = 0; v < m.vertices.size(); ++v)
+        for (int k = 0; k < 3; ++k) differ += b.positions[3 * v + k] != m.vertices[v][k];
+      for (std::size_t t = 0; t < m.triangles.size(); ++t)
+        for (int k = 0; k < 3; ++k) differ += b.triangles[3 * t + k] != m.triangles[t][k];
+      CHECK(differ == 0);
+      CHECK(b.offsets == std::vector<std::uint32_t>{0, static_cast<std::uint32_t>(m.triangles.size())});
+      CHECK(b.fragments.empty());
+      // The report: the simplifier's figures, without the geometry.
+      CHECK(report.vertices.empty());
+      CHECK(report.triangles.empty());
+      CHECK(report.source_triangles == s.mesh.faces.size() - faces.size());
+      CHECK(report.border_vertices == m.border_vertices);
+      CHECK(report.simplified == m.simplified);
+      CHECK(complement_note(report, 3).empty() == m.simplified);
+    }
+  cluster_config bad;
+  bad.mask_simplifier = "x";
+  CHECK_THROWS_AS(complement_block(s, bad, faces), std::invalid_argument);
+  bad = cluster_config{};
+  bad.mask_budget = 0.0;
+  CHECK_THROWS_WITH(complement_block(s, bad, faces), Catch::Contains("mask_budget"));
+  // Every face owned: an empty surface, offsets {0, 0}.
+  std::vector<std::uint32_t> all(s.mesh.faces.size());
+  for (std::uint32_t f = 0; f < all.size(); ++f) all[f] = f;
+  const auto none = complement_block(s, cluster_config{}, all);
+  CHECK(none.triangles.empty());
+  CHECK(none.positions.empty());
+  CHECK(none.offsets == std::vector<std::uint32_t>{0, 0});
+}
+
+TEST_CASE("make_scene_part: complement masks and the cull choice reach the settings", "[actors]") {
+  for (bool inward : {false, true})
+    for (const char* cull : {"auto", "back", "none"})
+      for (bool depth_cull : {true, false}) {
+        INFO((inward ? "inward" : "outward") << " sphere, cull " << cull << ", depth_cull " << depth_cull);
+        const scene s = sphere_scene(inward);
+        REQUIRE(s.closure.closed());
+        owner_plan plan;
+        plan.faces_of.resize(2);
+        for (std::uint32_t f = 0; f < s.mesh.faces.size(); ++f)
+          plan.faces_of[s.mesh.vertices[s.mesh.faces[f][0]].x < 0.0 ? 0 : 1].push_back(f);
+        plan.digests = {1, 2};
+        cluster_config c;
+        c.mode = "jigsaw";
+        c.masks = "complement";
+        c.cull = cull;
+        c.depth_cull = depth_cull;
+        std::string note = "(unset)";
+        const auto part = make_scene_part(s, c, plan, 1, &note);
+        CHECK(part.settings.cull_back == (std::string(cull) != "none"));
+        CHECK(part.settings.front_ccw == !inward);
+        CHECK(part.settings.depth_cull == depth_cull);
+        CHECK(part.own.face_ids == plan.faces_of[1]);
+        const auto expected = complement_block(s, c, plan.faces_of[1]);
+        CHECK(part.masks.triangles == expected.triangles);
+        CHECK(part.masks.positions == expected.positions);
+        CHECK(part.masks.offsets == expected.offsets);
+        CHECK(part.exact_masks.face_ids.empty());
+        CHECK(note.empty()); // half a sphere simplifies
+      }
 }
