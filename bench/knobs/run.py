@@ -31,6 +31,8 @@ KNOBS = {
     "cull": ("--cull", ["none", "back"], []),
     "tolerance": ("--mask-tolerance", ["0", "0.002", "0.005", "0.01", "0.02"], ["--masks", "flattened"]),
     "schema": ("--schema", ["gaea-2", "gaea-3", "gaea-4", "gaea-6", "gaea-8"], []),
+    "index_order": ("--index-order", ["none", "cache"], []),
+    "depth_cull": ("--depth-cull", ["off", "on"], []),
 }
 
 
@@ -78,7 +80,7 @@ def main():
     ap.add_argument("--frames", type=int, default=6)
     ap.add_argument("--width", type=int, default=1024)
     ap.add_argument("--height", type=int, default=768)
-    ap.add_argument("--knobs", default="budget,error,simplifier,cull,tolerance,schema")
+    ap.add_argument("--knobs", default="budget,error,simplifier,cull,tolerance,schema,index_order,depth_cull")
     ap.add_argument("--json")
     ap.add_argument("--ecove", default=os.path.join(ROOT, "build", "src", "app", "ecove"))
     args = ap.parse_args()

@@ -72,9 +72,14 @@ render_command::render_command(CLI::App& parent) {
   cmd_->add_option("--cull", cull_, "auto (back faces culled when the mesh is closed), back or none; the reference is drawn the same way")
       ->check(CLI::IsMember({"auto", "back", "none"}))
       ->capture_default_str();
-  cmd_->add_flag("--no-depth-cull", no_depth_cull_, "Draw mask clusters behind the agent's own surface too");
+  cmd_->add_option("--depth-cull", depth_cull_, "on: skip mask clusters behind the agent's own surface (coarse depth test); off")
+      ->check(CLI::IsMember({"on", "off"}))
+      ->capture_default_str();
   cmd_->add_flag("--no-scissor", no_scissor_, "Agents draw the whole frame, not just their own faces' rectangle");
   cmd_->add_flag("--no-clusters", no_clusters_, "Draw every triangle (no per-view cluster culling)");
+  cmd_->add_option("--index-order", index_order_, "Triangle order before clustering: cache (meshoptimizer's vertex-cache order) or none")
+      ->check(CLI::IsMember({"cache", "none"}))
+      ->capture_default_str();
   cmd_->add_option("--split", split_, "classic polygon split: random (the thesis's baseline) or slices (ParaView)")
       ->check(CLI::IsMember({"random", "slices"}))
       ->capture_default_str();
@@ -177,7 +182,8 @@ int render_command::run() const {
     view_options.cull_back = cull.back;
     view_options.front_ccw = cull.front_ccw;
     view_options.scissor = !no_scissor_;
-    view_options.depth_cull = !no_depth_cull_;
+    view_options.depth_cull = depth_cull_ == "on";
+    view_options.clusters.optimize_vertex_cache = index_order_ == "cache";
     std::vector<std::unique_ptr<agent_scene>> views(agents_);
     std::vector<std::vector<glm::vec3>> own_points(agents_); // exact masks: the scissor rectangle
     std::size_t mask_triangles_max = 0;
@@ -311,7 +317,7 @@ int render_command::run() const {
                           {"split", classic ? split_ : "-"}, {"agents", agents_}, {"width", width_}, {"height", height_},
                           {"faces", mesh.faces.size()}, {"fragments", data.fragments.size()},
                           {"mask_triangles_max", mask_triangles_max}, {"cull", cull.back ? "back" : "none"},
-                          {"depth_cull", !no_depth_cull_}, {"scissor", !no_scissor_},
+                          {"depth_cull", depth_cull_ == "on"}, {"scissor", !no_scissor_}, {"index_order", index_order_},
                           {"mask_budget", mask_budget_}, {"mask_error", mask_error_}, {"mask_simplifier", simplifier_},
                           {"share_of_whole_mesh_max", *std::max_element(holds.begin(), holds.end())},
                           {"nodes", nodes}, {"renderer", context.renderer()}, {"frames", frames}};
