@@ -45,7 +45,7 @@ struct cluster_config {
   std::string token = "overlap"; ///< chain | overlap
   bool scissor = true;           ///< jigsaw agents draw only inside their own faces' screen rectangle
   std::string cull = "auto";     ///< auto (back faces culled when the mesh is closed) | back | none
-  bool depth_cull = true;        ///< jigsaw: skip mask clusters behind the agent's own surface (coarse depth test)
+  bool depth_cull = false;       ///< jigsaw: skip mask clusters behind the agent's own surface (coarse depth test)
 
   // [output]
   std::string out_dir = "out/cluster";

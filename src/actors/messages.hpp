@@ -47,7 +47,7 @@ struct render_settings {
   bool scissor = true;                       ///< draw only inside the own faces' screen rectangle
   bool cull_back = false;                    ///< back faces (and clusters facing away) are not drawn
   bool front_ccw = true;                     ///< front faces wind counter-clockwise (false: the mesh winds inward)
-  bool depth_cull = true;                    ///< skip mask clusters behind the own surface
+  bool depth_cull = false;                   ///< skip mask clusters behind the own surface
   double cx = 0.0, cy = 0.0, cz = 0.0, radius = 1.0; ///< the whole scene's bounding sphere
 };
 

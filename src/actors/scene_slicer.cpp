@@ -96,7 +96,11 @@ namespace {
 /// bounding-box footprints. 0.4 us a polygon is what one llvmpipe thread measured at 1024x768
 /// (bunny: 17.4 k faces in 6.7 ms; the dragon's smaller faces 0.2 us): its ratio to a footprint
 /// cell's send time decides how far Algorithm 3.2 evens out render time. (0.1 us, the earlier
-/// guess, left the largest bunny set at 1.2x the mean polygons.)
+/// guess, left the largest bunny set at 1.2x the mean polygons.) A cell's send time C_T is a
+/// quarter of its pixels' 3 bytes at 1 Gbit/s: the sub-images cross the compositor's link in
+/// sum, which eq. 3.1's second term counts, and a node's own send overlaps the others' renders
+/// (overlap token). At full weight Algorithm 3.2 traded polygons for footprint: the largest set
+/// held 1.20x (bunny, P = 4) and 1.31x (P = 8) the mean polygons; at a quarter 1.03x and 1.15x.
 std::vector<geometry::camp_fragment> camp_inputs(const scene& s, const cluster_config& config, geometry::camp_options& co,
                                                  std::uint32_t peers) {
   const render::camera first = render::orbit_camera(s.bounds, 0.0, config.pitch, double(config.width) / config.height);
@@ -111,7 +115,7 @@ std::vector<geometry::camp_fragment> camp_inputs(const scene& s, const cluster_c
   }
   co.nodes = peers;
   co.grid_cells = 80;
-  co.cell_ms = double(config.width) / 10 * double(config.height) / 8 * 3.0 / 125e3; // 3 bytes a pixel, 1 Gbit/s
+  co.cell_ms = 0.25 * double(config.width) / 10 * double(config.height) / 8 * 3.0 / 125e3; // see above
   return cf;
 }
 

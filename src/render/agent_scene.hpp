@@ -20,7 +20,7 @@ struct agent_scene_options {
   bool cull_back = false;  ///< back faces and back-facing clusters are not drawn (render.cull)
   bool front_ccw = true;   ///< false: the mesh winds inward; clusters are then never culled by cone
   bool scissor = true;     ///< draw only inside the own triangles' screen rectangle (render.scissor)
-  bool depth_cull = true;  ///< skip mask clusters behind the own surface (render.depth_cull)
+  bool depth_cull = false; ///< skip mask clusters behind the own surface (render.depth_cull)
   int depth_tile = 16;     ///< pixels per side of a coarse depth tile
   bool cull_clusters = true; ///< false: every cluster drawn (GL still culls back faces with cull_back)
   geometry::cluster_options clusters;

@@ -407,18 +407,25 @@ rgba_image gl_renderer::render_agent(const camera& cam, const triangle_set& own,
   if (masks) {
     depth_tiles tiles;
     if (tile > 0) {
-      // The own pass's depth, read back and reduced to the largest own depth per tile.
-      depth_image d;
-      read_depth(d);
+      // The own pass's depth inside the scissor rectangle (nothing was drawn outside it), read
+      // back and reduced to the largest own depth per tile.
       tiles.tile = tile;
       tiles.columns = (width_ + tile - 1) / tile;
       tiles.rows = (height_ + tile - 1) / tile;
       tiles.max_depth.assign(static_cast<std::size_t>(tiles.columns) * tiles.rows, -1.0f);
-      for (int y = 0; y < height_; ++y) {
-        float* row = tiles.max_depth.data() + static_cast<std::size_t>(y / tile) * tiles.columns;
-        const float* in = d.depth.data() + static_cast<std::size_t>(y) * width_;
-        for (int x = 0; x < width_; ++x)
-          if (in[x] < 1.0f) row[x / tile] = std::max(row[x / tile], in[x]);
+      pixel_rect r = scissor_ ? *scissor_ : pixel_rect{0, 0, width_, height_};
+      r = {std::max(r.x0, 0), std::max(r.y0, 0), std::min(r.x1, width_), std::min(r.y1, height_)};
+      if (!r.empty()) {
+        const int w = r.x1 - r.x0, h = r.y1 - r.y0;
+        std::vector<float> depth(static_cast<std::size_t>(w) * h);
+        glReadPixels(r.x0, height_ - r.y1, w, h, GL_DEPTH_COMPONENT, GL_FLOAT, depth.data()); // GL rows from the bottom
+        for (int j = 0; j < h; ++j) {
+          const int y = r.y1 - 1 - j; // image row, from the top
+          float* row = tiles.max_depth.data() + static_cast<std::size_t>(y / tile) * tiles.columns;
+          const float* in = depth.data() + static_cast<std::size_t>(j) * w;
+          for (int i = 0; i < w; ++i)
+            if (in[i] < 1.0f) row[(r.x0 + i) / tile] = std::max(row[(r.x0 + i) / tile], in[i]);
+        }
       }
     }
     const auto ranges = choose_masks(tile > 0 ? &tiles : nullptr);

@@ -117,7 +117,7 @@ TEST_CASE("cluster config: complement masks and culling keys parse, with their d
   CHECK(built_in.mask_error == 0.01);
   CHECK(built_in.mask_simplifier == "meshopt");
   CHECK(built_in.cull == "auto");
-  CHECK(built_in.depth_cull == true);
+  CHECK(built_in.depth_cull == false);
   // An empty file gives the same defaults; defaults.toml repeats them.
   const auto empty = parse_cluster_config("", "t.toml");
   CHECK(empty.masks == "complement");
@@ -125,7 +125,7 @@ TEST_CASE("cluster config: complement masks and culling keys parse, with their d
   CHECK(empty.mask_error == 0.01);
   CHECK(empty.mask_simplifier == "meshopt");
   CHECK(empty.cull == "auto");
-  CHECK(empty.depth_cull);
+  CHECK_FALSE(empty.depth_cull);
   const auto d = read_cluster_config(ECOVE_SOURCE_DIR "/config/defaults.toml");
   CHECK(d.mask_budget == built_in.mask_budget);
   CHECK(d.mask_error == built_in.mask_error);
@@ -134,14 +134,14 @@ TEST_CASE("cluster config: complement masks and culling keys parse, with their d
   CHECK(d.depth_cull == built_in.depth_cull);
   // Each key read from TOML, away from its default.
   const auto c = parse_cluster_config("[scene]\nmasks = \"flattened\"\nmask_budget = 0.25\nmask_error = 0.5\n"
-                                      "mask_simplifier = \"openmesh\"\n[render]\ncull = \"back\"\ndepth_cull = false\n",
+                                      "mask_simplifier = \"openmesh\"\n[render]\ncull = \"back\"\ndepth_cull = true\n",
                                       "t.toml");
   CHECK(c.masks == "flattened");
   CHECK(c.mask_budget == 0.25);
   CHECK(c.mask_error == 0.5);
   CHECK(c.mask_simplifier == "openmesh");
   CHECK(c.cull == "back");
-  CHECK_FALSE(c.depth_cull);
+  CHECK(c.depth_cull);
   CHECK(parse_cluster_config("[render]\ncull = \"none\"\n", "t.toml").cull == "none");
   CHECK(parse_cluster_config("[scene]\nmasks = \"exact\"\n", "t.toml").masks == "exact");
   // Integers are numbers too; the edges of the ranges are accepted.

@@ -394,6 +394,7 @@ TEST_CASE("agent_scene: the coarse depth test keeps every owned pixel, closed me
       agent_scene_options o;
       o.cull_back = cull;
       o.front_ccw = ccw;
+      o.depth_cull = true; // off by default
       agent_scene_options no_depth = o;
       no_depth.depth_cull = false;
       for (const auto& mk : kinds) {
