@@ -10,7 +10,8 @@
 #           agent's address) | intruders (two nodes with another cluster key try to join)
 # DIR gets cluster.toml, logs/ (node logs, pids, chaos.log with wall-clock ns of each action)
 # and out/stats.json (frames, membership events with wall-clock ns). Exit status: the cluster's.
-# The mesh is bunny.ply (exact masks, 160x120) unless ECOVE_SCENARIO_MESH names another.
+# The mesh is bunny.ply (exact masks, 160x120) unless ECOVE_SCENARIO_MESH names another
+# (ECOVE_SCENARIO_MASKS: complement or flattened instead of exact).
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 scenario=$1
@@ -18,13 +19,15 @@ dir=$2
 agents=${3:-4}
 frames=${4:-80}
 mesh=${ECOVE_SCENARIO_MESH:-bunny.ply}
+masks=${ECOVE_SCENARIO_MASKS:-exact}
 token=overlap
 [ "$scenario" = kill-token-holder ] && token=chain
 [ "$scenario" = kill-two-apart ] && [ "$agents" -lt 4 ] && agents=4
 mkdir -p "$dir"
-base=$((20000 + ($$ % 2000) * 20))
+# Ports below the ephemeral range (32768-60999 here): at most 20000 + 599 * 20 + agents.
+base=$((20000 + ($$ % 600) * 20))
 {
-  printf '[scene]\nmesh = "%s"\nmasks = "exact"\n' "$mesh"
+  printf '[scene]\nmesh = "%s"\nmasks = "%s"\n' "$mesh" "$masks"
   printf '[render]\nwidth = 160\nheight = 120\nframes = %d\ntoken = "%s"\n' "$frames" "$token"
   printf '[output]\npng = false\n'
   printf '[runtime]\nstartup_timeout = 60\n'

@@ -10,7 +10,7 @@ minutes=${1:-10}
 agents=${2:-8}
 dir=${3:-$(mktemp -d -t ecove-soak.XXXXXX)}
 mkdir -p "$dir"
-base=$((20000 + ($$ % 2000) * 20))
+base=$((20000 + ($$ % 600) * 20)) # below the ephemeral range (32768-60999)
 {
   printf '[scene]\nmesh = "bunny.ply"\n[render]\nwidth = 320\nheight = 240\nframes = 1000000\n'
   printf '[output]\npng = false\nreference = false\n[runtime]\nrebalance = false\n'

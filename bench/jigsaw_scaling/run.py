@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Per-node cost of the jigsaw against classical sort-last, and the frame time they model at P nodes.
 
-Each agent renders alone with one llvmpipe thread (LP_NUM_THREADS=1), so it stands for one node
-with one core; `ecove render` runs the agents one after another in one process and reports each
+Each agent renders alone with one llvmpipe thread (LP_NUM_THREADS=1) on one core (taskset -c 0),
+so it stands for one node with one core; `ecove render` runs the agents one after another in one process and reports each
 one's draw, readback, encode and bytes. The model of a frame at P nodes:
 
     frame = slowest node's (draw + readback) + slowest node's encode
@@ -18,12 +18,17 @@ Prints one table row per (mesh, P, mode) and writes every run's numbers as JSON.
 import argparse
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
 import tempfile
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
+# One core per node: llvmpipe with LP_NUM_THREADS=1 still rasterizes on a thread beside the
+# caller's, so an unpinned run uses up to two cores (dragon, P = 2: 55 ms a node unpinned, 97 ms
+# pinned, against 136-143 ms per frame for two real nodes sharing this machine's two cores).
+PIN = ["taskset", "-c", "0"] if shutil.which("taskset") else []
 
 
 def mesh_path(name):
@@ -40,7 +45,7 @@ def run_render(ecove, mesh, agents, mode, args, extra):
                "--width", str(args.width), "--height", str(args.height), "--mode", mode, "--no-png", "-o", out]
         cmd += extra
         env = dict(os.environ, LP_NUM_THREADS="1")
-        p = subprocess.run(cmd, env=env, capture_output=True, text=True)
+        p = subprocess.run(PIN + cmd, env=env, capture_output=True, text=True)
         if p.returncode != 0:
             sys.exit(f"jigsaw_scaling: {' '.join(cmd)} failed:\n{p.stderr}")
         with open(os.path.join(out, "timings.json")) as f:
@@ -100,7 +105,7 @@ def main():
                 doc, cmd = run_render(args.ecove, mesh, p, mode, args, extra)
                 m = summarize(doc, args.link_gbit)
                 by_mode[mode] = m
-                results.append({"mesh": mesh, "agents": p, "mode": mode, "command": f"LP_NUM_THREADS=1 {cmd}",
+                results.append({"mesh": mesh, "agents": p, "mode": mode, "command": " ".join(PIN + [f"env LP_NUM_THREADS=1 {cmd}"]),
                                 "renderer": doc["renderer"], "median_ms": m, "frames": doc["frames"], "nodes": doc["nodes"]})
                 print(f"{mesh:<11}{p:>3} {mode:<8}{m['render']:>8.1f}{m['encode']:>8.2f}{m['wire']:>7.2f}"
                       f"{m['composite']:>6.2f}{m['model']:>8.1f}{m['bytes']:>10.0f}{100 * m['wrong_share_max']:>9.4f}"

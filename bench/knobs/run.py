@@ -16,6 +16,7 @@ About 15 minutes for the defaults.
 import argparse
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -48,7 +49,8 @@ def one_run(args, mesh, options):
     with tempfile.TemporaryDirectory() as out:
         cmd = [args.ecove, "render", mesh_path(mesh), "--agents", str(args.agents), "--frames", str(args.frames),
                "--width", str(args.width), "--height", str(args.height), "--no-png", "-o", out] + options
-        p = subprocess.run(cmd, env=dict(os.environ, LP_NUM_THREADS="1"), capture_output=True, text=True)
+        pin = ["taskset", "-c", "0"] if shutil.which("taskset") else [] # one core per node, as bench/jigsaw_scaling
+        p = subprocess.run(pin + cmd, env=dict(os.environ, LP_NUM_THREADS="1"), capture_output=True, text=True)
         if p.returncode != 0:
             sys.exit(f"knobs: {' '.join(cmd)} failed:\n{p.stderr}")
         with open(os.path.join(out, "timings.json")) as f:
@@ -70,7 +72,7 @@ def one_run(args, mesh, options):
         row["wrong_share_vs_unculled"] = statistics.mean(u["mismatched_share"] for u in un)
         row["psnr_min_vs_unculled"] = min(psnr(u["psnr_db"]) for u in un)
     shown = ["build/src/app/ecove", "render", mesh] + [("OUT" if c == out else c) for c in cmd[3:]]
-    return row, "LP_NUM_THREADS=1 " + " ".join(shown)
+    return row, "taskset -c 0 env LP_NUM_THREADS=1 " + " ".join(shown)
 
 
 def main():

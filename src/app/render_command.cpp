@@ -191,9 +191,12 @@ int render_command::run() const {
     nlohmann::json nodes = nlohmann::json::array();
     const double whole = double(actors::whole_mesh_bytes(sc));
     std::vector<actors::scene_part> parts(agents_);
+    std::vector<double> part_ms(agents_); // the data server's work per agent: its share and its masks
     for (unsigned a = 0; a < agents_; ++a) {
       std::string note;
+      const auto p0 = clock_type::now();
       parts[a] = actors::make_scene_part(sc, plan_config, plan, a, &note);
+      part_ms[a] = ms(p0, clock_type::now());
       if (!note.empty()) std::cerr << "ecove render: " << note << "\n";
     }
     for (unsigned a = 0; a < agents_; ++a) {
@@ -224,7 +227,7 @@ int render_command::run() const {
       nodes.push_back({{"agent", a}, {"own_faces", own.size()}, {"mask_triangles", mask_tris},
                        {"mask_to_own", own.empty() ? 0.0 : double(mask_tris) / double(own.size())},
                        {"own_bytes", own_b}, {"buddy_bytes", buddy_b}, {"mask_bytes", mask_b},
-                       {"share_of_whole_mesh", holds[a]},
+                       {"share_of_whole_mesh", holds[a]}, {"scene_part_ms", part_ms[a]},
                        {"own_clusters", views[a] ? views[a]->own_clusters() : 0},
                        {"mask_clusters", views[a] ? views[a]->mask_clusters() : 0}});
     }
