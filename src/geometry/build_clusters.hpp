@@ -30,7 +30,7 @@ struct cluster_options {
   std::size_t max_vertices = 255; ///< per cluster, 3..255 (clamped to meshoptimizer's limits)
   std::size_t max_triangles = 512; ///< per cluster, 4..512, rounded down to a multiple of 4
   float cone_weight = 0.5f;       ///< 0: compact spheres only; toward 1: tighter normal cones
-  bool optimize_vertex_cache = true; ///< meshopt_optimizeVertexCache on the input order first
+  bool optimize_vertex_cache = false; ///< meshopt_optimizeVertexCache first (no gain measured on llvmpipe: docs/masks.md)
 };
 
 /// Clusters with meshoptimizer's meshlet builder. Positions are float, relative to the scene's

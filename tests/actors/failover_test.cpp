@@ -116,21 +116,22 @@ TEST_CASE("failover: kill -9 one agent mid-run, its buddy takes over, no frame l
 TEST_CASE("failover: kill -9 one agent with complement masks, the taker's masks are rebuilt", "[slow][failover]") {
   const auto* bunny = ecove::testing::need_mesh("bunny.ply", "the scenarios render the bunny");
   REQUIRE(bunny != nullptr);
-  const unsigned frames = 60;
+  const unsigned frames = 300; // complement masks render fast: enough frames that the kill (1.5 s in) is mid-run
   const auto r = run_scenario("kill-one", 4, frames, "complement");
   REQUIRE(r.exit_code == 0);
   REQUIRE(r.stats["frames"].size() == frames);
   REQUIRE(r.actions.size() == 1);
   CHECK(events_of(r, "lost") == std::multiset<std::string>{target_of(r.actions[0])});
   // Complement masks are approximate: a few pixels per frame differ. A taker that kept its old
-  // complement (which covers the faces it took over) would hide much of them behind its own
-  // mask. Measured: at most WORST pixels of 19,200 per frame with the rebuilt masks.
+  // complement (which covers the faces it took over) hides them behind its own mask. Measured:
+  // at most 16 pixels of 19,200 in any frame with the rebuilt masks; with the old masks kept,
+  // 382 and 394 in the frames between the takeover and the re-plan.
   std::size_t worst = 0;
   for (unsigned f = 0; f < frames; ++f) {
     CHECK(r.stats["frames"][f]["frame"] == f);
     worst = std::max<std::size_t>(worst, r.stats["frames"][f]["mismatched_pixels"].get<std::size_t>());
   }
-  CHECK(worst <= 40); // margin 2x over the measured worst
+  CHECK(worst <= 40); // margin 2.5x over the measured worst
 }
 
 TEST_CASE("failover: kill two agents that are not neighbours", "[slow][failover]") {
