@@ -16,7 +16,7 @@ mkdir -p "$root/out"
 echo "wrote $root/out/dragon-partition.json"
 # The main job: the cluster in one process. A data server serves the dragon's fragments to four
 # rendering agents (CAF actors, one thread and EGL context each) in a ring; the frame token goes
-# round, each agent renders its CAMP owner set with everyone else's flattened masks, and the
+# round, each agent renders its CAMP owner set with its complement mask (docs/masks.md), and the
 # compositor pieces the sub-images together with no depth, checks each frame against the
 # single-node reference and writes frames, difference images and stats.json.
 "$root/build/src/app/ecove" cluster --mesh "$root/data/meshes/dragon.ply" --agents 4 --frames 12 \

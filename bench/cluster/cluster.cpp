@@ -86,10 +86,11 @@ bool ports_free(unsigned base, unsigned n) {
 }
 
 /// Base port of a multi-process run: slots of 80 ports (room for 64 agents + the data server) in
-/// [20000, 64000), a different slot per run and per bench process, skipping slots in use.
+/// [20000, 32000), below the ephemeral range (32768-60999 here), a different slot per run and per
+/// bench process, skipping slots in use.
 unsigned pick_base_port(unsigned run, unsigned ports) {
-  constexpr unsigned first = 20000, width = 80, slots = 550; // last port <= 20000 + 549 * 80 + 64 = 63984
-  const unsigned start = static_cast<unsigned>(::getpid()) % 500 + run;
+  constexpr unsigned first = 20000, width = 80, slots = 150; // last port <= 20000 + 149 * 80 + 64 = 31984
+  const unsigned start = static_cast<unsigned>(::getpid()) % slots + run;
   for (unsigned k = 0; k < slots; ++k) {
     const unsigned base = first + ((start + k) % slots) * width;
     if (ports_free(base, ports)) return base;
