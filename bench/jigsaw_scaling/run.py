@@ -18,30 +18,18 @@ Prints one table row per (mesh, P, mode) and writes every run's numbers as JSON.
 import argparse
 import json
 import os
-import shutil
 import statistics
 import subprocess
 import sys
 import tempfile
 
-ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
-# One core per node: llvmpipe with LP_NUM_THREADS=1 still rasterizes on a thread beside the
-# caller's, so an unpinned run uses up to two cores (dragon, P = 2: 55 ms a node unpinned, 97 ms
-# pinned, against 136-143 ms per frame for two real nodes sharing this machine's two cores).
-PIN = ["taskset", "-c", "0"] if shutil.which("taskset") else []
-
-
-def mesh_path(name):
-    folder = os.environ.get("ECOVE_MESH_DIR") or os.path.join(ROOT, "..", "shared", "meshes")
-    path = os.path.join(folder, name)
-    if not os.path.exists(path):
-        sys.exit(f"jigsaw_scaling: {path}: no such mesh (set ECOVE_MESH_DIR)")
-    return path
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from ecove_bench import ECOVE, PIN, mesh_path  # noqa: E402
 
 
 def run_render(ecove, mesh, agents, mode, args, extra):
     with tempfile.TemporaryDirectory() as out:
-        cmd = [ecove, "render", mesh_path(mesh), "--agents", str(agents), "--frames", str(args.frames),
+        cmd = [ecove, "render", mesh_path(mesh, "jigsaw_scaling"), "--agents", str(agents), "--frames", str(args.frames),
                "--width", str(args.width), "--height", str(args.height), "--mode", mode, "--no-png", "-o", out]
         cmd += extra
         env = dict(os.environ, LP_NUM_THREADS="1")
@@ -91,7 +79,7 @@ def main():
     ap.add_argument("--link-gbit", type=float, default=1.0)
     ap.add_argument("--extra", default="", help="more `ecove render` options, for both modes")
     ap.add_argument("--json")
-    ap.add_argument("--ecove", default=os.path.join(ROOT, "build", "src", "app", "ecove"))
+    ap.add_argument("--ecove", default=ECOVE)
     args = ap.parse_args()
     extra = args.extra.split()
     results = []

@@ -16,13 +16,13 @@ About 15 minutes for the defaults.
 import argparse
 import json
 import os
-import shutil
 import statistics
 import subprocess
 import sys
 import tempfile
 
-ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from ecove_bench import ECOVE, PIN, mesh_path  # noqa: E402
 
 # knob -> (ecove render option, values, other options the sweep needs)
 KNOBS = {
@@ -37,20 +37,11 @@ KNOBS = {
 }
 
 
-def mesh_path(name):
-    folder = os.environ.get("ECOVE_MESH_DIR") or os.path.join(ROOT, "..", "shared", "meshes")
-    path = os.path.join(folder, name)
-    if not os.path.exists(path):
-        sys.exit(f"knobs: {path}: no such mesh (set ECOVE_MESH_DIR)")
-    return path
-
-
 def one_run(args, mesh, options):
     with tempfile.TemporaryDirectory() as out:
-        cmd = [args.ecove, "render", mesh_path(mesh), "--agents", str(args.agents), "--frames", str(args.frames),
+        cmd = [args.ecove, "render", mesh_path(mesh, "knobs"), "--agents", str(args.agents), "--frames", str(args.frames),
                "--width", str(args.width), "--height", str(args.height), "--no-png", "-o", out] + options
-        pin = ["taskset", "-c", "0"] if shutil.which("taskset") else [] # one core per node, as bench/jigsaw_scaling
-        p = subprocess.run(pin + cmd, env=dict(os.environ, LP_NUM_THREADS="1"), capture_output=True, text=True)
+        p = subprocess.run(PIN + cmd, env=dict(os.environ, LP_NUM_THREADS="1"), capture_output=True, text=True)
         if p.returncode != 0:
             sys.exit(f"knobs: {' '.join(cmd)} failed:\n{p.stderr}")
         with open(os.path.join(out, "timings.json")) as f:
@@ -84,7 +75,7 @@ def main():
     ap.add_argument("--height", type=int, default=768)
     ap.add_argument("--knobs", default="budget,error,simplifier,cull,tolerance,schema,index_order,depth_cull")
     ap.add_argument("--json")
-    ap.add_argument("--ecove", default=os.path.join(ROOT, "build", "src", "app", "ecove"))
+    ap.add_argument("--ecove", default=ECOVE)
     args = ap.parse_args()
     out = []
     head = f"{'knob':<11}{'value':<9}{'mesh':<11}{'render ms':>10}{'bytes':>9}{'holds':>7}{'mask/own':>9}{'wrong %':>9}{'PSNR':>7}"
