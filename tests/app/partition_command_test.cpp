@@ -1,5 +1,7 @@
 #include <catch2/catch.hpp>
 
+#include "test_meshes.hpp"
+
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -87,7 +89,7 @@ TEST_CASE("ecove partition: bad input is a clear error and a non-zero exit", "[a
 TEST_CASE("ecove partition: the bunny table matches the thesis through the command", "[app]") {
   const auto bunny = ecove::geometry::find_mesh("bunny.ply");
   if (!bunny) {
-    WARN("skipped: bunny.ply is not in the mesh folder; this test reads the thesis's bunny");
+    ecove::testing::mesh_missing("bunny.ply", "this test reads the thesis's bunny");
     return;
   }
   const auto r = run_ecove("partition \"" + bunny->string() + "\" -s gaea-1 -s gaea-3 -s gaea-4 -s gaea-3,2,4");

@@ -1,5 +1,7 @@
 #include <catch2/catch.hpp>
 
+#include "test_meshes.hpp"
+
 #include <algorithm>
 #include <array>
 #include <bit>
@@ -139,7 +141,7 @@ void check_real_mesh(const std::string& name, const std::string& why, std::size_
                      std::size_t vertices, mesh_load_report* report_out = nullptr) {
   const auto path = find_mesh(name);
   if (!path) {
-    WARN("skipped: " << name << " not found; this test needs that model because " << why);
+    ecove::testing::mesh_missing(name, "this test needs that model because " + why);
     return;
   }
   mesh_load_report report;
@@ -170,7 +172,7 @@ TEST_CASE("read_mesh: bunny.ply (ascii PLY) gives 69,451 faces on 34,834 used ve
 TEST_CASE("read_mesh: dragon.ply (binary PLY) gives 871,414 faces", "[geometry]") {
   const auto path = find_mesh("dragon.ply");
   if (!path) {
-    WARN("skipped: dragon.ply not found; this test needs that model because it is the large binary PLY");
+    ecove::testing::mesh_missing("dragon.ply", "this test needs that model because it is the large binary PLY");
     return;
   }
   mesh_load_report r;
