@@ -151,7 +151,7 @@ sub_image render_frame(agent_state& st, std::uint64_t frame) {
   } else {
     color = st.view->render(cam);
   }
-  out.draw_ms = st.gl->last_timing().draw;
+  out.draw_ms = st.gl->last_timing().draw + (st.view ? st.view->last_counts().cull_ms : 0.0); // choosing clusters included
   out.readback_ms = st.gl->last_timing().readback;
   const auto e0 = clock_type::now();
   auto enc = classic ? render::encode_color_depth(color, depth) : render::encode_active_pixels(color);
@@ -359,7 +359,13 @@ caf::behavior agent(agent_actor* self, std::string node, std::shared_ptr<std::at
         auto& st = self->state;
         const auto v = b.version;
         if (st.trace_token) std::cerr << "buddy set of version " << v << " from peer " << b.owner << std::endl;
-        st.buddies[v] = pack_block(b.block);
+        try {
+          st.buddies[v] = pack_block(b.block);
+        } catch (const std::exception& e) {
+          self->send(st.ds, cluster_failure{st.node + ": the buddy set of version " + std::to_string(v) + " from peer " +
+                                            std::to_string(b.owner) + " is malformed: " + e.what()});
+          return;
+        }
         maybe_ready(self);
       },
       // Promise: the owner set of r.version goes to the requester if this agent holds that version.

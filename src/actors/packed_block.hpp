@@ -18,7 +18,9 @@ struct packed_block {
 };
 
 packed_block pack_block(const face_block& b);
-/// Throws std::runtime_error when the bytes do not decode to the counts they claim.
+/// Throws std::runtime_error when a stream is truncated, does not decode, or bytes are left over.
+/// (meshoptimizer's decoder does not notice a count larger than what was encoded: a block's
+/// counts are checked by its owner-set digest after a takeover, not here.)
 face_block unpack_block(const packed_block& p);
 /// What a packed block holds in memory (its bytes and counts).
 std::uint64_t block_bytes(const packed_block& p);

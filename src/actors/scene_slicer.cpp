@@ -52,7 +52,9 @@ scene load_scene(const cluster_config& config, const std::function<void(std::str
 
 cull_choice choose_cull(const std::string& cull, const geometry::mesh_closure& c) {
   cull_choice out;
-  out.front_ccw = c.signed_volume >= 0.0;
+  // The volume's sign says the winding only for a closed mesh (for an open one it depends on the
+  // point it is taken about): open meshes are taken as wound counter-clockwise, OpenGL's default.
+  out.front_ccw = !c.closed() || c.signed_volume >= 0.0;
   const std::string open = std::to_string(c.unpaired_edges) + " unpaired edges, " + std::to_string(c.boundary_edges) + " on a boundary";
   if (cull == "back") {
     out.back = true;
@@ -226,7 +228,7 @@ face_block make_face_block(const scene& s, const std::vector<std::uint32_t>& fac
 std::string complement_note(const geometry::complement_mask& m, std::uint32_t peer) {
   if (m.simplified || m.source_triangles == 0) return {};
   return "masks of peer " + std::to_string(peer) + " stay exact: its complement (" + std::to_string(m.source_triangles) +
-         " triangles) is too small to simplify within scene.mask_budget";
+         " triangles) is within scene.mask_budget already or too small to simplify";
 }
 
 scene_part make_scene_part(const scene& s, const cluster_config& config, const owner_plan& plan, std::uint32_t peer,

@@ -144,7 +144,7 @@ int render_command::run() const {
     plan_config.mask_error = mask_error_;
     plan_config.mask_simplifier = simplifier_;
     plan_config.cull = cull_;
-    check_complement_options({mask_budget_, mask_error_, parse_mask_simplifier(simplifier_)});
+    if (masks_ == "complement" && !classic) check_complement_options({mask_budget_, mask_error_, parse_mask_simplifier(simplifier_)});
     const actors::cull_choice cull = actors::choose_cull(cull_, sc.closure);
     if (!cull.note.empty()) std::cerr << "ecove render: " << cull.note << "\n";
     const auto plan = actors::plan_owners(sc, plan_config, agents_);
@@ -175,7 +175,7 @@ int render_command::run() const {
         for (std::uint32_t f : data.fragments[k].faces) face_owner[f] = fragment_owner[k];
     }
     renderer.set_owners(face_owner);
-    const bool exact = masks_ == "exact";
+    const bool exact = !classic && masks_ == "exact";
     std::vector<glm::vec3> centred(mesh.vertices.size());
     for (std::size_t v = 0; v < mesh.vertices.size(); ++v) centred[v] = glm::vec3(mesh.vertices[v] - bounds.center);
     agent_scene_options view_options;
@@ -260,7 +260,8 @@ int render_command::run() const {
         } else {
           color = views[a]->render(cam);
         }
-        const auto& t = renderer.last_timing();
+        render_timing t = renderer.last_timing();
+        if (views[a]) t.draw += views[a]->last_counts().cull_ms; // choosing the clusters is part of the draw
         drawn_max = std::max(drawn_max, t.triangles);
         rt_max = std::max(rt_max, t.draw + t.readback);
         rt_sum += t.draw + t.readback;

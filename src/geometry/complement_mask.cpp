@@ -29,11 +29,11 @@ void check_complement_options(const complement_options& o) {
     s << v;
     return s.str();
   };
-  if (!(o.budget > 0.0) || !std::isfinite(o.budget))
+  if (!(o.budget > 0.0 && o.budget <= 1e6))
     throw std::invalid_argument("mask_budget " + text(o.budget) +
-                                ": expected a fraction of the own triangles above 0 (0.1: a tenth)");
-  if (!(o.error >= 0.0) || !std::isfinite(o.error))
-    throw std::invalid_argument("mask_error " + text(o.error) + ": expected a fraction of the mesh's extent, 0 or more");
+                                ": expected a fraction of the own triangles above 0 (0.1: a tenth), at most 1e6");
+  if (!(o.error >= 0.0 && o.error <= 1.0))
+    throw std::invalid_argument("mask_error " + text(o.error) + ": expected a fraction of the mesh's extent, 0 to 1");
 }
 
 std::vector<std::uint32_t> border_vertices(std::span<const std::array<std::uint32_t, 3>> triangles) {

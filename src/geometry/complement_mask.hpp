@@ -26,10 +26,10 @@ mask_simplifier parse_mask_simplifier(const std::string& s); ///< "meshopt" | "o
 const char* to_string(mask_simplifier s);
 
 struct complement_options {
-  /// Target triangles as a fraction of the agent's own faces, > 0 (0.1: a tenth).
+  /// Target triangles as a fraction of the agent's own faces, 0 < budget <= 1e6 (0.1: a tenth).
   double budget = 0.1;
   /// Largest error a collapse may introduce, as a fraction of the whole mesh's extent (its
-  /// bounding box's longest side), >= 0. The simplifier stops at whichever limit comes first.
+  /// bounding box's longest side), 0 to 1. The simplifier stops at whichever limit comes first.
   /// meshopt: its relative quadric error, about a distance (measured worst sampled distance 1.4x
   /// the bound on the bunny). openmesh: a bound on the area-weighted quadric cost in units of
   /// the extent, not a distance (measured 9.3x).

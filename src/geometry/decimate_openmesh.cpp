@@ -43,6 +43,9 @@ decimated decimate_openmesh(std::span<const glm::dvec3> vertices, std::span<cons
   const std::size_t refused = out.triangles.size();
   for (auto v : m.vertices())
     if (m.is_boundary(v)) m.status(v).set_locked(true);
+  // A refused face stays as it is, so its corners must not move under the faces around it.
+  for (std::size_t i = 0; i < refused; ++i)
+    for (auto v : out.triangles[i]) m.status(handle[v]).set_locked(true);
   m.update_face_normals();
   OpenMesh::Decimater::DecimaterT<om_mesh> dec(m);
   OpenMesh::Decimater::ModQuadricT<om_mesh>::Handle quadric;

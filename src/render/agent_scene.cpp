@@ -1,6 +1,7 @@
 #include "render/agent_scene.hpp"
 
 #include <algorithm>
+#include <chrono>
 
 #include "render/cull_clusters.hpp"
 
@@ -33,13 +34,20 @@ pixel_rect agent_scene::own_rect(const camera& cam) const {
   return screen_rect(own_points_, cam, r_.width(), r_.height());
 }
 
+namespace {
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+} // namespace
+
 rgba_image agent_scene::render(const camera& cam) {
+  const auto t0 = std::chrono::steady_clock::now();
   const bool cone = o_.cull_back && o_.front_ccw;
   const pixel_rect rect = own_rect(cam);
   if (!o_.cull_clusters) {
     r_.set_agent_scissor(o_.scissor ? std::optional<pixel_rect>(rect) : std::nullopt);
     const gl_renderer::triangle_range own_all{0, own_tris_}, mask_all{0, mask_tris_};
-    counts_ = {own_tris_, mask_tris_};
+    counts_ = {own_tris_, mask_tris_, ms_since(t0)};
     auto all = [&](const depth_tiles*) { return std::vector<gl_renderer::triangle_range>{mask_all}; };
     return r_.render_agent(cam, *own_, std::span(&own_all, 1), masks_.get(), all, 0);
   }
@@ -58,16 +66,19 @@ rgba_image agent_scene::render(const camera& cam) {
     for (const auto& x : ranges) counts_.masks += x.count;
     return ranges;
   };
+  counts_.cull_ms = ms_since(t0);
   return r_.render_agent(cam, *own_, own_ranges, masks_.get(), choose, o_.depth_cull ? o_.depth_tile : 0);
 }
 
 rgba_image agent_scene::render_with_depth(const camera& cam, depth_image& depth) {
+  const auto t0 = std::chrono::steady_clock::now();
   cull_test t;
   t.back = o_.cull_back && o_.front_ccw;
   const auto ranges = o_.cull_clusters ? visible_clusters(own_clusters_, cam, r_.width(), r_.height(), t)
                                        : std::vector<gl_renderer::triangle_range>{{0, own_tris_}};
   counts_ = {};
   for (const auto& x : ranges) counts_.own += x.count;
+  counts_.cull_ms = ms_since(t0);
   return r_.render_with_depth(cam, *own_, ranges, depth);
 }
 

@@ -26,9 +26,11 @@ struct agent_scene_options {
   geometry::cluster_options clusters;
 };
 
-/// Triangles drawn in the last frame, by kind.
+/// Triangles drawn in the last frame, by kind, and the CPU time spent choosing them before the
+/// draw began (the renderer's own timing covers the rest, the masks' choice included).
 struct agent_draw_counts {
   std::size_t own = 0, masks = 0;
+  double cull_ms = 0.0;
 };
 
 class agent_scene {

@@ -102,6 +102,9 @@ struct gl_renderer::gl_state {
   GLuint scene_vbo = 0, owner_buffer = 0, owner_texture = 0;
   std::shared_ptr<triangle_set> scene; // every face, in mesh order
   glm::mat4 mvp{1.0f}, view{1.0f};
+  // Cull state is the context's, shared by every renderer on it: each renderer keeps its own
+  // and begin() applies it.
+  bool cull_back = false, front_ccw = true;
 };
 
 gl_renderer::gl_renderer(int width, int height) : width_(width), height_(height), gl_(std::make_unique<gl_state>()) {
@@ -264,13 +267,8 @@ std::shared_ptr<gl_renderer::triangle_set> gl_renderer::mask_triangles(const std
 }
 
 void gl_renderer::set_cull(bool back, bool front_ccw) {
-  if (back) {
-    glEnable(GL_CULL_FACE);
-    glCullFace(GL_BACK);
-  } else {
-    glDisable(GL_CULL_FACE); // open meshes show their inside
-  }
-  glFrontFace(front_ccw ? GL_CCW : GL_CW);
+  gl_->cull_back = back;
+  gl_->front_ccw = front_ccw;
 }
 
 void gl_renderer::set_owners(std::span<const std::uint32_t> owner_of_face) {
@@ -294,6 +292,13 @@ void gl_renderer::begin(const camera& cam, int mode, int agent, bool scissor) {
     glEnable(GL_SCISSOR_TEST);
     glScissor(r.x0, height_ - r.y1, std::max(0, r.x1 - r.x0), std::max(0, r.y1 - r.y0)); // GL counts rows from the bottom
   }
+  if (gl_->cull_back) {
+    glEnable(GL_CULL_FACE);
+    glCullFace(GL_BACK);
+  } else {
+    glDisable(GL_CULL_FACE); // open meshes show their inside
+  }
+  glFrontFace(gl_->front_ccw ? GL_CCW : GL_CW);
   gl_->active = mode == mode_owner ? &gl_->owner : &gl_->plain;
   glUseProgram(gl_->active->id);
   const glm::mat4 mvp = cam.projection * cam.view;
