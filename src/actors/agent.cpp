@@ -113,20 +113,14 @@ void upload(agent_state& st) {
   st.gl->set_scene(mesh, normals, st.bounds);
   std::vector<glm::vec3> centred(mesh.vertices.size());
   for (std::size_t v = 0; v < mesh.vertices.size(); ++v) centred[v] = glm::vec3(mesh.vertices[v] - st.bounds.center);
-  std::vector<glm::dvec3> mv;
-  std::vector<std::array<std::uint32_t, 3>> tris;
-  if (s.mode == "jigsaw") {
-    for (std::size_t v = 0; v * 3 < p.masks.positions.size(); ++v)
-      mv.emplace_back(p.masks.positions[3 * v], p.masks.positions[3 * v + 1], p.masks.positions[3 * v + 2]);
-    for (std::size_t t = 0; t * 3 < p.masks.triangles.size(); ++t)
-      tris.push_back({p.masks.triangles[3 * t], p.masks.triangles[3 * t + 1], p.masks.triangles[3 * t + 2]});
-  }
+  const mask_geometry masks = s.mode == "jigsaw" ? geometry_of(p.masks) : mask_geometry{};
   render::agent_scene_options o;
   o.cull_back = s.cull_back;
   o.front_ccw = s.front_ccw;
   o.scissor = s.scissor;
   o.depth_cull = s.depth_cull;
-  st.view = std::make_unique<render::agent_scene>(*st.gl, centred, mesh.faces, mv, tris, st.bounds.center, o);
+  st.view = std::make_unique<render::agent_scene>(*st.gl, centred, mesh.faces, masks.vertices, masks.triangles,
+                                                  st.bounds.center, o);
 }
 
 sub_image render_frame(agent_state& st, std::uint64_t frame) {

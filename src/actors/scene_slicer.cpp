@@ -293,6 +293,17 @@ scene_part make_scene_part(const scene& s, const cluster_config& config, const o
   return part;
 }
 
+mask_geometry geometry_of(const mask_block& m) {
+  mask_geometry g;
+  g.vertices.reserve(m.positions.size() / 3);
+  for (std::size_t v = 0; v * 3 < m.positions.size(); ++v)
+    g.vertices.emplace_back(m.positions[3 * v], m.positions[3 * v + 1], m.positions[3 * v + 2]);
+  g.triangles.reserve(m.triangles.size() / 3);
+  for (std::size_t t = 0; t * 3 < m.triangles.size(); ++t)
+    g.triangles.push_back({m.triangles[3 * t], m.triangles[3 * t + 1], m.triangles[3 * t + 2]});
+  return g;
+}
+
 std::uint64_t block_bytes(const face_block& b) {
   return 4 * (b.fragments.size() + b.face_ids.size() + b.triangles.size() + b.normals.size()) + 8 * b.positions.size();
 }

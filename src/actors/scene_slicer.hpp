@@ -2,6 +2,7 @@
 /// The data server's decisions, CAF-free: the scene it serves, the owner set of each peer, and
 /// exactly what each peer is sent (its own faces, and the masks of everyone else's).
 
+#include <array>
 #include <cstdint>
 #include <functional>
 #include <string>
@@ -80,6 +81,13 @@ scene_part make_scene_part(const scene& s, const cluster_config& config, const o
 
 /// What to say of a complement mask that could not be simplified (empty when it was).
 std::string complement_note(const geometry::complement_mask& m, std::uint32_t peer);
+
+/// A mask block's triangles with their own vertices, as a renderer uploads them.
+struct mask_geometry {
+  std::vector<glm::dvec3> vertices;
+  std::vector<std::array<std::uint32_t, 3>> triangles;
+};
+mask_geometry geometry_of(const mask_block& m);
 
 /// Bytes a block occupies in memory (payload only).
 std::uint64_t block_bytes(const face_block& b);

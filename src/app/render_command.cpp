@@ -203,13 +203,8 @@ int render_command::run() const {
       const auto& part = parts[a];
       std::vector<std::array<std::uint32_t, 3>> own;
       for (auto f : plan.faces_of[a]) own.push_back(mesh.faces[f]);
-      std::vector<glm::dvec3> mv;
-      std::vector<std::array<std::uint32_t, 3>> mt;
-      for (std::size_t v = 0; v * 3 < part.masks.positions.size(); ++v)
-        mv.emplace_back(part.masks.positions[3 * v], part.masks.positions[3 * v + 1], part.masks.positions[3 * v + 2]);
-      for (std::size_t t = 0; t * 3 < part.masks.triangles.size(); ++t)
-        mt.push_back({part.masks.triangles[3 * t], part.masks.triangles[3 * t + 1], part.masks.triangles[3 * t + 2]});
-      const std::size_t mask_tris = exact ? mesh.faces.size() - own.size() : mt.size();
+      const auto masks = actors::geometry_of(part.masks);
+      const std::size_t mask_tris = exact ? mesh.faces.size() - own.size() : masks.triangles.size();
       mask_triangles_max = std::max(mask_triangles_max, mask_tris);
       if (exact) {
         for (const auto& t : own)
@@ -217,7 +212,7 @@ int render_command::run() const {
       } else {
         agent_scene_options o = view_options;
         o.cull_clusters = !no_clusters_;
-        views[a] = std::make_unique<agent_scene>(renderer, centred, own, mv, mt, bounds.center, o);
+        views[a] = std::make_unique<agent_scene>(renderer, centred, own, masks.vertices, masks.triangles, bounds.center, o);
       }
       const double own_b = double(actors::block_bytes(part.own));
       // The buddy set is held packed, as an agent holds it until it takes it over.

@@ -392,18 +392,6 @@ rgba_image gl_renderer::render_agent(const camera& cam, const triangle_set& own,
   return read_color();
 }
 
-rgba_image gl_renderer::render_agent(const camera& cam, const triangle_set& own, const triangle_set& masks,
-                                      std::span<const triangle_range> mask_ranges) {
-  const auto t0 = std::chrono::steady_clock::now();
-  begin(cam, mode_shaded, 0, true);
-  timing_.triangles = draw(own);
-  glUniform1i(gl_->active->u_mode, mode_masked);
-  timing_.triangles += draw(masks, mask_ranges);
-  glFinish();
-  timing_.draw = ms_since(t0);
-  return read_color();
-}
-
 rgba_image gl_renderer::render_agent(const camera& cam, const triangle_set& own, std::span<const triangle_range> own_ranges,
                                       const triangle_set* masks, const mask_chooser& choose_masks, int tile) {
   const auto t0 = std::chrono::steady_clock::now();

@@ -89,9 +89,6 @@ public:
   struct triangle_range {
     std::uint32_t first = 0, count = 0;
   };
-  /// The same, drawing only the given ranges of `masks` (those that can cover the agent's pixels).
-  rgba_image render_agent(const camera& cam, const triangle_set& own, const triangle_set& masks,
-                          std::span<const triangle_range> mask_ranges);
 
   /// Culled rendering: the given ranges of `own` shaded, then the ranges of `masks` that
   /// `choose_masks` picks as alpha_masked. With tile > 0 the chooser sees the own pixels' depth
