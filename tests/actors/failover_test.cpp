@@ -69,6 +69,12 @@ scenario_result run_scenario(const std::string& name, unsigned agents, unsigned 
   return out;
 }
 
+// Runs long enough that every action lands mid-run and a rejoin or join completes before the
+// end: at 160x120, 4 agents, exact masks a frame takes about 40 ms here (measured: 60 frames left
+// a restarted node joining at frame 57, and failed 2 of 5 runs); the kill comes 1.5 s after the
+// ring is ready, a restart 1 s after the kill, a resume 2 s after the freeze.
+constexpr unsigned kill_frames = 150, rejoin_frames = 250;
+
 // The promise of every scenario: complete frames, in order, none skipped, pixel-exact.
 void check_frames(const scenario_result& r, unsigned frames) {
   REQUIRE(r.exit_code == 0);
@@ -106,8 +112,8 @@ void check_freeze_and_rejoin(const scenario_result& r, unsigned frames) {
 
 TEST_CASE("failover: kill -9 one agent mid-run, its buddy takes over, no frame lost", "[slow][failover]") {
   if (!ecove::testing::need_mesh("bunny.ply", "the scenarios render the bunny")) return;
-  const auto r = run_scenario("kill-one", 4, 60);
-  check_frames(r, 60);
+  const auto r = run_scenario("kill-one", 4, kill_frames);
+  check_frames(r, kill_frames);
   REQUIRE(r.actions.size() == 1);
   CHECK(events_of(r, "lost") == std::multiset<std::string>{target_of(r.actions[0])});
   CHECK(r.stats["agents"] == 3);
@@ -136,8 +142,8 @@ TEST_CASE("failover: kill -9 one agent with complement masks, the taker's masks 
 
 TEST_CASE("failover: kill two agents that are not neighbours", "[slow][failover]") {
   if (!ecove::testing::need_mesh("bunny.ply", "the scenarios render the bunny")) return;
-  const auto r = run_scenario("kill-two-apart", 5, 60);
-  check_frames(r, 60);
+  const auto r = run_scenario("kill-two-apart", 5, kill_frames);
+  check_frames(r, kill_frames);
   REQUIRE(r.actions.size() == 2);
   CHECK(events_of(r, "lost") == std::multiset<std::string>{target_of(r.actions[0]), target_of(r.actions[1])});
   CHECK(r.stats["agents"] == 3);
@@ -145,8 +151,8 @@ TEST_CASE("failover: kill two agents that are not neighbours", "[slow][failover]
 
 TEST_CASE("failover: kill two neighbours (a node and the buddy holding its set)", "[slow][failover]") {
   if (!ecove::testing::need_mesh("bunny.ply", "the scenarios render the bunny")) return;
-  const auto r = run_scenario("kill-two-adjacent", 4, 60);
-  check_frames(r, 60);
+  const auto r = run_scenario("kill-two-adjacent", 4, kill_frames);
+  check_frames(r, kill_frames);
   REQUIRE(r.actions.size() == 2);
   CHECK(events_of(r, "lost").size() == 2);
   CHECK(r.stats["agents"] == 2);
@@ -154,13 +160,13 @@ TEST_CASE("failover: kill two neighbours (a node and the buddy holding its set)"
 
 TEST_CASE("failover: freeze an agent (SIGSTOP) and resume it, it rejoins", "[slow][failover]") {
   if (!ecove::testing::need_mesh("bunny.ply", "the scenarios render the bunny")) return;
-  check_freeze_and_rejoin(run_scenario("freeze-resume", 4, 80), 80);
+  check_freeze_and_rejoin(run_scenario("freeze-resume", 4, rejoin_frames), rejoin_frames);
 }
 
 TEST_CASE("failover: kill one agent and start a new node in its place", "[slow][failover]") {
   if (!ecove::testing::need_mesh("bunny.ply", "the scenarios render the bunny")) return;
-  const auto r = run_scenario("kill-and-replace", 4, 60);
-  check_frames(r, 60);
+  const auto r = run_scenario("kill-and-replace", 4, rejoin_frames);
+  check_frames(r, rejoin_frames);
   REQUIRE(r.actions.size() == 2);
   CHECK(events_of(r, "lost") == std::multiset<std::string>{target_of(r.actions[0])});
   CHECK(events_of(r, "joined") == std::multiset<std::string>{target_of(r.actions[0])});
@@ -169,8 +175,8 @@ TEST_CASE("failover: kill one agent and start a new node in its place", "[slow][
 
 TEST_CASE("failover: kill the agent holding the frame token (chain mode), the token is regenerated", "[slow][failover]") {
   if (!ecove::testing::need_mesh("bunny.ply", "the scenarios render the bunny")) return;
-  const auto r = run_scenario("kill-token-holder", 4, 40);
-  check_frames(r, 40);
+  const auto r = run_scenario("kill-token-holder", 4, 80); // chain mode: renders one after another, slower frames
+  check_frames(r, 80);
   REQUIRE(r.actions.size() == 1);
   CHECK(events_of(r, "lost") == std::multiset<std::string>{target_of(r.actions[0])});
   CHECK(r.stats["token"] == "chain");
@@ -178,8 +184,8 @@ TEST_CASE("failover: kill the agent holding the frame token (chain mode), the to
 
 TEST_CASE("failover: freeze an agent with CAF heartbeats off, the gossip overlay alone sees it", "[slow][failover][gossip]") {
   if (!ecove::testing::need_mesh("bunny.ply", "the scenarios render the bunny")) return;
-  const auto r = run_scenario("freeze-gossip-only", 4, 80);
-  check_freeze_and_rejoin(r, 80);
+  const auto r = run_scenario("freeze-gossip-only", 4, rejoin_frames);
+  check_freeze_and_rejoin(r, rejoin_frames);
   // Nothing but SWIM could have noticed: no connection dropped.
   for (const auto& e : r.stats["membership_events"])
     if (e["event"] == "lost") CHECK_THAT(e["how"].get<std::string>(), Catch::Contains("gossip"));
@@ -187,8 +193,8 @@ TEST_CASE("failover: freeze an agent with CAF heartbeats off, the gossip overlay
 
 TEST_CASE("join: an agent not in the config joins through another agent's address, the load rebalances", "[slow][failover][gossip]") {
   if (!ecove::testing::need_mesh("bunny.ply", "the scenarios render the bunny")) return;
-  const auto r = run_scenario("join-new", 3, 60);
-  check_frames(r, 60);
+  const auto r = run_scenario("join-new", 3, rejoin_frames);
+  check_frames(r, rejoin_frames);
   CHECK(events_of(r, "joined") == std::multiset<std::string>{"agent-new"});
   CHECK(events_of(r, "lost").empty());
   REQUIRE(r.stats["agents"] == 4); // the last plan: CAMP over four owner sets
