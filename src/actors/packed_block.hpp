@@ -1,7 +1,7 @@
 #pragma once
 /// A face block held for later, compressed without loss (issue 12): the buddy set a node keeps
 /// only to take it over if its buddy dies. Each array is one meshoptimizer vertex-codec stream
-/// (byte-wise deltas: positions read from float files, ascending face ids and first-use vertex
+/// (byte-wise deltas: positions whose low bytes repeat, ascending face ids and first-use vertex
 /// numbers shrink well); unpacking gives back the identical block. CAF-free.
 
 #include <cstdint>

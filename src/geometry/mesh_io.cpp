@@ -1,22 +1,20 @@
-/// read_mesh: OpenMesh's readers fill a collecting importer; validation, triangulation,
-/// welding and clean-up are ours. This is the only file in ecove that names OpenMesh types.
+/// read_mesh: our own one-pass readers for PLY (ascii and binary), OBJ, OFF and STL, and the
+/// clean-up every format shares (triangulation, welding, dropping unused vertices).
 ///
-/// OpenMesh 9's text readers do not stop on bad input: after a failed `>>` they go on with
-/// stale or uninitialised counters (a header-only OFF loops for ever, a truncated OFF can ask
-/// for billions of corners, a truncated ascii PLY repeats its last face, "nan" derails every
-/// later value). So each format is first checked here, on the raw bytes, for what OpenMesh
-/// cannot survive; OpenMesh only ever sees input it reads correctly.
+/// Coordinates are parsed straight into double: a model in survey coordinates (1e6 from the
+/// origin, stored as PLY double or as text) keeps its shape. OpenMesh 9's readers parse
+/// every position into a float (its PLY, OBJ and OFF readers fill a Vec3f), which at 1e6
+/// rounds to 1/16 unit and turned the bunny into boxes; they also ran on after a failed `>>`.
+/// So none of them is used; OpenMesh remains ecove's decimater (decimate_openmesh.cpp).
 ///
-/// Element numbers in messages count from 0 in file order (PLY, OFF, STL); OBJ numbers
-/// vertices and faces from 1, as OBJ itself does.
+/// Every reader checks as it goes and throws mesh_error naming the file and the element:
+/// element numbers count from 0 in file order (PLY, OFF, STL); OBJ numbers vertices and
+/// faces from 1, as OBJ itself does. No reader reserves more than the file's size can hold.
 
 #include "geometry/mesh_io.hpp"
 
-#include <OpenMesh/Core/IO/MeshIO.hh> // before any other OpenMesh header
-#include <OpenMesh/Core/IO/importer/BaseImporter.hh>
-#include <OpenMesh/Core/System/omstream.hh>
-
 #include <algorithm>
+#include <array>
 #include <bit>
 #include <cctype>
 #include <cerrno>
@@ -25,17 +23,16 @@
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
-#include <exception>
 #include <limits>
 #include <memory>
-#include <mutex>
 #include <optional>
-#include <sstream>
 #include <string>
 #include <string_view>
 #include <system_error>
 #include <unordered_map>
 #include <vector>
+
+#include <glm/common.hpp>
 
 #include <fcntl.h>
 #include <sys/stat.h>
@@ -167,35 +164,47 @@ std::optional<long long> parse_integer(std::string_view t) {
   return v;
 }
 
-/// Checks one text coordinate the way OpenMesh will read it: into a float, so anything
-/// beyond float range makes its stream fail. Throws naming the vertex.
-void check_coordinate(const fs::path& file, std::size_t vertex, std::string_view t) {
+/// A text coordinate as a double. Throws naming the vertex for anything but a finite number;
+/// an underflow (1e-400) reads as the nearest double, near zero.
+double parse_coordinate(const fs::path& file, std::size_t vertex, std::string_view t) {
   std::string_view digits = t;
   if (!digits.empty() && digits[0] == '+') digits.remove_prefix(1);
   double v = 0;
   const auto [end, ec] = std::from_chars(digits.data(), digits.data() + digits.size(), v);
-  const std::string who = "vertex " + std::to_string(vertex);
+  const auto who = [&] { return "vertex " + std::to_string(vertex); };
   if (digits.empty() || end != digits.data() + digits.size() ||
       (ec != std::errc() && ec != std::errc::result_out_of_range))
-    fail(file, who + ": coordinate " + quoted(t) + " is not a number");
-  if (ec == std::errc::result_out_of_range) {
-    if (std::abs(v) < 1.0) return; // underflow: reads as (nearly) zero
-    fail(file, who + " has a coordinate outside float range (" + quoted(t) + ")");
+    fail(file, who() + ": coordinate " + quoted(t) + " is not a number");
+  if (ec == std::errc::result_out_of_range) { // from_chars leaves v alone: ask strtod which way
+    const double r = std::strtod(std::string(digits).c_str(), nullptr);
+    if (std::abs(r) < 1.0) return r;
+    fail(file, who() + " has a coordinate outside double range (" + quoted(t) + ")");
   }
-  if (std::isnan(v)) fail(file, who + " has a NaN coordinate");
-  if (std::isinf(v)) fail(file, who + " has an infinite coordinate");
-  if (std::abs(v) > std::numeric_limits<float>::max())
-    fail(file, who + " has a coordinate outside float range (" + quoted(t) + ")");
+  if (std::isnan(v)) fail(file, who() + " has a NaN coordinate");
+  if (std::isinf(v)) fail(file, who() + " has an infinite coordinate");
+  return v;
 }
 
-/// Whether `>>` into a float reads all of t: a finite number within float range.
-bool readable_as_float(std::string_view t) {
+/// Whether t is a number in any floating-point notation (out of range counts: it is skipped).
+bool is_number(std::string_view t) {
   if (!t.empty() && t[0] == '+') t.remove_prefix(1);
   double v = 0;
   const auto [end, ec] = std::from_chars(t.data(), t.data() + t.size(), v);
-  if (t.empty() || end != t.data() + t.size()) return false;
-  if (ec == std::errc::result_out_of_range) return std::abs(v) < 1.0; // underflow reads as 0
-  return ec == std::errc() && std::isfinite(v) && std::abs(v) <= std::numeric_limits<float>::max();
+  return !t.empty() && end == t.data() + t.size() && (ec == std::errc() || ec == std::errc::result_out_of_range);
+}
+
+/// A double in the shortest form that reads back exactly.
+std::string shown(double v) {
+  char text[32];
+  const auto [end, ec] = std::to_chars(text, text + sizeof text, v);
+  return ec == std::errc() ? std::string(text, end) : std::string("?");
+}
+
+/// Throws naming the vertex (`who()` builds its name, only on failure) unless v is finite.
+template <class Name> void check_finite(const fs::path& file, const Name& who, double v) {
+  if (std::isfinite(v)) [[likely]]
+    return;
+  fail(file, who() + (std::isnan(v) ? " has a NaN coordinate" : " has an infinite coordinate"));
 }
 
 std::string face_index_error(std::size_t face, long long vertex, std::size_t vertices) {
@@ -218,23 +227,36 @@ template <class T> T load(const char* p, bool big_endian) {
   return v;
 }
 
-// ---- what our own pass over the bytes expects OpenMesh to deliver ----------------------
-
-struct file_facts {
-  std::optional<std::size_t> vertices; ///< PLY/OFF header, OBJ 'v' lines
-  std::optional<std::size_t> polygons; ///< PLY/OFF header, OBJ 'f' lines, STL triangles
-  std::string rewritten_off;           ///< non-empty: give OpenMesh this text instead of the file
+/// Points and polygons as the file gives them. Corners are checked against the vertex count
+/// by each reader (OBJ: once its last 'v' line is known).
+struct raw_mesh {
+  std::vector<glm::dvec3> vertices;
+  std::vector<std::uint32_t> corners;
+  std::vector<std::size_t> polygon_end; ///< polygon p is corners[end[p-1], end[p])
 };
+
+/// Counts above this cannot be indexed by triangle_mesh's 32-bit corners.
+/// Largest extent along an axis, in model units, that read_mesh accepts.
+constexpr double max_extent = 1e30;
+
+constexpr std::uint64_t max_vertices = std::numeric_limits<std::uint32_t>::max() - 1;
+
+/// A reserve that a lying header cannot turn into an allocation failure: at most one element
+/// per `min_bytes` of the file.
+std::size_t bounded(std::uint64_t declared, std::size_t file_bytes, std::size_t min_bytes) {
+  return static_cast<std::size_t>(std::min<std::uint64_t>(declared, file_bytes / std::max<std::size_t>(min_bytes, 1)));
+}
 
 // ---- PLY -------------------------------------------------------------------------------
 
+enum class ply_type : std::uint8_t { i8, u8, i16, u16, i32, u32, f32, f64 };
+
 struct ply_property {
   std::string name;
-  std::string type;   ///< as the header spells it
-  int size = 0;       ///< bytes of the scalar, or of each list entry
-  int count_size = 0; ///< 0 for a scalar, else bytes of the list's length field
-  bool count_signed = false;
-  bool value_integer = false;
+  std::string type_name;        ///< as the header spells it
+  ply_type type = ply_type::f32;
+  std::optional<ply_type> count; ///< set for a list: the type of its length
+  bool integer() const { return type != ply_type::f32 && type != ply_type::f64; }
 };
 
 struct ply_element {
@@ -249,44 +271,59 @@ struct ply_header {
   std::size_t data_offset = 0; ///< first byte after the end_header line
 };
 
-/// Size in bytes of a PLY scalar type name; 0 when unknown.
-int ply_type_size(std::string_view t, bool* is_signed = nullptr, bool* is_integer = nullptr) {
-  struct entry { std::string_view name; int size; bool is_signed, is_integer; };
+std::optional<ply_type> ply_type_of(std::string_view t) {
+  struct entry { std::string_view name; ply_type type; };
   static constexpr entry types[] = {
-      {"char", 1, true, true},    {"int8", 1, true, true},     {"uchar", 1, false, true},
-      {"uint8", 1, false, true},  {"short", 2, true, true},    {"int16", 2, true, true},
-      {"ushort", 2, false, true}, {"uint16", 2, false, true},  {"int", 4, true, true},
-      {"int32", 4, true, true},   {"uint", 4, false, true},    {"uint32", 4, false, true},
-      {"float", 4, true, false},  {"float32", 4, true, false}, {"double", 8, true, false},
-      {"float64", 8, true, false}};
+      {"char", ply_type::i8},    {"int8", ply_type::i8},     {"uchar", ply_type::u8},    {"uint8", ply_type::u8},
+      {"short", ply_type::i16},  {"int16", ply_type::i16},   {"ushort", ply_type::u16},  {"uint16", ply_type::u16},
+      {"int", ply_type::i32},    {"int32", ply_type::i32},   {"uint", ply_type::u32},    {"uint32", ply_type::u32},
+      {"float", ply_type::f32},  {"float32", ply_type::f32}, {"double", ply_type::f64},  {"float64", ply_type::f64}};
   for (const entry& e : types)
-    if (e.name == t) {
-      if (is_signed) *is_signed = e.is_signed;
-      if (is_integer) *is_integer = e.is_integer;
-      return e.size;
-    }
+    if (e.name == t) return e.type;
+  return std::nullopt;
+}
+
+std::size_t ply_size(ply_type t) {
+  switch (t) {
+  case ply_type::i8: case ply_type::u8: return 1;
+  case ply_type::i16: case ply_type::u16: return 2;
+  case ply_type::i32: case ply_type::u32: case ply_type::f32: return 4;
+  case ply_type::f64: return 8;
+  }
   return 0;
 }
 
-/// How OpenMesh 9's PLY reader uses a property (it interprets only these names).
-enum class ply_role { position, floating, color, integer, corners, other };
-
-ply_role openmesh_role(const ply_element& e, const ply_property& p) {
-  const std::string_view n = p.name;
-  const bool vertex = e.name == "vertex", face = e.name == "face";
-  if (vertex && (n == "x" || n == "y" || n == "z")) return ply_role::position;
-  if (vertex && (n == "nx" || n == "ny" || n == "nz" || n == "u" || n == "v" || n == "s" || n == "t"))
-    return ply_role::floating;
-  if ((vertex || face) && (n == "red" || n == "green" || n == "blue" || n == "alpha")) return ply_role::color;
-  if (vertex && n.substr(0, 8) == "diffuse_") return ply_role::color;
-  if (face && (n == "vertex_indices" || n == "vertex_index")) return ply_role::corners;
-  if (face && n == "texnumber") return ply_role::integer;
-  return ply_role::other; // skipped word by word (ascii) or by its size (binary)
+/// A binary scalar of any PLY type, as double (exact for every type).
+double ply_load_double(const char* p, ply_type t, bool big) {
+  switch (t) {
+  case ply_type::i8: return load<std::int8_t>(p, big);
+  case ply_type::u8: return load<std::uint8_t>(p, big);
+  case ply_type::i16: return load<std::int16_t>(p, big);
+  case ply_type::u16: return load<std::uint16_t>(p, big);
+  case ply_type::i32: return load<std::int32_t>(p, big);
+  case ply_type::u32: return load<std::uint32_t>(p, big);
+  case ply_type::f32: return load<float>(p, big);
+  case ply_type::f64: return load<double>(p, big);
+  }
+  return 0.0;
 }
 
-/// Parses the header line by line, as strictly as OpenMesh 9 needs: its header loop reads
-/// tokens with `>>` and never checks failbit, so a missing or non-numeric version or count
-/// makes it spin for ever, and a line with extra or missing words shifts what it reads.
+/// A binary integer of an integer PLY type.
+std::int64_t ply_load_integer(const char* p, ply_type t, bool big) {
+  switch (t) {
+  case ply_type::i8: return load<std::int8_t>(p, big);
+  case ply_type::u8: return load<std::uint8_t>(p, big);
+  case ply_type::i16: return load<std::int16_t>(p, big);
+  case ply_type::u16: return load<std::uint16_t>(p, big);
+  case ply_type::i32: return load<std::int32_t>(p, big);
+  case ply_type::u32: return load<std::uint32_t>(p, big);
+  default: return 0; // floating types never reach here (the header check refuses them)
+  }
+}
+
+/// Parses the header line by line: every line has the words its keyword takes, every type
+/// and count is valid. Any property layout is accepted; only `vertex` (x, y, z) and `face`
+/// (vertex_indices or vertex_index) are read, everything else is skipped.
 ply_header parse_ply_header(const fs::path& file, std::string_view bytes) {
   ply_header h;
   line_cursor lines(bytes);
@@ -295,7 +332,6 @@ ply_header parse_ply_header(const fs::path& file, std::string_view bytes) {
   if (std::string_view l = line, magic = next_token(l); (magic != "ply" && magic != "PLY") || !blank(l))
     fail(file, "not a PLY file (first line is not 'ply')");
   bool have_format = false;
-  std::size_t openmesh_mark = 0; // where OpenMesh's stream stands before reading the next keyword
   while (true) {
     if (!lines.next(line)) fail(file, "PLY header has no end_header line");
     std::vector<std::string_view> words;
@@ -311,17 +347,7 @@ ply_header parse_ply_header(const fs::path& file, std::string_view bytes) {
       expect_words({1});
       break;
     }
-    // OpenMesh reads a comment's rest of line; otherwise it stops after the last word.
-    openmesh_mark = key == "comment" ? lines.offset_in(bytes)
-                                     : static_cast<std::size_t>(words.back().data() + words.back().size() - bytes.data());
-    if (key == "comment") continue;
-    if (key == "obj_info") {
-      // OpenMesh reads obj_info text word by word, as keywords.
-      for (std::string_view w : words)
-        if (w == "comment" || w == "element" || w == "property" || w == "end_header")
-          fail(file, "PLY obj_info line containing " + quoted(w) + " is not supported" + at);
-      continue;
-    }
+    if (key == "comment" || key == "obj_info") continue;
     if (key == "format") {
       expect_words({3});
       const std::string_view enc = words[1];
@@ -350,16 +376,17 @@ ply_header parse_ply_header(const fs::path& file, std::string_view bytes) {
       std::string_view type = words[1];
       if (words.size() == 5) {
         if (type != "list") fail(file, "malformed PLY header line " + quoted(line) + at);
-        p.count_size = ply_type_size(words[2], &p.count_signed);
-        bool count_integer = false;
-        ply_type_size(words[2], nullptr, &count_integer);
-        if (p.count_size == 0 || !count_integer)
+        p.count = ply_type_of(words[2]);
+        if (!p.count || *p.count == ply_type::f32 || *p.count == ply_type::f64)
           fail(file, "unsupported PLY list length type " + quoted(words[2]) + at);
         type = words[3];
+      } else if (type == "list") {
+        fail(file, "malformed PLY header line " + quoted(line) + at);
       }
-      p.size = ply_type_size(type, nullptr, &p.value_integer);
-      if (p.size == 0) fail(file, "unsupported PLY property type " + quoted(type) + at);
-      p.type = std::string(type);
+      const auto t = ply_type_of(type);
+      if (!t) fail(file, "unsupported PLY property type " + quoted(type) + at);
+      p.type = *t;
+      p.type_name = std::string(type);
       p.name = std::string(words.back());
       h.elements.back().properties.push_back(std::move(p));
     } else {
@@ -368,44 +395,6 @@ ply_header parse_ply_header(const fs::path& file, std::string_view bytes) {
   }
   if (!have_format) fail(file, "PLY header has no format line");
   h.data_offset = lines.offset_in(bytes);
-  // OpenMesh puts binary data 12 bytes after its mark ("\nend_header\n"), 14 if "\r\n" follows.
-  if (h.encoding != ply_header::ascii) {
-    const bool crlf = bytes.substr(openmesh_mark, 2) == "\r\n";
-    if (openmesh_mark + (crlf ? 14 : 12) != h.data_offset)
-      fail(file, "binary PLY header layout that OpenMesh's reader misreads (a comment, blank line or "
-                 "trailing space right before end_header, or mixed line endings)");
-  }
-
-  // Layouts OpenMesh 9 misreads without complaint (it reads elements up to the faces).
-  const bool binary = h.encoding != ply_header::ascii;
-  const auto named = [&](const char* name) {
-    return std::find_if(h.elements.begin(), h.elements.end(), [&](const ply_element& e) { return e.name == name; });
-  };
-  if (const auto f = named("face"), v = named("vertex"); f != h.elements.end() && v != h.elements.end() && f < v)
-    fail(file, "PLY 'face' element before 'vertex' is not supported (OpenMesh's reader stops after the faces)");
-  for (const ply_element& e : h.elements) {
-    const bool face = e.name == "face";
-    for (std::size_t i = 0; i < e.properties.size(); ++i) {
-      const ply_property& p = e.properties[i];
-      const ply_role role = openmesh_role(e, p);
-      const bool corners = role == ply_role::corners;
-      // Binary coordinates are read as floating point only; colors as float or integer only;
-      // corners and texnumber as integers only.
-      const bool floating = role == ply_role::position || role == ply_role::floating;
-      if ((floating && binary && p.value_integer) ||
-          (role == ply_role::color && !p.value_integer && p.size != 4) ||
-          ((corners || role == ply_role::integer) && !p.value_integer))
-        fail(file, "PLY property '" + p.name + "' of type " + p.type +
-                       " is not supported (OpenMesh's reader would misread it)");
-      if (corners && i != 0)
-        fail(file, "PLY face properties before '" + p.name +
-                       "' are not supported (OpenMesh's reader would misread them)");
-      if (p.count_size && !corners && !(face && p.name == "texcoord"))
-        fail(file, "PLY list property '" + p.name + "' in element '" + e.name +
-                       "' is not supported (OpenMesh's reader would misread it)");
-    }
-    if (face) break;
-  }
   return h;
 }
 
@@ -415,149 +404,225 @@ std::string ply_element_noun(const ply_element& e, bool plural) {
   return "'" + e.name + (plural ? "' elements" : "' element");
 }
 
-/// Ascii PLY: one element per line, each with exactly the values its header declares, and
-/// every value OpenMesh extracts as a number must be one of the right kind (after a failed
-/// `>>` it reads everything after from the wrong place, even a corner count of 2^32 - 1).
-/// Positions must be finite, corners valid vertex numbers.
-void check_ply_ascii(const fs::path& file, std::string_view bytes, const ply_header& h,
-                     std::uint64_t vertex_count) {
+/// What each property of each element is for. Positions: -1 or the axis 0..2.
+struct ply_layout {
+  std::size_t vertex_element = SIZE_MAX, face_element = SIZE_MAX;
+  std::vector<std::vector<int>> axis;      ///< per element, per property: axis or -1
+  std::vector<std::vector<bool>> corners;  ///< per element, per property: the face's corner list
+  std::uint64_t vertex_count = 0;
+};
+
+ply_layout ply_layout_of(const fs::path& file, const ply_header& h) {
+  ply_layout l;
+  for (std::size_t ei = 0; ei < h.elements.size(); ++ei) {
+    const ply_element& e = h.elements[ei];
+    const bool vertex = e.name == "vertex" && l.vertex_element == SIZE_MAX;
+    const bool face = e.name == "face" && l.face_element == SIZE_MAX;
+    if (vertex) l.vertex_element = ei;
+    if (face) l.face_element = ei;
+    l.axis.emplace_back(e.properties.size(), -1);
+    l.corners.emplace_back(e.properties.size(), false);
+    bool seen[3] = {false, false, false}, list_seen = false;
+    for (std::size_t pi = 0; pi < e.properties.size(); ++pi) {
+      const ply_property& p = e.properties[pi];
+      if (vertex && (p.name == "x" || p.name == "y" || p.name == "z")) {
+        const int k = p.name[0] - 'x';
+        if (p.count) fail(file, "PLY vertex property '" + p.name + "' is a list, expected a number");
+        if (seen[k]) fail(file, "PLY vertex property '" + p.name + "' is declared twice");
+        seen[k] = true;
+        l.axis[ei][pi] = k;
+      }
+      if (face && !list_seen && (p.name == "vertex_indices" || p.name == "vertex_index")) {
+        if (!p.count) fail(file, "PLY face property '" + p.name + "' is not a list");
+        if (!p.integer())
+          fail(file, "PLY face property '" + p.name + "' holds " + p.type_name + " values, expected integers");
+        l.corners[ei][pi] = list_seen = true;
+      }
+    }
+    if (vertex)
+      for (int k = 0; k < 3; ++k)
+        if (!seen[k]) fail(file, std::string("PLY vertex element has no '") + char('x' + k) + "' property");
+    if (face && !list_seen) fail(file, "PLY face element has no 'vertex_indices' list");
+  }
+  if (l.vertex_element == SIZE_MAX) fail(file, "PLY file has no 'vertex' element");
+  l.vertex_count = h.elements[l.vertex_element].count;
+  if (l.vertex_count > max_vertices) fail(file, "too many vertices (" + std::to_string(l.vertex_count) + ")");
+  return l;
+}
+
+/// Ascii PLY: one element per line, each with exactly the values its header declares, each
+/// a number of its declared kind. Positions must be finite, corners valid vertex numbers.
+void read_ply_ascii(const fs::path& file, std::string_view bytes, const ply_header& h, const ply_layout& l,
+                    raw_mesh& raw) {
   line_cursor lines(bytes.substr(h.data_offset));
   std::string_view line;
-  for (const ply_element& e : h.elements) {
-    std::vector<ply_role> roles;
-    for (const ply_property& p : e.properties) roles.push_back(openmesh_role(e, p));
+  const std::size_t data_bytes = bytes.size() - h.data_offset;
+  for (std::size_t ei = 0; ei < h.elements.size(); ++ei) {
+    const ply_element& e = h.elements[ei];
+    const bool vertex = ei == l.vertex_element, face = ei == l.face_element;
+    if (vertex) raw.vertices.reserve(bounded(e.count, data_bytes, 6)); // "0 0 0\n"
+    if (face) {
+      raw.polygon_end.reserve(bounded(e.count, data_bytes, 8)); // "3 0 1 2\n"
+      raw.corners.reserve(3 * raw.polygon_end.capacity());
+    }
     for (std::uint64_t i = 0; i < e.count; ++i) {
       do {
         if (!lines.next(line)) fail(file, truncated(e.count, i, ply_element_noun(e, true)));
       } while (blank(line));
       std::string_view rest = line;
       bool short_line = false;
-      for (std::size_t pi = 0; pi < e.properties.size(); ++pi) {
+      glm::dvec3 position(0.0);
+      for (std::size_t pi = 0; pi < e.properties.size() && !short_line; ++pi) {
         const ply_property& p = e.properties[pi];
-        const ply_role role = roles[pi];
         std::uint64_t values = 1;
-        if (p.count_size) {
+        if (p.count) {
           const std::string_view n = next_token(rest);
-          const auto len = parse_integer(n);
           if (n.empty()) { short_line = true; break; }
+          const auto len = parse_integer(n);
           if (!len || *len < 0)
-            fail(file, ply_element_noun(e, false) + " " + std::to_string(i) + ": bad list length " +
-                           quoted(n));
+            fail(file, ply_element_noun(e, false) + " " + std::to_string(i) + ": bad list length " + quoted(n));
           values = static_cast<std::uint64_t>(*len);
         }
         for (std::uint64_t k = 0; k < values; ++k) {
           const std::string_view t = next_token(rest);
           if (t.empty()) { short_line = true; break; }
-          auto where = [&] {
+          if (l.axis[ei][pi] >= 0) {
+            position[l.axis[ei][pi]] = parse_coordinate(file, i, t);
+            continue;
+          }
+          const auto where = [&] {
             return ply_element_noun(e, false) + " " + std::to_string(i) + ": '" + p.name + "' value " + quoted(t);
           };
-          const bool as_integer = role == ply_role::corners || role == ply_role::integer ||
-                                  (role == ply_role::color && p.value_integer);
-          if (role == ply_role::position) {
-            check_coordinate(file, i, t);
-          } else if (role == ply_role::floating || role == ply_role::color) {
-            if (!as_integer && !readable_as_float(t)) fail(file, where() + " is not a float");
+          if (!p.integer()) {
+            if (!is_number(t)) fail(file, where() + " is not a number");
+            continue;
           }
-          if (as_integer) {
-            const auto v = parse_integer(t);
-            if (!v || *v < std::numeric_limits<int>::min() || *v > std::numeric_limits<int>::max())
-              fail(file, where() + " is not an integer");
-            if (role == ply_role::corners && (*v < 0 || static_cast<std::uint64_t>(*v) >= vertex_count))
-              fail(file, face_index_error(i, *v, vertex_count));
+          const auto v = parse_integer(t);
+          if (!v) fail(file, where() + " is not an integer");
+          if (l.corners[ei][pi]) {
+            if (*v < 0 || static_cast<std::uint64_t>(*v) >= l.vertex_count)
+              fail(file, face_index_error(i, *v, l.vertex_count));
+            raw.corners.push_back(static_cast<std::uint32_t>(*v));
           }
         }
-        if (short_line) break;
       }
       if (short_line) {
         std::string_view later;
         bool more = false;
         while (!more && lines.next(later)) more = !blank(later);
         if (!more) fail(file, truncated(e.count, i, ply_element_noun(e, true)));
-        fail(file, ply_element_noun(e, false) + " " + std::to_string(i) +
-                       " has fewer values than the header declares");
+        fail(file, ply_element_noun(e, false) + " " + std::to_string(i) + " has fewer values than the header declares");
       }
       if (!blank(rest))
-        fail(file, ply_element_noun(e, false) + " " + std::to_string(i) +
-                       " has more values than the header declares");
+        fail(file, ply_element_noun(e, false) + " " + std::to_string(i) + " has more values than the header declares");
+      if (vertex) raw.vertices.push_back(position);
+      if (face) raw.polygon_end.push_back(raw.corners.size());
     }
   }
 }
 
-/// Binary PLY: walks every record so a short file is caught before OpenMesh reads it.
-void check_ply_binary(const fs::path& file, std::string_view bytes, const ply_header& h) {
+/// Binary PLY: walks every record, reading positions and corners and checking each against
+/// the bytes left, so a short file fails naming the element it ends in.
+void read_ply_binary(const fs::path& file, std::string_view bytes, const ply_header& h, const ply_layout& l,
+                     raw_mesh& raw) {
   const bool big = h.encoding == ply_header::binary_be;
   const char* p = bytes.data() + h.data_offset;
   const char* const end = bytes.data() + bytes.size();
-  for (const ply_element& e : h.elements) {
+  for (std::size_t ei = 0; ei < h.elements.size(); ++ei) {
+    const ply_element& e = h.elements[ei];
+    const bool vertex = ei == l.vertex_element, face = ei == l.face_element;
     std::uint64_t fixed = 0; // bytes per record when no property is a list
     bool has_list = false;
     for (const ply_property& q : e.properties) {
-      has_list |= q.count_size != 0;
-      fixed += static_cast<std::uint64_t>(q.size);
+      has_list |= q.count.has_value();
+      fixed += q.count ? ply_size(*q.count) : ply_size(q.type);
     }
-    if (!has_list) {
-      const auto left = static_cast<std::uint64_t>(end - p);
-      if (fixed != 0 && left / fixed < e.count) fail(file, truncated(e.count, left / fixed, ply_element_noun(e, true)));
+    const auto left = static_cast<std::uint64_t>(end - p);
+    if (!has_list && fixed != 0 && left / fixed < e.count)
+      fail(file, truncated(e.count, left / fixed, ply_element_noun(e, true)));
+    if (!vertex && !face && !has_list) {
       p += fixed * e.count;
       continue;
     }
+    if (vertex) raw.vertices.reserve(bounded(e.count, left, std::max<std::uint64_t>(fixed, 1)));
+    if (vertex && !has_list) { // fixed records: each axis at a known offset
+      std::size_t offset[3] = {0, 0, 0}, at = 0;
+      ply_type type[3] = {};
+      for (std::size_t pi = 0; pi < e.properties.size(); ++pi) {
+        if (const int k = l.axis[ei][pi]; k >= 0) {
+          offset[k] = at;
+          type[k] = e.properties[pi].type;
+        }
+        at += ply_size(e.properties[pi].type);
+      }
+      for (std::uint64_t i = 0; i < e.count; ++i, p += fixed) {
+        glm::dvec3 position;
+        for (int k = 0; k < 3; ++k) {
+          position[k] = ply_load_double(p + offset[k], type[k], big);
+          check_finite(file, [&] { return "vertex " + std::to_string(i); }, position[k]);
+        }
+        raw.vertices.push_back(position);
+      }
+      continue;
+    }
+    if (face) {
+      raw.polygon_end.reserve(bounded(e.count, left, 4));
+      raw.corners.reserve(3 * raw.polygon_end.capacity());
+    }
     for (std::uint64_t i = 0; i < e.count; ++i) {
-      for (const ply_property& q : e.properties) {
+      glm::dvec3 position(0.0);
+      for (std::size_t pi = 0; pi < e.properties.size(); ++pi) {
+        const ply_property& q = e.properties[pi];
+        const std::size_t size = ply_size(q.type);
         std::uint64_t n = 1;
-        if (q.count_size) {
-          if (end - p < q.count_size) fail(file, truncated(e.count, i, ply_element_noun(e, true)));
-          std::int64_t len = 0;
-          switch (q.count_size) {
-          case 1: len = q.count_signed ? load<std::int8_t>(p, big) : load<std::uint8_t>(p, big); break;
-          case 2: len = q.count_signed ? load<std::int16_t>(p, big) : load<std::uint16_t>(p, big); break;
-          default: len = q.count_signed ? std::int64_t{load<std::int32_t>(p, big)} : std::int64_t{load<std::uint32_t>(p, big)}; break;
-          }
-          if (len < 0)
-            fail(file, ply_element_noun(e, false) + " " + std::to_string(i) + ": negative list length");
-          p += q.count_size;
+        if (q.count) {
+          const std::size_t count_size = ply_size(*q.count);
+          if (static_cast<std::size_t>(end - p) < count_size) fail(file, truncated(e.count, i, ply_element_noun(e, true)));
+          const std::int64_t len = ply_load_integer(p, *q.count, big);
+          if (len < 0) fail(file, ply_element_noun(e, false) + " " + std::to_string(i) + ": negative list length");
+          p += count_size;
           n = static_cast<std::uint64_t>(len);
         }
-        if (static_cast<std::uint64_t>(end - p) / static_cast<std::uint64_t>(q.size) < n)
-          fail(file, truncated(e.count, i, ply_element_noun(e, true)));
-        p += n * static_cast<std::uint64_t>(q.size);
+        if (static_cast<std::uint64_t>(end - p) / size < n) fail(file, truncated(e.count, i, ply_element_noun(e, true)));
+        if (l.axis[ei][pi] >= 0) {
+          position[l.axis[ei][pi]] = ply_load_double(p, q.type, big);
+        } else if (l.corners[ei][pi]) {
+          for (std::uint64_t k = 0; k < n; ++k) {
+            const std::int64_t v = ply_load_integer(p + k * size, q.type, big);
+            if (v < 0 || static_cast<std::uint64_t>(v) >= l.vertex_count)
+              fail(file, face_index_error(i, v, l.vertex_count));
+            raw.corners.push_back(static_cast<std::uint32_t>(v));
+          }
+        }
+        p += n * size;
       }
+      if (vertex) {
+        for (int k = 0; k < 3; ++k) check_finite(file, [&] { return "vertex " + std::to_string(i); }, position[k]);
+        raw.vertices.push_back(position);
+      }
+      if (face) raw.polygon_end.push_back(raw.corners.size());
     }
   }
 }
 
-file_facts scan_ply(const fs::path& file, std::string_view bytes) {
+void read_ply(const fs::path& file, std::string_view bytes, raw_mesh& raw) {
   const ply_header h = parse_ply_header(file, bytes);
-  file_facts facts;
-  std::uint64_t vertices = 0, faces = 0;
-  for (const ply_element& e : h.elements) {
-    if (e.name == "vertex") vertices = e.count;
-    if (e.name == "face") faces = e.count;
-  }
-  if (h.encoding == ply_header::ascii) check_ply_ascii(file, bytes, h, vertices);
-  else check_ply_binary(file, bytes, h);
-  facts.vertices = static_cast<std::size_t>(vertices);
-  facts.polygons = static_cast<std::size_t>(faces);
-  return facts;
+  const ply_layout l = ply_layout_of(file, h);
+  if (h.encoding == ply_header::ascii) read_ply_ascii(file, bytes, h, l, raw);
+  else read_ply_binary(file, bytes, h, l, raw);
 }
 
 // ---- OFF -------------------------------------------------------------------------------
 
-/// One pass over an ascii OFF file: validates it and, when `out` is given, writes it as the
-/// plain OFF that OpenMesh's reader handles safely: "OFF" alone on the first line, counts on
-/// the second, no comments, vertex lines with coordinates only, face lines with the corners
-/// only. (Its reader misreads NOFF lines without normals, prints COFF color surprises to
-/// std::cerr, and takes anything after a plain face's corners for the next face.) Returns
-/// whether the file differs from that layout in a way that matters.
-bool walk_off(const fs::path& file, std::string_view text, file_facts& facts, std::string* out) {
+/// [ST][C][N]OFF, ascii: comments ('#' to end of line) anywhere, counts on the keyword line
+/// or the next, vertex lines with extra values (colors, normals, texture coordinates) and
+/// face lines with colors after the corners.
+void read_off(const fs::path& file, std::string_view text, raw_mesh& raw) {
   line_cursor lines(text);
-  bool differs = false;
   // Next line with content, comment cut off; false at end of file.
   auto next = [&](std::string_view& line) {
     while (lines.next(line)) {
-      if (const std::size_t hash = line.find('#'); hash != std::string_view::npos) {
-        line = line.substr(0, hash);
-        differs = true;
-      }
+      if (const std::size_t hash = line.find('#'); hash != std::string_view::npos) line = line.substr(0, hash);
       if (!blank(line)) return true;
     }
     return false;
@@ -566,7 +631,7 @@ bool walk_off(const fs::path& file, std::string_view text, file_facts& facts, st
   if (!next(line)) fail(file, "not an OFF file (no OFF keyword)");
   std::string_view rest = line;
   const std::string_view keyword = next_token(rest);
-  std::string_view k = keyword; // [ST][C][N]OFF, in that order
+  std::string_view k = keyword;
   if (k.substr(0, 2) == "ST") k.remove_prefix(2);
   if (!k.empty() && k[0] == 'C') k.remove_prefix(1);
   if (!k.empty() && k[0] == 'N') k.remove_prefix(1);
@@ -575,14 +640,9 @@ bool walk_off(const fs::path& file, std::string_view text, file_facts& facts, st
       fail(file, "unsupported OFF variant " + quoted(keyword) + " (only 3-D vertices)");
     fail(file, "not an OFF file (first word is " + quoted(keyword) + ")");
   }
-  if (lines.number() != 1 || keyword != "OFF") differs = true;
-  if (out) *out += "OFF\n";
-
   std::string_view counts = rest;
   if (!blank(counts)) {
-    if (std::string_view r = counts; next_token(r) == "BINARY")
-      fail(file, "binary OFF is not supported");
-    differs = true; // counts on the keyword line
+    if (std::string_view r = counts; next_token(r) == "BINARY") fail(file, "binary OFF is not supported");
   } else if (!next(counts)) {
     fail(file, "OFF header has no vertex and face counts");
   }
@@ -594,14 +654,15 @@ bool walk_off(const fs::path& file, std::string_view text, file_facts& facts, st
     n[given++] = static_cast<std::uint64_t>(*v);
   }
   if (given < 2) fail(file, "OFF header has no vertex and face counts");
-  if (given != 3) differs = true;
-  if (out) *out += std::to_string(n[0]) + " " + std::to_string(n[1]) + " " + std::to_string(n[2]) + "\n";
-  facts.vertices = static_cast<std::size_t>(n[0]);
-  facts.polygons = static_cast<std::size_t>(n[1]);
+  if (n[0] > max_vertices) fail(file, "too many vertices (" + std::to_string(n[0]) + ")");
+  raw.vertices.reserve(bounded(n[0], text.size(), 6));
+  raw.polygon_end.reserve(bounded(n[1], text.size(), 8));
+  raw.corners.reserve(3 * raw.polygon_end.capacity());
 
   for (std::uint64_t i = 0; i < n[0]; ++i) {
     if (!next(line)) fail(file, truncated(n[0], i, "vertices"));
     rest = line;
+    glm::dvec3 position;
     for (int c = 0; c < 3; ++c) {
       const std::string_view t = next_token(rest);
       if (t.empty()) {
@@ -609,9 +670,9 @@ bool walk_off(const fs::path& file, std::string_view text, file_facts& facts, st
         if (!next(later)) fail(file, truncated(n[0], i, "vertices"));
         fail(file, "vertex " + std::to_string(i) + " has fewer than 3 coordinates");
       }
-      check_coordinate(file, i, t);
-      if (out) (*out += t) += c < 2 ? ' ' : '\n';
+      position[c] = parse_coordinate(file, i, t);
     }
+    raw.vertices.push_back(position);
   }
   for (std::uint64_t f = 0; f < n[1]; ++f) {
     if (!next(line)) fail(file, truncated(n[1], f, "faces"));
@@ -620,72 +681,26 @@ bool walk_off(const fs::path& file, std::string_view text, file_facts& facts, st
     const auto corners = parse_integer(first);
     if (!corners || *corners < 0)
       fail(file, "face " + std::to_string(f) + ": corner count " + quoted(first) + " is not a number");
-    if (out) *out += first;
     for (long long c = 0; c < *corners; ++c) {
       const std::string_view t = next_token(rest);
       if (t.empty()) {
         std::string_view later;
         if (!next(later)) fail(file, truncated(n[1], f, "faces"));
-        fail(file, "face " + std::to_string(f) + " lists fewer than " + std::to_string(*corners) +
-                       " corners");
+        fail(file, "face " + std::to_string(f) + " lists fewer than " + std::to_string(*corners) + " corners");
       }
       const auto v = parse_integer(t);
-      if (!v)
-        fail(file, "face " + std::to_string(f) + ": vertex index " + quoted(t) + " is not an integer");
-      if (*v < 0 || static_cast<std::uint64_t>(*v) >= n[0])
-        fail(file, face_index_error(f, *v, static_cast<std::size_t>(n[0])));
-      if (out) (*out += ' ') += t;
+      if (!v) fail(file, "face " + std::to_string(f) + ": vertex index " + quoted(t) + " is not an integer");
+      if (*v < 0 || static_cast<std::uint64_t>(*v) >= n[0]) fail(file, face_index_error(f, *v, static_cast<std::size_t>(n[0])));
+      raw.corners.push_back(static_cast<std::uint32_t>(*v));
     }
-    if (!blank(rest)) differs = true; // colors, or garbage OpenMesh would take for the next face
-    if (out) *out += '\n';
+    raw.polygon_end.push_back(raw.corners.size()); // what follows the corners (a color) is ignored
   }
-  return differs;
 }
-
-file_facts scan_off(const fs::path& file, std::string_view text) {
-  file_facts facts;
-  if (walk_off(file, text, facts, nullptr)) {
-    facts.rewritten_off.reserve(text.size());
-    walk_off(file, text, facts, &facts.rewritten_off);
-  }
-  return facts;
-}
-
-/// The rewritten OFF text as a temporary file, removed when this goes out of scope.
-class temporary_off_file {
-public:
-  temporary_off_file(const fs::path& file, const std::string& text) {
-    std::error_code ec;
-    std::string name = (fs::temp_directory_path(ec) / "ecove-off-XXXXXX.off").string();
-    const int fd = ec ? -1 : ::mkstemps(name.data(), 4);
-    if (fd < 0) fail(file, std::string("cannot create a temporary copy: ") + std::strerror(errno));
-    path_ = name;
-    std::size_t done = 0;
-    while (done < text.size()) {
-      const ssize_t n = ::write(fd, text.data() + done, text.size() - done);
-      if (n <= 0) {
-        ::close(fd);
-        fail(file, std::string("cannot write a temporary copy: ") + std::strerror(errno));
-      }
-      done += static_cast<std::size_t>(n);
-    }
-    ::close(fd);
-  }
-  ~temporary_off_file() {
-    std::error_code ec;
-    fs::remove(path_, ec);
-  }
-  temporary_off_file(const temporary_off_file&) = delete;
-  temporary_off_file& operator=(const temporary_off_file&) = delete;
-  const fs::path& path() const { return path_; }
-private:
-  fs::path path_;
-};
 
 // ---- OBJ -------------------------------------------------------------------------------
 
 /// The vertex number of an OBJ corner "v", "v/vt", "v//vn" or "v/vt/vn"; nullopt unless v is
-/// an integer well inside int range and vt, vn are empty or integers (OpenMesh parses all three).
+/// an integer and vt, vn are empty or integers.
 std::optional<long long> obj_corner_vertex(std::string_view corner) {
   std::string_view parts[3];
   std::size_t n = 0;
@@ -697,309 +712,165 @@ std::optional<long long> obj_corner_vertex(std::string_view corner) {
     corner.remove_prefix(slash + 1);
   }
   const auto v = parse_integer(parts[0]);
-  constexpr long long limit = std::numeric_limits<int>::max() / 2;
+  constexpr long long limit = std::numeric_limits<std::int32_t>::max();
   if (!v || *v < -limit || *v > limit) return std::nullopt;
   for (std::size_t k = 1; k < n; ++k)
     if (!parts[k].empty() && !parse_integer(parts[k])) return std::nullopt;
   return v;
 }
 
-/// OpenMesh skips a 'v' line it cannot parse (shifting every later vertex number), reuses
-/// the previous number for a corner it cannot parse, asserts on a corner without a vertex
-/// number ("/2"), and silently skips faces with fewer than 3 distinct corners. So every 'v'
-/// and 'f' line is checked here; corner numbers may be relative (negative, counted back
-/// from the last 'v' line so far) and may refer forward.
-file_facts scan_obj(const fs::path& file, std::string_view text) {
-  std::size_t total = 0;
-  {
-    line_cursor lines(text);
-    std::string_view line;
-    while (lines.next(line))
-      if (std::string_view rest = line; next_token(rest) == "v") ++total;
-  }
+/// 'v' and 'f' lines; everything else (vt, vn, g, o, s, usemtl, mtllib, l, p) is skipped.
+/// '#' starts a comment anywhere. Corner numbers may be relative (negative: counted back from
+/// the last 'v' line so far) and may refer forward, so they are checked once all are read.
+void read_obj(const fs::path& file, std::string_view text, raw_mesh& raw) {
   line_cursor lines(text);
   std::string_view line;
+  std::vector<long long> corners; // 1-based, resolved; checked at the end
+  corners.reserve(bounded(text.size(), text.size(), 8));
   std::size_t vertices = 0, faces = 0; // OBJ counts both from 1
   while (lines.next(line)) {
+    if (const std::size_t hash = line.find('#'); hash != std::string_view::npos) line = line.substr(0, hash);
     std::string_view rest = line;
     const std::string_view key = next_token(rest);
     if (key == "v") {
       ++vertices;
+      glm::dvec3 position;
       for (int c = 0; c < 3; ++c) {
         const std::string_view t = next_token(rest);
-        if (t.empty() || t[0] == '#')
-          fail(file, "vertex " + std::to_string(vertices) + " has fewer than 3 coordinates");
-        check_coordinate(file, vertices, t);
+        if (t.empty()) fail(file, "vertex " + std::to_string(vertices) + " has fewer than 3 coordinates");
+        position[c] = parse_coordinate(file, vertices, t);
       }
+      raw.vertices.push_back(position); // a w or a color after x y z is ignored
+      if (raw.vertices.size() > max_vertices) fail(file, "too many vertices");
     } else if (key == "f") {
       ++faces;
       for (std::string_view corner = next_token(rest); !corner.empty(); corner = next_token(rest)) {
         const auto v = obj_corner_vertex(corner);
         if (!v) fail(file, "face " + std::to_string(faces) + ": bad corner " + quoted(corner));
-        const long long resolved = *v < 0 ? static_cast<long long>(vertices) + *v + 1 : *v;
-        if (resolved < 1 || static_cast<std::size_t>(resolved) > total)
-          fail(file, face_index_error(faces, resolved, total));
+        corners.push_back(*v < 0 ? static_cast<long long>(vertices) + *v + 1 : *v);
       }
+      raw.polygon_end.push_back(corners.size());
     }
   }
-  file_facts facts;
-  facts.vertices = vertices;
-  facts.polygons = faces;
-  return facts;
+  raw.corners.resize(corners.size());
+  for (std::size_t p = 0, c = 0; p < raw.polygon_end.size(); ++p)
+    for (; c < raw.polygon_end[p]; ++c) {
+      if (corners[c] < 1 || static_cast<std::size_t>(corners[c]) > vertices)
+        fail(file, face_index_error(p + 1, corners[c], vertices));
+      raw.corners[c] = static_cast<std::uint32_t>(corners[c] - 1);
+    }
 }
 
 // ---- STL -------------------------------------------------------------------------------
 
-/// OpenMesh takes an STL as binary exactly when its size is 84 + 50 * (header count),
-/// otherwise as ascii; it welds equal points, silently skips triangles that become
-/// degenerate, and merges NaN points with arbitrary others. So NaNs are caught here.
-file_facts scan_stl(const fs::path& file, std::string_view bytes) {
-  file_facts facts;
+/// Binary exactly when the size is 84 + 50 * (header count), whatever the 80-byte header says
+/// (many binary exporters start it with "solid"); otherwise ascii, which must start with
+/// "solid". Every corner becomes its own vertex; read_mesh welds equal points afterwards.
+void read_stl(const fs::path& file, std::string_view bytes, raw_mesh& raw) {
   const std::uint64_t size = bytes.size();
   if (size >= 84) {
     const std::uint64_t n = load<std::uint32_t>(bytes.data() + 80, false);
     if (84 + 50 * n == size) {
+      if (3 * n > max_vertices) fail(file, "too many triangles (" + std::to_string(n) + ")");
+      raw.vertices.reserve(3 * n);
       for (std::uint64_t t = 0; t < n; ++t)
-        for (std::uint64_t c = 0; c < 3; ++c)
+        for (std::uint64_t c = 0; c < 3; ++c) {
+          glm::dvec3 position;
           for (std::uint64_t k = 0; k < 3; ++k) {
-            const float v = load<float>(bytes.data() + 84 + 50 * t + 12 + 12 * c + 4 * k, false);
-            if (!std::isfinite(v))
-              fail(file, "vertex " + std::to_string(3 * t + c) + " (triangle " + std::to_string(t) +
-                             ") has " + (std::isnan(v) ? "a NaN" : "an infinite") + " coordinate");
+            position[k] = load<float>(bytes.data() + 84 + 50 * t + 12 + 12 * c + 4 * k, false);
+            check_finite(file, [&] { return "vertex " + std::to_string(3 * t + c) + " (triangle " + std::to_string(t) + ")"; },
+                         position[k]);
           }
-      facts.polygons = static_cast<std::size_t>(n);
-      return facts;
+          raw.corners.push_back(static_cast<std::uint32_t>(raw.vertices.size()));
+          raw.vertices.push_back(position);
+        }
+      for (std::uint64_t t = 1; t <= n; ++t) raw.polygon_end.push_back(3 * t);
+      return;
     }
   }
-  // Ascii: starts with "solid" and has no NUL bytes (binary headers are usually zero-padded).
   std::string_view head = bytes;
-  const bool ascii = next_token(head) == "solid" &&
-                     bytes.substr(0, 1024).find('\0') == std::string_view::npos;
+  const bool ascii = next_token(head) == "solid" && bytes.substr(0, 1024).find('\0') == std::string_view::npos;
   if (!ascii) {
     if (size < 84) fail(file, "not an STL file (too short for binary, no 'solid' line)");
     const std::uint64_t n = load<std::uint32_t>(bytes.data() + 80, false);
     const std::uint64_t want = 84 + 50 * n;
     if (size < want)
-      fail(file, truncated(n, (size - 84) / 50, "triangles") + " (" + std::to_string(size) +
-                     " bytes, needs " + std::to_string(want) + ")");
+      fail(file, truncated(n, (size - 84) / 50, "triangles") + " (" + std::to_string(size) + " bytes, needs " +
+                     std::to_string(want) + ")");
     fail(file, "binary STL size mismatch: header declares " + std::to_string(n) + " triangles (" +
                    std::to_string(want) + " bytes) but the file has " + std::to_string(size) + " bytes");
   }
-  // OpenMesh starts a triangle at any line containing "outer" and takes the next three
-  // lines, whatever they are, as its corners.
+  // Ascii: one or more "solid [name]" ... "endsolid [name]" blocks of
+  // "facet normal n n n / outer loop / vertex x y z (three times) / endloop / endfacet".
+  // Keywords in any case; the normal is ignored (read_mesh takes winding from the corners).
+  enum class expect { solid, facet, outer, vertex, endloop, endfacet };
+  expect state = expect::solid;
   line_cursor lines(bytes);
   std::string_view line;
-  std::size_t triangles = 0, corners = 0;
-  bool end_seen = false;
+  std::size_t triangles = 0, corner = 0;
+  bool any_solid = false;
+  const auto lower = [](std::string_view w) {
+    std::string s(w);
+    for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    return s;
+  };
   while (lines.next(line)) {
     std::string_view rest = line;
-    if (next_token(rest) == "endsolid") end_seen = true;
-    if (line.find("outer") == std::string_view::npos && line.find("OUTER") == std::string_view::npos) continue;
-    for (int c = 0; c < 3; ++c, ++corners) {
-      if (!lines.next(line))
-        fail(file, "truncated: ascii STL ends inside triangle " + std::to_string(triangles));
-      rest = line;
-      const std::string_view key = next_token(rest);
-      if (key != "vertex" && lines.at_end())
-        fail(file, "truncated: ascii STL ends inside triangle " + std::to_string(triangles));
-      if (key != "vertex")
-        fail(file, "ascii STL line " + std::to_string(lines.number()) + " should be corner " +
-                       std::to_string(c) + " of triangle " + std::to_string(triangles) + ": " + quoted(line));
+    const std::string_view word = next_token(rest);
+    if (word.empty()) continue;
+    const std::string key = lower(word);
+    const auto unexpected = [&](const char* wanted) {
+      fail(file, "ascii STL line " + std::to_string(lines.number()) + ": expected " + wanted + ", found " +
+                     quoted(line) + " (triangle " + std::to_string(triangles) + ")");
+    };
+    switch (state) {
+    case expect::solid:
+      if (key != "solid") unexpected("'solid'");
+      any_solid = true;
+      state = expect::facet;
+      break;
+    case expect::facet:
+      if (key == "endsolid") state = expect::solid;
+      else if (key == "facet") state = expect::outer;
+      else unexpected("'facet' or 'endsolid'");
+      break;
+    case expect::outer:
+      if (key != "outer" || lower(next_token(rest)) != "loop") unexpected("'outer loop'");
+      state = expect::vertex;
+      corner = 0;
+      break;
+    case expect::vertex: {
+      if (key != "vertex") unexpected("'vertex'");
+      glm::dvec3 position;
+      const std::size_t number = raw.vertices.size();
       for (int k = 0; k < 3; ++k) {
         const std::string_view t = next_token(rest);
-        if (t.empty() && lines.at_end())
-          fail(file, "truncated: ascii STL ends inside triangle " + std::to_string(triangles));
-        if (t.empty()) fail(file, "vertex " + std::to_string(corners) + " has fewer than 3 coordinates");
-        check_coordinate(file, corners, t);
+        if (t.empty()) fail(file, "vertex " + std::to_string(number) + " has fewer than 3 coordinates");
+        position[k] = parse_coordinate(file, number, t);
       }
+      if (number >= max_vertices) fail(file, "too many triangles");
+      raw.corners.push_back(static_cast<std::uint32_t>(number));
+      raw.vertices.push_back(position);
+      if (++corner == 3) state = expect::endloop;
+      break;
     }
-    ++triangles;
-  }
-  if (!end_seen)
-    fail(file, "truncated: ascii STL holds " + std::to_string(triangles) + " triangles and no 'endsolid'");
-  facts.polygons = triangles;
-  return facts;
-}
-
-// ---- OpenMesh ----------------------------------------------------------------------------
-
-/// What OpenMesh's reader delivered: points and polygons exactly as given.
-struct raw_mesh {
-  std::vector<glm::dvec3> vertices;
-  std::vector<int> corners;             ///< vertex numbers as the reader passed them
-  std::vector<std::size_t> polygon_end; ///< polygon p is corners[end[p-1], end[p])
-  bool too_many = false;                ///< more elements than an OpenMesh handle holds
-};
-
-/// Collects points and polygons; every other callback is a no-op. Never dereferences a
-/// handle it did not bounds-check.
-class collecting_importer final : public OpenMesh::IO::BaseImporter {
-public:
-  using VertexHandle = OpenMesh::VertexHandle;
-  using HalfedgeHandle = OpenMesh::HalfedgeHandle;
-  using EdgeHandle = OpenMesh::EdgeHandle;
-  using FaceHandle = OpenMesh::FaceHandle;
-  using StatusInfo = OpenMesh::Attributes::StatusInfo;
-
-  explicit collecting_importer(raw_mesh& out) : out_(out) {}
-
-  VertexHandle add_vertex(const OpenMesh::Vec3f& p) override { return push(p[0], p[1], p[2]); }
-  VertexHandle add_vertex(const OpenMesh::Vec3d& p) override { return push(p[0], p[1], p[2]); }
-  VertexHandle add_vertex() override { return push(0.0, 0.0, 0.0); }
-  void set_point(VertexHandle vh, const OpenMesh::Vec3f& p) override {
-    if (vh.is_valid() && static_cast<std::size_t>(vh.idx()) < out_.vertices.size())
-      out_.vertices[static_cast<std::size_t>(vh.idx())] = {p[0], p[1], p[2]};
-  }
-  FaceHandle add_face(const VHandles& corners) override {
-    if (out_.polygon_end.size() >= max_handle) {
-      out_.too_many = true;
-      return FaceHandle();
+    case expect::endloop:
+      if (key != "endloop") unexpected("'endloop' after three vertices");
+      state = expect::endfacet;
+      break;
+    case expect::endfacet:
+      if (key != "endfacet") unexpected("'endfacet'");
+      raw.polygon_end.push_back(raw.corners.size());
+      ++triangles;
+      state = expect::facet;
+      break;
     }
-    for (const VertexHandle& v : corners) out_.corners.push_back(v.idx());
-    out_.polygon_end.push_back(out_.corners.size());
-    return FaceHandle(static_cast<int>(out_.polygon_end.size() - 1));
   }
-
-  size_t n_vertices() const override { return out_.vertices.size(); }
-  size_t n_faces() const override { return out_.polygon_end.size(); }
-  size_t n_edges() const override { return 0; }
-  void reserve(unsigned, unsigned, unsigned) override {} // counts come from our own checks
-
-  HalfedgeHandle add_edge(VertexHandle, VertexHandle) override { return HalfedgeHandle(); }
-  FaceHandle add_face(HalfedgeHandle) override { return FaceHandle(); }
-  void add_face_texcoords(FaceHandle, VertexHandle, const std::vector<OpenMesh::Vec2f>&) override {}
-  void add_face_texcoords(FaceHandle, VertexHandle, const std::vector<OpenMesh::Vec3f>&) override {}
-  void set_face_texindex(FaceHandle, int) override {}
-  void set_halfedge(VertexHandle, HalfedgeHandle) override {}
-  void set_normal(VertexHandle, const OpenMesh::Vec3f&) override {}
-  void set_normal(VertexHandle, const OpenMesh::Vec3d&) override {}
-  void set_color(VertexHandle, const OpenMesh::Vec3uc&) override {}
-  void set_color(VertexHandle, const OpenMesh::Vec4uc&) override {}
-  void set_color(VertexHandle, const OpenMesh::Vec3f&) override {}
-  void set_color(VertexHandle, const OpenMesh::Vec4f&) override {}
-  void set_texcoord(VertexHandle, const OpenMesh::Vec2f&) override {}
-  void set_texcoord(VertexHandle, const OpenMesh::Vec3f&) override {}
-  void set_status(VertexHandle, const StatusInfo&) override {}
-  void set_next(HalfedgeHandle, HalfedgeHandle) override {}
-  void set_face(HalfedgeHandle, FaceHandle) override {}
-  void request_face_texcoords2D() override {}
-  void set_texcoord(HalfedgeHandle, const OpenMesh::Vec2f&) override {}
-  void set_texcoord(HalfedgeHandle, const OpenMesh::Vec3f&) override {}
-  void set_status(HalfedgeHandle, const StatusInfo&) override {}
-  void set_color(EdgeHandle, const OpenMesh::Vec3uc&) override {}
-  void set_color(EdgeHandle, const OpenMesh::Vec4uc&) override {}
-  void set_color(EdgeHandle, const OpenMesh::Vec3f&) override {}
-  void set_color(EdgeHandle, const OpenMesh::Vec4f&) override {}
-  void set_status(EdgeHandle, const StatusInfo&) override {}
-  void set_normal(FaceHandle, const OpenMesh::Vec3f&) override {}
-  void set_normal(FaceHandle, const OpenMesh::Vec3d&) override {}
-  void set_color(FaceHandle, const OpenMesh::Vec3uc&) override {}
-  void set_color(FaceHandle, const OpenMesh::Vec4uc&) override {}
-  void set_color(FaceHandle, const OpenMesh::Vec3f&) override {}
-  void set_color(FaceHandle, const OpenMesh::Vec4f&) override {}
-  void set_status(FaceHandle, const StatusInfo&) override {}
-  void add_texture_information(int, std::string) override {}
-
-private:
-  static constexpr std::size_t max_handle = static_cast<std::size_t>(std::numeric_limits<int>::max());
-  VertexHandle push(double x, double y, double z) {
-    if (out_.vertices.size() >= max_handle) {
-      out_.too_many = true;
-      return VertexHandle();
-    }
-    out_.vertices.emplace_back(x, y, z);
-    return VertexHandle(static_cast<int>(out_.vertices.size() - 1));
+  if (state != expect::solid || !any_solid) {
+    if (state == expect::facet)
+      fail(file, "truncated: ascii STL holds " + std::to_string(triangles) + " triangles and no 'endsolid'");
+    fail(file, "truncated: ascii STL ends inside triangle " + std::to_string(triangles));
   }
-  raw_mesh& out_;
-};
-
-/// Takes std::cerr's place as omerr()'s target for the whole process (swapped once, on the
-/// first read): passes OpenMesh's text on to std::cerr, except while a read collects it.
-/// Never destroyed, since omerr() refers to it until exit. (Swapping per read would leak:
-/// OpenMesh's mostream::disconnect() forgets a target without freeing it.)
-class omerr_gate {
-public:
-  static omerr_gate& instance() {
-    static omerr_gate* const gate = [] {
-      auto* g = new omerr_gate;
-      g->forward_ = ::omerr().disconnect(std::cerr);
-      ::omerr().connect(*g);
-      return g;
-    }();
-    return *gate;
-  }
-  void operator<<(const std::string& text) { // what omerr()'s multiplexer calls
-    if (capture_) *capture_ += text;
-    else if (forward_) std::cerr << text;
-  }
-  void capture_into(std::string* text) { capture_ = text; }
-
-private:
-  std::string* capture_ = nullptr;
-  bool forward_ = false; ///< std::cerr was connected to omerr() before us
-};
-
-/// While alive: omerr() text is collected, omlog() and omout() are off.
-class openmesh_output_capture {
-public:
-  openmesh_output_capture() : log_on_(::omlog().is_enabled()), out_on_(::omout().is_enabled()) {
-    omerr_gate::instance().capture_into(&captured_);
-    ::omlog().disable();
-    ::omout().disable();
-  }
-  ~openmesh_output_capture() {
-    ::omerr().flush(); // a message without '\n' still sits in omerr()'s buffer
-    omerr_gate::instance().capture_into(nullptr);
-    if (log_on_) ::omlog().enable();
-    if (out_on_) ::omout().enable();
-  }
-  openmesh_output_capture(const openmesh_output_capture&) = delete;
-  openmesh_output_capture& operator=(const openmesh_output_capture&) = delete;
-
-  /// The collected lines joined by "; ", at most ~300 characters.
-  std::string text() {
-    ::omerr().flush();
-    std::string out, line;
-    std::istringstream in(captured_);
-    while (std::getline(in, line)) {
-      while (!line.empty() && std::isspace(static_cast<unsigned char>(line.back()))) line.pop_back();
-      if (line.empty()) continue;
-      if (!out.empty()) out += "; ";
-      out += line;
-    }
-    if (out.size() > 300) out = out.substr(0, 300) + "...";
-    return out;
-  }
-
-private:
-  std::string captured_;
-  bool log_on_, out_on_;
-};
-
-/// OpenMesh's readers are singletons with mutable state and its log streams are global:
-/// one read at a time in this process.
-std::mutex openmesh_mutex;
-
-void read_with_openmesh(const fs::path& file, const fs::path& source, mesh_format fmt, raw_mesh& raw) {
-  std::lock_guard lock(openmesh_mutex);
-  openmesh_output_capture capture;
-  collecting_importer importer(raw);
-  OpenMesh::IO::Options options; // nothing optional requested: no normals, colors, custom properties
-  bool ok = false;
-  std::string thrown;
-  try {
-    ok = OpenMesh::IO::IOManager().read(source.string(), importer, options);
-  } catch (const std::exception& e) {
-    thrown = e.what();
-  }
-  std::string complaint = capture.text();
-  if (!thrown.empty()) complaint = thrown + (complaint.empty() ? "" : "; " + complaint);
-  if (!ok || !thrown.empty()) {
-    std::string upper = format_name(fmt);
-    for (char& c : upper) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
-    fail(file, "OpenMesh's " + upper + " reader failed" + (complaint.empty() ? "" : ": " + complaint));
-  }
-  if (raw.too_many) fail(file, "too many elements (OpenMesh handles are 32-bit)");
 }
 
 // ---- our clean-up ----------------------------------------------------------------------
@@ -1015,18 +886,18 @@ void weld_exact(raw_mesh& raw) {
       return h;
     }
   };
-  std::unordered_map<glm::dvec3, int, key_hash> first;
+  std::unordered_map<glm::dvec3, std::uint32_t, key_hash> first;
   first.reserve(raw.vertices.size());
-  std::vector<int> remap(raw.vertices.size());
+  std::vector<std::uint32_t> remap(raw.vertices.size());
   std::vector<glm::dvec3> kept;
   kept.reserve(raw.vertices.size());
   for (std::size_t i = 0; i < raw.vertices.size(); ++i) {
-    const auto [it, fresh] = first.try_emplace(raw.vertices[i] + glm::dvec3(0.0), static_cast<int>(kept.size()));
+    const auto [it, fresh] = first.try_emplace(raw.vertices[i] + glm::dvec3(0.0), static_cast<std::uint32_t>(kept.size()));
     if (fresh) kept.push_back(raw.vertices[i]);
     remap[i] = it->second;
   }
   if (kept.size() == raw.vertices.size()) return;
-  for (int& c : raw.corners) c = remap[static_cast<std::size_t>(c)];
+  for (std::uint32_t& c : raw.corners) c = remap[c];
   raw.vertices = std::move(kept);
 }
 
@@ -1066,59 +937,20 @@ triangle_mesh read_mesh(const std::filesystem::path& file, mesh_load_report* rep
   const file_bytes contents(file);
   const std::string_view bytes = contents.view();
 
-  file_facts facts;
-  switch (fmt) {
-  case mesh_format::ply: facts = scan_ply(file, bytes); break;
-  case mesh_format::off: facts = scan_off(file, bytes); break;
-  case mesh_format::obj: facts = scan_obj(file, bytes); break;
-  case mesh_format::stl: facts = scan_stl(file, bytes); break;
-  }
-
   raw_mesh raw;
-  // Our checks have seen every element in the bytes, so these counts are bounded by the file size.
-  if (facts.vertices) raw.vertices.reserve(*facts.vertices);
-  if (facts.polygons) {
-    raw.polygon_end.reserve(*facts.polygons);
-    raw.corners.reserve(3 * *facts.polygons);
+  switch (fmt) {
+  case mesh_format::ply: read_ply(file, bytes, raw); break;
+  case mesh_format::off: read_off(file, bytes, raw); break;
+  case mesh_format::obj: read_obj(file, bytes, raw); break;
+  case mesh_format::stl: read_stl(file, bytes, raw); break;
   }
-  if (facts.rewritten_off.empty()) {
-    read_with_openmesh(file, file, fmt, raw);
-  } else {
-    const temporary_off_file copy(file, facts.rewritten_off);
-    read_with_openmesh(file, copy.path(), fmt, raw);
-  }
-
-  const std::size_t nv = raw.vertices.size(), np = raw.polygon_end.size();
-  const bool obj = fmt == mesh_format::obj;
-  if (facts.vertices && nv != *facts.vertices)
-    fail(file, obj ? "OpenMesh read " + std::to_string(nv) + " of the file's " +
-                         std::to_string(*facts.vertices) + " vertices"
-                   : truncated(*facts.vertices, nv, "vertices"));
-  // OBJ and STL readers skip polygons they find degenerate; PLY and OFF deliver them all.
-  const bool reader_skips = fmt == mesh_format::obj || fmt == mesh_format::stl;
-  if (facts.polygons && (reader_skips ? np > *facts.polygons : np != *facts.polygons))
-    fail(file, reader_skips ? "OpenMesh read " + std::to_string(np) + " faces, the file holds " +
-                                  std::to_string(*facts.polygons)
-                            : truncated(*facts.polygons, np, "faces"));
-
-  for (std::size_t i = 0; i < nv; ++i)
-    for (int k = 0; k < 3; ++k)
-      if (!std::isfinite(raw.vertices[i][k]))
-        fail(file, "vertex " + std::to_string(obj ? i + 1 : i) + " has " +
-                       (std::isnan(raw.vertices[i][k]) ? "a NaN" : "an infinite") + " coordinate");
-
-  for (std::size_t p = 0, c = 0; p < np; ++p)
-    for (; c < raw.polygon_end[p]; ++c)
-      if (raw.corners[c] < 0 || static_cast<std::size_t>(raw.corners[c]) >= nv)
-        fail(file, obj ? face_index_error(p + 1, raw.corners[c] + 1LL, nv)
-                       : face_index_error(p, raw.corners[c], nv));
 
   mesh_load_report r;
   r.format = format_name(fmt);
   if (fmt == mesh_format::stl) weld_exact(raw);
   r.file_vertices = raw.vertices.size();
-  r.file_polygons = reader_skips ? *facts.polygons : np;
-  r.dropped_polygons = r.file_polygons - np; // skipped by OpenMesh (STL after its welding)
+  const std::size_t np = raw.polygon_end.size();
+  r.file_polygons = np;
 
   // Polygons to triangles, in file order: drop repeated consecutive corners (cyclically),
   // fan from the first corner, skip fan triangles that still repeat a corner (a pinched
@@ -1126,7 +958,7 @@ triangle_mesh read_mesh(const std::filesystem::path& file, mesh_load_report* rep
   // yields no triangle is dropped. A fan of k corners gives k - 2 triangles.
   triangle_mesh mesh;
   mesh.faces.reserve(raw.corners.size() >= 2 * np ? raw.corners.size() - 2 * np : np);
-  std::vector<int> poly;
+  std::vector<std::uint32_t> poly;
   for (std::size_t p = 0, c = 0; p < np; ++p) {
     poly.clear();
     for (; c < raw.polygon_end[p]; ++c)
@@ -1134,10 +966,9 @@ triangle_mesh read_mesh(const std::filesystem::path& file, mesh_load_report* rep
     while (poly.size() > 1 && poly.back() == poly.front()) poly.pop_back();
     std::size_t made = 0;
     for (std::size_t i = 1; i + 1 < poly.size(); ++i) {
-      const int a = poly[0], b = poly[i], d = poly[i + 1];
+      const std::uint32_t a = poly[0], b = poly[i], d = poly[i + 1];
       if (a == b || b == d || a == d) continue;
-      mesh.faces.push_back({static_cast<std::uint32_t>(a), static_cast<std::uint32_t>(b),
-                            static_cast<std::uint32_t>(d)});
+      mesh.faces.push_back({a, b, d});
       ++made;
     }
     if (made == 0) ++r.dropped_polygons;
@@ -1163,6 +994,18 @@ triangle_mesh read_mesh(const std::filesystem::path& file, mesh_load_report* rep
   if (r.unreferenced_vertices != 0)
     for (auto& f : mesh.faces)
       for (std::uint32_t& v : f) v = new_index[v];
+
+  // Renderers draw positions relative to the centre in float: an extent beyond float range
+  // would draw nothing, silently.
+  glm::dvec3 lo = mesh.vertices[0], hi = lo;
+  for (const auto& v : mesh.vertices) {
+    lo = glm::min(lo, v);
+    hi = glm::max(hi, v);
+  }
+  for (int k = 0; k < 3; ++k)
+    if (!(hi[k] - lo[k] <= max_extent))
+      fail(file, std::string("the model's extent along ") + char('x' + k) + " is " + shown(hi[k] - lo[k]) +
+                     " units, beyond the largest ecove renders (1e30)");
   r.non_manifold_edges = count_non_manifold_edges(mesh);
 
   if (report) *report = std::move(r);

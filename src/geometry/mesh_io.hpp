@@ -1,5 +1,5 @@
 #pragma once
-/// Reading meshes through OpenMesh's readers into our own triangle_mesh.
+/// Reading PLY, OBJ, OFF and STL files into a triangle_mesh, coordinates in double.
 
 #include <cstddef>
 #include <filesystem>
@@ -28,15 +28,15 @@ struct mesh_load_report {
   std::size_t non_manifold_edges = 0;   ///< edges shared by more than two faces (all kept)
 };
 
-/// Reads PLY (ascii and binary), OBJ, OFF or STL, chosen by the file's extension.
-/// Polygons are fan-triangulated, unreferenced vertices dropped, STL vertices welded
-/// (identical coordinates). Faces that OpenMesh's own mesh kernel would refuse as
-/// non-manifold are kept: they reach us as a plain polygon list and are counted in
+/// Reads PLY (ascii and binary; x y z of any scalar type), OBJ, OFF or STL, chosen by the
+/// file's extension, in one pass, coordinates parsed straight into double. Polygons are
+/// fan-triangulated, unreferenced vertices dropped, STL vertices welded (identical
+/// coordinates). Faces around non-manifold edges are kept and counted in
 /// report->non_manifold_edges.
-/// Throws mesh_error naming the file for: missing or unreadable file, unknown extension,
-/// a reader failure or truncated file, a NaN or Inf coordinate, a face index out of range,
-/// no faces. Element numbers in messages count from 0 (PLY, OFF, STL) or from 1 (OBJ, as OBJ
-/// itself does). Thread-safe; concurrent reads are serialised (OpenMesh's readers are shared).
+/// Throws mesh_error naming the file for: missing or unreadable file, unknown extension, a
+/// malformed or truncated file, a NaN or Inf coordinate or one beyond double range, a face
+/// index out of range, no faces, an extent beyond 1e30. Element numbers in messages count from
+/// 0 (PLY, OFF, STL) or from 1 (OBJ, as OBJ itself does). Thread-safe.
 triangle_mesh read_mesh(const std::filesystem::path& file, mesh_load_report* report = nullptr);
 
 } // namespace ecove::geometry

@@ -89,18 +89,21 @@ template <class T> void put(std::string& out, T value, bool big_endian = false) 
 }
 
 struct polygon_soup {
-  std::vector<std::array<float, 3>> vertices;
+  std::vector<std::array<double, 3>> vertices;
   std::vector<std::vector<std::int32_t>> faces;
 };
 
-/// Binary PLY with float x y z and `list uchar int vertex_indices`.
-std::string binary_ply(const polygon_soup& m, bool big_endian = false) {
+/// Binary PLY with x y z of `type` (float or double) and `list uchar int vertex_indices`.
+std::string binary_ply(const polygon_soup& m, bool big_endian = false, const std::string& type = "float") {
   std::string s = std::string("ply\nformat ") + (big_endian ? "binary_big_endian" : "binary_little_endian") +
-                  " 1.0\nelement vertex " + std::to_string(m.vertices.size()) +
-                  "\nproperty float x\nproperty float y\nproperty float z\nelement face " +
+                  " 1.0\nelement vertex " + std::to_string(m.vertices.size()) + "\nproperty " + type +
+                  " x\nproperty " + type + " y\nproperty " + type + " z\nelement face " +
                   std::to_string(m.faces.size()) + "\nproperty list uchar int vertex_indices\nend_header\n";
   for (const auto& v : m.vertices)
-    for (float c : v) put(s, c, big_endian);
+    for (double c : v) {
+      if (type == "double") put(s, c, big_endian);
+      else put(s, static_cast<float>(c), big_endian);
+    }
   for (const auto& f : m.faces) {
     put(s, static_cast<std::uint8_t>(f.size()), big_endian);
     for (std::int32_t i : f) put(s, i, big_endian);
@@ -215,9 +218,9 @@ TEST_CASE("read_mesh: other real meshes have their manifest face counts", "[geom
 TEST_CASE("read_mesh: ascii PLY with a quad, extra properties and an unused vertex", "[geometry]") {
   mesh_load_report r;
   const triangle_mesh m = read_mesh(fixture("square_and_triangle.ply"), &r);
-  // Vertex 2 (7 7 7) is unused: dropped, later vertices move down by one. Coordinates pass
-  // through float (OpenMesh's importer interface), so 0.1 arrives as 0.1f.
-  const std::vector<glm::dvec3> want = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}, {0.1f, -2.5f, 1e-3f}};
+  // Vertex 2 (7 7 7) is unused: dropped, later vertices move down by one. Text is parsed
+  // into double, so 0.1 arrives as the double nearest 0.1.
+  const std::vector<glm::dvec3> want = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}, {0.1, -2.5, 1e-3}};
   CHECK(m.vertices == want);
   const std::vector<std::array<std::uint32_t, 3>> faces = {{0, 1, 2}, {0, 2, 3}, {1, 4, 2}};
   CHECK(m.faces == faces);
@@ -230,12 +233,12 @@ TEST_CASE("read_mesh: ascii PLY with a quad, extra properties and an unused vert
 }
 
 TEST_CASE("read_mesh: ascii and binary PLY of one mesh give identical meshes", "[geometry]") {
-  const polygon_soup same = {{{0, 0, 0}, {1, 0, 0}, {7, 7, 7}, {1, 1, 0}, {0, 1, 0}, {0.1f, -2.5f, 1e-3f}},
+  const polygon_soup same = {{{0, 0, 0}, {1, 0, 0}, {7, 7, 7}, {1, 1, 0}, {0, 1, 0}, {0.1, -2.5, 1e-3}},
                              {{0, 1, 3, 4}, {1, 5, 3}}};
   const scratch_dir dir;
   const triangle_mesh ascii = read_mesh(fixture("square_and_triangle.ply"));
-  const triangle_mesh little = read_mesh(dir.write("le.ply", binary_ply(same)));
-  const triangle_mesh big = read_mesh(dir.write("be.ply", binary_ply(same, true)));
+  const triangle_mesh little = read_mesh(dir.write("le.ply", binary_ply(same, false, "double")));
+  const triangle_mesh big = read_mesh(dir.write("be.ply", binary_ply(same, true, "double")));
   CHECK(little.vertices == ascii.vertices);
   CHECK(little.faces == ascii.faces);
   CHECK(big.vertices == ascii.vertices);
@@ -255,8 +258,7 @@ TEST_CASE("read_mesh: OBJ quad and pentagon are fan-triangulated in file order",
   CHECK(r.non_manifold_edges == 0);
 }
 
-TEST_CASE("read_mesh: OBJ polygons OpenMesh skips count as dropped", "[geometry]") {
-  // OpenMesh removes every repeated corner itself and skips what has fewer than 3 left.
+TEST_CASE("read_mesh: OBJ polygons with fewer than 3 distinct corners count as dropped", "[geometry]") {
   const scratch_dir dir;
   mesh_load_report r;
   const triangle_mesh m = read_mesh(
@@ -280,7 +282,7 @@ TEST_CASE("read_mesh: drops unreferenced vertices and renumbers, keeping order",
 }
 
 TEST_CASE("read_mesh: keeps faces around a non-manifold edge and counts the edge", "[geometry]") {
-  // Three triangles on the edge 0-1, which OpenMesh's own mesh kernel would refuse.
+  // Three triangles on the edge 0-1, which a halfedge mesh (OpenMesh's kernel) would refuse.
   mesh_load_report r;
   const triangle_mesh m = read_mesh(fixture("non_manifold_edge.off"), &r);
   CHECK(m.faces.size() == 3);
@@ -310,8 +312,8 @@ TEST_CASE("read_mesh: OFF with comments, counts on the keyword line and face col
 }
 
 TEST_CASE("read_mesh: COFF, NOFF and STOFF give their positions", "[geometry]") {
-  // Read through a plain-OFF copy: OpenMesh misreads NOFF lines without normals and
-  // complains on std::cerr about COFF lines with too many values.
+  // Values after x y z (colors, normals, texture coordinates) and after a face's corners
+  // (a color) are ignored, however many there are.
   const scratch_dir dir;
   const std::vector<glm::dvec3> verts = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
   const std::vector<std::array<std::uint32_t, 3>> faces = {{0, 1, 2}};
@@ -334,7 +336,7 @@ TEST_CASE("read_mesh: extension is case-insensitive", "[geometry]") {
 
 TEST_CASE("read_mesh: welds generated binary and ascii STL exactly", "[geometry]") {
   // Two triangles of a square, each corner written out; -0 and +0 are one point; the third
-  // triangle has two equal corners (OpenMesh skips it; it counts as dropped).
+  // triangle has two equal corners (it counts as dropped).
   const std::vector<stl_triangle> tris = {{{{0, 0, 0}, {1, 0, 0}, {1, 1, 0}}},
                                           {{{-0.0f, 0, 0}, {1, 1, 0}, {0, 1, 0}}},
                                           {{{0, 1, 0}, {0, 1, 0}, {1, 1, 0}}}};
@@ -353,7 +355,7 @@ TEST_CASE("read_mesh: welds generated binary and ascii STL exactly", "[geometry]
 }
 
 TEST_CASE("read_mesh: concurrent reads give the same meshes", "[geometry]") {
-  // OpenMesh's readers are singletons with state; read_mesh serialises them.
+  // read_mesh keeps no state between calls.
   const std::vector<fs::path> files = {fixture("square_and_triangle.ply"), fixture("quad_and_pentagon.obj"),
                                        fixture("comments_and_colors.off"), fixture("out_of_range_index.off")};
   std::vector<std::string> expected;
@@ -426,12 +428,12 @@ TEST_CASE("read_mesh: empty files and garbage bytes give a mesh_error", "[geomet
 
 TEST_CASE("read_mesh: header-only files", "[geometry]") {
   check_error(fixture("header_only.ply"), "truncated: header declares 4 vertices, file holds 0");
-  // OpenMesh's own OFF reader loops for ever on this one (it reads uninitialised counts).
+  // OpenMesh 9's own OFF reader loops for ever on this one (it reads uninitialised counts).
   check_error(fixture("header_only.off"), "no vertex and face counts");
 }
 
 TEST_CASE("read_mesh: truncated PLY, ascii and binary", "[geometry]") {
-  // Ascii cut inside the last face: OpenMesh would repeat the previous face and succeed.
+  // Ascii cut inside the last face (OpenMesh 9 repeated the previous face and succeeded).
   check_error(fixture("truncated_ascii.ply"), "truncated: header declares 2 faces, file holds 1");
   const scratch_dir dir;
   const std::string full = binary_ply(square);
@@ -499,9 +501,13 @@ TEST_CASE("read_mesh: NaN and infinite coordinates name the vertex", "[geometry]
               "vertex 2 (triangle 0) has a NaN coordinate");
   check_error(dir.write("nan_ascii.stl", ascii_stl({{{{0, 0, 0}, {1, 0, 0}, {1, nan, 0}}}})),
               "vertex 2 has a NaN coordinate");
-  // OpenMesh reads text coordinates into floats: beyond float range its stream fails.
-  check_error(dir.write("huge.off", "OFF\n3 1 0\n0 0 0\n1e39 0 0\n0 1 0\n3 0 1 2\n"),
-              "vertex 1 has a coordinate outside float range");
+  // Text is read into double: beyond double range is an error naming the vertex; an extent
+  // beyond what float rendering holds (1e30) is refused for the whole model.
+  check_error(dir.write("huge.off", "OFF\n3 1 0\n0 0 0\n1e309 0 0\n0 1 0\n3 0 1 2\n"),
+              "vertex 1 has a coordinate outside double range ('1e309')");
+  check_error(dir.write("wide.off", "OFF\n3 1 0\n0 0 0\n1e39 0 0\n0 1 0\n3 0 1 2\n"),
+              "the model's extent along x is 1e+39 units, beyond the largest ecove renders (1e30)");
+  CHECK(read_mesh(dir.write("tiny.off", "OFF\n3 1 0\n0 0 0\n1e-400 0 0\n0 1e-300 1\n3 0 1 2\n")).vertices[1].x == 0.0);
 }
 
 TEST_CASE("read_mesh: no faces", "[geometry]") {
@@ -512,31 +518,48 @@ TEST_CASE("read_mesh: no faces", "[geometry]") {
   check_error(dir.write("all_degenerate.off", "OFF\n3 2 0\n0 0 0\n1 0 0\n0 1 0\n3 0 0 1\n2 1 2\n"), "no faces");
 }
 
-TEST_CASE("read_mesh: layouts OpenMesh would misread are refused", "[geometry]") {
+TEST_CASE("read_mesh: PLY layouts OpenMesh 9 misread are read as their headers say", "[geometry]") {
   const scratch_dir dir;
+  const std::vector<glm::dvec3> three = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}};
+  const std::vector<std::array<std::uint32_t, 3>> one = {{0, 1, 2}};
   const std::string head = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
                            "property float z\nelement face 1\n";
   const std::string body = "end_header\n0 0 0\n1 0 0\n1 1 0\n";
-  check_error(dir.write("flags_first.ply", head + "property uchar flags\nproperty list uchar int vertex_indices\n" +
-                                               body + "7 3 0 1 2\n"),
-              "not supported");
-  check_error(dir.write("face_first.ply", "ply\nformat ascii 1.0\nelement face 1\nproperty list uchar int vertex_indices\n"
-                                          "element vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
-                                          "end_header\n3 0 1 2\n0 0 0\n1 0 0\n0 1 0\n"),
-              "'face' element before 'vertex' is not supported");
+  for (const fs::path& file :
+       {dir.write("flags_first.ply", head + "property uchar flags\nproperty list uchar int vertex_indices\n" + body +
+                                        "7 3 0 1 2\n"),
+        dir.write("face_first.ply", "ply\nformat ascii 1.0\nelement face 1\nproperty list uchar int vertex_indices\n"
+                                    "element vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                                    "end_header\n3 0 1 2\n0 0 0\n1 0 0\n1 1 0\n"),
+        dir.write("double_red.ply", head + "property list uchar int vertex_indices\nproperty double red\n" + body +
+                                        "3 0 1 2 0.5\n"),
+        dir.write("zyx.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float z\nproperty list uchar float uv\n"
+                             "property double y\nproperty int x\nelement face 1\nproperty list uint uint vertex_indices\n"
+                             "end_header\n0 2 0.5 0.5 0 0\n0 0 0 1\n0 1 0.5 1 1\n3 0 1 2\n")}) {
+    INFO(file);
+    const triangle_mesh m = read_mesh(file);
+    CHECK(m.vertices == three);
+    CHECK(m.faces == one);
+  }
+  std::string int_x = binary_ply(square);
+  int_x.replace(int_x.find("float x"), 7, "int x  "); // same size, integer type: 1.0f is 0x3F800000
+  CHECK(read_mesh(dir.write("int_x.ply", int_x)).vertices[1].x == 0x3F800000);
   check_error(dir.write("extra_value.ply", head + "property list uchar int vertex_indices\n" + body + "3 0 1 2 5\n"),
               "face 0 has more values than the header declares");
+  check_error(dir.write("no_z.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
+                                    "end_header\n0 0\n"),
+              "PLY vertex element has no 'z' property");
+  check_error(dir.write("float_corners.ply", head + "property list uchar float vertex_indices\n" + body + "3 0 1 2\n"),
+              "PLY face property 'vertex_indices' holds float values, expected integers");
+  check_error(dir.write("no_vertex.ply", "ply\nformat ascii 1.0\nelement face 0\nproperty list uchar int vertex_indices\n"
+                                         "end_header\n"),
+              "PLY file has no 'vertex' element");
   check_error(dir.write("binary.off", std::string("OFF BINARY\n") + std::string(12, '\0')), "binary OFF is not supported");
-  check_error(dir.write("double_red.ply", head + "property list uchar int vertex_indices\nproperty double red\n" +
-                                              body + "3 0 1 2 0.5\n"),
-              "PLY property 'red' of type double is not supported");
-  std::string int_x = binary_ply(square);
-  int_x.replace(int_x.find("float x"), 7, "int x  "); // same size, integer type
-  check_error(dir.write("int_x.ply", int_x), "PLY property 'x' of type int is not supported");
-  // OBJ corners without a vertex number make OpenMesh's reader assert (abort the process).
+  // OBJ corners without a vertex number made OpenMesh 9's reader assert (abort the process).
   check_error(dir.write("no_position.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nvt 0 0\nf /1 2/1 3/1\n"),
               "face 1: bad corner '/1'");
-  check_error(dir.write("word.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3 # 2\n"), "face 1: bad corner '#'");
+  CHECK(read_mesh(dir.write("comment.obj", "v 0 0 0\nv 1 0 0 # x\nv 1 1 0\nf 1 2 3 # 2\n")).faces == one);
+  check_error(dir.write("short_v.obj", "v 0 0 0\nv 1 0 # 0\nv 1 1 0\nf 1 2 3\n"), "vertex 2 has fewer than 3 coordinates");
   check_error(dir.write("overflow.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 99999999999\n"), "bad corner");
   check_error(dir.write("four_d.off", "4OFF\n1 0 0\n0 0 0 1\n"), "unsupported OFF variant");
 }
@@ -562,15 +585,15 @@ TEST_CASE("read_mesh: PLY headers that make OpenMesh's reader loop for ever", "[
   check_error(dir.write("no_end.ply", no_end), "no end_header");
 }
 
-TEST_CASE("read_mesh: binary PLY headers whose data OpenMesh would look for in the wrong place", "[geometry]") {
-  // OpenMesh puts the data 12 bytes after the last word before end_header.
+TEST_CASE("read_mesh: binary PLY data starts right after the end_header line, whatever precedes it", "[geometry]") {
+  // OpenMesh 9 put the data 12 bytes after the last word before end_header.
   const scratch_dir dir;
   const std::string plain = binary_ply(square);
   for (const std::string& before_end : {std::string("\ncomment last words\n"), std::string("  \n"), std::string("\n\n")}) {
     std::string s = plain;
     const std::size_t at = s.find("vertex_indices") + 14;
     s.replace(at, s.find("end_header") - at, before_end);
-    check_error(dir.write("layout.ply", s), "header layout that OpenMesh's reader misreads");
+    CHECK(read_mesh(dir.write("layout.ply", s)).faces.size() == 2);
   }
   // CRLF throughout the header is fine.
   const std::size_t header_end = plain.find("end_header") + 11;
@@ -582,21 +605,38 @@ TEST_CASE("read_mesh: binary PLY headers whose data OpenMesh would look for in t
   CHECK(read_mesh(dir.write("crlf.ply", crlf)).faces.size() == 2);
 }
 
-TEST_CASE("read_mesh: ascii STL that OpenMesh would misread is refused", "[geometry]") {
-  // OpenMesh takes the three lines after any line containing "outer" as corners.
+TEST_CASE("read_mesh: ascii STL is read by its grammar", "[geometry]") {
+  // OpenMesh 9 took the three lines after any line containing "outer" as corners.
   const scratch_dir dir;
   const std::vector<stl_triangle> one = {{{{0, 0, 0}, {1, 0, 0}, {1, 1, 0}}}};
   std::string named = ascii_stl(one);
   named.replace(0, 10, "solid outer_shell");
-  check_error(dir.write("named.stl", named), "should be corner 0 of triangle 0");
+  CHECK(read_mesh(dir.write("named.stl", named)).faces.size() == 1);
   std::string gap = ascii_stl(one);
   gap.insert(gap.find("outer loop\n") + 11, "\n");
-  check_error(dir.write("gap.stl", gap), "should be corner 0 of triangle 0");
+  CHECK(read_mesh(dir.write("gap.stl", gap)).faces.size() == 1);
+  // A bare "solid", upper-case keywords, two solids in one file, CRLF line ends.
+  const std::string two = "solid\r\nFACET NORMAL 0 0 1\r\nOUTER LOOP\r\nVERTEX 0 0 0\r\nVERTEX 1 0 0\r\n"
+                          "VERTEX 1 1 0\r\nENDLOOP\r\nENDFACET\r\nENDSOLID\r\n" +
+                          ascii_stl({{{{1, 1, 0}, {0, 1, 0}, {0, 0, 0}}}});
+  const triangle_mesh m = read_mesh(dir.write("two.stl", two));
+  CHECK(m.faces.size() == 2);
+  CHECK(m.vertices.size() == 4);
+  // A binary STL whose 80-byte header starts with "solid" is binary (its size says so).
+  std::string binary = binary_stl(one);
+  binary.replace(0, 6, "solid ");
+  CHECK(read_mesh(dir.write("solid_header.stl", binary)).faces.size() == 1);
+  std::string missing = ascii_stl(one);
+  missing.erase(missing.find("endloop"), 8);
+  check_error(dir.write("no_endloop.stl", missing), "ascii STL line 7: expected 'endloop' after three vertices");
+  std::string four = ascii_stl(one);
+  four.insert(four.find("endloop"), "vertex 2 2 2\n");
+  check_error(dir.write("four.stl", four), "ascii STL line 7: expected 'endloop' after three vertices");
 }
 
-TEST_CASE("read_mesh: OpenMesh's complaints go into the error, never to std::cerr", "[geometry]") {
+TEST_CASE("read_mesh: reading prints nothing to std::cerr", "[geometry]") {
   const scratch_dir dir;
-  // OpenMesh refuses `list uint` lengths; its complaint is part of our message.
+  // OpenMesh 9 refused `list uint` lengths and printed about 'edge' elements and COFF colors.
   const fs::path uint_list = dir.write("uint_list.ply",
                                        "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
                                        "property float z\nelement face 1\nproperty list uint int vertex_indices\n"
@@ -609,19 +649,19 @@ TEST_CASE("read_mesh: OpenMesh's complaints go into the error, never to std::cer
                                              "0 0 0\n1 0 0\n1 1 0\n3 0 1 2\n0 1\n");
   std::ostringstream captured;
   std::streambuf* const old = std::cerr.rdbuf(captured.rdbuf());
-  const std::string message = error_of(uint_list);
-  std::string edges_error;
+  std::size_t faces = 0;
   try {
-    CHECK(read_mesh(unknown_element).faces.size() == 1); // OpenMesh warns about 'edge'
-  } catch (const std::exception& e) {
-    edges_error = e.what();
+    faces += read_mesh(uint_list).faces.size();
+    faces += read_mesh(unknown_element).faces.size();
+    error_of(fixture("truncated_ascii.ply"));
+    error_of(fixture("header_only.off"));
+    faces += read_mesh(dir.write("colors.off", "COFF\n3 1 0\n0 0 0 1 2 3 4 5 6 7\n1 0 0\n0 1 0\n3 0 1 2 1 2 3 4 5 6 7\n")).faces.size();
+    faces += read_mesh(dir.write("mtl.obj", "mtllib missing.mtl\nusemtl none\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")).faces.size();
+  } catch (...) {
+    std::cerr.rdbuf(old);
+    throw;
   }
-  error_of(fixture("truncated_ascii.ply"));
-  error_of(fixture("header_only.off"));
-  read_mesh(dir.write("colors.off", "COFF\n3 1 0\n0 0 0 1 2 3 4 5 6 7\n1 0 0\n0 1 0\n3 0 1 2 1 2 3 4 5 6 7\n"));
-  read_mesh(dir.write("mtl.obj", "mtllib missing.mtl\nusemtl none\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"));
   std::cerr.rdbuf(old);
-  CHECK(edges_error.empty());
-  CHECK_THAT(message, Contains("uint_list.ply: OpenMesh's PLY reader failed") && Contains("uint"));
+  CHECK(faces == 4);
   CHECK(captured.str().empty());
 }
