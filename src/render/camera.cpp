@@ -23,25 +23,40 @@ bounding_sphere bounds_of(const geometry::triangle_mesh& mesh) {
   return b;
 }
 
+double window_depth(const camera& cam, double distance) {
+  const double n = cam.near_plane, f = cam.far_plane;
+  return n * (f - distance) / (distance * (f - n)); // what perspectiveRH_ZO(far, near) gives
+}
+
+camera look_at_camera(const bounding_sphere& bounds, const glm::dvec3& eye, const glm::dvec3& target,
+                      const glm::dvec3& up, double fov_degrees, double aspect) {
+  const double r = bounds.radius, d = glm::length(eye); // the sphere's centre is the origin here
+  camera c;
+  c.near_plane = std::max(d - 1.01 * r, 1e-6 * r);
+  c.far_plane = std::max(d + 1.01 * r, 2.0 * c.near_plane);
+  c.view = glm::mat4(glm::lookAt(eye, target, up));
+  // Near and far swapped: reversed depth, zero-to-one clip range.
+  c.projection = glm::mat4(glm::perspectiveRH_ZO(glm::radians(fov_degrees), aspect, c.far_plane, c.near_plane));
+  return c;
+}
+
 camera orbit_camera(const bounding_sphere& bounds, double yaw_degrees, double pitch_degrees, double aspect) {
   const double r = bounds.radius, distance = 2.5 * r;
   const double yaw = glm::radians(yaw_degrees), pitch = glm::radians(pitch_degrees);
   const glm::dvec3 eye = distance * glm::dvec3(std::sin(yaw) * std::cos(pitch), std::sin(pitch), std::cos(yaw) * std::cos(pitch));
-  camera c;
   // Positions are uploaded relative to the centre, so the camera looks at the origin.
-  c.view = glm::mat4(glm::lookAt(eye, glm::dvec3(0.0), std::abs(std::sin(pitch)) > 0.999 ? glm::dvec3(0, 0, -1) : glm::dvec3(0, 1, 0)));
-  const double near_plane = std::max(distance - 1.01 * r, 0.01 * r), far_plane = distance + 1.01 * r;
-  c.projection = glm::mat4(glm::perspective(glm::radians(40.0), aspect, near_plane, far_plane));
-  return c;
+  return look_at_camera(bounds, eye, glm::dvec3(0.0),
+                        std::abs(std::sin(pitch)) > 0.999 ? glm::dvec3(0, 0, -1) : glm::dvec3(0, 1, 0), 40.0, aspect);
 }
 
 pixel_rect screen_rect(std::span<const glm::vec3> points, const camera& cam, int width, int height) {
   if (points.empty()) return {};
   const glm::mat4 mvp = cam.projection * cam.view;
   float lo_x = 1e30f, lo_y = 1e30f, hi_x = -1e30f, hi_y = -1e30f;
+  const float w_min = static_cast<float>(1e-3 * cam.near_plane); // w is the view distance: relative to the scene
   for (const auto& p : points) {
     const glm::vec4 c = mvp * glm::vec4(p, 1.0f);
-    if (!(c.w > 1e-6f)) return {0, 0, width, height};
+    if (!(c.w > w_min)) return {0, 0, width, height};
     const float x = c.x / c.w, y = c.y / c.w; // NDC, y up
     lo_x = std::min(lo_x, x);
     hi_x = std::max(hi_x, x);

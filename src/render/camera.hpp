@@ -19,14 +19,28 @@ struct bounding_sphere {
 bounding_sphere bounds_of(const geometry::triangle_mesh& mesh);
 
 /// View and projection for rendering positions given relative to `bounds.center`.
+/// Depth is reversed: the projection maps the near plane to window depth 1 and the far plane
+/// to 0 (with glClipControl's zero-to-one clip range), so a float depth buffer keeps about
+/// 2^-24 of the distance as its step at every distance, whatever far/near is. Nearer is larger.
 struct camera {
   glm::mat4 view{1.0f};
   glm::mat4 projection{1.0f};
+  double near_plane = 1.0, far_plane = 2.0; ///< view distances, in scene units
 };
 
+/// Reversed window depth of a point `distance` ahead of the eye along the view axis:
+/// 1 at the near plane, 0 at the far plane.
+double window_depth(const camera& cam, double distance);
+
+/// Camera at `eye` (relative to the bounds' centre, like the positions) looking at `target`,
+/// vertical field of view in degrees. Near and far planes enclose the bounding sphere; from
+/// inside it (or just outside) the near plane is 1e-6 radii away, which reversed depth affords.
+camera look_at_camera(const bounding_sphere& bounds, const glm::dvec3& eye, const glm::dvec3& target,
+                      const glm::dvec3& up, double fov_degrees, double aspect);
+
 /// Orbit camera: yaw about +Y and pitch (degrees) looking at the sphere's centre from 2.5
-/// radii away, 40-degree vertical field of view; near and far planes hug the sphere so depth
-/// precision is spent on the scene. The thesis sends one rotation angle per frame: that is yaw.
+/// radii away, 40-degree vertical field of view; near and far planes hug the sphere. The
+/// thesis sends one rotation angle per frame: that is yaw.
 camera orbit_camera(const bounding_sphere& bounds, double yaw_degrees, double pitch_degrees, double aspect);
 
 /// Pixels [x0, x1) x [y0, y1), rows counted from the top of the image.

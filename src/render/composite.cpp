@@ -89,7 +89,7 @@ rgba_image composite_depth(std::span<const encoded_sub_image> parts) {
   check_sizes(parts);
   const std::size_t n = static_cast<std::size_t>(parts[0].width) * parts[0].height;
   rgba_image frame{parts[0].width, parts[0].height, std::vector<std::uint8_t>(4 * n, 0)};
-  std::vector<float> z(n, 1.0f);
+  std::vector<float> z(n, 0.0f); // reversed depth: larger is nearer, 0 the far plane
   for (const auto& part : parts)
     for_each_run(part, n, 0x7fffffffu, 7, [](std::uint32_t h) { return (h & 0x80000000u) != 0; },
                  [&](std::uint32_t header, std::size_t pixel, std::uint32_t length, const std::uint8_t* p) {
@@ -98,7 +98,7 @@ rgba_image composite_depth(std::span<const encoded_sub_image> parts) {
                      float d;
                      std::memcpy(&d, p + 3, 4);
                      const std::size_t i = pixel + k;
-                     if (d < z[i]) { // strict: ties keep the earlier part
+                     if (d > z[i]) { // strict: ties keep the earlier part
                        z[i] = d;
                        std::memcpy(frame.pixels.data() + 4 * i, p, 3);
                        frame.pixels[4 * i + 3] = alpha_owned;

@@ -27,9 +27,7 @@ std::vector<gl_renderer::triangle_range> visible_clusters(std::span<const geomet
     planes[2 * i + 1] = row_w - row;
   }
   for (auto& p : planes) p /= glm::length(glm::dvec3(p));
-  // Window depth of a point at view distance z > 0 ahead of the eye (glDepthRange 0..1).
-  const double near = proj[3][2] / (proj[2][2] - 1.0);
-  const auto window_depth = [&](double z) { return 0.5 * (proj[2][2] * -z + proj[3][2]) / z + 0.5; };
+  const double near = cam.near_plane;
   std::vector<gl_renderer::triangle_range> out;
   for (const auto& c : clusters) {
     const glm::dvec3 centre(c.center);
@@ -56,12 +54,14 @@ std::vector<gl_renderer::triangle_range> visible_clusters(std::span<const geomet
       if (test.tiles && test.tiles->tile > 0) {
         const double z = -(view * glm::dvec4(centre, 1.0)).z - r; // nearest distance along the view axis
         if (z > near) {
-          const float nearest = static_cast<float>(window_depth(z) - 1e-6); // margin for rasterized float depth
+          // Reversed depth: the cluster's nearest point has its largest depth; a margin of
+          // 1e-6 relative covers rasterized float depth.
+          const float nearest = static_cast<float>(window_depth(cam, z) * (1.0 + 1e-6));
           const depth_tiles& t = *test.tiles;
           bool hides = false;
           for (int ty = m.y0 / t.tile; ty <= (m.y1 - 1) / t.tile && !hides; ++ty)
             for (int tx = m.x0 / t.tile; tx <= (m.x1 - 1) / t.tile && !hides; ++tx)
-              hides = t.max_depth[static_cast<std::size_t>(ty) * t.columns + tx] > nearest;
+              hides = t.far_depth[static_cast<std::size_t>(ty) * t.columns + tx] < nearest;
           if (!hides) continue;
         }
       }

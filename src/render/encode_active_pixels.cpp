@@ -41,7 +41,7 @@ encoded_sub_image encode_active_pixels(const rgba_image& image) {
 encoded_sub_image encode_color_depth(const rgba_image& color, const depth_image& depth) {
   encoded_sub_image out{color.width, color.height, {}};
   const std::size_t n = static_cast<std::size_t>(color.width) * color.height;
-  const auto active = [&](std::size_t i) { return depth.depth[i] < 1.0f; };
+  const auto active = [&](std::size_t i) { return depth.depth[i] > 0.0f; }; // reversed: 0 is the far plane
   for (std::size_t i = 0; i < n;) {
     const bool a = active(i);
     std::size_t j = i + 1;

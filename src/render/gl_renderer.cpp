@@ -146,7 +146,8 @@ gl_renderer::gl_renderer(int width, int height) : width_(width), height_(height)
   }
   glDeleteShader(vs);
   glEnable(GL_DEPTH_TEST);
-  glDepthFunc(GL_LESS);
+  glDepthFunc(GL_GREATER);                      // reversed depth (camera.hpp): nearer is larger
+  glClipControl(GL_LOWER_LEFT, GL_ZERO_TO_ONE); // clip z in [0, w], so window depth = NDC depth
   glDisable(GL_CULL_FACE); // open meshes show their inside
   glDisable(GL_DITHER);
   glDisable(GL_MULTISAMPLE);
@@ -285,7 +286,7 @@ void gl_renderer::begin(const camera& cam, int mode, int agent, bool scissor) {
   glViewport(0, 0, width_, height_);
   glDisable(GL_SCISSOR_TEST);
   glClearColor(0.0f, 0.0f, 0.0f, 0.0f);
-  glClearDepth(1.0);
+  glClearDepth(0.0); // the far plane
   glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
   if (scissor && scissor_) {
     const pixel_rect& r = *scissor_;
@@ -401,11 +402,11 @@ rgba_image gl_renderer::render_agent(const camera& cam, const triangle_set& own,
     depth_tiles tiles;
     if (tile > 0) {
       // The own pass's depth inside the scissor rectangle (nothing was drawn outside it), read
-      // back and reduced to the largest own depth per tile.
+      // back and reduced to the farthest (smallest reversed) own depth per tile.
       tiles.tile = tile;
       tiles.columns = (width_ + tile - 1) / tile;
       tiles.rows = (height_ + tile - 1) / tile;
-      tiles.max_depth.assign(static_cast<std::size_t>(tiles.columns) * tiles.rows, -1.0f);
+      tiles.far_depth.assign(static_cast<std::size_t>(tiles.columns) * tiles.rows, depth_tiles::none);
       pixel_rect r = scissor_ ? *scissor_ : pixel_rect{0, 0, width_, height_};
       r = {std::max(r.x0, 0), std::max(r.y0, 0), std::min(r.x1, width_), std::min(r.y1, height_)};
       if (!r.empty()) {
@@ -414,10 +415,10 @@ rgba_image gl_renderer::render_agent(const camera& cam, const triangle_set& own,
         glReadPixels(r.x0, height_ - r.y1, w, h, GL_DEPTH_COMPONENT, GL_FLOAT, depth.data()); // GL rows from the bottom
         for (int j = 0; j < h; ++j) {
           const int y = r.y1 - 1 - j; // image row, from the top
-          float* row = tiles.max_depth.data() + static_cast<std::size_t>(y / tile) * tiles.columns;
+          float* row = tiles.far_depth.data() + static_cast<std::size_t>(y / tile) * tiles.columns;
           const float* in = depth.data() + static_cast<std::size_t>(j) * w;
           for (int i = 0; i < w; ++i)
-            if (in[i] < 1.0f) row[(r.x0 + i) / tile] = std::max(row[(r.x0 + i) / tile], in[i]);
+            if (in[i] > 0.0f) row[(r.x0 + i) / tile] = std::min(row[(r.x0 + i) / tile], in[i]);
         }
       }
     }

@@ -27,10 +27,12 @@ struct render_timing {
 };
 
 /// Coarse depth of what an agent drew itself: per tile of `tile` x `tile` pixels (rows counted
-/// from the top of the image), the largest window depth of an own pixel, or -1 where none.
+/// from the top of the image), the reversed window depth of its farthest own pixel (the
+/// smallest value), or `none` (above every depth) where it has none.
 struct depth_tiles {
+  static constexpr float none = 2.0f;
   int tile = 0, columns = 0, rows = 0;
-  std::vector<float> max_depth;
+  std::vector<float> far_depth;
 };
 
 /// Unit area-weighted vertex normals, as set_scene computes them; (0, 0, 1) for a vertex no

@@ -24,7 +24,7 @@ struct rgba_image {
 
 struct depth_image {
   int width = 0, height = 0;
-  std::vector<float> depth; ///< window depth in [0, 1]; 1 where nothing was drawn
+  std::vector<float> depth; ///< reversed window depth in [0, 1] (camera.hpp): 1 near, 0 far and where nothing was drawn
 };
 
 /// Alpha of a sub-image pixel says who it belongs to (see gl_renderer::render_agent).

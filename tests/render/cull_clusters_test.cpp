@@ -38,11 +38,13 @@ std::vector<glm::vec3> centred_positions(const geometry::triangle_mesh& m, const
 }
 
 // A camera at `eye` (relative to the centre) looking at `at`, 60-degree field of view, near
-// and far planes given in radii.
+// and far planes given in radii; reversed depth, as camera.hpp's cameras have it.
 camera look_camera(const bounding_sphere& b, glm::dvec3 eye, glm::dvec3 at, double aspect, double near_r, double far_r) {
   camera c;
+  c.near_plane = near_r * b.radius;
+  c.far_plane = far_r * b.radius;
   c.view = glm::mat4(glm::lookAt(eye, at, glm::dvec3(0, 1, 0)));
-  c.projection = glm::mat4(glm::perspective(glm::radians(60.0), aspect, near_r * b.radius, far_r * b.radius));
+  c.projection = glm::mat4(glm::perspectiveRH_ZO(glm::radians(60.0), aspect, c.far_plane, c.near_plane));
   return c;
 }
 
@@ -148,10 +150,10 @@ void check_culling_brute_force(const geometry::triangle_mesh& mesh, const char* 
     tiles.columns = (w + 15) / 16;
     tiles.rows = (h + 15) / 16;
     const glm::dvec4 centre_clip = mvp * glm::dvec4(0, 0, 0, 1);
-    const float centre_depth = static_cast<float>(0.5 * centre_clip.z / centre_clip.w + 0.5);
-    tiles.max_depth.assign(static_cast<std::size_t>(tiles.columns) * tiles.rows, -1.0f);
+    const float centre_depth = static_cast<float>(centre_clip.z / centre_clip.w); // zero-to-one clip: window depth
+    tiles.far_depth.assign(static_cast<std::size_t>(tiles.columns) * tiles.rows, depth_tiles::none);
     for (int ty = 0; ty < tiles.rows; ++ty)
-      for (int tx = 0; tx < tiles.columns / 2; ++tx) tiles.max_depth[static_cast<std::size_t>(ty) * tiles.columns + tx] = centre_depth;
+      for (int tx = 0; tx < tiles.columns / 2; ++tx) tiles.far_depth[static_cast<std::size_t>(ty) * tiles.columns + tx] = centre_depth;
     cull_test dc;
     dc.frustum = false;
     dc.own_rect = pixel_rect{0, 0, w, h};
@@ -162,7 +164,7 @@ void check_culling_brute_force(const geometry::triangle_mesh& mesh, const char* 
       if (!skip_rect && !skip_depth) continue;
       rect_culled += skip_rect;
       depth_culled += skip_depth;
-      double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300, nearest = 1e300;
+      double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300, nearest = -1e300; // reversed: nearest is largest
       bool behind = false;
       for (std::uint32_t t = c.first; t < c.first + c.count; ++t)
         for (auto vi : cl.triangles[t]) {
@@ -173,7 +175,7 @@ void check_culling_brute_force(const geometry::triangle_mesh& mesh, const char* 
           }
           const double px = (q.x / q.w + 1.0) * 0.5 * w, py = (1.0 - q.y / q.w) * 0.5 * h; // rows from the top
           x0 = std::min(x0, px), x1 = std::max(x1, px), y0 = std::min(y0, py), y1 = std::max(y1, py);
-          nearest = std::min(nearest, 0.5 * q.z / q.w + 0.5);
+          nearest = std::max(nearest, q.z / q.w);
         }
       // A pixel (x, y) can be touched when its centre lies in [x0, x1] x [y0, y1].
       const auto touches = [&](const pixel_rect& r) {
@@ -184,10 +186,10 @@ void check_culling_brute_force(const geometry::triangle_mesh& mesh, const char* 
         bool hides = behind;
         for (int ty = 0; ty < tiles.rows && !hides; ++ty)
           for (int tx = 0; tx < tiles.columns && !hides; ++tx) {
-            const float d = tiles.max_depth[static_cast<std::size_t>(ty) * tiles.columns + tx];
+            const float d = tiles.far_depth[static_cast<std::size_t>(ty) * tiles.columns + tx];
             const pixel_rect tr{tx * 16, ty * 16, std::min(w, tx * 16 + 16), std::min(h, ty * 16 + 16)};
-            // A mask point nearer than an own pixel of the tile could hide it (GL_LESS).
-            hides = d > 0.0f && touches(tr) && nearest < double(d);
+            // A mask point nearer than an own pixel of the tile could hide it (GL_GREATER).
+            hides = d != depth_tiles::none && touches(tr) && nearest > double(d);
           }
         bad_depth += hides;
       }
