@@ -110,7 +110,7 @@ std::vector<geometry::camp_fragment> camp_inputs(const scene& s, const cluster_c
   std::vector<geometry::camp_fragment> cf;
   for (const auto& f : s.data.fragments) {
     geometry::camp_fragment c;
-    c.centroid = f.centroid;
+    c.centroid = f.centroid - s.bounds.center; // CAMP sums centroids: relative ones stay exact far from the origin
     c.render_ms = 4e-4 * double(f.faces.size());
     c.cells = render::footprint_cells(f.bbox_min, f.bbox_max, first, s.bounds, grid);
     cf.push_back(std::move(c));
@@ -164,7 +164,7 @@ owner_plan plan_owners(const scene& s, const cluster_config& config, std::uint32
   std::vector<std::uint32_t> sizes;
   glm::dvec3 lo(1e300), hi(-1e300);
   for (const auto& f : frags) {
-    centroids.push_back(f.centroid);
+    centroids.push_back(f.centroid - s.bounds.center);
     sizes.push_back(static_cast<std::uint32_t>(f.faces.size()));
   }
   for (const auto& v : s.mesh.vertices) {

@@ -13,7 +13,7 @@ namespace ecove::geometry {
 
 /// What CAMP knows of one fragment for one viewpoint.
 struct camp_fragment {
-  glm::dvec3 centroid{0.0};           ///< zeta(o), mesh units
+  glm::dvec3 centroid{0.0};           ///< zeta(o), mesh units, best relative to the scene's centre (sums stay exact)
   double render_ms = 0.0;             ///< RT(o, v): measured last frame, or estimated from polygons
   /// Time to draw its mask, which every *other* node draws (the jigsaw's masks; 0 leaves them out,
   /// as the thesis's model does). A node's load then adds the masks of all fragments it does not own.

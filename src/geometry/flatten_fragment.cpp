@@ -113,22 +113,24 @@ fragment_mask flatten_fragment(const triangle_mesh& mesh, std::span<const std::u
   fragment_mask exact;
   for (std::uint32_t f : faces) exact.triangles.push_back(mesh.faces[f]);
 
-  // The fragment's plane: area-weighted normal and centroid.
+  // The fragment's plane: area-weighted normal and centroid, summed relative to the first
+  // corner (absolute sums far from the origin would lose the fragment's flatness).
   glm::dvec3 normal(0.0), centroid(0.0);
   double area = 0.0;
+  const glm::dvec3 origin = faces.empty() ? glm::dvec3(0.0) : mesh.vertices[mesh.faces[faces[0]][0]];
   for (std::uint32_t f : faces) {
     const auto& t = mesh.faces[f];
     const glm::dvec3 &a = mesh.vertices[t[0]], &b = mesh.vertices[t[1]], &c = mesh.vertices[t[2]];
     const glm::dvec3 n = glm::cross(b - a, c - a); // twice the area, along the face normal
     const double w = glm::length(n);
     normal += n;
-    centroid += w * (a + b + c) / 3.0;
+    centroid += w * ((a - origin) + (b - origin) + (c - origin)) / 3.0;
     area += w;
   }
   const double nl = glm::length(normal);
   if (!(nl > 0.0) || !(area > 0.0)) return exact; // no plane: every face degenerate, or they cancel
   normal /= nl;
-  centroid /= area;
+  centroid = origin + centroid / area;
   double deviation = 0.0;
   for (std::uint32_t f : faces)
     for (std::uint32_t v : mesh.faces[f]) deviation = std::max(deviation, std::abs(glm::dot(mesh.vertices[v] - centroid, normal)));

@@ -124,6 +124,14 @@ partition_data make_partition_data(const triangle_mesh& mesh, const gaea_schema&
     f.bbox_min = glm::dvec3(inf);
     f.bbox_max = glm::dvec3(-inf);
   }
+  // Centroids are summed relative to the bounding-box centre: absolute sums of a model 1e9 from
+  // the origin would carry n * 1e9 * 2^-53 of error, more than a small fragment's size.
+  glm::dvec3 lo(inf), hi(-inf);
+  for (const auto& v : mesh.vertices) {
+    lo = glm::min(lo, v);
+    hi = glm::max(hi, v);
+  }
+  const glm::dvec3 origin = mesh.vertices.empty() ? glm::dvec3(0.0) : 0.5 * (lo + hi);
   for (std::uint32_t face = 0; face < mesh.faces.size(); ++face) {
     fragment_record& f = d.fragments[fragments.fragment_of_face[face]];
     f.faces.push_back(face);
@@ -132,7 +140,7 @@ partition_data make_partition_data(const triangle_mesh& mesh, const gaea_schema&
     const glm::dvec3 &a = mesh.vertices[t[0]], &b = mesh.vertices[t[1]], &c = mesh.vertices[t[2]];
     const double area = triangle_area(a, b, c);
     f.area += area;
-    f.centroid += area * (a + b + c) / 3.0;
+    f.centroid += area * ((a - origin) + (b - origin) + (c - origin)) / 3.0;
     for (const auto* p : {&a, &b, &c}) {
       f.bbox_min = glm::min(f.bbox_min, *p);
       f.bbox_max = glm::max(f.bbox_max, *p);
@@ -141,7 +149,7 @@ partition_data make_partition_data(const triangle_mesh& mesh, const gaea_schema&
   std::unordered_map<std::uint32_t, std::uint32_t> mask_index; // mesh vertex -> mask vertex
   for (std::size_t k = 0; k < d.fragments.size(); ++k) {
     fragment_record& f = d.fragments[k];
-    if (f.area > 0.0) f.centroid /= f.area;
+    if (f.area > 0.0) f.centroid = origin + f.centroid / f.area;
     else f.centroid = 0.5 * (f.bbox_min + f.bbox_max); // all faces degenerate
     f.mask_type = masks.masks[k].kind;
     for (const auto& t : masks.masks[k].triangles) {

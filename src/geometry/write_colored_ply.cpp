@@ -36,17 +36,18 @@ void write_colored_ply(const std::filesystem::path& file, const triangle_mesh& m
     throw std::invalid_argument(file.string() + ": one label per face expected");
   std::string out = "ply\nformat binary_little_endian 1.0\ncomment written by ecove partition\nelement vertex " +
                     std::to_string(mesh.vertices.size()) +
-                    "\nproperty float x\nproperty float y\nproperty float z\nelement face " +
+                    "\nproperty double x\nproperty double y\nproperty double z\nelement face " +
                     std::to_string(mesh.faces.size()) +
                     "\nproperty list uchar int vertex_indices\n"
                     "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n";
   const std::size_t header = out.size();
-  out.resize(header + mesh.vertices.size() * 12 + mesh.faces.size() * 16);
+  // Doubles: a model far from the origin keeps its shape (float steps 1/16 unit at 1e6).
+  out.resize(header + mesh.vertices.size() * 24 + mesh.faces.size() * 16);
   char* p = out.data() + header;
   for (const auto& v : mesh.vertices) {
-    const float xyz[3] = {static_cast<float>(v.x), static_cast<float>(v.y), static_cast<float>(v.z)};
-    std::memcpy(p, xyz, 12);
-    p += 12;
+    const double xyz[3] = {v.x, v.y, v.z};
+    std::memcpy(p, xyz, 24);
+    p += 24;
   }
   for (std::size_t f = 0; f < mesh.faces.size(); ++f) {
     *p = 3;

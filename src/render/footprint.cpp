@@ -17,7 +17,7 @@ std::vector<std::uint16_t> footprint_cells(const glm::dvec3& lo, const glm::dvec
   for (int c = 0; c < 8; ++c) {
     const glm::dvec3 p((c & 1 ? hi : lo).x, (c & 2 ? hi : lo).y, (c & 4 ? hi : lo).z);
     const glm::dvec4 q = mvp * glm::dvec4(p - bounds.center, 1.0);
-    if (q.w <= 1e-12) {
+    if (q.w <= 1e-3 * cam.near_plane) { // w is a view distance
       behind = true;
       break;
     }
@@ -49,7 +49,7 @@ std::vector<geometry::camp_fragment> camp_fragments_for_view(const geometry::tri
     for (auto v : mesh.faces[f]) {
       lo[k] = glm::min(lo[k], mesh.vertices[v]);
       hi[k] = glm::max(hi[k], mesh.vertices[v]);
-      frags[k].centroid += mesh.vertices[v] / (3.0 * fragments.fragment_size[k]);
+      frags[k].centroid += (mesh.vertices[v] - bounds.center) / (3.0 * fragments.fragment_size[k]); // relative: see camp_fragment
     }
     frags[k].render_ms += face_ms;
   }

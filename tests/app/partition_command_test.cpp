@@ -13,7 +13,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include "geometry/gaea_sphere_mesh.hpp"
 #include "geometry/mesh_dir.hpp"
+#include "geometry/mesh_io.hpp"
 #include "geometry/partition_file.hpp"
 #include "run_ecove.hpp"
 
@@ -47,9 +49,14 @@ TEST_CASE("ecove partition: prints the density table and writes JSON and a color
   std::string header;
   std::getline(ply, header);
   CHECK(header == "ply");
-  // 300 faces of 16 bytes and 152 vertices of 12 bytes after the header.
+  // 300 faces of 16 bytes and 152 vertices of 24 bytes (double x y z) after the header; it
+  // reads back as the sphere it was made from, coordinates bit for bit.
   const auto size = fs::file_size(dir / "c.ply");
-  CHECK(size > 300u * 16 + 152u * 12);
+  CHECK(size > 300u * 16 + 152u * 24);
+  const auto back = ecove::geometry::read_mesh(dir / "c.ply");
+  const auto sphere = ecove::geometry::gaea_sphere_mesh(5);
+  CHECK(back.faces == sphere.faces);
+  CHECK(back.vertices == sphere.vertices);
   fs::remove_all(dir);
 }
 
