@@ -20,6 +20,7 @@ add_executable(ecove_tests
   render/jigsaw_test.cpp
   render/cull_clusters_test.cpp
   app/partition_command_test.cpp
+  app/extremes_test.cpp
   actors/token_logic_test.cpp
   actors/frame_assembler_test.cpp
   actors/cluster_config_test.cpp
@@ -33,7 +34,7 @@ add_executable(ecove_tests
   actors/sealed_tunnel_test.cpp
 )
 target_include_directories(ecove_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(ecove_tests PRIVATE ecove_geometry ecove_render ecove_actors ecove_security PkgConfig::sodium Catch2::Catch2 nlohmann_json::nlohmann_json)
+target_link_libraries(ecove_tests PRIVATE ecove_checks ecove_geometry ecove_render ecove_actors ecove_security PkgConfig::sodium Catch2::Catch2 nlohmann_json::nlohmann_json)
 target_link_libraries(ecove_tests PRIVATE ecove_gossip)
 target_compile_definitions(ecove_tests PRIVATE
   ECOVE_DEFAULT_MESH_DIR="${PROJECT_SOURCE_DIR}/../shared/meshes"

@@ -5,6 +5,7 @@
 #include <CLI/CLI.hpp>
 
 #include "app/cluster_command.hpp"
+#include "app/extremes_command.hpp"
 #include "app/keygen_command.hpp"
 #include "app/partition_command.hpp"
 #include "app/render_command.hpp"
@@ -23,11 +24,13 @@ int main(int argc, char** argv) {
   ecove::app::cluster_command cluster(app);
   ecove::app::node_command node(app);
   ecove::app::keygen_command keygen(app);
+  ecove::app::extremes_command extremes(app);
   CLI11_PARSE(app, argc, argv);
   if (partition.parsed()) return partition.run();
   if (render.parsed()) return render.run();
   if (cluster.parsed()) return cluster.run();
   if (node.parsed()) return node.run();
   if (keygen.parsed()) return keygen.run();
+  if (extremes.parsed()) return extremes.run();
   return 0;
 }

@@ -70,8 +70,9 @@ complement_mask build_complement_mask(const triangle_mesh& mesh, std::span<const
   const auto target = static_cast<std::size_t>(std::ceil(o.budget * double(own)));
   std::vector<std::array<std::uint32_t, 3>> kept;
   if (rest.size() > target) {
-    // Both simplifiers see positions relative to the box centre (float keeps its precision far
-    // from the origin) and return indices into the mesh's vertices: kept positions stay exact.
+    // Both simplifiers see positions relative to the box centre in units of the extent (float
+    // keeps its precision far from the origin, and a scaled model gets the same floats, so the
+    // same mask) and return indices into the mesh's vertices: kept positions stay exact.
     glm::dvec3 lo(std::numeric_limits<double>::max()), hi(std::numeric_limits<double>::lowest());
     for (const auto& v : mesh.vertices) {
       lo = glm::min(lo, v);
@@ -80,9 +81,10 @@ complement_mask build_complement_mask(const triangle_mesh& mesh, std::span<const
     const glm::dvec3 c = 0.5 * (lo + hi);
     const double extent = std::max({hi.x - lo.x, hi.y - lo.y, hi.z - lo.z});
     if (o.with == mask_simplifier::meshopt) {
+      const double unit = extent > 0.0 ? extent : 1.0;
       std::vector<float> xyz(mesh.vertices.size() * 3);
       for (std::size_t v = 0; v < mesh.vertices.size(); ++v)
-        for (int k = 0; k < 3; ++k) xyz[3 * v + k] = static_cast<float>(mesh.vertices[v][k] - c[k]);
+        for (int k = 0; k < 3; ++k) xyz[3 * v + k] = static_cast<float>((mesh.vertices[v][k] - c[k]) / unit);
       std::vector<std::uint32_t> in(rest.size() * 3), out(rest.size() * 3);
       for (std::size_t t = 0; t < rest.size(); ++t)
         for (int k = 0; k < 3; ++k) in[3 * t + k] = rest[t][k];
