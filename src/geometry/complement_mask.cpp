@@ -81,10 +81,13 @@ complement_mask build_complement_mask(const triangle_mesh& mesh, std::span<const
     const glm::dvec3 c = 0.5 * (lo + hi);
     const double extent = std::max({hi.x - lo.x, hi.y - lo.y, hi.z - lo.z});
     if (o.with == mask_simplifier::meshopt) {
-      const double unit = extent > 0.0 ? extent : 1.0;
+      // Snapped to 2^-12 of the extent (far below any error bound): the collapse order depends on
+      // ties, and without the snap the rounding of a model moved 1e6 from the origin (1e-9 of its
+      // extent) reordered enough collapses to change 0.02% of a frame's pixels.
+      const double unit = extent > 0.0 ? extent : 1.0, grid = 4096.0;
       std::vector<float> xyz(mesh.vertices.size() * 3);
       for (std::size_t v = 0; v < mesh.vertices.size(); ++v)
-        for (int k = 0; k < 3; ++k) xyz[3 * v + k] = static_cast<float>((mesh.vertices[v][k] - c[k]) / unit);
+        for (int k = 0; k < 3; ++k) xyz[3 * v + k] = static_cast<float>(std::round((mesh.vertices[v][k] - c[k]) / unit * grid) / grid);
       std::vector<std::uint32_t> in(rest.size() * 3), out(rest.size() * 3);
       for (std::size_t t = 0; t < rest.size(); ++t)
         for (int k = 0; k < 3; ++k) in[3 * t + k] = rest[t][k];

@@ -40,10 +40,8 @@ private:
 };
 
 /// What every variant up to 1e6 must keep: the file read back bit for bit, the same codes,
-/// fragments and owner sets, reference frames within 0.01% of the origin's pixels, jigsaw frames
-/// within 0.02% (measured at worst 0.014%, bunny xyz + 1e6 at 640x480: the complement masks are
-/// simplified from coordinates that differ from the origin's by their rounding at 1e6, so a few
-/// collapses differ), and a close view that sees the model (so that equal frames mean something).
+/// fragments and owner sets, reference and jigsaw frames within 0.01% of the origin's pixels,
+/// and a close view that sees the model (so that equal frames mean something).
 void check_kept(const std::vector<app::extremes_row>& rows, std::size_t variants) {
   REQUIRE(rows.size() == variants);
   for (const auto& r : rows) {
@@ -54,9 +52,9 @@ void check_kept(const std::vector<app::extremes_row>& rows, std::size_t variants
     CHECK(r.fragments_same);
     CHECK(r.owner_sets_same);
     CHECK(r.reference_wrong <= r.pixels / 10000);
-    CHECK(r.jigsaw_wrong <= r.pixels / 5000);
+    CHECK(r.jigsaw_wrong <= r.pixels / 10000);
     CHECK(r.close_reference_wrong <= r.pixels / 10000);
-    CHECK(r.close_jigsaw_wrong <= r.pixels / 5000);
+    CHECK(r.close_jigsaw_wrong <= r.pixels / 10000);
     CHECK(r.close_view_covered > r.pixels / 2);
   }
 }
