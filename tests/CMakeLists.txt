@@ -1,6 +1,7 @@
 add_executable(ecove_tests
   main.cpp
   geometry/mesh_io_test.cpp
+  geometry/mesh_io_openmesh_test.cpp
   geometry/face_normals_test.cpp
   geometry/code_book_test.cpp
   geometry/classify_normal_test.cpp
@@ -35,7 +36,7 @@ add_executable(ecove_tests
 )
 target_include_directories(ecove_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(ecove_tests PRIVATE ecove_checks ecove_geometry ecove_render ecove_actors ecove_security PkgConfig::sodium Catch2::Catch2 nlohmann_json::nlohmann_json)
-target_link_libraries(ecove_tests PRIVATE ecove_gossip)
+target_link_libraries(ecove_tests PRIVATE ecove_gossip OpenMeshCore)
 target_compile_definitions(ecove_tests PRIVATE
   ECOVE_DEFAULT_MESH_DIR="${PROJECT_SOURCE_DIR}/../shared/meshes"
   ECOVE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
