@@ -44,7 +44,7 @@ struct agent_state {
   /// Own triangles and masks in culling clusters (classic, complement and flattened masks).
   std::unique_ptr<render::agent_scene> view;
   render::bounding_sphere bounds;
-  std::vector<glm::vec3> own_points; ///< exact masks: own vertices relative to the centre (the scissor rectangle)
+  std::vector<glm::vec3> own_points; ///< exact masks: own vertices in render space (the scissor rectangle)
   std::optional<token_logic> tokens;
   std::map<std::uint64_t, frame_token> views; ///< viewpoint of each frame this agent has seen
   std::map<std::uint64_t, sub_image> unsent;
@@ -106,13 +106,13 @@ void upload(agent_state& st) {
     }
     st.gl->set_scene(mesh, normals, st.bounds);
     st.gl->set_owners(owner);
-    for (const auto& v : a.vertices) st.own_points.emplace_back(v - st.bounds.center);
+    for (const auto& v : a.vertices) st.own_points.emplace_back(render::render_space_f(st.bounds, v));
     return;
   }
   append_block(p.own, mesh, normals);
   st.gl->set_scene(mesh, normals, st.bounds);
   std::vector<glm::vec3> centred(mesh.vertices.size());
-  for (std::size_t v = 0; v < mesh.vertices.size(); ++v) centred[v] = glm::vec3(mesh.vertices[v] - st.bounds.center);
+  for (std::size_t v = 0; v < mesh.vertices.size(); ++v) centred[v] = render::render_space_f(st.bounds, mesh.vertices[v]);
   const mask_geometry masks = s.mode == "jigsaw" ? geometry_of(p.masks) : mask_geometry{};
   render::agent_scene_options o;
   o.cull_back = s.cull_back;
@@ -120,7 +120,7 @@ void upload(agent_state& st) {
   o.scissor = s.scissor;
   o.depth_cull = s.depth_cull;
   st.view = std::make_unique<render::agent_scene>(*st.gl, centred, mesh.faces, masks.vertices, masks.triangles,
-                                                  st.bounds.center, o);
+                                                  st.bounds, o);
 }
 
 sub_image render_frame(agent_state& st, std::uint64_t frame) {

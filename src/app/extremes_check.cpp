@@ -102,7 +102,7 @@ run_result run_once(const fs::path& file, std::uint32_t close_face, const extrem
   renderer.set_owners(face_owner);
   const bool exact = o.masks == "exact";
   std::vector<glm::vec3> centred(sc.mesh.vertices.size());
-  for (std::size_t v = 0; v < centred.size(); ++v) centred[v] = glm::vec3(sc.mesh.vertices[v] - sc.bounds.center);
+  for (std::size_t v = 0; v < centred.size(); ++v) centred[v] = render::render_space_f(sc.bounds, sc.mesh.vertices[v]);
   render::agent_scene_options ao;
   ao.cull_back = cull.back;
   ao.front_ccw = cull.front_ccw;
@@ -114,7 +114,7 @@ run_result run_once(const fs::path& file, std::uint32_t close_face, const extrem
       for (auto f : r.plan.faces_of[a]) own.push_back(sc.mesh.faces[f]);
       const auto masks = actors::geometry_of(part.masks);
       agents[a] = std::make_unique<render::agent_scene>(renderer, centred, own, masks.vertices, masks.triangles,
-                                                        sc.bounds.center, ao);
+                                                        sc.bounds, ao);
     }
   for (const auto& cam : views_of(sc.mesh, sc.bounds, close_face, o)) {
     std::vector<render::encoded_sub_image> parts;

@@ -177,7 +177,7 @@ int render_command::run() const {
     renderer.set_owners(face_owner);
     const bool exact = !classic && masks_ == "exact";
     std::vector<glm::vec3> centred(mesh.vertices.size());
-    for (std::size_t v = 0; v < mesh.vertices.size(); ++v) centred[v] = glm::vec3(mesh.vertices[v] - bounds.center);
+    for (std::size_t v = 0; v < mesh.vertices.size(); ++v) centred[v] = render_space_f(bounds, mesh.vertices[v]);
     agent_scene_options view_options;
     view_options.cull_back = cull.back;
     view_options.front_ccw = cull.front_ccw;
@@ -212,7 +212,7 @@ int render_command::run() const {
       } else {
         agent_scene_options o = view_options;
         o.cull_clusters = !no_clusters_;
-        views[a] = std::make_unique<agent_scene>(renderer, centred, own, masks.vertices, masks.triangles, bounds.center, o);
+        views[a] = std::make_unique<agent_scene>(renderer, centred, own, masks.vertices, masks.triangles, bounds, o);
       }
       const double own_b = double(actors::block_bytes(part.own));
       // The buddy set is held packed, as an agent holds it until it takes it over.

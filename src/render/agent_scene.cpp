@@ -9,7 +9,7 @@ namespace ecove::render {
 
 agent_scene::agent_scene(gl_renderer& renderer, std::span<const glm::vec3> centred, std::span<const std::array<std::uint32_t, 3>> own,
                          const std::vector<glm::dvec3>& mask_vertices, std::span<const std::array<std::uint32_t, 3>> mask_triangles,
-                         const glm::dvec3& centre, const agent_scene_options& o)
+                         const bounding_sphere& bounds, const agent_scene_options& o)
     : r_(renderer), o_(o) {
   std::vector<std::uint8_t> used(centred.size(), 0);
   for (const auto& t : own)
@@ -22,7 +22,7 @@ agent_scene::agent_scene(gl_renderer& renderer, std::span<const glm::vec3> centr
   own_tris_ = static_cast<std::uint32_t>(own_c.triangles.size());
   if (!mask_triangles.empty()) {
     std::vector<glm::vec3> mc(mask_vertices.size());
-    for (std::size_t v = 0; v < mask_vertices.size(); ++v) mc[v] = glm::vec3(mask_vertices[v] - centre);
+    for (std::size_t v = 0; v < mask_vertices.size(); ++v) mc[v] = render_space_f(bounds, mask_vertices[v]);
     auto mask_c = geometry::build_clusters(mc, mask_triangles, o.clusters);
     mask_clusters_ = std::move(mask_c.clusters);
     masks_ = r_.mask_triangles(mask_vertices, mask_c.triangles);

@@ -36,11 +36,11 @@ struct agent_draw_counts {
 class agent_scene {
 public:
   /// `renderer` holds the scene (set_scene) whose vertices `own` indexes; `centred` are those
-  /// vertices relative to the scene's centre, as uploaded. Masks have vertices of their own in
-  /// scene units (converted relative to the same centre). Either set may be empty.
+  /// vertices in render space (camera.hpp), as uploaded. Masks have vertices of their own in
+  /// scene units (converted with the same bounds). Either set may be empty.
   agent_scene(gl_renderer& renderer, std::span<const glm::vec3> centred, std::span<const std::array<std::uint32_t, 3>> own,
               const std::vector<glm::dvec3>& mask_vertices, std::span<const std::array<std::uint32_t, 3>> mask_triangles,
-              const glm::dvec3& centre, const agent_scene_options& o);
+              const bounding_sphere& bounds, const agent_scene_options& o);
 
   /// Jigsaw: own clusters shaded, then the mask clusters that can hide an own pixel.
   rgba_image render(const camera& cam);

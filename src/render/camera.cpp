@@ -28,25 +28,36 @@ double window_depth(const camera& cam, double distance) {
   return n * (f - distance) / (distance * (f - n)); // what perspectiveRH_ZO(far, near) gives
 }
 
-camera look_at_camera(const bounding_sphere& bounds, const glm::dvec3& eye, const glm::dvec3& target,
-                      const glm::dvec3& up, double fov_degrees, double aspect) {
-  const double r = bounds.radius, d = glm::length(eye); // the sphere's centre is the origin here
+namespace {
+
+/// The camera for an eye and target already in render space (the sphere is the unit sphere).
+camera render_space_camera(const glm::dvec3& eye, const glm::dvec3& target, const glm::dvec3& up, double fov_degrees,
+                           double aspect) {
+  const double d = glm::length(eye);
   camera c;
-  c.near_plane = std::max(d - 1.01 * r, 1e-6 * r);
-  c.far_plane = std::max(d + 1.01 * r, 2.0 * c.near_plane);
+  c.near_plane = std::max(d - 1.01, 1e-6);
+  c.far_plane = std::max(d + 1.01, 2.0 * c.near_plane);
   c.view = glm::mat4(glm::lookAt(eye, target, up));
   // Near and far swapped: reversed depth, zero-to-one clip range.
   c.projection = glm::mat4(glm::perspectiveRH_ZO(glm::radians(fov_degrees), aspect, c.far_plane, c.near_plane));
   return c;
 }
 
-camera orbit_camera(const bounding_sphere& bounds, double yaw_degrees, double pitch_degrees, double aspect) {
-  const double r = bounds.radius, distance = 2.5 * r;
+} // namespace
+
+camera look_at_camera(const bounding_sphere& bounds, const glm::dvec3& eye, const glm::dvec3& target,
+                      const glm::dvec3& up, double fov_degrees, double aspect) {
+  return render_space_camera(eye / bounds.radius, target / bounds.radius, up, fov_degrees, aspect);
+}
+
+camera orbit_camera(const bounding_sphere&, double yaw_degrees, double pitch_degrees, double aspect) {
+  // In render space the sphere is the unit sphere at the origin: the orbit is the same for
+  // every model, wherever it sits and whatever its size.
+  const double distance = 2.5;
   const double yaw = glm::radians(yaw_degrees), pitch = glm::radians(pitch_degrees);
   const glm::dvec3 eye = distance * glm::dvec3(std::sin(yaw) * std::cos(pitch), std::sin(pitch), std::cos(yaw) * std::cos(pitch));
-  // Positions are uploaded relative to the centre, so the camera looks at the origin.
-  return look_at_camera(bounds, eye, glm::dvec3(0.0),
-                        std::abs(std::sin(pitch)) > 0.999 ? glm::dvec3(0, 0, -1) : glm::dvec3(0, 1, 0), 40.0, aspect);
+  return render_space_camera(eye, glm::dvec3(0.0),
+                             std::abs(std::sin(pitch)) > 0.999 ? glm::dvec3(0, 0, -1) : glm::dvec3(0, 1, 0), 40.0, aspect);
 }
 
 pixel_rect screen_rect(std::span<const glm::vec3> points, const camera& cam, int width, int height) {

@@ -18,21 +18,28 @@ struct bounding_sphere {
 /// Centre of the bounding box and the radius that holds every vertex.
 bounding_sphere bounds_of(const geometry::triangle_mesh& mesh);
 
-/// View and projection for rendering positions given relative to `bounds.center`.
+/// Render space: a position relative to the bounds' centre, in units of its radius, computed in
+/// double before it becomes float. Every uploaded vertex, cluster and camera lives in it, so a
+/// model moved anywhere or scaled by any factor gets the same floats (to double rounding) and
+/// draws the same image.
+inline glm::dvec3 render_space(const bounding_sphere& b, const glm::dvec3& p) { return (p - b.center) / b.radius; }
+inline glm::vec3 render_space_f(const bounding_sphere& b, const glm::dvec3& p) { return glm::vec3(render_space(b, p)); }
+
+/// View and projection for rendering positions in render space (above).
 /// Depth is reversed: the projection maps the near plane to window depth 1 and the far plane
 /// to 0 (with glClipControl's zero-to-one clip range), so a float depth buffer keeps about
 /// 2^-24 of the distance as its step at every distance, whatever far/near is. Nearer is larger.
 struct camera {
   glm::mat4 view{1.0f};
   glm::mat4 projection{1.0f};
-  double near_plane = 1.0, far_plane = 2.0; ///< view distances, in scene units
+  double near_plane = 1.0, far_plane = 2.0; ///< view distances, in render-space units (radii)
 };
 
 /// Reversed window depth of a point `distance` ahead of the eye along the view axis:
 /// 1 at the near plane, 0 at the far plane.
 double window_depth(const camera& cam, double distance);
 
-/// Camera at `eye` (relative to the bounds' centre, like the positions) looking at `target`,
+/// Camera at `eye` looking at `target`, both in scene units relative to the bounds' centre,
 /// vertical field of view in degrees. Near and far planes enclose the bounding sphere; from
 /// inside it (or just outside) the near plane is 1e-6 radii away, which reversed depth affords.
 camera look_at_camera(const bounding_sphere& bounds, const glm::dvec3& eye, const glm::dvec3& target,
@@ -49,7 +56,7 @@ struct pixel_rect {
   bool empty() const { return x1 <= x0 || y1 <= y0; }
 };
 
-/// The pixels that points (relative to the bounds' centre, as uploaded) can touch from `cam`:
+/// The pixels that points (in render space, as uploaded) can touch from `cam`:
 /// the bounding rectangle of their projections widened by one pixel for rounding, clipped to
 /// the image; the whole image if any point lies behind the eye. Empty for no points.
 pixel_rect screen_rect(std::span<const glm::vec3> centred_points, const camera& cam, int width, int height);

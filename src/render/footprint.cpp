@@ -16,7 +16,7 @@ std::vector<std::uint16_t> footprint_cells(const glm::dvec3& lo, const glm::dvec
   bool behind = false;
   for (int c = 0; c < 8; ++c) {
     const glm::dvec3 p((c & 1 ? hi : lo).x, (c & 2 ? hi : lo).y, (c & 4 ? hi : lo).z);
-    const glm::dvec4 q = mvp * glm::dvec4(p - bounds.center, 1.0);
+    const glm::dvec4 q = mvp * glm::dvec4(render_space(bounds, p), 1.0);
     if (q.w <= 1e-3 * cam.near_plane) { // w is a view distance
       behind = true;
       break;

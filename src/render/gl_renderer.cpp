@@ -214,10 +214,10 @@ void gl_renderer::set_scene(const geometry::triangle_mesh& mesh, std::span<const
   if (normals.size() != mesh.vertices.size())
     throw render_error("set_scene: " + std::to_string(normals.size()) + " normals for " +
                        std::to_string(mesh.vertices.size()) + " vertices");
-  center_ = bounds.center;
+  bounds_ = bounds;
   std::vector<float> data(mesh.vertices.size() * 6);
   for (std::size_t v = 0; v < mesh.vertices.size(); ++v) {
-    const glm::dvec3 p = mesh.vertices[v] - bounds.center;
+    const glm::dvec3 p = render_space(bounds, mesh.vertices[v]);
     for (int k = 0; k < 3; ++k) {
       data[6 * v + k] = static_cast<float>(p[k]);
       data[6 * v + 3 + k] = normals[v][k];
@@ -255,8 +255,10 @@ std::shared_ptr<gl_renderer::triangle_set> gl_renderer::scene_triangles(std::spa
 std::shared_ptr<gl_renderer::triangle_set> gl_renderer::mask_triangles(const std::vector<glm::dvec3>& vertices,
                                                                         std::span<const std::array<std::uint32_t, 3>> triangles) {
   std::vector<float> data(vertices.size() * 6, 0.0f);
-  for (std::size_t v = 0; v < vertices.size(); ++v)
-    for (int k = 0; k < 3; ++k) data[6 * v + k] = static_cast<float>(vertices[v][k] - center_[k]);
+  for (std::size_t v = 0; v < vertices.size(); ++v) {
+    const glm::dvec3 p = render_space(bounds_, vertices[v]);
+    for (int k = 0; k < 3; ++k) data[6 * v + k] = static_cast<float>(p[k]);
+  }
   GLuint vbo = 0;
   glGenBuffers(1, &vbo);
   glBindBuffer(GL_ARRAY_BUFFER, vbo);

@@ -51,8 +51,9 @@ public:
   int width() const { return width_; }
   int height() const { return height_; }
 
-  /// Uploads the scene: positions relative to `bounds.center` (so float keeps precision far
-  /// from the origin), smooth vertex normals (area-weighted), one triangle per face.
+  /// Uploads the scene: positions in render space (relative to `bounds.center`, in radii: float
+  /// keeps its precision far from the origin and at any scale), smooth vertex normals
+  /// (area-weighted), one triangle per face. Mask triangles use the same bounds.
   void set_scene(const geometry::triangle_mesh& mesh, const bounding_sphere& bounds);
 
   /// The same with the vertex normals given (one per vertex): a node that holds part of a mesh
@@ -128,7 +129,7 @@ private:
   int width_, height_;
   std::unique_ptr<gl_state> gl_;
   std::vector<std::uint32_t> scene_index_; // three per face
-  glm::dvec3 center_{0.0};
+  bounding_sphere bounds_; ///< of the scene: render space (camera.hpp)
   render_timing timing_;
   std::optional<pixel_rect> scissor_;
 };

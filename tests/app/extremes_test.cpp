@@ -138,7 +138,7 @@ TEST_CASE("reversed depth: two planes 1e-4 apart seen from 1 unit with the near 
   r.set_owners(std::vector<std::uint32_t>{0, 0, 1, 1}); // agent 0 the front plane, agent 1 the back
   const auto cam = render::look_at_camera(b, glm::dvec3(0, 0, 1) - b.center, glm::dvec3(0, 0, 0) - b.center,
                                           glm::dvec3(0, 1, 0), 60.0, 200.0 / 150.0);
-  REQUIRE(cam.near_plane == Approx(1e-6 * b.radius)); // the eye is inside the bounding sphere
+  REQUIRE(cam.near_plane == Approx(1e-6)); // radii (render space): the eye is inside the bounding sphere
   const auto count_owned = [](const render::rgba_image& img) {
     std::size_t n = 0;
     for (std::size_t i = 3; i < img.pixels.size(); i += 4) n += img.pixels[i] == render::alpha_owned;

@@ -33,16 +33,16 @@ using tri = std::array<std::uint32_t, 3>;
 std::vector<glm::vec3> centred_positions(const geometry::triangle_mesh& m, const bounding_sphere& b) {
   std::vector<glm::vec3> out;
   out.reserve(m.vertices.size());
-  for (const auto& v : m.vertices) out.push_back(glm::vec3(v - b.center));
+  for (const auto& v : m.vertices) out.push_back(render_space_f(b, v));
   return out;
 }
 
-// A camera at `eye` (relative to the centre) looking at `at`, 60-degree field of view, near
-// and far planes given in radii; reversed depth, as camera.hpp's cameras have it.
-camera look_camera(const bounding_sphere& b, glm::dvec3 eye, glm::dvec3 at, double aspect, double near_r, double far_r) {
+// A camera at `eye` looking at `at` (render space: radii from the centre), 60-degree field of
+// view, near and far planes given in radii; reversed depth, as camera.hpp's cameras have it.
+camera look_camera(const bounding_sphere&, glm::dvec3 eye, glm::dvec3 at, double aspect, double near_r, double far_r) {
   camera c;
-  c.near_plane = near_r * b.radius;
-  c.far_plane = far_r * b.radius;
+  c.near_plane = near_r;
+  c.far_plane = far_r;
   c.view = glm::mat4(glm::lookAt(eye, at, glm::dvec3(0, 1, 0)));
   c.projection = glm::mat4(glm::perspectiveRH_ZO(glm::radians(60.0), aspect, c.far_plane, c.near_plane));
   return c;
@@ -58,7 +58,7 @@ struct view {
 // across it, one inside the bounding sphere, one with the mesh partly behind the eye.
 std::vector<view> views_of(const bounding_sphere& b, double aspect) {
   std::vector<view> out;
-  const double r = b.radius;
+  const double r = 1.0; // render space: the bounding sphere is the unit sphere
   for (int k = 0; k < 10; ++k)
     for (double pitch : {-30.0, 25.0}) {
       const double yaw = 36.0 * k + 7.0;
@@ -95,9 +95,9 @@ void check_culling_brute_force(const geometry::triangle_mesh& mesh, const char* 
     INFO(name << ", " << v.name);
     // eye_of: the point the camera was put at (float matrices: 1e-5 of the radius).
     const glm::dvec3 eye = eye_of(v.cam);
-    CHECK(glm::length(eye - v.eye) < 1e-5 * b.radius);
+    CHECK(glm::length(eye - v.eye) < 1e-5);
     const glm::dmat4 inv = glm::inverse(glm::dmat4(v.cam.view));
-    CHECK(glm::length(eye - glm::dvec3(inv[3])) <= 1e-12 * b.radius);
+    CHECK(glm::length(eye - glm::dvec3(inv[3])) <= 1e-12);
     const glm::dmat4 mvp = glm::dmat4(v.cam.projection) * glm::dmat4(v.cam.view);
 
     // Back: every non-degenerate triangle of a skipped cluster faces away from the eye.
@@ -338,7 +338,7 @@ TEST_CASE("agent_scene: cluster culling changes no pixel with back faces culled,
     r.set_cull(true, ccw);
     std::vector<view> views;
     for (double yaw : {0.0, 80.0, 190.0, 290.0}) views.push_back({"yaw " + std::to_string(yaw), orbit_camera(b, yaw, 15.0, double(w) / h), {}});
-    views.push_back({"close", look_camera(b, {1.2 * b.radius, 0.2 * b.radius, 0.3 * b.radius}, {0.0, 0.0, 0.0}, double(w) / h, 0.01, 4.0), {}});
+    views.push_back({"close", look_camera(b, {1.2, 0.2, 0.3}, {0.0, 0.0, 0.0}, double(w) / h, 0.01, 4.0), {}});
     for (const auto& mk : masks_for(mesh, sp))
     for (bool scissor : {true, false}) {
       agent_scene_options o;
@@ -349,8 +349,8 @@ TEST_CASE("agent_scene: cluster culling changes no pixel with back faces culled,
       o.clusters.max_triangles = mk.cluster_triangles;
       agent_scene_options all = o;
       all.cull_clusters = false;
-      agent_scene culled(r, pos, sp.own, mk.vertices, mk.triangles, b.center, o);
-      agent_scene plain(r, pos, sp.own, mk.vertices, mk.triangles, b.center, all);
+      agent_scene culled(r, pos, sp.own, mk.vertices, mk.triangles, b, o);
+      agent_scene plain(r, pos, sp.own, mk.vertices, mk.triangles, b, all);
       std::size_t own_submitted = 0, own_all = 0, masks_submitted = 0, masks_all = 0, owned_pixels = 0, masked_pixels = 0;
       for (const auto& v : views) {
         INFO(name << ", " << mk.name << ", " << v.name << ", scissor " << scissor);
@@ -401,8 +401,8 @@ TEST_CASE("agent_scene: the coarse depth test keeps every owned pixel, closed me
       no_depth.depth_cull = false;
       for (const auto& mk : kinds) {
       o.clusters.max_triangles = no_depth.clusters.max_triangles = mk.cluster_triangles;
-      agent_scene with(r, pos, sp.own, mk.vertices, mk.triangles, b.center, o);
-      agent_scene without(r, pos, sp.own, mk.vertices, mk.triangles, b.center, no_depth);
+      agent_scene with(r, pos, sp.own, mk.vertices, mk.triangles, b, o);
+      agent_scene without(r, pos, sp.own, mk.vertices, mk.triangles, b, no_depth);
       std::size_t masks_with = 0, masks_without = 0, owned_total = 0;
       for (double yaw : {0.0, 80.0, 190.0, 290.0}) {
         INFO(name << ", " << mk.name << ", yaw " << yaw << ", cull " << cull);
@@ -447,8 +447,8 @@ TEST_CASE("agent_scene: two agents with exact complement masks piece together th
     agent_scene_options o;
     o.cull_back = true;
     o.front_ccw = ccw;
-    agent_scene a0(r, pos, sp.own, mesh.vertices, sp.others, b.center, o);
-    agent_scene a1(r, pos, sp.others, mesh.vertices, sp.own, b.center, o);
+    agent_scene a0(r, pos, sp.own, mesh.vertices, sp.others, b, o);
+    agent_scene a1(r, pos, sp.others, mesh.vertices, sp.own, b, o);
     for (double yaw : {0.0, 80.0, 190.0, 290.0}) {
       INFO(name << ", yaw " << yaw);
       const camera cam = orbit_camera(b, yaw, 15.0, double(w) / h);
