@@ -3,10 +3,16 @@
 #include "geometry/face_normals.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <array>
 #include <limits>
 
 namespace ecove::geometry {
+
+glm::dvec3 quantize_normal(const glm::dvec3& n) {
+  constexpr double grid = 16777216.0; // 2^24: exact scaling, nearbyint rounds half to even
+  return {std::nearbyint(n.x * grid) / grid, std::nearbyint(n.y * grid) / grid, std::nearbyint(n.z * grid) / grid};
+}
 
 face_codes classify_faces(const triangle_mesh& mesh, const vertex_faces& incidence, const normal_classifier& classify,
                           const progress_fn& progress) {
@@ -21,7 +27,7 @@ face_codes classify_faces(const triangle_mesh& mesh, const vertex_faces& inciden
     const std::size_t count = std::min(batch, n - begin);
     for (std::size_t i = 0; i < count; ++i) {
       const auto& t = mesh.faces[begin + i];
-      normals[i] = triangle_normal(mesh.vertices[t[0]], mesh.vertices[t[1]], mesh.vertices[t[2]]);
+      normals[i] = quantize_normal(triangle_normal(mesh.vertices[t[0]], mesh.vertices[t[1]], mesh.vertices[t[2]]));
       if (normals[i] == glm::dvec3(0.0)) degenerate.push_back(static_cast<std::uint32_t>(begin + i));
     }
     // Zero normals classify to 0, then resolve_degenerate_faces gives them their real code.

@@ -30,6 +30,13 @@ struct face_codes {
 /// changes (a chain of degenerate faces fills in from its ends). A degenerate face with no
 /// coded face reachable through edges gets code 0 (+X key vector). The result depends only on
 /// the mesh, never on iteration order.
+/// A unit normal rounded to multiples of 2^-24 per component (at most 3e-8 off, far below any
+/// code cell: Gaea-4096 cells are 2.4e-4 apart), as classify_faces and weeding see it. Faces of
+/// grid-built models (the dragon's voxels) have normals exactly on cell boundaries, where the
+/// tie rule decides; without the rounding, a scaled copy's 1e-11 of noise moved 109 of the
+/// dragon's faces to the other side. Symmetric in sign, so exact ties stay exact.
+glm::dvec3 quantize_normal(const glm::dvec3& n);
+
 face_codes classify_faces(const triangle_mesh& mesh, const vertex_faces& incidence, const normal_classifier& classify,
                           const progress_fn& progress = {});
 

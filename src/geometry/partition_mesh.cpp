@@ -55,7 +55,7 @@ mesh_partition partition_mesh(const triangle_mesh& mesh, const partition_options
     for (std::size_t f = 0; f < mesh.faces.size(); ++f) {
       const auto& t = mesh.faces[f];
       const auto &a = mesh.vertices[t[0]], &b = mesh.vertices[t[1]], &c = mesh.vertices[t[2]];
-      normals[f] = triangle_normal(a, b, c);
+      normals[f] = quantize_normal(triangle_normal(a, b, c)); // as classified
       areas[f] = triangle_area(a, b, c);
     }
     const double normals_ms = ms_since(t0); // charged to the first step that needs them
