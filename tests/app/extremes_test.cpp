@@ -75,6 +75,16 @@ TEST_CASE("extremes: the bunny 1e3 and 1e6 from the origin and scaled by 1e-6 an
   o.work_dir = dir.path();
   const auto rows = app::check_extremes(*bunny, o);
   check_kept(rows, 1 + 2 * 2 + 2);
+  // Render space (camera.hpp) makes scale invisible: x 1e-6 and x 1e6 draw the origin's frames
+  // bit for bit; so does 1e3, where the file's doubles hold the bunny exactly.
+  for (const auto& r : rows)
+    if (r.scale != 1.0 || r.offset.x == 1e3) {
+      INFO(r.name);
+      CHECK(r.reference_wrong == 0);
+      CHECK(r.jigsaw_wrong == 0);
+      CHECK(r.close_reference_wrong == 0);
+      CHECK(r.close_jigsaw_wrong == 0);
+    }
   // The origin's own jigsaw-against-reference check sees the masks' approximation only.
   CHECK(rows[0].jigsaw_vs_own_reference <= rows[0].pixels / 1000);
 }
