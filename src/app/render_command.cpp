@@ -112,6 +112,7 @@ int render_command::run() const {
       check_partition_matches(data, mesh, input_);
     } else {
       mesh = load_mesh_source(input_);
+      if (const std::string w = precision_warning(mesh); !w.empty()) std::cerr << "ecove render: " << w << "\n";
       partition_options o;
       o.schema = gaea_schema::parse(schema_);
       o.weeding = weeding_options{};

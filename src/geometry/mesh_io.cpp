@@ -21,6 +21,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <limits>
@@ -931,6 +932,27 @@ std::size_t count_non_manifold_edges(const triangle_mesh& m) {
 }
 
 } // namespace
+
+std::string precision_warning(const triangle_mesh& mesh) {
+  if (mesh.vertices.empty()) return {};
+  glm::dvec3 lo = mesh.vertices[0], hi = lo;
+  for (const auto& v : mesh.vertices) {
+    lo = glm::min(lo, v);
+    hi = glm::max(hi, v);
+  }
+  const double extent = std::max({hi.x - lo.x, hi.y - lo.y, hi.z - lo.z});
+  const double far = std::max({std::abs(lo.x), std::abs(lo.y), std::abs(lo.z), std::abs(hi.x), std::abs(hi.y), std::abs(hi.z)});
+  if (!(extent > 0.0)) return {};
+  const double held = far * std::numeric_limits<double>::epsilon() / extent; // a coordinate's step, in extents
+  if (held <= 1e-7) return {};
+  char text[320];
+  std::snprintf(text, sizeof text,
+                "warning: the model lies %.3g from the origin, %.3g times its extent; its coordinates hold its shape "
+                "only to %.2g of its extent, so codes and pixels may differ from the same model nearer the origin "
+                "(docs/numerics.md)",
+                far, far / extent, held);
+  return text;
+}
 
 triangle_mesh read_mesh(const std::filesystem::path& file, mesh_load_report* report) {
   const mesh_format fmt = format_of(file);

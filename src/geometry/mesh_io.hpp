@@ -39,4 +39,10 @@ struct mesh_load_report {
 /// 0 (PLY, OFF, STL) or from 1 (OBJ, as OBJ itself does). Thread-safe.
 triangle_mesh read_mesh(const std::filesystem::path& file, mesh_load_report* report = nullptr);
 
+/// What to tell the user about a model so far from the origin, against its size, that its
+/// doubles hold its shape to worse than 1e-7 of its extent (from about 1e9 extents away):
+/// codes and pixels may then differ from the same model nearer the origin (docs/numerics.md).
+/// Empty when there is nothing to say.
+std::string precision_warning(const triangle_mesh& mesh);
+
 } // namespace ecove::geometry

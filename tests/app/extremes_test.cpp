@@ -222,3 +222,15 @@ TEST_CASE("extremes: slivers 1e6 from the origin, through an OBJ file, keep NaN-
     CHECK(glm::length(v - glm::dvec3(0, 0, 1)) < 1e-6);
   }
 }
+
+TEST_CASE("precision_warning: said from about 1e9 extents away, not at 1e6", "[geometry]") {
+  geometry::triangle_mesh m;
+  m.vertices = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
+  m.faces = {{0, 1, 2}};
+  CHECK(geometry::precision_warning(m).empty());
+  CHECK(geometry::precision_warning(app::transformed(m, glm::dvec3(1e6), 1.0)).empty());
+  CHECK(geometry::precision_warning(app::transformed(m, glm::dvec3(1e8), 1.0)).empty());
+  CHECK_THAT(geometry::precision_warning(app::transformed(m, glm::dvec3(-2e9, 0, 0), 1.0)),
+             Catch::Contains("lies 2e+09 from the origin") && Catch::Contains("of its extent"));
+  CHECK_THAT(geometry::precision_warning(app::transformed(m, glm::dvec3(1e3), 1e-7)), Catch::Contains("warning"));
+}
