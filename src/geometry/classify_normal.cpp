@@ -23,10 +23,10 @@ double angle(const glm::dvec3& a, const glm::dvec3& b) {
   return std::atan2(std::sqrt(dot3(c, c)), dot3(a, b));
 }
 
-// Margin in radians added to every bound. Far above rounding (a non-candidate then loses by at
-// least ~2 margin^2 = 2e-14 in dot product, against a rounding error near 3e-16), and far
-// below any code-vector spacing (Gaea-4096 spacing is 2.4e-4).
-constexpr double margin = 1e-7;
+// Margin in radians added to every bound. Far above the tie tolerance (a non-candidate then
+// loses by at least ~2 margin^2 = 8e-12 in dot product, against tie_tolerance 1e-12 and a
+// rounding error near 3e-16), and far below any code-vector spacing (Gaea-4096: 2.4e-4).
+constexpr double margin = 2e-6;
 
 // Unit vectors bucketed in a 3D grid of cell size h, for "all vectors within angle r of m".
 class sphere_point_index {
@@ -93,16 +93,12 @@ std::array<int, 3> grid_for(const gaea_schema& s) {
 
 std::uint32_t classify_brute_force(const glm::dvec3& normal, std::span<const glm::dvec3> vectors) {
   if (vectors.empty() || is_zero_or_non_finite(normal)) return 0;
-  std::uint32_t best = 0;
-  double best_dot = dot3(normal, vectors[0]);
-  for (std::uint32_t i = 1; i < vectors.size(); ++i) {
-    const double d = dot3(normal, vectors[i]);
-    if (d > best_dot) {
-      best_dot = d;
-      best = i;
-    }
-  }
-  return best;
+  double best_dot = -std::numeric_limits<double>::infinity();
+  for (const auto& v : vectors) best_dot = std::max(best_dot, dot3(normal, v));
+  const double lowest = best_dot - tie_band(normal);
+  for (std::uint32_t i = 0; i < vectors.size(); ++i)
+    if (dot3(normal, vectors[i]) >= lowest) return i;
+  return 0; // NaN dot products: every comparison fails
 }
 
 normal_classifier::normal_classifier(const code_book& book)

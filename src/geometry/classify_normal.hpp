@@ -1,11 +1,16 @@
 #pragma once
 /// Classification of a normal to its code-vector (thesis eq. 2.1): the code-vector with the
-/// largest dot product, ties to the lowest index.
+/// largest dot product, ties to the lowest index. Dot products within tie_tolerance of the
+/// largest count as ties: mirror-image code-vectors differ in their last bits, so a normal
+/// exactly on a mirror plane (the dragon has hundreds, from its voxel grid) would otherwise go
+/// to whichever rounding favours, and the rounding of a moved or scaled copy decides otherwise.
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <span>
 #include <vector>
 
@@ -20,8 +25,15 @@ inline double dot3(const glm::dvec3& a, const glm::dvec3& b) {
   return a.x * b.x + a.y * b.y + a.z * b.z;
 }
 
-/// The reference: O(S) scan, largest dot3, ties to the lowest index. A zero or non-finite
-/// normal gets index 0 (every comparison fails or ties).
+/// Dot products this close to the largest tie with it, relative to the normal's largest
+/// component (so an unnormalized normal classifies like its direction; rounding is ~3e-16).
+inline constexpr double tie_tolerance = 1e-12;
+inline double tie_band(const glm::dvec3& n) {
+  return tie_tolerance * std::max({std::abs(n.x), std::abs(n.y), std::abs(n.z)});
+}
+
+/// The reference: O(S) scan, largest dot3, ties (within tie_tolerance) to the lowest index. A
+/// zero or non-finite normal gets index 0 (every comparison fails or ties).
 std::uint32_t classify_brute_force(const glm::dvec3& normal, std::span<const glm::dvec3> vectors);
 
 /// Exact constant-time classification. A grid over each cube face (in gnomonic coordinates)
@@ -84,18 +96,17 @@ private:
     return g.first_cell + static_cast<std::uint32_t>(p * g.cells_v + q);
   }
 
-  // Nearest of the cell's candidates; candidates ascend, so strict > keeps the lowest index.
+  // Nearest of the cell's candidates: the largest dot, then (candidates ascend) the first
+  // within tie_tolerance of it, as classify_brute_force decides.
   std::uint32_t resolve(const glm::dvec3& normal, std::uint32_t cell) const {
     const std::uint32_t begin = offsets_[cell], end = offsets_[cell + 1];
-    std::uint32_t best = candidates_[begin];
-    if (end - begin == 1) return best;
-    double best_dot = dot3(normal, vectors_[best]);
-    for (std::uint32_t k = begin + 1; k < end; ++k) {
-      const std::uint32_t c = candidates_[k];
-      const double d = dot3(normal, vectors_[c]);
-      if (d > best_dot) { best_dot = d; best = c; }
-    }
-    return best;
+    if (end - begin == 1) return candidates_[begin];
+    double best_dot = -std::numeric_limits<double>::infinity();
+    for (std::uint32_t k = begin; k < end; ++k) best_dot = std::max(best_dot, dot3(normal, vectors_[candidates_[k]]));
+    const double lowest = best_dot - tie_band(normal);
+    for (std::uint32_t k = begin; k < end; ++k)
+      if (dot3(normal, vectors_[candidates_[k]]) >= lowest) return candidates_[k];
+    return candidates_[begin]; // NaN dot products: every comparison fails
   }
 
   std::vector<glm::dvec3> vectors_;
