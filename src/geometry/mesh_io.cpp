@@ -294,21 +294,6 @@ std::size_t ply_size(ply_type t) {
   return 0;
 }
 
-/// A binary scalar of any PLY type, as double (exact for every type).
-double ply_load_double(const char* p, ply_type t, bool big) {
-  switch (t) {
-  case ply_type::i8: return load<std::int8_t>(p, big);
-  case ply_type::u8: return load<std::uint8_t>(p, big);
-  case ply_type::i16: return load<std::int16_t>(p, big);
-  case ply_type::u16: return load<std::uint16_t>(p, big);
-  case ply_type::i32: return load<std::int32_t>(p, big);
-  case ply_type::u32: return load<std::uint32_t>(p, big);
-  case ply_type::f32: return load<float>(p, big);
-  case ply_type::f64: return load<double>(p, big);
-  }
-  return 0.0;
-}
-
 /// A binary integer of an integer PLY type.
 std::int64_t ply_load_integer(const char* p, ply_type t, bool big) {
   switch (t) {
@@ -320,6 +305,13 @@ std::int64_t ply_load_integer(const char* p, ply_type t, bool big) {
   case ply_type::u32: return load<std::uint32_t>(p, big);
   default: return 0; // floating types never reach here (the header check refuses them)
   }
+}
+
+/// A binary scalar of any PLY type, as double (exact for every type).
+double ply_load_double(const char* p, ply_type t, bool big) {
+  if (t == ply_type::f32) return load<float>(p, big);
+  if (t == ply_type::f64) return load<double>(p, big);
+  return static_cast<double>(ply_load_integer(p, t, big));
 }
 
 /// Parses the header line by line: every line has the words its keyword takes, every type
