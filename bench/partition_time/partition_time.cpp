@@ -61,7 +61,7 @@ timing partition_once(const triangle_mesh& m, const code_book& book, const norma
       const auto& t = m.faces[f];
       const glm::dvec3 n = triangle_normal(m.vertices[t[0]], m.vertices[t[1]], m.vertices[t[2]]);
       if (n == glm::dvec3(0.0)) degenerate.push_back(f);
-      else codes[f] = classify_brute_force(n, book.vectors());
+      else codes[f] = classify_brute_force(quantize_normal(n), book.vectors()); // as classify_faces sees it
     }
     codes = resolve_degenerate_faces(m, incidence, std::move(codes), degenerate).codes;
   }

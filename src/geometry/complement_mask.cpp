@@ -1,6 +1,7 @@
 #include "geometry/complement_mask.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -83,11 +84,34 @@ complement_mask build_complement_mask(const triangle_mesh& mesh, std::span<const
     if (o.with == mask_simplifier::meshopt) {
       // Snapped to 2^-12 of the extent (far below any error bound): the collapse order depends on
       // ties, and without the snap the rounding of a model moved 1e6 from the origin (1e-9 of its
-      // extent) reordered enough collapses to change 0.02% of a frame's pixels.
+      // extent) reordered enough collapses to change 0.02% of a frame's pixels. Distinct
+      // vertices must stay distinct, though: meshoptimizer takes equal positions for one vertex
+      // (a seam) and locks it, and the dragon's near-coincident vertices (7.8% at this grid)
+      // then kept its masks at 2.5-6x their budget. A vertex whose snapped position is taken by
+      // another keeps its unsnapped one.
       const double unit = extent > 0.0 ? extent : 1.0, grid = 4096.0;
       std::vector<float> xyz(mesh.vertices.size() * 3);
-      for (std::size_t v = 0; v < mesh.vertices.size(); ++v)
-        for (int k = 0; k < 3; ++k) xyz[3 * v + k] = static_cast<float>(std::round((mesh.vertices[v][k] - c[k]) / unit * grid) / grid);
+      struct key_hash {
+        std::size_t operator()(const std::array<float, 3>& p) const {
+          std::size_t h = 0;
+          for (float x : p) h = h * 0x9E3779B97F4A7C15ull + std::hash<float>{}(x);
+          return h;
+        }
+      };
+      std::unordered_map<std::array<float, 3>, std::uint32_t, key_hash> taken; // snapped position -> vertex
+      taken.reserve(mesh.vertices.size());
+      for (std::size_t v = 0; v < mesh.vertices.size(); ++v) {
+        std::array<float, 3> snapped, plain;
+        for (int k = 0; k < 3; ++k) {
+          const double u = (mesh.vertices[v][k] - c[k]) / unit;
+          snapped[k] = static_cast<float>(std::round(u * grid) / grid);
+          plain[k] = static_cast<float>(u);
+        }
+        const auto [it, fresh] = taken.try_emplace(snapped, static_cast<std::uint32_t>(v));
+        const bool same_point = fresh || mesh.vertices[it->second] == mesh.vertices[v];
+        const auto& p = same_point ? snapped : plain;
+        for (int k = 0; k < 3; ++k) xyz[3 * v + k] = p[k];
+      }
       std::vector<std::uint32_t> in(rest.size() * 3), out(rest.size() * 3);
       for (std::size_t t = 0; t < rest.size(); ++t)
         for (int k = 0; k < 3; ++k) in[3 * t + k] = rest[t][k];

@@ -294,6 +294,19 @@ std::size_t ply_size(ply_type t) {
   return 0;
 }
 
+/// Whether an ascii integer fits the PLY type it is declared as.
+bool fits(ply_type t, long long v) {
+  switch (t) {
+  case ply_type::i8: return v >= -128 && v <= 127;
+  case ply_type::u8: return v >= 0 && v <= 255;
+  case ply_type::i16: return v >= -32768 && v <= 32767;
+  case ply_type::u16: return v >= 0 && v <= 65535;
+  case ply_type::i32: return v >= std::numeric_limits<std::int32_t>::min() && v <= std::numeric_limits<std::int32_t>::max();
+  case ply_type::u32: return v >= 0 && v <= std::numeric_limits<std::uint32_t>::max();
+  default: return true;
+  }
+}
+
 /// A binary integer of an integer PLY type.
 std::int64_t ply_load_integer(const char* p, ply_type t, bool big) {
   switch (t) {
@@ -458,6 +471,7 @@ void read_ply_ascii(const fs::path& file, std::string_view bytes, const ply_head
       raw.polygon_end.reserve(bounded(e.count, data_bytes, 8)); // "3 0 1 2\n"
       raw.corners.reserve(3 * raw.polygon_end.capacity());
     }
+    if (e.properties.empty()) continue; // no values: no lines
     for (std::uint64_t i = 0; i < e.count; ++i) {
       do {
         if (!lines.next(line)) fail(file, truncated(e.count, i, ply_element_noun(e, true)));
@@ -492,6 +506,7 @@ void read_ply_ascii(const fs::path& file, std::string_view bytes, const ply_head
           }
           const auto v = parse_integer(t);
           if (!v) fail(file, where() + " is not an integer");
+          if (!fits(p.type, *v)) fail(file, where() + " does not fit its type, " + p.type_name);
           if (l.corners[ei][pi]) {
             if (*v < 0 || static_cast<std::uint64_t>(*v) >= l.vertex_count)
               fail(file, face_index_error(i, *v, l.vertex_count));

@@ -28,7 +28,8 @@
 
 namespace ecove::geometry {
 
-inline constexpr std::uint32_t partition_file_version = 1;
+/// 2: coordinates read in double (text meshes' checksums changed), classification ties.
+inline constexpr std::uint32_t partition_file_version = 2;
 
 /// Thrown for a file that is missing, truncated, corrupted, of another version, or whose
 /// contents contradict themselves. what() names the file and the problem.

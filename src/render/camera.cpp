@@ -17,9 +17,17 @@ bounding_sphere bounds_of(const geometry::triangle_mesh& mesh) {
     hi = glm::max(hi, v);
   }
   b.center = 0.5 * (lo + hi);
+  // Squared after scaling by the largest offset: a model 1e-170 across would underflow.
+  double largest = 0.0;
+  for (const auto& v : mesh.vertices)
+    for (int k = 0; k < 3; ++k) largest = std::max(largest, std::abs(v[k] - b.center[k]));
+  if (!(largest > 0.0)) return b; // one point: radius 1
   double r2 = 0.0;
-  for (const auto& v : mesh.vertices) r2 = std::max(r2, glm::dot(v - b.center, v - b.center));
-  b.radius = r2 > 0.0 ? std::sqrt(r2) : 1.0;
+  for (const auto& v : mesh.vertices) {
+    const glm::dvec3 d = (v - b.center) / largest;
+    r2 = std::max(r2, glm::dot(d, d));
+  }
+  b.radius = largest * std::sqrt(r2);
   return b;
 }
 

@@ -234,3 +234,22 @@ TEST_CASE("precision_warning: said from about 1e9 extents away, not at 1e6", "[g
              Catch::Contains("lies 2e+09 from the origin") && Catch::Contains("of its extent"));
   CHECK_THAT(geometry::precision_warning(app::transformed(m, glm::dvec3(1e3), 1e-7)), Catch::Contains("warning"));
 }
+
+TEST_CASE("bounds_of: models 1e-200 and 1e200 across keep their radius, and the tiny one draws", "[render]") {
+  testing::egl_test_context();
+  for (double size : {1e-200, 1e-170, 1e200}) {
+    INFO("size " << size);
+    geometry::triangle_mesh m;
+    m.vertices = {{0, 0, 0}, {size, 0, 0}, {0, size, 0}};
+    m.faces = {{0, 1, 2}};
+    const auto b = render::bounds_of(m);
+    CHECK(b.radius == Approx(size * std::sqrt(0.5)).epsilon(1e-12)); // half the hypotenuse
+    render::gl_renderer r(64, 48);
+    r.set_scene(m, b);
+    const auto img = r.render_reference(render::look_at_camera(b, glm::dvec3(0, 0, 3 * size), glm::dvec3(0.0),
+                                                               glm::dvec3(0, 1, 0), 40.0, 64.0 / 48.0));
+    std::size_t drawn = 0;
+    for (std::size_t i = 3; i < img.pixels.size(); i += 4) drawn += img.pixels[i] == render::alpha_owned;
+    CHECK(drawn > 100u);
+  }
+}

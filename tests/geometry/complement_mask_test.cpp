@@ -484,3 +484,31 @@ TEST_CASE("build_complement_mask: a scattered owner set (Gaea-3 fragments k % 4 
     CHECK(m.triangles.size() < m.source_triangles);
   }
 }
+
+TEST_CASE("build_complement_mask: the dragon's masks reach their budget with the default options (4 x slices)", "[geometry]") {
+  // The dragon has near-coincident vertices; snapped onto one position they became locked seams
+  // for meshoptimizer and kept the masks at 2.5-6x their budget. Measured now: within 4
+  // triangles of the budget on every slice.
+  const auto* dragon = testing::need_mesh("dragon.ply", "mask budgets are checked on the thesis's large model");
+  if (!dragon) return;
+  glm::dvec3 lo(1e300), hi(-1e300);
+  for (const auto& v : dragon->vertices) {
+    lo = glm::min(lo, v);
+    hi = glm::max(hi, v);
+  }
+  for (int agent = 0; agent < 4; ++agent) {
+    std::vector<std::uint8_t> owned(dragon->faces.size(), 0);
+    for (std::size_t f = 0; f < owned.size(); ++f) {
+      const auto& t = dragon->faces[f];
+      const double x = (dragon->vertices[t[0]].x + dragon->vertices[t[1]].x + dragon->vertices[t[2]].x) / 3.0;
+      owned[f] = std::min(3, static_cast<int>((x - lo.x) / (hi.x - lo.x) * 4.0)) == agent;
+    }
+    const std::size_t own = static_cast<std::size_t>(std::count(owned.begin(), owned.end(), 1));
+    const complement_options o;
+    const auto m = build_complement_mask(*dragon, owned, o);
+    const std::size_t target = static_cast<std::size_t>(std::ceil(o.budget * double(own)));
+    INFO("slice " << agent << ": " << m.triangles.size() << " triangles, budget " << target << ", error " << m.error);
+    CHECK(m.triangles.size() <= target + target / 100);
+    CHECK(m.error < o.error); // the budget stopped it, not the error bound
+  }
+}

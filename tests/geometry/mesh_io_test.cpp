@@ -549,6 +549,13 @@ TEST_CASE("read_mesh: PLY layouts OpenMesh 9 misread are read as their headers s
   check_error(dir.write("no_z.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
                                     "end_header\n0 0\n"),
               "PLY vertex element has no 'z' property");
+  check_error(dir.write("big_uchar.ply", head + "property list uchar int vertex_indices\nproperty uchar red\n" + body +
+                                          "3 0 1 2 300\n"),
+              "face 0: 'red' value '300' does not fit its type, uchar");
+  CHECK(read_mesh(dir.write("empty_element.ply", "ply\nformat ascii 1.0\nelement marker 2\nelement vertex 3\nproperty float x\n"
+                                                 "property float y\nproperty float z\nelement face 1\n"
+                                                 "property list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n1 1 0\n3 0 1 2\n"))
+            .faces == one);
   check_error(dir.write("float_corners.ply", head + "property list uchar float vertex_indices\n" + body + "3 0 1 2\n"),
               "PLY face property 'vertex_indices' holds float values, expected integers");
   check_error(dir.write("no_vertex.ply", "ply\nformat ascii 1.0\nelement face 0\nproperty list uchar int vertex_indices\n"

@@ -88,9 +88,13 @@ TEST_CASE("partition_file: truncated, corrupted, foreign and other-version files
   CHECK_THROWS_WITH(parse_partition(good + "x", "p.ecp"), Catch::Contains("trailing bytes"));
   CHECK_THROWS_WITH(parse_partition("ply\nformat ascii 1.0\n" + std::string(100, ' '), "p.ecp"),
                     Catch::Contains("not an ecove partition file"));
-  std::string v2 = good;
-  v2[8] = 2;
-  CHECK_THROWS_WITH(parse_partition(v2, "p.ecp"), Catch::Contains("file version 2, this build reads version 1"));
+  std::string v3 = good;
+  v3[8] = 3;
+  CHECK_THROWS_WITH(parse_partition(v3, "p.ecp"), Catch::Contains("file version 3, this build reads version 2"));
+  std::string v1 = good;
+  v1[8] = 1; // written before coordinates were read in double
+  CHECK_THROWS_WITH(parse_partition(v1, "p.ecp"), Catch::Contains("file version 1, this build reads version 2") &&
+                                                      Catch::Contains("re-run ecove partition --out"));
   std::string flipped = good;
   flipped[good.size() / 2] ^= 0x10;
   CHECK_THROWS_WITH(parse_partition(flipped, "p.ecp"), Catch::Contains("checksum mismatch"));
