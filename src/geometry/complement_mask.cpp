@@ -82,14 +82,17 @@ complement_mask build_complement_mask(const triangle_mesh& mesh, std::span<const
     const glm::dvec3 c = 0.5 * (lo + hi);
     const double extent = std::max({hi.x - lo.x, hi.y - lo.y, hi.z - lo.z});
     if (o.with == mask_simplifier::meshopt) {
-      // Snapped to 2^-12 of the extent (far below any error bound): the collapse order depends on
-      // ties, and without the snap the rounding of a model moved 1e6 from the origin (1e-9 of its
-      // extent) reordered enough collapses to change 0.02% of a frame's pixels. Distinct
-      // vertices must stay distinct, though: meshoptimizer takes equal positions for one vertex
-      // (a seam) and locks it, and the dragon's near-coincident vertices (7.8% at this grid)
-      // then kept its masks at 2.5-6x their budget. A vertex whose snapped position is taken by
-      // another keeps its unsnapped one.
-      const double unit = extent > 0.0 ? extent : 1.0, grid = 4096.0;
+      // Snapped to 2^-16 of the extent: the collapse order depends on ties, and without the snap
+      // the rounding of a model moved 1e6 from the origin (1e-9 of its extent) reordered enough
+      // collapses to change 0.024% of a frame's pixels (bunny, x y z + 1e6, 1024x768); with it
+      // 0.010%. A coarser grid keeps more collapses alike (2^-12: the masks came out identical)
+      // but simplifies from positions that far off: the bunny's masks then missed 0.033% of the
+      // pixels against 0.025%, the dragon's 0.018% against 0.013% (P = 4), in every frame of
+      // every model, which is the worse trade. Distinct vertices stay distinct: meshoptimizer
+      // takes equal positions for one vertex (a seam) and locks it, and the dragon's
+      // near-coincident vertices (7.8% at 2^-12) then kept its masks at 2.5-6x their budget. A
+      // vertex whose snapped position is taken by another keeps its unsnapped one.
+      const double unit = extent > 0.0 ? extent : 1.0, grid = 65536.0;
       std::vector<float> xyz(mesh.vertices.size() * 3);
       struct key_hash {
         std::size_t operator()(const std::array<float, 3>& p) const {
