@@ -27,8 +27,11 @@ scene load_scene(const cluster_config& config, const std::function<void(std::str
   scene s;
   s.name = config.mesh;
   auto t0 = std::chrono::steady_clock::now();
-  s.mesh = geometry::load_mesh_source(config.resolved_mesh());
+  geometry::mesh_load_report report;
+  s.mesh = geometry::load_mesh_source(config.resolved_mesh(), &report);
   s.load_ms = ms_since(t0);
+  s.load_warnings = std::move(report.warnings);
+  if (std::string w = geometry::precision_warning(s.mesh); !w.empty()) s.load_warnings.push_back(std::move(w));
   t0 = std::chrono::steady_clock::now();
   geometry::partition_options o;
   o.schema = geometry::gaea_schema::parse(config.schema);

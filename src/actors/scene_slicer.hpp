@@ -30,6 +30,7 @@ struct scene {
   std::vector<glm::vec3> normals; ///< the whole mesh's smooth vertex normals (render::smooth_vertex_normals)
   geometry::mesh_closure closure;  ///< whether back faces can show (render.cull = auto)
   double load_ms = 0.0, partition_ms = 0.0;
+  std::vector<std::string> load_warnings; ///< the reader's, and geometry::precision_warning's
 };
 
 /// render.cull resolved for a mesh: whether every node (and the reference) culls back faces,

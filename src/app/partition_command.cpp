@@ -130,6 +130,7 @@ int partition_command::run() const {
     const triangle_mesh mesh = load_mesh_source(mesh_, &report);
     const double load_ms = std::chrono::duration<double, std::milli>(clock::now() - t0).count();
     if (tty || progress_) std::cerr << "\r\033[K" << std::flush;
+    for (const auto& w : report.warnings) std::cerr << "ecove partition: " << w << "\n";
     if (const std::string w = precision_warning(mesh); !w.empty()) std::cerr << "ecove partition: " << w << "\n";
     const bool show_progress = progress_ || (tty && mesh.faces.size() > progress_faces);
 

@@ -111,7 +111,9 @@ int render_command::run() const {
       mesh = load_mesh_source(mesh_);
       check_partition_matches(data, mesh, input_);
     } else {
-      mesh = load_mesh_source(input_);
+      mesh_load_report report;
+      mesh = load_mesh_source(input_, &report);
+      for (const auto& w : report.warnings) std::cerr << "ecove render: " << w << "\n";
       if (const std::string w = precision_warning(mesh); !w.empty()) std::cerr << "ecove render: " << w << "\n";
       partition_options o;
       o.schema = gaea_schema::parse(schema_);

@@ -119,6 +119,27 @@ private:
   std::size_t size_ = 0;
 };
 
+/// Offset of the first NUL byte among the file's first `limit` bytes, if any: text formats hold
+/// none, so a binary or zero-filled file is refused before the whole of it is read.
+std::optional<std::size_t> early_nul(const fs::path& file, std::size_t limit) {
+  const int fd = ::open(file.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return std::nullopt; // file_bytes says why
+  std::string head(limit, '\0');
+  std::size_t done = 0;
+  while (done < limit) {
+    const ssize_t n = ::read(fd, head.data() + done, limit - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) break;
+    done += static_cast<std::size_t>(n);
+  }
+  ::close(fd);
+  const std::string_view text(head.data(), done);
+  const std::size_t at = text.find('\0');
+  if (at == std::string_view::npos) return std::nullopt;
+  if (text.substr(0, std::min(text.find('\n'), at)).find("BINARY") != std::string_view::npos) return std::nullopt; // OFF BINARY: read_off names it
+  return at;
+}
+
 bool is_space(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; }
 
 /// Splits text into lines ('\n'; a trailing '\r' is whitespace), counting from 1.
@@ -330,7 +351,7 @@ double ply_load_double(const char* p, ply_type t, bool big) {
 /// Parses the header line by line: every line has the words its keyword takes, every type
 /// and count is valid. Any property layout is accepted; only `vertex` (x, y, z) and `face`
 /// (vertex_indices or vertex_index) are read, everything else is skipped.
-ply_header parse_ply_header(const fs::path& file, std::string_view bytes) {
+ply_header parse_ply_header(const fs::path& file, std::string_view bytes, std::vector<std::string>& warnings) {
   ply_header h;
   line_cursor lines(bytes);
   std::string_view line;
@@ -396,7 +417,10 @@ ply_header parse_ply_header(const fs::path& file, std::string_view bytes) {
       p.name = std::string(words.back());
       h.elements.back().properties.push_back(std::move(p));
     } else {
-      fail(file, "unknown PLY header keyword " + quoted(key) + at);
+      // Blender 2.4x wrote "Created by Blender3D ..." with no "comment" in front: a line with no
+      // keyword says nothing a reader needs, so it is skipped, and said.
+      warnings.push_back(file.string() + ": PLY header line " + std::to_string(lines.number()) + " (" + quoted(line) +
+                         ") starts with no keyword; read as a comment");
     }
   }
   if (!have_format) fail(file, "PLY header has no format line");
@@ -613,8 +637,8 @@ void read_ply_binary(const fs::path& file, std::string_view bytes, const ply_hea
   }
 }
 
-void read_ply(const fs::path& file, std::string_view bytes, raw_mesh& raw) {
-  const ply_header h = parse_ply_header(file, bytes);
+void read_ply(const fs::path& file, std::string_view bytes, raw_mesh& raw, std::vector<std::string>& warnings) {
+  const ply_header h = parse_ply_header(file, bytes, warnings);
   const ply_layout l = ply_layout_of(file, h);
   if (h.encoding == ply_header::ascii) read_ply_ascii(file, bytes, h, l, raw);
   else read_ply_binary(file, bytes, h, l, raw);
@@ -733,8 +757,8 @@ std::optional<long long> obj_corner_vertex(std::string_view corner) {
 void read_obj(const fs::path& file, std::string_view text, raw_mesh& raw) {
   line_cursor lines(text);
   std::string_view line;
-  std::vector<long long> corners; // 1-based, resolved; checked at the end
-  corners.reserve(bounded(text.size(), text.size(), 8));
+  std::vector<long long> corners; // 1-based, resolved; checked at the end (grows as read: a reserve
+                                  // from the file's size would take its size again for any file)
   std::size_t vertices = 0, faces = 0; // OBJ counts both from 1
   while (lines.next(line)) {
     if (const std::size_t hash = line.find('#'); hash != std::string_view::npos) line = line.substr(0, hash);
@@ -963,18 +987,25 @@ std::string precision_warning(const triangle_mesh& mesh) {
 
 triangle_mesh read_mesh(const std::filesystem::path& file, mesh_load_report* report) {
   const mesh_format fmt = format_of(file);
+  if (fmt == mesh_format::obj || fmt == mesh_format::off) {
+    std::error_code ec;
+    if (fs::is_regular_file(file, ec))
+      if (const auto at = early_nul(file, 1 << 16))
+        fail(file, std::string("not a text ") + (fmt == mesh_format::obj ? "OBJ" : "OFF") + " file (a NUL byte at offset " +
+                       std::to_string(*at) + ")");
+  }
   const file_bytes contents(file);
   const std::string_view bytes = contents.view();
 
   raw_mesh raw;
+  mesh_load_report r;
   switch (fmt) {
-  case mesh_format::ply: read_ply(file, bytes, raw); break;
+  case mesh_format::ply: read_ply(file, bytes, raw, r.warnings); break;
   case mesh_format::off: read_off(file, bytes, raw); break;
   case mesh_format::obj: read_obj(file, bytes, raw); break;
   case mesh_format::stl: read_stl(file, bytes, raw); break;
   }
 
-  mesh_load_report r;
   r.format = format_name(fmt);
   if (fmt == mesh_format::stl) weld_exact(raw);
   r.file_vertices = raw.vertices.size();

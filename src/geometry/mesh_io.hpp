@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "geometry/triangle_mesh.hpp"
 
@@ -26,6 +27,7 @@ struct mesh_load_report {
   std::size_t dropped_polygons = 0;     ///< polygons with fewer than 3 distinct corners
   std::size_t unreferenced_vertices = 0;///< vertices no face uses, dropped
   std::size_t non_manifold_edges = 0;   ///< edges shared by more than two faces (all kept)
+  std::vector<std::string> warnings;    ///< what was read leniently, each naming the file and line
 };
 
 /// Reads PLY (ascii and binary; x y z of any scalar type), OBJ, OFF or STL, chosen by the

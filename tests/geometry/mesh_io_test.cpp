@@ -422,8 +422,12 @@ TEST_CASE("read_mesh: empty files and garbage bytes give a mesh_error", "[geomet
                             !Contains("(not a mesh_error"));
   }
   check_error(dir.write("garbage2.ply", garbage), "not a PLY file");
-  check_error(dir.write("garbage2.off", garbage), "not an OFF file");
-  check_error(dir.write("garbage2.obj", garbage), "no faces");
+  check_error(dir.write("garbage2.off", garbage), "not a text OFF file");
+  check_error(dir.write("garbage2.obj", garbage), "not a text OBJ file");
+  std::string printable = garbage; // text, but no mesh
+  for (char& c : printable) c = static_cast<char>(' ' + static_cast<unsigned char>(c) % 95);
+  check_error(dir.write("garbage3.off", printable), "not an OFF file");
+  check_error(dir.write("garbage3.obj", printable), "no faces");
 }
 
 TEST_CASE("read_mesh: header-only files", "[geometry]") {
@@ -671,4 +675,38 @@ TEST_CASE("read_mesh: reading prints nothing to std::cerr", "[geometry]") {
   std::cerr.rdbuf(old);
   CHECK(faces == 4);
   CHECK(captured.str().empty());
+}
+
+TEST_CASE("read_mesh: real-world oddities: a header line with no keyword, zero-filled text, elements without properties", "[geometry]") {
+  const scratch_dir dir;
+  // Blender 2.4x: "Created by ..." with no "comment" in front. Read, with a warning naming the line.
+  const fs::path blender = dir.write("blender.ply", "ply\nformat ascii 1.0\nCreated by Blender3D 249 - www.blender.org\n"
+                                                    "element vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                                                    "element face 1\nproperty list uchar int vertex_indices\nend_header\n"
+                                                    "0 0 0\n1 0 0\n1 1 0\n3 0 1 2\n");
+  mesh_load_report r;
+  CHECK(read_mesh(blender, &r).faces.size() == 1);
+  REQUIRE(r.warnings.size() == 1);
+  CHECK_THAT(r.warnings[0], Contains(blender.string()) && Contains("header line 3") && Contains("Created by Blender3D"));
+  mesh_load_report clean;
+  read_mesh(fixture("square_and_triangle.ply"), &clean);
+  CHECK(clean.warnings.empty());
+  // A zero-filled text file is refused from its first bytes (8 MB here; the whole file is never read).
+  check_error(dir.write("zeros.obj", std::string(8 << 20, '\0')), "not a text OBJ file (a NUL byte at offset 0)");
+  check_error(dir.write("zeros.off", "OFF\n" + std::string(1000, '\0')), "not a text OFF file (a NUL byte at offset 4)");
+  // An element with no properties and a huge count holds no bytes and costs nothing, in
+  // binary and in ascii; a vertex element without x y z is refused.
+  const std::string tail = "element vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\n"
+                           "property list uchar int vertex_indices\nend_header\n";
+  std::string binary = "ply\nformat binary_little_endian 1.0\nelement marker 4000000000\n" + tail;
+  for (float v : {0.0f, 0.0f, 0.0f, 1.0f, 0.0f, 0.0f, 1.0f, 1.0f, 0.0f}) put(binary, v);
+  put(binary, std::uint8_t{3});
+  for (std::int32_t i : {0, 1, 2}) put(binary, i);
+  CHECK(read_mesh(dir.write("markers.ply", binary)).faces.size() == 1);
+  CHECK(read_mesh(dir.write("markers_ascii.ply", "ply\nformat ascii 1.0\nelement marker 4000000000\n" + tail +
+                                                     "0 0 0\n1 0 0\n1 1 0\n3 0 1 2\n"))
+            .faces.size() == 1);
+  check_error(dir.write("bare_vertices.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 4000000000\nelement face 1\n"
+                                             "property list uchar int vertex_indices\nend_header\n\x03"),
+              "PLY vertex element has no 'x' property");
 }
