@@ -601,6 +601,26 @@ void read_ply_binary(const fs::path& file, std::string_view bytes, const ply_hea
       raw.polygon_end.reserve(bounded(e.count, left, 4));
       raw.corners.reserve(3 * raw.polygon_end.capacity());
     }
+    if (face && e.properties.size() == 1 && !big && *e.properties[0].count == ply_type::u8 &&
+        (e.properties[0].type == ply_type::i32 || e.properties[0].type == ply_type::u32)) {
+      // The common layout (`list uchar int vertex_indices` alone, little-endian), in one tight
+      // loop; the general loop below gives the same result for it.
+      const bool is_signed = e.properties[0].type == ply_type::i32;
+      for (std::uint64_t i = 0; i < e.count; ++i) {
+        if (p == end) fail(file, truncated(e.count, i, ply_element_noun(e, true)));
+        const std::size_t n = static_cast<unsigned char>(*p++);
+        if (static_cast<std::size_t>(end - p) / 4 < n) fail(file, truncated(e.count, i, ply_element_noun(e, true)));
+        for (std::size_t k = 0; k < n; ++k, p += 4) {
+          std::uint32_t u;
+          std::memcpy(&u, p, 4);
+          const std::int64_t v = is_signed ? std::int64_t{static_cast<std::int32_t>(u)} : std::int64_t{u};
+          if (v < 0 || static_cast<std::uint64_t>(v) >= l.vertex_count) fail(file, face_index_error(i, v, l.vertex_count));
+          raw.corners.push_back(static_cast<std::uint32_t>(v));
+        }
+        raw.polygon_end.push_back(raw.corners.size());
+      }
+      continue;
+    }
     for (std::uint64_t i = 0; i < e.count; ++i) {
       glm::dvec3 position(0.0);
       for (std::size_t pi = 0; pi < e.properties.size(); ++pi) {
@@ -1020,6 +1040,13 @@ triangle_mesh read_mesh(const std::filesystem::path& file, mesh_load_report* rep
   mesh.faces.reserve(raw.corners.size() >= 2 * np ? raw.corners.size() - 2 * np : np);
   std::vector<std::uint32_t> poly;
   for (std::size_t p = 0, c = 0; p < np; ++p) {
+    if (raw.polygon_end[p] - c == 3) { // a triangle: kept unless two corners repeat
+      const std::uint32_t a = raw.corners[c], b = raw.corners[c + 1], d = raw.corners[c + 2];
+      c += 3;
+      if (a == b || b == d || a == d) ++r.dropped_polygons;
+      else mesh.faces.push_back({a, b, d});
+      continue;
+    }
     poly.clear();
     for (; c < raw.polygon_end[p]; ++c)
       if (poly.empty() || poly.back() != raw.corners[c]) poly.push_back(raw.corners[c]);
