@@ -2,6 +2,7 @@ add_executable(ecove_tests
   main.cpp
   geometry/mesh_io_test.cpp
   geometry/mesh_io_openmesh_test.cpp
+  geometry/write_file_test.cpp
   geometry/face_normals_test.cpp
   geometry/code_book_test.cpp
   geometry/classify_normal_test.cpp

@@ -49,7 +49,7 @@ int extremes_command::run() {
       std::cerr << "  " << r.name << ": " << r.check_ms / 1000.0 << " s\n";
     });
     fs::remove_all(work);
-    std::cout << extremes_table(rows);
+    (json_ == "-" ? std::cerr : std::cout) << extremes_table(rows); // --json -: standard output is the JSON alone
     if (!json_.empty()) {
       nlohmann::json j = nlohmann::json::array();
       for (const auto& r : rows)

@@ -71,7 +71,7 @@ partition_command::partition_command(CLI::App& parent) {
                    "thesis's tables")
       ->check(CLI::IsMember({"quad-normal", "corner-mean", "cell-centre"}))
       ->capture_default_str();
-  cmd_->add_option("--json", json_, "Write the statistics as JSON to FILE");
+  cmd_->add_option("--json", json_, "Write the statistics as JSON to FILE (- for standard output; the table then goes to standard error)");
   cmd_->add_option("--colored-mesh", colored_mesh_,
                    "Write a binary PLY with one color per fragment (of the first --schema) to FILE");
   cmd_->add_option("--color-by", color_by_, "Color the --colored-mesh by fragment or by code-vector")
@@ -273,7 +273,8 @@ int partition_command::run() const {
     } else if (!owners_png_.empty()) {
       throw std::invalid_argument("--owners-png needs --owners P");
     }
-    std::cout << search_log.str() << out.str() << std::flush;
+    // With --json -, standard output is the JSON alone; the table goes to standard error.
+    (json_ == "-" ? std::cerr : std::cout) << search_log.str() << out.str() << std::flush;
 
     if (!json_.empty()) {
       nlohmann::json all = nlohmann::json::array();
