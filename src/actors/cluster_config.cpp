@@ -179,8 +179,10 @@ void validate(const cluster_config& c) {
   one_of(at, "runtime.gossip", c.gossip, {"fast", "lan"});
   if (!(c.mask_tolerance >= 0.0 && c.mask_tolerance < 1.0)) fail(at, "scene.mask_tolerance", "expected 0 <= t < 1");
   if (!(c.pitch > -90.0 && c.pitch < 90.0)) fail(at, "render.pitch", "expected degrees in (-90, 90)");
-  if (!(c.frame_timeout > 0.0)) fail(at, "runtime.frame_timeout", "expected seconds > 0");
-  if (!(c.startup_timeout > 0.0)) fail(at, "runtime.startup_timeout", "expected seconds > 0");
+  // Bounded: durations become integer nanoseconds (inf or 1e308 overflowed the cast).
+  if (!(c.frame_timeout > 0.0 && c.frame_timeout <= 86400.0)) fail(at, "runtime.frame_timeout", "expected seconds in (0, 86400]");
+  if (!(c.startup_timeout > 0.0 && c.startup_timeout <= 86400.0))
+    fail(at, "runtime.startup_timeout", "expected seconds in (0, 86400]");
   if (c.heartbeat_interval && c.connection_timeout <= c.heartbeat_interval)
     fail(at, "runtime.connection_timeout", "expected more than runtime.heartbeat_interval");
   std::set<std::string> names;
@@ -302,6 +304,14 @@ cluster_config parse_cluster_config(const std::string& text, const std::string& 
 }
 
 cluster_config read_cluster_config(const std::string& path) {
+  // A folder reads as an empty stream and a FIFO blocks: only a regular file of at most 1 MiB.
+  std::error_code ec;
+  const auto st = std::filesystem::status(path, ec);
+  if (std::filesystem::is_directory(st)) throw config_error(path + ": is a directory, expected a TOML config file");
+  if (std::filesystem::exists(st) && !std::filesystem::is_regular_file(st))
+    throw config_error(path + ": not a regular file, expected a TOML config file");
+  if (std::filesystem::is_regular_file(st) && std::filesystem::file_size(path, ec) > (1u << 20))
+    throw config_error(path + ": larger than 1 MiB, not a config file");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw config_error(path + ": cannot read the config file");
   std::ostringstream text;

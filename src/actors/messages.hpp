@@ -220,7 +220,7 @@ template <class T> bool get(const std::vector<std::uint8_t>& in, std::size_t& po
   pos += sizeof n;
   if (n > (in.size() - pos) / sizeof(T)) return false;
   v.resize(n);
-  std::memcpy(v.data(), in.data() + pos, n * sizeof(T));
+  if (n != 0) std::memcpy(v.data(), in.data() + pos, n * sizeof(T)); // memcpy(nullptr, ..., 0) is undefined
   pos += n * sizeof(T);
   return true;
 }

@@ -25,7 +25,13 @@ int main(int argc, char** argv) {
   ecove::app::node_command node(app);
   ecove::app::keygen_command keygen(app);
   ecove::app::extremes_command extremes(app);
-  CLI11_PARSE(app, argc, argv);
+  // Exit codes: 0 done (or --help), 1 the work failed (bad input named in the message), 2 the
+  // command line was wrong (CLI11's own codes, 105 for a range, are folded into 2).
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
   if (partition.parsed()) return partition.run();
   if (render.parsed()) return render.run();
   if (cluster.parsed()) return cluster.run();

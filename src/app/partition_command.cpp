@@ -1,6 +1,7 @@
 #include "app/partition_command.hpp"
 
 #include <chrono>
+#include <filesystem>
 #include <cstdio>
 #include <iostream>
 #include <optional>
@@ -122,6 +123,16 @@ int partition_command::run() const {
     }
     const adjacency connectivity = parse_adjacency(adjacency_);
     const code_vector_rule rule = parse_code_vector_rule(rule_);
+    // Every output's folder must exist before any work or any write: a failed run leaves no
+    // output behind (a good --json beside a bad --out used to be written, then exit 1).
+    for (const std::string* f : {&json_, &out_, &colored_mesh_, &mask_mesh_, &owners_png_}) {
+      if (f->empty() || *f == "-") continue;
+      const std::filesystem::path parent = std::filesystem::path(*f).parent_path();
+      std::error_code ec;
+      if (!parent.empty() && !std::filesystem::is_directory(parent, ec))
+        throw std::runtime_error(*f + ": cannot write (no folder " + parent.string() + ")");
+      if (std::filesystem::is_directory(*f, ec)) throw std::runtime_error(*f + ": is a directory, expected a file name");
+    }
 
     const bool tty = ::isatty(STDERR_FILENO) != 0;
     if (tty || progress_) std::cerr << "loading " << mesh_ << " ..." << std::flush;

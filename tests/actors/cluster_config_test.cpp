@@ -1,5 +1,11 @@
 #include <catch2/catch.hpp>
 
+#include <filesystem>
+#include <fstream>
+
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include "actors/actors.hpp"
 #include "actors/cluster_config.hpp"
 
@@ -58,6 +64,10 @@ TEST_CASE("cluster config: bad input names the file, the line and the key", "[ac
   CHECK_THAT(error_of("[render]\nmode = \"sort-first\"\n"), Catch::Contains("render.mode") && Catch::Contains("jigsaw, classic"));
   CHECK_THAT(error_of("[output]\npng = 1\n"), Catch::Contains("output.png") && Catch::Contains("true or false"));
   CHECK_THAT(error_of("[runtime]\nframe_timeout = -1\n"), Catch::Contains("runtime.frame_timeout"));
+  // inf and 1e308 overflowed the cast to nanoseconds; a day is the bound.
+  CHECK_THAT(error_of("[runtime]\nframe_timeout = inf\n"), Catch::Contains("runtime.frame_timeout") && Catch::Contains("86400"));
+  CHECK_THAT(error_of("[runtime]\nstartup_timeout = 1e308\n"), Catch::Contains("runtime.startup_timeout"));
+  CHECK(error_of("[runtime]\nframe_timeout = 86400\nstartup_timeout = 0.5\n") == "(no error)");
   CHECK_THAT(error_of("bogus = 1\n"), Catch::Contains("t.toml:1") && Catch::Contains("bogus"));
   CHECK_THAT(error_of("[render\n"), Catch::Contains("t.toml:1"));
   CHECK_THAT(error_of("render = 3\n"), Catch::Contains("expected a table [render]"));
@@ -185,4 +195,26 @@ TEST_CASE("cluster config: bad complement-mask and culling values name the key",
   c = cluster_config{};
   c.mask_simplifier = "x";
   CHECK_THROWS_WITH(validate(c), Catch::Contains("scene.mask_simplifier"));
+}
+
+TEST_CASE("cluster config: a folder, a FIFO or a huge file as --config is refused by name", "[actors][config]") {
+  const auto dir = std::filesystem::temp_directory_path() / ("ecove-config-test-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir / "folder.toml");
+  const auto fifo = dir / "pipe.toml";
+  REQUIRE(::mkfifo(fifo.c_str(), 0600) == 0);
+  const auto huge = dir / "huge.toml";
+  std::ofstream(huge) << std::string((1u << 20) + 1, '#');
+  const auto message = [](const std::filesystem::path& p) {
+    try {
+      read_cluster_config(p.string());
+    } catch (const config_error& e) {
+      return std::string(e.what());
+    }
+    return std::string("(no error)");
+  };
+  CHECK_THAT(message(dir / "folder.toml"), Catch::Contains("folder.toml: is a directory"));
+  CHECK_THAT(message(fifo), Catch::Contains("pipe.toml: not a regular file")); // returns: never opened
+  CHECK_THAT(message(huge), Catch::Contains("huge.toml: larger than 1 MiB"));
+  CHECK_THAT(message(dir / "missing.toml"), Catch::Contains("missing.toml: cannot read"));
+  std::filesystem::remove_all(dir);
 }

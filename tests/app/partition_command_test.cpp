@@ -62,34 +62,40 @@ TEST_CASE("ecove partition: prints the density table and writes JSON and a color
 
 TEST_CASE("ecove partition: bad input is a clear error and a non-zero exit", "[app]") {
   const fs::path dir = temp_dir();
+  // Exit 2: the command line is wrong (CLI11 checks); exit 1: the input or the work failed.
   struct bad_case {
     std::string args;
     std::string expected;
+    int exit_code;
   };
   const bad_case cases[] = {
-      {"partition /nonexistent/mesh.ply", "mesh.ply"},
-      {"partition gaea-sphere:0", "gaea-sphere:N"},
-      {"partition gaea-sphere:5 --schema gaea-0", "expected gaea-N"},
-      {"partition gaea-sphere:5 --schema gaea-3,2", "expected gaea-N"},
-      {"partition gaea-sphere:5 --adjacency face", "adjacency"},
-      {"partition gaea-sphere:5 --json /nonexistent/dir/x.json", "x.json"},
-      {"partition", "mesh"},
-      {"partition gaea-sphere:5 --schema auto:3", "expected auto or best"},
-      {"partition gaea-sphere:5 --weed-to 0", "weed-to"},
-      {"partition gaea-sphere:5 --mask-tolerance -1", "mask-tolerance"},
-      {"partition gaea-sphere:5 --weights 0.5", "weights"},
-      {"partition gaea-sphere:5 --out /nonexistent/dir/p.ecp", "p.ecp"},
+      {"partition /nonexistent/mesh.ply", "mesh.ply", 1},
+      {"partition gaea-sphere:0", "gaea-sphere:N", 1},
+      {"partition gaea-sphere:5 --schema gaea-0", "expected gaea-N", 1},
+      {"partition gaea-sphere:5 --schema gaea-3,2", "expected gaea-N", 1},
+      {"partition gaea-sphere:5 --adjacency face", "adjacency", 2},
+      {"partition gaea-sphere:5 --json /nonexistent/dir/x.json", "x.json", 1},
+      {"partition", "mesh", 2},
+      {"partition gaea-sphere:5 --schema auto:3", "expected auto or best", 1},
+      {"partition gaea-sphere:5 --weed-to 0", "weed-to", 2},
+      {"partition gaea-sphere:5 --mask-tolerance -1", "mask-tolerance", 2},
+      {"partition gaea-sphere:5 --weights 0.5", "weights", 2},
+      {"partition gaea-sphere:5 --out /nonexistent/dir/p.ecp", "p.ecp", 1},
+      {"partition gaea-sphere:5 --json \"" + dir.string() + "\"", "is a directory", 1},
   };
   for (const auto& c : cases) {
     const auto r = run_ecove(c.args);
     INFO(c.args << "\n" << r.output);
-    CHECK(r.exit_code != 0);
+    CHECK(r.exit_code == c.exit_code);
     CHECK_THAT(r.output, Catch::Contains(c.expected));
   }
-  // A failed write leaves no partial file behind.
-  const auto r = run_ecove("partition gaea-sphere:3 --colored-mesh \"" + (dir / "no/such/dir/c.ply").string() + "\"");
-  CHECK(r.exit_code != 0);
-  CHECK(!fs::exists(dir / "no"));
+  // A failed run leaves no output behind: the good --json is not written when --out cannot be.
+  const auto r = run_ecove("partition gaea-sphere:3 --json \"" + (dir / "ok.json").string() + "\" --out \"" +
+                           (dir / "no/such/dir/p.ecp").string() + "\"");
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.output, Catch::Contains("p.ecp: cannot write"));
+  CHECK(!fs::exists(dir / "ok.json"));
+  CHECK(fs::is_empty(dir));
   fs::remove_all(dir);
 }
 
