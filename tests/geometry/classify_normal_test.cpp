@@ -1,5 +1,7 @@
 #include <catch2/catch.hpp>
 
+#include <algorithm>
+
 #include <glm/geometric.hpp>
 
 #include <cmath>
@@ -108,7 +110,6 @@ TEST_CASE("classify_brute_force: nearest by dot product, ties to the lowest inde
 TEST_CASE("classify_normal: agrees with brute force on 10 million random normals", "[geometry]") {
   // Budgeted so that the brute-force reference costs about 3e9 dot products in all.
   std::mt19937_64 rng(20261212);
-  std::size_t total = 0;
   const auto run = [&](const gaea_schema& schema, std::size_t count) {
     INFO(schema.name());
     const code_book book(schema);
@@ -116,14 +117,19 @@ TEST_CASE("classify_normal: agrees with brute force on 10 million random normals
     std::vector<glm::dvec3> normals(count);
     for (auto& n : normals) n = random_unit(rng);
     require_agreement(fast, book.vectors(), normals);
-    total += count;
+    // The sample reaches every code-vector where it is large enough to (at least 100 normals
+    // a code): the agreement above covers every cell, not a few.
+    if (count >= 100 * book.size()) {
+      std::vector<std::uint8_t> seen(book.size(), 0);
+      for (const auto& n : normals) seen[fast(n)] = 1;
+      CHECK(std::count(seen.begin(), seen.end(), 1) == static_cast<std::ptrdiff_t>(book.size()));
+    }
   };
   for (int n = 1; n <= 8; ++n) run(gaea_schema::uniform(n), 1'000'000);
   for (const auto& s : non_uniform_schemas()) run(s, 300'000);
   run(gaea_schema::uniform(16), 100'000);
   run(gaea_schema::uniform(32), 30'000);
   run(gaea_schema::uniform(64), 10'000);
-  CHECK(total >= 10'000'000);
 }
 
 TEST_CASE("classify_normal: agrees with brute force on boundary normals, Gaea-1 to Gaea-16", "[geometry]") {

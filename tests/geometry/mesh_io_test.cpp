@@ -21,9 +21,11 @@
 #include <vector>
 
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include "geometry/mesh_dir.hpp"
 #include "geometry/mesh_io.hpp"
+#include "run_ecove.hpp"
 
 using namespace ecove::geometry;
 using Catch::Contains;
@@ -402,10 +404,16 @@ TEST_CASE("read_mesh: missing, directory and unreadable files", "[geometry]") {
 
   const fs::path locked = dir.write("locked.ply", binary_ply(square));
   fs::permissions(locked, fs::perms::none);
-  if (std::ifstream(locked).is_open()) {
-    WARN("skipped the permission case: this process reads files without permission (root)");
-  } else {
+  if (::geteuid() != 0) {
     check_error(locked, "Permission denied");
+  } else {
+    // Root reads any file (CI runs as root): the same read, by `ecove partition`, as nobody.
+    fs::permissions(dir.path(), fs::perms::owner_all | fs::perms::others_read | fs::perms::others_exec);
+    const auto r = ecove::testing::run_shell("setpriv --reuid=65534 --regid=65534 --clear-groups \"" ECOVE_BINARY
+                                             "\" partition \"" + locked.string() + "\"");
+    INFO(r.output);
+    CHECK(r.exit_code == 1);
+    CHECK_THAT(r.output, Contains(locked.string()) && Contains("Permission denied"));
   }
   fs::permissions(locked, fs::perms::owner_all);
 }

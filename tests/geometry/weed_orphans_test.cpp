@@ -72,14 +72,17 @@ TEST_CASE("weed_orphans: no orphan is left, none joins a non-neighbour, fragment
 TEST_CASE("weed_orphans: weeding to K fragments leaves K", "[geometry]") {
   const auto* bunny = ecove::testing::need_mesh("bunny.ply", "the thesis's bunny");
   if (!bunny) return;
-  for (std::size_t k : {54u, 200u, 1000u}) {
+  // L2,1 per unit area (measured 0.455, 0.121 and 0.037 for K = 54, 200, 1000; at most 2 by
+  // definition): held to 25% above what was measured.
+  for (const auto [k, measured] : {std::pair{54u, 0.455}, {200u, 0.121}, {1000u, 0.037}}) {
+    INFO("K = " << k);
     weeding_options w;
     w.target_fragments = k;
     const auto p = run(*bunny, "gaea-3", w);
     CHECK(p.summary.fragments == k);
     CHECK(fragments_connected(*bunny, p.fragments));
     CHECK(p.l21_distortion > 0.0);
-    CHECK(p.l21_distortion < 4.0);
+    CHECK(p.l21_distortion < 1.25 * measured);
   }
   // Fewer fragments cannot describe the surface better.
   weeding_options few, many;

@@ -154,8 +154,9 @@ TEST_CASE("composite_depth: classical sort-last of random polygon sets matches t
   }
   const auto d = compare_images(r.render_reference(cam), composite_depth(parts));
   WARN("classic sort-last, 4 random sets: " << d.mismatched << " of " << d.pixels << " pixels differ");
-  // Only exact depth ties between different nodes can resolve otherwise than in one pass.
-  CHECK(d.mismatched_share < 1e-3);
+  // Only exact depth ties between different nodes can resolve otherwise than in one pass:
+  // measured 0 (llvmpipe); 20 pixels (1e-4) allowed for another driver's rasterizer.
+  CHECK(d.mismatched <= 20);
 }
 
 TEST_CASE("composite_jigsaw: flattened masks stay close to the reference on the bunny", "[render]") {
@@ -193,8 +194,9 @@ TEST_CASE("composite_jigsaw: flattened masks stay close to the reference on the 
   WARN("flattened masks (tolerance 0.005), 4 agents: " << d.mismatched << " of " << counts.claimed
                                                        << " covered pixels differ, conflicts " << counts.conflicts
                                                        << ", holes " << counts.holes << ", PSNR " << d.psnr_db << " dB");
-  CHECK(d.mismatched_share < 0.01);
-  CHECK(d.psnr_db > 30.0);
+  // Measured 51 of 196,608 pixels and 41.5 dB (llvmpipe): held to twice the pixels, 3 dB less.
+  CHECK(d.mismatched <= 102);
+  CHECK(d.psnr_db > 38.5);
 }
 
 TEST_CASE("gl_renderer: time_face_groups gives every group a time", "[render]") {
