@@ -328,10 +328,21 @@ TEST_CASE("sealed channel: key files", "[security]") {
   const std::string b64 = k.to_text().substr(cluster_key::text_prefix.size());
   const auto write = [&](const std::string& name, const std::string& content) {
     std::ofstream(dir / name, std::ios::binary) << content;
+    fs::permissions(dir / name, fs::perms::owner_read | fs::perms::owner_write);
     return dir / name;
   };
 
   REQUIRE(cluster_key::from_file(write("good.key", k.to_text() + "\n")).id() == k.id());
+  // Readable by anyone but the owner: refused by name, with the fix, as ssh does.
+  const fs::path open_key = write("open.key", k.to_text() + "\n");
+  for (const auto mode : {fs::perms::owner_read | fs::perms::group_read, fs::perms::owner_read | fs::perms::others_read,
+                          fs::perms::owner_all | fs::perms::group_all | fs::perms::others_all}) {
+    fs::permissions(open_key, mode);
+    REQUIRE_THROWS_WITH(cluster_key::from_file(open_key), Catch::Contains(open_key.string()) &&
+                                                              Catch::Contains("too open") && Catch::Contains("chmod 600"));
+  }
+  fs::permissions(open_key, fs::perms::owner_read); // 0400 is fine
+  REQUIRE(cluster_key::from_file(open_key).id() == k.id());
 
   const fs::path missing = dir / "missing.key";
   REQUIRE_THROWS_WITH(cluster_key::from_file(missing),

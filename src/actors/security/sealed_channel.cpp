@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <limits>
@@ -135,6 +136,14 @@ cluster_key cluster_key::from_file(const std::filesystem::path& file) {
   if (st.type() == std::filesystem::file_type::not_found) throw key_error(name + ": does not exist");
   if (ec) throw key_error(name + ": " + ec.message());
   if (!std::filesystem::is_regular_file(st)) throw key_error(name + ": not a regular file");
+  // As ssh does for private keys: a key others can read is no secret.
+  using std::filesystem::perms;
+  if ((st.permissions() & (perms::group_all | perms::others_all)) != perms::none) {
+    char mode[8];
+    std::snprintf(mode, sizeof mode, "%04o", static_cast<unsigned>(st.permissions()) & 07777u);
+    throw key_error(name + ": permissions " + mode + " are too open (others than its owner may read it); chmod 600 " +
+                    file.string());
+  }
   const auto bytes = std::filesystem::file_size(file, ec);
   if (ec) throw key_error(name + ": cannot read its size: " + ec.message());
   if (bytes > max_file_bytes)
