@@ -5,9 +5,7 @@
 # Needs gnuplot and jq (installed from Debian when missing).
 set -euo pipefail
 json="$1"; png="$2"
-for tool in gnuplot:gnuplot-nox jq:jq; do
-  command -v "${tool%%:*}" >/dev/null || { apt-get update -qq; DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${tool##*:}" >/dev/null; }
-done
+source "$(dirname "$0")/../plot_tools.sh"
 tmp="$(mktemp -d)"; trap 'rm -rf "$tmp"' EXIT
 mesh=$(jq -r '.mesh | split("/") | last' "$json"); size=$(jq -r '"\(.width)x\(.height)"' "$json")
 # offset, reference %, jigsaw %, codes changed (0 plotted at the floor of the log axis)

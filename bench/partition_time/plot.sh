@@ -4,9 +4,7 @@
 # Needs gnuplot and jq (installed here from Debian when missing).
 set -euo pipefail
 json="$1"; png="$2"
-for tool in gnuplot:gnuplot-nox jq:jq; do
-  command -v "${tool%%:*}" >/dev/null || { apt-get update -qq; DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${tool##*:}" >/dev/null; }
-done
+source "$(dirname "$0")/../plot_tools.sh"
 tmp="$(mktemp -d)"; trap 'rm -rf "$tmp"' EXIT
 for mesh in $(jq -r '[.[].mesh] | unique | .[]' "$json"); do
   jq -r --arg m "$mesh" '.[] | select(.mesh == $m) |

@@ -63,6 +63,13 @@ void check_kept(const std::vector<app::extremes_row>& rows, std::size_t variants
   }
 }
 
+/// Pixels the renderer marked as drawn surface.
+std::size_t covered(const render::rgba_image& img) {
+  std::size_t n = 0;
+  for (std::size_t i = 3; i < img.pixels.size(); i += 4) n += img.pixels[i] == render::alpha_owned;
+  return n;
+}
+
 } // namespace
 
 TEST_CASE("extremes: the bunny 1e3 and 1e6 from the origin and scaled by 1e-6 and 1e6 partitions, plans and renders like the origin", "[app][render]") {
@@ -153,18 +160,13 @@ TEST_CASE("reversed depth: two planes 1e-4 apart seen from 1 unit with the near 
   const auto cam = render::look_at_camera(b, glm::dvec3(0, 0, 1) - b.center, glm::dvec3(0, 0, 0) - b.center,
                                           glm::dvec3(0, 1, 0), 60.0, 200.0 / 150.0);
   REQUIRE(cam.near_plane == Approx(1e-6)); // radii (render space): the eye is inside the bounding sphere
-  const auto count_owned = [](const render::rgba_image& img) {
-    std::size_t n = 0;
-    for (std::size_t i = 3; i < img.pixels.size(); i += 4) n += img.pixels[i] == render::alpha_owned;
-    return n;
-  };
-  CHECK(count_owned(r.render_agent_exact(cam, 0)) == 200u * 150u);
-  CHECK(count_owned(r.render_agent_exact(cam, 1)) == 0u);
+  CHECK(covered(r.render_agent_exact(cam, 0)) == 200u * 150u);
+  CHECK(covered(r.render_agent_exact(cam, 1)) == 0u);
   // Seen from behind, the other plane is in front.
   const auto back = render::look_at_camera(b, glm::dvec3(0, 0, -1 - gap) - b.center, glm::dvec3(0, 0, -gap) - b.center,
                                            glm::dvec3(0, 1, 0), 60.0, 200.0 / 150.0);
-  CHECK(count_owned(r.render_agent_exact(back, 1)) == 200u * 150u);
-  CHECK(count_owned(r.render_agent_exact(back, 0)) == 0u);
+  CHECK(covered(r.render_agent_exact(back, 1)) == 200u * 150u);
+  CHECK(covered(r.render_agent_exact(back, 0)) == 0u);
 }
 
 TEST_CASE("extremes: a scene with a 1e-9 and a 1e9 triangle reads, classifies and renders", "[app][render]") {
@@ -194,9 +196,7 @@ TEST_CASE("extremes: a scene with a 1e-9 and a 1e9 triangle reads, classifies an
   const auto cam = render::look_at_camera(b, glm::dvec3(2e9, 0, 0) - b.center, glm::dvec3(5e8, 0, 0) - b.center,
                                           glm::dvec3(0, 1, 0), 40.0, 64.0 / 48.0);
   const auto img = r.render_reference(cam);
-  std::size_t drawn = 0;
-  for (std::size_t i = 3; i < img.pixels.size(); i += 4) drawn += img.pixels[i] == render::alpha_owned;
-  CHECK(drawn > img.pixels.size() / 4 / 4);
+  CHECK(covered(img) > img.pixels.size() / 4 / 4);
 }
 
 TEST_CASE("extremes: slivers 1e6 from the origin, through an OBJ file, keep NaN-free normals", "[app]") {
@@ -252,8 +252,6 @@ TEST_CASE("bounds_of: models 1e-200 and 1e200 across keep their radius, and the 
     r.set_scene(m, b);
     const auto img = r.render_reference(render::look_at_camera(b, glm::dvec3(0, 0, 3 * size), glm::dvec3(0.0),
                                                                glm::dvec3(0, 1, 0), 40.0, 64.0 / 48.0));
-    std::size_t drawn = 0;
-    for (std::size_t i = 3; i < img.pixels.size(); i += 4) drawn += img.pixels[i] == render::alpha_owned;
-    CHECK(drawn > 100u);
+    CHECK(covered(img) > 100u);
   }
 }
