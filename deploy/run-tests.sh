@@ -2,8 +2,10 @@
 # Installs what the tests need, builds, and runs the test suite with ctest.
 # Tests tagged [slow] run too when ECOVE_SLOW=1 or under CI (CI=true), as a second ctest pass.
 # Under CI (or with ECOVE_FUZZ=1) every libFuzzer target then runs for a bounded time, seeded
-# (deploy/fuzz.sh, build-fuzz/, about 9 minutes on 2 cores with its build); with ECOVE_SANITIZE=1
-# the fast tests run again built with ASan + UBSan (deploy/sanitize.sh, build-asan/).
+# (deploy/fuzz.sh, build-fuzz/, about 9 minutes on 2 cores with its build); under CI (or with
+# ECOVE_SANITIZE=1) the fast tests run again built with ASan + UBSan (deploy/sanitize.sh,
+# build-asan/: about 35 minutes to build from scratch on 2 cores, 4 to test). ECOVE_FUZZ=0 or
+# ECOVE_SANITIZE=0 skips a stage under CI.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 "$root/deploy/install-deps.sh"
@@ -18,9 +20,11 @@ ctest --output-on-failure -j "$jobs" -E '^slow:'
 if [ "${ECOVE_SLOW:-0}" = "1" ] || [ "${CI:-}" = "true" ]; then
   ctest --output-on-failure -j "$jobs" -R '^slow:'
 fi
-if [ "${ECOVE_FUZZ:-0}" = "1" ] || [ "${CI:-}" = "true" ]; then
+ci_default=0
+[ "${CI:-}" = "true" ] && ci_default=1
+if [ "${ECOVE_FUZZ:-$ci_default}" = "1" ]; then
   FUZZ_ARGS="${FUZZ_ARGS:--seed=1}" "$root/deploy/fuzz.sh"
 fi
-if [ "${ECOVE_SANITIZE:-0}" = "1" ]; then
+if [ "${ECOVE_SANITIZE:-$ci_default}" = "1" ]; then
   "$root/deploy/sanitize.sh"
 fi

@@ -24,6 +24,7 @@ add_executable(ecove_tests
   render/egl_context_test.cpp
   app/partition_command_test.cpp
   app/extremes_test.cpp
+  app/enum_names_test.cpp
   actors/token_logic_test.cpp
   actors/frame_assembler_test.cpp
   actors/cluster_config_test.cpp

@@ -83,7 +83,7 @@ void upload(agent_state& st) {
   st.own_points.clear();
   geometry::triangle_mesh mesh;
   std::vector<glm::vec3> normals;
-  if (s.mode == "jigsaw" && s.masks == "exact") {
+  if (s.mode == render_mode::jigsaw && s.masks == mask_mode::exact) {
     geometry::triangle_mesh a, b;
     std::vector<glm::vec3> na, nb;
     append_block(p.own, a, na);
@@ -115,7 +115,7 @@ void upload(agent_state& st) {
   st.gl->set_scene(mesh, normals, st.bounds);
   std::vector<glm::vec3> centred(mesh.vertices.size());
   for (std::size_t v = 0; v < mesh.vertices.size(); ++v) centred[v] = render::render_space_f(st.bounds, mesh.vertices[v]);
-  const mask_geometry masks = s.mode == "jigsaw" ? geometry_of(p.masks) : mask_geometry{};
+  const mask_geometry masks = s.mode == render_mode::jigsaw ? geometry_of(p.masks) : mask_geometry{};
   render::agent_scene_options o;
   o.cull_back = s.cull_back;
   o.front_ccw = s.front_ccw;
@@ -138,10 +138,10 @@ sub_image render_frame(agent_state& st, std::uint64_t frame) {
   out.dispatched_ns = view.dispatched_ns;
   render::rgba_image color;
   render::depth_image depth;
-  const bool classic = s.mode == "classic";
+  const bool classic = s.mode == render_mode::classic;
   if (classic) {
     color = st.view->render_with_depth(cam, depth);
-  } else if (s.masks == "exact") {
+  } else if (s.masks == mask_mode::exact) {
     if (s.scissor) st.gl->set_agent_scissor(render::screen_rect(st.own_points, cam, s.width, s.height));
     color = st.gl->render_agent_exact(cam, 1);
   } else {
@@ -256,7 +256,7 @@ void enter_ring(agent_actor* self) {
     return;
   }
   const auto& p = *st.part;
-  st.tokens.emplace(p.settings.token == "chain" ? token_mode::chain : token_mode::overlap, p.peer, p.agents, p.from_frame);
+  st.tokens.emplace(p.settings.token, p.peer, p.agents, p.from_frame);
   if (p.agents > 1) {
     // Our set of this version is in place: say so (gossip metadata), and the peer that watches
     // us pulls it. We watch the next peer and pull its set once it says the same.
@@ -275,7 +275,7 @@ void enter_ring(agent_actor* self) {
 // server's member, whose goodbye ends the run).
 join_request make_join(agent_actor* self) {
   auto& st = self->state;
-  join_request j{st.node, "agent", caf::actor_cast<caf::actor>(self)};
+  join_request j{st.node, node_role::agent, caf::actor_cast<caf::actor>(self)};
   if (st.overlay) {
     j.gossip_id = st.overlay->id();
     for (const auto& m : st.overlay->members()) {
@@ -372,14 +372,14 @@ caf::behavior agent(agent_actor* self, std::string node, std::shared_ptr<run_out
           }
         }
         if (!u.extra.face_ids.empty()) own = merge_blocks(own, u.extra);
-        const auto digest = owner_set_digest(p.settings.mode == "classic" ? own.face_ids : own.fragments);
+        const auto digest = owner_set_digest(p.settings.mode == render_mode::classic ? own.face_ids : own.fragments);
         if (digest != u.digest) {
           self->send(st.ds, cluster_failure{st.node + ": the owner set after the takeover differs from the plan"});
           return;
         }
-        if (p.settings.mode == "jigsaw" && p.settings.masks == "exact") p.exact_masks = remove_faces(p.exact_masks, own.face_ids);
+        if (p.settings.mode == render_mode::jigsaw && p.settings.masks == mask_mode::exact) p.exact_masks = remove_faces(p.exact_masks, own.face_ids);
         else if (u.new_masks) p.masks = std::move(u.masks);
-        else if (p.settings.mode == "jigsaw" && p.settings.masks == "flattened") p.masks = remove_fragments(p.masks, own.fragments);
+        else if (p.settings.mode == render_mode::jigsaw && p.settings.masks == mask_mode::flattened) p.masks = remove_fragments(p.masks, own.fragments);
         p.own = std::move(own);
         p.peer = u.peer;
         p.agents = u.agents;

@@ -23,11 +23,16 @@ std::string check_triangles(const std::vector<std::uint32_t>& triangles, std::si
 
 std::string in(const char* what, std::string error) { return error.empty() ? error : std::string(what) + ": " + error; }
 
+/// Empty when the received byte is one of E's values (modes.hpp), else what it is.
+template <class E> std::string unnamed(E e) {
+  if (is_named(e)) return {};
+  return std::string(enum_table<E>::what) + " " + std::to_string(static_cast<unsigned>(e)) + " is not " + enum_choices<E>();
+}
+
 std::string check_settings(const render_settings& s) {
-  if (s.mode != "jigsaw" && s.mode != "classic") return "render mode \"" + s.mode + "\" is not jigsaw or classic";
-  if (s.masks != "complement" && s.masks != "flattened" && s.masks != "exact")
-    return "masks \"" + s.masks + "\" are not complement, flattened or exact";
-  if (s.token != "chain" && s.token != "overlap") return "token \"" + s.token + "\" is not chain or overlap";
+  if (const std::string e = unnamed(s.mode); !e.empty()) return e;
+  if (const std::string e = unnamed(s.masks); !e.empty()) return e;
+  if (const std::string e = unnamed(s.token); !e.empty()) return e;
   if (s.width < 1 || s.width > 16384 || s.height < 1 || s.height > 16384)
     return "frame size " + std::to_string(s.width) + "x" + std::to_string(s.height) + " is not 1 to 16384 a side";
   if (!std::isfinite(s.cx) || !std::isfinite(s.cy) || !std::isfinite(s.cz) || !std::isfinite(s.radius) || !(s.radius > 0) ||

@@ -31,6 +31,11 @@ std::string where(const std::string& source, const toml::node& n) {
 // (validate) name the line too. Null otherwise (overrides from the command line have no line).
 thread_local std::map<std::string, std::string>* key_places = nullptr;
 
+template <class E> E enum_value(const std::string& at, const std::string& key, const std::string& v) {
+  if (auto e = find_enum<E>(v)) return *e;
+  fail(at, key, "expected " + enum_choices<E>() + ", got \"" + printable(v) + "\"");
+}
+
 /// Reads each known key of one table with its type, rejecting unknown keys.
 class table_reader {
 public:
@@ -72,6 +77,25 @@ public:
       out = static_cast<Int>(v);
     }
   }
+  /// One of E's names (enum_names.hpp), refused with the line and the choices otherwise.
+  template <class E> void get_enum(const char* key, E& out) {
+    if (auto* n = find(key)) {
+      if (!n->is_string()) fail(where(source_, *n), full(key), "expected a string: " + enum_choices<E>());
+      out = enum_value<E>(where(source_, *n), full(key), n->as_string()->get());
+    }
+  }
+  /// [[node]].roles: an array of role names, for the node called `node`.
+  void get_roles(const std::string& node, std::vector<node_role>& out) {
+    const std::string key = "node \"" + node + "\".roles";
+    if (auto* n = find("roles")) {
+      if (!n->is_array()) fail(where(source_, *n), key, "expected an array of strings: " + enum_choices<node_role>());
+      out.clear();
+      for (const auto& e : *n->as_array()) {
+        if (!e.is_string()) fail(where(source_, e), key, "expected an array of strings: " + enum_choices<node_role>());
+        out.push_back(enum_value<node_role>(where(source_, e), key, e.as_string()->get()));
+      }
+    }
+  }
   void get(const char* key, std::vector<std::string>& out) {
     if (auto* n = find(key)) {
       if (!n->is_array()) fail(where(source_, *n), full(key), "expected an array of strings");
@@ -97,18 +121,9 @@ private:
   std::set<std::string> seen_;
 };
 
-void one_of(const std::string& at, const std::string& key, const std::string& v, std::initializer_list<const char*> ok) {
-  std::string list;
-  for (const char* o : ok) {
-    if (v == o) return;
-    list += (list.empty() ? "" : ", ") + std::string(o);
-  }
-  fail(at, key, "expected one of " + list + ", got \"" + v + "\"");
-}
-
 } // namespace
 
-bool node_config::has(const std::string& role) const {
+bool node_config::has(node_role role) const {
   for (const auto& r : roles)
     if (r == role) return true;
   return false;
@@ -117,19 +132,19 @@ bool node_config::has(const std::string& role) const {
 std::vector<const node_config*> cluster_config::agents() const {
   std::vector<const node_config*> out;
   for (const auto& n : nodes)
-    if (n.has("agent")) out.push_back(&n);
+    if (n.has(node_role::agent)) out.push_back(&n);
   return out;
 }
 
 const node_config& cluster_config::data_server() const {
   for (const auto& n : nodes)
-    if (n.has("data-server")) return n;
+    if (n.has(node_role::data_server)) return n;
   throw config_error(source + ": node: no node has the role \"data-server\"");
 }
 
 const node_config* cluster_config::compositor() const {
   for (const auto& n : nodes)
-    if (n.has("compositor") && !n.has("data-server")) return &n;
+    if (n.has(node_role::compositor) && !n.has(node_role::data_server)) return &n;
   return nullptr;
 }
 
@@ -168,9 +183,9 @@ std::string cluster_config::resolved_key_file(const std::string& file) const {
 
 std::vector<node_config> default_nodes(unsigned agents, std::uint16_t base_port) {
   std::vector<node_config> out;
-  out.push_back({"ds", {"data-server", "compositor"}, "127.0.0.1", base_port});
+  out.push_back({"ds", {node_role::data_server, node_role::compositor}, "127.0.0.1", base_port});
   for (unsigned a = 1; a <= agents; ++a)
-    out.push_back({"agent-" + std::to_string(a), {"agent"}, "127.0.0.1", static_cast<std::uint16_t>(base_port + a)});
+    out.push_back({"agent-" + std::to_string(a), {node_role::agent}, "127.0.0.1", static_cast<std::uint16_t>(base_port + a)});
   return out;
 }
 
@@ -183,25 +198,14 @@ void validate(const cluster_config& c) {
     return at;
   };
   const auto bad = [&](const std::string& key, const std::string& what) { fail(at_of(key), key, what); };
-  const auto pick = [&](const std::string& key, const std::string& v, std::initializer_list<const char*> ok) {
-    one_of(at_of(key), key, v, ok);
-  };
   try {
     geometry::gaea_schema::parse(c.schema);
   } catch (const std::invalid_argument& e) {
     bad("scene.schema", e.what());
   }
-  pick("scene.owners", c.owners, {"camp", "slices"});
-  pick("scene.masks", c.masks, {"complement", "flattened", "exact"});
-  pick("scene.mask_simplifier", c.mask_simplifier, {"meshopt", "openmesh"});
-  pick("render.cull", c.cull, {"auto", "back", "none"});
   if (!(c.mask_budget > 0.0 && c.mask_budget <= 1e6))
     bad("scene.mask_budget", "expected a fraction of the own triangles above 0 (0.1: a tenth)");
   if (!(c.mask_error >= 0.0 && c.mask_error <= 1.0)) bad("scene.mask_error", "expected 0 <= e <= 1 (a fraction of the extent)");
-  pick("render.mode", c.mode, {"jigsaw", "classic"});
-  pick("render.split", c.split, {"random", "slices"});
-  pick("render.token", c.token, {"chain", "overlap"});
-  pick("runtime.gossip", c.gossip, {"fast", "lan"});
   if (!(c.mask_tolerance >= 0.0 && c.mask_tolerance < 1.0)) bad("scene.mask_tolerance", "expected 0 <= t < 1");
   if (!(c.pitch > -90.0 && c.pitch < 90.0)) bad("render.pitch", "expected degrees in (-90, 90)");
   // Bounded: durations become integer nanoseconds (inf or 1e308 overflowed the cast).
@@ -226,11 +230,10 @@ void validate(const cluster_config& c) {
     if (!ports.insert({n.host, n.port}).second)
       fail(at, "node \"" + n.name + "\".port", n.host + ":" + std::to_string(n.port) + " is given to two nodes");
     if (n.roles.empty()) fail(at, "node \"" + n.name + "\".roles", "expected at least one role");
-    for (const auto& r : n.roles) one_of(at, "node \"" + n.name + "\".roles", r, {"data-server", "compositor", "agent"});
-    servers += n.has("data-server");
-    compositors += n.has("compositor");
-    agents += n.has("agent");
-    if (n.has("agent") && n.roles.size() > 1)
+    servers += n.has(node_role::data_server);
+    compositors += n.has(node_role::compositor);
+    agents += n.has(node_role::agent);
+    if (n.has(node_role::agent) && n.roles.size() > 1)
       fail(at, "node \"" + n.name + "\".roles", "an agent node renders and nothing else");
   }
   for (const auto& s : c.silent_agents)
@@ -266,24 +269,24 @@ cluster_config parse_cluster_config(const std::string& text, const std::string& 
       table_reader r(*n->as_table(), "scene", source);
       r.get("mesh", c.mesh);
       r.get("schema", c.schema);
-      r.get("owners", c.owners);
-      r.get("masks", c.masks);
+      r.get_enum("owners", c.owners);
+      r.get_enum("masks", c.masks);
       r.get("mask_tolerance", c.mask_tolerance);
       r.get("mask_budget", c.mask_budget);
       r.get("mask_error", c.mask_error);
-      r.get("mask_simplifier", c.mask_simplifier);
+      r.get_enum("mask_simplifier", c.mask_simplifier);
     }
     if (auto* n = root.get("render")) {
       table_reader r(*n->as_table(), "render", source);
-      r.get("mode", c.mode);
-      r.get("split", c.split);
+      r.get_enum("mode", c.mode);
+      r.get_enum("split", c.split);
       r.get_int("width", c.width, 1, 16384);
       r.get_int("height", c.height, 1, 16384);
       r.get("pitch", c.pitch);
       r.get_int("frames", c.frames, 1, 1000000);
-      r.get("token", c.token);
+      r.get_enum("token", c.token);
       r.get("scissor", c.scissor);
-      r.get("cull", c.cull);
+      r.get_enum("cull", c.cull);
       r.get("depth_cull", c.depth_cull);
     }
     if (auto* n = root.get("output")) {
@@ -301,7 +304,7 @@ cluster_config parse_cluster_config(const std::string& text, const std::string& 
       r.get("startup_timeout", c.startup_timeout);
       r.get_int("heartbeat_interval", c.heartbeat_interval, 0, 600000);
       r.get_int("connection_timeout", c.connection_timeout, 0, 600000);
-      r.get("gossip", c.gossip);
+      r.get_enum("gossip", c.gossip);
       r.get("key_file", c.key_file);
       r.get("accept_key_files", c.accept_key_files);
     }
@@ -322,7 +325,7 @@ cluster_config parse_cluster_config(const std::string& text, const std::string& 
         node_config nc;
         table_reader r(*e.as_table(), "node", source);
         r.get("name", nc.name);
-        r.get("roles", nc.roles);
+        r.get_roles(printable(nc.name), nc.roles);
         r.get("host", nc.host);
         r.get_int("port", nc.port, 1, 65535);
         c.nodes.push_back(std::move(nc));

@@ -7,6 +7,9 @@
 #include <string>
 #include <vector>
 
+#include "actors/modes.hpp"
+#include "geometry/complement_mask.hpp"
+
 namespace ecove::actors {
 
 /// Bad configuration: the message names the file, the line where known, and the key.
@@ -17,10 +20,10 @@ public:
 
 struct node_config {
   std::string name;
-  std::vector<std::string> roles; ///< "data-server", "compositor", "agent"
+  std::vector<node_role> roles;
   std::string host = "127.0.0.1";
   std::uint16_t port = 0;
-  bool has(const std::string& role) const;
+  bool has(node_role role) const;
 };
 
 struct cluster_config {
@@ -29,22 +32,22 @@ struct cluster_config {
   // [scene]
   std::string mesh = "bunny.ply"; ///< file (relative to the config file, else in the mesh folder) or gaea-sphere:N
   std::string schema = "gaea-3";
-  std::string owners = "camp";    ///< camp | slices
-  std::string masks = "complement"; ///< complement | flattened | exact
+  owner_mode owners = owner_mode::camp;
+  mask_mode masks = mask_mode::complement;
   double mask_tolerance = 0.005;  ///< flattened: of the bounding diagonal
   double mask_budget = 0.1;       ///< complement: triangles per agent, fraction of its own faces, > 0
   double mask_error = 0.01;       ///< complement: simplifier's error bound, fraction of the mesh's extent, >= 0
-  std::string mask_simplifier = "meshopt"; ///< complement: meshopt | openmesh
+  geometry::mask_simplifier mask_simplifier = geometry::mask_simplifier::meshopt; ///< complement
 
   // [render]
-  std::string mode = "jigsaw"; ///< jigsaw | classic
-  std::string split = "random"; ///< classic: random | slices
+  render_mode mode = render_mode::jigsaw;
+  split_mode split = split_mode::random; ///< classic
   int width = 640, height = 480;
   double pitch = 20.0;         ///< degrees
   std::uint64_t frames = 36;
-  std::string token = "overlap"; ///< chain | overlap
+  token_mode token = token_mode::overlap;
   bool scissor = true;           ///< jigsaw agents draw only inside their own faces' screen rectangle
-  std::string cull = "auto";     ///< auto (back faces culled when the mesh is closed) | back | none
+  cull_mode cull = cull_mode::automatic;
   bool depth_cull = false;       ///< jigsaw: skip mask clusters behind the agent's own surface (coarse depth test)
 
   // [output]
@@ -60,7 +63,7 @@ struct cluster_config {
   double startup_timeout = 60.0;   ///< s: to connect to the data server and complete the ring
   unsigned heartbeat_interval = 100; ///< ms (CAF middleman heartbeats, needed to see a frozen peer)
   unsigned connection_timeout = 500; ///< ms without traffic before a peer counts as down
-  std::string gossip = "fast";       ///< SWIM profile: fast (loopback, one switch) | lan (memberlist's LAN defaults)
+  gossip_profile gossip = gossip_profile::fast;
   /// The cluster key sealing every message between nodes (ecove keygen --out F). Relative paths
   /// are against the config file's folder; empty: "cluster.key" there. resolved_key_file().
   std::string key_file;

@@ -109,7 +109,7 @@ void write_frame(compositor_actor* self, complete_frame& cf) {
   }
   const auto c0 = clock_type::now();
   render::jigsaw_counts counts;
-  const bool classic = st.cfg.mode == "classic";
+  const bool classic = st.cfg.mode == render_mode::classic;
   const render::rgba_image frame = classic ? render::composite_depth(parts) : render::composite_jigsaw(parts, &counts);
   const double cmp = std::chrono::duration<double, std::milli>(clock_type::now() - c0).count();
   nlohmann::json f = {{"frame", cf.frame}, {"version", version}, {"bytes", bytes},
@@ -204,7 +204,7 @@ caf::behavior compositor(compositor_actor* self, std::string node, cluster_confi
           self->send(ds, cluster_failure{st.node + ": " + e.what()});
           return;
         }
-        self->send(ds, join_request{st.node, "compositor", caf::actor_cast<caf::actor>(self), gossip_id});
+        self->send(ds, join_request{st.node, node_role::compositor, caf::actor_cast<caf::actor>(self), gossip_id});
       },
       // The first plan, and each re-formed ring's from its first frame on.
       [=](frame_plan& plan) {

@@ -98,6 +98,7 @@ void dispatch(ds_actor* self) {
 std::string run_json(const ds_state& st) {
   nlohmann::json nodes = nlohmann::json::array();
   const std::uint64_t whole = whole_mesh_bytes(*st.sc);
+  const bool jigsaw = st.cfg.mode == render_mode::jigsaw;
   for (std::size_t p = 0; p < st.agents.size(); ++p) {
     const auto& m = st.memory[p];
     nodes.push_back({{"peer", p}, {"name", st.names[p]}, {"buddy", st.names[(p + 1) % st.agents.size()]},
@@ -108,9 +109,9 @@ std::string run_json(const ds_state& st) {
                      {"share_of_whole_mesh", double(m.own_bytes + m.buddy_bytes + m.mask_bytes) / double(whole)}});
   }
   return nlohmann::json{{"config", st.cfg.source}, {"mesh", st.sc->name}, {"faces", st.sc->mesh.faces.size()},
-                        {"fragments", st.sc->data.fragments.size()}, {"mode", st.cfg.mode},
-                        {"masks", st.cfg.mode == "jigsaw" ? st.cfg.masks : "-"}, {"token", st.cfg.token},
-                        {"owners", st.cfg.mode == "jigsaw" ? st.cfg.owners : st.cfg.split}, {"agents", st.agents.size()},
+                        {"fragments", st.sc->data.fragments.size()}, {"mode", name_of(st.cfg.mode)},
+                        {"masks", jigsaw ? name_of(st.cfg.masks) : "-"}, {"token", name_of(st.cfg.token)},
+                        {"owners", jigsaw ? name_of(st.cfg.owners) : name_of(st.cfg.split)}, {"agents", st.agents.size()},
                         {"width", st.cfg.width}, {"height", st.cfg.height}, {"window", st.cfg.window},
                         {"version", st.version}, {"load_ms", st.sc->load_ms}, {"partition_ms", st.sc->partition_ms},
                         {"nodes", nodes}, {"membership_events", st.events}}
@@ -129,7 +130,7 @@ void start_ring(ds_actor* self) {
   st.ready = 0;
   // The first ring: CAMP from scratch; after a join or a takeover: its incremental re-plan.
   owner_plan next = st.version == 1 ? plan_owners(*st.sc, st.cfg, peers) : replan_owners(*st.sc, st.cfg, st.plan, peers);
-  if (st.version > 1 && !st.events.empty() && st.cfg.mode == "jigsaw")
+  if (st.version > 1 && !st.events.empty() && st.cfg.mode == render_mode::jigsaw)
     st.events.back()["fragments_moved"] = fragments_moved(st.plan, next);
   st.plan = std::move(next);
   st.memory.assign(peers, {});
@@ -197,7 +198,7 @@ void lose_agent(ds_actor* self, std::uint32_t position, const std::string& how) 
       takers += (takers.empty() ? "" : "; ") + names[i] + " gets its set from the data server's copy";
     }
     if (u.take_buddy) takers += (takers.empty() ? "" : "; ") + names[i] + " takes over its buddy set";
-    if (st.cfg.mode == "jigsaw" && st.cfg.masks == "complement" && (u.take_buddy || !u.extra.face_ids.empty())) {
+    if (st.cfg.mode == render_mode::jigsaw && st.cfg.masks == mask_mode::complement && (u.take_buddy || !u.extra.face_ids.empty())) {
       u.new_masks = true; // its old complement covers faces it now owns
       u.masks = complement_block(*st.sc, st.cfg, next.faces_of[i]);
     }
@@ -269,12 +270,13 @@ caf::behavior data_server(ds_actor* self, std::shared_ptr<const scene> s, cluste
         if (st.finished) return;
         if (const std::string bad = node_name_error(j.name); !bad.empty())
           return refuse(j, "its name " + bad, false);
-        if (j.role != "agent" && j.role != "compositor")
-          return refuse(j, "unknown role \"" + printable(j.role) + "\" (expected agent or compositor)", false);
+        if (j.role != node_role::agent && j.role != node_role::compositor)
+          return refuse(j, "it joins as " + (is_named(j.role) ? std::string(name_of(j.role)) : "role " + std::to_string(unsigned(j.role))) +
+                               " (expected agent or compositor)", false);
         bool configured = false, in_ring = false;
         for (const auto* a : st.cfg.agents()) configured |= a->name == j.name;
         for (const auto& n : st.names) in_ring |= n == j.name;
-        if (j.role == "compositor") {
+        if (j.role == node_role::compositor) {
           if (st.compositor) return refuse(j, "a second compositor (" + st.compositor_name + " is the run's)", false);
           st.compositor = j.handle;
           st.compositor_name = j.name;

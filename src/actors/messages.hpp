@@ -10,6 +10,7 @@
 
 #include <caf/all.hpp>
 
+#include "actors/modes.hpp"
 #include "geometry/byte_io.hpp"
 
 namespace ecove::actors {
@@ -41,9 +42,9 @@ struct mask_block {
 
 /// How every agent renders; the same for the whole run.
 struct render_settings {
-  std::string mode;  ///< "jigsaw" or "classic"
-  std::string masks; ///< "complement", "flattened" or "exact" (jigsaw only)
-  std::string token; ///< "chain" or "overlap"
+  render_mode mode = render_mode::jigsaw;
+  mask_mode masks = mask_mode::complement; ///< jigsaw only
+  token_mode token = token_mode::overlap;
   std::int32_t width = 0, height = 0;
   double pitch = 0.0;                        ///< camera elevation, degrees
   bool scissor = true;                       ///< draw only inside the own faces' screen rectangle
@@ -169,9 +170,10 @@ struct frame_plan {
   std::string run_json;               ///< mesh, owner sets, memory per node
 };
 
-/// Any node -> data server on connecting. role: "agent" or "compositor".
+/// Any node -> data server on connecting, as an agent or the compositor.
 struct join_request {
-  std::string name, role;
+  std::string name;
+  node_role role = node_role::agent;
   caf::actor handle;
   std::uint64_t gossip_id = 0; ///< its member id on the overlay (0: one process, no overlay)
   /// Its SWIM incarnation once it joined the overlay: a failure the overlay reports about an

@@ -168,7 +168,7 @@ security::keyring load_keys(const cluster_config& c) {
 }
 
 gossip::options gossip_options(const cluster_config& c) {
-  return c.gossip == "lan" ? gossip::options::lan() : gossip::options::fast();
+  return c.gossip == gossip_profile::lan ? gossip::options::lan() : gossip::options::fast();
 }
 
 /// Starts the node's gossip thread; events go to `target` (and failures to the log).
@@ -278,8 +278,8 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
   const std::string where = me.host + ":" + std::to_string(me.port);
   node_links links(load_keys(c));
   auto fail = [&](std::string why) { end_process({1, "node " + name + ": " + std::move(why)}, who); };
-  const std::uint8_t role = me.has("data-server") ? gossip::role::data_server
-                            : me.has("agent")     ? gossip::role::agent
+  const std::uint8_t role = me.has(node_role::data_server) ? gossip::role::data_server
+                            : me.has(node_role::agent)     ? gossip::role::agent
                                                   : gossip::role::compositor;
   try {
     links.overlay = std::make_shared<gossip::udp_node>(links.keys, me.host, me.port, gossip_options(c), gossip::pack_metadata(role, 0));
@@ -287,9 +287,9 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
     fail("cannot listen on " + where + " (UDP, gossip; port in use?): " + e.what());
   }
   std::shared_ptr<const scene> s;
-  if (me.has("data-server") || (me.has("compositor") && c.reference)) s = load_with_progress(c, name);
+  if (me.has(node_role::data_server) || (me.has(node_role::compositor) && c.reference)) s = load_with_progress(c, name);
   caf::actor_system sys{cfg};
-  if (me.has("data-server")) {
+  if (me.has(node_role::data_server)) {
     auto ds = spawn_data_server(sys, s, c, outcome);
     // A stop signal ends the run: the compositor writes the frames done, the agents are stopped.
     stop_signal::set_handler([ds](int sig) { caf::anon_send(ds, stop_request{sig}); });
@@ -306,7 +306,7 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
       fail("cannot listen on " + where + " (port in use?): " + e.what());
     }
     start_gossip(*links.overlay, ds, name);
-    if (me.has("compositor")) caf::anon_send(spawn_compositor(sys, name, c, c.reference ? s : nullptr, links.overlay->id()), ds);
+    if (me.has(node_role::compositor)) caf::anon_send(spawn_compositor(sys, name, c, c.reference ? s : nullptr, links.overlay->id()), ds);
     std::cerr << "node " << name << ": data server listening on " << where << " (sealed, key id "
               << links.keys.primary().id().hex() << ")" << std::endl;
     sys.await_all_actors_done();
@@ -320,11 +320,11 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
   // Agents and the compositor join the overlay through the data server (or the seed given) and
   // reach the data server through a sealed tunnel (retrying until runtime.startup_timeout).
   auto ended = std::make_shared<run_outcome>();
-  caf::actor self = me.has("agent") ? spawn_agent(sys, name, ended, links.overlay)
+  caf::actor self = me.has(node_role::agent) ? spawn_agent(sys, name, ended, links.overlay)
                                      : spawn_compositor(sys, name, c, s, links.overlay->id(), ended);
   // A stop signal: a compositor writes the frames done and ends; an agent says goodbye on the
   // overlay (its buddy takes over at once) and ends.
-  if (me.has("agent")) {
+  if (me.has(node_role::agent)) {
     stop_signal::set_handler([&links, name, who](int sig) {
       links.overlay->leave();
       end_process({128 + sig, "node " + name + ": stopped by " + stop_signal::name(sig)}, who);
@@ -332,7 +332,7 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
   } else {
     stop_signal::set_handler([self](int sig) { caf::anon_send(self, stop_request{sig}); });
   }
-  start_gossip(*links.overlay, me.has("agent") ? self : caf::actor{}, name);
+  start_gossip(*links.overlay, me.has(node_role::agent) ? self : caf::actor{}, name);
   const auto deadline = std::chrono::steady_clock::now() +
                         std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(c.startup_timeout));
   const std::string seed_text = seed ? *seed : c.data_server().host + ":" + std::to_string(c.data_server().port);
@@ -406,7 +406,7 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
     std::lock_guard lock(ended->mutex);
     return run_result{ended->rc, ended->message};
   }();
-  if (me.has("agent") && result.rc < 0) {
+  if (me.has(node_role::agent) && result.rc < 0) {
     // The data server is gone for this process but not stopped: the node was frozen (or cut
     // off) and the cluster moved on. Rejoin under a new incarnation as a fresh process image
     // (same PID): CAF 0.17's middleman keeps stale routes to the peers it lost.

@@ -44,7 +44,7 @@ scene load_scene(const cluster_config& config, const std::function<void(std::str
   masks.masks.resize(p.fragments.count());
   geometry::mask_options mo;
   mo.tolerance = config.mask_tolerance;
-  if (config.masks == "flattened") masks = geometry::flatten_fragments(s.mesh, p.fragments, mo);
+  if (config.masks == mask_mode::flattened) masks = geometry::flatten_fragments(s.mesh, p.fragments, mo);
   s.data = geometry::make_partition_data(s.mesh, o.schema, o.rule, o.connectivity, p.fragments, p.codes.codes, masks);
   s.partition_ms = ms_since(t0);
   s.bounds = render::bounds_of(s.mesh);
@@ -53,18 +53,18 @@ scene load_scene(const cluster_config& config, const std::function<void(std::str
   return s;
 }
 
-cull_choice choose_cull(const std::string& cull, const geometry::mesh_closure& c) {
+cull_choice choose_cull(cull_mode cull, const geometry::mesh_closure& c) {
   cull_choice out;
   // The volume's sign says the winding only for a closed mesh (for an open one it depends on the
   // point it is taken about): open meshes are taken as wound counter-clockwise, OpenGL's default.
   out.front_ccw = !c.closed() || c.signed_volume >= 0.0;
   const std::string open = std::to_string(c.unpaired_edges) + " unpaired edges, " + std::to_string(c.boundary_edges) + " on a boundary";
-  if (cull == "back") {
+  if (cull == cull_mode::back) {
     out.back = true;
     if (!c.closed())
       out.note = "warning: render.cull = back on an open mesh (" + open +
                  "): back faces seen through its holes will be missing, in the reference too";
-  } else if (cull == "auto") {
+  } else if (cull == cull_mode::automatic) {
     out.back = c.closed();
     out.note = c.closed() ? std::string("back faces culled (the mesh is closed)")
                           : "back faces drawn (the mesh is open: " + open + ")";
@@ -79,7 +79,7 @@ mask_block complement_block(const scene& s, const cluster_config& config, const 
   geometry::complement_options o;
   o.budget = config.mask_budget;
   o.error = config.mask_error;
-  o.with = geometry::parse_mask_simplifier(config.mask_simplifier);
+  o.with = config.mask_simplifier;
   auto m = geometry::build_complement_mask(s.mesh, owned, o);
   mask_block b;
   b.positions.reserve(m.vertices.size() * 3);
@@ -145,20 +145,20 @@ owner_plan plan_of(const scene& s, const std::vector<std::uint32_t>& owner, std:
 } // namespace
 
 owner_plan plan_owners(const scene& s, const cluster_config& config, std::uint32_t peers) {
-  if (config.mode == "classic") {
+  if (config.mode == render_mode::classic) {
     // The thesis's sort-last baseline: polygons dealt at random (fixed seed), or in index slices.
     owner_plan plan;
     plan.faces_of.resize(peers);
     std::mt19937 rng(1);
     const std::size_t n = s.mesh.faces.size();
     for (std::uint32_t f = 0; f < n; ++f)
-      plan.faces_of[config.split == "random" ? rng() % peers : static_cast<std::size_t>(std::uint64_t{f} * peers / n)]
+      plan.faces_of[config.split == split_mode::random ? rng() % peers : static_cast<std::size_t>(std::uint64_t{f} * peers / n)]
           .push_back(f);
     for (const auto& faces : plan.faces_of) plan.digests.push_back(owner_set_digest(faces));
     return plan;
   }
   const auto& frags = s.data.fragments;
-  if (config.owners == "camp") {
+  if (config.owners == owner_mode::camp) {
     geometry::camp_options co;
     const auto cf = camp_inputs(s, config, co, peers);
     return plan_of(s, geometry::choose_owner_sets(cf, co).set_of, peers);
@@ -180,7 +180,7 @@ owner_plan plan_owners(const scene& s, const cluster_config& config, std::uint32
 
 owner_plan replan_owners(const scene& s, const cluster_config& config, const owner_plan& before, std::uint32_t peers) {
   const auto had = static_cast<std::uint32_t>(before.fragments_of.size());
-  if (config.mode != "jigsaw" || config.owners != "camp" || had == 0 || (peers != had && peers != had + 1))
+  if (config.mode != render_mode::jigsaw || config.owners != owner_mode::camp || had == 0 || (peers != had && peers != had + 1))
     return plan_owners(s, config, peers);
   std::vector<std::uint32_t> set_of(s.data.fragments.size(), had);
   for (std::uint32_t p = 0; p < had; ++p)
@@ -260,15 +260,15 @@ scene_part make_scene_part(const scene& s, const cluster_config& config, const o
   st.radius = s.bounds.radius;
   part.own = make_face_block(s, plan.faces_of[peer], true);
   if (!plan.fragments_of.empty()) part.own.fragments = plan.fragments_of[peer];
-  if (config.mode != "jigsaw") return part;
-  if (config.masks == "exact") {
+  if (config.mode != render_mode::jigsaw) return part;
+  if (config.masks == mask_mode::exact) {
     std::vector<std::uint32_t> others;
     for (std::uint32_t q = 0; q < peers; ++q)
       if (q != peer) others.insert(others.end(), plan.faces_of[q].begin(), plan.faces_of[q].end());
     part.exact_masks = make_face_block(s, others, false);
     return part;
   }
-  if (config.masks == "complement") {
+  if (config.masks == mask_mode::complement) {
     geometry::complement_mask report;
     part.masks = complement_block(s, config, plan.faces_of[peer], &report);
     if (note) *note = complement_note(report, peer);

@@ -40,7 +40,7 @@ struct cull_choice {
   bool front_ccw = true;
   std::string note;
 };
-cull_choice choose_cull(const std::string& cull, const geometry::mesh_closure& c);
+cull_choice choose_cull(cull_mode cull, const geometry::mesh_closure& c);
 
 /// The complement mask of `faces` (an owner set) as sent: one surface, offsets {0, total}.
 /// `m` gets the simplifier's report when given.

@@ -13,9 +13,9 @@
 #include <set>
 #include <vector>
 
-namespace ecove::actors {
+#include "actors/modes.hpp"
 
-enum class token_mode { chain, overlap };
+namespace ecove::actors {
 
 struct token_action {
   enum kind { render, forward_token, send_image, pass_turn } what;

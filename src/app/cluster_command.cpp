@@ -4,6 +4,7 @@
 #include <iostream>
 
 #include "actors/cluster_config.hpp"
+#include "app/enum_option.hpp"
 #include "actors/runtime.hpp"
 
 namespace ecove::app {
@@ -13,11 +14,11 @@ actors::cluster_config load(const config_overrides& o) {
   actors::cluster_config c;
   if (!o.config.empty()) c = actors::read_cluster_config(o.config);
   if (!o.mesh.empty()) c.mesh = o.mesh;
-  if (!o.mode.empty()) c.mode = o.mode;
-  if (!o.masks.empty()) c.masks = o.masks;
-  if (!o.cull.empty()) c.cull = o.cull;
-  if (!o.token.empty()) c.token = o.token;
-  if (!o.owners.empty()) c.owners = o.owners;
+  if (o.mode) c.mode = *o.mode;
+  if (o.masks) c.masks = *o.masks;
+  if (o.cull) c.cull = *o.cull;
+  if (o.token) c.token = *o.token;
+  if (o.owners) c.owners = *o.owners;
   if (!o.out.empty()) c.out_dir = o.out;
   if (o.frames) c.frames = *o.frames;
   if (o.width) c.width = *o.width;
@@ -41,11 +42,11 @@ void config_overrides::add_to(CLI::App& cmd, bool with_agents) {
         ->check(CLI::Range(1u, 64u));
   cmd.add_option("--mesh", mesh, "scene.mesh: mesh file, a name in the mesh folder, or gaea-sphere:N");
   cmd.add_option("--frames,-n", frames, "render.frames")->check(CLI::Range(1u, 1000000u));
-  cmd.add_option("--mode", mode, "render.mode: jigsaw | classic");
-  cmd.add_option("--masks", masks, "scene.masks: complement | flattened | exact");
-  cmd.add_option("--cull", cull, "render.cull: auto | back | none");
-  cmd.add_option("--token", token, "render.token: chain | overlap");
-  cmd.add_option("--owners", owners, "scene.owners: camp | slices");
+  add_enum_option(&cmd, "--mode", mode, "render.mode");
+  add_enum_option(&cmd, "--masks", masks, "scene.masks");
+  add_enum_option(&cmd, "--cull", cull, "render.cull");
+  add_enum_option(&cmd, "--token", token, "render.token");
+  add_enum_option(&cmd, "--owners", owners, "scene.owners");
   cmd.add_option("--width", width, "render.width, pixels")->check(CLI::Range(1, 16384));
   cmd.add_option("--height", height, "render.height, pixels")->check(CLI::Range(1, 16384));
   cmd.add_option("--out,-o", out, "output.dir: frames, diff images, stats.json");
@@ -126,13 +127,13 @@ int node_command::run() const {
       if (!known) {
         if (listen_.empty()) throw std::invalid_argument("--listen HOST:PORT is required for a node not in the config");
         const auto [host, port] = host_port(listen_, "--listen");
-        c.nodes.push_back({id_, {"agent"}, host, port});
+        c.nodes.push_back({id_, {actors::node_role::agent}, host, port});
       }
     }
     if (list_) {
       std::cout << c.data_server().name << "\n";
       for (const auto& n : c.nodes)
-        if (!n.has("data-server")) std::cout << n.name << "\n";
+        if (!n.has(actors::node_role::data_server)) std::cout << n.name << "\n";
       return 0;
     }
     if (id_.empty()) throw std::invalid_argument("--id NAME is required (or --list)");

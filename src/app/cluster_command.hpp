@@ -7,11 +7,18 @@
 
 #include <CLI/CLI.hpp>
 
+#include "actors/modes.hpp"
+
 namespace ecove::app {
 
 /// Command-line settings that override the config file's.
 struct config_overrides {
-  std::string config, mesh, mode, masks, token, owners, out, cull;
+  std::string config, mesh, out;
+  std::optional<actors::render_mode> mode;
+  std::optional<actors::mask_mode> masks;
+  std::optional<actors::token_mode> token;
+  std::optional<actors::owner_mode> owners;
+  std::optional<actors::cull_mode> cull;
   std::optional<unsigned> agents;
   std::optional<std::uint64_t> frames;
   std::optional<int> width, height;

@@ -100,7 +100,7 @@ run_result run_once(const fs::path& file, std::uint32_t close_face, const extrem
   for (std::uint32_t a = 0; a < r.plan.faces_of.size(); ++a)
     for (auto f : r.plan.faces_of[a]) face_owner[f] = a;
   renderer.set_owners(face_owner);
-  const bool exact = o.masks == "exact";
+  const bool exact = o.masks == actors::mask_mode::exact;
   std::vector<glm::vec3> centred(sc.mesh.vertices.size());
   for (std::size_t v = 0; v < centred.size(); ++v) centred[v] = render::render_space_f(sc.bounds, sc.mesh.vertices[v]);
   render::agent_scene_options ao;

@@ -13,6 +13,7 @@
 
 #include <glm/vec3.hpp>
 
+#include "actors/modes.hpp"
 #include "geometry/triangle_mesh.hpp"
 
 namespace ecove::app {
@@ -25,7 +26,7 @@ struct extremes_options {
   unsigned orbit_views = 4;           ///< orbit cameras at yaw 360 k / n, pitch 20
   bool close_view = true;             ///< and one 1e-3 of the extent above a surface
   std::string schema = "gaea-3";
-  std::string masks = "complement";   ///< jigsaw masks, as scene.masks
+  actors::mask_mode masks = actors::mask_mode::complement; ///< jigsaw masks, as scene.masks
   std::filesystem::path work_dir;     ///< where the variants' files are written (must exist)
 };
 

@@ -7,6 +7,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "app/enum_option.hpp"
 #include "geometry/mesh_source.hpp"
 #include "geometry/write_file_atomically.hpp"
 #include "render/egl_context.hpp"
@@ -28,7 +29,7 @@ extremes_command::extremes_command(CLI::App& parent) {
   cmd_->add_option("--height", options_.height, "Image height")->check(CLI::Range(1, 4096));
   cmd_->add_option("--views", options_.orbit_views, "Orbit views (plus one close to the surface)")->check(CLI::Range(1u, 360u));
   cmd_->add_flag("--no-close-view", no_close_, "Orbit views only");
-  cmd_->add_option("--masks", options_.masks, "Jigsaw masks")->check(CLI::IsMember({"complement", "flattened", "exact"}));
+  add_enum_option(cmd_, "--masks", options_.masks, "Jigsaw masks");
   cmd_->add_option("--schema", options_.schema, "Gaea schema");
   cmd_->add_option("--json", json_, "Also write the rows as JSON");
 }
@@ -64,7 +65,7 @@ int extremes_command::run() {
                      {"close_view_covered_pixels", r.close_view_covered}, {"load_ms", r.load_ms}});
       geometry::write_file_atomically(json_, nlohmann::json{{"mesh", input_}, {"agents", options_.agents},
                                                             {"width", options_.width}, {"height", options_.height},
-                                                            {"masks", options_.masks}, {"rows", j}}
+                                                            {"masks", name_of(options_.masks)}, {"rows", j}}
                                                  .dump(2) + "\n");
     }
     return 0;

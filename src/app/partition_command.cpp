@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 #include <unistd.h>
 
+#include "app/enum_option.hpp"
 #include "app/owner_sets_report.hpp"
 #include "geometry/flatten_fragment.hpp"
 #include "geometry/mesh_source.hpp"
@@ -62,22 +63,16 @@ partition_command::partition_command(CLI::App& parent) {
                    "best[:MAX-VECTORS] to try every one within the size; "
                    "repeat for several table columns")
       ->capture_default_str();
-  cmd_->add_option("--adjacency", adjacency_,
-                   "edge: faces sharing an edge join a fragment (reproduces the thesis's 5,076 bunny fragments "
-                   "closely); vertex: faces sharing a vertex join (the thesis's written definition)")
-      ->check(CLI::IsMember({"edge", "vertex"}))
-      ->capture_default_str();
-  cmd_->add_option("--code-vector", rule_,
-                   "Which vector of a projected cube cell is its code-vector; only quad-normal reproduces the "
-                   "thesis's tables")
-      ->check(CLI::IsMember({"quad-normal", "corner-mean", "cell-centre"}))
-      ->capture_default_str();
+  add_enum_option(cmd_, "--adjacency", adjacency_,
+                  "edge: faces sharing an edge join a fragment (reproduces the thesis's 5,076 bunny fragments "
+                  "closely); vertex: faces sharing a vertex join (the thesis's written definition)");
+  add_enum_option(cmd_, "--code-vector", rule_,
+                  "Which vector of a projected cube cell is its code-vector; only quad-normal reproduces the "
+                  "thesis's tables");
   cmd_->add_option("--json", json_, "Write the statistics as JSON to FILE (- for standard output; the table then goes to standard error)");
   cmd_->add_option("--colored-mesh", colored_mesh_,
                    "Write a binary PLY with one color per fragment (of the first --schema) to FILE");
-  cmd_->add_option("--color-by", color_by_, "Color the --colored-mesh by fragment or by code-vector")
-      ->check(CLI::IsMember({"fragment", "code"}))
-      ->capture_default_str();
+  add_enum_option(cmd_, "--color-by", color_by_, "Color the --colored-mesh by fragment or by code-vector");
   cmd_->add_flag("--weed", weed_, "Weed orphans (thesis 2.2.3): single-face fragments join a neighbour");
   cmd_->add_option("--weed-to", weed_to_, "Weed the least popular fragments until K are left")->check(CLI::PositiveNumber);
   cmd_->add_option("--merge-to", merge_to_,
@@ -117,12 +112,12 @@ int partition_command::run() const {
     std::vector<std::optional<gaea_schema>> parsed;
     std::vector<schema_search_options> searches(schemas_.size());
     for (std::size_t i = 0; i < schemas_.size(); ++i) {
-      searches[i].rule = parse_code_vector_rule(rule_);
+      searches[i].rule = rule_;
       if (parse_schema_search(schemas_[i], searches[i])) parsed.emplace_back();
       else parsed.emplace_back(gaea_schema::parse(schemas_[i]));
     }
-    const adjacency connectivity = parse_adjacency(adjacency_);
-    const code_vector_rule rule = parse_code_vector_rule(rule_);
+    const adjacency connectivity = adjacency_;
+    const code_vector_rule rule = rule_;
     // Every output's folder must exist before any work or any write: a failed run leaves no
     // output behind (a good --json beside a bad --out used to be written, then exit 1).
     for (const std::string* f : {&json_, &out_, &colored_mesh_, &mask_mesh_, &owners_png_}) {
@@ -220,7 +215,7 @@ int partition_command::run() const {
     if (report.dropped_polygons) out << ", " << grouped(report.dropped_polygons) << " degenerate polygons dropped";
     if (report.unreferenced_vertices) out << ", " << grouped(report.unreferenced_vertices) << " unreferenced vertices dropped";
     if (report.non_manifold_edges) out << ", " << grouped(report.non_manifold_edges) << " non-manifold edges (faces kept)";
-    out << "\ncode-vectors: " << to_string(rule) << "; fragments: " << to_string(connectivity) << " adjacency\n\n";
+    out << "\ncode-vectors: " << name_of(rule) << "; fragments: " << name_of(connectivity) << " adjacency\n\n";
     const auto row = [&](const std::string& label, auto cell) {
       char buf[64];
       std::snprintf(buf, sizeof buf, "%-22s", label.c_str());
@@ -295,8 +290,8 @@ int partition_command::run() const {
             {"faces", mesh.faces.size()},
             {"vertices", mesh.vertices.size()},
             {"schema", r.schema.name()},
-            {"code_vector_rule", to_string(rule)},
-            {"adjacency", to_string(connectivity)},
+            {"code_vector_rule", std::string(name_of(rule))},
+            {"adjacency", std::string(name_of(connectivity))},
             {"code_book_size", r.code_book_size},
             {"density_percent", {{"highest", r.density.highest}, {"lowest", r.density.lowest}, {"average", r.density.average}}},
             {"fragments", r.summary.fragments},
@@ -363,9 +358,9 @@ int partition_command::run() const {
     }
     if (!colored_mesh_.empty()) {
       const auto& r = runs.front();
-      write_colored_ply(colored_mesh_, mesh, color_by_ == "code" ? r.codes.codes : r.fragments.fragment_of_face);
+      write_colored_ply(colored_mesh_, mesh, color_by_ == color_by::code ? r.codes.codes : r.fragments.fragment_of_face);
       std::cerr << "wrote " << colored_mesh_ << " (" << r.schema.name() << ", " << grouped(r.summary.fragments)
-                << " fragments, colored by " << color_by_ << ")\n";
+                << " fragments, colored by " << name_of(color_by_) << ")\n";
     }
     return 0;
   } catch (const std::exception& e) {

@@ -6,6 +6,21 @@
 
 #include <CLI/CLI.hpp>
 
+#include "geometry/code_book.hpp"
+#include "geometry/group_polygons.hpp"
+
+namespace ecove::app {
+
+/// --color-by: what the --colored-mesh's colors tell apart.
+enum class color_by { fragment, code };
+
+} // namespace ecove::app
+
+template <> struct ecove::enum_table<ecove::app::color_by> {
+  static constexpr std::string_view what = "color-by";
+  static constexpr enum_names_of<app::color_by, 2> names{{{app::color_by::fragment, "fragment"}, {app::color_by::code, "code"}}};
+};
+
 namespace ecove::app {
 
 class partition_command {
@@ -19,11 +34,11 @@ private:
   CLI::App* cmd_;
   std::string mesh_;
   std::vector<std::string> schemas_{"gaea-3"};
-  std::string adjacency_ = "edge";
-  std::string rule_ = "quad-normal";
+  geometry::adjacency adjacency_ = geometry::adjacency::edge;
+  geometry::code_vector_rule rule_ = geometry::code_vector_rule::quad_normal;
   std::string json_;
   std::string colored_mesh_;
-  std::string color_by_ = "fragment";
+  color_by color_by_ = color_by::fragment;
   bool progress_ = false;
   bool weed_ = false;
   std::size_t weed_to_ = 0;

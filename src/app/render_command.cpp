@@ -12,6 +12,7 @@
 #include <unistd.h>
 
 #include "actors/packed_block.hpp"
+#include "app/enum_option.hpp"
 #include "actors/scene_slicer.hpp"
 #include "geometry/complement_mask.hpp"
 #include "geometry/flatten_fragment.hpp"
@@ -53,14 +54,10 @@ render_command::render_command(CLI::App& parent) {
   cmd_->add_option("--frames,-n", frames_, "Frames; frame f is seen from yaw 360 f / N degrees")
       ->check(CLI::Range(1u, 100000u))
       ->capture_default_str();
-  cmd_->add_option("--mode", mode_, "jigsaw (no depth) or classic (color + depth, z-compositing)")
-      ->check(CLI::IsMember({"jigsaw", "classic"}))
-      ->capture_default_str();
-  cmd_->add_option("--masks", masks_,
-                   "jigsaw masks: complement (everything not owned, simplified away from the own border), flattened "
-                   "(every other fragment's flattened mask) or exact (the fragments themselves)")
-      ->check(CLI::IsMember({"complement", "flattened", "exact"}))
-      ->capture_default_str();
+  add_enum_option(cmd_, "--mode", mode_, "jigsaw (no depth) or classic (color + depth, z-compositing)");
+  add_enum_option(cmd_, "--masks", masks_,
+                  "jigsaw masks: complement (everything not owned, simplified away from the own border), flattened "
+                  "(every other fragment's flattened mask) or exact (the fragments themselves)");
   cmd_->add_option("--mask-tolerance", mask_tolerance_, "flattened: tolerance (fraction of the bounding diagonal)")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
@@ -68,26 +65,17 @@ render_command::render_command(CLI::App& parent) {
       ->capture_default_str();
   cmd_->add_option("--mask-error", mask_error_, "complement: simplifier's error bound, fraction of the extent (>= 0)")
       ->capture_default_str();
-  cmd_->add_option("--mask-simplifier", simplifier_, "complement: meshopt or openmesh")
-      ->check(CLI::IsMember({"meshopt", "openmesh"}))
-      ->capture_default_str();
-  cmd_->add_option("--cull", cull_, "auto (back faces culled when the mesh is closed), back or none; the reference is drawn the same way")
-      ->check(CLI::IsMember({"auto", "back", "none"}))
-      ->capture_default_str();
-  cmd_->add_option("--depth-cull", depth_cull_, "on: skip mask clusters behind the agent's own surface (coarse depth test); off")
-      ->check(CLI::IsMember({"on", "off"}))
-      ->capture_default_str();
+  add_enum_option(cmd_, "--mask-simplifier", simplifier_, "complement: meshopt or openmesh");
+  add_enum_option(cmd_, "--cull", cull_,
+                  "auto (back faces culled when the mesh is closed), back or none; the reference is drawn the same way");
+  add_enum_option(cmd_, "--depth-cull", depth_cull_,
+                  "on: skip mask clusters behind the agent's own surface (coarse depth test); off");
   cmd_->add_flag("--no-scissor", no_scissor_, "Agents draw the whole frame, not just their own faces' rectangle");
   cmd_->add_flag("--no-clusters", no_clusters_, "Draw every triangle (no per-view cluster culling)");
-  cmd_->add_option("--index-order", index_order_, "Triangle order before clustering: cache (meshoptimizer's vertex-cache order) or none")
-      ->check(CLI::IsMember({"cache", "none"}))
-      ->capture_default_str();
-  cmd_->add_option("--split", split_, "classic polygon split: random (the thesis's baseline) or slices (ParaView)")
-      ->check(CLI::IsMember({"random", "slices"}))
-      ->capture_default_str();
-  cmd_->add_option("--owners", owners_, "jigsaw owner sets: camp (thesis 3.2) or slices along the longest axis")
-      ->check(CLI::IsMember({"camp", "slices"}))
-      ->capture_default_str();
+  add_enum_option(cmd_, "--index-order", index_order_,
+                  "Triangle order before clustering: cache (meshoptimizer's vertex-cache order) or none");
+  add_enum_option(cmd_, "--split", split_, "classic polygon split: random (the thesis's baseline) or slices (ParaView)");
+  add_enum_option(cmd_, "--owners", owners_, "jigsaw owner sets: camp (thesis 3.2) or slices along the longest axis");
   cmd_->add_option("--schema", schema_, "Schema when partitioning a mesh here")->capture_default_str();
   cmd_->add_option("--width", width_, "Image width in pixels")->capture_default_str();
   cmd_->add_option("--height", height_, "Image height in pixels")->capture_default_str();
@@ -128,10 +116,10 @@ int render_command::run() const {
       mo.tolerance = mask_tolerance_;
       mask_set masks; // only flattened masks come from the fragments
       masks.masks.resize(p.fragments.count());
-      if (masks_ == "flattened" && mode_ != "classic") masks = flatten_fragments(mesh, p.fragments, mo);
+      if (masks_ == actors::mask_mode::flattened && mode_ != actors::render_mode::classic) masks = flatten_fragments(mesh, p.fragments, mo);
       data = make_partition_data(mesh, o.schema, o.rule, o.connectivity, p.fragments, p.codes.codes, masks);
     }
-    const bool classic = mode_ == "classic";
+    const bool classic = mode_ == actors::render_mode::classic;
     const bounding_sphere bounds = bounds_of(mesh);
     // Owner sets, masks and culling as the cluster's data server plans them: jigsaw, CAMP
     // (thesis 3.2) on the first view or slices along the longest axis; classic, random polygons
@@ -152,7 +140,7 @@ int render_command::run() const {
     plan_config.mask_error = mask_error_;
     plan_config.mask_simplifier = simplifier_;
     plan_config.cull = cull_;
-    if (masks_ == "complement" && !classic) check_complement_options({mask_budget_, mask_error_, parse_mask_simplifier(simplifier_)});
+    if (masks_ == actors::mask_mode::complement && !classic) check_complement_options({mask_budget_, mask_error_, simplifier_});
     const actors::cull_choice cull = actors::choose_cull(cull_, sc.closure);
     if (!cull.note.empty()) std::cerr << "ecove render: " << cull.note << "\n";
     const auto plan = actors::plan_owners(sc, plan_config, agents_);
@@ -183,15 +171,15 @@ int render_command::run() const {
         for (std::uint32_t f : data.fragments[k].faces) face_owner[f] = fragment_owner[k];
     }
     renderer.set_owners(face_owner);
-    const bool exact = !classic && masks_ == "exact";
+    const bool exact = !classic && masks_ == actors::mask_mode::exact;
     std::vector<glm::vec3> centred(mesh.vertices.size());
     for (std::size_t v = 0; v < mesh.vertices.size(); ++v) centred[v] = render_space_f(bounds, mesh.vertices[v]);
     agent_scene_options view_options;
     view_options.cull_back = cull.back;
     view_options.front_ccw = cull.front_ccw;
     view_options.scissor = !no_scissor_;
-    view_options.depth_cull = depth_cull_ == "on";
-    view_options.clusters.optimize_vertex_cache = index_order_ == "cache";
+    view_options.depth_cull = depth_cull_ == on_off::on;
+    view_options.clusters.optimize_vertex_cache = index_order_ == index_order::cache;
     std::vector<std::unique_ptr<agent_scene>> views(agents_);
     std::vector<std::vector<glm::vec3>> own_points(agents_); // exact masks: the scissor rectangle
     std::size_t mask_triangles_max = 0;
@@ -321,13 +309,13 @@ int render_command::run() const {
     };
     const int stopped_by = actors::stop_signal::received();
     const unsigned done = static_cast<unsigned>(frames.size());
-    nlohmann::json doc = {{"input", input_}, {"mode", mode_}, {"masks", classic ? "-" : masks_},
-                          {"owners", classic ? "-" : owners_},
-                          {"split", classic ? split_ : "-"}, {"agents", agents_}, {"width", width_}, {"height", height_},
+    nlohmann::json doc = {{"input", input_}, {"mode", name_of(mode_)}, {"masks", classic ? "-" : name_of(masks_)},
+                          {"owners", classic ? "-" : name_of(owners_)},
+                          {"split", classic ? name_of(split_) : "-"}, {"agents", agents_}, {"width", width_}, {"height", height_},
                           {"faces", mesh.faces.size()}, {"fragments", data.fragments.size()},
                           {"mask_triangles_max", mask_triangles_max}, {"cull", cull.back ? "back" : "none"},
-                          {"depth_cull", depth_cull_ == "on"}, {"scissor", !no_scissor_}, {"index_order", index_order_},
-                          {"mask_budget", mask_budget_}, {"mask_error", mask_error_}, {"mask_simplifier", simplifier_},
+                          {"depth_cull", depth_cull_ == on_off::on}, {"scissor", !no_scissor_}, {"index_order", name_of(index_order_)},
+                          {"mask_budget", mask_budget_}, {"mask_error", mask_error_}, {"mask_simplifier", name_of(simplifier_)},
                           {"share_of_whole_mesh_max", *std::max_element(holds.begin(), holds.end())},
                           {"nodes", nodes}, {"renderer", context.renderer()}, {"frames", frames}};
     if (stopped_by)
@@ -340,8 +328,9 @@ int render_command::run() const {
       holes += fr["holes"].get<std::size_t>();
       bytes += fr["bytes"].get<std::size_t>();
     }
-    std::printf("%s, %s%s, %u agents, %dx%d, %u frames, %zu faces in %zu fragments (%s)\n", input_.c_str(), mode_.c_str(),
-                classic ? (" (" + split_ + " split)").c_str() : (" (" + masks_ + " masks)").c_str(), agents_, width_,
+    const std::string variant = classic ? " (" + std::string(name_of(split_)) + " split)" : " (" + std::string(name_of(masks_)) + " masks)";
+    std::printf("%s, %s%s, %u agents, %dx%d, %u frames, %zu faces in %zu fragments (%s)\n", input_.c_str(),
+                std::string(name_of(mode_)).c_str(), variant.c_str(), agents_, width_,
                 height_, done, mesh.faces.size(), data.fragments.size(), context.renderer().c_str());
     std::printf("per agent: at most %zu mask triangles, holds at most %.3f of the whole mesh (own + buddy + masks)\n",
                 mask_triangles_max, *std::max_element(holds.begin(), holds.end()));

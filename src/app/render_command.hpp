@@ -6,6 +6,27 @@
 
 #include <CLI/CLI.hpp>
 
+#include "actors/modes.hpp"
+#include "geometry/complement_mask.hpp"
+
+namespace ecove::app {
+
+/// --index-order: triangles as the mesh gives them, or in meshoptimizer's vertex-cache order.
+enum class index_order { none, cache };
+/// --depth-cull.
+enum class on_off { off, on };
+
+} // namespace ecove::app
+
+template <> struct ecove::enum_table<ecove::app::index_order> {
+  static constexpr std::string_view what = "index order";
+  static constexpr enum_names_of<app::index_order, 2> names{{{app::index_order::none, "none"}, {app::index_order::cache, "cache"}}};
+};
+template <> struct ecove::enum_table<ecove::app::on_off> {
+  static constexpr std::string_view what = "switch";
+  static constexpr enum_names_of<app::on_off, 2> names{{{app::on_off::off, "off"}, {app::on_off::on, "on"}}};
+};
+
 namespace ecove::app {
 
 class render_command {
@@ -16,8 +37,15 @@ public:
 
 private:
   CLI::App* cmd_;
-  std::string input_, mesh_, out_, mode_ = "jigsaw", masks_ = "complement", split_ = "random", schema_ = "gaea-3", owners_ = "camp";
-  std::string cull_ = "auto", simplifier_ = "meshopt", index_order_ = "none", depth_cull_ = "off";
+  std::string input_, mesh_, out_, schema_ = "gaea-3";
+  actors::render_mode mode_ = actors::render_mode::jigsaw;
+  actors::mask_mode masks_ = actors::mask_mode::complement;
+  actors::split_mode split_ = actors::split_mode::random;
+  actors::owner_mode owners_ = actors::owner_mode::camp;
+  actors::cull_mode cull_ = actors::cull_mode::automatic;
+  geometry::mask_simplifier simplifier_ = geometry::mask_simplifier::meshopt;
+  index_order index_order_ = index_order::none;
+  on_off depth_cull_ = on_off::off;
   unsigned agents_ = 4, frames_ = 8;
   int width_ = 1024, height_ = 768;
   double mask_tolerance_ = 0.005, mask_budget_ = 0.1, mask_error_ = 0.01, pitch_ = 15.0;

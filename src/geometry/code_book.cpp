@@ -70,24 +70,6 @@ gaea_schema gaea_schema::coarser() const {
   return {{std::max(1, n[0] - 1), std::max(1, n[1] - 1), std::max(1, n[2] - 1)}};
 }
 
-code_vector_rule parse_code_vector_rule(std::string_view text) {
-  if (text == "quad-normal" || text == "quad_normal") return code_vector_rule::quad_normal;
-  if (text == "corner-mean" || text == "corner_mean") return code_vector_rule::corner_mean;
-  if (text == "cell-centre" || text == "cell_centre" || text == "cell-center")
-    return code_vector_rule::cell_centre;
-  throw std::invalid_argument("code-vector rule '" + std::string(text) +
-                              "': expected quad-normal, corner-mean or cell-centre");
-}
-
-std::string_view to_string(code_vector_rule rule) {
-  switch (rule) {
-  case code_vector_rule::quad_normal: return "quad-normal";
-  case code_vector_rule::corner_mean: return "corner-mean";
-  case code_vector_rule::cell_centre: return "cell-centre";
-  }
-  return "?";
-}
-
 glm::dvec3 cube_point(int key, double u, double v) {
   const int axis = key / 2;
   glm::dvec3 p(0.0);

@@ -10,6 +10,8 @@
 
 #include <glm/vec3.hpp>
 
+#include "geometry/enum_names.hpp"
+
 namespace ecove::geometry {
 
 /// Gaea-Nx,Ny,Nz: a cube whose edges along X, Y, Z are cut into nx, ny, nz equal parts, its
@@ -48,8 +50,6 @@ enum class code_vector_rule {
   cell_centre,  ///< the cube cell's centre projected onto the sphere
 };
 
-code_vector_rule parse_code_vector_rule(std::string_view text);
-std::string_view to_string(code_vector_rule rule);
 
 /// The six key vectors of Gaea-1, in code-book order: +X, -X, +Y, -Y, +Z, -Z.
 /// A cube face is identified by its key index k: axis k / 2, sign + when k is even.
@@ -102,3 +102,16 @@ private:
 glm::dvec3 cube_point(int key, double u, double v);
 
 } // namespace ecove::geometry
+
+template <> struct ecove::enum_table<ecove::geometry::code_vector_rule> {
+  static constexpr std::string_view what = "code-vector rule";
+  static constexpr enum_names_of<geometry::code_vector_rule, 7> names{{
+      {geometry::code_vector_rule::quad_normal, "quad-normal"},
+      {geometry::code_vector_rule::corner_mean, "corner-mean"},
+      {geometry::code_vector_rule::cell_centre, "cell-centre"},
+      {geometry::code_vector_rule::quad_normal, "quad_normal"}, // aliases
+      {geometry::code_vector_rule::corner_mean, "corner_mean"},
+      {geometry::code_vector_rule::cell_centre, "cell_centre"},
+      {geometry::code_vector_rule::cell_centre, "cell-center"},
+  }};
+};

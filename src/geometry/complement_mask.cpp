@@ -16,14 +16,6 @@
 
 namespace ecove::geometry {
 
-mask_simplifier parse_mask_simplifier(const std::string& s) {
-  if (s == "meshopt") return mask_simplifier::meshopt;
-  if (s == "openmesh") return mask_simplifier::openmesh;
-  throw std::invalid_argument("mask simplifier '" + s + "': expected meshopt or openmesh");
-}
-
-const char* to_string(mask_simplifier s) { return s == mask_simplifier::meshopt ? "meshopt" : "openmesh"; }
-
 void check_complement_options(const complement_options& o) {
   const auto text = [](double v) {
     std::ostringstream s;

@@ -12,6 +12,7 @@
 
 #include <glm/vec3.hpp>
 
+#include "geometry/enum_names.hpp"
 #include "geometry/triangle_mesh.hpp"
 
 namespace ecove::geometry {
@@ -22,8 +23,6 @@ enum class mask_simplifier {
   meshopt,  ///< meshoptimizer 0.18 meshopt_simplify with meshopt_SimplifyLockBorder
   openmesh, ///< OpenMesh 9 DecimaterT + ModQuadricT, border vertices locked
 };
-mask_simplifier parse_mask_simplifier(const std::string& s); ///< "meshopt" | "openmesh"; throws invalid_argument
-const char* to_string(mask_simplifier s);
 
 struct complement_options {
   /// Target triangles as a fraction of the agent's own faces, 0 < budget <= 1e6 (0.1: a tenth).
@@ -61,3 +60,9 @@ complement_mask build_complement_mask(const triangle_mesh& mesh, std::span<const
 std::vector<std::uint32_t> border_vertices(std::span<const std::array<std::uint32_t, 3>> triangles);
 
 } // namespace ecove::geometry
+
+template <> struct ecove::enum_table<ecove::geometry::mask_simplifier> {
+  static constexpr std::string_view what = "mask simplifier";
+  static constexpr enum_names_of<geometry::mask_simplifier, 2> names{
+      {{geometry::mask_simplifier::meshopt, "meshopt"}, {geometry::mask_simplifier::openmesh, "openmesh"}}};
+};

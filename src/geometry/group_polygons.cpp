@@ -35,14 +35,6 @@ private:
 
 } // namespace
 
-adjacency parse_adjacency(std::string_view text) {
-  if (text == "vertex") return adjacency::vertex;
-  if (text == "edge") return adjacency::edge;
-  throw std::invalid_argument("adjacency '" + std::string(text) + "': expected vertex or edge");
-}
-
-std::string_view to_string(adjacency a) { return a == adjacency::vertex ? "vertex" : "edge"; }
-
 fragmentation group_polygons(const triangle_mesh& mesh, const vertex_faces& incidence,
                              std::span<const std::uint32_t> codes, adjacency rule) {
   const std::size_t n = mesh.faces.size();

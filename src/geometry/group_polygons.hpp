@@ -7,6 +7,7 @@
 #include <string_view>
 #include <vector>
 
+#include "geometry/enum_names.hpp"
 #include "geometry/triangle_mesh.hpp"
 #include "geometry/vertex_faces.hpp"
 
@@ -17,8 +18,6 @@ namespace ecove::geometry {
 /// that share an edge (both endpoints). Non-manifold edges and vertices connect all their faces.
 enum class adjacency { vertex, edge };
 
-adjacency parse_adjacency(std::string_view text);
-std::string_view to_string(adjacency a);
 
 struct fragmentation {
   /// Fragment of each face. Fragments are numbered in the order of their lowest face index.
@@ -33,3 +32,9 @@ fragmentation group_polygons(const triangle_mesh& mesh, const vertex_faces& inci
                              std::span<const std::uint32_t> codes, adjacency rule);
 
 } // namespace ecove::geometry
+
+template <> struct ecove::enum_table<ecove::geometry::adjacency> {
+  static constexpr std::string_view what = "adjacency";
+  static constexpr enum_names_of<geometry::adjacency, 2> names{
+      {{geometry::adjacency::vertex, "vertex"}, {geometry::adjacency::edge, "edge"}}};
+};

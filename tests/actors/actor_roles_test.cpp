@@ -58,23 +58,27 @@ TEST_CASE("data server: refused joins are answered, with the reason and whether 
   fixture f;
   caf::scoped_actor self{*f.sys};
   // A name from the network that is not one: refused for good, quoted printably.
-  auto r = f.join(self, {"agent\xff-1", "agent", {}});
+  auto r = f.join(self, {"agent\xff-1", node_role::agent, {}});
   REQUIRE(r);
   CHECK_FALSE(r->retry);
   CHECK(r->reason.find("\"agent\\xff-1\"") != std::string::npos);
-  r = f.join(self, {"agent-1", "janitor", {}});
+  // A role byte outside the table, and a role no node joins as.
+  r = f.join(self, {"agent-1", static_cast<node_role>(7), {}});
   REQUIRE(r);
-  CHECK(r->reason.find("unknown role \"janitor\"") != std::string::npos);
+  CHECK(r->reason.find("it joins as role 7 (expected agent or compositor)") != std::string::npos);
+  r = f.join(self, {"agent-1", node_role::data_server, {}});
+  REQUIRE(r);
+  CHECK(r->reason.find("it joins as data-server") != std::string::npos);
   // The compositor joins (no answer: it waits for the plan); a second one is refused.
-  CHECK_FALSE(f.join(self, {"ds", "compositor", {}}));
-  r = f.join(self, {"c2", "compositor", {}});
+  CHECK_FALSE(f.join(self, {"ds", node_role::compositor, {}}));
+  r = f.join(self, {"c2", node_role::compositor, {}});
   REQUIRE(r);
   CHECK_FALSE(r->retry);
   CHECK(r->reason.find("a second compositor (ds is the run's)") != std::string::npos);
   // A configured agent joins once; a node of the same name again is refused for good before
   // the first ring.
-  CHECK_FALSE(f.join(self, {"agent-1", "agent", {}}));
-  r = f.join(self, {"agent-1", "agent", {}});
+  CHECK_FALSE(f.join(self, {"agent-1", node_role::agent, {}}));
+  r = f.join(self, {"agent-1", node_role::agent, {}});
   REQUIRE(r);
   CHECK_FALSE(r->retry);
 }
@@ -87,13 +91,13 @@ TEST_CASE("describe: what an exception says", "[actors]") {
 
 TEST_CASE("check_scene_part: real parts pass, each kind of damage is named", "[actors]") {
   fixture f;
-  for (const char* masks : {"complement", "flattened", "exact"}) {
+  for (const mask_mode masks : {mask_mode::complement, mask_mode::flattened, mask_mode::exact}) {
     cluster_config c = f.cfg;
     c.masks = masks;
     const scene sc = load_scene(c); // flattened masks are made as the scene loads
     const auto plan = plan_owners(sc, c, 2);
     for (std::uint32_t p = 0; p < 2; ++p) {
-      INFO(masks << " peer " << p);
+      INFO(name_of(masks) << " peer " << p);
       const scene_part part = make_scene_part(sc, c, plan, p);
       INFO(check_scene_part(part));
       REQUIRE(check_scene_part(part).empty());
@@ -111,9 +115,15 @@ TEST_CASE("check_scene_part: real parts pass, each kind of damage is named", "[a
                  Catch::Contains("face ids are not ascending at 1"));
       CHECK_THAT(damaged([](scene_part& b) { b.peer = 2; }), Catch::Contains("peer 2 of a ring of 2"));
       CHECK_THAT(damaged([](scene_part& b) { b.settings.width = 0; }), Catch::Contains("frame size 0x"));
-      CHECK_THAT(damaged([](scene_part& b) { b.settings.mode = "sort-first"; }), Catch::Contains("render mode \"sort-first\""));
+      // Modes travel as one byte each; a byte outside the enum's table is named.
+      CHECK_THAT(damaged([](scene_part& b) { b.settings.mode = static_cast<render_mode>(5); }),
+                 Catch::Contains("render mode 5 is not jigsaw or classic"));
+      CHECK_THAT(damaged([](scene_part& b) { b.settings.masks = static_cast<mask_mode>(3); }),
+                 Catch::Contains("masks 3 is not complement, flattened or exact"));
+      CHECK_THAT(damaged([](scene_part& b) { b.settings.token = static_cast<token_mode>(255); }),
+                 Catch::Contains("token 255 is not chain or overlap"));
       CHECK_THAT(damaged([](scene_part& b) { b.settings.radius = -1; }), Catch::Contains("bounding sphere"));
-      if (std::string(masks) == "exact") {
+      if (masks == mask_mode::exact) {
         CHECK_THAT(damaged([](scene_part& b) { b.exact_masks.triangles[0] = 99999; }), Catch::Contains("exact masks: triangle 0"));
       } else {
         REQUIRE(part.masks.triangles.size() >= 3);

@@ -57,7 +57,7 @@ TEST_CASE("cluster config: the shipped files parse, and defaults.toml repeats th
   CHECK(l.data_server().name == "ds");
   CHECK(l.data_server().port == 4700);
   CHECK(l.compositor() == nullptr); // the data server's node composites
-  CHECK(l.masks == "exact");
+  CHECK(l.masks == mask_mode::exact);
 }
 
 TEST_CASE("cluster config: bad input names the file, the line and the key", "[actors][config]") {
@@ -66,7 +66,7 @@ TEST_CASE("cluster config: bad input names the file, the line and the key", "[ac
   CHECK_THAT(error_of("[render]\nwidth = \"big\"\n"), Catch::Contains("t.toml:2") && Catch::Contains("render.width") &&
                                                            Catch::Contains("expected an integer"));
   CHECK_THAT(error_of("[render]\nwidth = 0\n"), Catch::Contains("render.width") && Catch::Contains("1 to 16384"));
-  CHECK_THAT(error_of("[render]\nmode = \"sort-first\"\n"), Catch::Contains("render.mode") && Catch::Contains("jigsaw, classic"));
+  CHECK_THAT(error_of("[render]\nmode = \"sort-first\"\n"), Catch::Contains("render.mode") && Catch::Contains("expected jigsaw or classic, got \"sort-first\""));
   CHECK_THAT(error_of("[output]\npng = 1\n"), Catch::Contains("output.png") && Catch::Contains("true or false"));
   CHECK_THAT(error_of("[runtime]\nframe_timeout = -1\n"), Catch::Contains("runtime.frame_timeout"));
   // inf and 1e308 overflowed the cast to nanoseconds; a day is the bound.
@@ -92,7 +92,7 @@ TEST_CASE("cluster config: bad input names the file, the line and the key", "[ac
   CHECK(error_of(two + "[[node]]\nname='c'\nroles=['agent']\nhost='localhost'\nport=3\n") == "(no error)");
   CHECK_THAT(error_of(two + "[[node]]\nname='c'\nroles=['agent']\nhost=\"1.2.3.4\\u0000x\"\nport=3\n"),
              Catch::Contains("node \"c\".host") && Catch::Contains("1.2.3.4\\x00x")); // found by the fuzzer
-  CHECK_THAT(error_of("[runtime]\ngossip = \"wan\"\n"), Catch::Contains("runtime.gossip") && Catch::Contains("fast, lan"));
+  CHECK_THAT(error_of("[runtime]\ngossip = \"wan\"\n"), Catch::Contains("runtime.gossip") && Catch::Contains("expected fast or lan"));
   CHECK_THAT(error_of("[runtime]\nkey_file = 7\n"), Catch::Contains("t.toml:2") && Catch::Contains("runtime.key_file"));
 }
 
@@ -129,19 +129,19 @@ TEST_CASE("static membership: peer IDs in joining order, configured names once e
 
 TEST_CASE("cluster config: complement masks and culling keys parse, with their defaults", "[actors][config]") {
   const cluster_config built_in;
-  CHECK(built_in.masks == "complement");
+  CHECK(built_in.masks == mask_mode::complement);
   CHECK(built_in.mask_budget == 0.1);
   CHECK(built_in.mask_error == 0.01);
-  CHECK(built_in.mask_simplifier == "meshopt");
-  CHECK(built_in.cull == "auto");
+  CHECK(built_in.mask_simplifier == ecove::geometry::mask_simplifier::meshopt);
+  CHECK(built_in.cull == cull_mode::automatic);
   CHECK(built_in.depth_cull == false);
   // An empty file gives the same defaults; defaults.toml repeats them.
   const auto empty = parse_cluster_config("", "t.toml");
-  CHECK(empty.masks == "complement");
+  CHECK(empty.masks == mask_mode::complement);
   CHECK(empty.mask_budget == 0.1);
   CHECK(empty.mask_error == 0.01);
-  CHECK(empty.mask_simplifier == "meshopt");
-  CHECK(empty.cull == "auto");
+  CHECK(empty.mask_simplifier == ecove::geometry::mask_simplifier::meshopt);
+  CHECK(empty.cull == cull_mode::automatic);
   CHECK_FALSE(empty.depth_cull);
   const auto d = read_cluster_config(ECOVE_SOURCE_DIR "/config/defaults.toml");
   CHECK(d.mask_budget == built_in.mask_budget);
@@ -153,14 +153,14 @@ TEST_CASE("cluster config: complement masks and culling keys parse, with their d
   const auto c = parse_cluster_config("[scene]\nmasks = \"flattened\"\nmask_budget = 0.25\nmask_error = 0.5\n"
                                       "mask_simplifier = \"openmesh\"\n[render]\ncull = \"back\"\ndepth_cull = true\n",
                                       "t.toml");
-  CHECK(c.masks == "flattened");
+  CHECK(c.masks == mask_mode::flattened);
   CHECK(c.mask_budget == 0.25);
   CHECK(c.mask_error == 0.5);
-  CHECK(c.mask_simplifier == "openmesh");
-  CHECK(c.cull == "back");
+  CHECK(c.mask_simplifier == ecove::geometry::mask_simplifier::openmesh);
+  CHECK(c.cull == cull_mode::back);
   CHECK(c.depth_cull);
-  CHECK(parse_cluster_config("[render]\ncull = \"none\"\n", "t.toml").cull == "none");
-  CHECK(parse_cluster_config("[scene]\nmasks = \"exact\"\n", "t.toml").masks == "exact");
+  CHECK(parse_cluster_config("[render]\ncull = \"none\"\n", "t.toml").cull == cull_mode::none);
+  CHECK(parse_cluster_config("[scene]\nmasks = \"exact\"\n", "t.toml").masks == mask_mode::exact);
   // Integers are numbers too; the edges of the ranges are accepted.
   CHECK(parse_cluster_config("[scene]\nmask_budget = 2\n", "t.toml").mask_budget == 2.0);
   CHECK(parse_cluster_config("[scene]\nmask_error = 0\n", "t.toml").mask_error == 0.0);
@@ -180,10 +180,10 @@ TEST_CASE("cluster config: bad complement-mask and culling values name the key",
   CHECK_THAT(error_of("[scene]\nmask_error = 1.5\n"), Catch::Contains("scene.mask_error"));
   CHECK_THAT(error_of("[scene]\nmask_error = nan\n"), Catch::Contains("scene.mask_error"));
   CHECK_THAT(error_of("[scene]\nmask_simplifier = \"x\"\n"),
-             Catch::Contains("scene.mask_simplifier") && Catch::Contains("meshopt, openmesh"));
+             Catch::Contains("scene.mask_simplifier") && Catch::Contains("meshopt or openmesh"));
   CHECK_THAT(error_of("[scene]\nmasks = \"approximate\"\n"),
-             Catch::Contains("scene.masks") && Catch::Contains("complement, flattened, exact"));
-  CHECK_THAT(error_of("[render]\ncull = \"front\"\n"), Catch::Contains("render.cull") && Catch::Contains("auto, back, none"));
+             Catch::Contains("scene.masks") && Catch::Contains("complement, flattened or exact"));
+  CHECK_THAT(error_of("[render]\ncull = \"front\"\n"), Catch::Contains("render.cull") && Catch::Contains("auto, back or none"));
   CHECK_THAT(error_of("[render]\ncull = true\n"), Catch::Contains("render.cull") && Catch::Contains("expected a string"));
   CHECK_THAT(error_of("[render]\ndepth_cull = \"yes\"\n"),
              Catch::Contains("t.toml:2") && Catch::Contains("render.depth_cull") && Catch::Contains("true or false"));
@@ -195,13 +195,6 @@ TEST_CASE("cluster config: bad complement-mask and culling values name the key",
   c = cluster_config{};
   c.mask_error = -0.1;
   CHECK_THROWS_WITH(validate(c), Catch::Contains("scene.mask_error"));
-  c = cluster_config{};
-  c.cull = "front";
-  CHECK_THROWS_AS(validate(c), config_error);
-  CHECK_THROWS_WITH(validate(c), Catch::Contains("render.cull"));
-  c = cluster_config{};
-  c.mask_simplifier = "x";
-  CHECK_THROWS_WITH(validate(c), Catch::Contains("scene.mask_simplifier"));
 }
 
 TEST_CASE("cluster config: a folder, a FIFO or a huge file as --config is refused by name", "[actors][config]") {
@@ -255,21 +248,21 @@ const std::vector<key_case>& every_key() {
   static const std::vector<key_case> cases = {
       {"scene", "mesh", "\"gaea-sphere:4\"", [](auto& c) { return c.mesh; }, "gaea-sphere:4", "3"},
       {"scene", "schema", "\"gaea-4,5,6\"", [](auto& c) { return c.schema; }, "gaea-4,5,6", "\"gaea-x\""},
-      {"scene", "owners", "\"slices\"", [](auto& c) { return c.owners; }, "slices", "\"kmeans\""},
-      {"scene", "masks", "\"exact\"", [](auto& c) { return c.masks; }, "exact", "\"none\""},
+      {"scene", "owners", "\"slices\"", [](auto& c) { return std::string(ecove::name_of(c.owners)); }, "slices", "\"kmeans\""},
+      {"scene", "masks", "\"exact\"", [](auto& c) { return std::string(ecove::name_of(c.masks)); }, "exact", "\"none\""},
       {"scene", "mask_tolerance", "0.25", [](auto& c) { return text_of(c.mask_tolerance); }, "0.25", "1.5"},
       {"scene", "mask_budget", "0.5", [](auto& c) { return text_of(c.mask_budget); }, "0.5", "0"},
       {"scene", "mask_error", "0.125", [](auto& c) { return text_of(c.mask_error); }, "0.125", "-1"},
-      {"scene", "mask_simplifier", "\"openmesh\"", [](auto& c) { return c.mask_simplifier; }, "openmesh", "\"cgal\""},
-      {"render", "mode", "\"classic\"", [](auto& c) { return c.mode; }, "classic", "\"sort-first\""},
-      {"render", "split", "\"slices\"", [](auto& c) { return c.split; }, "slices", "\"halves\""},
+      {"scene", "mask_simplifier", "\"openmesh\"", [](auto& c) { return std::string(ecove::name_of(c.mask_simplifier)); }, "openmesh", "\"cgal\""},
+      {"render", "mode", "\"classic\"", [](auto& c) { return std::string(ecove::name_of(c.mode)); }, "classic", "\"sort-first\""},
+      {"render", "split", "\"slices\"", [](auto& c) { return std::string(ecove::name_of(c.split)); }, "slices", "\"halves\""},
       {"render", "width", "320", [](auto& c) { return text_of(c.width); }, "320", "16385"},
       {"render", "height", "200", [](auto& c) { return text_of(c.height); }, "200", "0"},
       {"render", "pitch", "-45.5", [](auto& c) { return text_of(c.pitch); }, "-45.5", "90"},
       {"render", "frames", "7", [](auto& c) { return text_of(c.frames); }, "7", "0"},
-      {"render", "token", "\"chain\"", [](auto& c) { return c.token; }, "chain", "\"ring\""},
+      {"render", "token", "\"chain\"", [](auto& c) { return std::string(ecove::name_of(c.token)); }, "chain", "\"ring\""},
       {"render", "scissor", "false", [](auto& c) { return text_of(c.scissor); }, "0", "\"no\""},
-      {"render", "cull", "\"none\"", [](auto& c) { return c.cull; }, "none", "\"front\""},
+      {"render", "cull", "\"none\"", [](auto& c) { return std::string(ecove::name_of(c.cull)); }, "none", "\"front\""},
       {"render", "depth_cull", "true", [](auto& c) { return text_of(c.depth_cull); }, "1", "1"},
       {"output", "dir", "\"elsewhere\"", [](auto& c) { return c.out_dir; }, "elsewhere", "5"},
       {"output", "png", "false", [](auto& c) { return text_of(c.png); }, "0", "0"},
@@ -281,7 +274,7 @@ const std::vector<key_case>& every_key() {
       {"runtime", "startup_timeout", "30", [](auto& c) { return text_of(c.startup_timeout); }, "30", "-3"},
       {"runtime", "heartbeat_interval", "200", [](auto& c) { return text_of(c.heartbeat_interval); }, "200", "-1"},
       {"runtime", "connection_timeout", "900", [](auto& c) { return text_of(c.connection_timeout); }, "900", "50"},
-      {"runtime", "gossip", "\"lan\"", [](auto& c) { return c.gossip; }, "lan", "\"wan\""},
+      {"runtime", "gossip", "\"lan\"", [](auto& c) { return std::string(ecove::name_of(c.gossip)); }, "lan", "\"wan\""},
       {"runtime", "key_file", "\"k.key\"", [](auto& c) { return c.key_file; }, "k.key", "7"},
       {"runtime", "accept_key_files", "[\"old.key\", \"older.key\"]", [](auto& c) { return joined(c.accept_key_files); },
        "old.key,older.key", "\"old.key\""},

@@ -17,10 +17,11 @@ namespace {
 cluster_config config_for(const std::string& mode, const std::string& masks, const std::string& owners) {
   cluster_config c;
   c.mesh = "bunny.ply";
-  c.mode = mode;
-  c.masks = masks;
-  c.owners = owners;
-  c.split = owners == "slices" ? "slices" : "random";
+  c.mode = ecove::parse_enum<render_mode>(mode);
+  c.masks = ecove::parse_enum<mask_mode>(masks);
+  // owners: camp or slices (jigsaw), or random (classic's split; slices sets both).
+  c.owners = owners == "random" ? owner_mode::camp : ecove::parse_enum<owner_mode>(owners);
+  c.split = owners == "slices" ? split_mode::slices : split_mode::random;
   return c;
 }
 
@@ -184,44 +185,44 @@ TEST_CASE("choose_cull: auto culls closed meshes only, back warns on open ones, 
   const auto closed_out = closure_of(0, 0, 4.1), closed_in = closure_of(0, 0, -4.1);
   const auto open_out = closure_of(223, 223, 0.0006), shuffled = closure_of(0, 18, 1.0);
   {
-    const auto c = choose_cull("auto", closed_out);
+    const auto c = choose_cull(cull_mode::automatic, closed_out);
     CHECK(c.back);
     CHECK(c.front_ccw);
     CHECK_THAT(c.note, !Catch::Contains("warning"));
   }
   {
-    const auto c = choose_cull("auto", closed_in);
+    const auto c = choose_cull(cull_mode::automatic, closed_in);
     CHECK(c.back);
     CHECK_FALSE(c.front_ccw); // the mesh winds inward
   }
   for (const auto& open : {open_out, shuffled}) {
     INFO("boundary " << open.boundary_edges << ", unpaired " << open.unpaired_edges);
-    const auto a = choose_cull("auto", open);
+    const auto a = choose_cull(cull_mode::automatic, open);
     CHECK_FALSE(a.back);
     CHECK_THAT(a.note, !Catch::Contains("warning"));
-    const auto b = choose_cull("back", open);
+    const auto b = choose_cull(cull_mode::back, open);
     CHECK(b.back);
     CHECK_THAT(b.note, Catch::Contains("warning"));
     CHECK_THAT(b.note, Catch::Contains(std::to_string(open.unpaired_edges) + " unpaired"));
-    const auto n = choose_cull("none", open);
+    const auto n = choose_cull(cull_mode::none, open);
     CHECK_FALSE(n.back);
   }
   {
-    const auto b = choose_cull("back", closed_out);
+    const auto b = choose_cull(cull_mode::back, closed_out);
     CHECK(b.back);
     CHECK(b.front_ccw);
     CHECK(b.note.empty()); // nothing to warn about
-    const auto bi = choose_cull("back", closed_in);
+    const auto bi = choose_cull(cull_mode::back, closed_in);
     CHECK(bi.back);
     CHECK_FALSE(bi.front_ccw);
   }
   for (const auto& c : {closed_out, closed_in}) {
-    const auto n = choose_cull("none", c);
+    const auto n = choose_cull(cull_mode::none, c);
     CHECK_FALSE(n.back);
     CHECK(n.note.empty());
   }
-  CHECK_FALSE(choose_cull("none", closed_in).front_ccw);
-  CHECK(choose_cull("none", closed_out).front_ccw);
+  CHECK_FALSE(choose_cull(cull_mode::none, closed_in).front_ccw);
+  CHECK(choose_cull(cull_mode::none, closed_out).front_ccw);
 }
 
 TEST_CASE("choose_cull: measured closures of real meshes", "[actors]") {
@@ -231,14 +232,14 @@ TEST_CASE("choose_cull: measured closures of real meshes", "[actors]") {
     const auto* m = ecove::testing::need_mesh(name, "render.cull = auto on real meshes");
     REQUIRE(m != nullptr);
     const auto closure = ecove::geometry::measure_closure(*m);
-    const auto c = choose_cull("auto", closure);
+    const auto c = choose_cull(cull_mode::automatic, closure);
     CHECK(c.back == back);
     CHECK(c.front_ccw == (closure.signed_volume >= 0.0));
   }
   // horse.ply winds inward (negative volume): culled, with clockwise fronts.
   const auto* horse = ecove::testing::need_mesh("horse.ply", "an inward-wound closed mesh");
   REQUIRE(horse != nullptr);
-  CHECK_FALSE(choose_cull("auto", ecove::geometry::measure_closure(*horse)).front_ccw);
+  CHECK_FALSE(choose_cull(cull_mode::automatic, ecove::geometry::measure_closure(*horse)).front_ccw);
 }
 
 TEST_CASE("complement_block: the complement mask as sent, one surface, with the config's options", "[actors]") {
@@ -257,13 +258,13 @@ TEST_CASE("complement_block: the complement mask as sent, one surface, with the 
       cluster_config c;
       c.mask_budget = budget;
       c.mask_error = error;
-      c.mask_simplifier = with;
+      c.mask_simplifier = ecove::parse_enum<ecove::geometry::mask_simplifier>(with);
       ecove::geometry::complement_mask report;
       const auto b = complement_block(s, c, faces, &report);
       ecove::geometry::complement_options o;
       o.budget = budget;
       o.error = error;
-      o.with = ecove::geometry::parse_mask_simplifier(with);
+      o.with = ecove::parse_enum<ecove::geometry::mask_simplifier>(with);
       const auto m = ecove::geometry::build_complement_mask(s.mesh, owned, o);
       REQUIRE(b.positions.size() == 3 * m.vertices.size());
       REQUIRE(b.triangles.size() == 3 * m.triangles.size());
@@ -284,9 +285,6 @@ TEST_CASE("complement_block: the complement mask as sent, one surface, with the 
       CHECK(complement_note(report, 3).empty() == m.simplified);
     }
   cluster_config bad;
-  bad.mask_simplifier = "x";
-  CHECK_THROWS_AS(complement_block(s, bad, faces), std::invalid_argument);
-  bad = cluster_config{};
   bad.mask_budget = 0.0;
   CHECK_THROWS_WITH(complement_block(s, bad, faces), Catch::Contains("mask_budget"));
   // Every face owned: an empty surface, offsets {0, 0}.
@@ -300,7 +298,7 @@ TEST_CASE("complement_block: the complement mask as sent, one surface, with the 
 
 TEST_CASE("make_scene_part: complement masks and the cull choice reach the settings", "[actors]") {
   for (bool inward : {false, true})
-    for (const char* cull : {"auto", "back", "none"})
+    for (const cull_mode cull : {cull_mode::automatic, cull_mode::back, cull_mode::none})
       for (bool depth_cull : {true, false}) {
         INFO((inward ? "inward" : "outward") << " sphere, cull " << cull << ", depth_cull " << depth_cull);
         const scene s = sphere_scene(inward);
@@ -311,13 +309,13 @@ TEST_CASE("make_scene_part: complement masks and the cull choice reach the setti
           plan.faces_of[s.mesh.vertices[s.mesh.faces[f][0]].x < 0.0 ? 0 : 1].push_back(f);
         plan.digests = {1, 2};
         cluster_config c;
-        c.mode = "jigsaw";
-        c.masks = "complement";
+        c.mode = render_mode::jigsaw;
+        c.masks = mask_mode::complement;
         c.cull = cull;
         c.depth_cull = depth_cull;
         std::string note = "(unset)";
         const auto part = make_scene_part(s, c, plan, 1, &note);
-        CHECK(part.settings.cull_back == (std::string(cull) != "none"));
+        CHECK(part.settings.cull_back == (cull != cull_mode::none));
         CHECK(part.settings.front_ccw == !inward);
         CHECK(part.settings.depth_cull == depth_cull);
         CHECK(part.own.face_ids == plan.faces_of[1]);

@@ -81,7 +81,7 @@ TEST_CASE("schema searches are bounded: best to 256 code-vectors, auto to Gaea-5
 TEST_CASE("code_book: code-vectors are unit, distinct and centrally symmetric", "[geometry]") {
   for (auto rule : {code_vector_rule::quad_normal, code_vector_rule::corner_mean, code_vector_rule::cell_centre})
     for (const auto& schema : schemas_under_test()) {
-      INFO(schema.name() << " " << to_string(rule));
+      INFO(schema.name() << " " << name_of(rule));
       const code_book book(schema, rule);
       REQUIRE(book.size() == schema.size());
       for (const auto& v : book.vectors()) REQUIRE(std::abs(std::sqrt(v.x * v.x + v.y * v.y + v.z * v.z) - 1.0) < 1e-15);

@@ -209,14 +209,6 @@ TEST_CASE("check_complement_options: bad budgets and errors name the field", "[g
   CHECK_THROWS_WITH(build_complement_mask(sphere, owned, bad), Catch::Contains("mask_error"));
 }
 
-TEST_CASE("parse_mask_simplifier: meshopt and openmesh, anything else refused", "[geometry]") {
-  CHECK(parse_mask_simplifier("meshopt") == mask_simplifier::meshopt);
-  CHECK(parse_mask_simplifier("openmesh") == mask_simplifier::openmesh);
-  CHECK(std::string(to_string(mask_simplifier::meshopt)) == "meshopt");
-  CHECK(std::string(to_string(mask_simplifier::openmesh)) == "openmesh");
-  for (const char* s : {"x", "", "MeshOpt", "meshopt "}) CHECK_THROWS_AS(parse_mask_simplifier(s), std::invalid_argument);
-}
-
 TEST_CASE("build_complement_mask: owner flags must match the faces", "[geometry]") {
   const auto sphere = gaea_sphere_mesh(2);
   for (std::size_t n : {std::size_t{0}, sphere.faces.size() - 1, sphere.faces.size() + 1}) {
@@ -250,7 +242,7 @@ TEST_CASE("build_complement_mask: a complement within the budget is kept exactly
   const auto rest = complement_of(*bunny, owned);
   REQUIRE(rest.size() == 7);
   for (auto with : {mask_simplifier::meshopt, mask_simplifier::openmesh}) {
-    INFO(to_string(with));
+    INFO(name_of(with));
     complement_options o;
     o.with = with;
     const auto m = build_complement_mask(*bunny, owned, o);
@@ -271,7 +263,7 @@ TEST_CASE("build_complement_mask: a complement that is all border cannot be simp
   // Nothing owned: the target is 0 triangles, but every vertex lies on the border (locked).
   const std::vector<std::uint8_t> owned(2, 0);
   for (auto with : {mask_simplifier::meshopt, mask_simplifier::openmesh}) {
-    INFO(to_string(with));
+    INFO(name_of(with));
     complement_options o;
     o.with = with;
     o.error = 1.0;
@@ -321,7 +313,7 @@ void check_bunny_masks(mask_simplifier with) {
   // budget 0.1: the budget limits; error 1: nothing but the budget; budget 0.001: the border
   // forces more than the target; budget 0.001 with error 0.002: the error bound limits.
   for (auto [budget, error] : {std::pair{0.1, 0.01}, {0.1, 1.0}, {0.001, 1.0}, {0.001, 0.002}}) {
-    INFO(to_string(with) << ", budget " << budget << ", error " << error);
+    INFO(name_of(with) << ", budget " << budget << ", error " << error);
     complement_options o;
     o.budget = budget;
     o.error = error;
@@ -346,7 +338,7 @@ void check_bunny_masks(mask_simplifier with) {
       for (auto v : t) s += normal_at.at(key_of(m.vertices[v]));
       flipped += glm::dot(n, s) < 0.0;
     }
-    WARN(to_string(with) << " budget " << budget << " error " << error << ": " << rest.size() << " -> " << m.triangles.size()
+    WARN(name_of(with) << " budget " << budget << " error " << error << ": " << rest.size() << " -> " << m.triangles.size()
                          << " triangles (target " << target << "), " << m.border_vertices << " border vertices, "
                          << m.vertices.size() << " vertices, error reported " << m.error << ", worst sampled distance "
                          << worst / extent << " of the extent, " << flipped << " facing against the surface");
@@ -394,14 +386,14 @@ TEST_CASE("build_complement_mask: the mask does not depend on the mesh's scale",
   const auto owned = owned_below_median_x(*bunny);
   for (auto with : {mask_simplifier::meshopt, mask_simplifier::openmesh})
     for (auto [budget, error] : {std::pair{0.001, 0.002}}) {
-      INFO(to_string(with) << ", budget " << budget << ", error " << error);
+      INFO(name_of(with) << ", budget " << budget << ", error " << error);
       complement_options o;
       o.budget = budget;
       o.error = error;
       o.with = with;
       const auto a = build_complement_mask(*bunny, owned, o);
       const auto b = build_complement_mask(big, owned, o);
-      WARN(to_string(with) << " error " << error << ": " << a.triangles.size() << " triangles at scale 1, "
+      WARN(name_of(with) << " error " << error << ": " << a.triangles.size() << " triangles at scale 1, "
                            << b.triangles.size() << " at scale 1024");
       CHECK(a.triangles.size() == b.triangles.size());
       CHECK(a.vertices.size() == b.vertices.size());
@@ -473,11 +465,11 @@ TEST_CASE("build_complement_mask: a scattered owner set (Gaea-3 fragments k % 4 
   REQUIRE(own > 5000);
   REQUIRE(own < bunny->faces.size() - 5000);
   for (auto with : {mask_simplifier::meshopt, mask_simplifier::openmesh}) {
-    INFO(to_string(with));
+    INFO(name_of(with));
     complement_options o;
     o.with = with;
     const auto m = build_complement_mask(*bunny, owned, o);
-    WARN(to_string(with) << ", scattered owners: " << m.source_triangles << " -> " << m.triangles.size() << " triangles (target "
+    WARN(name_of(with) << ", scattered owners: " << m.source_triangles << " -> " << m.triangles.size() << " triangles (target "
                          << std::ceil(o.budget * double(own)) << "), " << m.border_vertices << " border vertices");
     check_mask_invariants(*bunny, owned, m);
     CHECK(m.simplified);

@@ -107,7 +107,7 @@ TEST_CASE("group_polygons: matches Algorithm 2.1 on real meshes, both rules", "[
     for (int n : {1, 3, 8}) {
       const auto codes = codes_for(*m, gaea_schema::uniform(n));
       for (auto rule : {adjacency::edge, adjacency::vertex}) {
-        INFO(name << " gaea-" << n << " " << to_string(rule));
+        INFO(name << " gaea-" << n << " " << name_of(rule));
         const auto f = group_polygons(*m, vertex_faces(*m), codes, rule);
         check_partition_of_faces(f, m->faces.size());
         REQUIRE(f.fragment_of_face == reference_fragments(*m, codes, rule));

@@ -68,7 +68,7 @@ TEST_CASE("partition_mesh: only the quad-normal code-vectors reproduce the bunny
       const auto p = run(*bunny, c.schema, rule);
       matching += two_decimals(p.density.highest) == c.highest && two_decimals(p.density.lowest) == c.lowest;
     }
-    INFO(to_string(rule));
+    INFO(name_of(rule));
     CHECK(matching == 1); // Gaea-1 is the same for every rule (its code-vectors are the axes)
   }
 }

@@ -1,0 +1,92 @@
+#pragma once
+/// The run's modes, as enums with one name each (enum_names.hpp): configs and command lines
+/// parse them, stats.json and logs print them, and render_settings carries them on the wire as
+/// one byte each (check_received refuses a byte outside the table). CAF-free.
+
+#include <cstdint>
+
+#include "geometry/enum_names.hpp"
+
+namespace ecove::actors {
+
+/// render.mode: depth-free jigsaw (owner set + masks of the rest) or classic sort-last (color +
+/// depth, z-composited).
+enum class render_mode : std::uint8_t { jigsaw, classic };
+
+/// scene.masks (jigsaw): what an agent draws, depth only, for every fragment it does not own.
+enum class mask_mode : std::uint8_t {
+  complement, ///< one simplified surface of everything outside the owner set
+  flattened,  ///< each other fragment flattened (section 2.5)
+  exact,      ///< every other face as it is: pixel-exact, the most to draw
+};
+
+/// render.token: the chain-reaction frame token (thesis 3.4), serialized or overlapped.
+enum class token_mode : std::uint8_t { chain, overlap };
+
+/// scene.owners (jigsaw): CAMP on the first view, or contiguous slices of the fragment order.
+enum class owner_mode : std::uint8_t { camp, slices };
+
+/// render.split (classic): random polygons (the thesis's baseline) or contiguous slices.
+enum class split_mode : std::uint8_t { random, slices };
+
+/// render.cull: back faces culled when the mesh is closed (automatic), always, or never.
+enum class cull_mode : std::uint8_t { automatic, back, none };
+
+/// runtime.gossip: the SWIM profile.
+enum class gossip_profile : std::uint8_t {
+  fast, ///< loopback or one switch
+  lan,  ///< memberlist's LAN defaults
+};
+
+/// A node's roles ([[node]].roles); a join_request names the joiner's.
+enum class node_role : std::uint8_t { data_server, compositor, agent };
+
+} // namespace ecove::actors
+
+namespace ecove {
+
+template <> struct enum_table<actors::render_mode> {
+  static constexpr std::string_view what = "render mode";
+  static constexpr enum_names_of<actors::render_mode, 2> names{
+      {{actors::render_mode::jigsaw, "jigsaw"}, {actors::render_mode::classic, "classic"}}};
+};
+template <> struct enum_table<actors::mask_mode> {
+  static constexpr std::string_view what = "masks";
+  static constexpr enum_names_of<actors::mask_mode, 3> names{{{actors::mask_mode::complement, "complement"},
+                                                              {actors::mask_mode::flattened, "flattened"},
+                                                              {actors::mask_mode::exact, "exact"}}};
+};
+template <> struct enum_table<actors::token_mode> {
+  static constexpr std::string_view what = "token";
+  static constexpr enum_names_of<actors::token_mode, 2> names{
+      {{actors::token_mode::chain, "chain"}, {actors::token_mode::overlap, "overlap"}}};
+};
+template <> struct enum_table<actors::owner_mode> {
+  static constexpr std::string_view what = "owners";
+  static constexpr enum_names_of<actors::owner_mode, 2> names{
+      {{actors::owner_mode::camp, "camp"}, {actors::owner_mode::slices, "slices"}}};
+};
+template <> struct enum_table<actors::split_mode> {
+  static constexpr std::string_view what = "split";
+  static constexpr enum_names_of<actors::split_mode, 2> names{
+      {{actors::split_mode::random, "random"}, {actors::split_mode::slices, "slices"}}};
+};
+template <> struct enum_table<actors::cull_mode> {
+  static constexpr std::string_view what = "cull";
+  static constexpr enum_names_of<actors::cull_mode, 3> names{{{actors::cull_mode::automatic, "auto"},
+                                                              {actors::cull_mode::back, "back"},
+                                                              {actors::cull_mode::none, "none"}}};
+};
+template <> struct enum_table<actors::gossip_profile> {
+  static constexpr std::string_view what = "gossip profile";
+  static constexpr enum_names_of<actors::gossip_profile, 2> names{
+      {{actors::gossip_profile::fast, "fast"}, {actors::gossip_profile::lan, "lan"}}};
+};
+template <> struct enum_table<actors::node_role> {
+  static constexpr std::string_view what = "role";
+  static constexpr enum_names_of<actors::node_role, 3> names{{{actors::node_role::data_server, "data-server"},
+                                                              {actors::node_role::compositor, "compositor"},
+                                                              {actors::node_role::agent, "agent"}}};
+};
+
+} // namespace ecove
