@@ -13,6 +13,7 @@ add_library(ecove_actors STATIC
   agent.cpp
   buddy_monitor.cpp
   compositor.cpp
+  middleman_link.cpp
   runtime.cpp
 )
 target_include_directories(ecove_actors PUBLIC ${PROJECT_SOURCE_DIR}/src)

@@ -60,18 +60,18 @@ private:
 
 /// Data server: serves `s` (loaded here) to the agents named in `config`, dispatches each frame's
 /// viewpoint and ends the run (outcome) when the last frame is written or anything fails.
-caf::actor spawn_data_server(caf::actor_system& sys, std::shared_ptr<const scene> s, const cluster_config& config,
+data_server_actor spawn_data_server(caf::actor_system& sys, std::shared_ptr<const scene> s, const cluster_config& config,
                              std::shared_ptr<run_outcome> outcome);
 
 /// Agent (detached: it owns an EGL context on its own thread). It does nothing until it is sent
-/// the data server's handle (a caf::actor message): then it joins as `name`. `ended` (may be
+/// the data server's handle (a data_server_actor message): then it joins as `name`. `ended` (may be
 /// null) is set when the run is over for this node: rc 0 when the data server ended it, 1 with
 /// the reason when the data server refused it for good or the agent failed (an exception, named);
 /// left unset when the agent lost the data server while the run goes on (frozen, evicted). A
 /// refusal that may pass is retried, 0.5 s later and then twice as late each time, up to 8 s. `overlay`
 /// (null in one process) is this node's gossip member: the agent announces its owner-set version
 /// there and hears of its buddy's (gossip_event messages from the node's gossip thread).
-caf::actor spawn_agent(caf::actor_system& sys, const std::string& name,
+agent_actor spawn_agent(caf::actor_system& sys, const std::string& name,
                        std::shared_ptr<run_outcome> ended = nullptr,
                        std::shared_ptr<gossip::udp_node> overlay = nullptr);
 
@@ -79,7 +79,7 @@ caf::actor spawn_agent(caf::actor_system& sys, const std::string& name,
 /// `reference_scene`, which may then not be null). Joins when sent the data server's handle;
 /// `gossip_id` is its node's member on the overlay (0: none), so the data server can watch it.
 /// `ended` (may be null): set to 1 with the reason when the data server refused it or it failed.
-caf::actor spawn_compositor(caf::actor_system& sys, const std::string& name, const cluster_config& config,
+compositor_actor spawn_compositor(caf::actor_system& sys, const std::string& name, const cluster_config& config,
                             std::shared_ptr<const scene> reference_scene, std::uint64_t gossip_id = 0,
                             std::shared_ptr<run_outcome> ended = nullptr);
 
@@ -87,7 +87,8 @@ caf::actor spawn_compositor(caf::actor_system& sys, const std::string& name, con
 /// `buddy_gossip`, 0: none) through the overlay (gossip_event failed/left, forwarded by the
 /// agent) and CAF's down_msg, and tells `agent` and `data_server` (buddy_down) when it goes;
 /// stops on stop_atom.
-caf::actor spawn_buddy_monitor(caf::actor_system& sys, caf::actor agent, caf::actor data_server, std::uint32_t version,
-                               std::uint32_t watcher, std::uint32_t buddy_peer, caf::actor buddy, std::uint64_t buddy_gossip);
+buddy_monitor_actor spawn_buddy_monitor(caf::actor_system& sys, agent_actor agent, data_server_actor data_server,
+                                        std::uint32_t version, std::uint32_t watcher, std::uint32_t buddy_peer, agent_actor buddy,
+                                        std::uint64_t buddy_gossip);
 
 } // namespace ecove::actors

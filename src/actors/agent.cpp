@@ -27,7 +27,8 @@ using clock_type = std::chrono::steady_clock;
 struct agent_state {
   std::string node;
   bool trace_token = std::getenv("ECOVE_TRACE_TOKEN") != nullptr; ///< "token F held/passed" lines for deploy/chaos.sh
-  caf::actor ds, monitor;
+  data_server_actor ds;
+  buddy_monitor_actor monitor;
   std::optional<scene_part> part; ///< this node's share of the scene: kept, it is what the node holds
   /// By version: the owner set it takes over if its buddy dies, held packed (unpacked only then).
   std::map<std::uint32_t, packed_block> buddies;
@@ -54,7 +55,7 @@ struct agent_state {
   static inline const char* name = "ecove.agent";
 };
 
-using agent_actor = caf::stateful_actor<agent_state>;
+using agent_self = agent_actor::stateful_pointer<agent_state>;
 
 /// Appends the faces of `b` (ascending global ids) and their vertices and normals to a local mesh.
 void append_block(const face_block& b, geometry::triangle_mesh& mesh, std::vector<glm::vec3>& normals) {
@@ -158,7 +159,7 @@ sub_image render_frame(agent_state& st, std::uint64_t frame) {
   return out;
 }
 
-void maybe_ready(agent_actor* self) {
+void maybe_ready(agent_self self) {
   auto& st = self->state;
   if (st.ready || !st.part) return;
   const auto& p = *st.part;
@@ -195,18 +196,18 @@ void note_buddy_version(agent_state& st) {
 }
 
 /// Requests the buddy's owner set of the current version once the buddy has announced it.
-void maybe_pull(agent_actor* self) {
+void maybe_pull(agent_self self) {
   auto& st = self->state;
   if (!st.part || st.part->agents < 2) return;
   const auto& p = *st.part;
   if (st.pulled >= p.version || st.buddies.count(p.version) || !st.announced.count({p.next_gossip, p.version})) return;
   st.pulled = p.version;
   if (st.trace_token) std::cerr << "pulling the buddy set of version " << p.version << std::endl;
-  self->send(p.next, buddy_set_request{p.version, caf::actor_cast<caf::actor>(self)});
+  self->send(p.next, buddy_set_request{p.version, caf::actor_cast<agent_actor>(self)});
   std::erase_if(st.announced, [&](const auto& a) { return a.second < p.version; });
 }
 
-void run(agent_actor* self, std::vector<token_action> actions) {
+void run(agent_self self, std::vector<token_action> actions) {
   auto& st = self->state;
   for (std::size_t i = 0; i < actions.size(); ++i) {
     const token_action a = actions[i];
@@ -242,7 +243,7 @@ void run(agent_actor* self, std::vector<token_action> actions) {
 /// (Re-)enters the ring described by st.part: uploads the share, restarts the token at
 /// from_frame, hands the owner set to the peer that watches us and watches the next one. Ready
 /// once the buddy's set of this version is in too.
-void enter_ring(agent_actor* self) {
+void enter_ring(agent_self self) {
   auto& st = self->state;
   st.ready = false;
   st.views.clear();
@@ -262,7 +263,7 @@ void enter_ring(agent_actor* self) {
     // us pulls it. We watch the next peer and pull its set once it says the same.
     if (st.overlay) st.overlay->set_metadata(gossip::pack_metadata(gossip::role::agent, p.version));
     else self->send(p.previous, owner_set_version{0, p.version});
-    st.monitor = spawn_buddy_monitor(self->system(), caf::actor_cast<caf::actor>(self), st.ds, p.version, p.peer,
+    st.monitor = spawn_buddy_monitor(self->system(), caf::actor_cast<agent_actor>(self), st.ds, p.version, p.peer,
                                      (p.peer + 1) % p.agents, p.next, p.next_gossip);
     note_buddy_version(st);
     maybe_pull(self);
@@ -273,7 +274,7 @@ void enter_ring(agent_actor* self) {
 
 // The join request for this agent, with its overlay identity (and, as a side effect, the data
 // server's member, whose goodbye ends the run).
-join_request make_join(agent_actor* self) {
+join_request make_join(agent_self self) {
   auto& st = self->state;
   join_request j{st.node, node_role::agent, caf::actor_cast<caf::actor>(self)};
   if (st.overlay) {
@@ -289,7 +290,7 @@ join_request make_join(agent_actor* self) {
   return j;
 }
 
-caf::behavior agent(agent_actor* self, std::string node, std::shared_ptr<run_outcome> ended,
+agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_ptr<run_outcome> ended,
                     std::shared_ptr<gossip::udp_node> overlay) {
   self->state.node = std::move(node);
   self->state.overlay = std::move(overlay);
@@ -315,7 +316,7 @@ caf::behavior agent(agent_actor* self, std::string node, std::shared_ptr<run_out
   });
   return {
       // The data server's handle: join.
-      [=](caf::actor& ds) {
+      [=](data_server_actor& ds) {
         auto& st = self->state;
         st.ds = ds;
         self->monitor(ds);
@@ -480,7 +481,7 @@ caf::behavior agent(agent_actor* self, std::string node, std::shared_ptr<run_out
 
 } // namespace
 
-caf::actor spawn_agent(caf::actor_system& sys, const std::string& name, std::shared_ptr<run_outcome> ended,
+agent_actor spawn_agent(caf::actor_system& sys, const std::string& name, std::shared_ptr<run_outcome> ended,
                        std::shared_ptr<gossip::udp_node> overlay) {
   return sys.spawn<caf::detached>(agent, name, std::move(ended), std::move(overlay));
 }

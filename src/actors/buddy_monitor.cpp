@@ -4,9 +4,10 @@
 
 namespace ecove::actors {
 
-caf::actor spawn_buddy_monitor(caf::actor_system& sys, caf::actor agent, caf::actor data_server, std::uint32_t version,
-                               std::uint32_t watcher, std::uint32_t buddy_peer, caf::actor buddy, std::uint64_t buddy_gossip) {
-  return sys.spawn([=](caf::event_based_actor* self) -> caf::behavior {
+buddy_monitor_actor spawn_buddy_monitor(caf::actor_system& sys, agent_actor agent, data_server_actor data_server,
+                                        std::uint32_t version, std::uint32_t watcher, std::uint32_t buddy_peer, agent_actor buddy,
+                                        std::uint64_t buddy_gossip) {
+  return sys.spawn([=](buddy_monitor_actor::pointer self) -> buddy_monitor_actor::behavior_type {
     // Promise: one buddy_down per lost buddy, to both the agent and the data server, from
     // whichever evidence comes first: the overlay stops hearing it (SWIM declares it dead), or
     // CAF loses its connection.

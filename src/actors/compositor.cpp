@@ -34,7 +34,7 @@ struct part_timing {
 struct compositor_state {
   std::string node;
   cluster_config cfg;
-  caf::actor ds;
+  data_server_actor ds;
   std::shared_ptr<const scene> ref_scene;
   std::unique_ptr<render::egl_context> egl;
   std::unique_ptr<render::gl_renderer> gl;
@@ -50,7 +50,7 @@ struct compositor_state {
   static inline const char* name = "ecove.compositor";
 };
 
-using compositor_actor = caf::stateful_actor<compositor_state>;
+using compositor_self = compositor_actor::stateful_pointer<compositor_state>;
 
 double median(std::vector<double> v) {
   if (v.empty()) return 0.0;
@@ -94,7 +94,7 @@ void write_stats(compositor_state& st) {
   std::fflush(stdout);
 }
 
-void write_frame(compositor_actor* self, complete_frame& cf) {
+void write_frame(compositor_self self, complete_frame& cf) {
   auto& st = self->state;
   const std::int64_t t_now = now_ns();
   std::vector<render::encoded_sub_image> parts;
@@ -160,7 +160,7 @@ void write_frame(compositor_actor* self, complete_frame& cf) {
   }
 }
 
-caf::behavior compositor(compositor_actor* self, std::string node, cluster_config cfg, std::shared_ptr<const scene> ref,
+compositor_actor::behavior_type compositor(compositor_self self, std::string node, cluster_config cfg, std::shared_ptr<const scene> ref,
                          std::uint64_t gossip_id, std::shared_ptr<run_outcome> ended) {
   auto& st = self->state;
   st.node = std::move(node);
@@ -184,7 +184,7 @@ caf::behavior compositor(compositor_actor* self, std::string node, cluster_confi
         if (ended) ended->set(1, why);
         self->quit(caf::make_error(caf::sec::runtime_error, why));
       },
-      [=](caf::actor& ds) {
+      [=](data_server_actor& ds) {
         auto& st = self->state;
         st.ds = ds;
         self->monitor(ds);
@@ -281,7 +281,7 @@ caf::behavior compositor(compositor_actor* self, std::string node, cluster_confi
 
 } // namespace
 
-caf::actor spawn_compositor(caf::actor_system& sys, const std::string& name, const cluster_config& config,
+compositor_actor spawn_compositor(caf::actor_system& sys, const std::string& name, const cluster_config& config,
                             std::shared_ptr<const scene> reference_scene, std::uint64_t gossip_id,
                             std::shared_ptr<run_outcome> ended) {
   return sys.spawn<caf::detached>(compositor, name, config, std::move(reference_scene), gossip_id, std::move(ended));

@@ -40,7 +40,7 @@ struct ds_state {
   std::shared_ptr<run_outcome> outcome;
   std::unique_ptr<static_membership> members; ///< the first ring's admission
   std::vector<std::string> names;  ///< the ring in running order (position = peer ID)
-  std::vector<caf::actor> agents;  ///< the same positions; empty handles until joined
+  std::vector<agent_actor> agents; ///< the same positions; empty handles until joined
   /// The same positions: each agent's member on the overlay (id 0: none, one process) and the
   /// SWIM incarnation it joined with.
   struct member {
@@ -50,7 +50,7 @@ struct ds_state {
   std::vector<member> gossip;
   std::vector<join_request> newcomers;   ///< nodes not in the config that joined before the first ring
   std::uint64_t compositor_gossip = 0;
-  caf::actor compositor;
+  compositor_actor compositor;
   std::string compositor_name;
   owner_plan plan;                 ///< of the current version, by position
   std::vector<memory_report> memory;
@@ -66,7 +66,7 @@ struct ds_state {
   static inline const char* name = "ecove.data_server";
 };
 
-using ds_actor = caf::stateful_actor<ds_state>;
+using ds_self = data_server_actor::stateful_pointer<ds_state>;
 
 std::string names_of(const std::vector<std::string>& v) {
   std::string s;
@@ -74,7 +74,7 @@ std::string names_of(const std::vector<std::string>& v) {
   return s;
 }
 
-void finish(ds_actor* self, int rc, const std::string& message) {
+void finish(ds_self self, int rc, const std::string& message) {
   auto& st = self->state;
   if (st.finished) return;
   st.finished = true;
@@ -85,7 +85,7 @@ void finish(ds_actor* self, int rc, const std::string& message) {
   self->quit();
 }
 
-void dispatch(ds_actor* self) {
+void dispatch(ds_self self) {
   auto& st = self->state;
   if (!st.running) return;
   // Viewpoints go ahead of the frames being written by at most `window` frames.
@@ -120,7 +120,7 @@ std::string run_json(const ds_state& st) {
 
 /// Plans owner sets for the ring as it stands (CAMP) and sends every agent its full share: the
 /// first ring, and every re-plan (a node joined, or the rebalance after a loss).
-void start_ring(ds_actor* self) {
+void start_ring(ds_self self) {
   auto& st = self->state;
   const auto peers = static_cast<std::uint32_t>(st.agents.size());
   ++st.version;
@@ -151,7 +151,7 @@ void start_ring(ds_actor* self) {
 
 /// Agent at `position` is gone: its set goes to the nearest live agent before it, from the
 /// first frame not yet written (thesis 3.4, step 4). The new ring regenerates the token.
-void lose_agent(ds_actor* self, std::uint32_t position, const std::string& how) {
+void lose_agent(ds_self self, std::uint32_t position, const std::string& how) {
   auto& st = self->state;
   const std::int64_t t = wall_ns();
   const std::string name = st.names[position];
@@ -161,7 +161,7 @@ void lose_agent(ds_actor* self, std::uint32_t position, const std::string& how) 
   if (to.survivors.empty()) return finish(self, 1, "agent " + name + " went down (" + how + ") and no agent is left");
   const owner_plan next = plan_after_takeover(st.plan, to);
   std::vector<std::string> names;
-  std::vector<caf::actor> agents;
+  std::vector<agent_actor> agents;
   std::vector<ds_state::member> gossip;
   for (auto p : to.survivors) {
     names.push_back(st.names[p]);
@@ -220,7 +220,7 @@ void lose_agent(ds_actor* self, std::uint32_t position, const std::string& how) 
             << " from frame " << st.from_frame << " (version " << st.version << ")" << std::endl;
 }
 
-caf::behavior data_server(ds_actor* self, std::shared_ptr<const scene> s, cluster_config cfg,
+data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const scene> s, cluster_config cfg,
                           std::shared_ptr<run_outcome> outcome) {
   auto& st = self->state;
   st.sc = std::move(s);
@@ -256,7 +256,7 @@ caf::behavior data_server(ds_actor* self, std::shared_ptr<const scene> s, cluste
   // Refusals are answered, so the node says why instead of waiting for the run's end.
   const auto refuse = [=](const join_request& j, const std::string& reason, bool retry) {
     std::cerr << "data server: refused " << printable(j.name) << ": " << reason << "\n";
-    if (j.handle) self->send(j.handle, join_refused{reason, retry});
+    if (j.handle) caf::anon_send(j.handle, join_refused{reason, retry}); // untyped: its role may be what is wrong
   };
   self->delayed_send(self, std::chrono::milliseconds(static_cast<long>(st.cfg.startup_timeout * 1000)), tick_atom::value);
   return {
@@ -278,7 +278,7 @@ caf::behavior data_server(ds_actor* self, std::shared_ptr<const scene> s, cluste
         for (const auto& n : st.names) in_ring |= n == j.name;
         if (j.role == node_role::compositor) {
           if (st.compositor) return refuse(j, "a second compositor (" + st.compositor_name + " is the run's)", false);
-          st.compositor = j.handle;
+          st.compositor = caf::actor_cast<compositor_actor>(j.handle);
           st.compositor_name = j.name;
           st.compositor_gossip = j.gossip_id;
         } else if (st.version == 0 && !configured) {
@@ -289,14 +289,14 @@ caf::behavior data_server(ds_actor* self, std::shared_ptr<const scene> s, cluste
         } else if (st.version == 0) {
           auto v = st.members->admit(j.name);
           if (!v.accepted) return refuse(j, v.reason, false);
-          st.agents[v.peer] = j.handle;
+          st.agents[v.peer] = caf::actor_cast<agent_actor>(j.handle);
           st.gossip[v.peer] = {j.gossip_id, j.gossip_incarnation};
         } else {
           // Its former self (same name) is still in the ring: it restarted before it was
           // declared lost. That passes once the loss is seen.
           if (in_ring) return refuse(j, "a node of that name is still in the ring", true);
           st.names.push_back(j.name);
-          st.agents.push_back(j.handle);
+          st.agents.push_back(caf::actor_cast<agent_actor>(j.handle));
           st.gossip.push_back({j.gossip_id, j.gossip_incarnation});
           self->monitor(j.handle);
           st.events.push_back({{"event", "joined"}, {"agent", j.name}, {"configured", configured}, {"wall_ns", wall_ns()},
@@ -312,7 +312,7 @@ caf::behavior data_server(ds_actor* self, std::shared_ptr<const scene> s, cluste
           st.names = st.members->running_order();
           for (const auto& n : st.newcomers) {
             st.names.push_back(n.name);
-            st.agents.push_back(n.handle);
+            st.agents.push_back(caf::actor_cast<agent_actor>(n.handle));
             st.gossip.push_back({n.gossip_id, n.gossip_incarnation});
           }
           st.newcomers.clear();
@@ -401,7 +401,7 @@ caf::behavior data_server(ds_actor* self, std::shared_ptr<const scene> s, cluste
 
 } // namespace
 
-caf::actor spawn_data_server(caf::actor_system& sys, std::shared_ptr<const scene> s, const cluster_config& config,
+data_server_actor spawn_data_server(caf::actor_system& sys, std::shared_ptr<const scene> s, const cluster_config& config,
                              std::shared_ptr<run_outcome> outcome) {
   return sys.spawn(data_server, std::move(s), config, std::move(outcome));
 }

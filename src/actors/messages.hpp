@@ -1,7 +1,8 @@
 #pragma once
-/// Every message that crosses between ecove's actors, declared and registered in one place.
-/// Remote nodes must register the same types before their actor_system starts (register_messages),
-/// or CAF 0.17 delivers empty messages.
+/// Every message that crosses between ecove's actors, declared and registered in one place, and
+/// the typed interface of each role: which messages it accepts (a send of anything else does not
+/// compile). Remote nodes must register the same types before their actor_system starts
+/// (register_messages), or CAF 0.17 delivers empty messages.
 
 #include <cstdint>
 #include <cstring>
@@ -21,6 +22,53 @@ using tick_atom = caf::atom_constant<caf::atom("tick")>;
 using evicted_atom = caf::atom_constant<caf::atom("evicted")>;
 /// Agent -> itself: pull the buddy set of this version again if it has not arrived.
 using pull_retry_atom = caf::atom_constant<caf::atom("pullretry")>;
+
+struct scene_part;
+struct ring_update;
+struct buddy_set;
+struct owner_set_version;
+struct buddy_set_request;
+struct gossip_event;
+struct viewpoint;
+struct frame_token;
+struct send_turn;
+struct sub_image;
+struct frame_plan;
+struct join_request;
+struct join_refused;
+struct node_ready;
+struct frame_done;
+struct cluster_failure;
+struct stop_request;
+struct buddy_down;
+
+// -- The roles' interfaces (Figure 3.2). Handles to them travel inside messages (a ring's next
+// and previous agent, its compositor) and are typed there too; a joiner's own handle is not
+// (join_request::handle: its role says which interface it has).
+
+/// Data server: admissions, readiness, written frames, losses, failures and stop signals.
+using data_server_actor =
+    caf::typed_actor<caf::reacts_to<join_request>, caf::reacts_to<gossip_event>, caf::reacts_to<node_ready>,
+                     caf::reacts_to<frame_done>, caf::reacts_to<cluster_failure>, caf::reacts_to<stop_request>,
+                     caf::reacts_to<buddy_down>, caf::reacts_to<tick_atom>>;
+
+/// Compositor: told the data server's handle (then joins), the frame plans and the sub-images.
+using compositor_actor =
+    caf::typed_actor<caf::reacts_to<data_server_actor>, caf::reacts_to<join_refused>, caf::reacts_to<frame_plan>,
+                     caf::reacts_to<sub_image>, caf::reacts_to<tick_atom>, caf::reacts_to<stop_atom>,
+                     caf::reacts_to<stop_request>>;
+
+/// Rendering agent: told the data server's handle (then joins), its scene part and ring changes,
+/// its buddy's set, the viewpoints, tokens and send turns of the ring.
+using agent_actor = caf::typed_actor<
+    caf::reacts_to<data_server_actor>, caf::reacts_to<join_refused>, caf::reacts_to<scene_part>,
+    caf::reacts_to<ring_update>, caf::reacts_to<buddy_set>, caf::reacts_to<buddy_set_request>,
+    caf::reacts_to<pull_retry_atom, std::uint32_t, std::uint32_t>, caf::reacts_to<owner_set_version>,
+    caf::reacts_to<gossip_event>, caf::reacts_to<evicted_atom>, caf::reacts_to<viewpoint>, caf::reacts_to<frame_token>,
+    caf::reacts_to<send_turn>, caf::reacts_to<buddy_down>, caf::reacts_to<stop_atom>>;
+
+/// Buddy monitor: its agent forwards the overlay's failures; stop ends it.
+using buddy_monitor_actor = caf::typed_actor<caf::reacts_to<gossip_event>, caf::reacts_to<stop_atom>>;
 
 /// Whole faces of the scene with their global numbers, ascending (the reference's draw order).
 struct face_block {
@@ -65,9 +113,9 @@ struct scene_part {
   face_block own;
   face_block exact_masks; ///< exact masks: every other face (no normals)
   mask_block masks;       ///< flattened masks of every other fragment, or the complement mask
-  caf::actor next;        ///< the buddy: gets the token, is watched by our monitor
-  caf::actor previous;    ///< watches us: gets our owner set as its buddy set
-  caf::actor compositor;
+  agent_actor next;     ///< the buddy: gets the token, is watched by our monitor
+  agent_actor previous; ///< watches us: gets our owner set as its buddy set
+  compositor_actor compositor;
   std::uint64_t next_gossip = 0; ///< the buddy's gossip member id (0: no overlay, one process)
   bool silent = false; ///< fault injection (faults.silent_agents): render, never send
 };
@@ -86,7 +134,8 @@ struct ring_update {
   /// one covers faces it now owns). Otherwise the agent removes what it took from its masks.
   bool new_masks = false;
   mask_block masks;
-  caf::actor next, previous, compositor;
+  agent_actor next, previous;
+  compositor_actor compositor;
   std::uint64_t next_gossip = 0;
 };
 
@@ -109,7 +158,7 @@ struct owner_set_version {
 /// Watcher -> owner: send me your owner set of `version` (a buddy_set) if you hold it.
 struct buddy_set_request {
   std::uint32_t version = 0;
-  caf::actor requester;
+  agent_actor requester;
 };
 
 /// The node's gossip thread -> its actors: one membership event (gossip::event), local only.
@@ -174,7 +223,7 @@ struct frame_plan {
 struct join_request {
   std::string name;
   node_role role = node_role::agent;
-  caf::actor handle;
+  caf::actor handle; ///< an agent_actor or a compositor_actor, as `role` says
   std::uint64_t gossip_id = 0; ///< its member id on the overlay (0: one process, no overlay)
   /// Its SWIM incarnation once it joined the overlay: a failure the overlay reports about an
   /// earlier incarnation (the process it replaced at the same address) is not about this one.

@@ -6,6 +6,7 @@
 #include <iostream>
 #include <atomic>
 #include <filesystem>
+#include <functional>
 #include <fstream>
 #include <optional>
 #include <vector>
@@ -22,6 +23,7 @@
 
 #include "actors/actors.hpp"
 #include "actors/messages.hpp"
+#include "actors/middleman_link.hpp"
 #include "actors/stop_signal.hpp"
 #include "actors/gossip/udp_node.hpp"
 #include "actors/security/sealed_tunnel.hpp"
@@ -171,14 +173,19 @@ gossip::options gossip_options(const cluster_config& c) {
   return c.gossip == gossip_profile::lan ? gossip::options::lan() : gossip::options::fast();
 }
 
-/// Starts the node's gossip thread; events go to `target` (and failures to the log).
-void start_gossip(gossip::udp_node& g, caf::actor target, const std::string& name) {
-  g.start([target, name](const gossip::event& e) {
+/// Starts the node's gossip thread; events go to `deliver` (may be empty) and failures to the log.
+void start_gossip(gossip::udp_node& g, std::function<void(gossip_event)> deliver, const std::string& name) {
+  g.start([deliver = std::move(deliver), name](const gossip::event& e) {
     if (e.what != gossip::event::metadata_changed)
       std::cerr << "node " << name << ": gossip: " << gossip::address_text(e.node) << " " << gossip::to_string(e.what)
                 << " (incarnation " << e.incarnation << ")" << std::endl;
-    if (target) caf::anon_send(target, gossip_event{static_cast<std::uint8_t>(e.what), e.node, e.owner_set_version, e.incarnation, wall_ns()});
+    if (deliver) deliver(gossip_event{static_cast<std::uint8_t>(e.what), e.node, e.owner_set_version, e.incarnation, wall_ns()});
   });
+}
+
+/// Gossip events for one actor.
+template <class Handle> std::function<void(gossip_event)> to_actor(Handle h) {
+  return [h](gossip_event e) { caf::anon_send(h, std::move(e)); };
 }
 
 struct address {
@@ -220,35 +227,6 @@ security::tunnel_limits server_limits(const cluster_config& c, std::shared_ptr<c
     return false;
   };
   return l;
-}
-
-/// Hands `fd` (one end of a loopback pair) to the middleman as a connection to the node behind
-/// the tunnel, in the role of server: the BASP broker greets it with `published`.
-void accept_connection(caf::actor_system& sys, security::socket_fd fd, std::uint16_t port, const caf::actor& published) {
-  auto& mm = sys.middleman();
-  auto basp = mm.named_broker<caf::io::basp_broker>(caf::atom("BASP"));
-  auto scribe = mm.backend().new_scribe(fd.release());
-  caf::anon_send(basp, caf::publish_atom_v, std::move(scribe), port, caf::actor_cast<caf::strong_actor_ptr>(published),
-                 std::set<std::string>{});
-}
-
-/// Hands `fd` to the middleman as a connection to the node behind the tunnel, in the role of
-/// client: the actor that node published, or an error saying why not (within `timeout`).
-caf::expected<caf::actor> connect_over(caf::actor_system& sys, security::socket_fd fd, std::uint16_t port,
-                                       std::chrono::milliseconds timeout) {
-  auto& mm = sys.middleman();
-  auto basp = mm.named_broker<caf::io::basp_broker>(caf::atom("BASP"));
-  auto scribe = mm.backend().new_scribe(fd.release());
-  caf::scoped_actor self{sys};
-  caf::expected<caf::actor> out{caf::sec::cannot_connect_to_node};
-  self->request(basp, timeout, caf::connect_atom_v, std::move(scribe), port)
-      .receive(
-          [&](caf::node_id&, caf::strong_actor_ptr& whom, std::set<std::string>&) {
-            if (whom) out = caf::actor_cast<caf::actor>(whom);
-            else out = caf::make_error(caf::sec::no_actor_published_at_port);
-          },
-          [&](caf::error& e) { out = std::move(e); });
-  return out;
 }
 
 /// The data server's address: from the config, or (a node started with only a seed) from the
@@ -305,7 +283,7 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
     } catch (const std::exception& e) {
       fail("cannot listen on " + where + " (port in use?): " + e.what());
     }
-    start_gossip(*links.overlay, ds, name);
+    start_gossip(*links.overlay, to_actor(ds), name);
     if (me.has(node_role::compositor)) caf::anon_send(spawn_compositor(sys, name, c, c.reference ? s : nullptr, links.overlay->id()), ds);
     std::cerr << "node " << name << ": data server listening on " << where << " (sealed, key id "
               << links.keys.primary().id().hex() << ")" << std::endl;
@@ -320,8 +298,10 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
   // Agents and the compositor join the overlay through the data server (or the seed given) and
   // reach the data server through a sealed tunnel (retrying until runtime.startup_timeout).
   auto ended = std::make_shared<run_outcome>();
-  caf::actor self = me.has(node_role::agent) ? spawn_agent(sys, name, ended, links.overlay)
-                                     : spawn_compositor(sys, name, c, s, links.overlay->id(), ended);
+  agent_actor agent;
+  compositor_actor compositor;
+  if (me.has(node_role::agent)) agent = spawn_agent(sys, name, ended, links.overlay);
+  else compositor = spawn_compositor(sys, name, c, s, links.overlay->id(), ended);
   // A stop signal: a compositor writes the frames done and ends; an agent says goodbye on the
   // overlay (its buddy takes over at once) and ends.
   if (me.has(node_role::agent)) {
@@ -330,9 +310,9 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
       end_process({128 + sig, "node " + name + ": stopped by " + stop_signal::name(sig)}, who);
     });
   } else {
-    stop_signal::set_handler([self](int sig) { caf::anon_send(self, stop_request{sig}); });
+    stop_signal::set_handler([compositor](int sig) { caf::anon_send(compositor, stop_request{sig}); });
   }
-  start_gossip(*links.overlay, me.has(node_role::agent) ? self : caf::actor{}, name);
+  start_gossip(*links.overlay, agent ? to_actor(agent) : nullptr, name);
   const auto deadline = std::chrono::steady_clock::now() +
                         std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(c.startup_timeout));
   const std::string seed_text = seed ? *seed : c.data_server().host + ":" + std::to_string(c.data_server().port);
@@ -376,9 +356,13 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
     if (auto fd = links.to_data_server->open(); fd.valid()) {
       auto ds = connect_over(sys, std::move(fd), ds_at->port, std::chrono::seconds(10));
       if (ds) {
-        caf::anon_send(self, *ds);
+        if (agent) caf::anon_send(agent, *ds);
+        else caf::anon_send(compositor, *ds);
         break;
       }
+      if (ds.error() == caf::sec::unexpected_actor_messaging_interface)
+        fail("the data server at " + ds_text + " accepts other messages than this build's (another ecove version?): " +
+             sys.render(ds.error()));
       why = "the sealed connection opened but the middleman's handshake failed: " + sys.render(ds.error());
     } else {
       why = links.to_data_server->last_error();

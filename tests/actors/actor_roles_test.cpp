@@ -10,10 +10,12 @@
 #include <string>
 
 #include <caf/all.hpp>
+#include <caf/io/middleman.hpp>
 
 #include "actors/actors.hpp"
 #include "actors/check_received.hpp"
 #include "actors/messages.hpp"
+#include "actors/middleman_link.hpp"
 #include "actors/scene_slicer.hpp"
 
 using namespace ecove::actors;
@@ -26,7 +28,7 @@ struct fixture {
   caf::actor_system_config sys_cfg;
   std::unique_ptr<caf::actor_system> sys;
   std::shared_ptr<run_outcome> outcome = std::make_shared<run_outcome>();
-  caf::actor ds;
+  data_server_actor ds;
 
   fixture() {
     cfg.mesh = "gaea-sphere:5";
@@ -139,9 +141,9 @@ TEST_CASE("agent: a malformed scene part ends it, named, with what is wrong", "[
   fixture f;
   caf::scoped_actor self{*f.sys};
   auto ended = std::make_shared<run_outcome>();
-  const caf::actor agent = spawn_agent(*f.sys, "agent-1", ended);
+  const agent_actor agent = spawn_agent(*f.sys, "agent-1", ended);
   self->monitor(agent);
-  self->send(agent, caf::actor_cast<caf::actor>(self)); // we play the data server
+  self->send(agent, caf::actor_cast<data_server_actor>(self)); // we play the data server
   bool joined = false;
   self->receive([&](join_request& j) { joined = j.name == "agent-1"; }, caf::after(std::chrono::seconds(5)) >> [] {});
   REQUIRE(joined);
@@ -155,4 +157,50 @@ TEST_CASE("agent: a malformed scene part ends it, named, with what is wrong", "[
   std::lock_guard lock(ended->mutex);
   CHECK(ended->rc == 1);
   CHECK_THAT(ended->message, Catch::Contains("triangle 0 names vertex 2147483648"));
+}
+
+TEST_CASE("middleman link: the data server is reached with its typed interface, and one with another interface is refused, "
+          "naming the difference",
+          "[actors]") {
+  caf::actor_system_config server_cfg, client_cfg;
+  for (auto* c : {&server_cfg, &client_cfg}) {
+    register_messages(*c);
+    c->load<caf::io::middleman>();
+  }
+  caf::actor_system server{server_cfg}, client{client_cfg};
+  cluster_config cfg;
+  cfg.mesh = "gaea-sphere:3";
+  cfg.nodes = default_nodes(1, 4700);
+  const auto sc = std::make_shared<scene>(load_scene(cfg));
+  const data_server_actor ds = spawn_data_server(server, sc, cfg, std::make_shared<run_outcome>());
+
+  auto [served, joined] = ecove::security::loopback_pair();
+  accept_connection(server, std::move(served), 4700, ds);
+  auto got = connect_over(client, std::move(joined), 4700, std::chrono::seconds(5));
+  REQUIRE(got);
+  // The handle reaches the data server across the link: a join with a bad name is answered.
+  {
+    caf::scoped_actor self{client};
+    self->send(*got, join_request{"no\xff", node_role::agent, caf::actor_cast<caf::actor>(self)});
+    std::string reason;
+    self->receive([&](join_refused& r) { reason = r.reason; }, caf::after(std::chrono::seconds(5)) >> [] {});
+    CHECK_THAT(reason, Catch::Contains("\"no\\xff\""));
+  }
+  // A data server of another build: one signature less, one unknown here.
+  auto other = server.message_types<data_server_actor>();
+  REQUIRE(other.size() >= 2);
+  const std::string dropped = *other.begin();
+  other.erase(other.begin());
+  other.insert("caf::replies_to<ecove::from_the_future>::with<>");
+  auto [served2, joined2] = ecove::security::loopback_pair();
+  accept_connection(server, std::move(served2), 4701, caf::actor_cast<caf::strong_actor_ptr>(ds), other);
+  const auto refused = connect_over(client, std::move(joined2), 4701, std::chrono::seconds(5));
+  REQUIRE_FALSE(refused);
+  CHECK(refused.error() == caf::sec::unexpected_actor_messaging_interface);
+  const std::string why = client.render(refused.error());
+  INFO(why);
+  CHECK_THAT(why, Catch::Contains("not accepted there: " + dropped) &&
+                      Catch::Contains("unknown here: caf::replies_to<ecove::from_the_future>::with<>"));
+  CHECK(interface_difference(other, other).empty());
+  caf::anon_send_exit(ds, caf::exit_reason::user_shutdown);
 }
