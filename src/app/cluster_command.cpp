@@ -10,7 +10,9 @@
 namespace ecove::app {
 namespace {
 
-actors::cluster_config load(const config_overrides& o) {
+/// The config with the command line's overrides, validated. `check_mesh`: a missing scene file is
+/// reported now, before anything starts (only nodes that read it check: see node_command).
+actors::cluster_config load(const config_overrides& o, bool check_mesh = true) {
   actors::cluster_config c;
   if (!o.config.empty()) c = actors::read_cluster_config(o.config);
   if (!o.mesh.empty()) c.mesh = o.mesh;
@@ -29,7 +31,7 @@ actors::cluster_config load(const config_overrides& o) {
   if (o.agents) c.nodes = actors::default_nodes(*o.agents);
   else if (c.nodes.empty()) c.nodes = actors::default_nodes(4);
   actors::validate(c);
-  c.resolved_mesh(); // a missing mesh is reported before anything starts
+  if (check_mesh) c.resolved_mesh();
   return c;
 }
 
@@ -111,7 +113,7 @@ int node_command::run() const {
       c.source = "(command line)";
       c.nodes.clear();
     } else {
-      c = load(o_);
+      c = load(o_, false);
     }
     if (!key_.empty()) c.key_file = std::filesystem::absolute(key_).string();
     if (key_path_) {
@@ -137,6 +139,12 @@ int node_command::run() const {
       return 0;
     }
     if (id_.empty()) throw std::invalid_argument("--id NAME is required (or --list)");
+    // Only the data server reads the scene file, and a compositor that renders the reference:
+    // an agent's host needs no copy of the mesh.
+    if (!o_.config.empty()) {
+      const auto& me = c.node(id_);
+      if (me.has(actors::node_role::data_server) || (me.has(actors::node_role::compositor) && c.reference)) c.resolved_mesh();
+    }
     actors::run_node_and_exit(c, id_, "ecove node", join_.empty() ? std::nullopt : std::optional<std::string>(join_));
   } catch (const std::exception& e) {
     std::cerr << "ecove node: error: " << e.what() << "\n";

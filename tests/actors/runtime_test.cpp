@@ -227,6 +227,19 @@ TEST_CASE("ecove cluster / node: bad configs and a port in use are clear errors"
   INFO(r.output);
   CHECK(r.exit_code == 1);
   CHECK_THAT(r.output, Catch::Contains("node ds: cannot listen on 127.0.0.1:" + std::to_string(port)));
+  // Only the nodes that read the scene need its file: the data server refuses a missing mesh at
+  // once, an agent starts without it (and here finds no data server within the startup timeout).
+  std::ofstream(dir / "nomesh.toml") << "[scene]\nmesh = \"not_here.ply\"\n[runtime]\nstartup_timeout = 1\n[[node]]\nname = \"ds\"\n"
+                                     << "roles = [\"data-server\", \"compositor\"]\nport = " << port << "\n[[node]]\nname = \"a\"\n"
+                                     << "roles = [\"agent\"]\nport = " << port + 1 << "\n";
+  r = run_ecove("node --config \"" + (dir / "nomesh.toml").string() + "\" --id ds", "timeout 30 ");
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.output, Catch::Contains("scene.mesh: no file \"not_here.ply\""));
+  r = run_ecove("node --config \"" + (dir / "nomesh.toml").string() + "\" --id a", "timeout 30 ");
+  INFO(r.output);
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.output, !Catch::Contains("not_here.ply") &&
+                           Catch::Contains("no data server at 127.0.0.1:" + std::to_string(port) + " after 1 s"));
   r = run_ecove("node --config \"" + (dir / "busy.toml").string() + "\" --id nobody", "timeout 30 ");
   CHECK(r.exit_code == 1);
   CHECK_THAT(r.output, Catch::Contains("no node named \"nobody\" (nodes: ds, a)"));
