@@ -2,6 +2,7 @@
 
 #include "actors/stop_signal.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -300,7 +301,11 @@ int render_command::run() const {
                         {"max_channel_error", diff.max_channel_error},
                         {"psnr_db", std::isfinite(diff.psnr_db) ? nlohmann::json(diff.psnr_db) : nlohmann::json("inf")},
                         {"against_unculled", unculled}});
-      if (::isatty(STDERR_FILENO)) std::cerr << "\rframe " << f + 1 << "/" << frames_ << std::flush;
+      // Progress as the compositor shows it: in place on a terminal, else a line every tenth of
+      // the run (at most every 100 frames) and at the end.
+      const unsigned n = f + 1;
+      if (::isatty(STDERR_FILENO)) std::cerr << "\rframe " << n << "/" << frames_ << std::flush;
+      else if (n == frames_ || n % std::clamp(frames_ / 10, 1u, 100u) == 0) std::cerr << "frame " << n << "/" << frames_ << "\n";
     }
     if (::isatty(STDERR_FILENO)) std::cerr << "\r\033[K";
     const auto median = [](std::vector<double> v) {

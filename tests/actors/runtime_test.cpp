@@ -371,7 +371,8 @@ TEST_CASE("ecove render and ecove cluster: a stop signal leaves timings.json / s
           "[actors][runtime]") {
   if (!ecove::testing::need_mesh("bunny.ply", "the runs render the bunny")) return;
   const fs::path dir = temp_dir();
-  // Both would run for an hour; each gets its signal after 8 s (loading takes about 1 s).
+  // Both would run for an hour; each gets its signal once its first progress line says 100
+  // frames are written (however slow the build: a fixed wait was too short under ASan).
   const std::string render = "\"" ECOVE_BINARY "\" render \"" + ecove::geometry::find_mesh("bunny.ply")->string() +
                              "\" --frames 100000 --width 160 --height 120 --no-png --out \"" + (dir / "render").string() + "\"";
   const std::string cluster = "\"" ECOVE_BINARY "\" cluster --mesh bunny.ply --agents 2 --frames 100000 --width 160 --height 120 "
@@ -379,7 +380,10 @@ TEST_CASE("ecove render and ecove cluster: a stop signal leaves timings.json / s
   for (const auto& [command, sig, code, file] : {std::tuple{render, "TERM", 143, "render/timings.json"},
                                                  {cluster, "INT", 130, "cluster/stats.json"}}) {
     // (timeout passes the signal on to the command.)
-    const auto r = run_shell("{ timeout 120 " + command + " & pid=$!; sleep 8; kill -" + sig + " $pid; wait $pid; echo \"rc=$?\"; }");
+    const std::string log = (dir / "log").string();
+    const auto r = run_shell("{ timeout 300 " + command + " 2>\"" + log + "\" & pid=$!; for i in $(seq 2400); do grep -q '^frame ' \"" +
+                             log + "\" && break; kill -0 $pid 2>/dev/null || break; sleep 0.1; done; kill -" + sig +
+                             " $pid; wait $pid; echo \"rc=$?\"; cat \"" + log + "\"; }");
     INFO(r.output);
     CHECK_THAT(r.output, Catch::Contains("rc=" + std::to_string(code)));
     CHECK_THAT(r.output, Catch::Contains(std::string("stopped by SIG") + sig));
@@ -388,7 +392,7 @@ TEST_CASE("ecove render and ecove cluster: a stop signal leaves timings.json / s
     const auto doc = nlohmann::json::parse(in);
     const auto done = doc["stopped_early"]["frames_done"].get<std::size_t>();
     CHECK(doc["stopped_early"]["signal"] == std::string("SIG") + sig);
-    CHECK(done > 0);
+    CHECK(done >= 100);
     CHECK(done < 100000);
     CHECK(doc["frames"].size() == done);
     for (const auto& f : doc["frames"]) CHECK(f["mismatched_pixels"].get<std::size_t>() < 50);
