@@ -133,6 +133,10 @@ egl_context::~egl_context() {
   if (impl_->display == EGL_NO_DISPLAY) return;
   eglMakeCurrent(impl_->display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
   if (impl_->context != EGL_NO_CONTEXT) eglDestroyContext(impl_->display, impl_->context);
+  // Frees this thread's EGL state now, on its own thread (EGL 1.4, 3.11), rather than in a
+  // thread-exit destructor that may run while the process's exit tears the driver down (an
+  // agent's thread outlives the count CAF awaits by its exit code).
+  eglReleaseThread();
 }
 
 const std::string& egl_context::platform() const { return impl_->platform; }
