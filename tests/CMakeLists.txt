@@ -37,6 +37,7 @@ add_executable(ecove_tests
   actors/gossip_udp_test.cpp
   actors/sealed_channel_test.cpp
   actors/sealed_tunnel_test.cpp
+  actors/bulk_transfer_test.cpp
 )
 target_include_directories(ecove_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(ecove_tests PRIVATE ecove_checks ecove_geometry ecove_render ecove_actors ecove_security PkgConfig::sodium Catch2::Catch2 nlohmann_json::nlohmann_json)

@@ -9,6 +9,7 @@ add_library(ecove_actors STATIC
   check_received.cpp
   stop_signal.cpp
   messages.cpp
+  bulk_transfer.cpp
   data_server.cpp
   agent.cpp
   buddy_monitor.cpp

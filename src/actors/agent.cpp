@@ -7,6 +7,7 @@
 #include <array>
 
 #include "actors/actors.hpp"
+#include "actors/bulk_transfer.hpp"
 #include "actors/check_received.hpp"
 #include "actors/messages.hpp"
 #include "actors/frame_assembler.hpp"
@@ -51,6 +52,10 @@ struct agent_state {
   std::optional<token_logic> tokens;
   std::map<std::uint64_t, frame_token> views; ///< viewpoint of each frame this agent has seen
   std::map<std::uint64_t, sub_image> unsent;
+  /// Blocks arriving ahead of their scene part, ring update or buddy set (at most one scene's
+  /// worth, 256 MB, pending), and the buddy sets this agent sends.
+  bulk_in bulk_from{std::size_t{256} << 20};
+  bulk_out bulk_to;
   bool ready = false;
   static inline const char* name = "ecove.agent";
 };
@@ -343,6 +348,8 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
       // ready once the buddy's set is in too (the ring is complete when every agent is).
       [=](scene_part& part) {
         if (self->state.trace_token) std::cerr << "scene part of version " << part.version << std::endl;
+        if (std::string why; !receive_bulky(self->state.bulk_from, part, why))
+          throw std::runtime_error("the scene part of version " + std::to_string(part.version) + ": " + why);
         if (const std::string bad = check_scene_part(part); !bad.empty())
           throw std::runtime_error("the scene part of version " + std::to_string(part.version) + " is malformed: " + bad);
         self->state.part = std::move(part);
@@ -352,6 +359,8 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
       // checked that they add up to the owner set the data server planned (u.digest).
       [=](ring_update& u) {
         auto& st = self->state;
+        if (std::string why; !receive_bulky(st.bulk_from, u, why))
+          throw std::runtime_error("the ring update of version " + std::to_string(u.version) + ": " + why);
         if (!st.part || u.version <= st.part->version) return;
         if (const std::string bad = check_ring_update(u); !bad.empty())
           throw std::runtime_error("the ring update of version " + std::to_string(u.version) + " is malformed: " + bad);
@@ -398,6 +407,7 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
         const auto v = b.version;
         if (st.trace_token) std::cerr << "buddy set of version " << v << " from peer " << b.owner << std::endl;
         try {
+          if (std::string why; !receive_bulky(st.bulk_from, b, why)) throw std::invalid_argument(why);
           if (const std::string bad = check_block(b.block); !bad.empty()) throw std::invalid_argument(bad);
           st.buddies[v] = pack_block(b.block);
         } catch (const std::exception& e) {
@@ -412,8 +422,17 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
         auto& st = self->state;
         if (!st.part || st.part->version != r.version) return;
         const auto& p = *st.part;
-        self->send(r.requester, buddy_set{p.peer, p.version, p.digest, p.own});
+        send_bulky(self, st.bulk_to, r.requester, buddy_set{p.peer, p.version, p.digest, p.own});
       },
+      // Promise: every chunk is acknowledged to its sender, or the agent ends naming what was
+      // wrong with it (a peer of this build sends none such).
+      [=](bulk_chunk& c) {
+        std::string why;
+        const auto ack = self->state.bulk_from.add(c, why);
+        if (!ack) throw std::runtime_error(why);
+        self->send(caf::actor_cast<bulk_sender_actor>(self->current_sender()), *ack);
+      },
+      [=](bulk_ack& a) { self->state.bulk_to.on_ack(a); },
       [=](pull_retry_atom, std::uint32_t version, std::uint32_t waited_ms) {
         auto& st = self->state;
         if (!st.part || st.part->version != version || st.buddies.count(version) || st.part->agents < 2) return;

@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "actors/actors.hpp"
+#include "actors/bulk_transfer.hpp"
 #include "actors/stop_signal.hpp"
 #include "actors/messages.hpp"
 #include "actors/ring_change.hpp"
@@ -63,6 +64,7 @@ struct ds_state {
   bool finished = false;
   bool ever_running = false;       ///< the first ring became ready (runtime.startup_timeout is met)
   nlohmann::json events = nlohmann::json::array(); ///< membership changes, for stats.json
+  bulk_out bulk; ///< scene parts and ring updates on their way (flow-controlled)
   static inline const char* name = "ecove.data_server";
 };
 
@@ -145,7 +147,7 @@ void start_ring(ds_self self) {
     part.compositor = st.compositor;
     part.next_gossip = st.gossip[(p + 1) % peers].id;
     for (const auto& s : st.cfg.silent_agents) part.silent |= s == st.names[p];
-    self->send(st.agents[p], std::move(part));
+    send_bulky(self, st.bulk, st.agents[p], std::move(part));
   }
 }
 
@@ -170,6 +172,7 @@ void lose_agent(ds_self self, std::uint32_t position, const std::string& how) {
   }
   // If it is alive after all (frozen, cut off), it must not go on as if in the ring: it rejoins.
   self->send(st.agents[position], evicted_atom::value);
+  st.bulk.drop(std::hash<caf::actor_addr>{}(st.agents[position].address()));
   ++st.version;
   st.from_frame = st.done;
   st.next_dispatch = st.done;
@@ -206,7 +209,7 @@ void lose_agent(ds_self self, std::uint32_t position, const std::string& how) {
     u.previous = agents[(i + peers - 1) % peers];
     u.compositor = st.compositor;
     u.next_gossip = gossip[(i + 1) % peers].id;
-    self->send(agents[i], std::move(u));
+    send_bulky(self, st.bulk, agents[i], std::move(u));
   }
   st.names = std::move(names);
   st.agents = std::move(agents);
@@ -379,6 +382,7 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
         if (d.by_gossip && d.incarnation < st.gossip[d.buddy].incarnation) return; // an earlier process there
         lose_agent(self, d.buddy, "seen by its buddy monitor on " + st.names[d.watcher] + ": " + d.reason);
       },
+      [=](bulk_ack& a) { self->state.bulk.on_ack(a); },
       [=](tick_atom) {
         auto& st = self->state;
         if (st.ever_running || st.finished) return;

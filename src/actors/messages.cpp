@@ -28,6 +28,8 @@ void register_messages(caf::actor_system_config& cfg) {
   cfg.add_message_type<owner_set_version>("ecove::owner_set_version");
   cfg.add_message_type<buddy_set_request>("ecove::buddy_set_request");
   cfg.add_message_type<gossip_event>("ecove::gossip_event");
+  cfg.add_message_type<bulk_chunk>("ecove::bulk_chunk");
+  cfg.add_message_type<bulk_ack>("ecove::bulk_ack");
 }
 
 std::string describe(const std::exception_ptr& e) {

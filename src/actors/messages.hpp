@@ -41,6 +41,8 @@ struct frame_done;
 struct cluster_failure;
 struct stop_request;
 struct buddy_down;
+struct bulk_chunk;
+struct bulk_ack;
 
 // -- The roles' interfaces (Figure 3.2). Handles to them travel inside messages (a ring's next
 // and previous agent, its compositor) and are typed there too; a joiner's own handle is not
@@ -50,7 +52,7 @@ struct buddy_down;
 using data_server_actor =
     caf::typed_actor<caf::reacts_to<join_request>, caf::reacts_to<gossip_event>, caf::reacts_to<node_ready>,
                      caf::reacts_to<frame_done>, caf::reacts_to<cluster_failure>, caf::reacts_to<stop_request>,
-                     caf::reacts_to<buddy_down>, caf::reacts_to<tick_atom>>;
+                     caf::reacts_to<buddy_down>, caf::reacts_to<tick_atom>, caf::reacts_to<bulk_ack>>;
 
 /// Compositor: told the data server's handle (then joins), the frame plans and the sub-images.
 using compositor_actor =
@@ -65,7 +67,12 @@ using agent_actor = caf::typed_actor<
     caf::reacts_to<ring_update>, caf::reacts_to<buddy_set>, caf::reacts_to<buddy_set_request>,
     caf::reacts_to<pull_retry_atom, std::uint32_t, std::uint32_t>, caf::reacts_to<owner_set_version>,
     caf::reacts_to<gossip_event>, caf::reacts_to<evicted_atom>, caf::reacts_to<viewpoint>, caf::reacts_to<frame_token>,
-    caf::reacts_to<send_turn>, caf::reacts_to<buddy_down>, caf::reacts_to<stop_atom>>;
+    caf::reacts_to<send_turn>, caf::reacts_to<buddy_down>, caf::reacts_to<stop_atom>, caf::reacts_to<bulk_chunk>,
+    caf::reacts_to<bulk_ack>>;
+
+/// Whoever sends a bulk transfer (bulk_transfer.hpp): the data server or an agent. Its receiver
+/// acknowledges to the chunks' sender through this handle.
+using bulk_sender_actor = caf::typed_actor<caf::reacts_to<bulk_ack>>;
 
 /// Buddy monitor: its agent forwards the overlay's failures; stop ends it.
 using buddy_monitor_actor = caf::typed_actor<caf::reacts_to<gossip_event>, caf::reacts_to<stop_atom>>;
@@ -118,6 +125,7 @@ struct scene_part {
   compositor_actor compositor;
   std::uint64_t next_gossip = 0; ///< the buddy's gossip member id (0: no overlay, one process)
   bool silent = false; ///< fault injection (faults.silent_agents): render, never send
+  std::uint64_t bulk = 0; ///< nonzero: the blocks came before, as this bulk transfer (blocks empty here)
 };
 
 /// Data server -> surviving agent after agents died (thesis 3.4, step 4): its new place in the
@@ -137,6 +145,7 @@ struct ring_update {
   agent_actor next, previous;
   compositor_actor compositor;
   std::uint64_t next_gossip = 0;
+  std::uint64_t bulk = 0; ///< as scene_part::bulk
 };
 
 /// Agent -> the peer that monitors it: the owner set it would take over.
@@ -145,6 +154,23 @@ struct buddy_set {
   std::uint32_t version = 0;
   std::uint64_t digest = 0;
   face_block block;
+  std::uint64_t bulk = 0; ///< as scene_part::bulk
+};
+
+/// One piece of a bulk transfer (bulk_transfer.hpp): the blocks of a scene part, ring update or
+/// buddy set travel ahead of the message in pieces of at most bulk_out::chunk_bytes, a bounded
+/// window of them unacknowledged, so no message between nodes is tens of MB and tokens, turns
+/// and acknowledgements interleave with a transfer.
+struct bulk_chunk {
+  std::uint64_t transfer = 0; ///< random per transfer, nonzero
+  std::uint64_t total = 0;    ///< bytes of the whole transfer
+  std::vector<std::uint8_t> bytes;
+};
+
+/// Receiver -> sender of a bulk transfer: `received` bytes of `transfer` are in.
+struct bulk_ack {
+  std::uint64_t transfer = 0;
+  std::uint64_t received = 0;
 };
 
 /// An owner announces that its owner set of `version` is in place (gossiped as its metadata,
@@ -321,14 +347,20 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, scene_part& x) {
   return f(caf::meta::type_name("scene_part"), x.peer, x.agents, x.version, x.from_frame, x.digest, x.settings, x.own, x.exact_masks,
-           x.masks, x.next, x.previous, x.compositor, x.next_gossip, x.silent);
+           x.masks, x.next, x.previous, x.compositor, x.next_gossip, x.silent, x.bulk);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, ring_update& x) {
   return f(caf::meta::type_name("ring_update"), x.version, x.from_frame, x.peer, x.agents, x.digest, x.take_buddy, x.extra,
-           x.new_masks, x.masks, x.next, x.previous, x.compositor, x.next_gossip);
+           x.new_masks, x.masks, x.next, x.previous, x.compositor, x.next_gossip, x.bulk);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, buddy_set& x) {
-  return f(caf::meta::type_name("buddy_set"), x.owner, x.version, x.digest, x.block);
+  return f(caf::meta::type_name("buddy_set"), x.owner, x.version, x.digest, x.block, x.bulk);
+}
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, bulk_chunk& x) {
+  return f(caf::meta::type_name("bulk_chunk"), x.transfer, x.total, x.bytes);
+}
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, bulk_ack& x) {
+  return f(caf::meta::type_name("bulk_ack"), x.transfer, x.received);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, owner_set_version& x) {
   return f(caf::meta::type_name("owner_set_version"), x.node, x.version);

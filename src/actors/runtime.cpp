@@ -1,6 +1,7 @@
 #include "actors/runtime.hpp"
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <iostream>
@@ -42,10 +43,21 @@ void configure(caf::actor_system_config& cfg, const cluster_config& c, bool netw
   // is sometimes reported unreachable during ring setup (2 of 8 four-agent runs here; 0 of 24
   // without). So agent-to-agent messages route through the data server's node.
   cfg.set("middleman.enable-automatic-connections", false);
-  if (c.heartbeat_interval) {
-    cfg.set("middleman.heartbeat-interval", caf::timespan{std::chrono::milliseconds(c.heartbeat_interval)});
-    cfg.set("middleman.connection-timeout", caf::timespan{std::chrono::milliseconds(c.connection_timeout)});
-  }
+  // CAF's heartbeats stay off: its 0.17 connection-timeout check counts a connection it opened
+  // as silent since the epoch until the peer's first BASP byte, so at 20 ms one way it closed
+  // every connection still in its handshake (agents never joined). Liveness is the sealed
+  // tunnel's instead (tunnel_limits_of), and any byte counts: a long transfer keeps it up.
+  cfg.set("middleman.heartbeat-interval", caf::timespan{0});
+}
+
+/// The tunnel's keepalives and silence bound from runtime.heartbeat_interval and
+/// runtime.connection_timeout (0 interval: neither), and the BASP payload bound.
+security::tunnel_limits tunnel_limits_of(const cluster_config& c) {
+  security::tunnel_limits l;
+  l.max_basp_payload = max_message_bytes;
+  l.keepalive_ms = c.heartbeat_interval;
+  l.min_silence_ms = c.connection_timeout;
+  return l;
 }
 
 std::shared_ptr<const scene> load_with_progress(const cluster_config& c, const std::string& who) {
@@ -130,17 +142,20 @@ struct node_links {
   /// One line for the node's log: what its seals let in and kept out.
   std::string report() const {
     security::drop_counts d;
-    std::uint64_t accepted = 0, refused = 0, broken = 0, turned_away = 0, oversized = 0;
+    std::uint64_t accepted = 0, refused = 0, broken = 0, turned_away = 0, oversized = 0, silenced = 0;
+    double rtt_max = 0.0;
     auto add = [&](const security::tunnel_counters& t) {
       accepted += t.accepted, refused += t.refused, broken += t.broken;
-      turned_away += t.turned_away, oversized += t.oversized;
+      turned_away += t.turned_away, oversized += t.oversized, silenced += t.silenced;
+      rtt_max = std::max(rtt_max, t.rtt_ms_max);
       d += t.drops;
     };
     if (server) add(server->counters());
     if (to_data_server) add(to_data_server->counters());
     std::string out = "sealed links: " + std::to_string(accepted) + " accepted, " + std::to_string(refused) +
                       " refused, " + std::to_string(broken) + " broken, " + std::to_string(turned_away) +
-                      " turned away, " + std::to_string(oversized) + " oversized";
+                      " turned away, " + std::to_string(oversized) + " oversized, " + std::to_string(silenced) +
+                      " silent (longest handshake round trip " + std::to_string(int(std::ceil(rtt_max))) + " ms)";
     for (const std::string& e : {server ? server->last_error() : std::string(),
                                  to_data_server ? to_data_server->last_error() : std::string()})
       if (!e.empty()) out += " (latest: " + e + ")";
@@ -216,8 +231,7 @@ std::set<std::string> configured_addresses(const cluster_config& c) {
 /// overlay's members (whose gossip is sealed): a host that is neither gets no thread and no
 /// byte, so keyless connections from elsewhere cannot crowd out the handshake budgets.
 security::tunnel_limits server_limits(const cluster_config& c, std::shared_ptr<const gossip::udp_node> overlay) {
-  security::tunnel_limits l;
-  l.max_basp_payload = max_message_bytes;
+  security::tunnel_limits l = tunnel_limits_of(c);
   l.admit = [hosts = configured_addresses(c), overlay = std::move(overlay)](const std::string& ip) {
     if (hosts.count(ip)) return true;
     for (const auto& m : overlay->members()) {
@@ -345,8 +359,7 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
     fail("no data server found through the seed " + seed_text + " after " + std::to_string(int(c.startup_timeout)) +
                    " s (is the seed up, and does this node have the cluster's key? key id " + links.keys.primary().id().hex() + ")");
   const std::string ds_text = ds_at->host + ":" + std::to_string(ds_at->port);
-  security::tunnel_limits client_limits;
-  client_limits.max_basp_payload = max_message_bytes;
+  security::tunnel_limits client_limits = tunnel_limits_of(c);
   links.to_data_server = std::make_unique<security::tunnel_client>(links.keys, links.overlay->id(), ds_at->host,
                                                                    ds_at->port, std::move(client_limits));
   int refusals = 0;

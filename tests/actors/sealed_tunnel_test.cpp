@@ -665,3 +665,84 @@ TEST_CASE("sealed tunnel: an address the server does not admit is closed before 
   const bytes msg = random_bytes(1000);
   CHECK((round_trip(member, msg) == msg));
 }
+
+TEST_CASE("sealed tunnel: silence_for follows the handshake's round trip above the configured least", "[security][tunnel]") {
+  tunnel_limits l;
+  l.keepalive_ms = 100;
+  l.min_silence_ms = 500;
+  CHECK(silence_for(l, 0.2) == 500);          // loopback: 2*100 + 0.8 + 200 < 500
+  CHECK(silence_for(l, 40.0) == 560);         // 40 ms round trip: 200 + 160 + 200
+  CHECK(silence_for(l, 100.0) == 800);        // 200 + 400 + 200
+  CHECK(silence_for(l, -5.0) == 500);         // a clock step backwards counts as 0
+  l.min_silence_ms = 0;
+  CHECK(silence_for(l, 0.0) == 400);
+  CHECK(silence_for(l, 1e9) == 600000);       // bounded: 10 minutes
+}
+
+TEST_CASE("sealed tunnel: keepalives hold an idle connection open, a silent peer is closed after the bound", "[security][tunnel]") {
+  const cluster_key k = cluster_key::generate();
+  const keyring server_ring = ring_of(k), client_ring = ring_of(k);
+  echo_server echo;
+  tunnel_limits live;
+  live.keepalive_ms = 20; // so that min_silence_ms is the bound on loopback (2*20 + 4 rtt + 200 < 300)
+  live.min_silence_ms = 300;
+
+  SECTION("both sides send keepalives: idle for 6 silence bounds, still open and echoing") {
+    tunnel_server server(server_ring, 1, "127.0.0.1", 0, echo.port(), live);
+    tunnel_client client(client_ring, 2, "127.0.0.1", server.port(), live);
+    const sock s = open_via(client);
+    std::this_thread::sleep_for(1800ms);
+    REQUIRE((round_trip(s.get(), bytes_of("still there")) == bytes_of("still there")));
+    const tunnel_counters c = client.counters(), sv = server.counters();
+    CHECK(c.silenced + sv.silenced == 0);
+    // One keepalive per 20 ms idle, each way: about 90 in 1.8 s (at least half, allowing for a
+    // loaded machine's late wake-ups).
+    CHECK(c.keepalives_out >= 45);
+    CHECK(sv.keepalives_in <= c.keepalives_out); // one may still be on its way
+    CHECK(sv.keepalives_in + 2 >= c.keepalives_out);
+    CHECK(sv.keepalives_out >= 45);
+    CHECK(echo.received == 11);
+    CHECK(c.rtt_ms_max > 0.0);
+    CHECK(c.rtt_ms_max < 100.0);
+  }
+
+  SECTION("the server sends nothing (as a frozen peer): the client closes after 300..2000 ms") {
+    tunnel_server server(server_ring, 1, "127.0.0.1", 0, echo.port()); // no keepalives
+    tunnel_client client(client_ring, 2, "127.0.0.1", server.port(), live);
+    const sock s = open_via(client);
+    const auto t0 = steady::now();
+    std::uint8_t b = 0;
+    const ssize_t n = ::recv(s.get(), &b, 1, 0); // EOF when the client's pipe gives up
+    const auto waited = steady::now() - t0;
+    CHECK(n == 0);
+    CHECK(waited >= 300ms);
+    CHECK(waited < 2000ms);
+    REQUIRE(wait_until([&] { return client.counters().silenced == 1; }));
+    INFO(client.last_error());
+    CHECK(client.last_error().find("sent nothing for 300 ms") != std::string::npos);
+    CHECK(client.counters().broken == 0);
+  }
+
+  SECTION("a transfer far longer than the bound, with the receiver slow to read, is not silence") {
+    tunnel_server server(server_ring, 1, "127.0.0.1", 0, echo.port(), live);
+    tunnel_client client(client_ring, 2, "127.0.0.1", server.port(), live);
+    const sock s = open_via(client);
+    // 24 MB out and back while this thread reads the echo in pieces with pauses: the pipes back
+    // up (our own backlog) for well over 300 ms at a time.
+    const bytes big = random_bytes(24 << 20);
+    std::thread writer([&] { send_all(s.get(), big); });
+    bytes back;
+    back.reserve(big.size());
+    std::vector<std::uint8_t> piece(1 << 20);
+    while (back.size() < big.size()) {
+      const ssize_t n = ::recv(s.get(), piece.data(), piece.size(), 0);
+      if (n <= 0) break;
+      back.insert(back.end(), piece.begin(), piece.begin() + n);
+      if (back.size() % (4 << 20) < static_cast<std::size_t>(n)) std::this_thread::sleep_for(400ms);
+    }
+    writer.join();
+    CHECK(back.size() == big.size());
+    CHECK((back == big));
+    CHECK(client.counters().silenced + server.counters().silenced == 0);
+  }
+}

@@ -203,8 +203,9 @@ struct tunnel_core {
   unique_fd listener, stop_r, stop_w; // stop_r turns readable (and stays so) when stopping
   std::uint16_t port = 0;
 
-  std::atomic<std::uint64_t> accepted{0}, refused{0}, broken{0}, turned_away{0}, oversized{0}, plain_in{0},
-      plain_out{0}, sealed_in{0}, sealed_out{0};
+  std::atomic<std::uint64_t> accepted{0}, refused{0}, broken{0}, turned_away{0}, oversized{0}, silenced{0},
+      keepalives_in{0}, keepalives_out{0}, plain_in{0}, plain_out{0}, sealed_in{0}, sealed_out{0};
+  std::atomic<std::uint64_t> rtt_us_max{0};
   std::array<std::atomic<std::uint64_t>, 6> drops{}; // indexed by drop_reason
 
   mutable std::mutex mutex; // guards last_error, workers and handshaking
@@ -360,6 +361,11 @@ struct tunnel_core {
     std::lock_guard lock(mutex);
     last_error = std::move(e);
   }
+  // A handshake's round trip (ms), for the record.
+  void measured(double rtt_ms) {
+    const auto us = static_cast<std::uint64_t>(std::max(0.0, rtt_ms) * 1e3);
+    for (auto old = rtt_us_max.load(); us > old && !rtt_us_max.compare_exchange_weak(old, us);) {}
+  }
 
   tunnel_counters snapshot() const {
     tunnel_counters c;
@@ -368,6 +374,10 @@ struct tunnel_core {
     c.broken = broken;
     c.turned_away = turned_away;
     c.oversized = oversized;
+    c.silenced = silenced;
+    c.keepalives_in = keepalives_in;
+    c.keepalives_out = keepalives_out;
+    c.rtt_ms_max = double(rtt_us_max.load()) * 1e-3;
     const auto d = [&](drop_reason r) { return drops[static_cast<std::size_t>(r)].load(); };
     c.drops.truncated = d(drop_reason::truncated);
     c.drops.bad_version = d(drop_reason::bad_version);
@@ -503,8 +513,9 @@ struct tunnel_core {
   // a frame broke the connection (counted), nullopt otherwise.
   // With limits.max_basp_payload, an oversized BASP header either way counts `oversized` and
   // `broken`, sets last_error (`peer_name` says where the stream came from) and returns nullopt.
+  // `rtt_ms`: the handshake's round trip, for the silence bound (tunnel_limits::keepalive_ms).
   std::optional<drop_reason> pipe(int plain, int net, sealer& seal, opener& open, const opened& peer,
-                                  const std::string& peer_name) {
+                                  const std::string& peer_name, double rtt_ms) {
     struct outbuf {
       bytes b;
       std::size_t at = 0; // b[at..] is still to be sent
@@ -555,6 +566,7 @@ struct tunnel_core {
         if (m->sender != peer.sender || m->incarnation != peer.incarnation || m->sequence != expected)
           return drop_reason::replayed; // genuine, but from another connection or out of order
         ++expected;
+        if (m->plaintext.empty()) ++keepalives_in;
         if ((too_big = from_peer.oversized(m->plaintext))) return std::nullopt; // not forwarded
         to_plain.add(m->plaintext);
         at += tw::length_bytes + n;
@@ -567,16 +579,33 @@ struct tunnel_core {
       linger_until = clk::now() + linger_timeout;
     };
 
+    // Liveness: last_sent is when a frame was last queued for the peer, last_heard when bytes
+    // last came from it (or when this side last stopped reading for its own backlog).
+    const bool live = limits.keepalive_ms > 0;
+    const auto keepalive = std::chrono::milliseconds(limits.keepalive_ms);
+    const auto silence = std::chrono::milliseconds(silence_for(limits, rtt_ms));
+    auto last_sent = clk::now(), last_heard = last_sent;
+    const auto send_frame = [&](std::span<const std::uint8_t> plaintext) {
+      to_net.add(frame_of(seal, plaintext));
+      last_sent = clk::now();
+    };
+
     for (;;) {
       if (closed >= 0 && (closed == plain ? to_net : to_plain).pending() == 0) return std::nullopt;
       pollfd p[3] = {{closed == plain ? -1 : plain, 0, 0}, {closed == net ? -1 : net, 0, 0}, {stop_r.get(), POLLIN, 0}};
       if (closed < 0 && to_net.pending() < high_water) p[0].events |= POLLIN;
-      if (closed < 0 && to_plain.pending() < high_water) p[1].events |= POLLIN;
+      const bool reading_net = closed < 0 && to_plain.pending() < high_water;
+      if (reading_net) p[1].events |= POLLIN;
       if (to_plain.pending() > 0) p[0].events |= POLLOUT;
       if (to_net.pending() > 0) p[1].events |= POLLOUT;
-      const int r = ::poll(p, 3, poll_ms(linger_until));
+      auto wake = linger_until;
+      if (live && closed < 0) wake = std::min({wake, last_sent + keepalive, last_heard + silence});
+      const int r = ::poll(p, 3, poll_ms(wake));
       if (r < 0 && errno == EINTR) continue;
-      if (r <= 0 || p[2].revents) return std::nullopt; // error, linger timed out, or stopping
+      if (r < 0 || p[2].revents) return std::nullopt; // error, or stopping
+      const auto now = clk::now();
+      if (now >= linger_until) return std::nullopt;
+      if (!reading_net) last_heard = now; // our own backlog: the peer's frames wait in the kernel
 
       constexpr short readable = POLLIN | POLLHUP | POLLERR;
       if (closed < 0 && (p[0].revents & readable)) {
@@ -585,7 +614,7 @@ struct tunnel_core {
           plain_in += static_cast<std::uint64_t>(n);
           if ((too_big = from_plain.oversized({chunk.data(), static_cast<std::size_t>(n)})))
             return refuse_oversized("this process");
-          to_net.add(frame_of(seal, {chunk.data(), static_cast<std::size_t>(n)}));
+          send_frame({chunk.data(), static_cast<std::size_t>(n)});
         } else if (n == 0 || !transient(errno)) {
           close_side(plain);
         }
@@ -597,11 +626,25 @@ struct tunnel_core {
         from_net.resize(old + static_cast<std::size_t>(std::max<ssize_t>(n, 0)));
         if (n > 0) {
           sealed_in += static_cast<std::uint64_t>(n);
+          last_heard = clk::now();
           if (const auto bad = take_frames()) return broke(*bad);
           if (too_big) return refuse_oversized(peer_name);
         } else if (n == 0 || !transient(errno)) {
           if (!from_net.empty()) return broke(drop_reason::truncated);
           close_side(net);
+        }
+      }
+      if (live && closed < 0) {
+        const auto at = clk::now();
+        if (at - last_heard >= silence) {
+          ++silenced;
+          set_error(peer_name + " sent nothing for " + std::to_string(silence.count()) +
+                    " ms (frozen, or cut off): connection closed");
+          return std::nullopt;
+        }
+        if (to_net.pending() == 0 && at - last_sent >= keepalive) {
+          send_frame({});
+          ++keepalives_out;
         }
       }
       // Sent at once, not on the next poll: each chunk leaves as soon as it was read.
@@ -633,7 +676,9 @@ void serve(tunnel_core& c, unique_fd net, const std::string& source, const std::
     return;
   }
 
+  const auto hello_sent = clk::now();
   const auto f = c.read_frame(net.get(), client_plain + wire::min_bytes, deadline);
+  const double rtt_ms = std::chrono::duration<double, std::milli>(clk::now() - hello_sent).count();
   if (f.status != io::ok) {
     if (f.status != io::stopped) refuse(f.reason);
     return;
@@ -655,6 +700,7 @@ void serve(tunnel_core& c, unique_fd net, const std::string& source, const std::
     return;
   }
   ++c.accepted;
+  c.measured(rtt_ms);
   handshake_over();
 
   unique_fd plain;
@@ -664,7 +710,7 @@ void serve(tunnel_core& c, unique_fd net, const std::string& source, const std::
     c.set_error(std::string("no inner connection for ") + source + ": " + e.what());
   }
   if (!plain.valid()) return; // closing net tells the client
-  c.pipe(plain.get(), net.get(), seal, open, *m, source);
+  c.pipe(plain.get(), net.get(), seal, open, *m, source, rtt_ms);
 }
 
 // The client's side of one connection: connect and handshake. An invalid fd (last_error set)
@@ -674,6 +720,7 @@ struct opened_connection {
   std::optional<sealer> seal;
   std::optional<opener> open;
   std::optional<opened> peer;
+  double rtt_ms = 0.0; // client frame sent -> server frame in
 };
 
 opened_connection connect_out(tunnel_core& c, const std::string& host, std::uint16_t port) {
@@ -709,6 +756,7 @@ opened_connection connect_out(tunnel_core& c, const std::string& host, std::uint
   randombytes_buf(cc.data(), cc.size());
   const bytes mine = concat({as_bytes(client_tag), std::span(hello).last(tw::challenge_bytes), cc}); // + Cs + Cc
   out.seal.emplace(c.keys, random_u64(), random_u64());
+  const auto sent = clk::now();
   if (const io w = c.write_all(net.get(), frame_of(*out.seal, mine), deadline); w != io::ok)
     return lost(w, "wrong cluster key?");
   const auto f = c.read_frame(net.get(), server_plain + wire::min_bytes, deadline);
@@ -726,6 +774,8 @@ opened_connection connect_out(tunnel_core& c, const std::string& host, std::uint
       !std::equal(cc.begin(), cc.end(), p.begin() + static_cast<std::ptrdiff_t>(server_tag.size())))
     return refuse(drop_reason::replayed, "answered the handshake with another connection's frame (replayed?)");
   ++c.accepted;
+  out.rtt_ms = std::chrono::duration<double, std::milli>(clk::now() - sent).count();
+  c.measured(out.rtt_ms);
   out.peer = std::move(*m);
   out.net = std::move(net);
   return out;
@@ -734,6 +784,12 @@ opened_connection connect_out(tunnel_core& c, const std::string& host, std::uint
 } // namespace
 
 // ---- tunnel_server / tunnel_client
+
+unsigned silence_for(const tunnel_limits& l, double rtt_ms) {
+  constexpr double min_rto_ms = 200.0; // Linux's least TCP retransmission timeout
+  const double bound = 2.0 * l.keepalive_ms + 4.0 * std::max(0.0, rtt_ms) + min_rto_ms;
+  return std::max(l.min_silence_ms, static_cast<unsigned>(std::min(bound, 600'000.0)));
+}
 
 tunnel_server::tunnel_server(const keyring& keys, std::uint64_t self_id, std::string host, std::uint16_t port,
                              std::function<socket_fd()> inner, tunnel_limits limits)
@@ -790,7 +846,7 @@ socket_fd tunnel_client::open() {
   auto plain = std::make_shared<unique_fd>(std::move(ours));
   std::lock_guard lock(core_->mutex);
   const bool started = core_->spawn_locked([c = core_.get(), conn, plain, where = host_port(host_, port_)] {
-    if (const auto bad = c->pipe(plain->get(), conn->net.get(), *conn->seal, *conn->open, *conn->peer, where))
+    if (const auto bad = c->pipe(plain->get(), conn->net.get(), *conn->seal, *conn->open, *conn->peer, where, conn->rtt_ms))
       c->set_error(where + ": a frame failed to open (" + to_string(*bad) + "), connection closed");
   });
   if (!started) {

@@ -25,9 +25,10 @@
 ///      reaches nothing behind it. The server allows 2 s for steps 1-2, the client 5 s for the
 ///      connect and steps 1-3.
 ///   4. Data, both ways: frames whose plaintext is 1 .. max_chunk bytes of the piped stream, in
-///      order. Each side accepts only frames from the sender id and incarnation of the peer's
-///      handshake frame, with sequence numbers exactly 1, 2, 3, ...; anything else closes the
-///      connection pair. A length field above max_chunk + wire::min_bytes counts as tampered.
+///      order, and keepalives: frames with an empty plaintext (nothing forwarded). Each side
+///      accepts only frames from the sender id and incarnation of the peer's handshake frame,
+///      with sequence numbers exactly 1, 2, 3, ...; anything else closes the connection pair.
+///      A length field above max_chunk + wire::min_bytes counts as tampered.
 ///
 /// The challenges make a recorded handshake useless on another connection (its Cs differs), the
 /// exact sequence makes dropping, reordering, replaying or splicing frames of one connection
@@ -35,6 +36,15 @@
 /// A close at a frame boundary is an ordinary close (anyone on the path can cut a connection);
 /// an EOF inside a frame counts as truncated. An EOF or error on either side of a pipe closes the
 /// other side too (no half-close), after forwarding what was already received (for up to 2 s).
+///
+/// Liveness (tunnel_limits::keepalive_ms): in the data phase each side sends a keepalive when it
+/// has sent nothing for keepalive_ms, and closes the pair when nothing arrived for silence_ms
+/// (silence_for: at least min_silence_ms, and more on a slow link: it follows the round trip the
+/// handshake measured). Any frame counts, so a connection busy with a long transfer stays up, and
+/// a handshake never times out on liveness (its own deadlines apply). Time spent unable to read
+/// because this process is slow to take the bytes (the plain side's queue is full) does not count
+/// as silence: the peer is not to blame for it. A frozen peer (SIGSTOP) or a silent partition
+/// ends the pair after silence_ms; CAF then sees an ordinary connection loss.
 ///
 /// Budgets (tunnel_server): connections not yet through the handshake are few and short-lived
 /// (max_handshaking in all, max_handshaking_per_source from one address, 2 s each), so idle or
@@ -112,7 +122,17 @@ struct tunnel_limits {
   /// Server only: called on the acceptor thread with each new connection's IPv4 address
   /// ("10.77.0.3"); false closes it at once. Empty: every address.
   std::function<bool(const std::string&)> admit;
+  /// Data phase: a keepalive after this long with nothing sent (ms); 0: no keepalives and no
+  /// silence check.
+  unsigned keepalive_ms = 0;
+  /// The least silence (ms) that closes the pair; see silence_for.
+  unsigned min_silence_ms = 0;
 };
+
+/// How long a peer may stay silent (ms) on a connection whose handshake took `rtt_ms`: two
+/// keepalive intervals (one lost keepalive), four round trips and Linux's least retransmission
+/// timeout (200 ms) for a segment lost on the way, and never less than min_silence_ms.
+unsigned silence_for(const tunnel_limits& l, double rtt_ms);
 
 /// A snapshot. Bytes: "plain" on the local side (CAF's sockets), "sealed" on the network side
 /// (everything: hello, length fields, sealed messages); "in" read from a socket, "out" written.
@@ -122,6 +142,9 @@ struct tunnel_counters {
   std::uint64_t broken = 0;   ///< established connections closed over a frame that failed to open or belong
   std::uint64_t turned_away = 0; ///< closed at accept: not admitted, or over a budget
   std::uint64_t oversized = 0;   ///< closed over a BASP header beyond limits.max_basp_payload
+  std::uint64_t silenced = 0;    ///< established connections closed because the peer fell silent
+  std::uint64_t keepalives_in = 0, keepalives_out = 0;
+  double rtt_ms_max = 0.0;       ///< the longest handshake round trip measured (ms)
   drop_counts drops;          ///< per reason, handshake and data frames
   std::uint64_t bytes_plain_in = 0, bytes_plain_out = 0, bytes_sealed_in = 0, bytes_sealed_out = 0;
 };

@@ -1,0 +1,122 @@
+#pragma once
+/// Bulk transfers between nodes (issue 14): a message's geometry (a scene part's blocks, a ring
+/// update's, a buddy set's) goes ahead of the message in chunks of at most chunk_bytes, at most
+/// window_bytes of them sent and not yet acknowledged, then the message itself with its blocks
+/// empty and `bulk` naming the transfer. CAF delivers one sender's messages to one receiver in
+/// order, so every chunk is in when the message arrives. Each message between nodes thus stays
+/// small: a 30 MB scene part no longer occupies a connection for seconds at 100 Mbit/s while a
+/// token or a turn waits behind it, and a slow link paces the sender instead of queueing the
+/// whole part in its middleman.
+///
+/// bulk_out (sender) and bulk_in (receiver) are bookkeeping only: the actors send what they return.
+
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <optional>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "actors/messages.hpp"
+
+namespace ecove::actors {
+
+class bulk_out {
+public:
+  static constexpr std::size_t chunk_bytes = 256 * 1024;  ///< per bulk_chunk
+  static constexpr std::size_t window_bytes = 2u << 20;   ///< sent, not yet acknowledged (a 100 Mbit/s x 160 ms product)
+  using send_chunk = std::function<void(bulk_chunk)>;
+
+  bulk_out();
+  /// Starts sending `bytes` to `dest` (a key the caller chooses, for drop): the first window
+  /// goes out now through `send`; `finish` is called with the transfer's id once the last
+  /// chunk went out (send the message then: maybe before start returns). Returns the id (nonzero).
+  std::uint64_t start(std::uint64_t dest, std::vector<std::uint8_t> bytes, send_chunk send,
+                      std::function<void(std::uint64_t)> finish);
+  /// The receiver has `ack.received` bytes: sends what the window allows now; forgets a transfer
+  /// acknowledged in full. Acks of unknown transfers (dropped, finished) are ignored.
+  void on_ack(const bulk_ack& ack);
+  /// Forgets every transfer to `dest` (it is gone): nothing more is sent to it.
+  void drop(std::uint64_t dest);
+  std::size_t transfers() const { return open_.size(); }
+
+private:
+  struct transfer {
+    std::uint64_t dest = 0;
+    std::vector<std::uint8_t> bytes;
+    std::size_t sent = 0, acked = 0;
+    send_chunk send;
+    std::function<void(std::uint64_t)> finish;
+  };
+  void pump(std::uint64_t id, transfer& t);
+  std::map<std::uint64_t, transfer> open_;
+  std::mt19937_64 ids_;
+};
+
+class bulk_in {
+public:
+  /// Bytes of all incomplete and untaken transfers together, at most (a peer cannot make this
+  /// node hold more).
+  explicit bulk_in(std::size_t max_pending) : max_pending_(max_pending) {}
+  /// Adds a chunk. Returns the ack to send, or why the chunk is refused (then the transfer is
+  /// forgotten): a total that changed, bytes beyond the total, or over max_pending.
+  std::optional<bulk_ack> add(const bulk_chunk& c, std::string& why);
+  /// The bytes of transfer `id`, removed; nullopt (why set) unless every byte is in.
+  std::optional<std::vector<std::uint8_t>> take(std::uint64_t id, std::string& why);
+  std::size_t pending_bytes() const { return pending_; }
+
+private:
+  struct transfer {
+    std::uint64_t total = 0;
+    std::vector<std::uint8_t> bytes;
+  };
+  std::map<std::uint64_t, transfer> open_;
+  std::size_t max_pending_, pending_ = 0;
+};
+
+/// A message's blocks as one byte string (each block's wire bytes, u64-length-prefixed), the
+/// blocks left empty; and back. restore_* returns false when the bytes are not exactly such a
+/// string. Messages whose blocks pack to at most bulk_out::chunk_bytes are sent whole instead.
+std::vector<std::uint8_t> take_blocks(scene_part& m);
+std::vector<std::uint8_t> take_blocks(ring_update& m);
+std::vector<std::uint8_t> take_blocks(buddy_set& m);
+bool restore_blocks(scene_part& m, const std::vector<std::uint8_t>& bytes);
+bool restore_blocks(ring_update& m, const std::vector<std::uint8_t>& bytes);
+bool restore_blocks(buddy_set& m, const std::vector<std::uint8_t>& bytes);
+
+/// Sends `m` to `to` from the actor `self`: whole when its blocks are small, else its blocks as a
+/// bulk transfer through `out` and then `m` with `bulk` set. `Self` is a typed actor's pointer
+/// whose interface takes bulk_ack.
+template <class Self, class Handle, class Msg> void send_bulky(Self self, bulk_out& out, const Handle& to, Msg m) {
+  std::vector<std::uint8_t> blocks = take_blocks(m);
+  if (blocks.size() <= bulk_out::chunk_bytes) {
+    restore_blocks(m, blocks);
+    self->send(to, std::move(m));
+    return;
+  }
+  auto msg = std::make_shared<Msg>(std::move(m));
+  out.start(
+      std::hash<caf::actor_addr>{}(to.address()), std::move(blocks),
+      [self, to](bulk_chunk c) { self->send(to, std::move(c)); },
+      [self, to, msg](std::uint64_t id) {
+        msg->bulk = id;
+        self->send(to, std::move(*msg));
+      });
+}
+
+/// The receiving side of send_bulky: puts the blocks of transfer m.bulk back into `m`; false
+/// (why set) when they did not all arrive or do not decode. A message with bulk 0 is left as is.
+template <class Msg> bool receive_bulky(bulk_in& in, Msg& m, std::string& why) {
+  if (m.bulk == 0) return true;
+  auto bytes = in.take(m.bulk, why);
+  if (!bytes) return false;
+  if (!restore_blocks(m, *bytes)) {
+    why = "bulk transfer " + std::to_string(m.bulk) + " does not decode into the message's blocks";
+    return false;
+  }
+  m.bulk = 0;
+  return true;
+}
+
+} // namespace ecove::actors

@@ -1,0 +1,161 @@
+// Bulk transfers: bounded chunks, a bounded window, exact reassembly, refusals, block round trips.
+#include <catch2/catch.hpp>
+
+#include <deque>
+#include <random>
+
+#include "actors/bulk_transfer.hpp"
+
+using namespace ecove::actors;
+
+namespace {
+
+std::vector<std::uint8_t> random_bytes(std::size_t n, std::uint64_t seed) {
+  std::mt19937_64 g(seed);
+  std::vector<std::uint8_t> b(n);
+  for (auto& x : b) x = static_cast<std::uint8_t>(g());
+  return b;
+}
+
+face_block some_block(std::uint32_t faces, std::uint64_t seed) {
+  std::mt19937_64 g(seed);
+  face_block b;
+  for (std::uint32_t f = 0; f < faces; ++f) {
+    b.face_ids.push_back(3 * f + 1);
+    for (int k = 0; k < 3; ++k) b.triangles.push_back(3 * f + k);
+  }
+  for (std::uint32_t v = 0; v < 3 * faces; ++v)
+    for (int k = 0; k < 3; ++k) {
+      b.positions.push_back(double(g() % 100000) * 1e-3);
+      b.normals.push_back(float(g() % 1000) * 1e-3f);
+    }
+  b.fragments = {2, 5, 9};
+  return b;
+}
+
+} // namespace
+
+TEST_CASE("bulk transfer: 9.3 MB arrive exact in chunks of at most 256 KB, never more than 2 MB unacknowledged", "[bulk]") {
+  const auto data = random_bytes(9'300'001, 1);
+  bulk_out out;
+  bulk_in in(64u << 20);
+  std::deque<bulk_chunk> wire; // sent, not yet received: the window's contents
+  std::size_t in_flight_max = 0, chunks = 0, finished_at_chunk = 0;
+  std::uint64_t finished_id = 0;
+  const auto id = out.start(7, data, [&](bulk_chunk c) { wire.push_back(std::move(c)); },
+                            [&](std::uint64_t i) { finished_id = i, finished_at_chunk = chunks + wire.size(); });
+  CHECK(id != 0);
+  while (!wire.empty()) {
+    std::size_t flying = 0;
+    for (const auto& c : wire) flying += c.bytes.size();
+    in_flight_max = std::max(in_flight_max, flying);
+    bulk_chunk c = std::move(wire.front());
+    wire.pop_front();
+    ++chunks;
+    REQUIRE(c.transfer == id);
+    REQUIRE(c.total == data.size());
+    REQUIRE(c.bytes.size() <= bulk_out::chunk_bytes);
+    std::string why;
+    const auto ack = in.add(c, why);
+    REQUIRE(ack);
+    out.on_ack(*ack);
+  }
+  CHECK(in_flight_max <= bulk_out::window_bytes);
+  CHECK(in_flight_max >= bulk_out::window_bytes - bulk_out::chunk_bytes); // the window is used
+  CHECK(chunks == (data.size() + bulk_out::chunk_bytes - 1) / bulk_out::chunk_bytes);
+  CHECK(finished_id == id);
+  CHECK(finished_at_chunk == chunks); // finish came right after the last chunk was sent
+  CHECK(out.transfers() == 0);        // acknowledged in full: forgotten
+  std::string why;
+  const auto got = in.take(id, why);
+  REQUIRE(got);
+  CHECK((*got == data));
+  CHECK(in.pending_bytes() == 0);
+  CHECK_FALSE(in.take(id, why)); // taken once
+  CHECK(why.find("never arrived") != std::string::npos);
+}
+
+TEST_CASE("bulk transfer: refusals name what is wrong and forget the transfer", "[bulk]") {
+  bulk_in in(1000);
+  std::string why;
+  CHECK_FALSE(in.add(bulk_chunk{0, 10, std::vector<std::uint8_t>(10)}, why));
+  CHECK(why.find("id 0") != std::string::npos);
+  CHECK(in.add(bulk_chunk{5, 20, std::vector<std::uint8_t>(10)}, why));
+  CHECK_FALSE(in.add(bulk_chunk{5, 30, std::vector<std::uint8_t>(10)}, why));
+  CHECK(why.find("total changed from 20 to 30") != std::string::npos);
+  CHECK(in.pending_bytes() == 0);
+  CHECK(in.add(bulk_chunk{6, 15, std::vector<std::uint8_t>(10)}, why));
+  CHECK_FALSE(in.add(bulk_chunk{6, 15, std::vector<std::uint8_t>(10)}, why));
+  CHECK(why.find("beyond its total of 15") != std::string::npos);
+  CHECK_FALSE(in.add(bulk_chunk{8, 5000, std::vector<std::uint8_t>(bulk_out::chunk_bytes + 1)}, why));
+  CHECK(why.find("expected 1..262144") != std::string::npos);
+  CHECK_FALSE(in.add(bulk_chunk{9, 5000, {}}, why));
+  CHECK(in.add(bulk_chunk{10, 5000, std::vector<std::uint8_t>(600)}, why));
+  CHECK_FALSE(in.add(bulk_chunk{11, 5000, std::vector<std::uint8_t>(600)}, why)); // 1200 > 1000 pending
+  CHECK(why.find("more than 1000 bytes pending") != std::string::npos);
+  CHECK(in.pending_bytes() == 600);
+  CHECK_FALSE(in.take(10, why)); // incomplete: refused and forgotten
+  CHECK(why.find("600 of 5000 bytes") != std::string::npos);
+  CHECK(in.pending_bytes() == 0);
+}
+
+TEST_CASE("bulk transfer: dropping a destination stops its transfers, others go on", "[bulk]") {
+  bulk_out out;
+  int to_a = 0, to_b = 0, finished = 0;
+  out.start(1, random_bytes(5u << 20, 2), [&](bulk_chunk) { ++to_a; }, [&](std::uint64_t) { ++finished; });
+  const auto b = out.start(2, random_bytes(5u << 20, 3), [&](bulk_chunk) { ++to_b; }, [&](std::uint64_t) { ++finished; });
+  CHECK(to_a == 8);
+  CHECK(to_b == 8);
+  out.drop(1);
+  CHECK(out.transfers() == 1);
+  out.on_ack(bulk_ack{b, 8 * bulk_out::chunk_bytes});
+  CHECK(to_b == 16);
+  CHECK(to_a == 8);
+  CHECK(finished == 0);
+  out.on_ack(bulk_ack{12345, 1}); // unknown: ignored
+  CHECK(out.transfers() == 1);
+}
+
+TEST_CASE("bulk transfer: a scene part's, ring update's and buddy set's blocks round trip through bytes", "[bulk]") {
+  scene_part p;
+  p.own = some_block(5000, 4);
+  p.exact_masks = some_block(3000, 5);
+  p.masks.positions = {1, 2, 3, 4, 5, 6, 7, 8, 9};
+  p.masks.triangles = {0, 1, 2};
+  p.masks.fragments = {4};
+  p.masks.offsets = {0, 1};
+  const scene_part copy = p;
+  const auto bytes = take_blocks(p);
+  CHECK(p.own.face_ids.empty());
+  CHECK(p.exact_masks.positions.empty());
+  CHECK(p.masks.triangles.empty());
+  CHECK(bytes.size() > bulk_out::chunk_bytes);
+  REQUIRE(restore_blocks(p, bytes));
+  CHECK(p.own.face_ids == copy.own.face_ids);
+  CHECK(p.own.positions == copy.own.positions);
+  CHECK(p.own.normals == copy.own.normals);
+  CHECK(p.own.triangles == copy.own.triangles);
+  CHECK(p.own.fragments == copy.own.fragments);
+  CHECK(p.exact_masks.positions == copy.exact_masks.positions);
+  CHECK(p.masks.positions == copy.masks.positions);
+  CHECK(p.masks.offsets == copy.masks.offsets);
+  auto cut = bytes;
+  cut.pop_back();
+  CHECK_FALSE(restore_blocks(p, cut));
+  auto more = bytes;
+  more.push_back(0);
+  CHECK_FALSE(restore_blocks(p, more));
+
+  buddy_set b;
+  b.block = some_block(100, 6);
+  const auto bb = take_blocks(b);
+  CHECK(b.block.face_ids.empty());
+  REQUIRE(restore_blocks(b, bb));
+  CHECK(b.block.positions == some_block(100, 6).positions);
+  ring_update u;
+  u.extra = some_block(10, 7);
+  const auto ub = take_blocks(u);
+  REQUIRE(restore_blocks(u, ub));
+  CHECK(u.extra.triangles == some_block(10, 7).triangles);
+  CHECK_FALSE(restore_blocks(u, bb)); // a buddy set's bytes are not a ring update's
+}
