@@ -61,8 +61,8 @@ struct cluster_config {
   bool rebalance = true;           ///< after a takeover, re-plan the owner sets with CAMP
   double frame_timeout = 10.0;     ///< s: a frame still incomplete after this fails the run
   double startup_timeout = 60.0;   ///< s: to connect to the data server and complete the ring
-  unsigned heartbeat_interval = 100; ///< ms (CAF middleman heartbeats, needed to see a frozen peer)
-  unsigned connection_timeout = 500; ///< ms without traffic before a peer counts as down
+  unsigned heartbeat_interval = 100; ///< ms: a sealed link idle this long sends a keepalive (0: none, no silence check)
+  unsigned connection_timeout = 500; ///< ms: the least silence before a link counts as lost (security::silence_for)
   gossip_profile gossip = gossip_profile::fast;
   /// The cluster key sealing every message between nodes (ecove keygen --out F). Relative paths
   /// are against the config file's folder; empty: "cluster.key" there. resolved_key_file().

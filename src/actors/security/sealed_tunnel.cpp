@@ -41,6 +41,7 @@ namespace tw = tunnel_wire;
 constexpr auto handshake_timeout_server = std::chrono::seconds(2); // hello sent -> client frame in
 constexpr auto handshake_timeout_client = std::chrono::seconds(5); // connect start -> server frame in
 constexpr auto linger_timeout = std::chrono::seconds(2);           // to flush after the other side closed
+constexpr auto starved_after = std::chrono::milliseconds(100);     // a poll this late: the host is overloaded
 constexpr std::size_t max_frame = tw::max_chunk + wire::min_bytes;  // sealed bytes after a length field
 constexpr std::size_t high_water = 4 * tw::max_chunk;              // bytes queued per direction before reading pauses
 constexpr std::string_view client_tag = "client", server_tag = "server";
@@ -606,6 +607,9 @@ struct tunnel_core {
       const auto now = clk::now();
       if (now >= linger_until) return std::nullopt;
       if (!reading_net) last_heard = now; // our own backlog: the peer's frames wait in the kernel
+      // Woken far past the deadline: this host is starved of CPU, and a silence measured across
+      // it says nothing about the peer (its frames may be waiting unread, or it as starved).
+      if (live && wake != clk::time_point::max() && now - wake > starved_after) last_heard = now;
 
       constexpr short readable = POLLIN | POLLHUP | POLLERR;
       if (closed < 0 && (p[0].revents & readable)) {
