@@ -35,6 +35,7 @@ add_executable(ecove_tests
   actors/ring_change_test.cpp
   actors/gossip_membership_test.cpp
   actors/gossip_udp_test.cpp
+  actors/clock_offset_test.cpp
   actors/sealed_channel_test.cpp
   actors/sealed_tunnel_test.cpp
 )

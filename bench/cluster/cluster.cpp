@@ -154,9 +154,10 @@ bool read_stats(const fs::path& file, json& row) {
       const json& t = fr.at("timings_ms");
       rt.push_back(t.at("RT_max").get<double>());
       encode.push_back(t.at("encode_max").get<double>());
-      clt.push_back(t.at("CLT_max").get<double>());
+      // null: no clock offset to the sender's host yet (stats.json's summary.clocks says why)
+      if (!t.at("CLT_max").is_null()) clt.push_back(t.at("CLT_max").get<double>());
       cmp.push_back(t.at("CMP").get<double>());
-      latency.push_back(t.at("latency").get<double>());
+      if (!t.at("latency").is_null()) latency.push_back(t.at("latency").get<double>());
     }
     const double interval_ms = bench::median(interval);
     row["faces"] = s.value("faces", 0);

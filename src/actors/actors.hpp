@@ -60,8 +60,9 @@ private:
 
 /// Data server: serves `s` (loaded here) to the agents named in `config`, dispatches each frame's
 /// viewpoint and ends the run (outcome) when the last frame is written or anything fails.
+/// `gossip_id`: this node's member on the overlay (0: none), named as the clock of dispatch times.
 data_server_actor spawn_data_server(caf::actor_system& sys, std::shared_ptr<const scene> s, const cluster_config& config,
-                             std::shared_ptr<run_outcome> outcome);
+                             std::shared_ptr<run_outcome> outcome, std::uint64_t gossip_id = 0);
 
 /// Agent (detached: it owns an EGL context on its own thread). It does nothing until it is sent
 /// the data server's handle (a data_server_actor message): then it joins as `name`. `ended` (may be
@@ -79,9 +80,12 @@ agent_actor spawn_agent(caf::actor_system& sys, const std::string& name,
 /// `reference_scene`, which may then not be null). Joins when sent the data server's handle;
 /// `gossip_id` is its node's member on the overlay (0: none), so the data server can watch it.
 /// `ended` (may be null): set to 1 with the reason when the data server refused it or it failed.
+/// `overlay` (null in one process): this node's gossip member, whose clock offsets convert the
+/// dispatch and send times of other processes to this one's clock (CLT, latency in stats.json).
 compositor_actor spawn_compositor(caf::actor_system& sys, const std::string& name, const cluster_config& config,
                             std::shared_ptr<const scene> reference_scene, std::uint64_t gossip_id = 0,
-                            std::shared_ptr<run_outcome> ended = nullptr);
+                            std::shared_ptr<run_outcome> ended = nullptr,
+                            std::shared_ptr<const gossip::udp_node> overlay = nullptr);
 
 /// Buddy monitor of peer `watcher`: watches `buddy` (peer `buddy_peer`, gossip member
 /// `buddy_gossip`, 0: none) through the overlay (gossip_event failed/left, forwarded by the

@@ -137,6 +137,8 @@ sub_image render_frame(agent_state& st, std::uint64_t frame) {
   out.version = p.version;
   out.digest = p.digest;
   out.dispatched_ns = view.dispatched_ns;
+  out.dispatch_clock = view.dispatch_clock;
+  out.sent_clock = st.overlay ? st.overlay->id() : 0; // sent_ns is read on this process's clock
   render::rgba_image color;
   render::depth_image depth;
   const bool classic = s.mode == render_mode::classic;
@@ -453,7 +455,7 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
       },
       [=](viewpoint& v) {
         auto& st = self->state;
-        st.views[v.frame] = frame_token{v.frame, st.part->version, v.yaw, v.dispatched_ns};
+        st.views[v.frame] = frame_token{v.frame, st.part->version, v.yaw, v.dispatched_ns, v.dispatch_clock};
         run(self, st.tokens->on_viewpoint(v.frame));
       },
       // Tokens and turns of another ring (an earlier owner-set version) are stale: dropped.

@@ -4,6 +4,8 @@
 #include <filesystem>
 #include <iostream>
 #include <map>
+#include <optional>
+#include <set>
 
 #include <nlohmann/json.hpp>
 #include <unistd.h>
@@ -11,6 +13,7 @@
 #include "actors/actors.hpp"
 #include "actors/stop_signal.hpp"
 #include "actors/frame_assembler.hpp"
+#include "actors/gossip/udp_node.hpp"
 #include "actors/messages.hpp"
 #include "geometry/write_file_atomically.hpp"
 #include "render/compare_images.hpp"
@@ -24,11 +27,22 @@ namespace {
 namespace fs = std::filesystem;
 using clock_type = std::chrono::steady_clock;
 
-/// Eq. 3.3's times of one sub-image, kept until its frame is written.
+/// Eq. 3.3's times of one sub-image, kept until its frame is written. Every time is on one
+/// clock: RT and encode are durations on the agent's; CLT is the arrival on ours minus the send
+/// converted from the agent's clock to ours (offset from the gossip's round trips).
 struct part_timing {
   std::uint32_t peer, version;
-  double rt, encode, clt; ///< ms
+  double rt, encode;              ///< ms
+  std::optional<double> clt;      ///< ms; none while no offset to the agent's clock is known
+  double clt_error = 0;           ///< ms: |clt - the true CLT| <= this (the offset's bound)
   std::int64_t dispatched_ns;
+  std::uint64_t dispatch_clock;
+};
+
+/// A stamp of `clock`'s (a gossip member id) converted to this process's steady clock.
+struct local_time {
+  std::int64_t ns;
+  double error_ms; ///< the offset's error bound
 };
 
 struct compositor_state {
@@ -43,6 +57,10 @@ struct compositor_state {
   nlohmann::json frames = nlohmann::json::array();
   std::map<std::string, std::size_t> rejected;
   std::map<std::uint64_t, std::vector<part_timing>> timings; ///< per frame, in arrival order
+  std::uint64_t gossip_id = 0;                      ///< this node's member: stamps of it need no offset
+  std::shared_ptr<const gossip::udp_node> overlay;  ///< the offsets to other members' clocks (null: one process)
+  std::set<std::uint64_t> clocks_used;              ///< other members whose stamps were converted
+  std::uint64_t clt_unconverted = 0, latency_unconverted = 0; ///< times left out: no offset yet
   std::int64_t last_written_ns = 0, first_written_ns = 0;
   std::uint64_t mismatched_total = 0, holes_total = 0, conflicts_total = 0, bytes_total = 0;
   bool failed = false;
@@ -51,6 +69,16 @@ struct compositor_state {
 };
 
 using compositor_self = compositor_actor::stateful_pointer<compositor_state>;
+
+/// `remote_ns`, read on member `clock`'s steady clock, on ours; none while no offset is known.
+std::optional<local_time> to_local(compositor_state& st, std::uint64_t clock, std::int64_t remote_ns) {
+  if (clock == 0 || clock == st.gossip_id) return local_time{remote_ns, 0.0}; // this process's own clock
+  if (!st.overlay) return std::nullopt;
+  const auto e = st.overlay->clock_offset(clock);
+  if (!e) return std::nullopt;
+  st.clocks_used.insert(clock);
+  return local_time{e->to_local(remote_ns), double(e->error_ns) * 1e-6};
+}
 
 double median(std::vector<double> v) {
   if (v.empty()) return 0.0;
@@ -64,19 +92,36 @@ void write_stats(compositor_state& st) {
   for (const auto& f : st.frames) {
     if (f.contains("interval_ms")) interval.push_back(f["interval_ms"]);
     rt.push_back(f["timings_ms"]["RT_max"]);
-    clt.push_back(f["timings_ms"]["CLT_max"]);
+    if (!f["timings_ms"]["CLT_max"].is_null()) clt.push_back(f["timings_ms"]["CLT_max"]);
     cmp.push_back(f["timings_ms"]["CMP"]);
-    latency.push_back(f["timings_ms"]["latency"]);
+    if (!f["timings_ms"]["latency"].is_null()) latency.push_back(f["timings_ms"]["latency"]);
   }
+  // Which clocks the times are on, and the offsets used (issue 14: one clock per measurement).
+  nlohmann::json members = nlohmann::json::array();
+  for (const std::uint64_t c : st.clocks_used) {
+    nlohmann::json m = {{"member", gossip::address_text(c)}};
+    if (const auto e = st.overlay ? st.overlay->clock_offset(c) : std::nullopt)
+      m.update({{"offset_ms", double(e->offset_ns) * 1e-6}, {"error_ms", double(e->error_ns) * 1e-6},
+                {"rtt_ms", double(e->rtt_ns) * 1e-6}, {"samples", e->samples}});
+    members.push_back(std::move(m));
+  }
+  const nlohmann::json clocks = {
+      {"reference", "the compositor's steady clock" + (st.gossip_id ? " (member " + gossip::address_text(st.gossip_id) + ")" : std::string())},
+      {"method", "CLT = arrival - send, latency = written - dispatch; a send or dispatch time from another process is "
+                 "converted with that member's clock offset (NTP-style, from the gossip's ping/ack round trips: "
+                 "the lowest-RTT recent sample, error bound rtt/2 plus 500 ppm drift since); a frame's "
+                 "clock_error_ms bounds each of its times' error (0: one clock)"},
+      {"members", members},
+      {"left_out", {{"CLT", st.clt_unconverted}, {"latency", st.latency_unconverted}}}};
   const double span_s = double(st.last_written_ns - st.first_written_ns) * 1e-9;
   nlohmann::json summary = {
       {"frames", st.frames.size()},
       {"fps", st.frames.size() > 1 && span_s > 0 ? double(st.frames.size() - 1) / span_s : 0.0},
-      {"median_ms", {{"frame_interval", median(interval)}, {"RT_max", median(rt)}, {"CLT_max", median(clt)},
-                     {"CMP", median(cmp)}, {"latency", median(latency)}}},
+      {"median_ms", {{"frame_interval", median(interval)}, {"RT_max", median(rt)}, {"CLT_max", clt.empty() ? nlohmann::json(nullptr) : nlohmann::json(median(clt))},
+                     {"CMP", median(cmp)}, {"latency", latency.empty() ? nlohmann::json(nullptr) : nlohmann::json(median(latency))}}},
       {"bytes_per_frame", st.frames.empty() ? 0.0 : double(st.bytes_total) / double(st.frames.size())},
       {"mismatched_pixels", st.mismatched_total}, {"holes", st.holes_total}, {"conflicts", st.conflicts_total},
-      {"rejected_parts", st.rejected}};
+      {"rejected_parts", st.rejected}, {"clocks", clocks}};
   nlohmann::json doc = st.run;
   doc["summary"] = summary;
   doc["frames"] = st.frames;
@@ -98,8 +143,10 @@ void write_frame(compositor_self self, complete_frame& cf) {
   auto& st = self->state;
   const std::int64_t t_now = now_ns();
   std::vector<render::encoded_sub_image> parts;
-  double rt_max = 0.0, clt_max = 0.0, encode_max = 0.0;
+  double rt_max = 0.0, encode_max = 0.0, clt_max = 0.0, clt_error = 0.0;
+  bool clt_missing = false;
   std::int64_t dispatched = 0;
+  std::uint64_t dispatch_clock = 0;
   std::size_t bytes = 0;
   const std::uint32_t version = cf.parts.empty() ? 0 : cf.parts[0].version;
   nlohmann::json arrivals = nlohmann::json::array();
@@ -118,15 +165,30 @@ void write_frame(compositor_self self, complete_frame& cf) {
   for (const auto& t : st.timings[cf.frame]) {
     if (t.version != version) continue; // a part of an earlier ring, dropped by a later plan
     rt_max = std::max(rt_max, t.rt);
-    clt_max = std::max(clt_max, t.clt);
+    if (t.clt) {
+      clt_max = std::max(clt_max, *t.clt);
+      clt_error = std::max(clt_error, t.clt_error);
+    } else {
+      clt_missing = true;
+    }
     encode_max = std::max(encode_max, t.encode);
     dispatched = t.dispatched_ns;
+    dispatch_clock = t.dispatch_clock;
     arrivals.push_back(t.peer);
   }
   st.timings.erase(cf.frame);
   f["arrival_order"] = arrivals;
-  f["timings_ms"] = {{"RT_max", rt_max}, {"encode_max", encode_max}, {"CLT_max", clt_max}, {"CMP", cmp},
-                     {"latency", dispatched ? double(now_ns() - dispatched) * 1e-6 : 0.0}};
+  // CLT_max is null when a part's CLT could not be converted (the max would be a guess).
+  if (clt_missing) ++st.clt_unconverted;
+  const nlohmann::json clt_json = clt_missing ? nlohmann::json(nullptr) : nlohmann::json(clt_max);
+  std::optional<local_time> dispatched_here;
+  if (dispatched && !(dispatched_here = to_local(st, dispatch_clock, dispatched))) ++st.latency_unconverted;
+  f["timings_ms"] = {{"RT_max", rt_max}, {"encode_max", encode_max}, {"CLT_max", clt_json}, {"CMP", cmp},
+                     {"latency", dispatched_here ? nlohmann::json(double(now_ns() - dispatched_here->ns) * 1e-6)
+                                 : dispatched    ? nlohmann::json(nullptr)
+                                                 : nlohmann::json(0.0)}};
+  f["clock_error_ms"] = {{"CLT_max", clt_missing ? nlohmann::json(nullptr) : nlohmann::json(clt_error)},
+                         {"latency", dispatched_here ? nlohmann::json(dispatched_here->error_ms) : nlohmann::json(nullptr)}};
   if (!st.frames.empty()) f["interval_ms"] = double(t_now - st.last_written_ns) * 1e-6;
   if (st.frames.empty()) st.first_written_ns = t_now;
   st.last_written_ns = t_now;
@@ -161,8 +223,11 @@ void write_frame(compositor_self self, complete_frame& cf) {
 }
 
 compositor_actor::behavior_type compositor(compositor_self self, std::string node, cluster_config cfg, std::shared_ptr<const scene> ref,
-                         std::uint64_t gossip_id, std::shared_ptr<run_outcome> ended) {
+                         std::uint64_t gossip_id, std::shared_ptr<run_outcome> ended,
+                         std::shared_ptr<const gossip::udp_node> overlay) {
   auto& st = self->state;
+  st.gossip_id = gossip_id;
+  st.overlay = std::move(overlay);
   st.node = std::move(node);
   st.cfg = std::move(cfg);
   st.ref_scene = std::move(ref);
@@ -223,8 +288,12 @@ compositor_actor::behavior_type compositor(compositor_self self, std::string nod
         const std::int64_t arrived = now_ns();
         const auto frame = img.frame;
         const auto peer = img.peer;
-        const part_timing timing{peer, img.version, img.draw_ms + img.readback_ms, img.encode_ms, double(arrived - img.sent_ns) * 1e-6,
-                                 img.dispatched_ns};
+        part_timing timing{peer, img.version, img.draw_ms + img.readback_ms, img.encode_ms, std::nullopt, 0.0,
+                           img.dispatched_ns, img.dispatch_clock};
+        if (const auto sent = to_local(st, img.sent_clock, img.sent_ns)) {
+          timing.clt = double(arrived - sent->ns) * 1e-6;
+          timing.clt_error = sent->error_ms;
+        }
         arriving_part part{img.frame, img.peer, img.version, img.digest, {img.width, img.height, std::move(img.bytes)}, arrived};
         const auto v = st.assembler->add(std::move(part));
         if (v != part_verdict::accepted) {
@@ -283,8 +352,9 @@ compositor_actor::behavior_type compositor(compositor_self self, std::string nod
 
 compositor_actor spawn_compositor(caf::actor_system& sys, const std::string& name, const cluster_config& config,
                             std::shared_ptr<const scene> reference_scene, std::uint64_t gossip_id,
-                            std::shared_ptr<run_outcome> ended) {
-  return sys.spawn<caf::detached>(compositor, name, config, std::move(reference_scene), gossip_id, std::move(ended));
+                            std::shared_ptr<run_outcome> ended, std::shared_ptr<const gossip::udp_node> overlay) {
+  return sys.spawn<caf::detached>(compositor, name, config, std::move(reference_scene), gossip_id, std::move(ended),
+                                  std::move(overlay));
 }
 
 } // namespace ecove::actors

@@ -50,6 +50,7 @@ struct ds_state {
   std::vector<member> gossip;
   std::vector<join_request> newcomers;   ///< nodes not in the config that joined before the first ring
   std::uint64_t compositor_gossip = 0;
+  std::uint64_t self_gossip = 0;   ///< this node's member id: whose clock viewpoints' dispatched_ns read
   compositor_actor compositor;
   std::string compositor_name;
   owner_plan plan;                 ///< of the current version, by position
@@ -91,7 +92,7 @@ void dispatch(ds_self self) {
   // Viewpoints go ahead of the frames being written by at most `window` frames.
   while (st.next_dispatch < st.cfg.frames && st.next_dispatch < st.done + st.cfg.window) {
     const std::uint64_t f = st.next_dispatch++;
-    self->send(st.agents[0], viewpoint{f, 360.0 * double(f) / double(st.cfg.frames), now_ns()});
+    self->send(st.agents[0], viewpoint{f, 360.0 * double(f) / double(st.cfg.frames), now_ns(), st.self_gossip});
   }
 }
 
@@ -221,8 +222,9 @@ void lose_agent(ds_self self, std::uint32_t position, const std::string& how) {
 }
 
 data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const scene> s, cluster_config cfg,
-                          std::shared_ptr<run_outcome> outcome) {
+                          std::shared_ptr<run_outcome> outcome, std::uint64_t gossip_id) {
   auto& st = self->state;
+  st.self_gossip = gossip_id;
   st.sc = std::move(s);
   st.outcome = std::move(outcome);
   std::vector<std::string> names;
@@ -402,8 +404,8 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
 } // namespace
 
 data_server_actor spawn_data_server(caf::actor_system& sys, std::shared_ptr<const scene> s, const cluster_config& config,
-                             std::shared_ptr<run_outcome> outcome) {
-  return sys.spawn(data_server, std::move(s), config, std::move(outcome));
+                             std::shared_ptr<run_outcome> outcome, std::uint64_t gossip_id) {
+  return sys.spawn(data_server, std::move(s), config, std::move(outcome), gossip_id);
 }
 
 } // namespace ecove::actors

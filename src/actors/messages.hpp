@@ -181,7 +181,10 @@ struct memory_report {
 struct viewpoint {
   std::uint64_t frame = 0;
   double yaw = 0.0;
-  std::int64_t dispatched_ns = 0; ///< steady clock at dispatch (same host only)
+  std::int64_t dispatched_ns = 0; ///< steady clock (now_ns) of the data server's process at dispatch
+  /// Whose steady clock dispatched_ns reads: the data server's gossip member id (0: no overlay,
+  /// one process). Another host's clock is converted with the gossip's offset estimate.
+  std::uint64_t dispatch_clock = 0;
 };
 
 /// The chain-reaction frame token (thesis 3.4, step 3), passed agent to buddy.
@@ -189,7 +192,8 @@ struct frame_token {
   std::uint64_t frame = 0;
   std::uint32_t version = 0; ///< owner-set version of the ring that passes it
   double yaw = 0.0;
-  std::int64_t dispatched_ns = 0;
+  std::int64_t dispatched_ns = 0;  ///< the viewpoint's
+  std::uint64_t dispatch_clock = 0; ///< the viewpoint's
 };
 
 /// Overlap mode: the sender has sent its sub-image; the receiver may send frame `frame`.
@@ -206,8 +210,11 @@ struct sub_image {
   std::uint64_t digest = 0;
   std::int32_t width = 0, height = 0;
   std::vector<std::uint8_t> bytes;
-  double draw_ms = 0.0, readback_ms = 0.0, encode_ms = 0.0;
-  std::int64_t dispatched_ns = 0, sent_ns = 0;
+  double draw_ms = 0.0, readback_ms = 0.0, encode_ms = 0.0; ///< durations on the agent's clock
+  std::int64_t dispatched_ns = 0;   ///< the viewpoint's, on dispatch_clock
+  std::uint64_t dispatch_clock = 0; ///< the viewpoint's
+  std::int64_t sent_ns = 0;         ///< the agent's steady clock (now_ns) as it sent this
+  std::uint64_t sent_clock = 0;     ///< the agent's gossip member id (0: no overlay, one process)
 };
 
 /// Data server -> compositor: who must deliver which owner set, from which frame on, and the
@@ -344,17 +351,17 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
            x.own_faces, x.buddy_faces, x.mask_triangles);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, viewpoint& x) {
-  return f(caf::meta::type_name("viewpoint"), x.frame, x.yaw, x.dispatched_ns);
+  return f(caf::meta::type_name("viewpoint"), x.frame, x.yaw, x.dispatched_ns, x.dispatch_clock);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, frame_token& x) {
-  return f(caf::meta::type_name("frame_token"), x.frame, x.version, x.yaw, x.dispatched_ns);
+  return f(caf::meta::type_name("frame_token"), x.frame, x.version, x.yaw, x.dispatched_ns, x.dispatch_clock);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, send_turn& x) {
   return f(caf::meta::type_name("send_turn"), x.frame, x.version);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, sub_image& x) {
   return f(caf::meta::type_name("sub_image"), x.frame, x.peer, x.version, x.digest, x.width, x.height, x.bytes, x.draw_ms,
-           x.readback_ms, x.encode_ms, x.dispatched_ns, x.sent_ns);
+           x.readback_ms, x.encode_ms, x.dispatched_ns, x.dispatch_clock, x.sent_ns, x.sent_clock);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, frame_plan& x) {
   return f(caf::meta::type_name("frame_plan"), x.version, x.first_frame, x.frames, x.digests, x.run_json);
@@ -385,7 +392,10 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
 /// Registers every type above; call on every node before constructing its actor_system.
 void register_messages(caf::actor_system_config& cfg);
 
-/// Steady-clock nanoseconds (CLOCK_MONOTONIC: comparable between processes of one host).
+/// Steady-clock nanoseconds (CLOCK_MONOTONIC). Comparable only within one clock: not between
+/// hosts, nor between processes in different time namespaces (unshare --time); a stamp from
+/// another process travels with its gossip member id and is converted with the offset the
+/// gossip measured (gossip/clock_offset.hpp).
 std::int64_t now_ns();
 
 /// Wall-clock nanoseconds since the epoch: membership events and written frames, comparable

@@ -268,7 +268,7 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
   if (me.has(node_role::data_server) || (me.has(node_role::compositor) && c.reference)) s = load_with_progress(c, name);
   caf::actor_system sys{cfg};
   if (me.has(node_role::data_server)) {
-    auto ds = spawn_data_server(sys, s, c, outcome);
+    auto ds = spawn_data_server(sys, s, c, outcome, links.overlay->id());
     // A stop signal ends the run: the compositor writes the frames done, the agents are stopped.
     stop_signal::set_handler([ds](int sig) { caf::anon_send(ds, stop_request{sig}); });
     try {
@@ -284,7 +284,8 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
       fail("cannot listen on " + where + " (port in use?): " + e.what());
     }
     start_gossip(*links.overlay, to_actor(ds), name);
-    if (me.has(node_role::compositor)) caf::anon_send(spawn_compositor(sys, name, c, c.reference ? s : nullptr, links.overlay->id()), ds);
+    if (me.has(node_role::compositor))
+      caf::anon_send(spawn_compositor(sys, name, c, c.reference ? s : nullptr, links.overlay->id(), nullptr, links.overlay), ds);
     std::cerr << "node " << name << ": data server listening on " << where << " (sealed, key id "
               << links.keys.primary().id().hex() << ")" << std::endl;
     sys.await_all_actors_done();
@@ -301,7 +302,7 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
   agent_actor agent;
   compositor_actor compositor;
   if (me.has(node_role::agent)) agent = spawn_agent(sys, name, ended, links.overlay);
-  else compositor = spawn_compositor(sys, name, c, s, links.overlay->id(), ended);
+  else compositor = spawn_compositor(sys, name, c, s, links.overlay->id(), ended, links.overlay);
   // A stop signal: a compositor writes the frames done and ends; an agent says goodbye on the
   // overlay (its buddy takes over at once) and ends.
   if (me.has(node_role::agent)) {
@@ -329,17 +330,19 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
   } catch (const std::exception& e) {
     fail("cannot join the overlay through the seed " + seed_text + ": " + e.what());
   }
-  // In the overlay before asking to join: our SWIM incarnation is then settled (a node restarted
-  // at an address the overlay still suspects has refuted by now), and it goes with the join.
-  // A node that cannot join the overlay (another key) still tries the data server's tunnel, so
-  // that the error names the handshake.
-  const auto joined_by = std::min(deadline, std::chrono::steady_clock::now() + std::chrono::seconds(1));
-  while (std::chrono::steady_clock::now() < joined_by) {
-    bool others = false;
-    for (const auto& m : links.overlay->members()) others |= m.id != links.overlay->id() && m.state == gossip::member_state::alive;
-    if (others) break;
+  // In the overlay before asking to join: once the seed's join_reply is in, our SWIM
+  // incarnation is settled (a node restarted at an address the overlay still holds, alive,
+  // suspect or dead, has refuted its former self's incarnation, however its wall clock started
+  // it), and it goes with the join. A node that cannot join the overlay (another key) still tries
+  // the data server's tunnel after 3 probe periods (the join's retries), so that the error names
+  // the handshake.
+  const auto joined_by = std::min(deadline, std::chrono::steady_clock::now() + 3 * std::chrono::milliseconds(gossip_options(c).probe_interval) +
+                                                std::chrono::milliseconds(500));
+  while (std::chrono::steady_clock::now() < joined_by && !links.overlay->joined())
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  }
+  if (!links.overlay->joined())
+    std::cerr << "node " << name << ": the seed " << seed_text << " has not answered the gossip join; going on (incarnation "
+              << links.overlay->incarnation() << ")" << std::endl;
   const auto ds_at = find_data_server(c, *links.overlay, seed.has_value(), deadline);
   if (!ds_at)
     fail("no data server found through the seed " + seed_text + " after " + std::to_string(int(c.startup_timeout)) +

@@ -505,6 +505,7 @@ TEST_CASE("gossip: encode/decode round-trip, truncated, padded and random bytes 
         junk[state_count_at + b] = static_cast<std::uint8_t>(ns >> (8 * b));
         junk[gossip_count_at + b] = static_cast<std::uint8_t>(ng >> (8 * b));
       }
+      if (rng() % 2) std::fill(junk.begin() + stamps_at, junk.begin() + header_bytes, 0); // no clock stamps
       if (rng() % 2) junk.resize(header_bytes + (ns + ng) * update_bytes);
     }
     if (const auto d = decode(junk)) { // whatever decodes is canonical: it encodes back to the same bytes
@@ -520,5 +521,45 @@ TEST_CASE("gossip: encode/decode round-trip, truncated, padded and random bytes 
     auto flipped = bytes;
     flipped[rng() % flipped.size()] ^= static_cast<std::uint8_t>(1 + rng() % 255);
     if (const auto d = decode(flipped)) CHECK(encode(*d) == flipped);
+  }
+}
+
+TEST_CASE("gossip: a member restarted with a lower first incarnation than its former self refutes it on joining, "
+          "is alive everywhere, and nobody dies", "[gossip]") {
+  for (std::uint64_t seed : {1, 2, 3}) {
+    const options opt = options::fast();
+    net n(opt, seed);
+    n.start(4);
+    const node_id r = 5;
+    n.nodes.emplace(r, member_list(r, opt, 77, 1000)); // the former process: its clock said 1000
+    n.at(r).join(1, n.now);
+    REQUIRE(n.run_until(n.now + convergence_bound(opt), [&] { return n.converged(); }));
+    n.at(r).set_metadata(3, n.now); // 1001
+    REQUIRE(n.run_until(n.now + convergence_bound(opt), [&] {
+      for (node_id id = 1; id <= 4; ++id)
+        if (n.at(id).find(r)->incarnation != 1001) return false;
+      return true;
+    }));
+    const std::size_t events_before = n.events.size();
+
+    // Restart at once, its clock set back: the new process starts at 700, below 1001.
+    n.nodes.erase(r);
+    n.nodes.emplace(r, member_list(r, opt, 78, 700));
+    n.at(r).join(1, n.now);
+    CHECK(n.at(r).joining());
+    REQUIRE(n.run_until(n.now + 10 * opt.probe_interval, [&] { return !n.at(r).joining(); }));
+    // The seed's state named its former self: by the time the join is answered it out-bids it.
+    CHECK(n.at(r).find(r)->incarnation > 1001);
+    REQUIRE(n.run_until(n.now + convergence_bound(opt), [&] {
+      for (node_id id = 1; id <= 4; ++id)
+        if (n.at(id).find(r)->incarnation <= 1001 || n.at(id).find(r)->state != member_state::alive) return false;
+      return n.converged();
+    }));
+    n.run_until(n.now + 30 * opt.probe_interval);
+    CHECK(n.converged());
+    for (std::size_t i = events_before; i < n.events.size(); ++i) {
+      CHECK(n.events[i].ev.what != event::failed);
+      CHECK(n.events[i].ev.what != event::left);
+    }
   }
 }

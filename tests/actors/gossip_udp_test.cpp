@@ -49,8 +49,8 @@ struct peer {
   std::vector<seen> events;
   std::unique_ptr<udp_node> node; // declared last: destroyed (thread stopped) before `events`
 
-  peer(const keyring& keys, std::uint64_t meta = 0) {
-    node = std::make_unique<udp_node>(keys, "127.0.0.1", 0, options::fast(), meta);
+  peer(const keyring& keys, std::uint64_t meta = 0, std::uint16_t port = 0, node_clocks clocks = {}) {
+    node = std::make_unique<udp_node>(keys, "127.0.0.1", port, options::fast(), meta, std::move(clocks));
     node->start([this](const event& e) {
       std::lock_guard lock(mu);
       events.push_back({e, clk::now()});
@@ -366,4 +366,84 @@ TEST_CASE("udp_node: 60 members converge, every push-pull split into datagrams w
   for (int i = 0; i < 60; ++i) largest = std::max(largest, c.node(i).stats().largest_out);
   CHECK(largest <= options::fast().max_packet_bytes + wire::min_bytes);
   CHECK(largest > options::fast().max_packet_bytes - update_bytes); // full parts were sent
+}
+
+TEST_CASE("udp_node: two members whose steady clocks are 1000 s apart measure the offset from pings, within its bound",
+          "[gossip][gossip_udp][clock]") {
+  // b's clock reads a's + 1000 s, as a process in `unshare --time --monotonic 1000` would.
+  constexpr std::int64_t skew = 1'000'000'000'000;
+  const auto steady = [] { return std::chrono::duration_cast<std::chrono::nanoseconds>(clk::now().time_since_epoch()).count(); };
+  const keyring keys(cluster_key::generate());
+  peer a(keys);
+  peer b(keys, 0, 0, {[=] { return steady() + skew; }, {}});
+  b.node->join("127.0.0.1", static_cast<std::uint16_t>(a.node->id()));
+  // Probes every 100 ms each way: after a few the bound is well under a millisecond.
+  REQUIRE(wait_until(
+      [&] {
+        const auto ab = a.node->clock_offset(b.node->id()), ba = b.node->clock_offset(a.node->id());
+        return ab && ba && ab->samples >= 3 && ba->samples >= 3;
+      },
+      5s));
+  const auto ab = *a.node->clock_offset(b.node->id()), ba = *b.node->clock_offset(a.node->id());
+  std::printf("gossip_udp: offset of b at a %.6f ms off the truth (bound %.3f ms, rtt %.3f ms, %zu samples); of a at b "
+              "%.6f ms off (bound %.3f ms)\n",
+              double(ab.offset_ns - skew) * 1e-6, double(ab.error_ns) * 1e-6, double(ab.rtt_ns) * 1e-6, ab.samples,
+              double(ba.offset_ns + skew) * 1e-6, double(ba.error_ns) * 1e-6);
+  CHECK(std::llabs(ab.offset_ns - skew) <= ab.error_ns);
+  CHECK(std::llabs(ba.offset_ns + skew) <= ba.error_ns);
+  CHECK(ab.error_ns < 50'000'000); // a loaded 2-core machine: well under 50 ms, typically ~0.1 ms
+  CHECK(a.node->clock_offset(a.node->id())->offset_ns == 0);
+  CHECK(a.node->stats().round_trips >= 3);
+  CHECK(a.node->stats().bad_stamps == 0);
+  // A stamp of b's converted to a's clock lands at a's now, within the bound plus the time between the two reads.
+  const std::int64_t b_now = b.node->steady_ns(), a_now = a.node->steady_ns();
+  CHECK(std::llabs(ab.to_local(b_now) - a_now) <= ab.error_ns + 5'000'000);
+}
+
+TEST_CASE("udp_node: a member restarted with its wall clock 30 s behind is accepted alive, and nobody is declared dead",
+          "[gossip][gossip_udp]") {
+  const keyring keys(cluster_key::generate());
+  const auto wall = [] {
+    return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
+  };
+  peer a(keys), b(keys);
+  auto c = std::make_unique<peer>(keys);
+  const auto seed = static_cast<std::uint16_t>(a.node->id());
+  b.node->join("127.0.0.1", seed);
+  c->node->join("127.0.0.1", seed);
+  const node_id cid = c->node->id();
+  REQUIRE(wait_until([&] { return a.sees_alive(cid) && b.sees_alive(cid) && c->sees_alive(a.node->id()) && c->sees_alive(b.node->id()); }, 3s));
+  const std::uint32_t former = c->node->incarnation();
+  const std::uint16_t former_boot = c->node->boot_id();
+
+  // Crash and restart at once at the same address, the wall clock 30 s behind: the first
+  // incarnation is 300 below the former's, and (before issue 14) so was the sealer's.
+  const auto restarted_at = clk::now();
+  c.reset();
+  c = std::make_unique<peer>(keys, 0, static_cast<std::uint16_t>(cid), node_clocks{{}, [=] { return wall() - 30'000'000'000; }});
+  REQUIRE(c->node->id() == cid);
+  const std::uint32_t started = c->node->incarnation();
+  CHECK(started + 250 < former);
+  CHECK(!c->node->joined());
+  c->node->join("127.0.0.1", seed);
+  REQUIRE(wait_until([&] { return c->node->joined(); }, 2s));
+  // The join_reply named its former self: it out-bids it before anyone needs to ask.
+  CHECK(c->node->incarnation() > former);
+  REQUIRE(wait_until(
+      [&] {
+        const auto at_a = a.member(cid), at_b = b.member(cid);
+        return at_a && at_b && at_a->state == member_state::alive && at_b->state == member_state::alive &&
+               at_a->incarnation > former && at_b->incarnation > former;
+      },
+      2s));
+  std::this_thread::sleep_for(1500ms); // ~15 probe periods: time enough for a false death to show
+  for (peer* p : {&a, &b, c.get()})
+    for (node_id n : {a.node->id(), b.node->id(), cid}) CHECK_FALSE(p->first(event::failed, n, restarted_at));
+  CHECK(a.sees_alive(cid));
+  CHECK(b.sees_alive(cid));
+  CHECK(c->sees_alive(a.node->id()));
+  CHECK(a.node->stats().drops.stale_incarnation == 0);
+  CHECK(b.node->stats().drops.stale_incarnation == 0);
+  std::printf("gossip_udp: restarted member (boot %u -> %u) started at incarnation %u, former %u, now %u\n", former_boot,
+              c->node->boot_id(), started, former, c->node->incarnation());
 }

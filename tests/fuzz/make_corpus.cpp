@@ -189,12 +189,15 @@ void gossip() {
   ping.type = g::message_type::ping;
   ping.from = 2, ping.to = 1, ping.target = 1, ping.seq = 17;
   ping.gossip = {{g::member_state::suspect, 3, 4, 0, 2}, {g::member_state::alive, 5, 1, 9, 5}};
+  ping.t1 = 1'000'000'123; // clock stamps (wire version 3): a ping carries t1 only
   write("gossip_decode", "ping", g::encode(ping));
   g::message ack;
   ack.type = g::message_type::ack;
   ack.from = 3, ack.to = 1, ack.target = 3, ack.seq = 1;
+  ack.t1 = 1'000'000'123, ack.t2 = 1'001'000'000'500, ack.t3 = 1'001'000'020'500; // a clock 1000 s ahead
   write("gossip_decode", "ack", g::encode(ack));
   g::message req = ping;
+  req.t1 = 0;
   req.type = g::message_type::ping_req;
   req.target = 4;
   req.gossip = {{g::member_state::dead, 4, 2, 0, 3}};

@@ -48,6 +48,7 @@
 #include <optional>
 #include <queue>
 #include <span>
+#include <string>
 #include <unordered_map>
 #include <vector>
 
@@ -127,6 +128,11 @@ struct message {
   std::uint16_t part = 0, parts = 1;  ///< a push-pull's state split over datagrams: part `part` of `parts` (else 0 of 1)
   std::vector<member_update> state;   ///< join / join_reply only
   std::vector<member_update> gossip;  ///< piggybacked changes (all types but join / join_reply)
+  /// Clock stamps for offset estimation (clock_offset.hpp), ns on the stamping node's steady
+  /// clock, set by the transport (udp_node), 0 when unset: a ping's t1 is when it left; an ack
+  /// echoes its ping's t1 and t2 (when the ping arrived) and carries t3 (when the ack left).
+  /// Only ping (t1) and ack (t1, t2, t3) carry them; the member list copies t1, t2 into its ack.
+  std::int64_t t1 = 0, t2 = 0, t3 = 0;
   bool operator==(const message&) const = default;
 };
 
@@ -152,17 +158,21 @@ struct event {
 };
 const char* to_string(event::kind k);
 
-/// Wire format, little-endian: header (42 bytes) u8 version (= wire_version), u8 type, u64 from,
-/// u64 to, u64 target, u32 seq, u16 part, u16 parts, u32 #state, u32 #gossip; then each update
-/// (29 bytes) u8 state, u64 node, u32 incarnation, u64 owner_set_version, u64 from.
-/// encoded_size(m) == encode(m).size(). Only join and join_reply may have parts > 1; part < parts.
-inline constexpr std::uint8_t wire_version = 2;
-inline constexpr std::size_t header_bytes = 42, update_bytes = 29;
+/// Wire format, little-endian: header (66 bytes) u8 version (= wire_version), u8 type, u64 from,
+/// u64 to, u64 target, u32 seq, u16 part, u16 parts, u32 #state, u32 #gossip, i64 t1, i64 t2,
+/// i64 t3; then each update (29 bytes) u8 state, u64 node, u32 incarnation, u64
+/// owner_set_version, u64 from. encoded_size(m) == encode(m).size(). Only join and join_reply
+/// may have parts > 1; part < parts. t2, t3 are 0 on all but ack; t1 on all but ping and ack.
+/// (Version 2 had the same layout without the stamps: 42-byte header.)
+inline constexpr std::uint8_t wire_version = 3;
+inline constexpr std::size_t header_bytes = 66, update_bytes = 29;
 inline constexpr std::size_t state_count_at = 34, gossip_count_at = 38; ///< offsets of #state and #gossip
+inline constexpr std::size_t stamps_at = 42;                            ///< offset of t1 (t2, t3 follow)
 std::size_t encoded_size(const message& m);
 std::vector<std::uint8_t> encode(const message& m);
-/// nullopt for anything but exactly one well-formed message of this wire version.
-std::optional<message> decode(std::span<const std::uint8_t> bytes);
+/// nullopt for anything but exactly one well-formed message of this wire version; `why` (may
+/// be null) then names the first thing wrong, e.g. "wire version 2, expected 3".
+std::optional<message> decode(std::span<const std::uint8_t> bytes, std::string* why = nullptr);
 
 /// memberlist's scalings, exposed for tests and the simulator.
 time_ms suspicion_timeout(int suspicion_mult, std::size_t n, time_ms probe_interval);
@@ -203,6 +213,10 @@ public:
   int health_score() const { return awareness_; }
   /// Updates waiting to be (re)transmitted.
   std::size_t queued_updates() const { return queued_; }
+
+  /// True from join() until the seed's join_reply came: until then this member may not yet know
+  /// what the cluster holds about its own id (a former process's incarnation), see refute.
+  bool joining() const { return join_seed_.has_value(); }
 
   /// Steady-state shortcut for simulators: `ids` become alive members (incarnation 0, version 0)
   /// with no events and no gossip, as if a join had converged long ago. Not part of the protocol.

@@ -182,6 +182,8 @@ std::vector<outgoing> member_list::receive(const message& m, time_ms now) {
       a.type = message_type::ack;
       a.target = self_;
       a.seq = m.seq;
+      a.t1 = m.t1; // the round trip's stamps, for the prober's clock offset (the transport adds t3)
+      a.t2 = m.t2;
       send(out, m.from, std::move(a));
     }
     break;

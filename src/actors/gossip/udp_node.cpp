@@ -13,14 +13,18 @@
 #include <chrono>
 #include <cstring>
 #include <optional>
+#include <random>
 #include <stdexcept>
 
 namespace ecove::gossip {
 namespace {
 
-/// Tenths of a second since 2026-01-01 at `start_ns` (wall clock): a restarted process starts
-/// above its predecessor unless that one raised its incarnation (once per metadata change or
-/// refutation) more than 10 times a second over its life. Fits 32 bits until 2039.
+/// Tenths of a second since 2026-01-01 at `start_ns` (wall clock): a head start, so that a
+/// restarted process usually starts above its predecessor. Nothing depends on it: a clock set
+/// back (or a predecessor that refuted more than 10 times a second) only means the restarted
+/// member refutes its former self's incarnation when the seed's join_reply names it, and the
+/// runtime waits for that (joined()) before it tells the data server its incarnation. Fits 32
+/// bits until 2039.
 std::uint32_t first_incarnation(std::uint64_t start_ns) {
   constexpr std::uint64_t epoch_2026_ns = 1767225600ull * 1000000000ull;
   return static_cast<std::uint32_t>(start_ns > epoch_2026_ns ? (start_ns - epoch_2026_ns) / 100000000ull : 0);
@@ -30,10 +34,26 @@ constexpr std::size_t max_datagram = 64 * 1024; // bytes: the largest UDP payloa
 constexpr time_ms max_poll_ms = 50;             // the thread looks at stop_/paused_ at least this often
 constexpr int max_reads_per_wake = 256;         // datagrams drained before ticking again
 
-time_ms now_ms() {
+std::int64_t steady_now_ns() {
   using namespace std::chrono;
-  return duration_cast<milliseconds>(steady_clock::now().time_since_epoch()).count();
+  return duration_cast<nanoseconds>(steady_clock::now().time_since_epoch()).count();
 }
+
+std::int64_t wall_now_ns() {
+  using namespace std::chrono;
+  return duration_cast<nanoseconds>(system_clock::now().time_since_epoch()).count();
+}
+
+/// 16 random bits, never 0 (0 is what a sealer made with the bare node id carries).
+std::uint16_t random_boot_id() {
+  std::random_device rd;
+  std::uint16_t b = 0;
+  while (b == 0) b = static_cast<std::uint16_t>(rd());
+  return b;
+}
+
+constexpr std::uint64_t id_bits = (std::uint64_t{1} << 48) - 1; // a node id's bits in a sealer's sender id
+constexpr std::size_t max_pings_out = 1024;                    // pings awaiting an ack, for their t1
 
 sockaddr_in sockaddr_of(node_id id) {
   sockaddr_in a{};
@@ -91,13 +111,13 @@ udp_node::bound udp_node::bind_udp(const std::string& host, std::uint16_t port) 
 }
 
 udp_node::udp_node(const security::keyring& keys, std::string host, std::uint16_t port, options opt,
-                   std::uint64_t metadata)
-    : opt_(opt),
-      incarnation_(static_cast<std::uint64_t>(std::chrono::duration_cast<std::chrono::nanoseconds>(
-                                                  std::chrono::system_clock::now().time_since_epoch())
-                                                  .count())),
-      sock_(bind_udp(host, port)), id_(sock_.id), list_(id_, opt, incarnation_ ^ id_, first_incarnation(incarnation_)),
-      sealer_(keys, id_, incarnation_), opener_(keys) {
+                   std::uint64_t metadata, node_clocks clocks)
+    : opt_(opt), steady_(clocks.steady ? std::move(clocks.steady) : std::function<std::int64_t()>(steady_now_ns)),
+      boot_id_(random_boot_id()),
+      incarnation_(static_cast<std::uint64_t>(clocks.wall ? clocks.wall() : wall_now_ns())),
+      sock_(bind_udp(host, port)), id_(sock_.id),
+      list_(id_, opt, incarnation_ ^ id_ ^ (std::uint64_t{boot_id_} << 48), first_incarnation(incarnation_)),
+      sealer_(keys, id_ | std::uint64_t{boot_id_} << 48, incarnation_), opener_(keys) {
   wake_fd_ = ::eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
   if (wake_fd_ < 0) {
     ::close(sock_.fd);
@@ -143,6 +163,7 @@ void udp_node::join(const std::string& seed_host, std::uint16_t seed_port) {
   {
     std::lock_guard lock(mu_);
     list_.join(seed, now_ms());
+    join_started_ = true;
   }
   wake();
 }
@@ -169,6 +190,23 @@ std::vector<member_info> udp_node::members() const {
   return list_.members();
 }
 
+bool udp_node::joined() const {
+  std::lock_guard lock(mu_);
+  return join_started_ && !list_.joining();
+}
+
+std::uint32_t udp_node::incarnation() const {
+  std::lock_guard lock(mu_);
+  return list_.find(id_)->incarnation;
+}
+
+std::optional<clock_estimate> udp_node::clock_offset(node_id member) const {
+  if (member == id_) return clock_estimate{0, 0, 0, 0, 0};
+  const std::int64_t now = steady_();
+  std::lock_guard lock(mu_);
+  return offsets_.estimate(member, now);
+}
+
 udp_node::counters udp_node::stats() const {
   std::lock_guard lock(mu_);
   counters c = counters_;
@@ -182,7 +220,18 @@ void udp_node::pause(bool paused) {
 }
 
 void udp_node::send_all(const std::vector<outgoing>& out) {
-  const auto send_one = [&](const message& m, node_id to_id) {
+  const auto send_one = [&](message& m, node_id to_id) {
+    // Stamped as late as can be: a round trip's delays then hold everything in between.
+    if (m.type == message_type::ping) {
+      m.t1 = steady_();
+      if (pings_out_.size() >= max_pings_out) { // unanswered for 10 s: forgotten (all of them, if need be)
+        std::erase_if(pings_out_, [&](const auto& kv) { return m.t1 - kv.second > 10'000'000'000; });
+        if (pings_out_.size() >= max_pings_out) pings_out_.clear();
+      }
+      pings_out_[{to_id, m.seq}] = m.t1;
+    } else if (m.type == message_type::ack) {
+      m.t3 = steady_();
+    }
     const std::vector<std::uint8_t> sealed = sealer_.seal(encode(m));
     const sockaddr_in to = sockaddr_of(to_id);
     // Best effort, like any UDP: a full buffer or an unreachable peer loses the datagram.
@@ -248,25 +297,39 @@ std::optional<message> udp_node::reassemble(message m, time_ms now) {
 }
 
 void udp_node::handle_datagram(std::span<const std::uint8_t> bytes, std::uint32_t src_ip, std::uint16_t src_port,
-                               time_ms now, std::vector<outgoing>& out) {
+                               std::int64_t arrived_ns, std::vector<outgoing>& out) {
+  const time_ms now = arrived_ns / 1'000'000;
   ++counters_.packets_in;
   counters_.bytes_in += bytes.size();
   const std::optional<security::opened> o = opener_.open(bytes); // counts its own drops
   if (!o) return;
-  std::optional<message> m = decode(o->plaintext);
+  std::string why;
+  std::optional<message> m = decode(o->plaintext, &why);
   if (!m) {
     ++counters_.undecodable;
+    counters_.last_undecodable = std::move(why);
     return;
   }
-  // The sealer must be the member the message speaks for, and it must send from that member's
-  // address (the address replies go to). A key holder could still lie; an outsider cannot.
-  if (o->sender != m->from || address_id(src_ip, src_port) != m->from) {
+  // The sealer must be the member the message speaks for (its sender id is the member's id
+  // with the boot id above), and it must send from that member's address (the address replies
+  // go to). A key holder could still lie; an outsider cannot.
+  if ((o->sender & id_bits) != m->from || address_id(src_ip, src_port) != m->from) {
     ++counters_.spoofed;
     return;
   }
   if (m->to != id_) {
     ++counters_.misdirected;
     return;
+  }
+  if (m->type == message_type::ping) {
+    m->t2 = arrived_ns; // echoed in the ack (member_list copies t1, t2)
+  } else if (m->type == message_type::ack) {
+    // Only an ack to a ping of ours, echoing the t1 we sent, is a round trip.
+    if (const auto p = pings_out_.find({m->from, m->seq}); p != pings_out_.end() && p->second == m->t1) {
+      pings_out_.erase(p);
+      if (offsets_.add(m->from, {m->t1, m->t2, m->t3, arrived_ns})) ++counters_.round_trips;
+      else ++counters_.bad_stamps;
+    }
   }
   const std::optional<message> whole = reassemble(std::move(*m), now);
   if (!whole) return;
@@ -286,7 +349,7 @@ std::vector<event> udp_node::step(bool readable, std::vector<std::uint8_t>& buf)
       continue; // e.g. ECONNREFUSED left by an earlier send: nothing to read in it
     }
     handle_datagram({buf.data(), static_cast<std::size_t>(n)}, ntohl(src.sin_addr.s_addr), ntohs(src.sin_port),
-                    now_ms(), out);
+                    steady_(), out);
   }
   const time_ms now = now_ms();
   if (now >= list_.next_deadline()) {

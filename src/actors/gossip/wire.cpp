@@ -1,6 +1,8 @@
 // The member list's wire format (encode, decode; layout in membership.hpp) and its names.
 #include "actors/gossip/membership.hpp"
 
+#include <string>
+
 #include "geometry/byte_io.hpp"
 
 namespace ecove::gossip {
@@ -83,16 +85,27 @@ std::vector<std::uint8_t> encode(const message& m) {
   w.put(m.parts);
   w.put(static_cast<std::uint32_t>(m.state.size()));
   w.put(static_cast<std::uint32_t>(m.gossip.size()));
+  w.put(m.t1);
+  w.put(m.t2);
+  w.put(m.t3);
   for (const auto& u : m.state) put_update(w, u);
   for (const auto& u : m.gossip) put_update(w, u);
   return b;
 }
 
-std::optional<message> decode(std::span<const std::uint8_t> bytes) {
+std::optional<message> decode(std::span<const std::uint8_t> bytes, std::string* why) {
+  const auto refuse = [&](std::string reason) -> std::optional<message> {
+    if (why) *why = std::move(reason);
+    return std::nullopt;
+  };
+  if (bytes.size() < header_bytes)
+    return refuse(std::to_string(bytes.size()) + " bytes, shorter than the " + std::to_string(header_bytes) + "-byte header");
   ecove::bytes::reader r{bytes};
-  if (r.get<std::uint8_t>() != wire_version || !r.ok()) return std::nullopt;
+  if (const auto v = r.get<std::uint8_t>(); v != wire_version)
+    return refuse("wire version " + std::to_string(v) + ", expected " + std::to_string(wire_version));
   const auto type = r.get<std::uint8_t>();
-  if (type < static_cast<std::uint8_t>(message_type::ping) || type > static_cast<std::uint8_t>(message_type::gossip)) return std::nullopt;
+  if (type < static_cast<std::uint8_t>(message_type::ping) || type > static_cast<std::uint8_t>(message_type::gossip))
+    return refuse("unknown message type " + std::to_string(type));
   message m;
   m.type = static_cast<message_type>(type);
   m.from = r.get<std::uint64_t>();
@@ -102,10 +115,19 @@ std::optional<message> decode(std::span<const std::uint8_t> bytes) {
   m.part = r.get<std::uint16_t>();
   m.parts = r.get<std::uint16_t>();
   const bool push_pull = m.type == message_type::join || m.type == message_type::join_reply;
-  if (m.parts == 0 || m.part >= m.parts || (!push_pull && m.parts != 1)) return std::nullopt;
+  if (m.parts == 0 || m.part >= m.parts) return refuse("part " + std::to_string(m.part) + " of " + std::to_string(m.parts));
+  if (!push_pull && m.parts != 1) return refuse(std::string("a ") + to_string(m.type) + " in " + std::to_string(m.parts) + " parts");
   const std::uint64_t ns = r.get<std::uint32_t>(), ng = r.get<std::uint32_t>();
+  m.t1 = r.get<std::int64_t>();
+  m.t2 = r.get<std::int64_t>();
+  m.t3 = r.get<std::int64_t>();
+  if ((m.type != message_type::ack && (m.t2 != 0 || m.t3 != 0)) ||
+      (m.type != message_type::ack && m.type != message_type::ping && m.t1 != 0))
+    return refuse(std::string("clock stamps on a ") + to_string(m.type));
   // Exactly the announced updates, nothing after them: checked before anything is allocated.
-  if (!r.ok() || (ns + ng) * update_bytes != r.remaining()) return std::nullopt;
+  if (!r.ok() || (ns + ng) * update_bytes != r.remaining())
+    return refuse(std::to_string(ns) + " + " + std::to_string(ng) + " updates announced, " + std::to_string(r.remaining()) +
+                  " bytes follow the header (" + std::to_string(update_bytes) + " each)");
   auto read_updates = [&](std::uint64_t n, std::vector<member_update>& out) {
     out.reserve(n);
     for (std::uint64_t i = 0; i < n; ++i) {
@@ -121,7 +143,7 @@ std::optional<message> decode(std::span<const std::uint8_t> bytes) {
     }
     return r.ok();
   };
-  if (!read_updates(ns, m.state) || !read_updates(ng, m.gossip)) return std::nullopt;
+  if (!read_updates(ns, m.state) || !read_updates(ng, m.gossip)) return refuse("an update with an unknown member state");
   return m;
 }
 
