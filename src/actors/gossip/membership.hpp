@@ -43,7 +43,11 @@
 /// bumps the incarnation, so one order (the incarnation) covers liveness and metadata, and a
 /// newer version always wins.
 
+#include <cmath>
 #include <cstdint>
+#include <deque>
+#include <map>
+#include <tuple>
 #include <functional>
 #include <optional>
 #include <queue>
@@ -211,6 +215,14 @@ public:
   time_ms next_deadline() const;
   /// 0 (healthy) .. awareness_max_multiplier - 1: the period is probe_interval * (score + 1).
   int health_score() const { return awareness_; }
+  /// How far this member stretches the options' times for the round trips it measured: the
+  /// median over live members of (srtt + 4 rttvar) / probe_timeout, in 1 .. awareness_max_multiplier,
+  /// TCP's estimator (RFC 6298) on each direct ping -> ack, late acks included. Probe timeout, period, a relay's nack timer and
+  /// the suspicion timeout are all this many times the options' (a LAN of 40 ms round trips under
+  /// load is not probed on a loopback's 40 ms timeout; on loopback it stays 1).
+  double rtt_scale() const { return rtt_scale_; }
+  /// The smoothed round trip to `id` (ms), if one was measured.
+  std::optional<double> rtt_ms(node_id id) const;
   /// Updates waiting to be (re)transmitted.
   std::size_t queued_updates() const { return queued_; }
 
@@ -295,6 +307,8 @@ private:
   void probe_succeeded();
   void align_gossip(time_ms now);
   void compact_broadcasts();
+  void sample_rtt(node_id id, time_ms rtt);
+  time_ms scaled(time_ms t) const { return static_cast<time_ms>(std::ceil(double(t) * rtt_scale_)); }
 
   node_id self_;
   options opt_;
@@ -307,6 +321,15 @@ private:
   int awareness_ = 0;
 
   std::optional<probe_state> probe_;
+  struct rtt_estimate {
+    double srtt = 0, rttvar = 0; ///< ms
+  };
+  std::map<node_id, rtt_estimate> rtt_;
+  double rtt_scale_ = 1.0;
+  /// Recent direct pings (seq, target, sent): an ack, even one after its probe ended, gives a
+  /// round trip. At most max_pings_kept.
+  std::deque<std::tuple<std::uint32_t, node_id, time_ms>> pings_;
+  static constexpr std::size_t max_pings_kept = 32;
   std::vector<relay> relays_;
   std::unordered_map<node_id, suspicion> suspicions_;
   /// (deadline, member), earliest first; lazy: an entry counts only while it matches suspicions_.

@@ -15,7 +15,8 @@ using namespace detail;
 // ---- probing
 
 void member_list::start_probe(std::vector<outgoing>& out, time_ms now) {
-  const time_ms period = opt_.probe_interval * awareness_multiplier(); // Lifeguard: a slow member probes less
+  // Lifeguard: a slow member probes less; a slow network stretches every probe (rtt_scale).
+  const time_ms period = scaled(opt_.probe_interval) * awareness_multiplier();
   next_probe_ = now + period;
   const record* target = nullptr;
   for (std::size_t checked = 0; checked <= 2 * members_.size() && !target; ++checked) {
@@ -31,9 +32,11 @@ void member_list::start_probe(std::vector<outgoing>& out, time_ms now) {
   p.target = target->info.id;
   p.seq = ++seq_;
   p.incarnation = target->info.incarnation;
-  p.indirect_at = now + opt_.probe_timeout;
+  p.indirect_at = now + scaled(opt_.probe_timeout);
   p.deadline = now + period;
   probe_ = p;
+  pings_.emplace_back(p.seq, p.target, now);
+  if (pings_.size() > max_pings_kept) pings_.pop_front();
   message m;
   m.type = message_type::ping;
   m.target = p.target;
@@ -42,6 +45,40 @@ void member_list::start_probe(std::vector<outgoing>& out, time_ms now) {
   if (target->info.state == member_state::suspect)
     m.gossip.push_back({member_state::suspect, p.target, p.incarnation, target->info.owner_set_version, self_});
   send(out, p.target, std::move(m));
+}
+
+void member_list::sample_rtt(node_id id, time_ms rtt) {
+  const double r = double(std::max<time_ms>(0, rtt));
+  auto [it, fresh] = rtt_.try_emplace(id);
+  rtt_estimate& e = it->second;
+  if (fresh) e = {r, r / 2}; // RFC 6298, 2.2
+  else {
+    e.rttvar = 0.75 * e.rttvar + 0.25 * std::abs(e.srtt - r);
+    e.srtt = 0.875 * e.srtt + 0.125 * r;
+  }
+  std::vector<double> bounds; // srtt + 4 rttvar per live member
+  for (auto i = rtt_.begin(); i != rtt_.end();) {
+    const record* m = rec(i->first);
+    if (!m || !is_live(m->info.state)) {
+      i = rtt_.erase(i); // a dead member's round trips stretch nobody's probes
+      continue;
+    }
+    bounds.push_back(i->second.srtt + 4 * i->second.rttvar);
+    ++i;
+  }
+  if (bounds.empty()) return;
+  // The median member's: a slow network stretches the probes, one slow member does not (it is
+  // what SWIM must suspect). At most awareness_max_multiplier.
+  auto mid = bounds.begin() + static_cast<std::ptrdiff_t>(bounds.size() / 2);
+  std::nth_element(bounds.begin(), mid, bounds.end());
+  rtt_scale_ = std::clamp(*mid / double(std::max<time_ms>(1, opt_.probe_timeout)), 1.0,
+                          double(std::max(1, opt_.awareness_max_multiplier)));
+}
+
+std::optional<double> member_list::rtt_ms(node_id id) const {
+  const auto it = rtt_.find(id);
+  if (it == rtt_.end()) return std::nullopt;
+  return it->second.srtt;
 }
 
 void member_list::probe_succeeded() {
@@ -188,6 +225,12 @@ std::vector<outgoing> member_list::receive(const message& m, time_ms now) {
     }
     break;
   case message_type::ack: {
+    for (auto it = pings_.begin(); it != pings_.end(); ++it)
+      if (std::get<0>(*it) == m.seq && std::get<1>(*it) == m.from) {
+        sample_rtt(m.from, now - std::get<2>(*it));
+        pings_.erase(it);
+        break;
+      }
     if (probe_answer && m.from == probe_->target) probe_succeeded();
     const auto it = std::find_if(relays_.begin(), relays_.end(), [&](const relay& r) { return r.seq == m.seq && r.target == m.from; });
     if (it != relays_.end()) {
@@ -216,7 +259,7 @@ std::vector<outgoing> member_list::receive(const message& m, time_ms now) {
       a.seq = m.seq;
       send(out, m.from, std::move(a));
     } else {
-      relay r{++seq_, m.from, m.target, m.seq, now + opt_.probe_timeout};
+      relay r{++seq_, m.from, m.target, m.seq, now + scaled(opt_.probe_timeout)};
       relays_.push_back(r);
       message p;
       p.type = message_type::ping;

@@ -103,7 +103,7 @@ void member_list::apply_suspect(const member_update& u, time_ms now) {
   // k accusers besides the first bring the timeout to min; too few members to expect them: 0.
   int k = opt_.suspicion_mult - 2;
   if (static_cast<long long>(live_) - 2 < k) k = 0;
-  const time_ms min = suspicion_timeout(opt_.suspicion_mult, live_, opt_.probe_interval);
+  const time_ms min = suspicion_timeout(opt_.suspicion_mult, live_, scaled(opt_.probe_interval));
   const time_ms max = std::max<time_ms>(1, opt_.suspicion_max_timeout_mult) * min;
   suspicion s{now, min, max, now + (k < 1 ? min : max), k, 0, {u.from}};
   suspicion_deadlines_.push({s.deadline, u.node});
