@@ -399,3 +399,70 @@ TEST_CASE("ecove render and ecove cluster: a stop signal leaves timings.json / s
   }
   fs::remove_all(dir);
 }
+
+TEST_CASE("ecove node: a compositor and an agent in time namespaces (CLOCK_MONOTONIC 1000 s and 500 s ahead): stats.json's "
+          "CLT and latency stay in ms, converted with the gossip's clock offsets",
+          "[actors][runtime][multiprocess][clock][slow]") {
+  if (!ecove::testing::need_mesh("bunny.ply", "the runtime renders the bunny")) return;
+  // Linux time namespaces need CAP_SYS_ADMIN (root) and kernel 5.6; without them this says so.
+  if (run_shell("unshare --time --fork --monotonic 1000 --boottime 1000 true").exit_code != 0) {
+    WARN("skipped: unshare --time is not permitted here (needs root and Linux >= 5.6)");
+    SUCCEED();
+    return;
+  }
+  const fs::path dir = temp_dir();
+  const int base = base_port();
+  {
+    std::ofstream out(dir / "cluster.toml");
+    out << "[scene]\nmesh = \"bunny.ply\"\nmasks = \"exact\"\n[render]\nwidth = 160\nheight = 120\nframes = 60\n"
+           "[output]\npng = false\n";
+    const char* names[] = {"ds", "comp", "agent-1", "agent-2"};
+    const char* roles[] = {"\"data-server\"", "\"compositor\"", "\"agent\"", "\"agent\""};
+    for (int i = 0; i < 4; ++i) out << "[[node]]\nname = \"" << names[i] << "\"\nroles = [" << roles[i] << "]\nport = " << base + i << "\n";
+  }
+  REQUIRE(run_ecove("keygen --out \"" + (dir / "cluster.key").string() + "\"").exit_code == 0);
+  const std::string node = "timeout 120 \"" ECOVE_BINARY "\" node --config \"" + (dir / "cluster.toml").string() + "\" --out \"" +
+                           (dir / "out").string() + "\" --id ";
+  const std::string ns = "timeout 120 unshare --time --fork --boottime ";
+  const auto log = [&](const char* name) { return " > \"" + (dir / name).string() + ".log\" 2>&1 & "; };
+  const auto r = run_shell("cd \"" + dir.string() + "\" && " + node + "ds" + log("ds") + "ds=$!; sleep 0.3; " +
+                           ns + "1000 --monotonic 1000 " + node.substr(12) + "comp" + log("comp") +
+                           ns + "500 --monotonic 500 " + node.substr(12) + "agent-1" + log("agent-1") +
+                           node + "agent-2" + log("agent-2") + "wait $ds; rc=$?; wait; exit $rc");
+  std::string logs;
+  for (const char* n : {"ds", "comp", "agent-1", "agent-2"}) {
+    std::ifstream in(dir / (std::string(n) + ".log"));
+    logs += std::string("--- ") + n + "\n" + std::string(std::istreambuf_iterator<char>(in), {});
+  }
+  INFO(logs);
+  REQUIRE(r.exit_code == 0);
+  const auto s = stats_of(dir / "out");
+  REQUIRE(s["frames"].size() == 60);
+  // Before issue 14 every frame read about 1,000,000 ms here (1,000,016 ms median, measured).
+  std::size_t converted = 0;
+  for (const auto& f : s["frames"]) {
+    const auto& t = f["timings_ms"];
+    if (t["CLT_max"].is_null() || t["latency"].is_null()) continue; // no offset yet: not guessed
+    ++converted;
+    CHECK(t["CLT_max"].get<double>() > -1.0); // an error bound below 1 ms, measured ~0.1 ms
+    CHECK(t["CLT_max"].get<double>() < 5000.0);
+    CHECK(t["latency"].get<double>() > 0.0);
+    CHECK(t["latency"].get<double>() < 5000.0);
+    CHECK(f["clock_error_ms"]["latency"].get<double>() < 50.0);
+  }
+  CHECK(converted >= 54); // measured: all 60
+  // The compositor's view: the data server and agent-2 1000 s behind it, agent-1 500 s.
+  std::map<std::string, double> expected = {{"127.0.0.1:" + std::to_string(base), -1e6},
+                                            {"127.0.0.1:" + std::to_string(base + 2), -5e5},
+                                            {"127.0.0.1:" + std::to_string(base + 3), -1e6}};
+  const auto& members = s["summary"]["clocks"]["members"];
+  REQUIRE(members.size() == 3);
+  for (const auto& m : members) {
+    const std::string who = m["member"];
+    REQUIRE(expected.count(who));
+    INFO(who << ": offset " << m["offset_ms"] << " ms, bound " << m["error_ms"] << " ms");
+    CHECK(std::abs(m["offset_ms"].get<double>() - expected[who]) <= m["error_ms"].get<double>());
+    CHECK(m["error_ms"].get<double>() < 50.0);
+  }
+  fs::remove_all(dir);
+}
