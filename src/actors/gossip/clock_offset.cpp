@@ -1,6 +1,7 @@
 // NTP-style offset estimation over the gossip's round trips (clock_offset.hpp).
 #include "actors/gossip/clock_offset.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -24,9 +25,9 @@ bool clock_offsets::add(std::uint64_t member, const clock_sample& s) {
   if (!rt) return false;
   auto& q = by_member_[member];
   // Intervals of one clock must overlap; one that does not is another clock (a restart): gone.
-  const auto disjoint = [&](const kept& k) {
+  const auto disjoint = [&](const kept& k) { // in double: stamps are arbitrary i64, no overflow
     const double gap = std::abs(double(k.rt.offset_ns) - double(rt->offset_ns));
-    return gap > double(k.rt.rtt_ns) / 2 + double(rt->rtt_ns) / 2 + drift_ * double(s.t4 - k.t4) + 1;
+    return gap > double(k.rt.rtt_ns) / 2 + double(rt->rtt_ns) / 2 + drift_ * std::abs(double(s.t4) - double(k.t4)) + 1;
   };
   std::erase_if(q, disjoint);
   q.push_back({*rt, s.t4});
@@ -38,11 +39,16 @@ std::optional<clock_estimate> clock_offsets::estimate(std::uint64_t member, std:
   const auto it = by_member_.find(member);
   if (it == by_member_.end() || it->second.empty()) return std::nullopt;
   std::optional<clock_estimate> best;
+  constexpr std::int64_t top = std::numeric_limits<std::int64_t>::max();
   for (const kept& k : it->second) {
-    const std::int64_t age = std::max<std::int64_t>(0, now_ns - k.t4);
-    // Rounded up: the bound must hold, so rtt/2 and the drift never round down.
-    const auto error = static_cast<std::int64_t>((k.rt.rtt_ns + 1) / 2 + std::ceil(drift_ * double(age)));
-    if (!best || error < best->error_ns) best = clock_estimate{k.rt.offset_ns, error, k.rt.rtt_ns, age, it->second.size()};
+    // In double: now and t4 are arbitrary i64. 9.2e18 is below INT64_MAX: far ages saturate.
+    const double age = std::min(9.2e18, std::max(0.0, double(now_ns) - double(k.t4)));
+    // Rounded up, exactly: the bound must hold, so neither rtt/2 nor the drift rounds down.
+    const std::int64_t half = k.rt.rtt_ns / 2 + (k.rt.rtt_ns & 1);
+    const double drift = std::ceil(drift_ * age);
+    const std::int64_t e = drift >= double(top - half) ? top : half + static_cast<std::int64_t>(drift);
+    if (!best || e < best->error_ns)
+      best = clock_estimate{k.rt.offset_ns, e, k.rt.rtt_ns, static_cast<std::int64_t>(age), it->second.size()};
   }
   return best;
 }
