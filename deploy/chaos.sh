@@ -10,27 +10,62 @@
 #   deploy/chaos.sh LOGDIR kill-holder     # kill -9 the agent holding the frame token (chain mode)
 #   deploy/chaos.sh LOGDIR wait-ready [S]  # wait until the ring is ready (S seconds, default 60)
 #
+#   deploy/chaos.sh LOGDIR link-down NAME  # test LAN: the node's host loses its link (ECOVE_TESTLAN,
+#   deploy/chaos.sh LOGDIR link-up NAME    # the LAN's name: deploy/testlan.sh link ... down|up)
+#   deploy/chaos.sh LOGDIR partition NAME  # test LAN: the host's bridge port stops forwarding (silent)
+#   deploy/chaos.sh LOGDIR heal NAME       # test LAN: forwarding again
+#
 # Each action appends "action name pid wall_ns" to LOGDIR/chaos.log (wall clock, ns) and prints it.
+# A node on another host (deploy/cluster.sh started it over ssh) is signalled and restarted there,
+# through ssh; run this on the machine where cluster.sh runs (its "local" is this machine's).
+# The test LAN actions run testlan.sh, which needs the root namespace: with ECOVE_TESTLAN_CMD
+# (for example "nsenter -t 1 -n") they go through it when this script runs inside a host.
 set -euo pipefail
+root="$(cd "$(dirname "$0")/.." && pwd)"
 logdir=$1
+[ ! -d "$logdir" ] || logdir=$(cd "$logdir" && pwd) # as cluster.sh wrote it (remote paths)
 action=$2
 name=${3:-}
-pid_of() { awk -v n="$1" '$1 == n { p = $2 } END { if (p) print p }' "$logdir/pids"; }
+# shellcheck source=deploy/lib/nodes.sh
+. "$root/deploy/lib/nodes.sh"
+pid_of() { awk -v n="$1" '$1 == n { p = $3 } END { if (p) print p }' "$logdir/pids"; }
+host_of() { # the test LAN host (hK) of node $1, from its address 10.77.0.(10+K)
+  node_info "$1"
+  [[ "$node_addr" =~ ^10\.77\.0\.([0-9]+)$ ]] || { echo "deploy/chaos.sh: $1 is at $node_addr, not on a test LAN" >&2; exit 2; }
+  echo "h$((BASH_REMATCH[1] - 10))"
+}
+lan() {
+  [ -n "${ECOVE_TESTLAN:-}" ] || { echo "deploy/chaos.sh: $action needs ECOVE_TESTLAN (the test LAN's name)" >&2; exit 2; }
+  # shellcheck disable=SC2086
+  ${ECOVE_TESTLAN_CMD:-} "$root/deploy/testlan.sh" "$@"
+}
 # The wall-clock time is taken just before the action (so a detection is never earlier).
 record() { local line="$1 $2 $3 $4"; echo "$line" >>"$logdir/chaos.log"; echo "$line"; }
 case "$action" in
-  kill) p=$(pid_of "$name"); t=$(date +%s%N); kill -KILL "$p"; record kill "$name" "$p" "$t" ;;
-  freeze) p=$(pid_of "$name"); t=$(date +%s%N); kill -STOP "$p"; record freeze "$name" "$p" "$t" ;;
-  resume) p=$(pid_of "$name"); t=$(date +%s%N); kill -CONT "$p"; record resume "$name" "$p" "$t" ;;
+  kill) t=$(date +%s%N); p=$(signal_node "$name" KILL); record kill "$name" "$p" "$t" ;;
+  freeze) t=$(date +%s%N); p=$(signal_node "$name" STOP); record freeze "$name" "$p" "$t" ;;
+  resume) t=$(date +%s%N); p=$(signal_node "$name" CONT); record resume "$name" "$p" "$t" ;;
+  link-down | link-up | partition | heal)
+    h=$(host_of "$name")
+    p=$(pid_of "$name")
+    t=$(date +%s%N)
+    case "$action" in
+      link-down) lan link "$ECOVE_TESTLAN" "$h" down ;;
+      link-up) lan link "$ECOVE_TESTLAN" "$h" up ;;
+      partition) lan partition "$ECOVE_TESTLAN" "$h" on ;;
+      heal) lan partition "$ECOVE_TESTLAN" "$h" off ;;
+    esac
+    record "$action" "$name" "$p" "$t"
+    ;;
   restart)
     # shellcheck disable=SC2046
     eval "set -- $(cat "$logdir/command")"
     ecove=$1
     shift
     t=$(date +%s%N)
-    "$ecove" node "$@" --id "$name" >>"$logdir/$name.log" 2>&1 &
-    echo "$name $!" >>"$logdir/pids"
-    record restart "$name" $! "$t"
+    # Local: the node outlives this script (cluster.sh stops it by its pids file entry).
+    start_node "$name" "$@"
+    record restart "$name" "$started_pid" "$t"
     ;;
   join)
     seed=$4
@@ -41,7 +76,7 @@ case "$action" in
     shift
     t=$(date +%s%N)
     "$ecove" node "$@" --join "$seed" --id "$name" --listen "127.0.0.1:$port" >>"$logdir/$name.log" 2>&1 &
-    echo "$name $!" >>"$logdir/pids"
+    echo "$name 127.0.0.1 $!" >>"$logdir/pids"
     record join "$name" $! "$t"
     ;;
   kill-holder)
@@ -52,9 +87,8 @@ case "$action" in
         n=$(basename "$log" .log)
         last=$(grep '^token ' "$log" 2>/dev/null | tail -n1 || true)
         if [[ "$last" == *held ]]; then
-          p=$(pid_of "$n")
           t=$(date +%s%N)
-          kill -KILL "$p"
+          p=$(signal_node "$n" KILL)
           record kill-holder "$n" "$p" "$t"
           exit 0
         fi
@@ -73,5 +107,5 @@ case "$action" in
     echo "deploy/chaos.sh: the ring did not become ready" >&2
     exit 1
     ;;
-  *) echo "usage: deploy/chaos.sh LOGDIR kill|freeze|resume|restart NAME | kill-holder | wait-ready [S]" >&2; exit 2 ;;
+  *) echo "usage: deploy/chaos.sh LOGDIR kill|freeze|resume|restart|link-down|link-up|partition|heal NAME | kill-holder | wait-ready [S]" >&2; exit 2 ;;
 esac

@@ -32,6 +32,7 @@ add_executable(ecove_tests
   actors/runtime_test.cpp
   actors/actor_roles_test.cpp
   actors/failover_test.cpp
+  actors/lan_test.cpp
   actors/ring_change_test.cpp
   actors/gossip_membership_test.cpp
   actors/gossip_udp_test.cpp

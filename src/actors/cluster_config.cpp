@@ -8,6 +8,8 @@
 #include <sstream>
 
 #include <arpa/inet.h>
+#include <netdb.h>
+#include <sys/socket.h>
 
 #include <toml++/toml.h>
 
@@ -34,6 +36,27 @@ thread_local std::map<std::string, std::string>* key_places = nullptr;
 template <class E> E enum_value(const std::string& at, const std::string& key, const std::string& v) {
   if (auto e = find_enum<E>(v)) return *e;
   fail(at, key, "expected " + enum_choices<E>() + ", got \"" + printable(v) + "\"");
+}
+
+/// ssh users and options go on an ssh command line (deploy/cluster.sh): printable ASCII only,
+/// and a user cannot start with '-' (ssh would read it as an option). Empty: fine.
+std::string ssh_user_error(const std::string& u) {
+  if (u.size() > 64) return "expected a user name of at most 64 characters";
+  if (!u.empty() && u[0] == '-') return "expected a user name, not \"" + printable(u) + "\" (starts with '-')";
+  for (const char ch : u)
+    if (!std::isalnum(static_cast<unsigned char>(ch)) && ch != '.' && ch != '_' && ch != '-')
+      return "expected a user name of ASCII letters, digits, '.', '_' or '-', not \"" + printable(u) + "\"";
+  return {};
+}
+
+std::string ssh_options_error(const std::vector<std::string>& options) {
+  if (options.size() > 64) return "expected at most 64 arguments";
+  for (const auto& o : options) {
+    if (o.empty()) return "expected non-empty arguments (an empty one would be the destination to ssh)";
+    for (const unsigned char ch : o)
+      if (ch < 0x20 || ch >= 0x7f) return "expected printable ASCII arguments, not \"" + printable(o) + "\"";
+  }
+  return {};
 }
 
 /// Reads each known key of one table with its type, rejecting unknown keys.
@@ -105,6 +128,24 @@ public:
         out.push_back(e.as_string()->get());
       }
     }
+  }
+  /// A string or string array that `check` accepts (empty result), else refused with its line
+  /// under the name `shown`.
+  template <class T, class Check> bool get_checked(const char* key, T& out, const std::string& shown, Check check) {
+    const toml::node* n = t_.get(key);
+    if (!n) {
+      seen_.insert(key);
+      return false;
+    }
+    try {
+      get(key, out);
+    } catch (const config_error& e) {
+      // The type error, under the shown name.
+      const std::string what = e.what();
+      fail(where(source_, *n), shown, what.substr(what.rfind(": ") + 2));
+    }
+    if (const std::string e = check(out); !e.empty()) fail(where(source_, *n), shown, e);
+    return true;
   }
   const toml::node* find(const char* key) {
     seen_.insert(key);
@@ -261,7 +302,7 @@ cluster_config parse_cluster_config(const std::string& text, const std::string& 
   unsigned agents_shorthand = 0;
   {
     table_reader top(root, "(top level)", source);
-    for (const char* section : {"scene", "render", "output", "runtime"}) {
+    for (const char* section : {"scene", "render", "output", "runtime", "ssh"}) {
       const toml::node* n = top.find(section);
       if (n && !n->is_table()) fail(where(source, *n), section, "expected a table [" + std::string(section) + "]");
     }
@@ -308,6 +349,18 @@ cluster_config parse_cluster_config(const std::string& text, const std::string& 
       r.get("key_file", c.key_file);
       r.get("accept_key_files", c.accept_key_files);
     }
+    if (auto* n = root.get("ssh")) {
+      table_reader r(*n->as_table(), "ssh", source);
+      r.get_checked("user", c.ssh_user, "ssh.user", ssh_user_error);
+      r.get_checked("options", c.ssh_options, "ssh.options", ssh_options_error);
+      r.get_checked("ecove", c.ssh_ecove, "ssh.ecove", [](const std::string& p) -> std::string {
+        if (p.empty()) return {};
+        if (p[0] != '/') return "expected an absolute path (on the remote hosts), not \"" + printable(p) + "\"";
+        for (const unsigned char ch : p)
+          if (ch < 0x20 || ch >= 0x7f) return "expected a path of printable ASCII, not \"" + printable(p) + "\"";
+        return {};
+      });
+    }
     if (auto* n = top.find("faults")) {
       if (!n->is_table()) fail(where(source, *n), "faults", "expected a table [faults]");
       table_reader r(*n->as_table(), "faults", source);
@@ -326,8 +379,17 @@ cluster_config parse_cluster_config(const std::string& text, const std::string& 
         table_reader r(*e.as_table(), "node", source);
         r.get("name", nc.name);
         r.get_roles(printable(nc.name), nc.roles);
-        r.get("host", nc.host);
+        const std::string shown = "node \"" + printable(nc.name) + "\"";
+        if (const toml::node* h = r.find("host")) {
+          r.get("host", nc.host);
+          nc.host_name = nc.host;
+          nc.host = resolve_host(nc.host, where(source, *h), shown + ".host");
+        }
         r.get_int("port", nc.port, 1, 65535);
+        std::string user;
+        if (r.get_checked("ssh_user", user, shown + ".ssh_user", ssh_user_error)) nc.ssh_user = user;
+        std::vector<std::string> options;
+        if (r.get_checked("ssh_options", options, shown + ".ssh_options", ssh_options_error)) nc.ssh_options = options;
         c.nodes.push_back(std::move(nc));
       }
     }
@@ -352,6 +414,28 @@ cluster_config read_cluster_config(const std::string& path) {
   std::ostringstream text;
   text << in.rdbuf();
   return parse_cluster_config(text.str(), path);
+}
+
+std::string resolve_host(const std::string& host, const std::string& at, const std::string& key) {
+  const std::string why = " (the gossip overlay names nodes by IPv4 address)";
+  if (host.find('\0') != std::string::npos) // inet_pton and getaddrinfo would stop there
+    fail(at, key, "expected a dotted IPv4 address or a host name, not \"" + printable(host) + "\"" + why);
+  in_addr ipv4{};
+  if (::inet_pton(AF_INET, host.c_str(), &ipv4) == 1) return host;
+  // A host name (RFC 1123 letters, digits, '-' and '.'), so that nothing else is sent to DNS.
+  bool name = !host.empty() && host.size() <= 253 && host.front() != '-' && host.front() != '.';
+  for (const char ch : host) name = name && (std::isalnum(static_cast<unsigned char>(ch)) || ch == '-' || ch == '.');
+  if (!name) fail(at, key, "expected a dotted IPv4 address or a host name, not \"" + printable(host) + "\"" + why);
+  addrinfo hints{};
+  hints.ai_family = AF_INET;
+  hints.ai_socktype = SOCK_STREAM;
+  addrinfo* found = nullptr;
+  if (const int e = ::getaddrinfo(host.c_str(), nullptr, &hints, &found); e != 0 || !found)
+    fail(at, key, "cannot resolve \"" + host + "\" to an IPv4 address: " + (e ? ::gai_strerror(e) : "no address") + why);
+  char text[INET_ADDRSTRLEN] = "";
+  ::inet_ntop(AF_INET, &reinterpret_cast<sockaddr_in*>(found->ai_addr)->sin_addr, text, sizeof text);
+  ::freeaddrinfo(found);
+  return text;
 }
 
 std::string printable(const std::string& text) {

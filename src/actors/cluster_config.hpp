@@ -3,6 +3,7 @@
 /// rendered, where the output goes, the runtime's knobs and the nodes. CAF-free.
 
 #include <cstdint>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -21,9 +22,15 @@ public:
 struct node_config {
   std::string name;
   std::vector<node_role> roles;
+  /// The node's IPv4 address, dotted. A config file may give a host name: it is resolved
+  /// (getaddrinfo, IPv4, first answer) where the file is read, and kept in host_name.
   std::string host = "127.0.0.1";
   std::uint16_t port = 0;
+  std::string host_name;                               ///< host as the file wrote it (ssh goes there); "" = host
+  std::optional<std::string> ssh_user;                 ///< overrides [ssh].user for this node
+  std::optional<std::vector<std::string>> ssh_options; ///< overrides [ssh].options for this node
   bool has(node_role role) const;
+  const std::string& ssh_host() const { return host_name.empty() ? host : host_name; }
 };
 
 struct cluster_config {
@@ -69,6 +76,11 @@ struct cluster_config {
   std::string key_file;
   std::vector<std::string> accept_key_files; ///< older keys still accepted while a rotation rolls out
 
+  // [ssh] (deploy/cluster.sh starts a node whose host is not this machine over ssh)
+  std::string ssh_user;                 ///< "" : ssh's own default (the local user, or ssh_config's User)
+  std::vector<std::string> ssh_options; ///< arguments given to ssh before the destination
+  std::string ssh_ecove;                ///< the ecove binary on remote hosts; "" : the same path as here
+
   // [faults] (fault injection, for tests of failure handling)
   std::vector<std::string> silent_agents; ///< these agents render every frame and never send it
 
@@ -81,6 +93,11 @@ struct cluster_config {
   /// The mesh as load_mesh_source takes it (path resolved against the config file's folder,
   /// then the mesh folder); config_error when no such file.
   std::string resolved_mesh() const;
+  /// The node's ssh user and options: its own ssh_user / ssh_options, else [ssh]'s.
+  const std::string& ssh_user_of(const node_config& n) const { return n.ssh_user ? *n.ssh_user : ssh_user; }
+  const std::vector<std::string>& ssh_options_of(const node_config& n) const {
+    return n.ssh_options ? *n.ssh_options : ssh_options;
+  }
   /// runtime.key_file (or accept_key_files[i]) against the config file's folder.
   std::string resolved_key_file(const std::string& file = "") const;
 };
@@ -99,6 +116,10 @@ void validate(const cluster_config& c);
 /// names, JSON and on the wire). Empty when `name` is one, else what is wrong, quoting it
 /// printably ("\"a\\xff\" has a byte other than ...").
 std::string node_name_error(const std::string& name);
+
+/// A host as a config may give it (a dotted IPv4 address, or a name that resolves to one) as a
+/// dotted IPv4 address; config_error naming `at` and `key` when it is neither.
+std::string resolve_host(const std::string& host, const std::string& at, const std::string& key);
 
 /// `text` with every byte outside printable ASCII written as \xNN (for logs and errors).
 std::string printable(const std::string& text);

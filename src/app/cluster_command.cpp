@@ -3,6 +3,10 @@
 #include <filesystem>
 #include <iostream>
 
+#include <arpa/inet.h>
+#include <ifaddrs.h>
+#include <netinet/in.h>
+
 #include "actors/cluster_config.hpp"
 #include "app/enum_option.hpp"
 #include "actors/runtime.hpp"
@@ -81,6 +85,10 @@ node_command::node_command(CLI::App& parent) {
   o_.add_to(*cmd_, false);
   cmd_->add_option("--id", id_, "The node's name (in the config, or new with --join)");
   cmd_->add_flag("--list", list_, "Print the config's node names, data server first, and exit");
+  cmd_->add_flag("--list-nodes", list_nodes_,
+                 "Print one line per node, data server first, for deploy/cluster.sh: NAME ADDRESS PORT LOCAL "
+                 "SSH_HOST SSH_USER ECOVE [SSH_OPTION...], each field single-quoted for a shell (eval \"set -- $line\"); "
+                 "LOCAL is 1 when ADDRESS is on one of this machine's interfaces or loopback");
   cmd_->add_flag("--key-path", key_path_, "Print where the config's cluster key is looked for, and exit");
   cmd_->add_option("--join", join_, "HOST:PORT of any member: join through it (an agent not in the config "
                                     "needs --listen; the config, if given, supplies the runtime settings)");
@@ -100,6 +108,37 @@ std::pair<std::string, std::uint16_t> host_port(const std::string& text, const c
   if (port < 1 || port > 65535)
     throw std::invalid_argument(std::string(option) + " " + text + ": expected HOST:PORT with a port 1 to 65535");
   return {text.substr(0, colon), static_cast<std::uint16_t>(port)};
+}
+
+/// Whether `ip` (dotted IPv4) is loopback or an address of one of this machine's interfaces
+/// (in this network namespace).
+bool is_local_address(const std::string& ip) {
+  in_addr a{};
+  if (::inet_pton(AF_INET, ip.c_str(), &a) != 1) return false;
+  if ((ntohl(a.s_addr) >> 24) == 127) return true;
+  ifaddrs* all = nullptr;
+  if (::getifaddrs(&all) != 0) throw std::runtime_error("getifaddrs failed: cannot tell which nodes are local");
+  bool found = false;
+  for (ifaddrs* i = all; i && !found; i = i->ifa_next)
+    if (i->ifa_addr && i->ifa_addr->sa_family == AF_INET)
+      found = reinterpret_cast<sockaddr_in*>(i->ifa_addr)->sin_addr.s_addr == a.s_addr;
+  ::freeifaddrs(all);
+  return found;
+}
+
+/// `text` in single quotes, each ' as '\'' : a POSIX shell reads it back as the same bytes.
+std::string shell_quoted(const std::string& text) {
+  std::string out = "'";
+  for (const char ch : text) out += ch == '\'' ? std::string("'\\''") : std::string(1, ch);
+  return out + "'";
+}
+
+void print_node_line(const actors::cluster_config& c, const actors::node_config& n) {
+  std::cout << shell_quoted(n.name) << ' ' << shell_quoted(n.host) << ' ' << shell_quoted(std::to_string(n.port)) << ' '
+            << shell_quoted(is_local_address(n.host) ? "1" : "0") << ' ' << shell_quoted(n.ssh_host()) << ' '
+            << shell_quoted(c.ssh_user_of(n)) << ' ' << shell_quoted(c.ssh_ecove);
+  for (const auto& o : c.ssh_options_of(n)) std::cout << ' ' << shell_quoted(o);
+  std::cout << '\n';
 }
 
 } // namespace
@@ -131,6 +170,12 @@ int node_command::run() const {
         const auto [host, port] = host_port(listen_, "--listen");
         c.nodes.push_back({id_, {actors::node_role::agent}, host, port});
       }
+    }
+    if (list_nodes_) {
+      print_node_line(c, c.data_server());
+      for (const auto& n : c.nodes)
+        if (!n.has(actors::node_role::data_server)) print_node_line(c, n);
+      return 0;
     }
     if (list_) {
       std::cout << c.data_server().name << "\n";

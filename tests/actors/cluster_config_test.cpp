@@ -87,13 +87,52 @@ TEST_CASE("cluster config: bad input names the file, the line and the key", "[ac
                                                                                      Catch::Contains("70000"));
   CHECK_THAT(error_of("agents = 2\n" + two), Catch::Contains("not both"));
   CHECK_THAT(error_of("[faults]\nsilent_agents = ['nobody']\n"), Catch::Contains("faults.silent_agents"));
-  CHECK_THAT(error_of(two + "[[node]]\nname='c'\nroles=['agent']\nhost='render-7.lan'\nport=3\n"),
+  CHECK_THAT(error_of(two + "[[node]]\nname='c'\nroles=['agent']\nhost='render-7.invalid'\nport=3\n"),
              Catch::Contains("node \"c\".host") && Catch::Contains("IPv4"));
   CHECK(error_of(two + "[[node]]\nname='c'\nroles=['agent']\nhost='localhost'\nport=3\n") == "(no error)");
   CHECK_THAT(error_of(two + "[[node]]\nname='c'\nroles=['agent']\nhost=\"1.2.3.4\\u0000x\"\nport=3\n"),
              Catch::Contains("node \"c\".host") && Catch::Contains("1.2.3.4\\x00x")); // found by the fuzzer
   CHECK_THAT(error_of("[runtime]\ngossip = \"wan\"\n"), Catch::Contains("runtime.gossip") && Catch::Contains("expected fast or lan"));
   CHECK_THAT(error_of("[runtime]\nkey_file = 7\n"), Catch::Contains("t.toml:2") && Catch::Contains("runtime.key_file"));
+}
+
+TEST_CASE("cluster config: host names resolve to IPv4 where the file is read; ssh users and options per cluster and node",
+          "[actors][config]") {
+  const std::string ds = "[[node]]\nname='ds'\nroles=['data-server','compositor']\nhost='localhost'\nport=4700\n";
+  const auto c = parse_cluster_config("[ssh]\nuser='render'\noptions=['-p', '2222']\n" + ds +
+                                          "[[node]]\nname='a'\nroles=['agent']\nhost='10.77.0.12'\nport=4700\n"
+                                          "ssh_user='root'\nssh_options=['-o', 'ConnectTimeout=5']\n"
+                                          "[[node]]\nname='b'\nroles=['agent']\nhost='10.77.0.13'\nport=4700\nssh_options=[]\n",
+                                      "t.toml");
+  CHECK(c.data_server().host == "127.0.0.1"); // the address, for the overlay and the tunnels
+  CHECK(c.data_server().ssh_host() == "localhost"); // the name, for ssh
+  CHECK(c.ssh_user_of(c.data_server()) == "render");
+  CHECK(c.ssh_options_of(c.data_server()) == std::vector<std::string>{"-p", "2222"});
+  CHECK(c.ssh_user_of(c.node("a")) == "root");
+  CHECK(c.ssh_options_of(c.node("a")) == std::vector<std::string>{"-o", "ConnectTimeout=5"});
+  CHECK(c.ssh_user_of(c.node("b")) == "render");
+  CHECK(c.ssh_options_of(c.node("b")).empty()); // an empty list overrides too
+  CHECK(c.node("b").ssh_host() == "10.77.0.13");
+  // "localhost" and 127.0.0.1 are the same place: one port for one node.
+  CHECK_THAT(error_of(ds + "[[node]]\nname='a'\nroles=['agent']\nhost='127.0.0.1'\nport=4700\n"),
+             Catch::Contains("127.0.0.1:4700 is given to two nodes"));
+  CHECK_THAT(error_of(ds + "[[node]]\nname='a'\nroles=['agent']\nport=1\nhost='no-such-host.invalid'\n"),
+             Catch::Contains("t.toml:10") && Catch::Contains("node \"a\".host") &&
+                 Catch::Contains("cannot resolve \"no-such-host.invalid\" to an IPv4 address"));
+  CHECK_THAT(error_of(ds + "[[node]]\nname='a'\nroles=['agent']\nport=1\nhost='a b'\n"),
+             Catch::Contains("t.toml:10") && Catch::Contains("expected a dotted IPv4 address or a host name"));
+  CHECK_THAT(error_of(ds + "[[node]]\nname='a'\nroles=['agent']\nport=1\nssh_user='x y'\n"),
+             Catch::Contains("t.toml:10") && Catch::Contains("node \"a\".ssh_user") && Catch::Contains("\"x y\""));
+  CHECK_THAT(error_of(ds + "[[node]]\nname='a'\nroles=['agent']\nport=1\nssh_user=3\n"),
+             Catch::Contains("t.toml:10") && Catch::Contains("node \"a\".ssh_user") && Catch::Contains("expected a string"));
+  CHECK_THAT(error_of(ds + "[[node]]\nname='a'\nroles=['agent']\nport=1\nssh_options=['-o', '']\n"),
+             Catch::Contains("t.toml:10") && Catch::Contains("node \"a\".ssh_options") && Catch::Contains("non-empty"));
+  CHECK_THAT(error_of(ds + "[[node]]\nname='a'\nroles=['agent']\nport=1\nssh_options=[\"-o\\nX\"]\n"),
+             Catch::Contains("node \"a\".ssh_options") && Catch::Contains("-o\\x0aX"));
+  CHECK_THAT(error_of(ds + "[[node]]\nname='a'\nroles=['agent']\nport=1\nssh_port=22\n"),
+             Catch::Contains("t.toml:10") && Catch::Contains("node.ssh_port") && Catch::Contains("unknown key"));
+  CHECK_THAT(error_of("ssh = 1\n"), Catch::Contains("expected a table [ssh]"));
+  CHECK_THAT(error_of("[ssh]\nuser = 'root'\nport = 22\n"), Catch::Contains("t.toml:3") && Catch::Contains("ssh.port"));
 }
 
 TEST_CASE("cluster config: key files resolve against the config file's folder", "[actors][config][security]") {
@@ -278,6 +317,9 @@ const std::vector<key_case>& every_key() {
       {"runtime", "key_file", "\"k.key\"", [](auto& c) { return c.key_file; }, "k.key", "7"},
       {"runtime", "accept_key_files", "[\"old.key\", \"older.key\"]", [](auto& c) { return joined(c.accept_key_files); },
        "old.key,older.key", "\"old.key\""},
+      {"ssh", "user", "\"render\"", [](auto& c) { return c.ssh_user; }, "render", "\"-oProxyCommand=x\""},
+      {"ssh", "options", "[\"-p\", \"2222\"]", [](auto& c) { return joined(c.ssh_options); }, "-p,2222", "\"-p 2222\""},
+      {"ssh", "ecove", "\"/opt/ecove/bin/ecove\"", [](auto& c) { return c.ssh_ecove; }, "/opt/ecove/bin/ecove", "\"bin/ecove\""},
       {"faults", "silent_agents", "[\"agent-2\"]", [](auto& c) { return joined(c.silent_agents); }, "agent-2", "[\"nobody\"]"},
   };
   return cases;
@@ -300,7 +342,7 @@ TEST_CASE("cluster config: every key of defaults.toml is read into its field, an
   }
   for (const auto& k : every_key()) covered.insert(std::string(k.table) + "." + k.key);
   CHECK(documented == covered);
-  CHECK(covered.size() == 32);
+  CHECK(covered.size() == 35);
 
   const cluster_config built_in;
   const auto d = read_cluster_config(ECOVE_SOURCE_DIR "/config/defaults.toml");

@@ -1,0 +1,138 @@
+#!/usr/bin/env bash
+# A cluster on a test LAN (deploy/testlan.sh): the data server and compositor on h1, one agent on
+# each other host. deploy/cluster.sh runs inside h1, so the agents really start over ssh. One
+# fault (optional) hits the host of the second agent in ring order 1.5 s after the ring is ready.
+# Every frame must be written, in order, and equal to the single-node reference; then every
+# namespace and process of the LAN is gone (checked).
+#
+#   deploy/lan-scenario.sh DIR [--hosts H] [--delay MS] [--loss PCT] [--rate MBIT]
+#                          [--fault none|kill|freeze|link-down|partition] [--frames N] [--mesh M]
+#
+# H: 2 to 17 hosts (default 4: 3 agents). Shaping applies to every host (delay and loss each way,
+# see testlan.sh). freeze, link-down and partition last 2 s (ECOVE_LAN_FAULT_S). The agents'
+# hosts are named h2..hH in the config (resolved through the LAN's /etc/hosts). DIR gets
+# cluster.toml, logs/, out/stats.json and cluster.out. Exit status 0 when all checks pass.
+# Measured (docs/lan.md): the current build works at 0.5 ms; at 20 ms each way its agents do not
+# join (the tunnel's handshake timing, another part of issue 14).
+set -euo pipefail
+root="$(cd "$(dirname "$0")/.." && pwd)"
+me=deploy/lan-scenario.sh
+die() { echo "$me: $*" >&2; exit 2; }
+[ $# -ge 1 ] || die "usage: $me DIR [--hosts H] [--delay MS] [--loss PCT] [--rate MBIT] [--fault F] [--frames N] [--mesh M]"
+dir=$1
+shift
+hosts=4 fault=none frames=150 mesh=bunny.ply shaping=()
+while [ $# -gt 0 ]; do
+  [ $# -ge 2 ] || die "$1 needs a value"
+  case "$1" in
+    --hosts) hosts=$2 ;;
+    --delay | --loss | --rate) shaping+=("$1" "$2") ;;
+    --fault) fault=$2 ;;
+    --frames) frames=$2 ;;
+    --mesh) mesh=$2 ;;
+    *) die "unknown option $1" ;;
+  esac
+  shift 2
+done
+[[ "$hosts" =~ ^[0-9]+$ ]] && [ "$hosts" -ge 2 ] && [ "$hosts" -le 17 ] || die "--hosts $hosts: expected 2 to 17"
+[[ "$frames" =~ ^[0-9]+$ ]] && [ "$frames" -ge 1 ] || die "--frames $frames: expected a positive integer"
+case "$fault" in none | kill | freeze | link-down | partition) ;; *) die "--fault $fault: expected none, kill, freeze, link-down or partition" ;; esac
+ecove=${ECOVE:-$root/build/src/app/ecove}
+[ -x "$ecove" ] || die "no $ecove (run deploy/build.sh first)"
+ecove=$(readlink -f "$ecove")
+mkdir -p "$dir"
+dir=$(cd "$dir" && pwd)
+rm -rf "$dir/logs" "$dir/out" "$dir/remote"
+lan=l$(($$ % 10000000)) # namespace names: 8 characters at most
+testlan=$root/deploy/testlan.sh
+
+# Teardown on every exit; then nothing of this LAN may be left.
+leftovers() {
+  local left=""
+  ip netns list | grep -q "^$lan-" && left+=" namespaces:$(ip netns list | awk -v l="^$lan-" '$1 ~ l { printf " %s", $1 }')"
+  local p
+  for p in $(pgrep -f -- "$dir/cluster.toml" || true); do left+=" process $p ($(tr '\0' ' ' <"/proc/$p/cmdline" 2>/dev/null | cut -c1-80))"; done
+  for p in $(pgrep -f -- "/run/ecove-testlan/$lan/" || true); do left+=" process $p ($(tr '\0' ' ' <"/proc/$p/cmdline" 2>/dev/null | cut -c1-80))"; done
+  [ -e "/run/ecove-testlan/$lan" ] && left+=" /run/ecove-testlan/$lan"
+  echo "$left"
+}
+finish() {
+  local rc=$?
+  trap - EXIT
+  "$testlan" down "$lan" >/dev/null 2>&1 || true
+  local left
+  left=$(leftovers)
+  if [ -n "$left" ]; then
+    echo "$me: FAIL: left after teardown:$left" >&2
+    rc=1
+  else
+    echo "$me: teardown clean (no namespace, ecove, sshd or nfq_delay process of LAN $lan left)"
+  fi
+  exit $rc
+}
+trap finish EXIT
+trap 'exit 130' INT TERM
+
+"$testlan" up "$lan" "$hosts"
+[ ${#shaping[@]} -eq 0 ] || "$testlan" shape "$lan" "${shaping[@]}"
+
+base=4700 # each host has its own port space: every node can use the same port
+{
+  printf '[scene]\nmesh = "%s"\nmasks = "exact"\n' "$mesh"
+  printf '[render]\nwidth = 160\nheight = 120\nframes = %d\n' "$frames"
+  printf '[output]\npng = false\n'
+  printf '[runtime]\nstartup_timeout = 60\n'
+  printf '[ssh]\nuser = "root"\noptions = ["-o", "ConnectTimeout=10", "-o", "ServerAliveInterval=5"]\n'
+  printf '[[node]]\nname = "ds"\nroles = ["data-server", "compositor"]\nhost = "%s"\nport = %d\n' "$("$testlan" addr "$lan" h1)" "$base"
+  for k in $(seq 2 "$hosts"); do
+    printf '[[node]]\nname = "agent-%d"\nroles = ["agent"]\nhost = "h%d"\nport = %d\n' $((k - 1)) "$k" "$base"
+  done
+} >"$dir/cluster.toml"
+
+logs=$dir/logs
+on_h1() { ip netns exec "$lan-h1" "$@"; }
+on_h1 env ECOVE="$ecove" ECOVE_LOG_DIR="$logs" "$root/deploy/cluster.sh" "$dir/cluster.toml" --out "$dir/out" >"$dir/cluster.out" 2>&1 &
+cluster=$!
+chaos() { on_h1 env ECOVE_TESTLAN="$lan" "$root/deploy/chaos.sh" "$logs" "$@"; }
+if ! chaos wait-ready 120 >/dev/null; then
+  wait "$cluster" || true
+  cat "$dir/cluster.out" >&2
+  echo "$me: FAIL: the ring did not become ready (logs in $logs)" >&2
+  exit 1
+fi
+read -r -a ring <<<"$(grep -m1 'cluster ready' "$logs/ds.log" | sed 's/.*ring order //; s/,//g')"
+victim=${ring[1]:-${ring[0]}}
+sleep 1.5
+hold=${ECOVE_LAN_FAULT_S:-2}
+case "$fault" in
+  none) ;;
+  kill) chaos kill "$victim" ;;
+  freeze) chaos freeze "$victim"; sleep "$hold"; chaos resume "$victim" ;;
+  link-down) chaos link-down "$victim"; sleep "$hold"; chaos link-up "$victim" ;;
+  partition) chaos partition "$victim"; sleep "$hold"; chaos heal "$victim" ;;
+esac >>"$dir/actions.txt"
+rc=0
+wait "$cluster" || rc=$?
+cat "$dir/cluster.out"
+[ $rc -eq 0 ] || { echo "$me: FAIL: the cluster exited with $rc (logs in $logs)" >&2; exit 1; }
+# Every frame, in order, pixel-exact, not blank (the bunny covers 4,700-6,900 of 19,200 pixels
+# at 160x120), no holes.
+python3 - "$dir/out/stats.json" "$frames" <<'EOF'
+import json, sys
+stats = json.load(open(sys.argv[1]))
+frames = int(sys.argv[2])
+got = stats["frames"]
+bad = []
+if len(got) != frames:
+    bad.append(f"{len(got)} frames written, expected {frames}")
+for i, f in enumerate(got):
+    if f["frame"] != i: bad.append(f"frame {i} is numbered {f['frame']}")
+    if f["mismatched_pixels"] != 0: bad.append(f"frame {i}: {f['mismatched_pixels']} pixels differ from the reference")
+    if f["covered_pixels"] <= 3000: bad.append(f"frame {i}: only {f['covered_pixels']} pixels covered")
+if stats["summary"]["holes"] != 0: bad.append(f"{stats['summary']['holes']} holes")
+lost = [e.get("agent") for e in stats.get("membership_events", []) if e.get("event") == "lost"]
+if bad:
+    print("deploy/lan-scenario.sh: FAIL: " + "; ".join(bad[:10]), file=sys.stderr)
+    sys.exit(1)
+print(f"deploy/lan-scenario.sh: {frames} frames exact; agents at the end {stats.get('agents')}; lost: {', '.join(lost) or 'none'}")
+EOF

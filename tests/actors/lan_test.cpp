@@ -1,0 +1,126 @@
+// Remote launches (deploy/cluster.sh over ssh) and the test LAN (deploy/testlan.sh,
+// deploy/lan-scenario.sh). The [slow] case needs root and `deploy/install-deps.sh --testlan`.
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <nlohmann/json.hpp>
+
+#include "run_ecove.hpp"
+#include "test_meshes.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+// A free port below the ephemeral range (32768-60999), from the test process's PID.
+int test_port() { return 21000 + (::getpid() % 500) * 20; }
+
+} // namespace
+
+TEST_CASE("ecove node --list-nodes: one shell-quoted line per node, data server first, local or not, ssh settings",
+          "[actors][config][lan]") {
+  const fs::path dir = ecove::testing::temp_dir();
+  std::ofstream(dir / "c.toml") << "[ssh]\nuser = \"render\"\noptions = [\"-o\", \"it's=x y\"]\necove = \"/opt/e/ecove\"\n"
+                                   "[[node]]\nname = \"agent-1\"\nroles = [\"agent\"]\nhost = \"10.77.0.12\"\nport = 4700\n"
+                                   "ssh_user = \"root\"\n"
+                                   "[[node]]\nname = \"ds\"\nroles = [\"data-server\", \"compositor\"]\nhost = \"localhost\"\nport = 4700\n";
+  const auto r = ecove::testing::run_ecove("node --config \"" + (dir / "c.toml").string() + "\" --list-nodes");
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  CHECK(r.output == "'ds' '127.0.0.1' '4700' '1' 'localhost' 'render' '/opt/e/ecove' '-o' 'it'\\''s=x y'\n"
+                    "'agent-1' '10.77.0.12' '4700' '0' '10.77.0.12' 'root' '/opt/e/ecove' '-o' 'it'\\''s=x y'\n");
+  // A shell reads the fields back as they were.
+  const auto s = ecove::testing::run_shell("\"" ECOVE_BINARY "\" node --config \"" + (dir / "c.toml").string() +
+                                           "\" --list-nodes | head -n1 | { read -r l; eval \"set -- $l\"; printf '[%s]' \"$@\"; }");
+  CHECK(s.output == "[ds][127.0.0.1][4700][1][localhost][render][/opt/e/ecove][-o][it's=x y]");
+  fs::remove_all(dir);
+}
+
+TEST_CASE("deploy/cluster.sh: a node that cannot bind its port is named with its host and reason, nothing is left running",
+          "[actors][runtime][lan]") {
+  const fs::path dir = ecove::testing::temp_dir();
+  const int port = test_port();
+  // agent-2's UDP port is taken by this test: its node cannot bind and exits at once.
+  const int taken = ::socket(AF_INET, SOCK_DGRAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_port = htons(static_cast<std::uint16_t>(port + 2));
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  REQUIRE(::bind(taken, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0);
+  std::ofstream(dir / "c.toml") << "[scene]\nmesh = \"gaea-sphere:2\"\n[render]\nwidth = 32\nheight = 32\nframes = 2\n"
+                                   "[output]\npng = false\n[runtime]\nstartup_timeout = 20\n"
+                                   "[[node]]\nname = \"ds\"\nroles = [\"data-server\", \"compositor\"]\nport = "
+                                << port << "\n[[node]]\nname = \"agent-1\"\nroles = [\"agent\"]\nport = " << port + 1
+                                << "\n[[node]]\nname = \"agent-2\"\nroles = [\"agent\"]\nport = " << port + 2 << "\n";
+  const auto r = ecove::testing::run_shell("ECOVE=\"" ECOVE_BINARY "\" ECOVE_LOG_DIR=\"" + (dir / "logs").string() +
+                                           "\" timeout 120 \"" ECOVE_SOURCE_DIR "/deploy/cluster.sh\" \"" + (dir / "c.toml").string() +
+                                           "\" --out \"" + (dir / "out").string() + "\"");
+  ::close(taken);
+  INFO(r.output);
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.output, Catch::Contains("node agent-2 on 127.0.0.1:" + std::to_string(port + 2) + " did not start") &&
+                           Catch::Contains("cannot listen on 127.0.0.1:" + std::to_string(port + 2)));
+  CHECK_THAT(r.output, !Catch::Contains("started 3 nodes"));
+  // Every process it started is gone.
+  std::ifstream pids(dir / "logs" / "pids");
+  std::string name, host;
+  int pid = 0, n = 0;
+  while (pids >> name >> host >> pid) {
+    ++n;
+    CHECK(host == "127.0.0.1");
+    CHECK(::kill(pid, 0) != 0);
+  }
+  CHECK(n == 3);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("test LAN: bunny on 4 hosts (3 agents started over ssh), 0.5 ms each way, kill -9 of one agent's node mid-run: "
+          "every frame exact, nothing left after teardown",
+          "[slow][lan]") {
+  if (!ecove::testing::need_mesh("bunny.ply", "the LAN scenario renders the bunny")) return;
+  REQUIRE(::geteuid() == 0); // network namespaces
+  const auto tools = ecove::testing::run_shell("command -v sshd iptables tc cc python3 || ls /usr/sbin/sshd");
+  INFO("needs deploy/install-deps.sh --testlan: " << tools.output);
+  REQUIRE(ecove::testing::run_shell("test -x /usr/sbin/sshd && command -v iptables && test -f /usr/include/libnetfilter_queue/libnetfilter_queue.h")
+              .exit_code == 0);
+  const fs::path dir = ecove::testing::temp_dir();
+  const unsigned frames = 150;
+  const auto r = ecove::testing::run_shell("ECOVE=\"" ECOVE_BINARY "\" timeout 600 \"" ECOVE_SOURCE_DIR "/deploy/lan-scenario.sh\" \"" +
+                                           dir.string() + "\" --hosts 4 --delay 0.5 --fault kill --frames " + std::to_string(frames));
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.output, Catch::Contains("started 4 nodes, 3 of them over ssh"));
+  CHECK_THAT(r.output, Catch::Contains(std::to_string(frames) + " frames exact"));
+  CHECK_THAT(r.output, Catch::Contains("teardown clean"));
+  const auto stats = nlohmann::json::parse(slurp(dir / "out" / "stats.json"));
+  REQUIRE(stats["frames"].size() == frames);
+  for (unsigned f = 0; f < frames; ++f) {
+    CHECK(stats["frames"][f]["frame"] == f);
+    CHECK(stats["frames"][f]["mismatched_pixels"] == 0);
+  }
+  // The one kill, of an agent on another host, and the overlay saw exactly that agent go.
+  const std::string chaos = slurp(dir / "logs" / "chaos.log");
+  REQUIRE(chaos.rfind("kill agent-", 0) == 0);
+  const std::string victim = chaos.substr(5, chaos.find(' ', 5) - 5);
+  std::vector<std::string> lost;
+  for (const auto& e : stats["membership_events"])
+    if (e["event"] == "lost" && e.contains("agent")) lost.push_back(e["agent"]);
+  CHECK(lost == std::vector<std::string>{victim});
+  CHECK(stats["agents"] == 2);
+  // The remote node's log came back from its host.
+  CHECK_THAT(slurp(dir / "logs" / (victim + ".log")), Catch::Contains("joined the data server"));
+  fs::remove_all(dir);
+}
