@@ -7,11 +7,14 @@
 #
 #   deploy/lan-scenario.sh DIR [--hosts H] [--delay MS] [--loss PCT] [--rate MBIT]
 #                          [--fault none|kill|freeze|link-down|partition] [--frames N] [--mesh M]
+#                          [--connection-timeout MS]
 #
 # H: 2 to 17 hosts (default 4: 3 agents). Shaping applies to every host (delay and loss each way,
 # see testlan.sh). freeze, link-down and partition last 2 s (ECOVE_LAN_FAULT_S). The agents'
 # hosts are named h2..hH in the config (resolved through the LAN's /etc/hosts). DIR gets
 # cluster.toml, logs/, out/stats.json and cluster.out. Exit status 0 when all checks pass.
+# runtime.connection_timeout is 3000 ms here (not 500): with 500, on this 2-core machine shared
+# with other builds, the middleman dropped healthy agents while the ring formed (1 run of 3).
 # Measured (docs/lan.md): the current build works at 0.5 ms; at 20 ms each way its agents do not
 # join (the tunnel's handshake timing, another part of issue 14).
 set -euo pipefail
@@ -21,7 +24,7 @@ die() { echo "$me: $*" >&2; exit 2; }
 [ $# -ge 1 ] || die "usage: $me DIR [--hosts H] [--delay MS] [--loss PCT] [--rate MBIT] [--fault F] [--frames N] [--mesh M]"
 dir=$1
 shift
-hosts=4 fault=none frames=150 mesh=bunny.ply shaping=()
+hosts=4 fault=none frames=150 mesh=bunny.ply shaping=() conn_timeout=3000
 while [ $# -gt 0 ]; do
   [ $# -ge 2 ] || die "$1 needs a value"
   case "$1" in
@@ -30,6 +33,7 @@ while [ $# -gt 0 ]; do
     --fault) fault=$2 ;;
     --frames) frames=$2 ;;
     --mesh) mesh=$2 ;;
+    --connection-timeout) conn_timeout=$2 ;;
     *) die "unknown option $1" ;;
   esac
   shift 2
@@ -81,7 +85,7 @@ base=4700 # each host has its own port space: every node can use the same port
   printf '[scene]\nmesh = "%s"\nmasks = "exact"\n' "$mesh"
   printf '[render]\nwidth = 160\nheight = 120\nframes = %d\n' "$frames"
   printf '[output]\npng = false\n'
-  printf '[runtime]\nstartup_timeout = 60\n'
+  printf '[runtime]\nstartup_timeout = 60\nconnection_timeout = %s\n' "$conn_timeout"
   printf '[ssh]\nuser = "root"\noptions = ["-o", "ConnectTimeout=10", "-o", "ServerAliveInterval=5"]\n'
   printf '[[node]]\nname = "ds"\nroles = ["data-server", "compositor"]\nhost = "%s"\nport = %d\n' "$("$testlan" addr "$lan" h1)" "$base"
   for k in $(seq 2 "$hosts"); do

@@ -96,7 +96,7 @@ TEST_CASE("cluster config: bad input names the file, the line and the key", "[ac
   CHECK_THAT(error_of("[runtime]\nkey_file = 7\n"), Catch::Contains("t.toml:2") && Catch::Contains("runtime.key_file"));
 }
 
-TEST_CASE("cluster config: host names resolve to IPv4 where the file is read; ssh users and options per cluster and node",
+TEST_CASE("cluster config: host names resolve to IPv4 where the file is read, and ssh users and options come per cluster and per node",
           "[actors][config]") {
   const std::string ds = "[[node]]\nname='ds'\nroles=['data-server','compositor']\nhost='localhost'\nport=4700\n";
   const auto c = parse_cluster_config("[ssh]\nuser='render'\noptions=['-p', '2222']\n" + ds +

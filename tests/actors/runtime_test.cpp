@@ -278,9 +278,9 @@ TEST_CASE("deploy/cluster.sh: 4 agent processes on loopback, 200 frames equal to
   const auto t0 = std::chrono::steady_clock::now();
   while (std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60)) {
     std::ifstream in(dir / "logs" / "pids");
-    std::string name;
+    std::string name, host; // "name host pid" lines
     int pid = 0;
-    while (in >> name >> pid) pids[name] = pid;
+    while (in >> name >> host >> pid) pids[name] = pid;
     if (pids.size() == 5 && listening_ports(pids["ds"]).count(base_port())) break;
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
