@@ -42,9 +42,11 @@ lan() {
 # The wall-clock time is taken just before the action (so a detection is never earlier).
 record() { local line="$1 $2 $3 $4"; echo "$line" >>"$logdir/chaos.log"; echo "$line"; }
 case "$action" in
-  kill) t=$(date +%s%N); p=$(signal_node "$name" KILL); record kill "$name" "$p" "$t" ;;
-  freeze) t=$(date +%s%N); p=$(signal_node "$name" STOP); record freeze "$name" "$p" "$t" ;;
-  resume) t=$(date +%s%N); p=$(signal_node "$name" CONT); record resume "$name" "$p" "$t" ;;
+  kill | freeze | resume)
+    # "PID WALL_NS" (signal_node); a failure there ends this script under set -e.
+    signal_node "$name" "$(case $action in kill) echo KILL ;; freeze) echo STOP ;; resume) echo CONT ;; esac)" >"$logdir/.signalled"
+    read -r p t <"$logdir/.signalled"
+    record "$action" "$name" "$p" "$t" ;;
   link-down | link-up | partition | heal)
     h=$(host_of "$name")
     p=$(pid_of "$name")
@@ -87,8 +89,8 @@ case "$action" in
         n=$(basename "$log" .log)
         last=$(grep '^token ' "$log" 2>/dev/null | tail -n1 || true)
         if [[ "$last" == *held ]]; then
-          t=$(date +%s%N)
-          p=$(signal_node "$n" KILL)
+          signal_node "$n" KILL >"$logdir/.signalled"
+          read -r p t <"$logdir/.signalled"
           record kill-holder "$n" "$p" "$t"
           exit 0
         fi

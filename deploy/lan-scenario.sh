@@ -2,21 +2,20 @@
 # A cluster on a test LAN (deploy/testlan.sh): the data server and compositor on h1, one agent on
 # each other host. deploy/cluster.sh runs inside h1, so the agents really start over ssh. One
 # fault (optional) hits the host of the second agent in ring order 1.5 s after the ring is ready.
-# Every frame must be written, in order, and equal to the single-node reference; then every
-# namespace and process of the LAN is gone (checked).
+# Every frame must be written, in order, and equal to the single-node reference (exact masks,
+# the default here) or, with approximate masks (the config's default is complement), byte for
+# byte equal to the same config run in one process (`ecove cluster`; fault none only: a takeover
+# re-plans the masks); then every namespace and process of the LAN is gone (checked).
 #
 #   deploy/lan-scenario.sh DIR [--hosts H] [--delay MS] [--loss PCT] [--rate MBIT]
 #                          [--fault none|kill|freeze|link-down|partition] [--frames N] [--mesh M]
-#                          [--connection-timeout MS]
+#                          [--masks exact|complement|flattened] [--connection-timeout MS]
 #
 # H: 2 to 17 hosts (default 4: 3 agents). Shaping applies to every host (delay and loss each way,
 # see testlan.sh). freeze, link-down and partition last 2 s (ECOVE_LAN_FAULT_S). The agents'
 # hosts are named h2..hH in the config (resolved through the LAN's /etc/hosts). DIR gets
 # cluster.toml, logs/, out/stats.json and cluster.out. Exit status 0 when all checks pass.
-# runtime.connection_timeout is 3000 ms here (not 500): with 500, on this 2-core machine shared
-# with other builds, the middleman dropped healthy agents while the ring formed (1 run of 3).
-# Measured (docs/lan.md): the current build works at 0.5 ms; at 20 ms each way its agents do not
-# join (the tunnel's handshake timing, another part of issue 14).
+# runtime.connection_timeout is the config's default unless --connection-timeout is given.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 me=deploy/lan-scenario.sh
@@ -24,7 +23,7 @@ die() { echo "$me: $*" >&2; exit 2; }
 [ $# -ge 1 ] || die "usage: $me DIR [--hosts H] [--delay MS] [--loss PCT] [--rate MBIT] [--fault F] [--frames N] [--mesh M]"
 dir=$1
 shift
-hosts=4 fault=none frames=150 mesh=bunny.ply shaping=() conn_timeout=3000
+hosts=4 fault=none frames=150 mesh=bunny.ply shaping=() conn_timeout="" masks=exact
 while [ $# -gt 0 ]; do
   [ $# -ge 2 ] || die "$1 needs a value"
   case "$1" in
@@ -34,6 +33,7 @@ while [ $# -gt 0 ]; do
     --frames) frames=$2 ;;
     --mesh) mesh=$2 ;;
     --connection-timeout) conn_timeout=$2 ;;
+    --masks) masks=$2 ;;
     *) die "unknown option $1" ;;
   esac
   shift 2
@@ -41,6 +41,7 @@ done
 [[ "$hosts" =~ ^[0-9]+$ ]] && [ "$hosts" -ge 2 ] && [ "$hosts" -le 17 ] || die "--hosts $hosts: expected 2 to 17"
 [[ "$frames" =~ ^[0-9]+$ ]] && [ "$frames" -ge 1 ] || die "--frames $frames: expected a positive integer"
 case "$fault" in none | kill | freeze | link-down | partition) ;; *) die "--fault $fault: expected none, kill, freeze, link-down or partition" ;; esac
+case "$masks" in exact) ;; complement | flattened) [ "$fault" = none ] || die "--masks $masks: only with --fault none (a takeover re-plans approximate masks, so no one-process run shows the same pixels)" ;; *) die "--masks $masks: expected exact, complement or flattened" ;; esac
 ecove=${ECOVE:-$root/build/src/app/ecove}
 [ -x "$ecove" ] || die "no $ecove (run deploy/build.sh first)"
 ecove=$(readlink -f "$ecove")
@@ -82,10 +83,11 @@ trap 'exit 130' INT TERM
 
 base=4700 # each host has its own port space: every node can use the same port
 {
-  printf '[scene]\nmesh = "%s"\nmasks = "exact"\n' "$mesh"
+  printf '[scene]\nmesh = "%s"\nmasks = "%s"\n' "$mesh" "$masks"
   printf '[render]\nwidth = 160\nheight = 120\nframes = %d\n' "$frames"
-  printf '[output]\npng = false\n'
-  printf '[runtime]\nstartup_timeout = 60\nconnection_timeout = %s\n' "$conn_timeout"
+  if [ "$masks" = exact ]; then printf '[output]\npng = false\n'; else printf '[output]\npng = true\nreference = false\n'; fi
+  printf '[runtime]\nstartup_timeout = 60\n'
+  [ -z "$conn_timeout" ] || printf 'connection_timeout = %s\n' "$conn_timeout"
   printf '[ssh]\nuser = "root"\noptions = ["-o", "ConnectTimeout=10", "-o", "ServerAliveInterval=5"]\n'
   printf '[[node]]\nname = "ds"\nroles = ["data-server", "compositor"]\nhost = "%s"\nport = %d\n' "$("$testlan" addr "$lan" h1)" "$base"
   for k in $(seq 2 "$hosts"); do
@@ -121,19 +123,30 @@ cat "$dir/cluster.out"
 [ $rc -eq 0 ] || { echo "$me: FAIL: the cluster exited with $rc (logs in $logs)" >&2; exit 1; }
 # Every frame, in order, pixel-exact, not blank (the bunny covers 4,700-6,900 of 19,200 pixels
 # at 160x120), no holes.
-python3 - "$dir/out/stats.json" "$frames" <<'EOF'
+if [ "$masks" != exact ]; then
+  # The same config in one process, no network (on h1, where h2.. resolve): the LAN may not
+  # change a single byte.
+  on_h1 "$ecove" cluster --config "$dir/cluster.toml" --out "$dir/one" >"$dir/one.out" 2>&1 || { cat "$dir/one.out" >&2; die "the one-process run failed"; }
+  differ=0
+  for f in "$dir"/one/frame_*.png; do cmp -s "$f" "$dir/out/$(basename "$f")" || differ=$((differ + 1)); done
+  n=$(ls "$dir"/one/frame_*.png | wc -l)
+  [ "$n" -eq "$frames" ] && [ "$differ" -eq 0 ] || { echo "$me: FAIL: $differ of $n frames differ from the one-process run" >&2; exit 1; }
+  echo "$me: $frames frames byte-identical to the one-process run ($masks masks)"
+fi
+python3 - "$dir/out/stats.json" "$frames" "$masks" <<'EOF'
 import json, sys
 stats = json.load(open(sys.argv[1]))
 frames = int(sys.argv[2])
+exact = sys.argv[3] == "exact"
 got = stats["frames"]
 bad = []
 if len(got) != frames:
     bad.append(f"{len(got)} frames written, expected {frames}")
 for i, f in enumerate(got):
     if f["frame"] != i: bad.append(f"frame {i} is numbered {f['frame']}")
-    if f["mismatched_pixels"] != 0: bad.append(f"frame {i}: {f['mismatched_pixels']} pixels differ from the reference")
+    if exact and f["mismatched_pixels"] != 0: bad.append(f"frame {i}: {f['mismatched_pixels']} pixels differ from the reference")
     if f["covered_pixels"] <= 3000: bad.append(f"frame {i}: only {f['covered_pixels']} pixels covered")
-if stats["summary"]["holes"] != 0: bad.append(f"{stats['summary']['holes']} holes")
+if exact and stats["summary"]["holes"] != 0: bad.append(f"{stats['summary']['holes']} holes")
 lost = [e.get("agent") for e in stats.get("membership_events", []) if e.get("event") == "lost"]
 if bad:
     print("deploy/lan-scenario.sh: FAIL: " + "; ".join(bad[:10]), file=sys.stderr)

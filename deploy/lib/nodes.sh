@@ -97,11 +97,13 @@ for i in \$(seq 200); do [ -s $(printf %q "$base").pid ] && break; sleep 0.05; d
   started_pid=$p
 }
 
-# signal_node NAME SIGNAL: to the node's last process, on its host. Prints the PID.
+# signal_node NAME SIGNAL: to the node's last process, on its host. Prints "PID WALL_NS", the
+# wall clock (ns) read on that host just before the signal: an ssh session's setup (hundreds of
+# ms over a slow link) is not counted as detection time.
 signal_node() {
-  local name=$1 sig=$2 p
+  local name=$1 sig=$2 p t
   p=$(awk -v n="$name" '$1 == n { p = $3 } END { if (p) print p }' "$logdir/pids")
   [ -n "$p" ] || { echo "deploy/chaos.sh: no node $name in $logdir/pids" >&2; return 1; }
-  on_host_of "$name" "kill -$sig $p"
-  echo "$p"
+  t=$(on_host_of "$name" "date +%s%N; kill -$sig $p")
+  echo "$p $t"
 }
