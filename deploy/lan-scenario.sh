@@ -97,6 +97,7 @@ base=4700 # each host has its own port space: every node can use the same port
 
 logs=$dir/logs
 on_h1() { ip netns exec "$lan-h1" "$@"; }
+date +%s%N >"$dir/started_ns" # wall clock at launch: time to first frame (bench/lan)
 on_h1 env ECOVE="$ecove" ECOVE_LOG_DIR="$logs" "$root/deploy/cluster.sh" "$dir/cluster.toml" --out "$dir/out" >"$dir/cluster.out" 2>&1 &
 cluster=$!
 chaos() { on_h1 env ECOVE_TESTLAN="$lan" "$root/deploy/chaos.sh" "$logs" "$@"; }

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs what the tests need, builds, and runs the test suite with ctest.
-# Tests tagged [slow] run too when ECOVE_SLOW=1 or under CI (CI=true), as a second ctest pass.
+# Tests tagged [slow] run too when ECOVE_SLOW=1 or under CI (CI=true), as a second ctest pass
+# (the test-LAN scenarios last, one at a time).
 # Under CI (or with ECOVE_FUZZ=1) every libFuzzer target then runs for a bounded time, seeded
 # (deploy/fuzz.sh, build-fuzz/, about 9 minutes on 2 cores with its build); under CI (or with
 # ECOVE_SANITIZE=1) the fast tests run again built with ASan + UBSan (deploy/sanitize.sh,
@@ -8,7 +9,10 @@
 # ECOVE_SANITIZE=0 skips a stage under CI.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
-"$root/deploy/install-deps.sh"
+slow=0
+{ [ "${ECOVE_SLOW:-0}" = "1" ] || [ "${CI:-}" = "true" ]; } && slow=1
+# The [slow] test-LAN scenarios need the test LAN's packages (sshd, iptables, libnetfilter-queue).
+if [ $slow -eq 1 ]; then "$root/deploy/install-deps.sh" --testlan; else "$root/deploy/install-deps.sh"; fi
 # Real meshes: ../shared/meshes when present (ECOVE_MESH_DIR overrides), else fetched.
 if [ -z "${ECOVE_MESH_DIR:-}" ] && [ ! -d "$root/../shared/meshes" ]; then
   "$root/deploy/fetch-meshes.sh"
@@ -17,8 +21,11 @@ fi
 cd "$root/build"
 jobs="$(nproc 2>/dev/null || echo 2)"
 ctest --output-on-failure -j "$jobs" -E '^slow:'
-if [ "${ECOVE_SLOW:-0}" = "1" ] || [ "${CI:-}" = "true" ]; then
-  ctest --output-on-failure -j "$jobs" -R '^slow:'
+if [ $slow -eq 1 ]; then
+  ctest --output-on-failure -j "$jobs" -R '^slow:' -E '^slow:test LAN'
+  # One at a time: each builds a LAN of 4-5 namespaces with its own shaping, and their detection
+  # bounds (under 1 s) assume the machine is not running another cluster beside them.
+  ctest --output-on-failure -j 1 -R '^slow:test LAN'
 fi
 ci_default=0
 [ "${CI:-}" = "true" ] && ci_default=1

@@ -143,11 +143,13 @@ struct node_links {
   std::string report() const {
     security::drop_counts d;
     std::uint64_t accepted = 0, refused = 0, broken = 0, turned_away = 0, oversized = 0, silenced = 0;
+    std::uint64_t sealed_in = 0, sealed_out = 0;
     double rtt_max = 0.0;
     auto add = [&](const security::tunnel_counters& t) {
       accepted += t.accepted, refused += t.refused, broken += t.broken;
       turned_away += t.turned_away, oversized += t.oversized, silenced += t.silenced;
       rtt_max = std::max(rtt_max, t.rtt_ms_max);
+      sealed_in += t.bytes_sealed_in, sealed_out += t.bytes_sealed_out;
       d += t.drops;
     };
     if (server) add(server->counters());
@@ -155,7 +157,8 @@ struct node_links {
     std::string out = "sealed links: " + std::to_string(accepted) + " accepted, " + std::to_string(refused) +
                       " refused, " + std::to_string(broken) + " broken, " + std::to_string(turned_away) +
                       " turned away, " + std::to_string(oversized) + " oversized, " + std::to_string(silenced) +
-                      " silent (longest handshake round trip " + std::to_string(int(std::ceil(rtt_max))) + " ms)";
+                      " silent (longest handshake round trip " + std::to_string(int(std::ceil(rtt_max))) + " ms; " +
+                      std::to_string(sealed_in) + " bytes in, " + std::to_string(sealed_out) + " out)";
     for (const std::string& e : {server ? server->last_error() : std::string(),
                                  to_data_server ? to_data_server->last_error() : std::string()})
       if (!e.empty()) out += " (latest: " + e + ")";

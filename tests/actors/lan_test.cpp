@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <iterator>
 
 #include <arpa/inet.h>
@@ -123,4 +124,73 @@ TEST_CASE("test LAN: bunny on 4 hosts (3 agents started over ssh), 0.5 ms each w
   // The remote node's log came back from its host.
   CHECK_THAT(slurp(dir / "logs" / (victim + ".log")), Catch::Contains("joined the data server"));
   fs::remove_all(dir);
+}
+
+namespace {
+
+bool lan_tools_present() {
+  return ecove::testing::run_shell("test -x /usr/sbin/sshd && command -v iptables && test -f /usr/include/libnetfilter_queue/libnetfilter_queue.h")
+             .exit_code == 0;
+}
+
+/// The fault's detection time (ms): from the signalled host's clock just before the signal
+/// (chaos.log) to the data server's "lost" event (both wall clocks of this one machine).
+double detection_ms(const fs::path& dir, const nlohmann::json& stats) {
+  std::istringstream chaos(slurp(dir / "logs" / "chaos.log"));
+  std::string action, name, pid;
+  std::int64_t at = 0;
+  chaos >> action >> name >> pid >> at;
+  for (const auto& e : stats["membership_events"])
+    if (e["event"] == "lost" && e.value("agent", "") == name) return double(e["wall_ns"].get<std::int64_t>() - at) * 1e-6;
+  return -1.0;
+}
+
+} // namespace
+
+TEST_CASE("test LAN: the dragon on 5 hosts at 20 ms each way, 0.5% loss, 100 Mbit/s, default config: every frame "
+          "byte-identical to one process, no link silent",
+          "[slow][lan]") {
+  if (!ecove::testing::need_mesh("dragon.ply", "the LAN scenario renders the dragon")) return;
+  REQUIRE(::geteuid() == 0);
+  REQUIRE(lan_tools_present());
+  const fs::path dir = ecove::testing::temp_dir();
+  const auto r = ecove::testing::run_shell("ECOVE=\"" ECOVE_BINARY "\" timeout 900 \"" ECOVE_SOURCE_DIR "/deploy/lan-scenario.sh\" \"" +
+                                           dir.string() +
+                                           "\" --hosts 5 --delay 20 --loss 0.5 --rate 100 --mesh dragon.ply --masks complement --frames 24");
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.output, Catch::Contains("24 frames byte-identical to the one-process run"));
+  CHECK_THAT(r.output, Catch::Contains("teardown clean"));
+  const auto stats = nlohmann::json::parse(slurp(dir / "out" / "stats.json"));
+  CHECK(stats["frames"].size() == 24);
+  CHECK(stats["agents"] == 4);
+  for (const auto& e : stats["membership_events"]) CHECK(e["event"] != "lost");
+  // Scene parts of the dragon crossed 100 Mbit/s links with no link declared silent.
+  CHECK_THAT(slurp(dir / "logs" / "ds.log"), Catch::Contains("4 accepted, 0 refused, 0 broken, 0 turned away, 0 oversized, 0 silent"));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("test LAN: freeze and silent partition of a remote agent at 20 ms each way and 0.5% loss: seen in under "
+          "1 s, every frame exact",
+          "[slow][lan]") {
+  if (!ecove::testing::need_mesh("bunny.ply", "the LAN scenario renders the bunny")) return;
+  REQUIRE(::geteuid() == 0);
+  REQUIRE(lan_tools_present());
+  for (const std::string fault : {"freeze", "partition"}) {
+    SECTION(fault) {
+      const fs::path dir = ecove::testing::temp_dir();
+      const auto r = ecove::testing::run_shell("ECOVE=\"" ECOVE_BINARY "\" timeout 600 \"" ECOVE_SOURCE_DIR "/deploy/lan-scenario.sh\" \"" +
+                                               dir.string() + "\" --hosts 4 --delay 20 --loss 0.5 --fault " + fault + " --frames 100");
+      INFO(r.output);
+      REQUIRE(r.exit_code == 0);
+      CHECK_THAT(r.output, Catch::Contains("100 frames exact"));
+      CHECK_THAT(r.output, Catch::Contains("teardown clean"));
+      const auto stats = nlohmann::json::parse(slurp(dir / "out" / "stats.json"));
+      const double ms = detection_ms(dir, stats);
+      INFO(fault << " seen after " << ms << " ms");
+      CHECK(ms > 0.0);
+      CHECK(ms < 1000.0);
+      fs::remove_all(dir);
+    }
+  }
 }
