@@ -54,7 +54,9 @@ void bulk_out::drop(std::uint64_t dest) {
 }
 
 std::optional<bulk_ack> bulk_in::add(const bulk_chunk& c, std::string& why) {
-  auto [i, fresh] = open_.try_emplace(c.transfer);
+  const auto placed = open_.try_emplace(c.transfer); // no structured binding: clang 14 cannot capture one
+  const auto i = placed.first;
+  const bool fresh = placed.second;
   transfer& t = i->second;
   const auto forget = [&](std::string reason) {
     pending_ -= t.bytes.size();
