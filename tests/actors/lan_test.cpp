@@ -54,8 +54,11 @@ TEST_CASE("deploy/cluster.sh: a node that cannot bind its port is named with its
           "[actors][runtime][lan]") {
   const fs::path dir = ecove::testing::temp_dir();
   const int port = test_port();
-  // agent-2's UDP port is taken by this test: its node cannot bind and exits at once.
-  const int taken = ::socket(AF_INET, SOCK_DGRAM, 0);
+  // agent-2's UDP port is taken by this test: its node cannot bind and exits at once. Close on
+  // exec: inherited by the nodes cluster.sh starts, the socket would count as agent-2's own
+  // (cluster.sh looks for the port among the node's descriptors) while a slow start (ASan) is
+  // still on its way to failing.
+  const int taken = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
   sockaddr_in a{};
   a.sin_family = AF_INET;
   a.sin_port = htons(static_cast<std::uint16_t>(port + 2));
