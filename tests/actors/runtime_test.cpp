@@ -404,8 +404,10 @@ TEST_CASE("ecove node: a compositor and an agent in time namespaces (CLOCK_MONOT
           "CLT and latency stay in ms, converted with the gossip's clock offsets",
           "[actors][runtime][multiprocess][clock][slow]") {
   if (!ecove::testing::need_mesh("bunny.ply", "the runtime renders the bunny")) return;
-  // Linux time namespaces need CAP_SYS_ADMIN (root) and kernel 5.6; without them this says so.
+  // Linux time namespaces need CAP_SYS_ADMIN (root) and kernel 5.6; without them this says so,
+  // and fails where the suite must check everything (CI).
   if (run_shell("unshare --time --fork --monotonic 1000 --boottime 1000 true").exit_code != 0) {
+    if (ecove::testing::meshes_required()) FAIL("unshare --time is not permitted here (needs root and Linux >= 5.6)");
     WARN("skipped: unshare --time is not permitted here (needs root and Linux >= 5.6)");
     SUCCEED();
     return;
