@@ -20,6 +20,7 @@
 #include <netinet/in.h>
 #include <netinet/tcp.h>
 #include <poll.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -730,10 +731,18 @@ TEST_CASE("sealed tunnel: keepalives hold an idle connection open, a silent peer
     // 24 MB out and back while this thread reads the echo in pieces with pauses: the pipes back
     // up (our own backlog) for well over 300 ms at a time.
     const bytes big = random_bytes(24 << 20);
+    const auto cpu_s = [] {
+      rusage u{};
+      ::getrusage(RUSAGE_SELF, &u);
+      return double(u.ru_utime.tv_sec + u.ru_stime.tv_sec) + 1e-6 * double(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+    };
+    const double cpu0 = cpu_s();
+    const auto wall0 = steady::now();
     std::thread writer([&] { send_all(s.get(), big); });
     bytes back;
     back.reserve(big.size());
     std::vector<std::uint8_t> piece(1 << 20);
+    std::this_thread::sleep_for(1500ms); // nothing read: every buffer on the way fills up
     while (back.size() < big.size()) {
       const ssize_t n = ::recv(s.get(), piece.data(), piece.size(), 0);
       if (n <= 0) break;
@@ -741,6 +750,12 @@ TEST_CASE("sealed tunnel: keepalives hold an idle connection open, a silent peer
       if (back.size() % (4 << 20) < static_cast<std::size_t>(n)) std::this_thread::sleep_for(400ms);
     }
     writer.join();
+    // While the pipes are backed up nobody spins: a keepalive is not due with bytes queued
+    // (a past deadline made poll return at once, a whole core per blocked pipe). Sealing and
+    // opening 4 x 24 MB take well under half the 3.9 s of pauses.
+    const double cpu = cpu_s() - cpu0, wall = std::chrono::duration<double>(steady::now() - wall0).count();
+    INFO("cpu " << cpu << " s in " << wall << " s");
+    CHECK(cpu < 0.5 * wall);
     CHECK(back.size() == big.size());
     CHECK((back == big));
     CHECK(client.counters().silenced + server.counters().silenced == 0);

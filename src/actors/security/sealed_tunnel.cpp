@@ -599,8 +599,14 @@ struct tunnel_core {
       if (reading_net) p[1].events |= POLLIN;
       if (to_plain.pending() > 0) p[0].events |= POLLOUT;
       if (to_net.pending() > 0) p[1].events |= POLLOUT;
+      // A keepalive is due only with nothing queued (a full send buffer is not idleness, and a
+      // deadline in the past would make this a busy loop).
       auto wake = linger_until;
-      if (live && closed < 0) wake = std::min({wake, last_sent + keepalive, last_heard + silence});
+      if (live && closed < 0) {
+        wake = std::min(wake, last_heard + silence);
+        if (to_net.pending() == 0) wake = std::min(wake, last_sent + keepalive);
+      }
+      const auto polled_at = clk::now();
       const int r = ::poll(p, 3, poll_ms(wake));
       if (r < 0 && errno == EINTR) continue;
       if (r < 0 || p[2].revents) return std::nullopt; // error, or stopping
@@ -609,7 +615,7 @@ struct tunnel_core {
       if (!reading_net) last_heard = now; // our own backlog: the peer's frames wait in the kernel
       // Woken far past the deadline: this host is starved of CPU, and a silence measured across
       // it says nothing about the peer (its frames may be waiting unread, or it as starved).
-      if (live && wake != clk::time_point::max() && now - wake > starved_after) last_heard = now;
+      if (live && wake != clk::time_point::max() && wake > polled_at && now - wake > starved_after) last_heard = now;
 
       constexpr short readable = POLLIN | POLLHUP | POLLERR;
       if (closed < 0 && (p[0].revents & readable)) {
