@@ -9,7 +9,7 @@
 #
 #   deploy/lan-scenario.sh DIR [--hosts H] [--delay MS] [--loss PCT] [--rate MBIT]
 #                          [--fault none|kill|freeze|link-down|partition] [--frames N] [--mesh M]
-#                          [--masks exact|complement|flattened] [--connection-timeout MS]
+#                          [--masks exact|complement|flattened] [--connection-timeout MS] [--window N]
 #
 # H: 2 to 17 hosts (default 4: 3 agents). Shaping applies to every host (delay and loss each way,
 # see testlan.sh). freeze, link-down and partition last 2 s (ECOVE_LAN_FAULT_S). The agents'
@@ -23,7 +23,7 @@ die() { echo "$me: $*" >&2; exit 2; }
 [ $# -ge 1 ] || die "usage: $me DIR [--hosts H] [--delay MS] [--loss PCT] [--rate MBIT] [--fault F] [--frames N] [--mesh M]"
 dir=$1
 shift
-hosts=4 fault=none frames=150 mesh=bunny.ply shaping=() conn_timeout="" masks=exact
+hosts=4 fault=none frames=150 mesh=bunny.ply shaping=() conn_timeout="" masks=exact window=""
 while [ $# -gt 0 ]; do
   [ $# -ge 2 ] || die "$1 needs a value"
   case "$1" in
@@ -34,6 +34,7 @@ while [ $# -gt 0 ]; do
     --mesh) mesh=$2 ;;
     --connection-timeout) conn_timeout=$2 ;;
     --masks) masks=$2 ;;
+    --window) window=$2 ;; # runtime.window: frames in flight
     *) die "unknown option $1" ;;
   esac
   shift 2
@@ -88,6 +89,7 @@ base=4700 # each host has its own port space: every node can use the same port
   if [ "$masks" = exact ]; then printf '[output]\npng = false\n'; else printf '[output]\npng = true\nreference = false\n'; fi
   printf '[runtime]\nstartup_timeout = 60\n'
   [ -z "$conn_timeout" ] || printf 'connection_timeout = %s\n' "$conn_timeout"
+  [ -z "$window" ] || printf 'window = %s\n' "$window"
   printf '[ssh]\nuser = "root"\noptions = ["-o", "ConnectTimeout=10", "-o", "ServerAliveInterval=5"]\n'
   printf '[[node]]\nname = "ds"\nroles = ["data-server", "compositor"]\nhost = "%s"\nport = %d\n' "$("$testlan" addr "$lan" h1)" "$base"
   for k in $(seq 2 "$hosts"); do
