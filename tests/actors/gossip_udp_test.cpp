@@ -327,7 +327,7 @@ TEST_CASE("udp_node: a node that leaves is reported left", "[gossip][gossip_udp]
   REQUIRE(wait_until([&] { return c.converged(); }, 2s));
   const node_id leaver = c.node(2).id();
   const auto left_at = clk::now();
-  c.node(2).leave(); // returns after 2 gossip intervals
+  c.node(2).leave(); // returns once "left" has gone out the retransmit limit's times
   c.peers[2]->node.reset();
   REQUIRE(wait_until(
       [&] { return c.peers[0]->first(event::left, leaver, left_at) && c.peers[1]->first(event::left, leaver, left_at); },

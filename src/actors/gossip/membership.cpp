@@ -208,4 +208,10 @@ void member_list::leave(time_ms now) {
   join_seed_.reset();
 }
 
+bool member_list::leave_spread() const {
+  if (!leaving_) return false;
+  const record* me = rec(self_);
+  return !me->in_queue || live_ == 0; // live_ no longer counts self once it has left
+}
+
 } // namespace ecove::gossip

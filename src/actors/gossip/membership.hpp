@@ -229,6 +229,9 @@ public:
   /// True from join() until the seed's join_reply came: until then this member may not yet know
   /// what the cluster holds about its own id (a former process's incarnation), see refute.
   bool joining() const { return join_seed_.has_value(); }
+  /// True once leave() was called and its "left" update has gone out as many times as any
+  /// update does (the retransmit limit), or when no other member is alive to hear it.
+  bool leave_spread() const;
 
   /// Steady-state shortcut for simulators: `ids` become alive members (incarnation 0, version 0)
   /// with no events and no gossip, as if a join had converged long ago. Not part of the protocol.

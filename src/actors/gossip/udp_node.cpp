@@ -182,7 +182,17 @@ void udp_node::leave() {
     list_.leave(now_ms());
   }
   wake();
-  std::this_thread::sleep_for(std::chrono::milliseconds(2 * opt_.gossip_interval));
+  // memberlist's Leave waits for its broadcast the same way. The bound only matters on a starved
+  // host: gossip goes to gossip_nodes members a tick, so the limit is reached in a few ticks.
+  const auto step = std::chrono::milliseconds(std::max<time_ms>(1, opt_.gossip_interval / 4));
+  const auto end = std::chrono::steady_clock::now() + std::chrono::milliseconds(25 * opt_.gossip_interval);
+  while (std::chrono::steady_clock::now() < end) {
+    {
+      std::lock_guard lock(mu_);
+      if (list_.leave_spread()) return;
+    }
+    std::this_thread::sleep_for(step);
+  }
 }
 
 std::vector<member_info> udp_node::members() const {

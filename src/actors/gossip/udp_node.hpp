@@ -87,7 +87,8 @@ public:
   void join(const std::string& seed_host, std::uint16_t seed_port);
   /// Thread-safe; gossiped from the next tick on.
   void set_metadata(std::uint64_t metadata);
-  /// Gossips "left", then blocks for 2 gossip intervals so it goes out. Thread-safe.
+  /// Gossips "left", then blocks until it has gone out the retransmit limit's number of times
+  /// (member_list::leave_spread), at most 25 gossip intervals. Thread-safe.
   void leave();
 
   /// Snapshot of the member list, self included. Thread-safe.
