@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# A cluster on a test LAN (deploy/testlan.sh): the data server and compositor on h1, one agent on
-# each other host. deploy/cluster.sh runs inside h1, so the agents really start over ssh. One
+# A cluster on a test LAN (deploy/testlan.sh): the data server and compositor on h1 (with
+# --compositor own: the compositor alone on h2), one agent on each other host. deploy/cluster.sh runs inside h1, so the agents really start over ssh. One
 # fault (optional) hits the host of the second agent in ring order 1.5 s after the ring is ready.
 # Every frame must be written, in order, and equal to the single-node reference (exact masks,
 # the default here) or, with approximate masks (the config's default is complement), byte for
@@ -10,6 +10,7 @@
 #   deploy/lan-scenario.sh DIR [--hosts H] [--delay MS] [--loss PCT] [--rate MBIT]
 #                          [--fault none|kill|freeze|link-down|partition] [--frames N] [--mesh M]
 #                          [--masks exact|complement|flattened] [--connection-timeout MS] [--window N]
+#                          [--compositor ds|own] [--direct-links true|false] [--tokens K]
 #
 # H: 2 to 17 hosts (default 4: 3 agents). Shaping applies to every host (delay and loss each way,
 # see testlan.sh). freeze, link-down and partition last 2 s (ECOVE_LAN_FAULT_S). The agents'
@@ -23,7 +24,7 @@ die() { echo "$me: $*" >&2; exit 2; }
 [ $# -ge 1 ] || die "usage: $me DIR [--hosts H] [--delay MS] [--loss PCT] [--rate MBIT] [--fault F] [--frames N] [--mesh M]"
 dir=$1
 shift
-hosts=4 fault=none frames=150 mesh=bunny.ply shaping=() conn_timeout="" masks=exact window=""
+hosts=4 fault=none frames=150 mesh=bunny.ply shaping=() conn_timeout="" masks=exact window="" compositor=ds direct="" tokens=""
 while [ $# -gt 0 ]; do
   [ $# -ge 2 ] || die "$1 needs a value"
   case "$1" in
@@ -35,12 +36,18 @@ while [ $# -gt 0 ]; do
     --connection-timeout) conn_timeout=$2 ;;
     --masks) masks=$2 ;;
     --window) window=$2 ;; # runtime.window: frames in flight
+    --compositor) compositor=$2 ;;
+    --direct-links) direct=$2 ;; # runtime.direct_links
+    --tokens) tokens=$2 ;;       # runtime.tokens: frame tokens going round the ring at once
     *) die "unknown option $1" ;;
   esac
   shift 2
 done
 [[ "$hosts" =~ ^[0-9]+$ ]] && [ "$hosts" -ge 2 ] && [ "$hosts" -le 17 ] || die "--hosts $hosts: expected 2 to 17"
 [[ "$frames" =~ ^[0-9]+$ ]] && [ "$frames" -ge 1 ] || die "--frames $frames: expected a positive integer"
+case "$compositor" in ds) first_agent=2 ;; own) first_agent=3 ;; *) die "--compositor $compositor: expected ds or own" ;; esac
+[ "$hosts" -ge "$first_agent" ] || die "--hosts $hosts: --compositor own needs 3 hosts at least"
+case "$direct" in "" | true | false) ;; *) die "--direct-links $direct: expected true or false" ;; esac
 case "$fault" in none | kill | freeze | link-down | partition) ;; *) die "--fault $fault: expected none, kill, freeze, link-down or partition" ;; esac
 case "$masks" in exact) ;; complement | flattened) [ "$fault" = none ] || die "--masks $masks: only with --fault none (a takeover re-plans approximate masks, so no one-process run shows the same pixels)" ;; *) die "--masks $masks: expected exact, complement or flattened" ;; esac
 ecove=${ECOVE:-$root/build/src/app/ecove}
@@ -90,10 +97,17 @@ base=4700 # each host has its own port space: every node can use the same port
   printf '[runtime]\nstartup_timeout = 60\n'
   [ -z "$conn_timeout" ] || printf 'connection_timeout = %s\n' "$conn_timeout"
   [ -z "$window" ] || printf 'window = %s\n' "$window"
+  [ -z "$direct" ] || printf 'direct_links = %s\n' "$direct"
+  [ -z "$tokens" ] || printf 'tokens = %s\n' "$tokens"
   printf '[ssh]\nuser = "root"\noptions = ["-o", "ConnectTimeout=10", "-o", "ServerAliveInterval=5"]\n'
-  printf '[[node]]\nname = "ds"\nroles = ["data-server", "compositor"]\nhost = "%s"\nport = %d\n' "$("$testlan" addr "$lan" h1)" "$base"
-  for k in $(seq 2 "$hosts"); do
-    printf '[[node]]\nname = "agent-%d"\nroles = ["agent"]\nhost = "h%d"\nport = %d\n' $((k - 1)) "$k" "$base"
+  if [ "$compositor" = ds ]; then
+    printf '[[node]]\nname = "ds"\nroles = ["data-server", "compositor"]\nhost = "%s"\nport = %d\n' "$("$testlan" addr "$lan" h1)" "$base"
+  else
+    printf '[[node]]\nname = "ds"\nroles = ["data-server"]\nhost = "%s"\nport = %d\n' "$("$testlan" addr "$lan" h1)" "$base"
+    printf '[[node]]\nname = "comp"\nroles = ["compositor"]\nhost = "h2"\nport = %d\n' "$base"
+  fi
+  for k in $(seq "$first_agent" "$hosts"); do
+    printf '[[node]]\nname = "agent-%d"\nroles = ["agent"]\nhost = "h%d"\nport = %d\n' $((k - first_agent + 1)) "$k" "$base"
   done
 } >"$dir/cluster.toml"
 

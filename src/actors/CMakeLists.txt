@@ -15,6 +15,7 @@ add_library(ecove_actors STATIC
   buddy_monitor.cpp
   compositor.cpp
   middleman_link.cpp
+  peer_links.cpp
   runtime.cpp
 )
 target_include_directories(ecove_actors PUBLIC ${PROJECT_SOURCE_DIR}/src)

@@ -20,6 +20,8 @@ class udp_node;
 
 namespace ecove::actors {
 
+class peer_links;
+
 /// How a run ended, filled in by the data server (rc 0: every frame written).
 struct run_outcome {
   std::mutex mutex;
@@ -71,10 +73,13 @@ data_server_actor spawn_data_server(caf::actor_system& sys, std::shared_ptr<cons
 /// left unset when the agent lost the data server while the run goes on (frozen, evicted). A
 /// refusal that may pass is retried, 0.5 s later and then twice as late each time, up to 8 s. `overlay`
 /// (null in one process) is this node's gossip member: the agent announces its owner-set version
-/// there and hears of its buddy's (gossip_event messages from the node's gossip thread).
+/// there and hears of its buddy's (gossip_event messages from the node's gossip thread). `links`
+/// (null in one process) opens the direct links to the next agent and the compositor for each
+/// ring it enters (peer_links.hpp).
 agent_actor spawn_agent(caf::actor_system& sys, const std::string& name,
                        std::shared_ptr<run_outcome> ended = nullptr,
-                       std::shared_ptr<gossip::udp_node> overlay = nullptr);
+                       std::shared_ptr<gossip::udp_node> overlay = nullptr,
+                       std::shared_ptr<peer_links> links = nullptr);
 
 /// Compositor (detached: with config.reference it renders the single-node reference of
 /// `reference_scene`, which may then not be null). Joins when sent the data server's handle;

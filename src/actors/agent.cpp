@@ -12,6 +12,7 @@
 #include "actors/messages.hpp"
 #include "actors/frame_assembler.hpp"
 #include "actors/packed_block.hpp"
+#include "actors/peer_links.hpp"
 #include "actors/ring_change.hpp"
 #include "actors/token_logic.hpp"
 #include "actors/gossip/udp_node.hpp"
@@ -34,6 +35,12 @@ struct agent_state {
   /// By version: the owner set it takes over if its buddy dies, held packed (unpacked only then).
   std::map<std::uint32_t, packed_block> buddies;
   std::shared_ptr<gossip::udp_node> overlay;  ///< null in one process: announcements then go directly
+  /// Null in one process. Otherwise this version's buddy set is pulled and readiness reported
+  /// only once the links to the next agent and the compositor are open (`linked`): CAF then
+  /// routes everything for them over the link, and nothing this ring sends them can be
+  /// overtaken by something sent earlier through the data server's node.
+  std::shared_ptr<peer_links> links;
+  std::uint32_t linked = 0;
   /// Owner-set versions announced, as (owner's gossip id, version); gossip id 0: announced
   /// directly by the owner (one process). The buddy set is pulled once the buddy announces ours.
   std::set<std::pair<std::uint64_t, std::uint32_t>> announced;
@@ -170,6 +177,7 @@ void maybe_ready(agent_self self) {
   auto& st = self->state;
   if (st.ready || !st.part) return;
   const auto& p = *st.part;
+  if (st.links && st.linked < p.version) return;
   auto buddy = st.buddies.find(p.version);
   if (p.agents > 1 && buddy == st.buddies.end()) return;
   st.ready = true;
@@ -207,6 +215,7 @@ void maybe_pull(agent_self self) {
   auto& st = self->state;
   if (!st.part || st.part->agents < 2) return;
   const auto& p = *st.part;
+  if (st.links && st.linked < p.version) return;
   if (st.pulled >= p.version || st.buddies.count(p.version) || !st.announced.count({p.next_gossip, p.version})) return;
   st.pulled = p.version;
   if (st.trace_token) std::cerr << "pulling the buddy set of version " << p.version << std::endl;
@@ -264,7 +273,12 @@ void enter_ring(agent_self self) {
     return;
   }
   const auto& p = *st.part;
-  st.tokens.emplace(p.settings.token, p.peer, p.agents, p.from_frame);
+  st.tokens.emplace(p.settings.token, p.peer, p.agents, p.from_frame, p.settings.tokens);
+  if (st.links)
+    st.links->ensure({p.next_gossip, p.compositor_gossip}, std::chrono::seconds(10),
+                     [me = caf::actor_cast<agent_actor>(self), v = p.version](std::string failures) {
+                       caf::anon_send(me, links_atom::value, v, std::move(failures));
+                     });
   if (p.agents > 1) {
     // Our set of this version is in place: say so (gossip metadata), and the peer that watches
     // us pulls it. We watch the next peer and pull its set once it says the same.
@@ -298,9 +312,10 @@ join_request make_join(agent_self self) {
 }
 
 agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_ptr<run_outcome> ended,
-                    std::shared_ptr<gossip::udp_node> overlay) {
+                    std::shared_ptr<gossip::udp_node> overlay, std::shared_ptr<peer_links> links) {
   self->state.node = std::move(node);
   self->state.overlay = std::move(overlay);
+  self->state.links = std::move(links);
   const auto stop_monitor = [=] {
     if (self->state.monitor) self->send(self->state.monitor, stop_atom::value);
   };
@@ -444,6 +459,16 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
         const std::uint32_t next = std::min(2 * waited_ms, pull_retry_max_ms);
         self->delayed_send(self, std::chrono::milliseconds(next), pull_retry_atom::value, version, next);
       },
+      // Promise: a link that could not be opened is named in the log and its messages take the
+      // data server's route; either way the ring goes on.
+      [=](links_atom, std::uint32_t version, std::string& failures) {
+        auto& st = self->state;
+        if (!failures.empty()) std::cerr << st.node << ": " << failures << " (going through the data server)" << std::endl;
+        st.linked = std::max(st.linked, version);
+        if (!st.part || st.part->version != version) return;
+        maybe_pull(self);
+        maybe_ready(self);
+      },
       [=](owner_set_version& a) {
         self->state.announced.insert({a.node, a.version});
         maybe_pull(self);
@@ -503,8 +528,8 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
 } // namespace
 
 agent_actor spawn_agent(caf::actor_system& sys, const std::string& name, std::shared_ptr<run_outcome> ended,
-                       std::shared_ptr<gossip::udp_node> overlay) {
-  return sys.spawn<caf::detached>(agent, name, std::move(ended), std::move(overlay));
+                       std::shared_ptr<gossip::udp_node> overlay, std::shared_ptr<peer_links> links) {
+  return sys.spawn<caf::detached>(agent, name, std::move(ended), std::move(overlay), std::move(links));
 }
 
 } // namespace ecove::actors

@@ -340,12 +340,14 @@ cluster_config parse_cluster_config(const std::string& text, const std::string& 
       table_reader r(*n->as_table(), "runtime", source);
       r.get_int("threads", c.threads, 1, 256);
       r.get_int("window", c.window, 1, 64);
+      r.get_int("tokens", c.tokens, 1, 64);
       r.get("rebalance", c.rebalance);
       r.get("frame_timeout", c.frame_timeout);
       r.get("startup_timeout", c.startup_timeout);
       r.get_int("heartbeat_interval", c.heartbeat_interval, 0, 600000);
       r.get_int("connection_timeout", c.connection_timeout, 0, 600000);
       r.get_enum("gossip", c.gossip);
+      r.get("direct_links", c.direct_links);
       r.get("key_file", c.key_file);
       r.get("accept_key_files", c.accept_key_files);
     }

@@ -65,12 +65,16 @@ struct cluster_config {
   // [runtime]
   unsigned threads = 2;            ///< CAF scheduler threads per process
   unsigned window = 2;             ///< frames in flight (viewpoints dispatched ahead)
+  unsigned tokens = 1;             ///< frames going round the ring at once (token_logic); > window gains nothing
   bool rebalance = true;           ///< after a takeover, re-plan the owner sets with CAMP
   double frame_timeout = 10.0;     ///< s: a frame still incomplete after this fails the run
   double startup_timeout = 60.0;   ///< s: to connect to the data server and complete the ring
   unsigned heartbeat_interval = 100; ///< ms: a sealed link idle this long sends a keepalive (0: none, no silence check)
   unsigned connection_timeout = 500; ///< ms: the least silence before a link counts as lost (security::silence_for)
   gossip_profile gossip = gossip_profile::fast;
+  /// Agents link to their next agent and the compositor directly (peer_links.hpp); false: every
+  /// message between them is relayed through the data server's node, as over a star.
+  bool direct_links = true;
   /// The cluster key sealing every message between nodes (ecove keygen --out F). Relative paths
   /// are against the config file's folder; empty: "cluster.key" there. resolved_key_file().
   std::string key_file;

@@ -147,6 +147,7 @@ void start_ring(ds_self self) {
     part.previous = st.agents[(p + peers - 1) % peers];
     part.compositor = st.compositor;
     part.next_gossip = st.gossip[(p + 1) % peers].id;
+    part.compositor_gossip = st.compositor_gossip;
     for (const auto& s : st.cfg.silent_agents) part.silent |= s == st.names[p];
     send_bulky(self, st.bulk, st.agents[p], std::move(part));
   }
@@ -210,6 +211,7 @@ void lose_agent(ds_self self, std::uint32_t position, const std::string& how) {
     u.previous = agents[(i + peers - 1) % peers];
     u.compositor = st.compositor;
     u.next_gossip = gossip[(i + 1) % peers].id;
+    u.compositor_gossip = st.compositor_gossip;
     send_bulky(self, st.bulk, agents[i], std::move(u));
   }
   st.names = std::move(names);

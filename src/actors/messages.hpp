@@ -22,6 +22,9 @@ using tick_atom = caf::atom_constant<caf::atom("tick")>;
 using evicted_atom = caf::atom_constant<caf::atom("evicted")>;
 /// Agent -> itself: pull the buddy set of this version again if it has not arrived.
 using pull_retry_atom = caf::atom_constant<caf::atom("pullretry")>;
+/// The node's peer_links -> its agent: the direct links of this owner-set version are open
+/// (the string: those that could not be, or empty).
+using links_atom = caf::atom_constant<caf::atom("links")>;
 
 struct scene_part;
 struct ring_update;
@@ -65,7 +68,8 @@ using compositor_actor =
 using agent_actor = caf::typed_actor<
     caf::reacts_to<data_server_actor>, caf::reacts_to<join_refused>, caf::reacts_to<scene_part>,
     caf::reacts_to<ring_update>, caf::reacts_to<buddy_set>, caf::reacts_to<buddy_set_request>,
-    caf::reacts_to<pull_retry_atom, std::uint32_t, std::uint32_t>, caf::reacts_to<owner_set_version>,
+    caf::reacts_to<pull_retry_atom, std::uint32_t, std::uint32_t>, caf::reacts_to<links_atom, std::uint32_t, std::string>,
+    caf::reacts_to<owner_set_version>,
     caf::reacts_to<gossip_event>, caf::reacts_to<evicted_atom>, caf::reacts_to<viewpoint>, caf::reacts_to<frame_token>,
     caf::reacts_to<send_turn>, caf::reacts_to<buddy_down>, caf::reacts_to<stop_atom>, caf::reacts_to<bulk_chunk>,
     caf::reacts_to<bulk_ack>>;
@@ -100,6 +104,7 @@ struct render_settings {
   render_mode mode = render_mode::jigsaw;
   mask_mode masks = mask_mode::complement; ///< jigsaw only
   token_mode token = token_mode::overlap;
+  std::uint32_t tokens = 1; ///< frames going round the ring at once (token_logic), 1..64
   std::int32_t width = 0, height = 0;
   double pitch = 0.0;                        ///< camera elevation, degrees
   bool scissor = true;                       ///< draw only inside the own faces' screen rectangle
@@ -124,6 +129,7 @@ struct scene_part {
   agent_actor previous; ///< watches us: gets our owner set as its buddy set
   compositor_actor compositor;
   std::uint64_t next_gossip = 0; ///< the buddy's gossip member id (0: no overlay, one process)
+  std::uint64_t compositor_gossip = 0; ///< the compositor's (the data server's own when they share a node)
   bool silent = false; ///< fault injection (faults.silent_agents): render, never send
   std::uint64_t bulk = 0; ///< nonzero: the blocks came before, as this bulk transfer (blocks empty here)
 };
@@ -144,7 +150,7 @@ struct ring_update {
   mask_block masks;
   agent_actor next, previous;
   compositor_actor compositor;
-  std::uint64_t next_gossip = 0;
+  std::uint64_t next_gossip = 0, compositor_gossip = 0;
   std::uint64_t bulk = 0; ///< as scene_part::bulk
 };
 
@@ -349,16 +355,16 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
   return wire::inspect_block(f, x, "mask_block");
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, render_settings& x) {
-  return f(caf::meta::type_name("render_settings"), x.mode, x.masks, x.token, x.width, x.height, x.pitch, x.scissor, x.cull_back,
+  return f(caf::meta::type_name("render_settings"), x.mode, x.masks, x.token, x.tokens, x.width, x.height, x.pitch, x.scissor, x.cull_back,
            x.front_ccw, x.depth_cull, x.cx, x.cy, x.cz, x.radius);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, scene_part& x) {
   return f(caf::meta::type_name("scene_part"), x.peer, x.agents, x.version, x.from_frame, x.digest, x.settings, x.own, x.exact_masks,
-           x.masks, x.next, x.previous, x.compositor, x.next_gossip, x.silent, x.bulk);
+           x.masks, x.next, x.previous, x.compositor, x.next_gossip, x.compositor_gossip, x.silent, x.bulk);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, ring_update& x) {
   return f(caf::meta::type_name("ring_update"), x.version, x.from_frame, x.peer, x.agents, x.digest, x.take_buddy, x.extra,
-           x.new_masks, x.masks, x.next, x.previous, x.compositor, x.next_gossip, x.bulk);
+           x.new_masks, x.masks, x.next, x.previous, x.compositor, x.next_gossip, x.compositor_gossip, x.bulk);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, buddy_set& x) {
   return f(caf::meta::type_name("buddy_set"), x.owner, x.version, x.digest, x.block, x.bulk);

@@ -27,6 +27,18 @@ inline void accept_connection(caf::actor_system& sys, security::socket_fd fd, st
                     sys.message_types<data_server_actor>());
 }
 
+/// What a node published, as the BASP handshake over one connection gave it.
+struct published_actor {
+  caf::strong_actor_ptr whom;
+  std::set<std::string> interface;
+};
+
+/// In the role of client: the actor the node behind `fd` published with its interface, or an
+/// error saying why not (within `timeout`). If this node has a direct connection to that node
+/// already, CAF keeps the first one and closes this one, after the handshake: still a success.
+caf::expected<published_actor> connect_published(caf::actor_system& sys, security::socket_fd fd, std::uint16_t port,
+                                                 std::chrono::milliseconds timeout);
+
 /// In the role of client: the data server the node behind `fd` published, or an error saying
 /// why not (within `timeout`). One whose interface differs from this build's (another ecove
 /// version) is refused with sec::unexpected_actor_messaging_interface, its context naming the

@@ -25,6 +25,7 @@
 #include "actors/actors.hpp"
 #include "actors/messages.hpp"
 #include "actors/middleman_link.hpp"
+#include "actors/peer_links.hpp"
 #include "actors/stop_signal.hpp"
 #include "actors/gossip/udp_node.hpp"
 #include "actors/security/sealed_tunnel.hpp"
@@ -136,6 +137,7 @@ struct node_links {
   std::shared_ptr<gossip::udp_node> overlay;
   std::unique_ptr<security::tunnel_server> server;
   std::unique_ptr<security::tunnel_client> to_data_server;
+  std::shared_ptr<peer_links> peers; ///< an agent's direct links to its next agent and the compositor
 
   explicit node_links(security::keyring k) : keys(std::move(k)) {}
 
@@ -145,20 +147,21 @@ struct node_links {
     std::uint64_t accepted = 0, refused = 0, broken = 0, turned_away = 0, oversized = 0, silenced = 0;
     std::uint64_t sealed_in = 0, sealed_out = 0;
     double rtt_max = 0.0;
-    auto add = [&](const security::tunnel_counters& t) {
-      accepted += t.accepted, refused += t.refused, broken += t.broken;
-      turned_away += t.turned_away, oversized += t.oversized, silenced += t.silenced;
-      rtt_max = std::max(rtt_max, t.rtt_ms_max);
-      sealed_in += t.bytes_sealed_in, sealed_out += t.bytes_sealed_out;
-      d += t.drops;
-    };
-    if (server) add(server->counters());
-    if (to_data_server) add(to_data_server->counters());
+    security::tunnel_counters t;
+    if (server) t += server->counters();
+    if (to_data_server) t += to_data_server->counters();
+    if (peers) t += peers->counters();
+    accepted = t.accepted, refused = t.refused, broken = t.broken, turned_away = t.turned_away;
+    oversized = t.oversized, silenced = t.silenced, rtt_max = t.rtt_ms_max;
+    sealed_in = t.bytes_sealed_in, sealed_out = t.bytes_sealed_out;
+    d += t.drops;
     std::string out = "sealed links: " + std::to_string(accepted) + " accepted, " + std::to_string(refused) +
                       " refused, " + std::to_string(broken) + " broken, " + std::to_string(turned_away) +
                       " turned away, " + std::to_string(oversized) + " oversized, " + std::to_string(silenced) +
                       " silent (longest handshake round trip " + std::to_string(int(std::ceil(rtt_max))) + " ms; " +
                       std::to_string(sealed_in) + " bytes in, " + std::to_string(sealed_out) + " out)";
+    if (peers)
+      out += "; direct links: " + std::to_string(peers->opened()) + " opened, " + std::to_string(peers->failed()) + " failed";
     for (const std::string& e : {server ? server->last_error() : std::string(),
                                  to_data_server ? to_data_server->last_error() : std::string()})
       if (!e.empty()) out += " (latest: " + e + ")";
@@ -318,8 +321,28 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
   auto ended = std::make_shared<run_outcome>();
   agent_actor agent;
   compositor_actor compositor;
-  if (me.has(node_role::agent)) agent = spawn_agent(sys, name, ended, links.overlay);
-  else compositor = spawn_compositor(sys, name, c, s, links.overlay->id(), ended, links.overlay);
+  if (me.has(node_role::agent)) {
+    if (c.direct_links)
+      links.peers = std::make_shared<peer_links>(sys, links.keys, links.overlay->id(), tunnel_limits_of(c), std::set<std::uint64_t>{});
+    agent = spawn_agent(sys, name, ended, links.overlay, links.peers);
+  } else {
+    compositor = spawn_compositor(sys, name, c, s, links.overlay->id(), ended, links.overlay);
+  }
+  // Peers link to this node directly (peer_links.hpp): its tunnel publishes its own actor.
+  if (c.direct_links) try {
+    const auto published = agent ? caf::actor_cast<caf::strong_actor_ptr>(agent) : caf::actor_cast<caf::strong_actor_ptr>(compositor);
+    auto interface = agent ? sys.message_types<agent_actor>() : sys.message_types<compositor_actor>();
+    links.server = std::make_unique<security::tunnel_server>(
+        links.keys, links.overlay->id(), me.host, me.port,
+        [&sys, published, interface, port = me.port] {
+          auto [ours, theirs] = security::loopback_pair();
+          accept_connection(sys, std::move(theirs), port, published, interface);
+          return std::move(ours);
+        },
+        server_limits(c, links.overlay));
+  } catch (const std::exception& e) {
+    fail("cannot listen on " + where + " (TCP, direct links from peers; port in use?): " + e.what());
+  }
   // A stop signal: a compositor writes the frames done and ends; an agent says goodbye on the
   // overlay (its buddy takes over at once) and ends.
   if (me.has(node_role::agent)) {
@@ -375,6 +398,7 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
     if (auto fd = links.to_data_server->open(); fd.valid()) {
       auto ds = connect_over(sys, std::move(fd), ds_at->port, std::chrono::seconds(10));
       if (ds) {
+        if (links.peers) links.peers->add_known(gossip::address_id(ds_at->host, ds_at->port));
         if (agent) caf::anon_send(agent, *ds);
         else caf::anon_send(compositor, *ds);
         break;

@@ -246,6 +246,7 @@ scene_part make_scene_part(const scene& s, const cluster_config& config, const o
   st.mode = config.mode;
   st.masks = config.masks;
   st.token = config.token;
+  st.tokens = config.tokens;
   st.width = config.width;
   st.height = config.height;
   st.pitch = config.pitch;

@@ -4,13 +4,17 @@
 
 namespace ecove::actors {
 
-token_logic::token_logic(token_mode mode, std::uint32_t position, std::uint32_t ring, std::uint64_t first_frame)
-    : mode_(mode), position_(position), ring_(ring), next_render_(first_frame), next_send_(first_frame) {
+token_logic::token_logic(token_mode mode, std::uint32_t position, std::uint32_t ring, std::uint64_t first_frame,
+                         std::uint32_t tokens)
+    : mode_(mode), position_(position), ring_(ring), tokens_in_flight_(tokens), next_render_(first_frame),
+      next_send_(first_frame) {
   if (ring == 0 || position >= ring) throw std::invalid_argument("token_logic: position outside the ring");
-  if (first()) {
-    tokens_.insert(first_frame);
-    turns_.insert(first_frame);
-  }
+  if (tokens == 0) throw std::invalid_argument("token_logic: no token in flight");
+  if (first())
+    for (std::uint32_t k = 0; k < tokens; ++k) {
+      tokens_.insert(first_frame + k);
+      turns_.insert(first_frame + k);
+    }
 }
 
 std::vector<token_action> token_logic::on_viewpoint(std::uint64_t frame) {

@@ -308,12 +308,14 @@ const std::vector<key_case>& every_key() {
       {"output", "reference", "false", [](auto& c) { return text_of(c.reference); }, "0", "\"yes\""},
       {"runtime", "threads", "3", [](auto& c) { return text_of(c.threads); }, "3", "0"},
       {"runtime", "window", "5", [](auto& c) { return text_of(c.window); }, "5", "65"},
+      {"runtime", "tokens", "4", [](auto& c) { return text_of(c.tokens); }, "4", "0"},
       {"runtime", "rebalance", "false", [](auto& c) { return text_of(c.rebalance); }, "0", "2"},
       {"runtime", "frame_timeout", "2.5", [](auto& c) { return text_of(c.frame_timeout); }, "2.5", "0"},
       {"runtime", "startup_timeout", "30", [](auto& c) { return text_of(c.startup_timeout); }, "30", "-3"},
       {"runtime", "heartbeat_interval", "200", [](auto& c) { return text_of(c.heartbeat_interval); }, "200", "-1"},
       {"runtime", "connection_timeout", "900", [](auto& c) { return text_of(c.connection_timeout); }, "900", "50"},
       {"runtime", "gossip", "\"lan\"", [](auto& c) { return std::string(ecove::name_of(c.gossip)); }, "lan", "\"wan\""},
+      {"runtime", "direct_links", "false", [](auto& c) { return text_of(c.direct_links); }, "0", "\"no\""},
       {"runtime", "key_file", "\"k.key\"", [](auto& c) { return c.key_file; }, "k.key", "7"},
       {"runtime", "accept_key_files", "[\"old.key\", \"older.key\"]", [](auto& c) { return joined(c.accept_key_files); },
        "old.key,older.key", "\"old.key\""},
@@ -342,7 +344,7 @@ TEST_CASE("cluster config: every key of defaults.toml is read into its field, an
   }
   for (const auto& k : every_key()) covered.insert(std::string(k.table) + "." + k.key);
   CHECK(documented == covered);
-  CHECK(covered.size() == 35);
+  CHECK(covered.size() == 37);
 
   const cluster_config built_in;
   const auto d = read_cluster_config(ECOVE_SOURCE_DIR "/config/defaults.toml");

@@ -259,7 +259,7 @@ TEST_CASE("ecove cluster / node: bad configs and a port in use are clear errors"
 }
 
 TEST_CASE("deploy/cluster.sh: 4 agent processes on loopback, 200 frames equal to the single-node reference, "
-          "no node listening but at its port, the 32-byte BASP exploit harmless",
+          "every node listening at its port only, agents linked directly, the 32-byte BASP exploit harmless",
           "[actors][runtime][multiprocess]") {
   if (!ecove::testing::need_mesh("bunny.ply", "the runtime renders the bunny")) return;
   const fs::path dir = temp_dir();
@@ -271,9 +271,10 @@ TEST_CASE("deploy/cluster.sh: 4 agent processes on loopback, 200 frames equal to
                   ECOVE_SOURCE_DIR "/deploy/cluster.sh\" \"" + config.string() + "\" --out \"" + (dir / "out").string() + "\"");
   });
   // While it runs: each node process listens on TCP at its configured port only (the data
-  // server; the others at none). CAF's middleman takes its connections from the tunnels
-  // in-process, so there is no local port to send BASP to. The issue's 32 bytes (a BASP
-  // header announcing 1 GiB) sent to the one port there is meet the sealed handshake.
+  // server for joins, an agent for its peers' direct links). CAF's middleman takes its
+  // connections from the tunnels in-process, so there is no local port to send BASP to. The
+  // issue's 32 bytes (a BASP header announcing 1 GiB) sent to a node's port meet the sealed
+  // handshake.
   std::map<std::string, int> pids;
   const auto t0 = std::chrono::steady_clock::now();
   while (std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60)) {
@@ -281,21 +282,23 @@ TEST_CASE("deploy/cluster.sh: 4 agent processes on loopback, 200 frames equal to
     std::string name, host; // "name host pid" lines
     int pid = 0;
     while (in >> name >> host >> pid) pids[name] = pid;
-    if (pids.size() == 5 && listening_ports(pids["ds"]).count(base_port())) break;
+    if (pids.size() == 5 && listening_ports(pids["ds"]).count(base_port()) &&
+        listening_ports(pids["agent-4"]).count(base_port() + 4))
+      break;
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   REQUIRE(pids.size() == 5);
   std::map<std::string, std::set<int>> listens;
   for (const auto& [name, pid] : pids) listens[name] = listening_ports(pid);
   CHECK(listens["ds"] == std::set<int>{base_port()});
-  for (int a = 1; a <= 4; ++a) CHECK(listens["agent-" + std::to_string(a)].empty());
+  for (int a = 1; a <= 4; ++a) CHECK(listens["agent-" + std::to_string(a)] == std::set<int>{base_port() + a});
   const unsigned char exploit[32] = {1, 0, 0, 0, 0x40, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 3};
   std::vector<int> hostile;
-  for (int i = 0; i < 3; ++i) {
+  for (int i = 0; i < 4; ++i) { // 3 to the data server, 1 to agent-2
     const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
     sockaddr_in a{};
     a.sin_family = AF_INET;
-    a.sin_port = htons(static_cast<std::uint16_t>(base_port()));
+    a.sin_port = htons(static_cast<std::uint16_t>(base_port() + (i == 3 ? 2 : 0)));
     a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
     REQUIRE(::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0);
     CHECK(::send(fd, exploit, sizeof exploit, MSG_NOSIGNAL) == 32);
@@ -318,6 +321,14 @@ TEST_CASE("deploy/cluster.sh: 4 agent processes on loopback, 200 frames equal to
   }
   CHECK(s["summary"]["holes"] == 0);
   CHECK(s["summary"]["conflicts"] == 0);
+  // Each agent linked to its next agent directly (the compositor shares the data server's
+  // node, which it reached already), and nothing failed.
+  for (int a = 1; a <= 4; ++a) {
+    std::ifstream in(dir / "logs" / ("agent-" + std::to_string(a) + ".log"));
+    const std::string log((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    INFO("agent-" << a << ":\n" << log);
+    CHECK_THAT(log, Catch::Contains("direct links: 1 opened, 0 failed"));
+  }
   // Every node process was started by the script and is gone.
   for (const auto& [name, pid] : pids) CHECK(::kill(pid, 0) != 0);
   fs::remove_all(dir);

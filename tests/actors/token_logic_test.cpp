@@ -25,10 +25,10 @@ struct ring_run {
   bool rendered_before_viewpoint = false, forwarded_after_render_start_in_overlap = false;
 };
 
-ring_run run_ring(token_mode mode, std::uint32_t P, std::uint64_t frames, unsigned seed) {
+ring_run run_ring(token_mode mode, std::uint32_t P, std::uint64_t frames, unsigned seed, std::uint32_t tokens = 1) {
   ring_run out;
   std::vector<token_logic> agents;
-  for (std::uint32_t i = 0; i < P; ++i) agents.emplace_back(mode, i, P);
+  for (std::uint32_t i = 0; i < P; ++i) agents.emplace_back(mode, i, P, 0, tokens);
   // channel (from, to) -> queue; from == P is the data server, from == to a render ending.
   std::map<std::pair<std::uint32_t, std::uint32_t>, std::deque<ring_run::event>> channels;
   for (std::uint64_t f = 0; f < frames; ++f) channels[{P, 0}].push_back({ring_run::event::viewpoint, f});
@@ -122,6 +122,43 @@ TEST_CASE("frame token, overlap mode: agents render in parallel, sends still go 
       if (P >= 3) most_parallel = std::max(most_parallel, r.max_concurrent_renders);
     }
   CHECK(most_parallel >= 3);
+}
+
+TEST_CASE("frame token, K tokens in flight: each frame still goes round in ring order, frame f+K sent after f is complete",
+          "[actors]") {
+  for (token_mode mode : {token_mode::chain, token_mode::overlap})
+    for (std::uint32_t K : {1u, 2u, 3u, 8u}) {
+      bool frames_overlapped = false;
+      for (std::uint32_t P : {1u, 2u, 3u, 5u})
+        for (unsigned seed = 0; seed < 20; ++seed) {
+          const std::uint64_t frames = 9;
+          const auto r = run_ring(mode, P, frames, seed, K);
+          INFO("mode " << int(mode) << ", K = " << K << ", P = " << P << ", seed " << seed);
+          REQUIRE(r.sends.size() == std::size_t(P) * frames);
+          REQUIRE(r.renders.size() == std::size_t(P) * frames);
+          // Per frame, the sends go 0, 1, ..., P-1; each agent renders and sends its frames in order.
+          std::map<std::uint64_t, std::uint32_t> next_sender;
+          std::map<std::uint32_t, std::uint64_t> next_sent, next_rendered;
+          for (auto [f, a] : r.sends) {
+            CHECK(a == next_sender[f]++);
+            CHECK(f == next_sent[a]++);
+          }
+          for (auto [f, a] : r.renders) CHECK(f == next_rendered[a]++);
+          // The first agent's send of f comes after the last agent's send of f-K: the turn of f
+          // came round from it.
+          std::map<std::uint64_t, std::size_t> first_send_at, last_send_at;
+          for (std::size_t i = 0; i < r.sends.size(); ++i) {
+            const auto [f, a] = r.sends[i];
+            if (a == 0) first_send_at[f] = i;
+            if (a == P - 1) last_send_at[f] = i;
+          }
+          for (std::uint64_t f = K; f < frames; ++f) CHECK(first_send_at[f] > last_send_at[f - K]);
+          for (std::uint64_t f = 1; f < frames; ++f) frames_overlapped |= P > 1 && first_send_at[f] < last_send_at[f - 1];
+        }
+      // With one token, frame f+1 is never sent before frame f is complete; with more, it is.
+      CHECK(frames_overlapped == (K > 1));
+    }
+  CHECK_THROWS_AS(token_logic(token_mode::overlap, 0, 3, 0, 0), std::invalid_argument);
 }
 
 TEST_CASE("frame token: a render the agent was not told to start is a logic error", "[actors]") {

@@ -868,6 +868,22 @@ socket_fd tunnel_client::open() {
 
 tunnel_counters tunnel_client::counters() const { return core_->snapshot(); }
 
+tunnel_counters& tunnel_counters::operator+=(const tunnel_counters& o) {
+  accepted += o.accepted, refused += o.refused, broken += o.broken, turned_away += o.turned_away;
+  oversized += o.oversized, silenced += o.silenced, keepalives_in += o.keepalives_in, keepalives_out += o.keepalives_out;
+  rtt_ms_max = std::max(rtt_ms_max, o.rtt_ms_max);
+  drops += o.drops;
+  bytes_plain_in += o.bytes_plain_in, bytes_plain_out += o.bytes_plain_out;
+  bytes_sealed_in += o.bytes_sealed_in, bytes_sealed_out += o.bytes_sealed_out;
+  return *this;
+}
+std::size_t tunnel_client::open_connections() const {
+  std::lock_guard lock(core_->mutex);
+  std::size_t n = 0;
+  for (const auto& w : core_->workers) n += !w.done;
+  return n;
+}
+
 std::string tunnel_client::last_error() const {
   std::lock_guard lock(core_->mutex);
   return core_->last_error;

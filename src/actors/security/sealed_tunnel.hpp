@@ -147,6 +147,8 @@ struct tunnel_counters {
   double rtt_ms_max = 0.0;       ///< the longest handshake round trip measured (ms)
   drop_counts drops;          ///< per reason, handshake and data frames
   std::uint64_t bytes_plain_in = 0, bytes_plain_out = 0, bytes_sealed_in = 0, bytes_sealed_out = 0;
+  /// Sums every count; rtt_ms_max is the larger of the two.
+  tunnel_counters& operator+=(const tunnel_counters& o);
 };
 
 namespace detail {
@@ -201,6 +203,8 @@ public:
   /// an invalid one with last_error() saying why.
   socket_fd open();
   tunnel_counters counters() const;
+  /// Connections piping now (a closed one, by either side or for silence, no longer counts).
+  std::size_t open_connections() const;
   /// Why the latest connection failed, e.g. "127.0.0.1:4700 closed the connection during the
   /// handshake (wrong cluster key?)"; empty if none failed. Never contains key bytes.
   std::string last_error() const;
