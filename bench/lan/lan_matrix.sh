@@ -7,7 +7,9 @@
 # ratios are taken against. Prints a table, writes OUT/lan_matrix.json and OUT/lan_matrix.png.
 #
 #   bench/lan/lan_matrix.sh OUT [--hosts H] [--mesh M] [--frames N] [--delays "0 5 20 50"]
-#                           [--losses "0 1"] [--rates "1000 100"]
+#                           [--losses "0 1"] [--rates "1000 100"] [--args "--tokens 8 --window 8"]
+#
+# --args: more deploy/lan-scenario.sh options for every cell (the baseline row too).
 #
 # Time to first frame: from cluster.sh's launch to the first frame written (both this machine's
 # wall clock), so it includes every node's start, the overlay join, scene distribution and the
@@ -20,7 +22,7 @@ me=bench/lan/lan_matrix.sh
 [ $# -ge 1 ] || { echo "usage: $me OUT [--hosts H] [--mesh M] [--frames N] [--delays L] [--losses L] [--rates L]" >&2; exit 2; }
 out=$1
 shift
-hosts=5 mesh=bunny.ply frames=60 delays="0 5 20 50" losses="0 1" rates="1000 100"
+hosts=5 mesh=bunny.ply frames=60 delays="0 5 20 50" losses="0 1" rates="1000 100" extra=""
 while [ $# -gt 0 ]; do
   [ $# -ge 2 ] || { echo "$me: $1 needs a value" >&2; exit 2; }
   case "$1" in
@@ -30,6 +32,7 @@ while [ $# -gt 0 ]; do
     --delays) delays=$2 ;;
     --losses) losses=$2 ;;
     --rates) rates=$2 ;;
+    --args) extra=$2 ;;
     *) echo "$me: unknown option $1" >&2; exit 2 ;;
   esac
   shift 2
@@ -45,7 +48,8 @@ cell() {
   shift 4
   local dir=$out/$label rc=0
   echo "$me: $label ..." >&2
-  timeout 900 "$root/deploy/lan-scenario.sh" "$dir" --hosts "$hosts" --mesh "$mesh" --masks complement --frames "$frames" "$@" \
+  # shellcheck disable=SC2086 # --args is a list of options
+  timeout 900 "$root/deploy/lan-scenario.sh" "$dir" --hosts "$hosts" --mesh "$mesh" --masks complement --frames "$frames" $extra "$@" \
     >"$dir.log" 2>&1 || rc=$?
   python3 - "$dir" "$label" "$delay" "$loss" "$rate" "$rc" >>"$rows" <<'EOF'
 import json, os, re, sys
@@ -56,6 +60,10 @@ try:
     started = int(open(os.path.join(d, "started_ns")).read())
     row["frames"] = len(s["frames"])
     row["frame_interval_ms"] = s["summary"]["median_ms"]["frame_interval"]
+    w = [f["written_wall_ns"] for f in s["frames"]]
+    # The mean too: with several tokens in flight frames are written in bursts, and the median
+    # gap then says little about throughput.
+    row["frame_interval_mean_ms"] = (w[-1] - w[0]) / (len(w) - 1) * 1e-6 if len(w) > 1 else None
     row["first_frame_s"] = (s["frames"][0]["written_wall_ns"] - started) * 1e-9 if s["frames"] else None
     row["lost"] = [e.get("agent") for e in s.get("membership_events", []) if e.get("event") == "lost"]
     m = re.findall(r"sealed links: .*?; (\d+) bytes in, (\d+) out\)", open(os.path.join(d, "logs", "ds.log")).read())
@@ -79,18 +87,21 @@ for d in $delays; do
   done
 done
 
-python3 - "$rows" "$out/lan_matrix.json" "$hosts" "$mesh" "$frames" <<'EOF'
+python3 - "$rows" "$out/lan_matrix.json" "$hosts" "$mesh" "$frames" "$extra" <<'EOF'
 import json, sys
 rows = [json.loads(l) for l in open(sys.argv[1])]
 base = rows[0].get("frame_interval_ms")
 for r in rows:
     if base and r.get("frame_interval_ms"): r["interval_vs_base"] = r["frame_interval_ms"] / base
-json.dump({"hosts": int(sys.argv[3]), "mesh": sys.argv[4], "frames": int(sys.argv[5]), "cells": rows}, open(sys.argv[2], "w"), indent=1)
-print(f"{'cell':<16} {'ok':>3} {'frames':>6} {'interval ms':>11} {'x base':>7} {'first frame s':>13} {'KB via h1/frame':>15}  lost")
+    if rows[0].get("frame_interval_mean_ms") and r.get("frame_interval_mean_ms"):
+        r["mean_vs_base"] = r["frame_interval_mean_ms"] / rows[0]["frame_interval_mean_ms"]
+json.dump({"hosts": int(sys.argv[3]), "mesh": sys.argv[4], "frames": int(sys.argv[5]), "args": sys.argv[6], "cells": rows},
+          open(sys.argv[2], "w"), indent=1)
+print(f"{'cell':<16} {'ok':>3} {'frames':>6} {'interval ms':>11} {'mean ms':>7} {'x base':>7} {'mean x':>6} {'first frame s':>13} {'KB via h1/frame':>15}  lost")
 for r in rows:
     f = lambda k, fmt: (fmt % r[k]) if r.get(k) is not None else "-"
-    print(f"{r['cell']:<16} {'yes' if r['ok'] else 'NO':>3} {f('frames', '%d'):>6} {f('frame_interval_ms', '%.1f'):>11} "
-          f"{f('interval_vs_base', '%.2f'):>7} {f('first_frame_s', '%.1f'):>13} "
+    print(f"{r['cell']:<16} {'yes' if r['ok'] else 'NO':>3} {f('frames', '%d'):>6} {f('frame_interval_ms', '%.1f'):>11} {f('frame_interval_mean_ms', '%.1f'):>7} "
+          f"{f('interval_vs_base', '%.2f'):>7} {f('mean_vs_base', '%.2f'):>6} {f('first_frame_s', '%.1f'):>13} "
           f"{(('%.0f' % (r['ds_bytes_per_frame'] / 1024)) if r.get('ds_bytes_per_frame') else '-'):>15}  {','.join(r.get('lost') or []) or r.get('error', '')}")
 EOF
 

@@ -113,7 +113,7 @@ std::string run_json(const ds_state& st) {
   }
   return nlohmann::json{{"config", st.cfg.source}, {"mesh", st.sc->name}, {"faces", st.sc->mesh.faces.size()},
                         {"fragments", st.sc->data.fragments.size()}, {"mode", name_of(st.cfg.mode)},
-                        {"masks", jigsaw ? name_of(st.cfg.masks) : "-"}, {"token", name_of(st.cfg.token)},
+                        {"masks", jigsaw ? name_of(st.cfg.masks) : "-"}, {"token", name_of(st.cfg.token)}, {"tokens", st.cfg.tokens},
                         {"owners", jigsaw ? name_of(st.cfg.owners) : name_of(st.cfg.split)}, {"agents", st.agents.size()},
                         {"width", st.cfg.width}, {"height", st.cfg.height}, {"window", st.cfg.window},
                         {"version", st.version}, {"load_ms", st.sc->load_ms}, {"partition_ms", st.sc->partition_ms},

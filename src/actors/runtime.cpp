@@ -42,7 +42,7 @@ void configure(caf::actor_system_config& cfg, const cluster_config& c, bool netw
   cfg.set("middleman.workers", std::size_t{0});
   // Off: with CAF 0.17's automatic (direct) connections and heartbeats both on, a healthy peer
   // is sometimes reported unreachable during ring setup (2 of 8 four-agent runs here; 0 of 24
-  // without). So agent-to-agent messages route through the data server's node.
+  // without). Agents open their direct links themselves, through sealed tunnels (peer_links).
   cfg.set("middleman.enable-automatic-connections", false);
   // CAF's heartbeats stay off: its 0.17 connection-timeout check counts a connection it opened
   // as silent since the epoch until the peer's first BASP byte, so at 20 ms one way it closed

@@ -168,6 +168,70 @@ TEST_CASE("ecove cluster: token order in both modes, overlap sends arrive in rin
   }
 }
 
+TEST_CASE("ecove cluster: 3 tokens in flight, every frame exact and in order, each frame's sends in ring order",
+          "[actors][runtime]") {
+  if (!ecove::testing::need_mesh("bunny.ply", "the runtime renders the bunny")) return;
+  const fs::path dir = temp_dir();
+  {
+    std::ofstream out(dir / "c.toml");
+    out << "agents = 4\n[scene]\nmesh = \"bunny.ply\"\nmasks = \"exact\"\n[render]\nwidth = 160\nheight = 120\n"
+           "frames = 12\n[output]\npng = false\n[runtime]\ntokens = 3\nwindow = 3\n";
+  }
+  const auto r = run_ecove("cluster --config \"" + (dir / "c.toml").string() + "\" --out \"" + dir.string() + "\"", "timeout 120 ");
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  const auto s = stats_of(dir);
+  CHECK(s["tokens"] == 3);
+  REQUIRE(s["frames"].size() == 12);
+  for (std::size_t f = 0; f < 12; ++f) {
+    CHECK(s["frames"][f]["frame"] == f);
+    CHECK(s["frames"][f]["mismatched_pixels"] == 0);
+    CHECK(s["frames"][f]["arrival_order"] == nlohmann::json({0, 1, 2, 3})); // one process: sends arrive as sent
+  }
+  CHECK(s["summary"]["holes"] == 0);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("deploy/cluster.sh: with runtime.direct_links = false agents listen nowhere and open no link, frames exact",
+          "[actors][runtime][multiprocess]") {
+  if (!ecove::testing::need_mesh("bunny.ply", "the runtime renders the bunny")) return;
+  const fs::path dir = temp_dir();
+  const auto config = write_config(dir, 2, "[scene]\nmesh = \"bunny.ply\"\nmasks = \"exact\"\n[render]\nwidth = 160\n"
+                                           "height = 120\nframes = 40\n[output]\npng = false\n[runtime]\ndirect_links = false\n");
+  ecove::testing::result r{-1, ""};
+  std::thread run([&] {
+    r = run_shell("ECOVE=\"" ECOVE_BINARY "\" ECOVE_LOG_DIR=\"" + (dir / "logs").string() + "\" timeout 120 \"" +
+                  ECOVE_SOURCE_DIR "/deploy/cluster.sh\" \"" + config.string() + "\" --out \"" + (dir / "out").string() + "\"");
+  });
+  std::map<std::string, int> pids;
+  const auto t0 = std::chrono::steady_clock::now();
+  while (std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60)) {
+    std::ifstream in(dir / "logs" / "pids");
+    std::string name, host;
+    int pid = 0;
+    while (in >> name >> host >> pid) pids[name] = pid;
+    if (pids.size() == 3 && listening_ports(pids["ds"]).count(base_port())) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  REQUIRE(pids.size() == 3);
+  CHECK(listening_ports(pids["agent-1"]).empty());
+  CHECK(listening_ports(pids["agent-2"]).empty());
+  run.join();
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  const auto s = stats_of(dir / "out");
+  REQUIRE(s["frames"].size() == 40);
+  for (std::size_t f = 0; f < 40; ++f) CHECK(s["frames"][f]["mismatched_pixels"] == 0);
+  for (int a = 1; a <= 2; ++a) {
+    std::ifstream in(dir / "logs" / ("agent-" + std::to_string(a) + ".log"));
+    const std::string log((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    INFO(log);
+    CHECK_THAT(log, Catch::Contains("sealed links:"));
+    CHECK_THAT(log, !Catch::Contains("direct links"));
+  }
+  fs::remove_all(dir);
+}
+
 TEST_CASE("ecove cluster: an agent that never sends stops the run, named, within the frame timeout", "[actors][runtime]") {
   if (!ecove::testing::need_mesh("bunny.ply", "the runtime renders the bunny")) return;
   const fs::path dir = temp_dir();
