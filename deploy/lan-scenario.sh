@@ -10,7 +10,8 @@
 #   deploy/lan-scenario.sh DIR [--hosts H] [--delay MS] [--loss PCT] [--rate MBIT]
 #                          [--fault none|kill|freeze|link-down|partition] [--frames N] [--mesh M]
 #                          [--masks exact|complement|flattened] [--connection-timeout MS] [--window N]
-#                          [--compositor ds|own] [--direct-links true|false] [--tokens K]
+#                          [--compositor ds|own] [--direct-links true|false] [--tokens K] [--gossip fast|lan]
+#                          [--startup-timeout S]
 #
 # H: 2 to 17 hosts (default 4: 3 agents). Shaping applies to every host (delay and loss each way,
 # see testlan.sh). freeze, link-down and partition last 2 s (ECOVE_LAN_FAULT_S). The agents'
@@ -24,7 +25,7 @@ die() { echo "$me: $*" >&2; exit 2; }
 [ $# -ge 1 ] || die "usage: $me DIR [--hosts H] [--delay MS] [--loss PCT] [--rate MBIT] [--fault F] [--frames N] [--mesh M]"
 dir=$1
 shift
-hosts=4 fault=none frames=150 mesh=bunny.ply shaping=() conn_timeout="" masks=exact window="" compositor=ds direct="" tokens=""
+hosts=4 fault=none frames=150 mesh=bunny.ply shaping=() conn_timeout="" masks=exact window="" compositor=ds direct="" tokens="" gossip="" startup=60
 while [ $# -gt 0 ]; do
   [ $# -ge 2 ] || die "$1 needs a value"
   case "$1" in
@@ -39,6 +40,8 @@ while [ $# -gt 0 ]; do
     --compositor) compositor=$2 ;;
     --direct-links) direct=$2 ;; # runtime.direct_links
     --tokens) tokens=$2 ;;       # runtime.tokens: frame tokens going round the ring at once
+    --gossip) gossip=$2 ;;       # runtime.gossip
+    --startup-timeout) startup=$2 ;;
     *) die "unknown option $1" ;;
   esac
   shift 2
@@ -48,6 +51,7 @@ done
 case "$compositor" in ds) first_agent=2 ;; own) first_agent=3 ;; *) die "--compositor $compositor: expected ds or own" ;; esac
 [ "$hosts" -ge "$first_agent" ] || die "--hosts $hosts: --compositor own needs 3 hosts at least"
 case "$direct" in "" | true | false) ;; *) die "--direct-links $direct: expected true or false" ;; esac
+case "$gossip" in "" | fast | lan) ;; *) die "--gossip $gossip: expected fast or lan" ;; esac
 case "$fault" in none | kill | freeze | link-down | partition) ;; *) die "--fault $fault: expected none, kill, freeze, link-down or partition" ;; esac
 case "$masks" in exact) ;; complement | flattened) [ "$fault" = none ] || die "--masks $masks: only with --fault none (a takeover re-plans approximate masks, so no one-process run shows the same pixels)" ;; *) die "--masks $masks: expected exact, complement or flattened" ;; esac
 ecove=${ECOVE:-$root/build/src/app/ecove}
@@ -94,11 +98,12 @@ base=4700 # each host has its own port space: every node can use the same port
   printf '[scene]\nmesh = "%s"\nmasks = "%s"\n' "$mesh" "$masks"
   printf '[render]\nwidth = 160\nheight = 120\nframes = %d\n' "$frames"
   if [ "$masks" = exact ]; then printf '[output]\npng = false\n'; else printf '[output]\npng = true\nreference = false\n'; fi
-  printf '[runtime]\nstartup_timeout = 60\n'
+  printf '[runtime]\nstartup_timeout = %s\n' "$startup"
   [ -z "$conn_timeout" ] || printf 'connection_timeout = %s\n' "$conn_timeout"
   [ -z "$window" ] || printf 'window = %s\n' "$window"
   [ -z "$direct" ] || printf 'direct_links = %s\n' "$direct"
   [ -z "$tokens" ] || printf 'tokens = %s\n' "$tokens"
+  [ -z "$gossip" ] || printf 'gossip = "%s"\n' "$gossip"
   printf '[ssh]\nuser = "root"\noptions = ["-o", "ConnectTimeout=10", "-o", "ServerAliveInterval=5"]\n'
   if [ "$compositor" = ds ]; then
     printf '[[node]]\nname = "ds"\nroles = ["data-server", "compositor"]\nhost = "%s"\nport = %d\n' "$("$testlan" addr "$lan" h1)" "$base"
@@ -117,7 +122,7 @@ date +%s%N >"$dir/started_ns" # wall clock at launch: time to first frame (bench
 on_h1 env ECOVE="$ecove" ECOVE_LOG_DIR="$logs" "$root/deploy/cluster.sh" "$dir/cluster.toml" --out "$dir/out" >"$dir/cluster.out" 2>&1 &
 cluster=$!
 chaos() { on_h1 env ECOVE_TESTLAN="$lan" "$root/deploy/chaos.sh" "$logs" "$@"; }
-if ! chaos wait-ready 120 >/dev/null; then
+if ! chaos wait-ready $((startup + 60)) >/dev/null; then
   wait "$cluster" || true
   cat "$dir/cluster.out" >&2
   echo "$me: FAIL: the ring did not become ready (logs in $logs)" >&2

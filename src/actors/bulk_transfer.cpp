@@ -1,12 +1,18 @@
 #include "actors/bulk_transfer.hpp"
 
 #include <algorithm>
+#include <chrono>
 
 #include "geometry/byte_io.hpp"
 
 namespace ecove::actors {
 
-bulk_out::bulk_out() : ids_(std::random_device{}()) {}
+bulk_out::bulk_out(std::function<double()> now_ms) : ids_(std::random_device{}()), now_(std::move(now_ms)) {
+  if (!now_)
+    now_ = [] {
+      return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now().time_since_epoch()).count();
+    };
+}
 
 std::uint64_t bulk_out::start(std::uint64_t dest, std::vector<std::uint8_t> bytes, send_chunk send,
                               std::function<void(std::uint64_t)> finish) {
@@ -17,23 +23,39 @@ std::uint64_t bulk_out::start(std::uint64_t dest, std::vector<std::uint8_t> byte
   t.bytes = std::move(bytes);
   t.send = std::move(send);
   t.finish = std::move(finish);
-  pump(id, t);
+  pump();
   return id;
 }
 
-void bulk_out::pump(std::uint64_t id, transfer& t) {
-  const bool was_done = t.sent == t.bytes.size() && t.sent > 0;
-  while (t.sent < t.bytes.size() && t.sent - t.acked < window_bytes) {
-    const std::size_t n = std::min(chunk_bytes, t.bytes.size() - t.sent);
-    bulk_chunk c{id, t.bytes.size(), {t.bytes.begin() + static_cast<std::ptrdiff_t>(t.sent),
-                                      t.bytes.begin() + static_cast<std::ptrdiff_t>(t.sent + n)}};
-    t.sent += n;
-    t.send(std::move(c));
-  }
-  if (!was_done && t.sent == t.bytes.size() && t.finish) {
-    auto finish = std::move(t.finish);
-    t.finish = nullptr;
-    finish(id); // may not touch open_: the caller's reference stays valid
+std::size_t bulk_out::in_flight() const {
+  std::size_t n = 0;
+  for (const auto& kv : open_) n += kv.second.sent - kv.second.acked;
+  return n;
+}
+
+// One chunk of each transfer in turn while the window has room (and always one when nothing is
+// in flight, so a window smaller than a chunk still moves).
+void bulk_out::pump() {
+  std::size_t flying = in_flight();
+  for (bool progress = true; progress;) {
+    progress = false;
+    for (auto& [id, t] : open_) {
+      if (t.sent == t.bytes.size() || (flying > 0 && flying + std::min(chunk_bytes, t.bytes.size() - t.sent) > window_))
+        continue;
+      const std::size_t n = std::min(chunk_bytes, t.bytes.size() - t.sent);
+      bulk_chunk c{id, t.bytes.size(), {t.bytes.begin() + static_cast<std::ptrdiff_t>(t.sent),
+                                        t.bytes.begin() + static_cast<std::ptrdiff_t>(t.sent + n)}};
+      t.sent += n;
+      flying += n;
+      t.marks.emplace_back(t.sent, now_());
+      t.send(std::move(c));
+      progress = true;
+      if (t.sent == t.bytes.size() && t.finish) {
+        auto finish = std::move(t.finish);
+        t.finish = nullptr;
+        finish(id); // may not touch open_
+      }
+    }
   }
 }
 
@@ -41,16 +63,38 @@ void bulk_out::on_ack(const bulk_ack& ack) {
   auto i = open_.find(ack.transfer);
   if (i == open_.end()) return;
   transfer& t = i->second;
-  t.acked = std::max<std::size_t>(t.acked, std::min<std::uint64_t>(ack.received, t.sent));
-  if (t.acked == t.bytes.size()) {
-    open_.erase(i);
-    return;
+  const std::size_t received = std::min<std::uint64_t>(ack.received, t.sent);
+  if (received > t.acked) {
+    const double now = now_();
+    double sent_at = -1.0;
+    while (!t.marks.empty() && t.marks.front().first <= received) {
+      sent_at = t.marks.front().second;
+      t.marks.pop_front();
+    }
+    const std::size_t newly = received - t.acked;
+    t.acked = received;
+    if (sent_at >= 0.0) {
+      const double rtt = now - sent_at;
+      if (min_rtt_ < 0.0 || rtt < min_rtt_) min_rtt_ = rtt;
+      const double queued = rtt - min_rtt_;
+      if (queued > target_delay_ms) {
+        if (now - last_cut_ > rtt) { // once a round trip
+          window_ = std::max(chunk_bytes, window_ / 2);
+          last_cut_ = now;
+        }
+      } else {
+        const double gain = (target_delay_ms - queued) / target_delay_ms; // 1 when nothing queues
+        window_ = std::min(max_window_bytes, window_ + static_cast<std::size_t>(gain * double(newly)));
+      }
+    }
   }
-  pump(i->first, t);
+  if (t.acked == t.bytes.size()) open_.erase(i);
+  pump();
 }
 
 void bulk_out::drop(std::uint64_t dest) {
   std::erase_if(open_, [&](const auto& kv) { return kv.second.dest == dest; });
+  pump(); // the window they held is free
 }
 
 std::optional<bulk_ack> bulk_in::add(const bulk_chunk& c, std::string& why) {

@@ -11,6 +11,7 @@
 /// bulk_out (sender) and bulk_in (receiver) are bookkeeping only: the actors send what they return.
 
 #include <cstdint>
+#include <deque>
 #include <functional>
 #include <map>
 #include <optional>
@@ -24,34 +25,49 @@ namespace ecove::actors {
 
 class bulk_out {
 public:
-  static constexpr std::size_t chunk_bytes = 256 * 1024;  ///< per bulk_chunk
-  static constexpr std::size_t window_bytes = 2u << 20;   ///< sent, not yet acknowledged (a 100 Mbit/s x 160 ms product)
+  static constexpr std::size_t chunk_bytes = 64 * 1024; ///< per bulk_chunk (52 ms at 10 Mbit/s)
+  /// The window is shared by every transfer of this sender (they leave through one link) and
+  /// follows the queueing delay its acks show (LEDBAT's idea): it grows while acks come back
+  /// within target_delay_ms of the quickest seen, is halved (at most once a round trip) when they
+  /// come later. So a slow link holds at most about target_delay_ms of this sender's bytes, and a
+  /// keepalive, token or turn behind them waits no longer: a fixed window of 2 MB per transfer,
+  /// four at once into 10 Mbit/s, queued 6 s and the receivers' links fell silent.
+  static constexpr std::size_t initial_window_bytes = 4 * chunk_bytes;
+  static constexpr std::size_t max_window_bytes = 8u << 20; ///< all transfers together (1 Gbit/s x 64 ms)
+  static constexpr double target_delay_ms = 60.0;
   using send_chunk = std::function<void(bulk_chunk)>;
-
-  bulk_out();
-  /// Starts sending `bytes` to `dest` (a key the caller chooses, for drop): the first window
-  /// goes out now through `send`; `finish` is called with the transfer's id once the last
+  /// `now_ms`: the clock acks are timed with (milliseconds, any origin); empty: the steady clock.
+  explicit bulk_out(std::function<double()> now_ms = {});
+  /// Starts sending `bytes` to `dest` (a key the caller chooses, for drop): what the window
+  /// allows goes out now through `send`; `finish` is called with the transfer's id once the last
   /// chunk went out (send the message then: maybe before start returns). Returns the id (nonzero).
   std::uint64_t start(std::uint64_t dest, std::vector<std::uint8_t> bytes, send_chunk send,
                       std::function<void(std::uint64_t)> finish);
-  /// The receiver has `ack.received` bytes: sends what the window allows now; forgets a transfer
-  /// acknowledged in full. Acks of unknown transfers (dropped, finished) are ignored.
+  /// The receiver has `ack.received` bytes: adapts the window, sends what it allows now (of any
+  /// transfer); forgets a transfer acknowledged in full. Acks of unknown transfers (dropped,
+  /// finished) are ignored.
   void on_ack(const bulk_ack& ack);
   /// Forgets every transfer to `dest` (it is gone): nothing more is sent to it.
   void drop(std::uint64_t dest);
   std::size_t transfers() const { return open_.size(); }
+  std::size_t window() const { return window_; }
+  std::size_t in_flight() const; ///< sent and not acknowledged, all transfers
 
 private:
   struct transfer {
     std::uint64_t dest = 0;
     std::vector<std::uint8_t> bytes;
     std::size_t sent = 0, acked = 0;
+    std::deque<std::pair<std::size_t, double>> marks; ///< (end offset, time sent) of unacknowledged chunks
     send_chunk send;
     std::function<void(std::uint64_t)> finish;
   };
-  void pump(std::uint64_t id, transfer& t);
+  void pump();
   std::map<std::uint64_t, transfer> open_;
   std::mt19937_64 ids_;
+  std::function<double()> now_;
+  std::size_t window_ = initial_window_bytes;
+  double min_rtt_ = -1.0, last_cut_ = -1e300;
 };
 
 class bulk_in {

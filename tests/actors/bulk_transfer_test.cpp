@@ -35,9 +35,10 @@ face_block some_block(std::uint32_t faces, std::uint64_t seed) {
 
 } // namespace
 
-TEST_CASE("bulk transfer: 9.3 MB arrive exact in chunks of at most 256 KB, never more than 2 MB unacknowledged", "[bulk]") {
+TEST_CASE("bulk transfer: 9.3 MB arrive exact in chunks of at most 64 KB, and with acks that never queue the window "
+          "grows to its bound and is used", "[bulk]") {
   const auto data = random_bytes(9'300'001, 1);
-  bulk_out out;
+  bulk_out out([] { return 0.0; }); // every ack at once: no queueing delay
   bulk_in in(64u << 20);
   std::deque<bulk_chunk> wire; // sent, not yet received: the window's contents
   std::size_t in_flight_max = 0, chunks = 0, finished_at_chunk = 0;
@@ -48,6 +49,7 @@ TEST_CASE("bulk transfer: 9.3 MB arrive exact in chunks of at most 256 KB, never
   while (!wire.empty()) {
     std::size_t flying = 0;
     for (const auto& c : wire) flying += c.bytes.size();
+    CHECK(flying == out.in_flight());
     in_flight_max = std::max(in_flight_max, flying);
     bulk_chunk c = std::move(wire.front());
     wire.pop_front();
@@ -60,8 +62,9 @@ TEST_CASE("bulk transfer: 9.3 MB arrive exact in chunks of at most 256 KB, never
     REQUIRE(ack);
     out.on_ack(*ack);
   }
-  CHECK(in_flight_max <= bulk_out::window_bytes);
-  CHECK(in_flight_max >= bulk_out::window_bytes - bulk_out::chunk_bytes); // the window is used
+  CHECK(out.window() == bulk_out::max_window_bytes); // grown by every byte acked, to its bound
+  CHECK(in_flight_max <= bulk_out::max_window_bytes);
+  CHECK(in_flight_max >= 8 * bulk_out::initial_window_bytes); // and used
   CHECK(chunks == (data.size() + bulk_out::chunk_bytes - 1) / bulk_out::chunk_bytes);
   CHECK(finished_id == id);
   CHECK(finished_at_chunk == chunks); // finish came right after the last chunk was sent
@@ -73,6 +76,79 @@ TEST_CASE("bulk transfer: 9.3 MB arrive exact in chunks of at most 256 KB, never
   CHECK(in.pending_bytes() == 0);
   CHECK_FALSE(in.take(id, why)); // taken once
   CHECK(why.find("never arrived") != std::string::npos);
+}
+
+namespace {
+
+// Four transfers from one sender through one bottleneck (a FIFO drained at `mbit`, then
+// `delay_ms` each way), simulated in ms. Returns the longest a chunk queued after the first
+// second, and when the last byte was acknowledged.
+struct link_run {
+  double worst_queue_ms = 0, done_ms = 0;
+  bool exact = true;
+};
+link_run through_bottleneck(double mbit, double delay_ms, std::size_t bytes_each) {
+  double now = 0;
+  bulk_out out([&] { return now; });
+  bulk_in in(256u << 20);
+  const double bytes_per_ms = mbit * 1e6 / 8 / 1000;
+  struct flight {
+    double acked_at;
+    bulk_chunk c;
+  };
+  std::vector<flight> flights; // each chunk's ack time, computed as it is sent
+  double link_free_at = 0;
+  auto send = [&](bulk_chunk c) {
+    const double start = std::max(now, link_free_at);
+    link_free_at = start + double(c.bytes.size()) / bytes_per_ms;
+    flights.push_back({link_free_at + 2 * delay_ms, std::move(c)});
+    return start - now; // time queued
+  };
+  link_run r;
+  std::vector<std::vector<std::uint8_t>> data;
+  std::vector<std::uint64_t> ids;
+  for (int k = 0; k < 4; ++k) {
+    data.push_back(random_bytes(bytes_each, 10 + k));
+    ids.push_back(out.start(k, data.back(), [&](bulk_chunk c) {
+      const double q = send(std::move(c));
+      if (now > 1000) r.worst_queue_ms = std::max(r.worst_queue_ms, q);
+    }, [](std::uint64_t) {}));
+  }
+  while (!flights.empty()) {
+    auto next = std::min_element(flights.begin(), flights.end(), [](auto& a, auto& b) { return a.acked_at < b.acked_at; });
+    flight f = std::move(*next);
+    flights.erase(next);
+    now = f.acked_at;
+    std::string why;
+    const auto ack = in.add(f.c, why);
+    if (!ack) return r.exact = false, r;
+    out.on_ack(*ack);
+  }
+  r.done_ms = now;
+  for (int k = 0; k < 4; ++k) {
+    std::string why;
+    const auto got = in.take(ids[k], why);
+    r.exact &= got && *got == data[k];
+  }
+  return r;
+}
+
+} // namespace
+
+TEST_CASE("bulk transfer: through a slow link the shared window keeps the queue under 250 ms and the link busy", "[bulk]") {
+  // 4 x 6 MB at 10 Mbit/s, 1 ms each way: 19.3 s at the link's rate. Four fixed 2 MB windows
+  // queued 6.4 s here, past any link's silence bound.
+  const auto slow = through_bottleneck(10, 1, 6'000'000);
+  CHECK(slow.exact);
+  // Half of the least silence bound (runtime.connection_timeout, 500 ms): a keepalive queued
+  // behind the window still arrives in time.
+  CHECK(slow.worst_queue_ms < 250);
+  CHECK(slow.done_ms < 1.15 * 4 * 6e6 / (10e6 / 8 / 1000));
+  // 100 Mbit/s and 20 ms each way: the window must reach the bandwidth-delay product (500 KB).
+  const auto far = through_bottleneck(100, 20, 6'000'000);
+  CHECK(far.exact);
+  CHECK(far.worst_queue_ms < 250);
+  CHECK(far.done_ms < 1.3 * 4 * 6e6 / (100e6 / 8 / 1000) + 1000);
 }
 
 TEST_CASE("bulk transfer: refusals name what is wrong and forget the transfer", "[bulk]") {
@@ -88,7 +164,7 @@ TEST_CASE("bulk transfer: refusals name what is wrong and forget the transfer", 
   CHECK_FALSE(in.add(bulk_chunk{6, 15, std::vector<std::uint8_t>(10)}, why));
   CHECK(why.find("beyond its total of 15") != std::string::npos);
   CHECK_FALSE(in.add(bulk_chunk{8, 5000, std::vector<std::uint8_t>(bulk_out::chunk_bytes + 1)}, why));
-  CHECK(why.find("expected 1..262144") != std::string::npos);
+  CHECK(why.find("expected 1.." + std::to_string(bulk_out::chunk_bytes)) != std::string::npos);
   CHECK_FALSE(in.add(bulk_chunk{9, 5000, {}}, why));
   CHECK(in.add(bulk_chunk{10, 5000, std::vector<std::uint8_t>(600)}, why));
   CHECK_FALSE(in.add(bulk_chunk{11, 5000, std::vector<std::uint8_t>(600)}, why)); // 1200 > 1000 pending
@@ -99,18 +175,21 @@ TEST_CASE("bulk transfer: refusals name what is wrong and forget the transfer", 
   CHECK(in.pending_bytes() == 0);
 }
 
-TEST_CASE("bulk transfer: dropping a destination stops its transfers, others go on", "[bulk]") {
-  bulk_out out;
+TEST_CASE("bulk transfer: transfers share one window, and dropping a destination frees its share, others go on", "[bulk]") {
+  bulk_out out([] { return 0.0; });
   int to_a = 0, to_b = 0, finished = 0;
+  constexpr int first = int(bulk_out::initial_window_bytes / bulk_out::chunk_bytes); // 4
   out.start(1, random_bytes(5u << 20, 2), [&](bulk_chunk) { ++to_a; }, [&](std::uint64_t) { ++finished; });
   const auto b = out.start(2, random_bytes(5u << 20, 3), [&](bulk_chunk) { ++to_b; }, [&](std::uint64_t) { ++finished; });
-  CHECK(to_a == 8);
-  CHECK(to_b == 8);
+  CHECK(to_a == first); // the window is full: b waits
+  CHECK(to_b == 0);
   out.drop(1);
   CHECK(out.transfers() == 1);
-  out.on_ack(bulk_ack{b, 8 * bulk_out::chunk_bytes});
-  CHECK(to_b == 16);
-  CHECK(to_a == 8);
+  CHECK(to_b == first); // a's share went to b
+  out.on_ack(bulk_ack{b, first * bulk_out::chunk_bytes});
+  CHECK(out.window() == 2 * bulk_out::initial_window_bytes); // acked at once: grown by what was acked
+  CHECK(to_b == 3 * first);
+  CHECK(to_a == first);
   CHECK(finished == 0);
   out.on_ack(bulk_ack{12345, 1}); // unknown: ignored
   CHECK(out.transfers() == 1);
