@@ -76,9 +76,12 @@ void bulk_out::on_ack(const bulk_ack& ack) {
     if (sent_at >= 0.0) {
       const double rtt = now - sent_at;
       if (min_rtt_ < 0.0 || rtt < min_rtt_) min_rtt_ = rtt;
-      const double queued = rtt - min_rtt_;
+      recent_.push_back(rtt);
+      if (recent_.size() > delay_filter) recent_.pop_front();
+      const double current = *std::min_element(recent_.begin(), recent_.end());
+      const double queued = current - min_rtt_;
       if (queued > target_delay_ms) {
-        if (now - last_cut_ > rtt) { // once a round trip
+        if (now - last_cut_ > current) { // once a round trip
           window_ = std::max(chunk_bytes, window_ / 2);
           last_cut_ = now;
         }

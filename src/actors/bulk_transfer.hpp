@@ -29,12 +29,16 @@ public:
   /// The window is shared by every transfer of this sender (they leave through one link) and
   /// follows the queueing delay its acks show (LEDBAT's idea): it grows while acks come back
   /// within target_delay_ms of the quickest seen, is halved (at most once a round trip) when they
-  /// come later. So a slow link holds at most about target_delay_ms of this sender's bytes, and a
+  /// come later. So a slow link holds a few target_delay_ms of this sender's bytes at most, and a
   /// keepalive, token or turn behind them waits no longer: a fixed window of 2 MB per transfer,
   /// four at once into 10 Mbit/s, queued 6 s and the receivers' links fell silent.
   static constexpr std::size_t initial_window_bytes = 4 * chunk_bytes;
   static constexpr std::size_t max_window_bytes = 8u << 20; ///< all transfers together (1 Gbit/s x 64 ms)
   static constexpr double target_delay_ms = 60.0;
+  /// The queueing delay is the least of this many latest round trips over the least ever seen
+  /// (LEDBAT's current-delay filter): one late ack, a lost segment's retransmission holding up the
+  /// stream behind it, does not halve the window.
+  static constexpr std::size_t delay_filter = 4;
   using send_chunk = std::function<void(bulk_chunk)>;
   /// `now_ms`: the clock acks are timed with (milliseconds, any origin); empty: the steady clock.
   explicit bulk_out(std::function<double()> now_ms = {});
@@ -68,6 +72,7 @@ private:
   std::function<double()> now_;
   std::size_t window_ = initial_window_bytes;
   double min_rtt_ = -1.0, last_cut_ = -1e300;
+  std::deque<double> recent_; ///< the last delay_filter round trips (ms)
 };
 
 class bulk_in {

@@ -64,6 +64,9 @@ struct ds_state {
   std::uint64_t next_dispatch = 0, done = 0;
   bool finished = false;
   bool ever_running = false;       ///< the first ring became ready (runtime.startup_timeout is met)
+  /// Acks of the scene's bulk transfers and readiness reports so far, and at the last startup
+  /// tick: once the ring formed, the startup deadline runs from the last progress.
+  std::uint64_t progress = 0, progress_at_tick = 0;
   nlohmann::json events = nlohmann::json::array(); ///< membership changes, for stats.json
   bulk_out bulk; ///< scene parts and ring updates on their way (flow-controlled)
   static inline const char* name = "ecove.data_server";
@@ -344,6 +347,7 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
       [=](node_ready& r) {
         auto& st = self->state;
         if (st.finished || r.memory.version != st.version || r.memory.peer >= st.memory.size()) return;
+        ++st.progress;
         st.memory[r.memory.peer] = r.memory;
         if (++st.ready < st.agents.size()) return;
         st.running = true;
@@ -386,11 +390,23 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
         if (d.by_gossip && d.incarnation < st.gossip[d.buddy].incarnation) return; // an earlier process there
         lose_agent(self, d.buddy, "seen by its buddy monitor on " + st.names[d.watcher] + ": " + d.reason);
       },
-      [=](bulk_ack& a) { self->state.bulk.on_ack(a); },
+      [=](bulk_ack& a) {
+        ++self->state.progress;
+        self->state.bulk.on_ack(a);
+      },
       [=](tick_atom) {
         auto& st = self->state;
         if (st.ever_running || st.finished) return;
         std::string why;
+        // The ring formed and the scene is still on its way (a slow link): the deadline runs
+        // from now. Joins get no such grace.
+        if (st.version > 0 && (st.bulk.transfers() > 0 || st.progress != st.progress_at_tick)) {
+          st.progress_at_tick = st.progress;
+          std::cerr << "data server: the scene is still being distributed (" << st.bulk.transfers()
+                    << " transfers open); waiting another runtime.startup_timeout" << std::endl;
+          self->delayed_send(self, std::chrono::milliseconds(static_cast<long>(st.cfg.startup_timeout * 1000)), tick_atom::value);
+          return;
+        }
         if (st.version > 0) {
           std::vector<std::string> waiting;
           for (std::uint32_t p = 0; p < st.memory.size(); ++p)

@@ -86,6 +86,22 @@ std::set<int> listening_ports(int pid) {
   return ports;
 }
 
+// The node processes deploy/cluster.sh started ("name host pid" lines in LOGS/pids), once there
+// are `n` and `ready` holds for them (polled every 20 ms, at most 60 s; fewer when it never does).
+template <class Ready> std::map<std::string, int> node_pids(const fs::path& logs, std::size_t n, Ready ready) {
+  std::map<std::string, int> pids;
+  const auto t0 = std::chrono::steady_clock::now();
+  while (std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60)) {
+    std::ifstream in(logs / "pids");
+    std::string name, host;
+    int pid = 0;
+    while (in >> name >> host >> pid) pids[name] = pid;
+    if (pids.size() == n && ready(pids)) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return pids;
+}
+
 // Peak resident memory of `pid` in MB (VmHWM), 0 when it is gone.
 double peak_rss_mb(int pid) {
   std::ifstream in("/proc/" + std::to_string(pid) + "/status");
@@ -203,16 +219,7 @@ TEST_CASE("deploy/cluster.sh: with runtime.direct_links = false agents listen no
     r = run_shell("ECOVE=\"" ECOVE_BINARY "\" ECOVE_LOG_DIR=\"" + (dir / "logs").string() + "\" timeout 120 \"" +
                   ECOVE_SOURCE_DIR "/deploy/cluster.sh\" \"" + config.string() + "\" --out \"" + (dir / "out").string() + "\"");
   });
-  std::map<std::string, int> pids;
-  const auto t0 = std::chrono::steady_clock::now();
-  while (std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60)) {
-    std::ifstream in(dir / "logs" / "pids");
-    std::string name, host;
-    int pid = 0;
-    while (in >> name >> host >> pid) pids[name] = pid;
-    if (pids.size() == 3 && listening_ports(pids["ds"]).count(base_port())) break;
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
+  auto pids = node_pids(dir / "logs", 3, [](auto& p) { return listening_ports(p["ds"]).count(base_port()) > 0; });
   REQUIRE(pids.size() == 3);
   CHECK(listening_ports(pids["agent-1"]).empty());
   CHECK(listening_ports(pids["agent-2"]).empty());
@@ -339,18 +346,9 @@ TEST_CASE("deploy/cluster.sh: 4 agent processes on loopback, 200 frames equal to
   // connections from the tunnels in-process, so there is no local port to send BASP to. The
   // issue's 32 bytes (a BASP header announcing 1 GiB) sent to a node's port meet the sealed
   // handshake.
-  std::map<std::string, int> pids;
-  const auto t0 = std::chrono::steady_clock::now();
-  while (std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60)) {
-    std::ifstream in(dir / "logs" / "pids");
-    std::string name, host; // "name host pid" lines
-    int pid = 0;
-    while (in >> name >> host >> pid) pids[name] = pid;
-    if (pids.size() == 5 && listening_ports(pids["ds"]).count(base_port()) &&
-        listening_ports(pids["agent-4"]).count(base_port() + 4))
-      break;
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
+  auto pids = node_pids(dir / "logs", 5, [](auto& p) {
+    return listening_ports(p["ds"]).count(base_port()) && listening_ports(p["agent-4"]).count(base_port() + 4);
+  });
   REQUIRE(pids.size() == 5);
   std::map<std::string, std::set<int>> listens;
   for (const auto& [name, pid] : pids) listens[name] = listening_ports(pid);
