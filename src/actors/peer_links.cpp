@@ -6,6 +6,11 @@
 
 namespace ecove::actors {
 
+namespace {
+/// A gossip id is ipv4 << 16 | port (gossip::address_id).
+std::uint16_t port_of(std::uint64_t id) { return static_cast<std::uint16_t>(id & 0xffff); }
+} // namespace
+
 peer_links::peer_links(caf::actor_system& sys, const security::keyring& keys, std::uint64_t self_id,
                        security::tunnel_limits limits, std::set<std::uint64_t> known)
     : sys_(sys), keys_(keys), self_(self_id), limits_(std::move(limits)), known_(std::move(known)),
@@ -63,9 +68,7 @@ std::string peer_links::open_one(std::uint64_t id, std::chrono::milliseconds tim
     auto& c = clients_[id];
     if (c && c->open_connections() > 0) return ""; // linked, and the link lives
     if (c) retired_ += c->counters();              // its link closed: that peer may be a new process
-    const auto colon = where.rfind(':');
-    c = std::make_unique<security::tunnel_client>(keys_, self_, where.substr(0, colon),
-                                                  static_cast<std::uint16_t>(std::stoi(where.substr(colon + 1))), limits_);
+    c = std::make_unique<security::tunnel_client>(keys_, self_, where.substr(0, where.rfind(':')), port_of(id), limits_);
     client = c.get(); // only this thread replaces clients_ entries
   }
   auto fail = [&](std::string why) {
@@ -75,8 +78,7 @@ std::string peer_links::open_one(std::uint64_t id, std::chrono::milliseconds tim
   };
   security::socket_fd fd = client->open();
   if (!fd.valid()) return fail(client->last_error());
-  const auto port = static_cast<std::uint16_t>(id & 0xffff);
-  auto p = connect_published(sys_, std::move(fd), port, timeout);
+  auto p = connect_published(sys_, std::move(fd), port_of(id), timeout);
   if (!p) return fail("the middleman's handshake failed: " + sys_.render(p.error()));
   if (p->interface != sys_.message_types<agent_actor>() && p->interface != sys_.message_types<compositor_actor>())
     return fail("it accepts other messages than this build's agents and compositors (another ecove version?): " +
