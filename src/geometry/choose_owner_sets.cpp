@@ -234,11 +234,17 @@ owner_sets rebalance_owner_sets(const std::vector<camp_fragment>& fragments, std
         for (std::uint32_t s = 0; s < options.nodes; ++s)
           if (s != worst)
             candidates.push_back({state.count(s) ? dist2(fragments[k].centroid, centre[s]) : std::numeric_limits<double>::max(), k, s});
-    std::sort(candidates.begin(), candidates.end(), [](const candidate& a, const candidate& b) {
-      return a.d != b.d ? a.d < b.d : a.k != b.k ? a.k < b.k : a.to < b.to;
-    });
+    // Nearest first, taken from a heap: the first few are usually accepted, and a full sort of
+    // every candidate at every move was most of the dragon's 20 s plan (same order either way:
+    // the comparison is a strict total order).
+    const auto later = [](const candidate& a, const candidate& b) {
+      return a.d != b.d ? a.d > b.d : a.k != b.k ? a.k > b.k : a.to > b.to;
+    };
+    std::make_heap(candidates.begin(), candidates.end(), later);
     bool moved = false;
-    for (const auto& c : candidates) {
+    for (auto end = candidates.end(); end != candidates.begin(); --end) {
+      std::pop_heap(candidates.begin(), end, later);
+      const candidate c = *(end - 1);
       state.move(c.k, c.to);
       const double new_cost = state.cost();
       if (new_cost < cost || (new_cost == cost && state.max_load() < load)) {
