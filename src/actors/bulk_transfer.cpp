@@ -23,6 +23,7 @@ std::uint64_t bulk_out::start(std::uint64_t dest, std::vector<std::uint8_t> byte
   t.bytes = std::move(bytes);
   t.send = std::move(send);
   t.finish = std::move(finish);
+  waiting_[dest].push_back(id);
   pump();
   return id;
 }
@@ -33,30 +34,52 @@ std::size_t bulk_out::in_flight() const {
   return n;
 }
 
-// One chunk of each transfer in turn while the window has room (and always one when nothing is
-// in flight, so a window smaller than a chunk still moves).
+std::size_t bulk_out::chunk() const { return std::clamp(window_ / 4, min_chunk_bytes, chunk_bytes); }
+
+// One chunk of each destination's oldest transfer not yet all sent, in turn, while the window
+// has room (and always one when nothing is in flight, so a window smaller than a chunk still
+// moves). A transfer's finish runs once its last chunk is out (an empty one's at its turn):
+// one destination's messages leave in the order they were started.
 void bulk_out::pump() {
   std::size_t flying = in_flight();
+  const std::size_t size = chunk();
+  std::vector<std::uint64_t> dests;
   for (bool progress = true; progress;) {
     progress = false;
-    for (auto& [id, t] : open_) {
-      if (t.sent == t.bytes.size() || (flying > 0 && flying + std::min(chunk_bytes, t.bytes.size() - t.sent) > window_))
-        continue;
-      const std::size_t n = std::min(chunk_bytes, t.bytes.size() - t.sent);
-      bulk_chunk c{id, t.bytes.size(), {t.bytes.begin() + static_cast<std::ptrdiff_t>(t.sent),
-                                        t.bytes.begin() + static_cast<std::ptrdiff_t>(t.sent + n)}};
-      t.sent += n;
-      flying += n;
-      t.marks.emplace_back(t.sent, now_());
-      t.send(std::move(c));
+    dests.clear();
+    for (const auto& kv : waiting_) dests.push_back(kv.first);
+    std::rotate(dests.begin(), std::upper_bound(dests.begin(), dests.end(), last_dest_), dests.end());
+    for (const std::uint64_t dest : dests) {
+      auto& queue = waiting_[dest];
+      if (queue.empty()) continue;
+      const std::uint64_t id = queue.front();
+      transfer& t = open_.at(id);
+      if (t.sent < t.bytes.size()) {
+        const std::size_t n = std::min(size, t.bytes.size() - t.sent);
+        if (flying > 0 && flying + n > window_) continue;
+        bulk_chunk c{id, t.bytes.size(), {t.bytes.begin() + static_cast<std::ptrdiff_t>(t.sent),
+                                          t.bytes.begin() + static_cast<std::ptrdiff_t>(t.sent + n)}};
+        t.sent += n;
+        flying += n;
+        t.marks.emplace_back(t.sent, now_());
+        t.send(std::move(c));
+        last_dest_ = dest;
+      }
       progress = true;
-      if (t.sent == t.bytes.size() && t.finish) {
+      if (t.sent == t.bytes.size()) {
+        queue.pop_front();
         auto finish = std::move(t.finish);
-        t.finish = nullptr;
-        finish(id); // may not touch open_
+        if (t.bytes.empty()) open_.erase(id); // nothing to acknowledge
+        if (finish) finish(id);               // may not touch this bulk_out
       }
     }
   }
+  std::erase_if(waiting_, [](const auto& kv) { return kv.second.empty(); });
+}
+
+bool bulk_out::sending_to(std::uint64_t dest) const {
+  const auto i = waiting_.find(dest);
+  return i != waiting_.end() && !i->second.empty();
 }
 
 void bulk_out::on_ack(const bulk_ack& ack) {
@@ -82,12 +105,18 @@ void bulk_out::on_ack(const bulk_ack& ack) {
       const double queued = current - min_rtt_;
       if (queued > target_delay_ms) {
         if (now - last_cut_ > current) { // once a round trip
-          window_ = std::max(chunk_bytes, window_ / 2);
+          window_ = std::max(min_chunk_bytes, window_ / 2);
           last_cut_ = now;
+          slow_start_ = false;
         }
       } else {
+        // Doubling each round trip until the queue reaches half the target or the first cut,
+        // then one chunk a round trip (LEDBAT's additive increase): doubling up to the target
+        // overshoots it by a whole window.
+        if (queued > target_delay_ms / 2) slow_start_ = false;
         const double gain = (target_delay_ms - queued) / target_delay_ms; // 1 when nothing queues
-        window_ = std::min(max_window_bytes, window_ + static_cast<std::size_t>(gain * double(newly)));
+        const double step = slow_start_ ? double(newly) : double(newly) * double(chunk()) / double(window_);
+        window_ = std::min(max_window_bytes, window_ + static_cast<std::size_t>(gain * step));
       }
     }
   }
@@ -97,6 +126,7 @@ void bulk_out::on_ack(const bulk_ack& ack) {
 
 void bulk_out::drop(std::uint64_t dest) {
   std::erase_if(open_, [&](const auto& kv) { return kv.second.dest == dest; });
+  waiting_.erase(dest);
   pump(); // the window they held is free
 }
 

@@ -25,16 +25,21 @@ namespace ecove::actors {
 
 class bulk_out {
 public:
-  static constexpr std::size_t chunk_bytes = 64 * 1024; ///< per bulk_chunk (52 ms at 10 Mbit/s)
+  static constexpr std::size_t chunk_bytes = 64 * 1024;     ///< the most per bulk_chunk (52 ms at 10 Mbit/s)
+  static constexpr std::size_t min_chunk_bytes = 16 * 1024; ///< the least (13 ms at 10 Mbit/s)
   /// The window is shared by every transfer of this sender (they leave through one link) and
   /// follows the queueing delay its acks show (LEDBAT's idea): it grows while acks come back
   /// within target_delay_ms of the quickest seen, is halved (at most once a round trip) when they
-  /// come later. So a slow link holds a few target_delay_ms of this sender's bytes at most, and a
-  /// keepalive, token or turn behind them waits no longer: a fixed window of 2 MB per transfer,
-  /// four at once into 10 Mbit/s, queued 6 s and the receivers' links fell silent.
-  static constexpr std::size_t initial_window_bytes = 4 * chunk_bytes;
+  /// come later. So a slow link holds about target_delay_ms of this sender's bytes, and a
+  /// keepalive, token, turn or gossip packet behind them waits no longer. The target is below a
+  /// shallow switch buffer's depth (the test LAN's tbf holds 50 ms): a queue the window keeps
+  /// growing into that depth overflows, and the UDP gossip of the sender's host is dropped with
+  /// it (at 10 Mbit/s and 60 ms, agents declared the data server dead twice while it sent).
+  /// Chunks are a quarter of the window, within min_chunk_bytes .. chunk_bytes, so a small
+  /// window is not one chunk's serialization deep.
+  static constexpr std::size_t initial_window_bytes = 4 * min_chunk_bytes;
   static constexpr std::size_t max_window_bytes = 8u << 20; ///< all transfers together (1 Gbit/s x 64 ms)
-  static constexpr double target_delay_ms = 60.0;
+  static constexpr double target_delay_ms = 20.0;
   /// The queueing delay is the least of this many latest round trips over the least ever seen
   /// (LEDBAT's current-delay filter): one late ack, a lost segment's retransmission holding up the
   /// stream behind it, does not halve the window.
@@ -42,9 +47,12 @@ public:
   using send_chunk = std::function<void(bulk_chunk)>;
   /// `now_ms`: the clock acks are timed with (milliseconds, any origin); empty: the steady clock.
   explicit bulk_out(std::function<double()> now_ms = {});
-  /// Starts sending `bytes` to `dest` (a key the caller chooses, for drop): what the window
-  /// allows goes out now through `send`; `finish` is called with the transfer's id once the last
-  /// chunk went out (send the message then: maybe before start returns). Returns the id (nonzero).
+  /// Starts sending `bytes` to `dest` (a key the caller chooses, for drop and ordering): once the
+  /// transfers started earlier to `dest` are all sent, what the window allows goes out through
+  /// `send`; `finish` is called with the transfer's id once the last chunk went out (send the
+  /// message then: maybe before start returns). `bytes` may be empty: then finish runs at its
+  /// turn, so a small message sent that way cannot overtake a large one to the same destination.
+  /// Returns the id (nonzero).
   std::uint64_t start(std::uint64_t dest, std::vector<std::uint8_t> bytes, send_chunk send,
                       std::function<void(std::uint64_t)> finish);
   /// The receiver has `ack.received` bytes: adapts the window, sends what it allows now (of any
@@ -54,7 +62,11 @@ public:
   /// Forgets every transfer to `dest` (it is gone): nothing more is sent to it.
   void drop(std::uint64_t dest);
   std::size_t transfers() const { return open_.size(); }
+  /// True while a transfer to `dest` has chunks not yet sent (a message to it sent directly now
+  /// would overtake that transfer's message).
+  bool sending_to(std::uint64_t dest) const;
   std::size_t window() const { return window_; }
+  std::size_t chunk() const; ///< the size of the next chunk: window / 4 within the chunk bounds
   std::size_t in_flight() const; ///< sent and not acknowledged, all transfers
 
 private:
@@ -68,10 +80,13 @@ private:
   };
   void pump();
   std::map<std::uint64_t, transfer> open_;
+  std::map<std::uint64_t, std::deque<std::uint64_t>> waiting_; ///< per destination: ids not yet all sent, oldest first
   std::mt19937_64 ids_;
   std::function<double()> now_;
   std::size_t window_ = initial_window_bytes;
   double min_rtt_ = -1.0, last_cut_ = -1e300;
+  bool slow_start_ = true;    ///< until the first cut
+  std::uint64_t last_dest_ = 0; ///< served last: the next pass starts after it (a small window is shared fairly)
   std::deque<double> recent_; ///< the last delay_filter round trips (ms)
 };
 
@@ -107,21 +122,26 @@ bool restore_blocks(ring_update& m, const std::vector<std::uint8_t>& bytes);
 bool restore_blocks(buddy_set& m, const std::vector<std::uint8_t>& bytes);
 
 /// Sends `m` to `to` from the actor `self`: whole when its blocks are small, else its blocks as a
-/// bulk transfer through `out` and then `m` with `bulk` set. `Self` is a typed actor's pointer
+/// bulk transfer through `out` and then `m` with `bulk` set; never ahead of an earlier send_bulky
+/// to `to` (a ring update sent whole overtook the scene part whose chunks still queued, and the
+/// agent applied it to the part before: "the owner set after the takeover differs from the plan"). `Self` is a typed actor's pointer
 /// whose interface takes bulk_ack.
 template <class Self, class Handle, class Msg> void send_bulky(Self self, bulk_out& out, const Handle& to, Msg m) {
+  const std::uint64_t dest = std::hash<caf::actor_addr>{}(to.address());
   std::vector<std::uint8_t> blocks = take_blocks(m);
-  if (blocks.size() <= bulk_out::chunk_bytes) {
-    restore_blocks(m, blocks);
+  const bool small = blocks.size() <= bulk_out::chunk_bytes;
+  if (small) restore_blocks(m, blocks);
+  if (small && !out.sending_to(dest)) {
     self->send(to, std::move(m));
     return;
   }
   auto msg = std::make_shared<Msg>(std::move(m));
+  // Small behind a transfer still sending: an empty transfer keeps it in order, sent whole.
   out.start(
-      std::hash<caf::actor_addr>{}(to.address()), std::move(blocks),
+      dest, small ? std::vector<std::uint8_t>{} : std::move(blocks),
       [self, to](bulk_chunk c) { self->send(to, std::move(c)); },
-      [self, to, msg](std::uint64_t id) {
-        msg->bulk = id;
+      [self, to, msg, small](std::uint64_t id) {
+        if (!small) msg->bulk = id;
         self->send(to, std::move(*msg));
       });
 }

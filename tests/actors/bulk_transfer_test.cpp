@@ -65,7 +65,8 @@ TEST_CASE("bulk transfer: 9.3 MB arrive exact in chunks of at most 64 KB, and wi
   CHECK(out.window() == bulk_out::max_window_bytes); // grown by every byte acked, to its bound
   CHECK(in_flight_max <= bulk_out::max_window_bytes);
   CHECK(in_flight_max >= 8 * bulk_out::initial_window_bytes); // and used
-  CHECK(chunks == (data.size() + bulk_out::chunk_bytes - 1) / bulk_out::chunk_bytes);
+  CHECK(chunks >= (data.size() + bulk_out::chunk_bytes - 1) / bulk_out::chunk_bytes);
+  CHECK(chunks < (data.size() + bulk_out::chunk_bytes - 1) / bulk_out::chunk_bytes + 40); // small only while the window is
   CHECK(finished_id == id);
   CHECK(finished_at_chunk == chunks); // finish came right after the last chunk was sent
   CHECK(out.transfers() == 0);        // acknowledged in full: forgotten
@@ -142,19 +143,20 @@ link_run through_bottleneck(double mbit, double delay_ms, std::size_t bytes_each
 
 } // namespace
 
-TEST_CASE("bulk transfer: through a slow link the shared window keeps the queue under 350 ms and the link busy", "[bulk]") {
+TEST_CASE("bulk transfer: through a slow link the shared window keeps the queue shallower than a switch's buffer "
+          "and the link busy", "[bulk]") {
   // 4 x 6 MB at 10 Mbit/s, 1 ms each way: 19.3 s at the link's rate. Four fixed 2 MB windows
   // queued 6.4 s here, past any link's silence bound.
   const auto slow = through_bottleneck(10, 1, 6'000'000);
   CHECK(slow.exact);
-  // Inside the least silence bound (runtime.connection_timeout, 500 ms): a keepalive queued
-  // behind the window still arrives in time.
-  CHECK(slow.worst_queue_ms < 350);
+  // Under the test LAN's tbf depth (50 ms): a deeper queue overflows there and drops the
+  // sender's gossip with it. One chunk (at most a quarter window) over the target at most.
+  CHECK(slow.worst_queue_ms < 50);
   CHECK(slow.done_ms < 1.15 * 4 * 6e6 / (10e6 / 8 / 1000));
   // 100 Mbit/s and 20 ms each way: the window must reach the bandwidth-delay product (500 KB).
   const auto far = through_bottleneck(100, 20, 6'000'000);
   CHECK(far.exact);
-  CHECK(far.worst_queue_ms < 350);
+  CHECK(far.worst_queue_ms < 50);
   CHECK(far.done_ms < 1.3 * 4 * 6e6 / (100e6 / 8 / 1000) + 1000);
   // The same with a fifth of the chunks held up a round trip (0.5% segment loss): the link
   // stays busy enough.
@@ -190,7 +192,7 @@ TEST_CASE("bulk transfer: refusals name what is wrong and forget the transfer", 
 TEST_CASE("bulk transfer: transfers share one window, and dropping a destination frees its share, others go on", "[bulk]") {
   bulk_out out([] { return 0.0; });
   int to_a = 0, to_b = 0, finished = 0;
-  constexpr int first = int(bulk_out::initial_window_bytes / bulk_out::chunk_bytes); // 4
+  constexpr int first = int(bulk_out::initial_window_bytes / bulk_out::min_chunk_bytes); // 4
   out.start(1, random_bytes(5u << 20, 2), [&](bulk_chunk) { ++to_a; }, [&](std::uint64_t) { ++finished; });
   const auto b = out.start(2, random_bytes(5u << 20, 3), [&](bulk_chunk) { ++to_b; }, [&](std::uint64_t) { ++finished; });
   CHECK(to_a == first); // the window is full: b waits
@@ -198,9 +200,10 @@ TEST_CASE("bulk transfer: transfers share one window, and dropping a destination
   out.drop(1);
   CHECK(out.transfers() == 1);
   CHECK(to_b == first); // a's share went to b
-  out.on_ack(bulk_ack{b, first * bulk_out::chunk_bytes});
+  out.on_ack(bulk_ack{b, first * bulk_out::min_chunk_bytes});
   CHECK(out.window() == 2 * bulk_out::initial_window_bytes); // acked at once: grown by what was acked
-  CHECK(to_b == 3 * first);
+  CHECK(out.chunk() == 2 * bulk_out::min_chunk_bytes);          // a quarter of it
+  CHECK(to_b == 2 * first);
   CHECK(to_a == first);
   CHECK(finished == 0);
   out.on_ack(bulk_ack{12345, 1}); // unknown: ignored
@@ -249,4 +252,54 @@ TEST_CASE("bulk transfer: a scene part's, ring update's and buddy set's blocks r
   REQUIRE(restore_blocks(u, ub));
   CHECK(u.extra.triangles == some_block(10, 7).triangles);
   CHECK_FALSE(restore_blocks(u, bb)); // a buddy set's bytes are not a ring update's
+}
+
+TEST_CASE("bulk transfer: one destination's transfers go out in the order started, an empty one waits its turn, "
+          "other destinations are not held up", "[bulk]") {
+  bulk_out out([] { return 0.0; });
+  bulk_in in(64u << 20);
+  std::deque<bulk_chunk> wire;        // sent, not yet received
+  std::vector<std::string> log;        // what was sent, in order
+  auto sender = [&](std::string name) { return [&, name](bulk_chunk c) { log.push_back(name + " chunk"), wire.push_back(std::move(c)); }; };
+  auto finisher = [&](std::string name) { return [&log, name](std::uint64_t) { log.push_back(name + " message"); }; };
+  // An empty transfer to an idle destination finishes at once.
+  out.start(9, {}, sender("idle"), finisher("idle"));
+  REQUIRE(log == std::vector<std::string>{"idle message"});
+  CHECK(out.transfers() == 0);
+  CHECK_FALSE(out.sending_to(9));
+  log.clear();
+  out.start(1, random_bytes(600'000, 4), sender("big"), finisher("big"));
+  out.start(1, random_bytes(20'000, 5), sender("second"), finisher("second"));
+  out.start(1, {}, sender("small"), finisher("small"));
+  out.start(2, random_bytes(300'000, 6), sender("other"), finisher("other"));
+  CHECK(out.sending_to(1));
+  CHECK(out.sending_to(2));
+  while (!wire.empty()) { // deliver and acknowledge each chunk
+    bulk_chunk c = std::move(wire.front());
+    wire.pop_front();
+    std::string why;
+    const auto ack = in.add(c, why);
+    REQUIRE(ack);
+    out.on_ack(*ack);
+  }
+  CHECK_FALSE(out.sending_to(1));
+  CHECK(out.transfers() == 0);
+  std::vector<std::string> to_1;
+  std::size_t other_before_big_done = 0;
+  bool big_done = false;
+  for (const auto& e : log) {
+    if (e.rfind("other", 0) == 0) other_before_big_done += !big_done && e == "other chunk";
+    else to_1.push_back(e);
+    big_done |= e == "big message";
+  }
+  CHECK(other_before_big_done > 0); // destination 2 shared the window meanwhile
+  // big's chunks and message, then second's, then small's message: nothing overtakes.
+  const auto big_chunks = std::size_t(std::count(to_1.begin(), to_1.end(), "big chunk"));
+  CHECK(big_chunks >= 600'000 / bulk_out::chunk_bytes);
+  std::vector<std::string> expected(big_chunks, "big chunk");
+  expected.push_back("big message");
+  while (expected.size() < to_1.size() - 2) expected.push_back("second chunk");
+  expected.push_back("second message");
+  expected.push_back("small message");
+  CHECK(to_1 == expected);
 }
