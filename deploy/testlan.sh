@@ -98,6 +98,7 @@ unshape() { # $1: host number
     rm -f "$pidf"
   fi
   tc -n "$ns" qdisc del dev lan0 root 2>/dev/null || true
+  ip -n "$ns" link set dev lan0 gso_max_size 65536
   ip netns exec "$ns" iptables -F INPUT
   ip netns exec "$ns" iptables -t mangle -F PREROUTING
 }
@@ -205,8 +206,12 @@ EOF
       ns=$lan-h$k
       unshape "$k"
       if [ -n "$rate" ]; then
-        # burst: at least a few full-size packets at the rate's pace; latency bounds the queue.
-        tc -n "$ns" qdisc add dev lan0 root tbf rate "${rate}mbit" burst 256kb latency 50ms
+        # A link of that rate, as a switch port: packets of one MTU (no 64 KB GSO packets, each
+        # 52 ms at 10 Mbit/s), a bucket of 2 ms at the rate (at least 16 KB) and a queue of 50 ms.
+        # (A 256 KB bucket let 200 ms at 10 Mbit/s through at once and a 250 ms queue build.)
+        ip -n "$ns" link set dev lan0 gso_max_size 1514
+        burst=$(awk -v r="$rate" 'BEGIN { b = r * 1e6 / 8 * 0.002; printf "%d", b < 16384 ? 16384 : b }')
+        tc -n "$ns" qdisc add dev lan0 root tbf rate "${rate}mbit" burst "$burst" latency 50ms
       fi
       if [ -n "$loss" ]; then
         ip netns exec "$ns" iptables -A INPUT -i lan0 -m statistic --mode random \

@@ -135,7 +135,9 @@ void start_ring(ds_self self) {
   st.running = false;
   st.ready = 0;
   // The first ring: CAMP from scratch; after a join or a takeover: its incremental re-plan.
+  const std::int64_t t0 = wall_ns();
   owner_plan next = st.version == 1 ? plan_owners(*st.sc, st.cfg, peers) : replan_owners(*st.sc, st.cfg, st.plan, peers);
+  const std::int64_t t1 = wall_ns();
   if (st.version > 1 && !st.events.empty() && st.cfg.mode == render_mode::jigsaw)
     st.events.back()["fragments_moved"] = fragments_moved(st.plan, next);
   st.plan = std::move(next);
@@ -154,6 +156,8 @@ void start_ring(ds_self self) {
     for (const auto& s : st.cfg.silent_agents) part.silent |= s == st.names[p];
     send_bulky(self, st.bulk, st.agents[p], std::move(part));
   }
+  std::cerr << "data server: version " << st.version << ": " << peers << " owner sets planned in " << (t1 - t0) / 1'000'000
+            << " ms, scene parts built in " << (wall_ns() - t1) / 1'000'000 << " ms" << std::endl;
 }
 
 /// Agent at `position` is gone: its set goes to the nearest live agent before it, from the

@@ -194,13 +194,23 @@ gossip::options gossip_options(const cluster_config& c) {
   return c.gossip == gossip_profile::lan ? gossip::options::lan() : gossip::options::fast();
 }
 
+/// "hh:mm:ss.mmm" (UTC) of a wall-clock time: log lines of several hosts line up.
+std::string time_of_day(std::int64_t ns) {
+  const std::int64_t ms = ns / 1'000'000 % (24 * 3600 * 1000);
+  char out[16];
+  std::snprintf(out, sizeof out, "%02d:%02d:%02d.%03d", int(ms / 3'600'000), int(ms / 60'000 % 60), int(ms / 1000 % 60),
+                int(ms % 1000));
+  return out;
+}
+
 /// Starts the node's gossip thread; events go to `deliver` (may be empty) and failures to the log.
 void start_gossip(gossip::udp_node& g, std::function<void(gossip_event)> deliver, const std::string& name) {
   g.start([deliver = std::move(deliver), name](const gossip::event& e) {
+    const std::int64_t now = wall_ns();
     if (e.what != gossip::event::metadata_changed)
       std::cerr << "node " << name << ": gossip: " << gossip::address_text(e.node) << " " << gossip::to_string(e.what)
-                << " (incarnation " << e.incarnation << ")" << std::endl;
-    if (deliver) deliver(gossip_event{static_cast<std::uint8_t>(e.what), e.node, e.owner_set_version, e.incarnation, wall_ns()});
+                << " (incarnation " << e.incarnation << ") at " << time_of_day(now) << std::endl;
+    if (deliver) deliver(gossip_event{static_cast<std::uint8_t>(e.what), e.node, e.owner_set_version, e.incarnation, now});
   });
 }
 
