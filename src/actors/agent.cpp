@@ -63,11 +63,17 @@ struct agent_state {
   /// worth, 256 MB, pending), and the buddy sets this agent sends.
   bulk_in bulk_from{std::size_t{256} << 20};
   bulk_out bulk_to;
+  std::set<std::uint64_t> bulk_peers; ///< peers monitored for their transfers (keys of bulk_in/out)
   bool ready = false;
   static inline const char* name = "ecove.agent";
 };
 
 using agent_self = agent_actor::stateful_pointer<agent_state>;
+
+/// Monitors a peer this agent transfers blocks to or from, once: its down_msg drops them.
+void watch_bulk_peer(agent_self self, const caf::actor_addr& peer) {
+  if (peer && self->state.bulk_peers.insert(std::hash<caf::actor_addr>{}(peer)).second) self->monitor(peer);
+}
 
 /// Appends the faces of `b` (ascending global ids) and their vertices and normals to a local mesh.
 void append_block(const face_block& b, geometry::triangle_mesh& mesh, std::vector<glm::vec3>& normals) {
@@ -330,11 +336,19 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
     return caf::make_error(caf::sec::runtime_error, why);
   });
   self->set_down_handler([=](caf::down_msg& msg) {
-    if (msg.source == self->state.ds.address()) {
-      std::cerr << self->state.node << ": the data server went down (" << caf::to_string(msg.reason) << ")\n";
-      if (self->state.monitor) self->send(self->state.monitor, stop_atom::value);
+    auto& st = self->state;
+    if (msg.source == st.ds.address()) {
+      std::cerr << st.node << ": the data server went down (" << caf::to_string(msg.reason) << ")\n";
+      if (st.monitor) self->send(st.monitor, stop_atom::value);
       self->quit(msg.reason);
+      return;
     }
+    // A peer that sent or was sent a buddy set: what is left of those transfers never completes,
+    // and its unacknowledged bytes would hold this agent's window shut for the next requester.
+    const std::uint64_t key = std::hash<caf::actor_addr>{}(msg.source);
+    st.bulk_from.drop(key);
+    st.bulk_to.drop(key);
+    st.bulk_peers.erase(key);
   });
   return {
       // The data server's handle: join.
@@ -439,13 +453,16 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
         auto& st = self->state;
         if (!st.part || st.part->version != r.version) return;
         const auto& p = *st.part;
+        watch_bulk_peer(self, r.requester.address());
         send_bulky(self, st.bulk_to, r.requester, buddy_set{p.peer, p.version, p.digest, p.own});
       },
       // Promise: every chunk is acknowledged to its sender, or the agent ends naming what was
       // wrong with it (a peer of this build sends none such).
       [=](bulk_chunk& c) {
         std::string why;
-        const auto ack = self->state.bulk_from.add(c, why);
+        const auto from = caf::actor_cast<caf::actor_addr>(self->current_sender());
+        if (from != self->state.ds.address()) watch_bulk_peer(self, from);
+        const auto ack = self->state.bulk_from.add(c, why, std::hash<caf::actor_addr>{}(from));
         if (!ack) throw std::runtime_error(why);
         self->send(caf::actor_cast<bulk_sender_actor>(self->current_sender()), *ack);
       },

@@ -103,7 +103,12 @@ void bulk_out::on_ack(const bulk_ack& ack) {
       if (recent_.size() > delay_filter) recent_.pop_front();
       const double current = *std::min_element(recent_.begin(), recent_.end());
       const double queued = current - min_rtt_;
-      if (queued > target_delay_ms) {
+      // Allowed queueing: the target, or one base round trip where that is longer: a lost
+      // segment holds its stream's acks up by about a round trip, not a queue to back off from
+      // (at 50 ms each way and 0.5% loss, 20 ms cut the window all the time: 165 s to the
+      // dragon's first frame instead of 49).
+      const double target = std::max(target_delay_ms, min_rtt_);
+      if (queued > target) {
         if (now - last_cut_ > current) { // once a round trip
           window_ = std::max(min_chunk_bytes, window_ / 2);
           last_cut_ = now;
@@ -113,8 +118,8 @@ void bulk_out::on_ack(const bulk_ack& ack) {
         // Doubling each round trip until the queue reaches half the target or the first cut,
         // then one chunk a round trip (LEDBAT's additive increase): doubling up to the target
         // overshoots it by a whole window.
-        if (queued > target_delay_ms / 2) slow_start_ = false;
-        const double gain = (target_delay_ms - queued) / target_delay_ms; // 1 when nothing queues
+        if (queued > target / 2) slow_start_ = false;
+        const double gain = (target - queued) / target; // 1 when nothing queues
         const double step = slow_start_ ? double(newly) : double(newly) * double(chunk()) / double(window_);
         window_ = std::min(max_window_bytes, window_ + static_cast<std::size_t>(gain * step));
       }
@@ -130,7 +135,7 @@ void bulk_out::drop(std::uint64_t dest) {
   pump(); // the window they held is free
 }
 
-std::optional<bulk_ack> bulk_in::add(const bulk_chunk& c, std::string& why) {
+std::optional<bulk_ack> bulk_in::add(const bulk_chunk& c, std::string& why, std::uint64_t from) {
   const auto placed = open_.try_emplace(c.transfer); // no structured binding: clang 14 cannot capture one
   const auto i = placed.first;
   const bool fresh = placed.second;
@@ -141,8 +146,9 @@ std::optional<bulk_ack> bulk_in::add(const bulk_chunk& c, std::string& why) {
     why = "bulk transfer " + std::to_string(c.transfer) + ": " + std::move(reason);
     return std::nullopt;
   };
-  if (fresh) t.total = c.total;
+  if (fresh) t.total = c.total, t.from = from;
   if (c.transfer == 0) return forget("transfer id 0");
+  if (t.from != from) return forget("its id is another sender's transfer");
   if (c.total != t.total) return forget("its total changed from " + std::to_string(t.total) + " to " + std::to_string(c.total) + " bytes");
   if (c.bytes.empty() || c.bytes.size() > bulk_out::chunk_bytes)
     return forget("a chunk of " + std::to_string(c.bytes.size()) + " bytes (expected 1.." + std::to_string(bulk_out::chunk_bytes) + ")");
@@ -154,6 +160,14 @@ std::optional<bulk_ack> bulk_in::add(const bulk_chunk& c, std::string& why) {
   t.bytes.insert(t.bytes.end(), c.bytes.begin(), c.bytes.end());
   pending_ += c.bytes.size();
   return bulk_ack{c.transfer, t.bytes.size()};
+}
+
+void bulk_in::drop(std::uint64_t from) {
+  std::erase_if(open_, [&](const auto& kv) {
+    if (kv.second.from != from) return false;
+    pending_ -= kv.second.bytes.size();
+    return true;
+  });
 }
 
 std::optional<std::vector<std::uint8_t>> bulk_in::take(std::uint64_t id, std::string& why) {

@@ -35,6 +35,8 @@ public:
   /// shallow switch buffer's depth (the test LAN's tbf holds 50 ms): a queue the window keeps
   /// growing into that depth overflows, and the UDP gossip of the sender's host is dropped with
   /// it (at 10 Mbit/s and 60 ms, agents declared the data server dead twice while it sent).
+  /// Where the base round trip is longer than the target, the queue may grow to one round trip:
+  /// a lost segment delays its stream's acks by about that much, which is not a queue.
   /// Chunks are a quarter of the window, within min_chunk_bytes .. chunk_bytes, so a small
   /// window is not one chunk's serialization deep.
   static constexpr std::size_t initial_window_bytes = 4 * min_chunk_bytes;
@@ -95,16 +97,19 @@ public:
   /// Bytes of all incomplete and untaken transfers together, at most (a peer cannot make this
   /// node hold more).
   explicit bulk_in(std::size_t max_pending) : max_pending_(max_pending) {}
-  /// Adds a chunk. Returns the ack to send, or why the chunk is refused (then the transfer is
-  /// forgotten): a total that changed, bytes beyond the total, or over max_pending.
-  std::optional<bulk_ack> add(const bulk_chunk& c, std::string& why);
+  /// Adds a chunk from sender `from` (a key the caller chooses, for drop). Returns the ack to
+  /// send, or why the chunk is refused (then the transfer is forgotten): a total that changed,
+  /// bytes beyond the total, another sender's transfer id, or over max_pending.
+  std::optional<bulk_ack> add(const bulk_chunk& c, std::string& why, std::uint64_t from = 0);
+  /// Forgets the incomplete transfers of sender `from` (it is gone: no more chunks will come).
+  void drop(std::uint64_t from);
   /// The bytes of transfer `id`, removed; nullopt (why set) unless every byte is in.
   std::optional<std::vector<std::uint8_t>> take(std::uint64_t id, std::string& why);
   std::size_t pending_bytes() const { return pending_; }
 
 private:
   struct transfer {
-    std::uint64_t total = 0;
+    std::uint64_t total = 0, from = 0;
     std::vector<std::uint8_t> bytes;
   };
   std::map<std::uint64_t, transfer> open_;

@@ -163,6 +163,12 @@ TEST_CASE("bulk transfer: through a slow link the shared window keeps the queue 
   const auto lossy = through_bottleneck(100, 20, 6'000'000, 0.2);
   CHECK(lossy.exact);
   CHECK(lossy.done_ms < 1.5 * 4 * 6e6 / (100e6 / 8 / 1000) + 1000);
+  // 50 ms each way with held-up acks: those hold-ups are a round trip long, longer than the
+  // 20 ms target, and must not keep the window small (the queue may grow to a round trip).
+  const auto distant = through_bottleneck(100, 50, 6'000'000, 0.2);
+  CHECK(distant.exact);
+  CHECK(distant.done_ms < 1.5 * 4 * 6e6 / (100e6 / 8 / 1000) + 1000);
+  CHECK(distant.worst_queue_ms < 150);
 }
 
 TEST_CASE("bulk transfer: refusals name what is wrong and forget the transfer", "[bulk]") {
@@ -187,6 +193,16 @@ TEST_CASE("bulk transfer: refusals name what is wrong and forget the transfer", 
   CHECK_FALSE(in.take(10, why)); // incomplete: refused and forgotten
   CHECK(why.find("600 of 5000 bytes") != std::string::npos);
   CHECK(in.pending_bytes() == 0);
+  // Senders: one cannot add to another's transfer, and a gone sender's partial transfers go.
+  CHECK(in.add(bulk_chunk{20, 900, std::vector<std::uint8_t>(300)}, why, 1));
+  CHECK(in.add(bulk_chunk{21, 900, std::vector<std::uint8_t>(300)}, why, 2));
+  CHECK_FALSE(in.add(bulk_chunk{20, 900, std::vector<std::uint8_t>(300)}, why, 2));
+  CHECK(why.find("another sender's") != std::string::npos);
+  CHECK(in.pending_bytes() == 300);
+  in.drop(2);
+  CHECK(in.pending_bytes() == 0);
+  CHECK_FALSE(in.take(21, why));
+  CHECK(why.find("never arrived") != std::string::npos);
 }
 
 TEST_CASE("bulk transfer: transfers share one window, and dropping a destination frees its share, others go on", "[bulk]") {
