@@ -1,14 +1,16 @@
 #!/usr/bin/env bash
 # A cluster on a test LAN (deploy/testlan.sh): the data server and compositor on h1 (with
 # --compositor own: the compositor alone on h2), one agent on each other host. deploy/cluster.sh runs inside h1, so the agents really start over ssh. One
-# fault (optional) hits the host of the second agent in ring order 1.5 s after the ring is ready.
+# fault (optional) hits the host of the second agent in ring order 1.5 s after the ring is ready;
+# join instead starts an agent that is not in the config on one more host, over ssh from h1,
+# with the first agent's address as its seed.
 # Every frame must be written, in order, and equal to the single-node reference (exact masks,
 # the default here) or, with approximate masks (the config's default is complement), byte for
 # byte equal to the same config run in one process (`ecove cluster`; fault none only: a takeover
 # re-plans the masks); then every namespace and process of the LAN is gone (checked).
 #
 #   deploy/lan-scenario.sh DIR [--hosts H] [--delay MS] [--loss PCT] [--rate MBIT]
-#                          [--fault none|kill|freeze|link-down|partition] [--frames N] [--mesh M]
+#                          [--fault none|kill|freeze|link-down|partition|join] [--frames N] [--mesh M]
 #                          [--masks exact|complement|flattened] [--connection-timeout MS] [--window N]
 #                          [--compositor ds|own] [--direct-links true|false] [--tokens K] [--gossip fast|lan]
 #                          [--startup-timeout S]
@@ -50,9 +52,10 @@ done
 [[ "$frames" =~ ^[0-9]+$ ]] && [ "$frames" -ge 1 ] || die "--frames $frames: expected a positive integer"
 case "$compositor" in ds) first_agent=2 ;; own) first_agent=3 ;; *) die "--compositor $compositor: expected ds or own" ;; esac
 [ "$hosts" -ge "$first_agent" ] || die "--hosts $hosts: --compositor own needs 3 hosts at least"
+[ "$fault" != join ] || [ "$hosts" -le 16 ] || die "--hosts $hosts: --fault join needs one host more, 17 at most"
 case "$direct" in "" | true | false) ;; *) die "--direct-links $direct: expected true or false" ;; esac
 case "$gossip" in "" | fast | lan) ;; *) die "--gossip $gossip: expected fast or lan" ;; esac
-case "$fault" in none | kill | freeze | link-down | partition) ;; *) die "--fault $fault: expected none, kill, freeze, link-down or partition" ;; esac
+case "$fault" in none | kill | freeze | link-down | partition | join) ;; *) die "--fault $fault: expected none, kill, freeze, link-down, partition or join" ;; esac
 case "$masks" in exact) ;; complement | flattened) [ "$fault" = none ] || die "--masks $masks: only with --fault none (a takeover re-plans approximate masks, so no one-process run shows the same pixels)" ;; *) die "--masks $masks: expected exact, complement or flattened" ;; esac
 ecove=${ECOVE:-$root/build/src/app/ecove}
 [ -x "$ecove" ] || die "no $ecove (run deploy/build.sh first)"
@@ -90,7 +93,9 @@ finish() {
 trap finish EXIT
 trap 'exit 130' INT TERM
 
-"$testlan" up "$lan" "$hosts"
+lan_hosts=$hosts
+[ "$fault" != join ] || lan_hosts=$((hosts + 1)) # the newcomer's host, not in the config
+"$testlan" up "$lan" "$lan_hosts"
 [ ${#shaping[@]} -eq 0 ] || "$testlan" shape "$lan" "${shaping[@]}"
 
 base=4700 # each host has its own port space: every node can use the same port
@@ -138,6 +143,14 @@ case "$fault" in
   freeze) chaos freeze "$victim"; sleep "$hold"; chaos resume "$victim" ;;
   link-down) chaos link-down "$victim"; sleep "$hold"; chaos link-up "$victim" ;;
   partition) chaos partition "$victim"; sleep "$hold"; chaos heal "$victim" ;;
+  join)
+    new=h$lan_hosts
+    addr=$("$testlan" addr "$lan" "$new")
+    seed=$("$testlan" addr "$lan" "h$first_agent"):$base
+    echo "join agent-new $new $(date +%s%N) seed $seed"
+    on_h1 ssh "$new" "$(printf '%q ' "$ecove" node --config "$dir/cluster.toml" --join "$seed" --id agent-new --listen "$addr:$base")" \
+      >>"$logs/agent-new.log" 2>&1 </dev/null &
+    ;;
 esac >>"$dir/actions.txt"
 rc=0
 wait "$cluster" || rc=$?
@@ -155,11 +168,12 @@ if [ "$masks" != exact ]; then
   [ "$n" -eq "$frames" ] && [ "$differ" -eq 0 ] || { echo "$me: FAIL: $differ of $n frames differ from the one-process run" >&2; exit 1; }
   echo "$me: $frames frames byte-identical to the one-process run ($masks masks)"
 fi
-python3 - "$dir/out/stats.json" "$frames" "$masks" <<'EOF'
+python3 - "$dir/out/stats.json" "$frames" "$masks" "$fault" "$((hosts - first_agent + 1))" <<'EOF'
 import json, sys
 stats = json.load(open(sys.argv[1]))
 frames = int(sys.argv[2])
 exact = sys.argv[3] == "exact"
+fault, agents = sys.argv[4], int(sys.argv[5])
 got = stats["frames"]
 bad = []
 if len(got) != frames:
@@ -170,8 +184,13 @@ for i, f in enumerate(got):
     if f["covered_pixels"] <= 3000: bad.append(f"frame {i}: only {f['covered_pixels']} pixels covered")
 if exact and stats["summary"]["holes"] != 0: bad.append(f"{stats['summary']['holes']} holes")
 lost = [e.get("agent") for e in stats.get("membership_events", []) if e.get("event") == "lost"]
+joined = [e.get("agent") for e in stats.get("membership_events", []) if e.get("event") == "joined"]
+if fault == "join":
+    if joined != ["agent-new"]: bad.append(f"joined: {joined or 'nobody'}, expected agent-new")
+    if lost: bad.append(f"lost: {lost}, expected nobody")
+    if stats.get("agents") != agents + 1: bad.append(f"{stats.get('agents')} agents at the end, expected {agents + 1}")
 if bad:
     print("deploy/lan-scenario.sh: FAIL: " + "; ".join(bad[:10]), file=sys.stderr)
     sys.exit(1)
-print(f"deploy/lan-scenario.sh: {frames} frames exact; agents at the end {stats.get('agents')}; lost: {', '.join(lost) or 'none'}")
+print(f"deploy/lan-scenario.sh: {frames} frames exact; agents at the end {stats.get('agents')}; lost: {', '.join(lost) or 'none'}; joined: {', '.join(joined) or 'none'}")
 EOF

@@ -134,6 +134,7 @@ void start_ring(ds_self self) {
   st.next_dispatch = st.done;
   st.running = false;
   st.ready = 0;
+  ++st.progress; // a ring forming is progress too: the startup deadline runs from it
   // The first ring: CAMP from scratch; after a join or a takeover: its incremental re-plan.
   const std::int64_t t0 = wall_ns();
   owner_plan next = st.version == 1 ? plan_owners(*st.sc, st.cfg, peers) : replan_owners(*st.sc, st.cfg, st.plan, peers);
@@ -402,9 +403,10 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
         auto& st = self->state;
         if (st.ever_running || st.finished) return;
         std::string why;
-        // The ring formed and the scene is still on its way (a slow link): the deadline runs
-        // from now. Joins get no such grace.
-        if (st.version > 0 && (st.bulk.transfers() > 0 || st.progress != st.progress_at_tick)) {
+        // The ring formed and the scene moved since the last tick (an ack, a readiness report):
+        // a slow link, the deadline runs from now. A distribution that made no progress for a
+        // whole startup_timeout ends the run below. Joins get no such grace.
+        if (st.version > 0 && st.progress != st.progress_at_tick) {
           st.progress_at_tick = st.progress;
           std::cerr << "data server: the scene is still being distributed (" << st.bulk.transfers()
                     << " transfers open); waiting another runtime.startup_timeout" << std::endl;
@@ -416,6 +418,8 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
           for (std::uint32_t p = 0; p < st.memory.size(); ++p)
             if (st.memory[p].version != st.version) waiting.push_back(st.names[p]);
           why = "the ring formed but these agents never became ready: " + names_of(waiting);
+          if (st.bulk.transfers() > 0)
+            why += " (" + std::to_string(st.bulk.transfers()) + " scene transfers open, none acknowledged since the last deadline)";
         } else {
           why = st.members->complete() ? "the ring did not complete" : "agents never joined: " + names_of(st.members->missing());
           if (!st.compositor) why += st.members->complete() ? "; no compositor joined" : "; nor did a compositor";

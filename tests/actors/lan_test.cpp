@@ -197,3 +197,51 @@ TEST_CASE("test LAN: freeze and silent partition of a remote agent at 20 ms each
     }
   }
 }
+
+TEST_CASE("test LAN: an agent not in the config joins from a seed on another host, started over ssh: it is admitted, "
+          "the sets are planned again over 4 agents, every frame exact",
+          "[slow][lan]") {
+  if (!ecove::testing::need_mesh("bunny.ply", "the LAN scenario renders the bunny")) return;
+  REQUIRE(::geteuid() == 0);
+  REQUIRE(lan_tools_present());
+  const fs::path dir = ecove::testing::temp_dir();
+  const unsigned frames = 300;
+  const auto r = ecove::testing::run_shell("ECOVE=\"" ECOVE_BINARY "\" timeout 600 \"" ECOVE_SOURCE_DIR "/deploy/lan-scenario.sh\" \"" +
+                                           dir.string() + "\" --hosts 4 --delay 0.5 --fault join --frames " + std::to_string(frames));
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.output, Catch::Contains(std::to_string(frames) + " frames exact; agents at the end 4; lost: none; joined: agent-new"));
+  CHECK_THAT(r.output, Catch::Contains("teardown clean"));
+  const auto stats = nlohmann::json::parse(slurp(dir / "out" / "stats.json"));
+  REQUIRE(stats["frames"].size() == frames);
+  for (unsigned f = 0; f < frames; ++f) CHECK(stats["frames"][f]["mismatched_pixels"] == 0);
+  CHECK(stats["agents"] == 4);
+  // It came in through the seed, on its own host (h5, not in the config), and rendered.
+  const std::string log = slurp(dir / "logs" / "agent-new.log");
+  CHECK_THAT(log, Catch::Contains("joined the data server at 10.77.0.11:4700"));
+  CHECK_THAT(slurp(dir / "logs" / "ds.log"), Catch::Contains("agent agent-new (new) joins"));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("test LAN: at 2 Mbit/s the scene takes longer to arrive than runtime.startup_timeout (5 s): the deadline runs "
+          "from the distribution's last progress, and every frame is byte-identical to one process",
+          "[slow][lan]") {
+  if (!ecove::testing::need_mesh("bunny.ply", "the LAN scenario renders the bunny")) return;
+  REQUIRE(::geteuid() == 0);
+  REQUIRE(lan_tools_present());
+  const fs::path dir = ecove::testing::temp_dir();
+  const auto r = ecove::testing::run_shell("ECOVE=\"" ECOVE_BINARY "\" timeout 600 \"" ECOVE_SOURCE_DIR "/deploy/lan-scenario.sh\" \"" +
+                                           dir.string() + "\" --hosts 3 --rate 2 --startup-timeout 5 --masks complement --frames 10");
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.output, Catch::Contains("10 frames byte-identical to the one-process run"));
+  const std::string ds = slurp(dir / "logs" / "ds.log");
+  CHECK_THAT(ds, Catch::Contains("the scene is still being distributed"));
+  // Longer than the timeout: launch to first frame (the deadline was extended, not just met).
+  const auto stats = nlohmann::json::parse(slurp(dir / "out" / "stats.json"));
+  const auto started = std::stoll(slurp(dir / "started_ns"));
+  const double first_s = double(stats["frames"][0]["written_wall_ns"].get<std::int64_t>() - started) * 1e-9;
+  INFO("first frame after " << first_s << " s");
+  CHECK(first_s > 5.0);
+  fs::remove_all(dir);
+}
