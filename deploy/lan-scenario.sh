@@ -3,7 +3,8 @@
 # --compositor own: the compositor alone on h2), one agent on each other host. deploy/cluster.sh runs inside h1, so the agents really start over ssh. One
 # fault (optional) hits the host of the second agent in ring order 1.5 s after the ring is ready;
 # join instead starts an agent that is not in the config on one more host, over ssh from h1,
-# with the first agent's address as its seed.
+# with the first agent's address as its seed. With --launcher own, cluster.sh (and chaos.sh) run
+# on one more host that holds no node, so every node, the data server too, starts over ssh.
 # Every frame must be written, in order, and equal to the single-node reference (exact masks,
 # the default here) or, with approximate masks (the config's default is complement), byte for
 # byte equal to the same config run in one process (`ecove cluster`; fault none only: a takeover
@@ -13,7 +14,7 @@
 #                          [--fault none|kill|freeze|link-down|partition|join] [--frames N] [--mesh M]
 #                          [--masks exact|complement|flattened] [--connection-timeout MS] [--window N]
 #                          [--compositor ds|own] [--direct-links true|false] [--tokens K] [--gossip fast|lan]
-#                          [--startup-timeout S]
+#                          [--startup-timeout S] [--launcher h1|own]
 #
 # H: 2 to 17 hosts (default 4: 3 agents). Shaping applies to every host (delay and loss each way,
 # see testlan.sh). freeze, link-down and partition last 2 s (ECOVE_LAN_FAULT_S). The agents'
@@ -27,7 +28,7 @@ die() { echo "$me: $*" >&2; exit 2; }
 [ $# -ge 1 ] || die "usage: $me DIR [--hosts H] [--delay MS] [--loss PCT] [--rate MBIT] [--fault F] [--frames N] [--mesh M]"
 dir=$1
 shift
-hosts=4 fault=none frames=150 mesh=bunny.ply shaping=() conn_timeout="" masks=exact window="" compositor=ds direct="" tokens="" gossip="" startup=60
+hosts=4 fault=none frames=150 mesh=bunny.ply shaping=() conn_timeout="" masks=exact window="" compositor=ds direct="" tokens="" gossip="" startup=60 launcher=h1
 while [ $# -gt 0 ]; do
   [ $# -ge 2 ] || die "$1 needs a value"
   case "$1" in
@@ -44,6 +45,7 @@ while [ $# -gt 0 ]; do
     --tokens) tokens=$2 ;;       # runtime.tokens: frame tokens going round the ring at once
     --gossip) gossip=$2 ;;       # runtime.gossip
     --startup-timeout) startup=$2 ;;
+    --launcher) launcher=$2 ;;
     *) die "unknown option $1" ;;
   esac
   shift 2
@@ -52,9 +54,13 @@ done
 [[ "$frames" =~ ^[0-9]+$ ]] && [ "$frames" -ge 1 ] || die "--frames $frames: expected a positive integer"
 case "$compositor" in ds) first_agent=2 ;; own) first_agent=3 ;; *) die "--compositor $compositor: expected ds or own" ;; esac
 [ "$hosts" -ge "$first_agent" ] || die "--hosts $hosts: --compositor own needs 3 hosts at least"
-[ "$fault" != join ] || [ "$hosts" -le 16 ] || die "--hosts $hosts: --fault join needs one host more, 17 at most"
+extra=0
+[ "$fault" != join ] || extra=$((extra + 1))
+[ "$launcher" != own ] || extra=$((extra + 1))
+[ $((hosts + extra)) -le 17 ] || die "--hosts $hosts: with --fault join and --launcher own, 17 hosts in all at most"
 case "$direct" in "" | true | false) ;; *) die "--direct-links $direct: expected true or false" ;; esac
 case "$gossip" in "" | fast | lan) ;; *) die "--gossip $gossip: expected fast or lan" ;; esac
+case "$launcher" in h1 | own) ;; *) die "--launcher $launcher: expected h1 or own" ;; esac
 case "$fault" in none | kill | freeze | link-down | partition | join) ;; *) die "--fault $fault: expected none, kill, freeze, link-down, partition or join" ;; esac
 case "$masks" in exact) ;; complement | flattened) [ "$fault" = none ] || die "--masks $masks: only with --fault none (a takeover re-plans approximate masks, so no one-process run shows the same pixels)" ;; *) die "--masks $masks: expected exact, complement or flattened" ;; esac
 ecove=${ECOVE:-$root/build/src/app/ecove}
@@ -93,9 +99,10 @@ finish() {
 trap finish EXIT
 trap 'exit 130' INT TERM
 
-lan_hosts=$hosts
-[ "$fault" != join ] || lan_hosts=$((hosts + 1)) # the newcomer's host, not in the config
+lan_hosts=$((hosts + extra)) # the newcomer's host (join), then the launcher's (own): not in the config
 "$testlan" up "$lan" "$lan_hosts"
+launch_host=h1
+[ "$launcher" != own ] || launch_host=h$lan_hosts
 [ ${#shaping[@]} -eq 0 ] || "$testlan" shape "$lan" "${shaping[@]}"
 
 base=4700 # each host has its own port space: every node can use the same port
@@ -122,11 +129,11 @@ base=4700 # each host has its own port space: every node can use the same port
 } >"$dir/cluster.toml"
 
 logs=$dir/logs
-on_h1() { ip netns exec "$lan-h1" "$@"; }
+on_launcher() { ip netns exec "$lan-$launch_host" "$@"; } # the launcher's host: h1, or its own
 date +%s%N >"$dir/started_ns" # wall clock at launch: time to first frame (bench/lan)
-on_h1 env ECOVE="$ecove" ECOVE_LOG_DIR="$logs" "$root/deploy/cluster.sh" "$dir/cluster.toml" --out "$dir/out" >"$dir/cluster.out" 2>&1 &
+on_launcher env ECOVE="$ecove" ECOVE_LOG_DIR="$logs" "$root/deploy/cluster.sh" "$dir/cluster.toml" --out "$dir/out" >"$dir/cluster.out" 2>&1 &
 cluster=$!
-chaos() { on_h1 env ECOVE_TESTLAN="$lan" "$root/deploy/chaos.sh" "$logs" "$@"; }
+chaos() { on_launcher env ECOVE_TESTLAN="$lan" "$root/deploy/chaos.sh" "$logs" "$@"; }
 if ! chaos wait-ready $((startup + 60)) >/dev/null; then
   wait "$cluster" || true
   cat "$dir/cluster.out" >&2
@@ -144,11 +151,11 @@ case "$fault" in
   link-down) chaos link-down "$victim"; sleep "$hold"; chaos link-up "$victim" ;;
   partition) chaos partition "$victim"; sleep "$hold"; chaos heal "$victim" ;;
   join)
-    new=h$lan_hosts
+    new=h$((hosts + 1))
     addr=$("$testlan" addr "$lan" "$new")
     seed=$("$testlan" addr "$lan" "h$first_agent"):$base
     echo "join agent-new $new $(date +%s%N) seed $seed"
-    on_h1 ssh "$new" "$(printf '%q ' "$ecove" node --config "$dir/cluster.toml" --join "$seed" --id agent-new --listen "$addr:$base")" \
+    on_launcher ssh "$new" "$(printf '%q ' "$ecove" node --config "$dir/cluster.toml" --join "$seed" --id agent-new --listen "$addr:$base")" \
       >>"$logs/agent-new.log" 2>&1 </dev/null &
     ;;
 esac >>"$dir/actions.txt"
@@ -159,9 +166,9 @@ cat "$dir/cluster.out"
 # Every frame, in order, pixel-exact, not blank (the bunny covers 4,700-6,900 of 19,200 pixels
 # at 160x120), no holes.
 if [ "$masks" != exact ]; then
-  # The same config in one process, no network (on h1, where h2.. resolve): the LAN may not
+  # The same config in one process, no network (on the launcher's host, where h1.. resolve): the LAN may not
   # change a single byte.
-  on_h1 "$ecove" cluster --config "$dir/cluster.toml" --out "$dir/one" >"$dir/one.out" 2>&1 || { cat "$dir/one.out" >&2; die "the one-process run failed"; }
+  on_launcher "$ecove" cluster --config "$dir/cluster.toml" --out "$dir/one" >"$dir/one.out" 2>&1 || { cat "$dir/one.out" >&2; die "the one-process run failed"; }
   differ=0
   for f in "$dir"/one/frame_*.png; do cmp -s "$f" "$dir/out/$(basename "$f")" || differ=$((differ + 1)); done
   n=$(ls "$dir"/one/frame_*.png | wc -l)

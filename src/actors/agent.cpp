@@ -64,6 +64,7 @@ struct agent_state {
   bulk_in bulk_from{std::size_t{256} << 20};
   bulk_out bulk_to;
   std::set<std::uint64_t> bulk_peers; ///< peers monitored for their transfers (keys of bulk_in/out)
+  std::chrono::steady_clock::time_point progress_reported{}; ///< last progress_atom to the data server
   bool ready = false;
   static inline const char* name = "ecove.agent";
 };
@@ -461,7 +462,15 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
       [=](bulk_chunk& c) {
         std::string why;
         const auto from = caf::actor_cast<caf::actor_addr>(self->current_sender());
-        if (from != self->state.ds.address()) watch_bulk_peer(self, from);
+        if (from != self->state.ds.address()) {
+          watch_bulk_peer(self, from);
+          auto& st = self->state;
+          const auto now = std::chrono::steady_clock::now();
+          if (!st.ready && st.part && now - st.progress_reported >= std::chrono::seconds(1)) {
+            st.progress_reported = now;
+            self->send(st.ds, progress_atom::value, st.part->version);
+          }
+        }
         const auto ack = self->state.bulk_from.add(c, why, std::hash<caf::actor_addr>{}(from));
         if (!ack) throw std::runtime_error(why);
         self->send(caf::actor_cast<bulk_sender_actor>(self->current_sender()), *ack);

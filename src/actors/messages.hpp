@@ -25,6 +25,10 @@ using pull_retry_atom = caf::atom_constant<caf::atom("pullretry")>;
 /// The node's peer_links -> its agent: the direct links of this owner-set version are open
 /// (the string: those that could not be, or empty).
 using links_atom = caf::atom_constant<caf::atom("links")>;
+/// Agent -> data server, at most once a second while a buddy set arrives from a peer (with the
+/// owner-set version): the distribution moves where the data server cannot see it, so the
+/// startup deadline runs on.
+using progress_atom = caf::atom_constant<caf::atom("progress")>;
 
 struct scene_part;
 struct ring_update;
@@ -55,7 +59,8 @@ struct bulk_ack;
 using data_server_actor =
     caf::typed_actor<caf::reacts_to<join_request>, caf::reacts_to<gossip_event>, caf::reacts_to<node_ready>,
                      caf::reacts_to<frame_done>, caf::reacts_to<cluster_failure>, caf::reacts_to<stop_request>,
-                     caf::reacts_to<buddy_down>, caf::reacts_to<tick_atom>, caf::reacts_to<bulk_ack>>;
+                     caf::reacts_to<buddy_down>, caf::reacts_to<tick_atom>, caf::reacts_to<bulk_ack>,
+                     caf::reacts_to<progress_atom, std::uint32_t>>;
 
 /// Compositor: told the data server's handle (then joins), the frame plans and the sub-images.
 using compositor_actor =

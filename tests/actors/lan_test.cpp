@@ -245,3 +245,27 @@ TEST_CASE("test LAN: at 2 Mbit/s the scene takes longer to arrive than runtime.s
   CHECK(first_s > 5.0);
   fs::remove_all(dir);
 }
+
+TEST_CASE("test LAN: launched from a host that runs no node, the data server and compositor start over ssh too, kill -9 "
+          "of a remote agent: every frame exact, every log back, nothing left",
+          "[slow][lan]") {
+  if (!ecove::testing::need_mesh("bunny.ply", "the LAN scenario renders the bunny")) return;
+  REQUIRE(::geteuid() == 0);
+  REQUIRE(lan_tools_present());
+  const fs::path dir = ecove::testing::temp_dir();
+  const unsigned frames = 150;
+  const auto r = ecove::testing::run_shell("ECOVE=\"" ECOVE_BINARY "\" timeout 600 \"" ECOVE_SOURCE_DIR "/deploy/lan-scenario.sh\" \"" +
+                                           dir.string() + "\" --hosts 4 --delay 0.5 --fault kill --launcher own --frames " +
+                                           std::to_string(frames));
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.output, Catch::Contains("started 4 nodes, 4 of them over ssh"));
+  CHECK_THAT(r.output, Catch::Contains(std::to_string(frames) + " frames exact; agents at the end 2"));
+  CHECK_THAT(r.output, Catch::Contains("teardown clean"));
+  const auto stats = nlohmann::json::parse(slurp(dir / "out" / "stats.json"));
+  REQUIRE(stats["frames"].size() == frames);
+  for (unsigned f = 0; f < frames; ++f) CHECK(stats["frames"][f]["mismatched_pixels"] == 0);
+  // The data server's log came back from h1, with its summary.
+  CHECK_THAT(slurp(dir / "logs" / "ds.log"), Catch::Contains("data server listening on 10.77.0.11:4700"));
+  fs::remove_all(dir);
+}
