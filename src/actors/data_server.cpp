@@ -407,9 +407,9 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
         if (st.ever_running || st.finished) return;
         std::string why;
         // The ring formed and the scene moved since the last tick (an ack, a readiness report,
-        // an agent's report that its buddy set is arriving):
-        // a slow link, the deadline runs from now. A distribution that made no progress for a
-        // whole startup_timeout ends the run below. Joins get no such grace.
+        // an agent's report that its buddy set is arriving): a slow link, the deadline runs from
+        // now. A distribution with no progress for a whole startup_timeout ends the run below.
+        // Joins get no such grace.
         if (st.version > 0 && st.progress != st.progress_at_tick) {
           st.progress_at_tick = st.progress;
           std::cerr << "data server: the scene is still being distributed (" << st.bulk.transfers()
