@@ -2,7 +2,7 @@
 # A cluster on a test LAN (deploy/testlan.sh): the data server and compositor on h1 (with
 # --compositor own: the compositor alone on h2), one agent on each other host. deploy/cluster.sh runs inside h1, so the agents really start over ssh. One
 # fault (optional) hits the host of the second agent in ring order 1.5 s after the ring is ready;
-# join instead starts an agent that is not in the config on one more host, over ssh from h1,
+# join instead starts an agent that is not in the config on one more host, over ssh from the launcher,
 # with the first agent's address as its seed. With --launcher own, cluster.sh (and chaos.sh) run
 # on one more host that holds no node, so every node, the data server too, starts over ssh.
 # Every frame must be written, in order, and equal to the single-node reference (exact masks,
