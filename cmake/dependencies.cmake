@@ -9,6 +9,14 @@ find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)   # OpenGL::OpenGL (no GLX),
 find_package(PNG REQUIRED)                             # PNG::PNG
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(sodium REQUIRED IMPORTED_TARGET libsodium)   # PkgConfig::sodium
+pkg_check_modules(turbojpeg REQUIRED IMPORTED_TARGET libturbojpeg) # PkgConfig::turbojpeg (libturbojpeg0-dev 2.1)
+# civetweb (libcivetweb-dev 1.15, built with WebSocket): its CMake config names /usr/bin/civetweb,
+# which only the separate `civetweb` package installs, so the library is wrapped here instead.
+find_path(CIVETWEB_INCLUDE_DIR civetweb.h REQUIRED)
+find_library(CIVETWEB_LIBRARY civetweb REQUIRED)
+add_library(civetweb::civetweb UNKNOWN IMPORTED)
+set_target_properties(civetweb::civetweb PROPERTIES IMPORTED_LOCATION "${CIVETWEB_LIBRARY}"
+  INTERFACE_INCLUDE_DIRECTORIES "${CIVETWEB_INCLUDE_DIR}")
 if(ECOVE_BUILD_BENCH)
   # Only the compositing benchmark compares against LZ4; without it that one is left out.
   pkg_check_modules(lz4 IMPORTED_TARGET liblz4)                  # PkgConfig::lz4

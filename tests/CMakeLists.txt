@@ -40,10 +40,12 @@ add_executable(ecove_tests
   actors/sealed_channel_test.cpp
   actors/sealed_tunnel_test.cpp
   actors/bulk_transfer_test.cpp
+  actors/view_schedule_test.cpp
+  actors/web_view_test.cpp
 )
 target_include_directories(ecove_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(ecove_tests PRIVATE ecove_checks ecove_geometry ecove_render ecove_actors ecove_security PkgConfig::sodium Catch2::Catch2 nlohmann_json::nlohmann_json)
-target_link_libraries(ecove_tests PRIVATE ecove_gossip OpenMeshCore)
+target_link_libraries(ecove_tests PRIVATE ecove_gossip OpenMeshCore PkgConfig::turbojpeg PNG::PNG)
 target_compile_definitions(ecove_tests PRIVATE
   ECOVE_DEFAULT_MESH_DIR="${PROJECT_SOURCE_DIR}/../shared/meshes"
   ECOVE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
@@ -58,3 +60,12 @@ add_dependencies(ecove_tests ecove)
 catch_discover_tests(ecove_tests TEST_SPEC "~[slow]" EXTRA_ARGS --warn NoAssertions PROPERTIES TIMEOUT 600 FAIL_REGULAR_EXPRESSION "No test cases matched")
 # The slow pass runs one test at a time: its failover scenarios start whole clusters of processes.
 catch_discover_tests(ecove_tests TEST_SPEC "[slow]" TEST_PREFIX "slow:" EXTRA_ARGS --warn NoAssertions PROPERTIES TIMEOUT 1200 RUN_SERIAL TRUE FAIL_REGULAR_EXPRESSION "No test cases matched")
+
+# The live view in a real browser (tests/web/live_view_test.py: headless chromium, selenium;
+# deploy/install-deps.sh --browser). In the slow pass, one at a time: "stuck" compares frame rates.
+foreach(case load drag shared own stuck lost bad-input token)
+  add_test(NAME "slow:web: live view ${case}"
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/web/live_view_test.py ${case}
+                   --ecove $<TARGET_FILE:ecove> --out ${CMAKE_BINARY_DIR}/test-out/web)
+  set_tests_properties("slow:web: live view ${case}" PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
+endforeach()

@@ -17,6 +17,9 @@
 namespace ecove::gossip {
 class udp_node;
 }
+namespace ecove::web {
+class web_view;
+}
 
 namespace ecove::actors {
 
@@ -87,10 +90,13 @@ agent_actor spawn_agent(caf::actor_system& sys, const std::string& name,
 /// `ended` (may be null): set to 1 with the reason when the data server refused it or it failed.
 /// `overlay` (null in one process): this node's gossip member, whose clock offsets convert the
 /// dispatch and send times of other processes to this one's clock (CLT, latency in stats.json).
+/// `web` (may be null): the node's live view; every written frame goes to it, its viewers'
+/// inputs go to the data server, and the ring and its membership events to its panel.
 compositor_actor spawn_compositor(caf::actor_system& sys, const std::string& name, const cluster_config& config,
                             std::shared_ptr<const scene> reference_scene, std::uint64_t gossip_id = 0,
                             std::shared_ptr<run_outcome> ended = nullptr,
-                            std::shared_ptr<const gossip::udp_node> overlay = nullptr);
+                            std::shared_ptr<const gossip::udp_node> overlay = nullptr,
+                            std::shared_ptr<web::web_view> web = nullptr);
 
 /// Buddy monitor of peer `watcher`: watches `buddy` (peer `buddy_peer`, gossip member
 /// `buddy_gossip`, 0: none) through the overlay (gossip_event failed/left, forwarded by the

@@ -10,6 +10,7 @@
 #include "actors/bulk_transfer.hpp"
 #include "actors/check_received.hpp"
 #include "actors/messages.hpp"
+#include "actors/view_schedule.hpp"
 #include "actors/frame_assembler.hpp"
 #include "actors/packed_block.hpp"
 #include "actors/peer_links.hpp"
@@ -149,12 +150,14 @@ sub_image render_frame(agent_state& st, std::uint64_t frame) {
   const scene_part& p = *st.part;
   const auto& s = p.settings;
   const frame_token& view = st.views.at(frame);
-  const render::camera cam = render::orbit_camera(st.bounds, view.yaw, s.pitch, double(s.width) / s.height);
+  const render::camera cam =
+      render::orbit_camera(st.bounds, view.view.yaw, view.view.pitch, double(s.width) / s.height, view.view.distance);
   sub_image out;
   out.frame = frame;
   out.peer = p.peer;
   out.version = p.version;
   out.digest = p.digest;
+  out.view = view.view;
   out.dispatched_ns = view.dispatched_ns;
   out.dispatch_clock = view.dispatch_clock;
   out.sent_clock = st.overlay ? st.overlay->id() : 0; // sent_ns is read on this process's clock
@@ -244,7 +247,7 @@ void run(agent_self self, std::vector<token_action> actions) {
     }
     case token_action::forward_token: {
       // To the first agent the token only says "go on"; the viewpoint comes from the data server.
-      frame_token t{a.frame, st.part->version, 0.0, 0};
+      frame_token t{a.frame, st.part->version, {}, 0};
       if (auto it = st.views.find(a.frame); it != st.views.end()) t = it->second;
       t.version = st.part->version;
       self->send(st.part->next, t);
@@ -523,15 +526,21 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
         if (self->state.monitor) self->send(self->state.monitor, stop_atom::value);
         self->quit();
       },
+      // Promise: a viewpoint the data server should never send (check_view) ends this agent,
+      // naming the frame and field, rather than drawing from nowhere.
       [=](viewpoint& v) {
         auto& st = self->state;
-        st.views[v.frame] = frame_token{v.frame, st.part->version, v.yaw, v.dispatched_ns, v.dispatch_clock};
+        if (const std::string bad = check_view(v.view); !bad.empty())
+          throw std::runtime_error("frame " + std::to_string(v.frame) + "'s viewpoint: " + bad);
+        st.views[v.frame] = frame_token{v.frame, st.part->version, v.view, v.dispatched_ns, v.dispatch_clock};
         run(self, st.tokens->on_viewpoint(v.frame));
       },
       // Tokens and turns of another ring (an earlier owner-set version) are stale: dropped.
       [=](frame_token& t) {
         auto& st = self->state;
         if (!st.tokens || t.version != st.part->version) return;
+        if (const std::string bad = check_view(t.view); !bad.empty())
+          throw std::runtime_error("frame " + std::to_string(t.frame) + "'s token: " + bad);
         if (!st.tokens->first()) st.views[t.frame] = t;
         run(self, st.tokens->on_token(t.frame));
       },

@@ -222,6 +222,32 @@ std::string cluster_config::resolved_key_file(const std::string& file) const {
   return (fs::path(source).parent_path() / p).string();
 }
 
+serve_address parse_serve_address(const std::string& text) {
+  serve_address a;
+  const auto colon = text.rfind(':');
+  const std::string port = colon == std::string::npos ? text : text.substr(colon + 1);
+  if (colon != std::string::npos) a.host = text.substr(0, colon);
+  const auto expected = [&](const std::string& what) {
+    return std::invalid_argument("\"" + printable(text) + "\": " + what + " (expected [HOST:]PORT, e.g. 8080 or 0.0.0.0:8080)");
+  };
+  if (port.empty() || port.size() > 5 || port.find_first_not_of("0123456789") != std::string::npos || std::stoul(port) > 65535)
+    throw expected("the port is not a number 0 to 65535");
+  a.port = static_cast<std::uint16_t>(std::stoul(port));
+  if (a.host == "localhost") a.host = "127.0.0.1";
+  in_addr ip{};
+  if (::inet_pton(AF_INET, a.host.c_str(), &ip) != 1) throw expected("the host is not a dotted IPv4 address or localhost");
+  return a;
+}
+
+std::string serve_address_error(const std::string& text) {
+  try {
+    parse_serve_address(text);
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  return {};
+}
+
 std::vector<node_config> default_nodes(unsigned agents, std::uint16_t base_port) {
   std::vector<node_config> out;
   out.push_back({"ds", {node_role::data_server, node_role::compositor}, "127.0.0.1", base_port});
@@ -248,7 +274,15 @@ void validate(const cluster_config& c) {
     bad("scene.mask_budget", "expected a fraction of the own triangles above 0 (0.1: a tenth)");
   if (!(c.mask_error >= 0.0 && c.mask_error <= 1.0)) bad("scene.mask_error", "expected 0 <= e <= 1 (a fraction of the extent)");
   if (!(c.mask_tolerance >= 0.0 && c.mask_tolerance < 1.0)) bad("scene.mask_tolerance", "expected 0 <= t < 1");
-  if (!(c.pitch > -90.0 && c.pitch < 90.0)) bad("render.pitch", "expected degrees in (-90, 90)");
+  if (!(c.pitch >= -89.0 && c.pitch <= 89.0)) bad("render.pitch", "expected degrees in [-89, 89]");
+  if (!c.serve.empty())
+    if (const std::string e = serve_address_error(c.serve); !e.empty()) bad("web.serve", e);
+  if (!(c.jpeg_quality >= 1 && c.jpeg_quality <= 100)) bad("web.jpeg_quality", "expected 1 to 100");
+  for (const unsigned char ch : c.view_token)
+    if (!std::isalnum(ch) && ch != '-' && ch != '_') {
+      bad("web.token", "expected letters, digits, '-' and '_' only (it goes in a URL)");
+      break;
+    }
   // Bounded: durations become integer nanoseconds (inf or 1e308 overflowed the cast).
   if (!(c.frame_timeout > 0.0 && c.frame_timeout <= 86400.0)) bad("runtime.frame_timeout", "expected seconds in (0, 86400]");
   if (!(c.startup_timeout > 0.0 && c.startup_timeout <= 86400.0))
@@ -302,7 +336,7 @@ cluster_config parse_cluster_config(const std::string& text, const std::string& 
   unsigned agents_shorthand = 0;
   {
     table_reader top(root, "(top level)", source);
-    for (const char* section : {"scene", "render", "output", "runtime", "ssh"}) {
+    for (const char* section : {"scene", "render", "output", "runtime", "ssh", "web"}) {
       const toml::node* n = top.find(section);
       if (n && !n->is_table()) fail(where(source, *n), section, "expected a table [" + std::string(section) + "]");
     }
@@ -324,7 +358,7 @@ cluster_config parse_cluster_config(const std::string& text, const std::string& 
       r.get_int("width", c.width, 1, 16384);
       r.get_int("height", c.height, 1, 16384);
       r.get("pitch", c.pitch);
-      r.get_int("frames", c.frames, 1, 1000000);
+      r.get_int("frames", c.frames, 0, 1000000);
       r.get_enum("token", c.token);
       r.get("scissor", c.scissor);
       r.get_enum("cull", c.cull);
@@ -350,6 +384,15 @@ cluster_config parse_cluster_config(const std::string& text, const std::string& 
       r.get("direct_links", c.direct_links);
       r.get("key_file", c.key_file);
       r.get("accept_key_files", c.accept_key_files);
+    }
+    if (auto* n = root.get("web")) {
+      table_reader r(*n->as_table(), "web", source);
+      r.get("serve", c.serve);
+      r.get_enum("camera", c.camera);
+      r.get_enum("image", c.image);
+      r.get_int("jpeg_quality", c.jpeg_quality, 1, 100);
+      r.get("token", c.view_token);
+      r.get_int("max_viewers", c.max_viewers, 1, 256);
     }
     if (auto* n = root.get("ssh")) {
       table_reader r(*n->as_table(), "ssh", source);

@@ -51,7 +51,7 @@ struct cluster_config {
   split_mode split = split_mode::random; ///< classic
   int width = 640, height = 480;
   double pitch = 20.0;         ///< degrees
-  std::uint64_t frames = 36;
+  std::uint64_t frames = 36;     ///< 0: until stopped (a signal), with no frame PNGs
   token_mode token = token_mode::overlap;
   bool scissor = true;           ///< jigsaw agents draw only inside their own faces' screen rectangle
   cull_mode cull = cull_mode::automatic;
@@ -80,6 +80,14 @@ struct cluster_config {
   std::string key_file;
   std::vector<std::string> accept_key_files; ///< older keys still accepted while a rotation rolls out
 
+  // [web] (the live view, served by the compositor's node: web/web_view.hpp)
+  std::string serve;             ///< "[HOST:]PORT" to serve it on ("" : no view); HOST defaults to 127.0.0.1
+  camera_mode camera = camera_mode::shared;
+  image_format image = image_format::jpeg; ///< what a viewer gets until it asks for the other
+  int jpeg_quality = 80;         ///< 1..100
+  std::string view_token;        ///< web.token: viewers must give it (?token=); required (made up if empty) off loopback
+  unsigned max_viewers = 16;     ///< further viewers are turned away
+
   // [ssh] (deploy/cluster.sh starts a node whose host is not this machine over ssh)
   std::string ssh_user;                 ///< "" : ssh's own default (the local user, or ssh_config's User)
   std::vector<std::string> ssh_options; ///< arguments given to ssh before the destination
@@ -105,6 +113,18 @@ struct cluster_config {
   /// runtime.key_file (or accept_key_files[i]) against the config file's folder.
   std::string resolved_key_file(const std::string& file = "") const;
 };
+
+/// Where the live view listens (web.serve, --serve): "[HOST:]PORT", HOST a dotted IPv4 address
+/// or "localhost" (default 127.0.0.1), PORT 0..65535 (0: any free port, printed when it listens).
+struct serve_address {
+  std::string host = "127.0.0.1";
+  std::uint16_t port = 0;
+  bool loopback() const { return host.rfind("127.", 0) == 0; }
+};
+/// config_error-free parse: empty when `text` is an address as above, else what is wrong.
+std::string serve_address_error(const std::string& text);
+/// The address of `text`; std::invalid_argument (serve_address_error's text) when it is not one.
+serve_address parse_serve_address(const std::string& text);
 
 /// n agents named agent-1..agent-n, one data server + compositor "ds", loopback ports from
 /// base_port: the embedded default.

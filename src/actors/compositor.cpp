@@ -15,6 +15,7 @@
 #include "actors/frame_assembler.hpp"
 #include "actors/gossip/udp_node.hpp"
 #include "actors/messages.hpp"
+#include "actors/web/web_view.hpp"
 #include "geometry/write_file_atomically.hpp"
 #include "render/compare_images.hpp"
 #include "render/composite.hpp"
@@ -37,6 +38,7 @@ struct part_timing {
   double clt_error = 0;           ///< ms: |clt - the true CLT| <= this (the offset's bound)
   std::int64_t dispatched_ns;
   std::uint64_t dispatch_clock;
+  view_spec view;
 };
 
 /// A stamp of `clock`'s (a gossip member id) converted to this process's steady clock.
@@ -65,6 +67,11 @@ struct compositor_state {
   std::uint64_t mismatched_total = 0, holes_total = 0, conflicts_total = 0, bytes_total = 0;
   bool failed = false;
   bool stats_written = false;
+  std::shared_ptr<web::web_view> web;            ///< the live view (null: none)
+  std::map<std::string, std::uint64_t> sent_bytes; ///< sub-image bytes received, by node name
+  std::uint64_t written = 0;                     ///< frames written
+  std::uint64_t inputs_forwarded = 0;            ///< viewer inputs sent to the data server (after coalescing) (frames keeps the last 1000 of a run until stopped)
+  bool until_stopped() const { return cfg.frames == 0; }
   static inline const char* name = "ecove.compositor";
 };
 
@@ -115,27 +122,36 @@ void write_stats(compositor_state& st) {
       {"left_out", {{"CLT", st.clt_unconverted}, {"latency", st.latency_unconverted}}}};
   const double span_s = double(st.last_written_ns - st.first_written_ns) * 1e-9;
   nlohmann::json summary = {
-      {"frames", st.frames.size()},
-      {"fps", st.frames.size() > 1 && span_s > 0 ? double(st.frames.size() - 1) / span_s : 0.0},
+      {"frames", st.written},
+      {"fps", st.written > 1 && span_s > 0 ? double(st.written - 1) / span_s : 0.0},
       {"median_ms", {{"frame_interval", median(interval)}, {"RT_max", median(rt)}, {"CLT_max", clt.empty() ? nlohmann::json(nullptr) : nlohmann::json(median(clt))},
                      {"CMP", median(cmp)}, {"latency", latency.empty() ? nlohmann::json(nullptr) : nlohmann::json(median(latency))}}},
-      {"bytes_per_frame", st.frames.empty() ? 0.0 : double(st.bytes_total) / double(st.frames.size())},
+      {"bytes_per_frame", st.written == 0 ? 0.0 : double(st.bytes_total) / double(st.written)},
       {"mismatched_pixels", st.mismatched_total}, {"holes", st.holes_total}, {"conflicts", st.conflicts_total},
       {"rejected_parts", st.rejected}, {"clocks", clocks}};
+  if (st.web) {
+    const auto w = st.web->counters();
+    summary["web"] = {{"url", st.web->url()}, {"viewers_seen", w.viewers_seen}, {"frames_published", w.published},
+                      {"frames_encoded", w.encoded}, {"frames_sent", w.sent}, {"frames_dropped", w.dropped},
+                      {"encode_ms_mean", w.encoded ? w.encode_ms_total / double(w.encoded) : 0.0},
+                      {"image_bytes_mean", w.encoded ? double(w.encoded_bytes) / double(w.encoded) : 0.0},
+                      {"inputs", w.inputs}, {"inputs_refused", w.inputs_refused}, {"inputs_forwarded", st.inputs_forwarded},
+                      {"closed_malformed", w.closed_malformed}, {"refused_token", w.refused_token}};
+  }
   nlohmann::json doc = st.run;
   doc["summary"] = summary;
   doc["frames"] = st.frames;
   geometry::write_file_atomically(fs::path(st.cfg.out_dir) / "stats.json", doc.dump(2) + "\n");
-  std::printf("%s: %zu frames, %.2f fps; median frame interval %.1f ms, RT (slowest agent) %.1f ms, CLT %.2f ms, "
+  std::printf("%s: %llu frames, %.2f fps; median frame interval %.1f ms, RT (slowest agent) %.1f ms, CLT %.2f ms, "
               "CMP %.2f ms, %.0f bytes a frame\n",
-              st.node.c_str(), st.frames.size(), summary["fps"].get<double>(), median(interval), median(rt), median(clt),
+              st.node.c_str(), static_cast<unsigned long long>(st.written), summary["fps"].get<double>(), median(interval), median(rt), median(clt),
               median(cmp), summary["bytes_per_frame"].get<double>());
   if (st.gl)
     std::printf("%s: against the single-node reference: %llu mismatched pixels in all, %llu holes, %llu conflicts\n",
                 st.node.c_str(), static_cast<unsigned long long>(st.mismatched_total),
                 static_cast<unsigned long long>(st.holes_total), static_cast<unsigned long long>(st.conflicts_total));
   std::printf("%s: wrote %s/stats.json%s\n", st.node.c_str(), st.cfg.out_dir.c_str(),
-              st.cfg.png ? " and frame_NNNN.png (with reference_, diff_ when checking)" : "");
+              st.cfg.png && !st.until_stopped() ? " and frame_NNNN.png (with reference_, diff_ when checking)" : "");
   std::fflush(stdout);
 }
 
@@ -150,20 +166,30 @@ void write_frame(compositor_self self, complete_frame& cf) {
   std::size_t bytes = 0;
   const std::uint32_t version = cf.parts.empty() ? 0 : cf.parts[0].version;
   nlohmann::json arrivals = nlohmann::json::array();
+  const nlohmann::json& nodes = st.run["nodes"];
+  std::vector<std::uint32_t> peer_of; // part index -> peer
   for (auto& p : cf.parts) {
     bytes += p.image.bytes.size();
+    st.sent_bytes[p.peer < nodes.size() ? nodes[p.peer]["name"].get<std::string>() : "peer " + std::to_string(p.peer)] +=
+        p.image.bytes.size();
+    peer_of.push_back(p.peer);
     parts.push_back(std::move(p.image));
   }
   const auto c0 = clock_type::now();
   render::jigsaw_counts counts;
   const bool classic = st.cfg.mode == render_mode::classic;
-  const render::rgba_image frame = classic ? render::composite_depth(parts) : render::composite_jigsaw(parts, &counts);
+  std::vector<std::uint8_t> owners; // the live view's colouring by owner: part index per pixel
+  auto* owners_out = st.web ? &owners : nullptr;
+  render::rgba_image frame =
+      classic ? render::composite_depth(parts, owners_out) : render::composite_jigsaw(parts, &counts, owners_out);
   const double cmp = std::chrono::duration<double, std::milli>(clock_type::now() - c0).count();
   nlohmann::json f = {{"frame", cf.frame}, {"version", version}, {"bytes", bytes},
                       {"covered_pixels", render::covered_pixels(frame)}, {"conflicts", counts.conflicts},
                       {"holes", counts.holes}, {"written_wall_ns", wall_ns()}};
+  view_spec view;
   for (const auto& t : st.timings[cf.frame]) {
     if (t.version != version) continue; // a part of an earlier ring, dropped by a later plan
+    view = t.view;
     rt_max = std::max(rt_max, t.rt);
     if (t.clt) {
       clt_max = std::max(clt_max, *t.clt);
@@ -193,29 +219,49 @@ void write_frame(compositor_self self, complete_frame& cf) {
   if (st.frames.empty()) st.first_written_ns = t_now;
   st.last_written_ns = t_now;
   const fs::path out(st.cfg.out_dir);
+  const bool png = st.cfg.png && !st.until_stopped(); // a run until stopped would fill the disk
   if (st.gl) {
-    const double yaw = 360.0 * double(cf.frame) / double(st.cfg.frames);
     const auto& sc = *st.ref_scene;
-    const auto cam = render::orbit_camera(sc.bounds, yaw, st.cfg.pitch, double(st.cfg.width) / st.cfg.height);
+    const auto cam = render::orbit_camera(sc.bounds, view.yaw, view.pitch, double(st.cfg.width) / st.cfg.height, view.distance);
     const auto reference = st.gl->render_reference(cam);
     const auto diff = render::compare_images(reference, frame);
     f["mismatched_pixels"] = diff.mismatched;
     f["psnr_db"] = std::isfinite(diff.psnr_db) ? nlohmann::json(diff.psnr_db) : nlohmann::json("inf");
     st.mismatched_total += diff.mismatched;
-    if (st.cfg.png) {
+    if (png) {
       render::write_png(out / render::frame_file_name("reference", cf.frame), reference);
       render::write_png(out / render::frame_file_name("diff", cf.frame), render::difference_image(reference, frame));
     }
   }
-  if (st.cfg.png) render::write_png(out / render::frame_file_name("frame", cf.frame), frame);
+  if (png) render::write_png(out / render::frame_file_name("frame", cf.frame), frame);
   st.holes_total += counts.holes;
   st.conflicts_total += counts.conflicts;
   st.bytes_total += bytes;
+  if (st.web) {
+    web::frame_out w;
+    w.frame = cf.frame;
+    w.view = view;
+    nlohmann::json info = {{"timings_ms", f["timings_ms"]}, {"interval_ms", f.contains("interval_ms") ? f["interval_ms"] : nlohmann::json(nullptr)},
+                           {"version", version}, {"sub_image_bytes", bytes}, {"agents", parts.size()}};
+    if (f.contains("mismatched_pixels")) info["mismatched_pixels"] = f["mismatched_pixels"];
+    nlohmann::json sent = nlohmann::json::array();
+    for (const auto& n : nodes) sent.push_back(st.sent_bytes[n["name"].get<std::string>()]);
+    info["sent_bytes_by_peer"] = sent;
+    std::vector<std::uint8_t> peer_owners(owners.size(), 255); // part index -> the peer's ring position
+    for (std::size_t i = 0; i < owners.size(); ++i)
+      if (owners[i] < peer_of.size()) peer_owners[i] = static_cast<std::uint8_t>(std::min<std::uint32_t>(peer_of[owners[i]], 254));
+    w.info_json = info.dump();
+    w.image = std::move(frame);
+    w.owners = std::move(peer_owners);
+    st.web->publish(std::move(w));
+  }
   st.frames.push_back(std::move(f));
-  const std::uint64_t n = st.frames.size();
-  if (::isatty(STDERR_FILENO)) std::cerr << "\rframe " << n << "/" << st.cfg.frames << std::flush;
-  else if (n == st.cfg.frames || n % std::clamp<std::uint64_t>(st.cfg.frames / 10, 1, 100) == 0)
-    std::cerr << "frame " << n << "/" << st.cfg.frames << "\n";
+  if (st.until_stopped() && st.frames.size() > 20000) st.frames.erase(st.frames.begin(), st.frames.begin() + 10000);
+  const std::uint64_t n = ++st.written;
+  const std::string of = st.until_stopped() ? "" : "/" + std::to_string(st.cfg.frames);
+  if (::isatty(STDERR_FILENO)) std::cerr << "\rframe " << n << of << std::flush;
+  else if (n == st.cfg.frames || n % (st.until_stopped() ? 100 : std::clamp<std::uint64_t>(st.cfg.frames / 10, 1, 100)) == 0)
+    std::cerr << "frame " << n << of << "\n";
   if (n == st.cfg.frames) {
     if (::isatty(STDERR_FILENO)) std::cerr << "\r\033[K";
     write_stats(st);
@@ -224,8 +270,9 @@ void write_frame(compositor_self self, complete_frame& cf) {
 
 compositor_actor::behavior_type compositor(compositor_self self, std::string node, cluster_config cfg, std::shared_ptr<const scene> ref,
                          std::uint64_t gossip_id, std::shared_ptr<run_outcome> ended,
-                         std::shared_ptr<const gossip::udp_node> overlay) {
+                         std::shared_ptr<const gossip::udp_node> overlay, std::shared_ptr<web::web_view> web) {
   auto& st = self->state;
+  st.web = std::move(web);
   st.gossip_id = gossip_id;
   st.overlay = std::move(overlay);
   st.node = std::move(node);
@@ -270,6 +317,29 @@ compositor_actor::behavior_type compositor(compositor_self self, std::string nod
           return;
         }
         self->send(ds, join_request{st.node, node_role::compositor, caf::actor_cast<caf::actor>(self), gossip_id});
+        if (st.web) {
+          // The cameras are the viewers' from now on; their inputs come through us.
+          viewer_input live;
+          live.mode = st.cfg.camera;
+          self->send(ds, live);
+          // Weak: the view outlives nothing it wakes (a strong handle would keep this detached
+          // actor, and so the actor system, from ever ending).
+          st.web->on_input([w = caf::actor_cast<caf::weak_actor_ptr>(self)] {
+            if (auto s = caf::actor_cast<caf::strong_actor_ptr>(w)) caf::anon_send(caf::actor_cast<compositor_actor>(s), web_input_atom::value);
+          });
+        }
+      },
+      // Promise: each viewer's latest input goes to the data server once (coalesced by the view).
+      [=](web_input_atom) {
+        auto& st = self->state;
+        if (!st.web || !st.ds) return;
+        for (auto& in : st.web->take_inputs()) {
+          ++st.inputs_forwarded;
+          self->send(st.ds, std::move(in));
+        }
+      },
+      [=](ring_event& e) {
+        if (self->state.web) self->state.web->event(std::move(e.json));
       },
       // The first plan, and each re-formed ring's from its first frame on.
       [=](frame_plan& plan) {
@@ -278,6 +348,9 @@ compositor_actor::behavior_type compositor(compositor_self self, std::string nod
         if (first) st.assembler.emplace(st.cfg.width, st.cfg.height);
         st.assembler->expect(plan.first_frame, plan.frames, plan.digests, plan.version);
         st.run = nlohmann::json::parse(plan.run_json);
+        if (st.web) st.web->ring(nlohmann::json{{"version", plan.version}, {"first_frame", plan.first_frame}, {"nodes", st.run["nodes"]},
+                                                {"mesh", st.run["mesh"]}, {"faces", st.run["faces"]}, {"mode", st.run["mode"]},
+                                                {"masks", st.run["masks"]}}.dump());
         if (first) self->delayed_send(self, std::chrono::milliseconds(100), tick_atom::value);
       },
       // Promise: frames are written in order, each only with every planned owner set's pixels;
@@ -289,7 +362,7 @@ compositor_actor::behavior_type compositor(compositor_self self, std::string nod
         const auto frame = img.frame;
         const auto peer = img.peer;
         part_timing timing{peer, img.version, img.draw_ms + img.readback_ms, img.encode_ms, std::nullopt, 0.0,
-                           img.dispatched_ns, img.dispatch_clock};
+                           img.dispatched_ns, img.dispatch_clock, img.view};
         if (const auto sent = to_local(st, img.sent_clock, img.sent_ns)) {
           timing.clt = double(arrived - sent->ns) * 1e-6;
           timing.clt_error = sent->error_ms;
@@ -342,7 +415,8 @@ compositor_actor::behavior_type compositor(compositor_self self, std::string nod
                                      {"frames_asked", st.cfg.frames}};
           write_stats(st);
         }
-        if (ended) ended->set(128 + r.signal, "stopped by " + stop_signal::name(r.signal));
+        // A run until stopped (render.frames = 0) ends as it should: status 0.
+        if (ended) ended->set(st.until_stopped() ? 0 : 128 + r.signal, "stopped by " + stop_signal::name(r.signal));
         self->quit();
       },
   };
@@ -352,9 +426,10 @@ compositor_actor::behavior_type compositor(compositor_self self, std::string nod
 
 compositor_actor spawn_compositor(caf::actor_system& sys, const std::string& name, const cluster_config& config,
                             std::shared_ptr<const scene> reference_scene, std::uint64_t gossip_id,
-                            std::shared_ptr<run_outcome> ended, std::shared_ptr<const gossip::udp_node> overlay) {
+                            std::shared_ptr<run_outcome> ended, std::shared_ptr<const gossip::udp_node> overlay,
+                            std::shared_ptr<web::web_view> web) {
   return sys.spawn<caf::detached>(compositor, name, config, std::move(reference_scene), gossip_id, std::move(ended),
-                                  std::move(overlay));
+                                  std::move(overlay), std::move(web));
 }
 
 } // namespace ecove::actors

@@ -9,6 +9,7 @@
 #include "actors/stop_signal.hpp"
 #include "actors/messages.hpp"
 #include "actors/ring_change.hpp"
+#include "actors/view_schedule.hpp"
 #include "actors/gossip/membership.hpp"
 
 namespace ecove::actors {
@@ -69,6 +70,8 @@ struct ds_state {
   std::uint64_t progress = 0, progress_at_tick = 0;
   nlohmann::json events = nlohmann::json::array(); ///< membership changes, for stats.json
   bulk_out bulk; ///< scene parts and ring updates on their way (flow-controlled)
+  std::optional<view_schedule> views; ///< each frame's viewpoint: the orbit, or the live view's cameras
+  bool until_stopped() const { return cfg.frames == 0; } ///< render.frames = 0: no last frame
   static inline const char* name = "ecove.data_server";
 };
 
@@ -91,13 +94,22 @@ void finish(ds_self self, int rc, const std::string& message) {
   self->quit();
 }
 
+/// Records a membership event for stats.json and tells the compositor (its live view's panel).
+/// `announce` false: start_ring, which follows at once, adds what moved and tells it then.
+void record_event(ds_self self, nlohmann::json e, bool announce = true) {
+  auto& st = self->state;
+  if (announce && st.compositor) self->send(st.compositor, ring_event{e.dump()});
+  st.events.push_back(std::move(e));
+}
+
 void dispatch(ds_self self) {
   auto& st = self->state;
   if (!st.running) return;
-  // Viewpoints go ahead of the frames being written by at most `window` frames.
-  while (st.next_dispatch < st.cfg.frames && st.next_dispatch < st.done + st.cfg.window) {
+  // Viewpoints go ahead of the frames being written by at most `window` frames; a live view's
+  // camera is read as each goes, so an input waits for at most `window` frames in flight.
+  while ((st.until_stopped() || st.next_dispatch < st.cfg.frames) && st.next_dispatch < st.done + st.cfg.window) {
     const std::uint64_t f = st.next_dispatch++;
-    self->send(st.agents[0], viewpoint{f, 360.0 * double(f) / double(st.cfg.frames), now_ns(), st.self_gossip});
+    self->send(st.agents[0], viewpoint{f, st.views->next(f), now_ns(), st.self_gossip});
   }
 }
 
@@ -139,8 +151,10 @@ void start_ring(ds_self self) {
   const std::int64_t t0 = wall_ns();
   owner_plan next = st.version == 1 ? plan_owners(*st.sc, st.cfg, peers) : replan_owners(*st.sc, st.cfg, st.plan, peers);
   const std::int64_t t1 = wall_ns();
-  if (st.version > 1 && !st.events.empty() && st.cfg.mode == render_mode::jigsaw)
-    st.events.back()["fragments_moved"] = fragments_moved(st.plan, next);
+  if (st.version > 1 && !st.events.empty()) { // after a join or a rebalance (record_event)
+    if (st.cfg.mode == render_mode::jigsaw) st.events.back()["fragments_moved"] = fragments_moved(st.plan, next);
+    if (st.compositor) self->send(st.compositor, ring_event{st.events.back().dump()});
+  }
   st.plan = std::move(next);
   st.memory.assign(peers, {});
   for (std::uint32_t p = 0; p < peers; ++p) {
@@ -228,8 +242,8 @@ void lose_agent(ds_self self, std::uint32_t position, const std::string& how) {
   st.plan = next;
   st.memory.assign(peers, {});
   st.rebalance_pending = true;
-  st.events.push_back({{"event", "lost"}, {"agent", name}, {"how", how}, {"wall_ns", t}, {"version", st.version},
-                       {"from_frame", st.from_frame}, {"agents_left", peers}});
+  record_event(self, {{"event", "lost"}, {"agent", name}, {"how", how}, {"wall_ns", t}, {"version", st.version},
+                      {"from_frame", st.from_frame}, {"agents_left", peers}});
   std::cerr << "data server: agent " << name << " lost (" << how << "); " << takers << "; ring of " << peers
             << " from frame " << st.from_frame << " (version " << st.version << ")" << std::endl;
 }
@@ -246,6 +260,7 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
   st.agents.resize(names.size());
   st.gossip.resize(names.size());
   st.cfg = std::move(cfg);
+  st.views.emplace(st.cfg.pitch, st.cfg.frames);
   self->set_down_handler([=](caf::down_msg& msg) {
     auto& st = self->state;
     if (st.finished) return;
@@ -314,8 +329,8 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
           st.agents.push_back(caf::actor_cast<agent_actor>(j.handle));
           st.gossip.push_back({j.gossip_id, j.gossip_incarnation});
           self->monitor(j.handle);
-          st.events.push_back({{"event", "joined"}, {"agent", j.name}, {"configured", configured}, {"wall_ns", wall_ns()},
-                               {"from_frame", st.done}});
+          record_event(self, {{"event", "joined"}, {"agent", j.name}, {"configured", configured}, {"wall_ns", wall_ns()},
+                              {"from_frame", st.done}}, false);
           std::cerr << "data server: agent " << j.name << (configured ? "" : " (new)") << " joins; planning "
                     << st.agents.size() << " owner sets from frame " << st.done << std::endl;
           st.rebalance_pending = false;
@@ -357,8 +372,8 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
         if (++st.ready < st.agents.size()) return;
         st.running = true;
         st.ever_running = true;
-        self->send(st.compositor, frame_plan{st.version, st.from_frame, st.cfg.frames - st.from_frame, st.plan.digests,
-                                             run_json(st)});
+        const std::uint64_t left = st.until_stopped() ? frame_plan::until_stopped : st.cfg.frames - st.from_frame;
+        self->send(st.compositor, frame_plan{st.version, st.from_frame, left, st.plan.digests, run_json(st)});
         std::cerr << (st.version == 1 ? "cluster ready: " : "ring ready again: ") << st.agents.size()
                   << " agents in ring order " << names_of(st.names) << std::endl;
         dispatch(self);
@@ -366,12 +381,12 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
       [=](frame_done& d) {
         auto& st = self->state;
         st.done = std::max(st.done, d.frame + 1);
-        if (st.done >= st.cfg.frames) return finish(self, 0, "all " + std::to_string(st.cfg.frames) + " frames written");
+        if (!st.until_stopped() && st.done >= st.cfg.frames) return finish(self, 0, "all " + std::to_string(st.cfg.frames) + " frames written");
         // After a takeover the ring runs on at once; CAMP then re-plans the sets (thesis 3.4,
         // step 4) once the takeover ring has written a frame.
         if (st.rebalance_pending && st.running && st.cfg.rebalance && st.done > st.from_frame) {
           st.rebalance_pending = false;
-          st.events.push_back({{"event", "rebalanced"}, {"wall_ns", wall_ns()}, {"from_frame", st.done}});
+          record_event(self, {{"event", "rebalanced"}, {"wall_ns", wall_ns()}, {"from_frame", st.done}}, false);
           std::cerr << "data server: rebalancing " << st.agents.size() << " owner sets (CAMP) from frame " << st.done << std::endl;
           return start_ring(self);
         }
@@ -384,6 +399,9 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
         auto& st = self->state;
         if (st.finished) return;
         if (st.compositor) self->send(st.compositor, r);
+        // A run until stopped (render.frames = 0) ends as it should: status 0.
+        if (st.until_stopped())
+          return finish(self, 0, "stopped by " + stop_signal::name(r.signal) + " after " + std::to_string(st.done) + " frames");
         finish(self, 128 + r.signal, "stopped by " + stop_signal::name(r.signal) + " with " + std::to_string(st.done) + " of " +
                                          std::to_string(st.cfg.frames) + " frames done (stats.json has the frames written)");
       },
@@ -398,6 +416,12 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
       [=](bulk_ack& a) {
         ++self->state.progress;
         self->state.bulk.on_ack(a);
+      },
+      // Promise: a viewer's camera is used from the next viewpoint dispatched; one that is not
+      // a view we render (check_view) is dropped with a line saying why.
+      [=](viewer_input& in) {
+        auto& st = self->state;
+        if (!st.views->update(in)) std::cerr << "data server: ignored viewer " << in.view.viewer << "'s view: " << check_view(in.view) << "\n";
       },
       [=](progress_atom, std::uint32_t version) {
         if (version == self->state.version) ++self->state.progress;

@@ -30,6 +30,9 @@ void register_messages(caf::actor_system_config& cfg) {
   cfg.add_message_type<gossip_event>("ecove::gossip_event");
   cfg.add_message_type<bulk_chunk>("ecove::bulk_chunk");
   cfg.add_message_type<bulk_ack>("ecove::bulk_ack");
+  cfg.add_message_type<view_spec>("ecove::view_spec");
+  cfg.add_message_type<viewer_input>("ecove::viewer_input");
+  cfg.add_message_type<ring_event>("ecove::ring_event");
 }
 
 std::string describe(const std::exception_ptr& e) {

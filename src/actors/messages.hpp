@@ -29,6 +29,8 @@ using links_atom = caf::atom_constant<caf::atom("links")>;
 /// owner-set version): the distribution moves where the data server cannot see it, so the
 /// startup deadline runs on.
 using progress_atom = caf::atom_constant<caf::atom("progress")>;
+/// The node's web view (web/web_view.hpp) -> its compositor: viewer inputs are waiting.
+using web_input_atom = caf::atom_constant<caf::atom("webinput")>;
 
 struct scene_part;
 struct ring_update;
@@ -50,6 +52,8 @@ struct stop_request;
 struct buddy_down;
 struct bulk_chunk;
 struct bulk_ack;
+struct viewer_input;
+struct ring_event;
 
 // -- The roles' interfaces (Figure 3.2). Handles to them travel inside messages (a ring's next
 // and previous agent, its compositor) and are typed there too; a joiner's own handle is not
@@ -60,13 +64,13 @@ using data_server_actor =
     caf::typed_actor<caf::reacts_to<join_request>, caf::reacts_to<gossip_event>, caf::reacts_to<node_ready>,
                      caf::reacts_to<frame_done>, caf::reacts_to<cluster_failure>, caf::reacts_to<stop_request>,
                      caf::reacts_to<buddy_down>, caf::reacts_to<tick_atom>, caf::reacts_to<bulk_ack>,
-                     caf::reacts_to<progress_atom, std::uint32_t>>;
+                     caf::reacts_to<progress_atom, std::uint32_t>, caf::reacts_to<viewer_input>>;
 
 /// Compositor: told the data server's handle (then joins), the frame plans and the sub-images.
 using compositor_actor =
     caf::typed_actor<caf::reacts_to<data_server_actor>, caf::reacts_to<join_refused>, caf::reacts_to<frame_plan>,
                      caf::reacts_to<sub_image>, caf::reacts_to<tick_atom>, caf::reacts_to<stop_atom>,
-                     caf::reacts_to<stop_request>>;
+                     caf::reacts_to<stop_request>, caf::reacts_to<ring_event>, caf::reacts_to<web_input_atom>>;
 
 /// Rendering agent: told the data server's handle (then joins), its scene part and ring changes,
 /// its buddy's set, the viewpoints, tokens and send turns of the ring.
@@ -214,10 +218,20 @@ struct memory_report {
   std::uint64_t own_faces = 0, buddy_faces = 0, mask_triangles = 0;
 };
 
-/// Data server -> first agent: the viewpoint of a frame. The thesis sends a rotation angle.
+/// Where a frame is seen from (render/camera.hpp's orbit) and for whom. The thesis sends a
+/// rotation angle; a live view (web/web_view.hpp) moves pitch and distance too.
+struct view_spec {
+  double yaw = 0.0;        ///< degrees about +Y
+  double pitch = 0.0;      ///< degrees of elevation, in [-89, 89]
+  double distance = 2.5;   ///< eye to the scene's centre, in bounding radii
+  std::uint32_t viewer = 0; ///< the web viewer this frame is for (0: everyone, or no viewer)
+  std::uint64_t input = 0;  ///< that viewer's last input this view reflects (0: none)
+};
+
+/// Data server -> first agent: the viewpoint of a frame.
 struct viewpoint {
   std::uint64_t frame = 0;
-  double yaw = 0.0;
+  view_spec view;
   std::int64_t dispatched_ns = 0; ///< steady clock (now_ns) of the data server's process at dispatch
   /// Whose steady clock dispatched_ns reads: the data server's gossip member id (0: no overlay,
   /// one process). Another host's clock is converted with the gossip's offset estimate.
@@ -228,7 +242,7 @@ struct viewpoint {
 struct frame_token {
   std::uint64_t frame = 0;
   std::uint32_t version = 0; ///< owner-set version of the ring that passes it
-  double yaw = 0.0;
+  view_spec view;            ///< which viewer the frame is for travels with it (own-camera mode)
   std::int64_t dispatched_ns = 0;  ///< the viewpoint's
   std::uint64_t dispatch_clock = 0; ///< the viewpoint's
 };
@@ -248,6 +262,7 @@ struct sub_image {
   std::int32_t width = 0, height = 0;
   std::vector<std::uint8_t> bytes;
   double draw_ms = 0.0, readback_ms = 0.0, encode_ms = 0.0; ///< durations on the agent's clock
+  view_spec view;                   ///< the frame's, from its token
   std::int64_t dispatched_ns = 0;   ///< the viewpoint's, on dispatch_clock
   std::uint64_t dispatch_clock = 0; ///< the viewpoint's
   std::int64_t sent_ns = 0;         ///< the agent's steady clock (now_ns) as it sent this
@@ -257,10 +272,25 @@ struct sub_image {
 /// Data server -> compositor: who must deliver which owner set, from which frame on, and the
 /// run's description for the statistics.
 struct frame_plan {
+  static constexpr std::uint64_t until_stopped = std::uint64_t{1} << 62; ///< frames: no last frame (render.frames = 0)
   std::uint32_t version = 0;
   std::uint64_t first_frame = 0, frames = 0;
   std::vector<std::uint64_t> digests; ///< per peer
   std::string run_json;               ///< mesh, owner sets, memory per node
+};
+
+/// Compositor -> data server: a web viewer came, went or moved its camera. Inputs are
+/// coalesced before they are sent: only each viewer's latest view travels.
+struct viewer_input {
+  bool connected = true; ///< false: the viewer left (own-camera mode stops rendering for it)
+  camera_mode mode = camera_mode::shared; ///< the view's (web.camera)
+  view_spec view; ///< view.viewer: who (0: the view started, no viewer yet); view.input: its input's number
+};
+
+/// Data server -> compositor: a membership event as it is recorded (lost, joined, rebalanced),
+/// as JSON, for the live view's ring panel.
+struct ring_event {
+  std::string json;
 };
 
 /// Any node -> data server on connecting, as an agent or the compositor.
@@ -393,18 +423,27 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
   return f(caf::meta::type_name("memory_report"), x.peer, x.version, x.own_bytes, x.buddy_bytes, x.mask_bytes,
            x.own_faces, x.buddy_faces, x.mask_triangles);
 }
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, view_spec& x) {
+  return f(caf::meta::type_name("view_spec"), x.yaw, x.pitch, x.distance, x.viewer, x.input);
+}
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, viewpoint& x) {
-  return f(caf::meta::type_name("viewpoint"), x.frame, x.yaw, x.dispatched_ns, x.dispatch_clock);
+  return f(caf::meta::type_name("viewpoint"), x.frame, x.view, x.dispatched_ns, x.dispatch_clock);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, frame_token& x) {
-  return f(caf::meta::type_name("frame_token"), x.frame, x.version, x.yaw, x.dispatched_ns, x.dispatch_clock);
+  return f(caf::meta::type_name("frame_token"), x.frame, x.version, x.view, x.dispatched_ns, x.dispatch_clock);
+}
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, viewer_input& x) {
+  return f(caf::meta::type_name("viewer_input"), x.connected, x.mode, x.view);
+}
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, ring_event& x) {
+  return f(caf::meta::type_name("ring_event"), x.json);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, send_turn& x) {
   return f(caf::meta::type_name("send_turn"), x.frame, x.version);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, sub_image& x) {
   return f(caf::meta::type_name("sub_image"), x.frame, x.peer, x.version, x.digest, x.width, x.height, x.bytes, x.draw_ms,
-           x.readback_ms, x.encode_ms, x.dispatched_ns, x.dispatch_clock, x.sent_ns, x.sent_clock);
+           x.readback_ms, x.encode_ms, x.view, x.dispatched_ns, x.dispatch_clock, x.sent_ns, x.sent_clock);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, frame_plan& x) {
   return f(caf::meta::type_name("frame_plan"), x.version, x.first_frame, x.frames, x.digests, x.run_json);

@@ -38,6 +38,12 @@ enum class gossip_profile : std::uint8_t {
   lan,  ///< memberlist's LAN defaults
 };
 
+/// Live view (web.camera): one camera everyone moves, or each viewer's own, rendered in turn.
+enum class camera_mode : std::uint8_t { shared, own };
+
+/// How the live view sends frames (web.image).
+enum class image_format : std::uint8_t { jpeg, png };
+
 /// A node's roles ([[node]].roles); a join_request names the joiner's.
 enum class node_role : std::uint8_t { data_server, compositor, agent };
 
@@ -81,6 +87,16 @@ template <> struct enum_table<actors::gossip_profile> {
   static constexpr std::string_view what = "gossip profile";
   static constexpr enum_names_of<actors::gossip_profile, 2> names{
       {{actors::gossip_profile::fast, "fast"}, {actors::gossip_profile::lan, "lan"}}};
+};
+template <> struct enum_table<actors::camera_mode> {
+  static constexpr std::string_view what = "camera mode";
+  static constexpr enum_names_of<actors::camera_mode, 2> names{
+      {{actors::camera_mode::shared, "shared"}, {actors::camera_mode::own, "own"}}};
+};
+template <> struct enum_table<actors::image_format> {
+  static constexpr std::string_view what = "image format";
+  static constexpr enum_names_of<actors::image_format, 2> names{
+      {{actors::image_format::jpeg, "jpeg"}, {actors::image_format::png, "png"}}};
 };
 template <> struct enum_table<actors::node_role> {
   static constexpr std::string_view what = "role";

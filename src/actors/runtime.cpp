@@ -27,6 +27,7 @@
 #include "actors/middleman_link.hpp"
 #include "actors/peer_links.hpp"
 #include "actors/stop_signal.hpp"
+#include "actors/web/web_view.hpp"
 #include "actors/gossip/udp_node.hpp"
 #include "actors/security/sealed_tunnel.hpp"
 
@@ -82,9 +83,33 @@ run_result outcome_of(const std::shared_ptr<run_outcome>& o) {
 
 } // namespace
 
+/// The live view when web.serve is set (else null), its URL printed; std::runtime_error naming
+/// the address when it cannot listen.
+static std::shared_ptr<web::web_view> start_web_view(const cluster_config& c, const std::string& node) {
+  if (c.serve.empty()) return nullptr;
+  web::options o;
+  o.address = parse_serve_address(c.serve);
+  o.token = c.view_token;
+  o.camera = c.camera;
+  o.image = c.image;
+  o.jpeg_quality = c.jpeg_quality;
+  o.max_viewers = c.max_viewers;
+  o.home_pitch = c.pitch;
+  auto w = std::make_shared<web::web_view>(o);
+  std::cerr << "node " << node << ": live view at " << w->url() << " (" << name_of(c.camera) << " camera)" << std::endl;
+  return w;
+}
+
 run_result run_in_process(const cluster_config& c) {
   caf::actor_system_config cfg;
   configure(cfg, c, false);
+  const auto& dsn0 = c.data_server();
+  std::shared_ptr<web::web_view> web;
+  try {
+    web = start_web_view(c, c.compositor() ? c.compositor()->name : dsn0.name);
+  } catch (const std::exception& e) {
+    return {1, e.what()};
+  }
   auto s = load_with_progress(c, "data server");
   auto outcome = std::make_shared<run_outcome>();
   {
@@ -93,7 +118,7 @@ run_result run_in_process(const cluster_config& c) {
     auto ds = spawn_data_server(sys, s, c, outcome);
     stop_signal::set_handler([ds](int sig) { caf::anon_send(ds, stop_request{sig}); });
     const auto* comp = c.compositor();
-    auto compositor = spawn_compositor(sys, comp ? comp->name : dsn.name, c, c.reference ? s : nullptr);
+    auto compositor = spawn_compositor(sys, comp ? comp->name : dsn.name, c, c.reference ? s : nullptr, 0, nullptr, nullptr, web);
     caf::anon_send(compositor, ds);
     for (const auto* a : c.agents()) caf::anon_send(spawn_agent(sys, a->name), ds);
     sys.await_all_actors_done();
@@ -294,6 +319,13 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
   } catch (const std::exception& e) {
     fail("cannot listen on " + where + " (UDP, gossip; port in use?): " + e.what());
   }
+  // web.serve is for the compositor's node; the others ignore it (node_command refuses --serve there).
+  std::shared_ptr<web::web_view> web;
+  if (me.has(node_role::compositor)) try {
+    web = start_web_view(c, name);
+  } catch (const std::exception& e) {
+    fail(e.what());
+  }
   std::shared_ptr<const scene> s;
   if (me.has(node_role::data_server) || (me.has(node_role::compositor) && c.reference)) s = load_with_progress(c, name);
   caf::actor_system sys{cfg};
@@ -315,7 +347,7 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
     }
     start_gossip(*links.overlay, to_actor(ds), name);
     if (me.has(node_role::compositor))
-      caf::anon_send(spawn_compositor(sys, name, c, c.reference ? s : nullptr, links.overlay->id(), nullptr, links.overlay), ds);
+      caf::anon_send(spawn_compositor(sys, name, c, c.reference ? s : nullptr, links.overlay->id(), nullptr, links.overlay, web), ds);
     std::cerr << "node " << name << ": data server listening on " << where << " (sealed, key id "
               << links.keys.primary().id().hex() << ")" << std::endl;
     sys.await_all_actors_done();
@@ -336,7 +368,7 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
       links.peers = std::make_shared<peer_links>(sys, links.keys, links.overlay->id(), tunnel_limits_of(c), std::set<std::uint64_t>{});
     agent = spawn_agent(sys, name, ended, links.overlay, links.peers);
   } else {
-    compositor = spawn_compositor(sys, name, c, s, links.overlay->id(), ended, links.overlay);
+    compositor = spawn_compositor(sys, name, c, s, links.overlay->id(), ended, links.overlay, web);
   }
   // Peers link to this node directly (peer_links.hpp): its tunnel publishes its own actor.
   if (c.direct_links) try {

@@ -32,6 +32,11 @@ actors::cluster_config load(const config_overrides& o, bool check_mesh = true) {
   if (o.no_png) c.png = false;
   if (o.no_reference) c.reference = false;
   if (o.no_scissor) c.scissor = false;
+  if (o.serve) c.serve = *o.serve;
+  if (o.view_token) c.view_token = *o.view_token;
+  if (o.camera) c.camera = *o.camera;
+  if (o.image) c.image = *o.image;
+  if (o.jpeg_quality) c.jpeg_quality = *o.jpeg_quality;
   if (o.agents) c.nodes = actors::default_nodes(*o.agents);
   else if (c.nodes.empty()) c.nodes = actors::default_nodes(4);
   actors::validate(c);
@@ -47,7 +52,7 @@ void config_overrides::add_to(CLI::App& cmd, bool with_agents) {
     cmd.add_option("--agents,-p", agents, "Agents (replaces the config's nodes with agent-1..N and ds)")
         ->check(CLI::Range(1u, 64u));
   cmd.add_option("--mesh", mesh, "scene.mesh: mesh file, a name in the mesh folder, or gaea-sphere:N");
-  cmd.add_option("--frames,-n", frames, "render.frames")->check(CLI::Range(1u, 1000000u));
+  cmd.add_option("--frames,-n", frames, "render.frames (0: until Ctrl-C)")->check(CLI::Range(0u, 1000000u));
   add_enum_option(&cmd, "--mode", mode, "render.mode");
   add_enum_option(&cmd, "--masks", masks, "scene.masks");
   add_enum_option(&cmd, "--cull", cull, "render.cull");
@@ -59,6 +64,12 @@ void config_overrides::add_to(CLI::App& cmd, bool with_agents) {
   cmd.add_flag("--no-png", no_png, "output.png = false");
   cmd.add_flag("--no-reference", no_reference, "output.reference = false (no single-node check)");
   cmd.add_flag("--no-scissor", no_scissor, "render.scissor = false (agents draw masks over the whole frame)");
+  cmd.add_option("--serve", serve, "web.serve: [HOST:]PORT for the live view in a browser (the compositor's node; "
+                                   "HOST 127.0.0.1 by default, PORT 0: any free one)");
+  add_enum_option(&cmd, "--camera", camera, "web.camera");
+  add_enum_option(&cmd, "--image", image, "web.image");
+  cmd.add_option("--jpeg-quality", jpeg_quality, "web.jpeg_quality")->check(CLI::Range(1, 100));
+  cmd.add_option("--view-token", view_token, "web.token: what viewers must give (?token=)");
 }
 
 cluster_command::cluster_command(CLI::App& parent) {
@@ -184,6 +195,10 @@ int node_command::run() const {
       return 0;
     }
     if (id_.empty()) throw std::invalid_argument("--id NAME is required (or --list)");
+    // The view is served where frames are composited; web.serve in a shared config is for that node only.
+    if (o_.serve && !c.node(id_).has(actors::node_role::compositor))
+      throw std::invalid_argument("--serve: node " + id_ + " does not composite (" +
+                                  (c.compositor() ? c.compositor()->name : c.data_server().name) + " does; serve the view there)");
     // Only the data server reads the scene file, and a compositor that renders the reference:
     // an agent's host needs no copy of the mesh.
     if (!o_.config.empty()) {

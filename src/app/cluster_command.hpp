@@ -23,6 +23,10 @@ struct config_overrides {
   std::optional<std::uint64_t> frames;
   std::optional<int> width, height;
   bool no_png = false, no_reference = false, no_scissor = false;
+  std::optional<std::string> serve, view_token;
+  std::optional<actors::camera_mode> camera;
+  std::optional<actors::image_format> image;
+  std::optional<int> jpeg_quality;
   void add_to(CLI::App& cmd, bool with_agents);
 };
 

@@ -58,10 +58,9 @@ camera look_at_camera(const bounding_sphere& bounds, const glm::dvec3& eye, cons
   return render_space_camera(eye / bounds.radius, target / bounds.radius, up, fov_degrees, aspect);
 }
 
-camera orbit_camera(const bounding_sphere&, double yaw_degrees, double pitch_degrees, double aspect) {
+camera orbit_camera(const bounding_sphere&, double yaw_degrees, double pitch_degrees, double aspect, double distance) {
   // In render space the sphere is the unit sphere at the origin: the orbit is the same for
   // every model, wherever it sits and whatever its size.
-  const double distance = 2.5;
   const double yaw = glm::radians(yaw_degrees), pitch = glm::radians(pitch_degrees);
   const glm::dvec3 eye = distance * glm::dvec3(std::sin(yaw) * std::cos(pitch), std::sin(pitch), std::cos(yaw) * std::cos(pitch));
   return render_space_camera(eye, glm::dvec3(0.0),

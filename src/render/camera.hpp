@@ -45,10 +45,11 @@ double window_depth(const camera& cam, double distance);
 camera look_at_camera(const bounding_sphere& bounds, const glm::dvec3& eye, const glm::dvec3& target,
                       const glm::dvec3& up, double fov_degrees, double aspect);
 
-/// Orbit camera: yaw about +Y and pitch (degrees) looking at the sphere's centre from 2.5
-/// radii away, 40-degree vertical field of view; near and far planes hug the sphere. The
-/// thesis sends one rotation angle per frame: that is yaw.
-camera orbit_camera(const bounding_sphere& bounds, double yaw_degrees, double pitch_degrees, double aspect);
+/// Orbit camera: yaw about +Y and pitch (degrees) looking at the sphere's centre from
+/// `distance` radii away (2.5 by default), 40-degree vertical field of view; near and far planes
+/// hug the sphere. The thesis sends one rotation angle per frame: that is yaw.
+camera orbit_camera(const bounding_sphere& bounds, double yaw_degrees, double pitch_degrees, double aspect,
+                    double distance = 2.5);
 
 /// Pixels [x0, x1) x [y0, y1), rows counted from the top of the image.
 struct pixel_rect {

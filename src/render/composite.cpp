@@ -1,5 +1,6 @@
 #include "render/composite.hpp"
 
+#include <algorithm>
 #include <cstring>
 #include <string>
 #include <vector>
@@ -47,13 +48,16 @@ void for_each_run(const encoded_sub_image& part, std::size_t n, std::uint32_t le
 
 } // namespace
 
-rgba_image composite_jigsaw(std::span<const encoded_sub_image> parts, jigsaw_counts* counts) {
+rgba_image composite_jigsaw(std::span<const encoded_sub_image> parts, jigsaw_counts* counts,
+                            std::vector<std::uint8_t>* owners) {
   check_sizes(parts);
   const std::size_t n = static_cast<std::size_t>(parts[0].width) * parts[0].height;
   rgba_image frame{parts[0].width, parts[0].height, std::vector<std::uint8_t>(4 * n, 0)};
   std::vector<std::uint8_t> covered(counts ? n : 0, 0);
+  if (owners) owners->assign(n, 255);
   jigsaw_counts c;
-  for (const auto& part : parts)
+  for (std::size_t index = 0; index < parts.size(); ++index) {
+    const auto& part = parts[index];
     for_each_run(part, n, 0x3fffffffu, 3, [](std::uint32_t h) { return (h >> 30) == 2; },
                  [&](std::uint32_t header, std::size_t pixel, std::uint32_t length, const std::uint8_t* p) {
                    const std::uint32_t type = header >> 30;
@@ -67,11 +71,13 @@ rgba_image composite_jigsaw(std::span<const encoded_sub_image> parts, jigsaw_cou
                        }
                        std::memcpy(d, p, 3);
                        d[3] = alpha_owned;
+                       if (owners) (*owners)[pixel + k] = static_cast<std::uint8_t>(std::min<std::size_t>(index, 254));
                      }
                    } else if (type == 1 && counts) {
                      std::memset(covered.data() + pixel, 1, length);
                    }
                  });
+  }
   if (counts) {
     for (std::size_t i = 0; i < n; ++i) {
       const bool owned = frame.pixels[4 * i + 3] == alpha_owned;
@@ -83,12 +89,14 @@ rgba_image composite_jigsaw(std::span<const encoded_sub_image> parts, jigsaw_cou
   return frame;
 }
 
-rgba_image composite_depth(std::span<const encoded_sub_image> parts) {
+rgba_image composite_depth(std::span<const encoded_sub_image> parts, std::vector<std::uint8_t>* owners) {
   check_sizes(parts);
   const std::size_t n = static_cast<std::size_t>(parts[0].width) * parts[0].height;
   rgba_image frame{parts[0].width, parts[0].height, std::vector<std::uint8_t>(4 * n, 0)};
   std::vector<float> z(n, 0.0f); // reversed depth: larger is nearer, 0 the far plane
-  for (const auto& part : parts)
+  if (owners) owners->assign(n, 255);
+  for (std::size_t index = 0; index < parts.size(); ++index) {
+    const auto& part = parts[index];
     for_each_run(part, n, 0x7fffffffu, 7, [](std::uint32_t h) { return (h & 0x80000000u) != 0; },
                  [&](std::uint32_t header, std::size_t pixel, std::uint32_t length, const std::uint8_t* p) {
                    if (!(header & 0x80000000u)) return;
@@ -99,9 +107,11 @@ rgba_image composite_depth(std::span<const encoded_sub_image> parts) {
                        z[i] = d;
                        std::memcpy(frame.pixels.data() + 4 * i, p, 3);
                        frame.pixels[4 * i + 3] = alpha_owned;
+                       if (owners) (*owners)[i] = static_cast<std::uint8_t>(std::min<std::size_t>(index, 254));
                      }
                    }
                  });
+  }
   return frame;
 }
 

@@ -2,7 +2,9 @@
 /// Compositing sub-images into the frame: the depth-free jigsaw, and classical z-compositing.
 
 #include <cstddef>
+#include <cstdint>
 #include <span>
+#include <vector>
 
 #include "render/encode_active_pixels.hpp"
 #include "render/image.hpp"
@@ -19,10 +21,13 @@ struct jigsaw_counts {
 /// first sub-image (in the given order) that owns it. With exact masks every covered pixel
 /// has exactly one owner, so conflicts and holes are 0. Deterministic. All sub-images must
 /// have the frame's size (else render_error).
-rgba_image composite_jigsaw(std::span<const encoded_sub_image> parts, jigsaw_counts* counts = nullptr);
+/// `owners` (may be null) gets, per pixel, the index of the part whose colour it took, 255 for
+/// none: the live view's colouring by owner.
+rgba_image composite_jigsaw(std::span<const encoded_sub_image> parts, jigsaw_counts* counts = nullptr,
+                            std::vector<std::uint8_t>* owners = nullptr);
 
 /// Classical sort-last: each pixel takes the color of the nearest active pixel over all parts
 /// (encode_color_depth), ties to the lower part index.
-rgba_image composite_depth(std::span<const encoded_sub_image> parts);
+rgba_image composite_depth(std::span<const encoded_sub_image> parts, std::vector<std::uint8_t>* owners = nullptr);
 
 } // namespace ecove::render

@@ -94,6 +94,30 @@ TEST_CASE("cluster config: bad input names the file, the line and the key", "[ac
              Catch::Contains("node \"c\".host") && Catch::Contains("1.2.3.4\\x00x")); // found by the fuzzer
   CHECK_THAT(error_of("[runtime]\ngossip = \"wan\"\n"), Catch::Contains("runtime.gossip") && Catch::Contains("expected fast or lan"));
   CHECK_THAT(error_of("[runtime]\nkey_file = 7\n"), Catch::Contains("t.toml:2") && Catch::Contains("runtime.key_file"));
+  // The live view's address: [HOST:]PORT, HOST a dotted IPv4 address or localhost.
+  CHECK(error_of("[web]\nserve = \"8080\"\n") == "(no error)");
+  CHECK(error_of("[web]\nserve = \"localhost:0\"\n") == "(no error)");
+  CHECK_THAT(error_of("[web]\nserve = \"65536\"\n"), Catch::Contains("web.serve") && Catch::Contains("0 to 65535"));
+  CHECK_THAT(error_of("[web]\nserve = \"view.example:80\"\n"), Catch::Contains("web.serve") && Catch::Contains("dotted IPv4"));
+  CHECK_THAT(error_of("[web]\nserve = \":\"\n"), Catch::Contains("web.serve"));
+  CHECK_THAT(error_of("[render]\npitch = 89.5\n"), Catch::Contains("render.pitch") && Catch::Contains("[-89, 89]"));
+}
+
+TEST_CASE("serve address: host and port, 127.0.0.1 by default, loopback told apart", "[actors][config][web]") {
+  const auto a = parse_serve_address("8080");
+  CHECK(a.host == "127.0.0.1");
+  CHECK(a.port == 8080);
+  CHECK(a.loopback());
+  const auto b = parse_serve_address("0.0.0.0:0");
+  CHECK(b.host == "0.0.0.0");
+  CHECK(b.port == 0);
+  CHECK_FALSE(b.loopback());
+  CHECK(parse_serve_address("localhost:9").host == "127.0.0.1");
+  CHECK(parse_serve_address("127.0.0.2:9").loopback());
+  CHECK_FALSE(parse_serve_address("10.0.0.1:9").loopback());
+  CHECK_THROWS_WITH(parse_serve_address("-1"), Catch::Contains("the port is not a number"));
+  CHECK_THROWS_WITH(parse_serve_address("1.2.3:80"), Catch::Contains("dotted IPv4"));
+  CHECK_THROWS_WITH(parse_serve_address("999999"), Catch::Contains("0 to 65535"));
 }
 
 TEST_CASE("cluster config: host names resolve to IPv4 where the file is read, and ssh users and options come per cluster and per node",
@@ -298,7 +322,7 @@ const std::vector<key_case>& every_key() {
       {"render", "width", "320", [](auto& c) { return text_of(c.width); }, "320", "16385"},
       {"render", "height", "200", [](auto& c) { return text_of(c.height); }, "200", "0"},
       {"render", "pitch", "-45.5", [](auto& c) { return text_of(c.pitch); }, "-45.5", "90"},
-      {"render", "frames", "7", [](auto& c) { return text_of(c.frames); }, "7", "0"},
+      {"render", "frames", "7", [](auto& c) { return text_of(c.frames); }, "7", "-1"},
       {"render", "token", "\"chain\"", [](auto& c) { return std::string(ecove::name_of(c.token)); }, "chain", "\"ring\""},
       {"render", "scissor", "false", [](auto& c) { return text_of(c.scissor); }, "0", "\"no\""},
       {"render", "cull", "\"none\"", [](auto& c) { return std::string(ecove::name_of(c.cull)); }, "none", "\"front\""},
@@ -319,6 +343,12 @@ const std::vector<key_case>& every_key() {
       {"runtime", "key_file", "\"k.key\"", [](auto& c) { return c.key_file; }, "k.key", "7"},
       {"runtime", "accept_key_files", "[\"old.key\", \"older.key\"]", [](auto& c) { return joined(c.accept_key_files); },
        "old.key,older.key", "\"old.key\""},
+      {"web", "serve", "\"0.0.0.0:8080\"", [](auto& c) { return c.serve; }, "0.0.0.0:8080", "\"8080x\""},
+      {"web", "camera", "\"own\"", [](auto& c) { return std::string(ecove::name_of(c.camera)); }, "own", "\"mine\""},
+      {"web", "image", "\"png\"", [](auto& c) { return std::string(ecove::name_of(c.image)); }, "png", "\"gif\""},
+      {"web", "jpeg_quality", "55", [](auto& c) { return text_of(c.jpeg_quality); }, "55", "0"},
+      {"web", "token", "\"abc-123_X\"", [](auto& c) { return c.view_token; }, "abc-123_X", "\"a b\""},
+      {"web", "max_viewers", "3", [](auto& c) { return text_of(c.max_viewers); }, "3", "0"},
       {"ssh", "user", "\"render\"", [](auto& c) { return c.ssh_user; }, "render", "\"-oProxyCommand=x\""},
       {"ssh", "options", "[\"-p\", \"2222\"]", [](auto& c) { return joined(c.ssh_options); }, "-p,2222", "\"-p 2222\""},
       {"ssh", "ecove", "\"/opt/ecove/bin/ecove\"", [](auto& c) { return c.ssh_ecove; }, "/opt/ecove/bin/ecove", "\"bin/ecove\""},
@@ -344,7 +374,7 @@ TEST_CASE("cluster config: every key of defaults.toml is read into its field, an
   }
   for (const auto& k : every_key()) covered.insert(std::string(k.table) + "." + k.key);
   CHECK(documented == covered);
-  CHECK(covered.size() == 37);
+  CHECK(covered.size() == 43);
 
   const cluster_config built_in;
   const auto d = read_cluster_config(ECOVE_SOURCE_DIR "/config/defaults.toml");

@@ -1,0 +1,539 @@
+#!/usr/bin/python3
+"""The live view (issue 15) in a real browser: headless chromium through chromium-driver and
+python3-selenium (deploy/install-deps.sh --browser), against real clusters of ecove.
+
+    tests/web/live_view_test.py CASE --ecove BUILD/src/app/ecove --out DIR
+
+CASE: load | drag | shared | own | stuck | lost | bad-input | token. Each starts its own cluster
+(bunny, 2 agents, 320x240, until stopped, the view on a free port), checks what the issue asks,
+writes screenshots and a log into DIR, stops the cluster with SIGINT and checks its stats.json.
+Exit status 0 when every check held; a missing browser or mesh fails, it never passes unchecked.
+"""
+import argparse
+import json
+import os
+import re
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+import zlib
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from wsclient import Closed, WsClient  # noqa: E402
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+failures = []
+
+
+def check(ok, what):
+    print(("ok   " if ok else "FAIL ") + what, flush=True)
+    if not ok:
+        failures.append(what)
+    return ok
+
+
+def wait_for(predicate, timeout, step=0.05):
+    end = time.time() + timeout
+    while time.time() < end:
+        v = predicate()
+        if v:
+            return v
+        time.sleep(step)
+    return predicate()
+
+
+class Cluster:
+    """`ecove cluster` (one process) or deploy/cluster.sh (a process per node) with the view on."""
+
+    def __init__(self, args, out, extra=(), nodes=None):
+        self.out = out
+        self.log_path = os.path.join(out, "cluster.log")
+        self.log = open(self.log_path, "w")
+        common = ["--mesh", "bunny.ply", "--frames", "0", "--width", "320", "--height", "240", "--no-reference",
+                  "--out", os.path.join(out, "run")]
+        if nodes is None:
+            serve = [] if "--serve" in extra else ["--serve", "0"]
+            cmd = [args.ecove, "cluster", "-p", "2", *serve, *common, *extra]
+            env = dict(os.environ)
+        else:
+            cmd = [os.path.join(ROOT, "deploy", "cluster.sh"), nodes, *common, *extra]
+            env = dict(os.environ, ECOVE=args.ecove, ECOVE_LOG_DIR=os.path.join(out, "logs"))
+        self.proc = subprocess.Popen(cmd, stdout=self.log, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+        self.logs = [self.log_path] if nodes is None else [self.log_path, os.path.join(out, "logs", "ds.log")]
+        m = wait_for(lambda: self.grep(r"live view at (http://\S+)"), 60)
+        if not m:
+            self.stop()
+            raise RuntimeError("the cluster printed no live view URL:\n" + self.text())
+        self.url = m.group(1)
+        self.port = int(re.match(r"http://[^:/]+:(\d+)/", self.url).group(1))
+        if not wait_for(lambda: self.grep(r"cluster ready"), 60):
+            self.stop()
+            raise RuntimeError("the cluster did not become ready:\n" + self.text())
+
+    def text(self):
+        out = ""
+        for p in self.logs:
+            try:
+                with open(p, errors="replace") as f:
+                    out += f.read()
+            except OSError:
+                pass
+        return out
+
+    def grep(self, pattern):
+        return re.search(pattern, self.text())
+
+    def stop(self):
+        """SIGINT (as Ctrl-C), then the run's exit status and stats.json (None if it wrote none)."""
+        if self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGINT)
+            try:
+                self.proc.wait(30)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+                self.proc.wait()
+        self.log.close()
+        try:
+            with open(os.path.join(self.out, "run", "stats.json")) as f:
+                return self.proc.returncode, json.load(f)
+        except (OSError, ValueError):
+            return self.proc.returncode, None
+
+
+def browser(width=1100, height=700):
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+    o = webdriver.ChromeOptions()
+    for a in ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
+              f"--window-size={width},{height}", "--disable-background-timer-throttling",
+              "--disable-renderer-backgrounding", "--disable-backgrounding-occluded-windows"]:
+        o.add_argument(a)
+    return webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=o)
+
+
+def page(d, expr):
+    return d.execute_script("return " + expr)
+
+
+def png_pixels(data):
+    """(width, height, rows of RGB(A) bytes) of an 8-bit, non-interlaced PNG: what chromium writes."""
+    assert data[:8] == b"\x89PNG\r\n\x1a\n", "not a PNG"
+    pos, idat, w = 8, b"", None
+    while pos < len(data):
+        n, kind = struct.unpack("!I4s", data[pos:pos + 8])
+        body = data[pos + 8:pos + 8 + n]
+        if kind == b"IHDR":
+            w, h, depth, color = struct.unpack("!IIBB", body[:10])
+            assert depth == 8 and color in (2, 6), f"PNG depth {depth} colour type {color}"
+            bpp = 3 if color == 2 else 4
+        elif kind == b"IDAT":
+            idat += body
+        pos += 12 + n
+    raw = zlib.decompress(idat)
+    stride = w * bpp
+    rows, prev = [], bytearray(stride)
+    for y in range(h):
+        f, line = raw[y * (stride + 1)], bytearray(raw[y * (stride + 1) + 1:(y + 1) * (stride + 1)])
+        for i in range(stride):
+            a = line[i - bpp] if i >= bpp else 0
+            b, c = prev[i], prev[i - bpp] if i >= bpp else 0
+            if f == 1:
+                line[i] = (line[i] + a) & 255
+            elif f == 2:
+                line[i] = (line[i] + b) & 255
+            elif f == 3:
+                line[i] = (line[i] + (a + b) // 2) & 255
+            elif f == 4:
+                p = a + b - c
+                pa, pb, pc = abs(p - a), abs(p - b), abs(p - c)
+                line[i] = (line[i] + (a if pa <= pb and pa <= pc else b if pb <= pc else c)) & 255
+        rows.append(bytes(line))
+        prev = line
+    return w, h, bpp, rows
+
+
+def screenshot_shows_model(d, path, what):
+    """Saves the canvas's screenshot and checks it: a model, not a blank or black canvas."""
+    el = d.find_element("id", "frame")
+    data = el.screenshot_as_png
+    with open(path, "wb") as f:
+        f.write(data)
+    w, h, bpp, rows = png_pixels(data)
+    lit, colours = 0, set()
+    for r in rows:
+        for x in range(0, w * bpp, bpp):
+            px = r[x:x + 3]
+            if max(px) > 40:
+                lit += 1
+                colours.add(px)
+    share = lit / (w * h)
+    return check(0.03 < share < 0.95 and len(colours) > 30,
+                 f"{what}: screenshot {os.path.basename(path)} shows a model ({100 * share:.1f}% lit, {len(colours)} colours)")
+
+
+def open_view(d, url, timeout=5.0):
+    t0 = time.time()
+    d.get(url)
+    got = wait_for(lambda: page(d, "window.ecove && window.ecove.frames > 0"), timeout)
+    return got, time.time() - t0
+
+
+def drag(d, dx, dy):
+    from selenium.webdriver.common.action_chains import ActionChains
+    el = d.find_element("id", "frame")
+    ActionChains(d).move_to_element(el).click_and_hold().move_by_offset(dx // 2, dy // 2).move_by_offset(dx - dx // 2, dy - dy // 2).release().perform()
+
+
+def canvas_digest(d):
+    return page(d, """(() => { const c = document.getElementById('frame');
+      const p = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+      let h = 0; for (let i = 0; i < p.length; i += 7) h = (h * 31 + p[i]) >>> 0; return h; })()""")
+
+
+def frames_per_second(d, seconds):
+    n0, t0 = page(d, "window.ecove.frames"), time.time()
+    time.sleep(seconds)
+    return (page(d, "window.ecove.frames") - n0) / (time.time() - t0)
+
+
+# -- the cases -------------------------------------------------------------------------------
+
+def case_load(args, out):
+    c = Cluster(args, out)
+    d = browser()
+    try:
+        got, took = open_view(d, c.url)
+        check(bool(got) and took < 5.0, f"the page shows a frame {took:.2f} s after it was opened (at most 5 s)")
+        time.sleep(1.0)
+        screenshot_shows_model(d, os.path.join(out, "load.png"), "load")
+        ring = page(d, "window.ecove.ring")
+        check(ring is not None and len(ring["nodes"]) == 2 and all(n["own_faces"] > 0 for n in ring["nodes"]),
+              "the ring panel lists both agents with their owner sets")
+        check(page(d, "document.querySelectorAll('#ring tbody tr').length") == 2, "the ring table has a row per agent")
+        stages = page(d, "window.ecove.lastInfo.timings_ms")
+        check(all(k in stages for k in ("RT_max", "CLT_max", "CMP", "latency")), f"each frame carries eq. 3.3's stages: {stages}")
+        fps = frames_per_second(d, 2.0)
+        check(fps > 2, f"frames keep coming: {fps:.1f} per second")
+        d.find_element("id", "owners").click()
+        check(wait_for(lambda: page(d, "window.ecove.lastInfo.owners === true"), 5), "the owner colouring toggle reaches the server")
+        time.sleep(0.5)
+        screenshot_shows_model(d, os.path.join(out, "owners.png"), "owners")
+        from selenium.webdriver.support.ui import Select
+        Select(d.find_element("id", "image")).select_by_visible_text("png")
+        check(wait_for(lambda: page(d, "window.ecove.lastInfo.image === 'png'"), 5), "PNG frames when the page asks for them")
+        screenshot_shows_model(d, os.path.join(out, "png.png"), "png")
+    finally:
+        d.quit()
+        rc, stats = c.stop()
+    check(rc == 0, f"the run until stopped ends with status 0 on SIGINT (got {rc})")
+    check(stats is not None and stats["summary"]["web"]["frames_sent"] > 0, "stats.json counts the frames the view sent")
+
+
+def case_drag(args, out):
+    c = Cluster(args, out)
+    d = browser()
+    try:
+        got, _ = open_view(d, c.url)
+        time.sleep(0.5)
+        before_view = page(d, "window.ecove.lastInfo.view")
+        before = canvas_digest(d)
+        screenshot_shows_model(d, os.path.join(out, "before-drag.png"), "before the drag")
+        drag(d, 160, 40)
+        moved = wait_for(lambda: page(d, "window.ecove.lastInfo.view.input > 0 && window.ecove.latencies.length > 0"), 5)
+        check(bool(moved), "a frame rendered for the drag arrives")
+        time.sleep(0.5)
+        after_view = page(d, "window.ecove.lastInfo.view")
+        check(abs(after_view["yaw"] - before_view["yaw"]) > 10 and after_view["viewer"] == page(d, "window.ecove.viewer"),
+              f"the cluster renders the dragged viewpoint: yaw {before_view['yaw']:.1f} -> {after_view['yaw']:.1f}, "
+              f"pitch {before_view['pitch']:.1f} -> {after_view['pitch']:.1f}")
+        check(canvas_digest(d) != before, "the new frame differs from the old")
+        screenshot_shows_model(d, os.path.join(out, "after-drag.png"), "after the drag")
+        lat = page(d, "window.ecove.latencies")
+        check(len(lat) > 0, f"input to picture measured in the page: {[round(x) for x in lat]} ms")
+        # Wheel zooms, R resets.
+        d.execute_script("document.getElementById('frame').dispatchEvent(new WheelEvent('wheel', {deltaY: -500, bubbles: true, cancelable: true}))")
+        check(wait_for(lambda: page(d, "window.ecove.lastInfo.view.distance < 2.0"), 5), "the wheel zooms in")
+        from selenium.webdriver.common.action_chains import ActionChains
+        ActionChains(d).send_keys("r").perform()
+        check(wait_for(lambda: page(d, "Math.abs(window.ecove.lastInfo.view.yaw) < 1e-6 && window.ecove.lastInfo.view.distance === 2.5"), 5),
+              "R resets the view")
+    finally:
+        d.quit()
+        c.stop()
+
+
+def case_shared(args, out):
+    c = Cluster(args, out, ["--camera", "shared"])
+    a, b = browser(), browser()
+    try:
+        open_view(a, c.url)
+        open_view(b, c.url)
+        drag(a, 120, 0)
+        check(wait_for(lambda: page(b, "window.ecove.lastInfo.view.input > 0"), 5), "a drag in one browser moves the other's view")
+        va, vb = page(a, "window.ecove.lastInfo.view"), page(b, "window.ecove.lastInfo.view")
+        check(abs(va["yaw"] - vb["yaw"]) < 1e-9, f"both show the same yaw ({va['yaw']:.2f}, {vb['yaw']:.2f})")
+        time.sleep(2.0)
+        la = {f["frame"]: f["bytes"] for f in page(a, "window.ecove.frameLog")}
+        lb = {f["frame"]: f["bytes"] for f in page(b, "window.ecove.frameLog")}
+        common = set(la) & set(lb)
+        recent = [f for f in la if f > max(la) - 30]
+        check(len(common) >= 0.9 * len(recent) and all(la[f] == lb[f] for f in common),
+              f"both browsers got the same frames: {len(common)} frame numbers in common of the last {len(recent)}, same bytes")
+        # The same frame number at one moment (each at most a frame or two behind the other).
+        fa, fb = page(a, "window.ecove.lastFrame"), page(b, "window.ecove.lastFrame")
+        check(abs(fa - fb) <= 3, f"they show the same frame number at once: {fa} and {fb}")
+        screenshot_shows_model(a, os.path.join(out, "shared-a.png"), "shared, browser a")
+        screenshot_shows_model(b, os.path.join(out, "shared-b.png"), "shared, browser b")
+    finally:
+        a.quit()
+        b.quit()
+        c.stop()
+
+
+def case_own(args, out):
+    c = Cluster(args, out, ["--camera", "own"])
+    a, b = browser(), browser()
+    try:
+        open_view(a, c.url)
+        open_view(b, c.url)
+        ida, idb = page(a, "window.ecove.viewer"), page(b, "window.ecove.viewer")
+        drag(a, 200, 0)
+        check(wait_for(lambda: page(a, "window.ecove.lastInfo.view.input > 0"), 5), "viewer a's drag is rendered for it")
+        time.sleep(1.5)
+        fa, fb = page(a, "window.ecove.frameLog.slice(-20)"), page(b, "window.ecove.frameLog.slice(-20)")
+        check(all(f["viewer"] == ida for f in fa) and all(f["viewer"] == idb for f in fb),
+              f"each gets only the frames rendered for it (tokens carry viewers {ida} and {idb})")
+        va, vb = page(a, "window.ecove.lastInfo.view"), page(b, "window.ecove.lastInfo.view")
+        check(abs(va["yaw"] - vb["yaw"]) > 10, f"their cameras differ: yaw {va['yaw']:.1f} and {vb['yaw']:.1f}")
+        frames_a = {f["frame"] for f in fa}
+        check(not frames_a & {f["frame"] for f in fb}, "no frame is rendered for both: the viewers take turns")
+    finally:
+        a.quit()
+        b.quit()
+        c.stop()
+
+
+def case_stuck(args, out):
+    c = Cluster(args, out)
+    d = browser()
+    stuck = []
+    try:
+        open_view(d, c.url)
+        time.sleep(1.0)
+        # Three windows alone, then three with two viewers that never read their sockets.
+        alone = sorted(frames_per_second(d, 2.0) for _ in range(3))
+        for _ in range(2):
+            stuck.append(WsClient("127.0.0.1", c.port, rcvbuf=4096))
+        time.sleep(2.0)  # their socket buffers fill: from here on a write to them cannot finish
+        with_stuck = sorted(frames_per_second(d, 2.0) for _ in range(3))
+        ratio = with_stuck[1] / alone[1]
+        check(ratio > 0.9, f"stuck viewers do not slow the others: median {alone[1]:.1f} frames/s alone, "
+                           f"{with_stuck[1]:.1f} with two stuck (x{ratio:.2f}, at least 0.9)")
+    finally:
+        d.quit()
+        for s in stuck:
+            s.close()
+        rc, stats = c.stop()
+    check(stats is not None and stats["summary"]["web"]["frames_dropped"] > 0,
+          f"the stuck viewers' frames were dropped ({stats and stats['summary']['web']['frames_dropped']} in all)")
+
+
+def case_lost(args, out):
+    cfg = os.path.join(out, "cluster.toml")
+    base = 20000 + (os.getpid() % 600) * 20  # below the ephemeral range (32768-60999)
+    with open(cfg, "w") as f:
+        f.write('[web]\nserve = "0"\n[output]\npng = false\n[runtime]\nstartup_timeout = 60\n')
+        f.write(f'[[node]]\nname = "ds"\nroles = ["data-server", "compositor"]\nport = {base}\n')
+        for a in range(1, 4):
+            f.write(f'[[node]]\nname = "agent-{a}"\nroles = ["agent"]\nport = {base + a}\n')
+    c = Cluster(args, out, nodes=cfg)
+    d = browser()
+    try:
+        open_view(d, c.url, 10)
+        time.sleep(1.0)
+        pids = {}
+        with open(os.path.join(out, "logs", "pids")) as f:
+            for line in f:
+                name, _, pid = line.split()
+                pids[name] = int(pid)
+        os.kill(pids["agent-2"], signal.SIGKILL)
+        t_kill = time.time()
+        lost = wait_for(lambda: page(d, "window.ecove.events.filter(e => e.event === 'lost')"), 10)
+        check(bool(lost) and lost[0]["agent"] == "agent-2",
+              f"the panel shows agent-2 lost {time.time() - t_kill:.2f} s after kill -9: {lost and lost[0]['how']}")
+        check(wait_for(lambda: "lost agent-2" in d.find_element("id", "events").text, 2), "the event is on the page")
+        n0 = page(d, "window.ecove.frames")
+        time.sleep(3.0)
+        n1 = page(d, "window.ecove.frames")
+        check(n1 - n0 > 5, f"frames keep coming after the loss ({n1 - n0} in 3 s)")
+        check(wait_for(lambda: page(d, "window.ecove.ring.nodes.length === 2"), 10), "the ring panel shows the two agents left")
+        screenshot_shows_model(d, os.path.join(out, "after-loss.png"), "after the loss")
+        d.save_screenshot(os.path.join(out, "after-loss-page.png"))
+    finally:
+        d.quit()
+        c.stop()
+
+
+def http_get(port, path, token=None):
+    """(status, body) of a raw GET, the path sent exactly as given (no client-side normalization)."""
+    s = socket.create_connection(("127.0.0.1", port), timeout=5)
+    s.sendall(f"GET {path} HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n".encode())
+    data = b""
+    while True:
+        chunk = s.recv(65536)
+        if not chunk:
+            break
+        data += chunk
+    s.close()
+    head, _, body = data.partition(b"\r\n\r\n")
+    return int(head.split(b" ", 2)[1]), body.decode(errors="replace")
+
+
+def expect_close(port, send, code, what):
+    ws = WsClient("127.0.0.1", port)
+    ws.recv_text()  # hello
+    send(ws)
+    try:
+        while True:
+            ws.recv()
+    except Closed as e:
+        check(e.code == code, f"{what}: closed with {e.code} \"{e.reason}\" (expected {code})")
+    ws.close()
+
+
+def case_bad_input(args, out):
+    c = Cluster(args, out)
+    try:
+        p = c.port
+        expect_close(p, lambda ws: ws.send_frame(0x1, b"this is not JSON"), 1007, "a text that is not JSON")
+        expect_close(p, lambda ws: ws.send_frame(0x1, b'{"type":"view","yaw":NaN,"pitch":0,"distance":2,"input":1}'), 1007,
+                     "a view with NaN (not JSON)")
+        expect_close(p, lambda ws: ws.send_frame(0x1, b'{"type":"view","yaw":0,"pitch":0,"distance":1e999,"input":1}'), 1007,
+                     "a view with 1e999 (beyond a double: not JSON we read)")
+        expect_close(p, lambda ws: ws.send_frame(0x2, b"\x00\x01\x02"), 1003, "a binary message")
+        expect_close(p, lambda ws: ws.send_frame(0x1, b'{"type":', fin=False), 1003, "a fragmented message")
+        expect_close(p, lambda ws: ws.send_frame(0x1, b"[" + b"1," * 3000 + b"1]"), 1009, "a 6 KB message")
+        expect_close(p, lambda ws: ws.send_frame(0x1, b"[1, 2]"), 1007, "JSON that is not an object")
+        ws = WsClient("127.0.0.1", p)
+        ws.recv_text()
+        for bad, why in [({"yaw": 0, "pitch": 95, "distance": 2, "input": 1}, "pitch 95 is outside"),
+                         ({"yaw": 0, "pitch": 0, "distance": 1e300, "input": 1}, "distance 1e+300 is outside"),
+                         ({"yaw": 1e300, "pitch": 0, "distance": 2, "input": 1}, "yaw"),
+                         ({"yaw": 0, "pitch": 0, "distance": 0.01, "input": 1}, "distance 0.01 is outside"),
+                         ({"yaw": "x", "pitch": 0, "distance": 2, "input": 1}, "\"yaw\" must be a number"),
+                         ({"yaw": 0, "pitch": 0, "distance": 2, "input": -3}, "\"input\"")]:
+            ws.send_frame(0x1, json.dumps({"type": "view", **bad}).encode())
+            m = ws.recv_text()
+            while m.get("type") != "error":
+                m = ws.recv_text()
+            check(why in m["message"], f"out-of-range view {bad}: error \"{m['message']}\"")
+        ws.send_json({"type": "launch", "x": 1})
+        m = ws.recv_text()
+        while m.get("type") != "error":
+            m = ws.recv_text()
+        check("unknown message type" in m["message"], f"an unknown type: error \"{m['message']}\"")
+        # A flood: 3000 views as fast as the socket takes them; the cluster renders the latest.
+        t0 = time.time()
+        for i in range(1, 3001):
+            ws.send_json({"type": "view", "yaw": i * 0.1, "pitch": 10, "distance": 3, "input": i})
+        flood_s = time.time() - t0
+        end = time.time() + 10
+        info = None
+        while time.time() < end:
+            info, _ = ws.recv_frame()
+            if info["view"]["input"] == 3000:
+                break
+        check(info is not None and info["view"]["input"] == 3000 and abs(info["view"]["yaw"] - 300.0) < 1e-6,
+              f"a flood of 3000 views ({flood_s:.2f} s) is coalesced: the frame after it shows the last (input {info and info['view']['input']})")
+        n = 0
+        t0 = time.time()
+        while time.time() - t0 < 2:
+            ws.recv_frame()
+            n += 1
+        check(n > 4, f"the cluster kept rendering through all of it ({n / 2:.0f} frames/s)")
+        ws.close()
+        index = http_get(p, "/")[1]
+        for path in ["/../../../../etc/passwd", "/%2e%2e/%2e%2e/etc/passwd", "/view.js/../../../../etc/passwd",
+                     "/..%2f..%2f..%2fetc%2fpasswd", "/index.html%00.js", "/CMakeLists.txt", "/page/view.js"]:
+            status, body = http_get(p, path)
+            # civetweb ends the decoded path at %00: "/index.html%00.js" is the page itself.
+            check((status in (400, 404) or (status == 200 and body == index)) and "root:" not in body,
+                  f"GET {path}: {status} (no file outside the page's)")
+        check(http_get(p, "/view.js")[0] == 200 and http_get(p, "/")[0] == 200, "the page's own files are served")
+    finally:
+        rc, stats = c.stop()
+    w = stats and stats["summary"]["web"]
+    check(w is not None and w["inputs_forwarded"] < 500 and w["closed_malformed"] >= 6,
+          f"stats.json: {w and w['inputs']} inputs, {w and w['inputs_forwarded']} forwarded to the data server, "
+          f"{w and w['closed_malformed']} connections closed for malformed messages")
+
+
+def case_token(args, out):
+    c = Cluster(args, out, ["--view-token", "s3cret-token"])
+    try:
+        p = c.port
+        check(c.url.endswith("/?token=s3cret-token"), f"the printed URL carries the token: {c.url}")
+        check(http_get(p, "/")[0] == 403, "no token: 403")
+        check(http_get(p, "/?token=wrong")[0] == 403, "a wrong token: 403")
+        check(http_get(p, "/view.js?token=s3cret-token")[0] == 200, "the right token: 200")
+        for path, what in [("/ws", "no token"), ("/ws?token=s3cret-tokeN", "a wrong token")]:
+            try:
+                WsClient("127.0.0.1", p, path=path).close()
+                check(False, f"WebSocket with {what} is refused")
+            except (ConnectionError, OSError) as e:
+                check(True, f"WebSocket with {what} is refused ({e})")
+        ws = WsClient("127.0.0.1", p, path="/ws?token=s3cret-token")
+        check(ws.recv_text()["type"] == "hello" and ws.recv_frame()[0]["frame"] >= 0, "with the token frames come")
+        ws.close()
+    finally:
+        c.stop()
+    # Any address but loopback: a token is required, made up when none is given.
+    os.makedirs(os.path.join(out, "any"), exist_ok=True)
+    c = Cluster(args, os.path.join(out, "any"), ["--serve", "0.0.0.0:0"])
+    try:
+        m = re.search(r"\?token=([0-9a-f]{32})$", c.url)
+        check(m is not None, f"served on 0.0.0.0 without web.token: a token is made up and printed ({c.url})")
+        check(http_get(c.port, "/")[0] == 403, "and a request without it is refused")
+        check(m is not None and http_get(c.port, "/?token=" + m.group(1))[0] == 200, "and one with it is served")
+    finally:
+        c.stop()
+
+
+CASES = {"load": case_load, "drag": case_drag, "shared": case_shared, "own": case_own, "stuck": case_stuck,
+         "lost": case_lost, "bad-input": case_bad_input, "token": case_token}
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("case", choices=sorted(CASES))
+    ap.add_argument("--ecove", required=True)
+    ap.add_argument("--out", required=True)
+    args = ap.parse_args()
+    out = os.path.abspath(os.path.join(args.out, args.case))
+    os.makedirs(out, exist_ok=True)
+    if args.case not in ("bad-input", "token"):
+        try:
+            import selenium  # noqa: F401
+        except ImportError:
+            print("FAIL python3-selenium is not installed (deploy/install-deps.sh --browser)")
+            return 1
+        if not os.path.exists("/usr/bin/chromedriver"):
+            print("FAIL chromium-driver is not installed (deploy/install-deps.sh --browser)")
+            return 1
+    try:
+        CASES[args.case](args, out)
+    except Exception as e:  # a case that cannot run fails, naming why
+        import traceback
+        traceback.print_exc()
+        failures.append(f"{args.case}: {e}")
+    print(f"{args.case}: {len(failures)} failed" if failures else f"{args.case}: every check held; files in {out}")
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
