@@ -11,8 +11,9 @@ set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 slow=0
 { [ "${ECOVE_SLOW:-0}" = "1" ] || [ "${CI:-}" = "true" ]; } && slow=1
-# The [slow] test-LAN scenarios need the test LAN's packages (sshd, iptables, libnetfilter-queue).
-if [ $slow -eq 1 ]; then "$root/deploy/install-deps.sh" --testlan; else "$root/deploy/install-deps.sh"; fi
+# The [slow] test-LAN scenarios need the test LAN's packages (sshd, iptables, libnetfilter-queue),
+# the live view's tests a browser (headless chromium, chromium-driver, python3-selenium).
+if [ $slow -eq 1 ]; then "$root/deploy/install-deps.sh" --testlan --browser; else "$root/deploy/install-deps.sh"; fi
 # Real meshes: ../shared/meshes when present (ECOVE_MESH_DIR overrides), else fetched.
 if [ -z "${ECOVE_MESH_DIR:-}" ] && [ ! -d "$root/../shared/meshes" ]; then
   "$root/deploy/fetch-meshes.sh"
@@ -22,7 +23,9 @@ cd "$root/build"
 jobs="$(nproc 2>/dev/null || echo 2)"
 ctest --output-on-failure -j "$jobs" -E '^slow:'
 if [ $slow -eq 1 ]; then
-  ctest --output-on-failure -j "$jobs" -R '^slow:' -E '^slow:test LAN'
+  ctest --output-on-failure -j "$jobs" -R '^slow:' -E '^slow:(test LAN|web:)'
+  # The live view's browser tests, one at a time ("stuck" compares frame rates).
+  ctest --output-on-failure -j 1 -R '^slow:web:'
   # One at a time: each builds a LAN of 4-5 namespaces with its own shaping, and their detection
   # bounds (under 1 s) assume the machine is not running another cluster beside them.
   ctest --output-on-failure -j 1 -R '^slow:test LAN'

@@ -80,8 +80,19 @@ class Reader(threading.Thread):
         self.ws.close()
 
 
+def cpu_s(pid=None):
+    """CPU seconds (user + system) of process `pid`, or of this one (all its threads)."""
+    if pid is None:
+        t = os.times()
+        return t.user + t.system
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def part_viewers(args, out):
     p, port = start(args, out)
+    ecove_pid = int(subprocess.check_output(["pgrep", "-s", str(p.pid), "-f", "ecove cluster"]).split()[0])
     phases = []  # (viewers, t0, t1) in wall-clock ns
     got = {}
     try:
@@ -90,11 +101,11 @@ def part_viewers(args, out):
             for n in (0, args.viewers):
                 readers = [Reader(port) for _ in range(n)]
                 time.sleep(1.0)  # connected, frames flowing
-                t0 = time.time_ns()
+                t0, c0, s0, f0 = time.time_ns(), cpu_s(), cpu_s(ecove_pid), sum(x.frames for x in readers)
                 time.sleep(args.phase)
-                t1 = time.time_ns()
-                phases.append((n, t0, t1))
-                got.setdefault(n, []).append(sum(x.frames for x in readers) / max(1, n) / args.phase)
+                t1, c1, s1, f1 = time.time_ns(), cpu_s(), cpu_s(ecove_pid), sum(x.frames for x in readers)
+                phases.append((n, t0, t1, (c1 - c0) / args.phase, (s1 - s0) / args.phase))
+                got.setdefault(n, []).append((f1 - f0) / max(1, n) / ((t1 - t0) * 1e-9))
                 for x in readers:
                     x.close()
                 print(f"  round {r + 1}: {n} viewers ... done", file=sys.stderr, flush=True)
@@ -102,9 +113,9 @@ def part_viewers(args, out):
         stats = stop(p, out)
     written = [f["written_wall_ns"] for f in stats["frames"]]
     rows = []
-    for n, t0, t1 in phases:
+    for n, t0, t1, clients_cpu, cluster_cpu in phases:
         k = sum(1 for t in written if t0 <= t < t1)
-        rows.append({"viewers": n, "fps": k / ((t1 - t0) * 1e-9)})
+        rows.append({"viewers": n, "fps": k / ((t1 - t0) * 1e-9), "clients_cores": clients_cpu, "cluster_cores": cluster_cpu})
     none = [r["fps"] for r in rows if r["viewers"] == 0]
     many = [r["fps"] for r in rows if r["viewers"] == args.viewers]
     w = stats["summary"]["web"]
@@ -129,16 +140,26 @@ def part_input(args, out):
             time.sleep(0.3)
         lat = lvt.page(d, "window.ecove.latencies")
         infos = lvt.page(d, "window.ecove.frameLog.length")
+        transit = sorted(lvt.page(d, "window.ecove.transit"))
+        in_page = sorted(lvt.page(d, "window.ecove.inPage"))
+        to_page = sorted(lvt.page(d, "window.ecove.toPage"))
     finally:
         d.quit()
         stats = stop(p, out)
     interval = stats["summary"]["median_ms"]["frame_interval"]
+    dispatch_to_composited = stats["summary"]["median_ms"]["latency"]
     enc = stats["summary"]["web"]["encode_ms_mean"]
     lat.sort()
     med = statistics.median(lat)
     return {"drags": args.drags, "latencies_ms": lat, "median_ms": med, "p90_ms": lat[int(0.9 * (len(lat) - 1))],
             "frame_interval_ms": interval, "encode_ms": enc, "target_ms": 2 * interval + enc,
-            "median_in_intervals": med / interval, "frames_seen": infos}
+            "median_in_intervals": med / interval, "frames_seen": infos,
+            "dispatch_to_composited_ms": dispatch_to_composited, "composited_to_drawn_ms": statistics.median(transit),
+            "arrived_to_drawn_ms": statistics.median(in_page), "encoded_to_arrived_ms": statistics.median(to_page),
+            "send_wait_ms_mean": stats["summary"]["web"]["send_wait_ms_mean"],
+            "server_input_to_encoded_ms": sorted(stats["summary"]["web"]["input_to_encoded_ms"]),
+            "server_input_to_encoded_median_ms": stats["summary"]["web"]["input_to_encoded_ms_median"],
+            "send_write_ms_mean": stats["summary"]["web"]["send_write_ms_mean"]}
 
 
 def psnr(a, b):
@@ -206,9 +227,9 @@ def main():
     if "viewers" in parts:
         print(f"viewers: {args.rounds} rounds of {args.phase:g} s with 0 and {args.viewers} viewers", file=sys.stderr)
         v = res["viewers"] = part_viewers(args, os.path.join(args.out, "viewers"))
-        print(f"\n{'phase':<8}{'viewers':>8}{'cluster fps':>13}")
+        print(f"\n{'phase':<8}{'viewers':>8}{'cluster fps':>13}{'cluster cores':>15}{'viewers cores':>15}")
         for i, r in enumerate(v["phases"]):
-            print(f"{i + 1:<8}{r['viewers']:>8}{r['fps']:>13.1f}")
+            print(f"{i + 1:<8}{r['viewers']:>8}{r['fps']:>13.1f}{r['cluster_cores']:>15.2f}{r['clients_cores']:>15.2f}")
         print(f"median fps: {v['fps_no_viewer_median']:.1f} with no viewer, {v['fps_with_viewers_median']:.1f} with {args.viewers} "
               f"(x{v['ratio']:.3f}; target >= 0.9); each viewer got {v['frames_per_viewer_per_s_median']:.1f} frames/s, "
               f"{v['image_bytes_mean']:.0f} bytes, encoded in {v['encode_ms_mean']:.2f} ms")
@@ -217,7 +238,15 @@ def main():
         r = res["input"] = part_input(args, os.path.join(args.out, "input"))
         print(f"\ninput to picture: median {r['median_ms']:.0f} ms, p90 {r['p90_ms']:.0f} ms over {len(r['latencies_ms'])} drags; "
               f"frame interval {r['frame_interval_ms']:.1f} ms, encode {r['encode_ms']:.2f} ms: "
-              f"target 2 intervals + encode = {r['target_ms']:.0f} ms (median = {r['median_in_intervals']:.2f} intervals)")
+              f"target 2 intervals + encode = {r['target_ms']:.0f} ms (median = {r['median_in_intervals']:.2f} intervals)\n"
+              f"  its parts (medians): viewpoint dispatch to composited {r['dispatch_to_composited_ms']:.1f} ms, "
+              f"composited to drawn in the page {r['composited_to_drawn_ms']:.1f} ms, of which arrival to drawn "
+              f"(decoding, drawing) {r['arrived_to_drawn_ms']:.1f} ms and encoded to arrived {r['encoded_to_arrived_ms']:.1f} ms\n"
+              f"  in the server: input arrived to its frame encoded, median {r['server_input_to_encoded_median_ms']:.1f} ms, "
+              f"max {max(r['server_input_to_encoded_ms']):.1f} ms (= {r['server_input_to_encoded_median_ms'] / r['frame_interval_ms']:.2f} and "
+              f"{max(r['server_input_to_encoded_ms']) / r['frame_interval_ms']:.2f} intervals)\n"
+              f"  in the server (means): encoded to its write {r['send_wait_ms_mean']:.1f} ms (the page's acks pace it), "
+              f"the write {r['send_write_ms_mean']:.2f} ms")
     if "quality" in parts:
         print("JPEG quality against bytes per frame", file=sys.stderr)
         rows = res["quality"] = part_quality(args, os.path.join(args.out, "quality"))

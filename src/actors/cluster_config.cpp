@@ -393,6 +393,7 @@ cluster_config parse_cluster_config(const std::string& text, const std::string& 
       r.get_int("jpeg_quality", c.jpeg_quality, 1, 100);
       r.get("token", c.view_token);
       r.get_int("max_viewers", c.max_viewers, 1, 256);
+      r.get_int("window", c.live_window, 1, 64);
     }
     if (auto* n = root.get("ssh")) {
       table_reader r(*n->as_table(), "ssh", source);

@@ -87,6 +87,9 @@ struct cluster_config {
   int jpeg_quality = 80;         ///< 1..100
   std::string view_token;        ///< web.token: viewers must give it (?token=); required (made up if empty) off loopback
   unsigned max_viewers = 16;     ///< further viewers are turned away
+  /// Frames in flight while a live view is on (read by the data server, in place of
+  /// runtime.window): a viewer's input waits behind at most this many dispatched frames.
+  unsigned live_window = 1;
 
   // [ssh] (deploy/cluster.sh starts a node whose host is not this machine over ssh)
   std::string ssh_user;                 ///< "" : ssh's own default (the local user, or ssh_config's User)

@@ -135,6 +135,10 @@ void write_stats(compositor_state& st) {
                       {"frames_encoded", w.encoded}, {"frames_sent", w.sent}, {"frames_dropped", w.dropped},
                       {"encode_ms_mean", w.encoded ? w.encode_ms_total / double(w.encoded) : 0.0},
                       {"image_bytes_mean", w.encoded ? double(w.encoded_bytes) / double(w.encoded) : 0.0},
+                      {"send_wait_ms_mean", w.sent ? w.wait_ms_total / double(w.sent) : 0.0},
+                      {"input_to_encoded_ms_median", w.input_to_encoded_ms.empty() ? nlohmann::json(nullptr) : nlohmann::json(median(w.input_to_encoded_ms))},
+                      {"input_to_encoded_ms", w.input_to_encoded_ms},
+                      {"send_write_ms_mean", w.sent ? w.write_ms_total / double(w.sent) : 0.0},
                       {"inputs", w.inputs}, {"inputs_refused", w.inputs_refused}, {"inputs_forwarded", st.inputs_forwarded},
                       {"closed_malformed", w.closed_malformed}, {"refused_token", w.refused_token}};
   }
@@ -242,7 +246,8 @@ void write_frame(compositor_self self, complete_frame& cf) {
     w.frame = cf.frame;
     w.view = view;
     nlohmann::json info = {{"timings_ms", f["timings_ms"]}, {"interval_ms", f.contains("interval_ms") ? f["interval_ms"] : nlohmann::json(nullptr)},
-                           {"version", version}, {"sub_image_bytes", bytes}, {"agents", parts.size()}};
+                           {"version", version}, {"sub_image_bytes", bytes}, {"agents", parts.size()},
+                           {"written_wall_ns", f["written_wall_ns"]}};
     if (f.contains("mismatched_pixels")) info["mismatched_pixels"] = f["mismatched_pixels"];
     nlohmann::json sent = nlohmann::json::array();
     for (const auto& n : nodes) sent.push_back(st.sent_bytes[n["name"].get<std::string>()]);

@@ -106,8 +106,9 @@ void dispatch(ds_self self) {
   auto& st = self->state;
   if (!st.running) return;
   // Viewpoints go ahead of the frames being written by at most `window` frames; a live view's
-  // camera is read as each goes, so an input waits for at most `window` frames in flight.
-  while ((st.until_stopped() || st.next_dispatch < st.cfg.frames) && st.next_dispatch < st.done + st.cfg.window) {
+  // camera is read as each goes, so an input waits behind the frames in flight: web.window.
+  const unsigned window = st.views->live() ? st.cfg.live_window : st.cfg.window;
+  while ((st.until_stopped() || st.next_dispatch < st.cfg.frames) && st.next_dispatch < st.done + window) {
     const std::uint64_t f = st.next_dispatch++;
     self->send(st.agents[0], viewpoint{f, st.views->next(f), now_ns(), st.self_gossip});
   }

@@ -349,6 +349,7 @@ const std::vector<key_case>& every_key() {
       {"web", "jpeg_quality", "55", [](auto& c) { return text_of(c.jpeg_quality); }, "55", "0"},
       {"web", "token", "\"abc-123_X\"", [](auto& c) { return c.view_token; }, "abc-123_X", "\"a b\""},
       {"web", "max_viewers", "3", [](auto& c) { return text_of(c.max_viewers); }, "3", "0"},
+      {"web", "window", "4", [](auto& c) { return text_of(c.live_window); }, "4", "0"},
       {"ssh", "user", "\"render\"", [](auto& c) { return c.ssh_user; }, "render", "\"-oProxyCommand=x\""},
       {"ssh", "options", "[\"-p\", \"2222\"]", [](auto& c) { return joined(c.ssh_options); }, "-p,2222", "\"-p 2222\""},
       {"ssh", "ecove", "\"/opt/ecove/bin/ecove\"", [](auto& c) { return c.ssh_ecove; }, "/opt/ecove/bin/ecove", "\"bin/ecove\""},
@@ -374,7 +375,7 @@ TEST_CASE("cluster config: every key of defaults.toml is read into its field, an
   }
   for (const auto& k : every_key()) covered.insert(std::string(k.table) + "." + k.key);
   CHECK(documented == covered);
-  CHECK(covered.size() == 43);
+  CHECK(covered.size() == 44);
 
   const cluster_config built_in;
   const auto d = read_cluster_config(ECOVE_SOURCE_DIR "/config/defaults.toml");

@@ -27,6 +27,7 @@ struct web_view::viewer {
   std::mutex m;
   std::condition_variable cv;
   std::shared_ptr<const std::string> frame; ///< the next frame message, if any
+  std::chrono::steady_clock::time_point frame_at; ///< when it was put there
   std::deque<std::string> texts;            ///< at most max_texts
   static constexpr std::size_t max_texts = 256;
   actors::image_format image = actors::image_format::jpeg;
@@ -39,6 +40,9 @@ struct web_view::viewer {
   bool closed = false; ///< the connection is ending: the thread stops
   bool broken = false; ///< a write failed (timed out): nothing more is sent
   std::uint64_t sent = 0, dropped = 0;
+  /// Input to picture in the server: the first input not yet seen in a frame, and when it came.
+  std::uint64_t waiting_input = 0;
+  std::chrono::steady_clock::time_point input_at;
   std::thread sender;
 };
 
@@ -110,7 +114,10 @@ web_view::web_view(options o) : o_(std::move(o)) {
   const std::string write_timeout = std::to_string(write_timeout_ms);
   const char* opts[] = {"listening_ports", listen.c_str(), "num_threads", threads.c_str(), "request_timeout_ms",
                         write_timeout.c_str(), "websocket_timeout_ms", "30000", "enable_websocket_ping_pong", "yes",
-                        "enable_keep_alive", "no", nullptr};
+                        "enable_keep_alive", "no",
+                        // A frame leaves as a header write and a payload write: with Nagle the payload's
+                        // last segment waited for the page's delayed ACK, 40 ms on Linux.
+                        "tcp_nodelay", "1", nullptr};
   mg_callbacks cb{};
   cb.log_message = log_cb;
   char error[256] = "";
@@ -241,13 +248,17 @@ void web_view::handle_ws_ready(mg_connection* conn) {
         ok = mg_websocket_write(v->conn, MG_WEBSOCKET_OPCODE_TEXT, text.data(), text.size()) > 0;
       } else {
         const auto frame = std::move(v->frame);
+        const auto waited = std::chrono::steady_clock::now() - v->frame_at;
         v->frame.reset();
         ++v->in_flight;
         lk.unlock();
+        const auto t0 = std::chrono::steady_clock::now();
         ok = mg_websocket_write(v->conn, MG_WEBSOCKET_OPCODE_BINARY, frame->data(), frame->size()) > 0;
         if (ok) {
           std::lock_guard c(mutex_);
           ++counters_.sent;
+          counters_.wait_ms_total += std::chrono::duration<double, std::milli>(waited).count();
+          counters_.write_ms_total += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
         }
       }
       if (!ok) { // timed out (not read for write_timeout_ms) or gone: this viewer gets nothing more
@@ -317,6 +328,13 @@ int web_view::handle_ws_data(mg_connection* conn, int bits, char* data, std::siz
       return refuse_input(*v, "view: \"input\" must be a whole number from 1"), 1;
     in.view.input = static_cast<std::uint64_t>(input);
     if (const std::string bad = actors::check_view(in.view); !bad.empty()) return refuse_input(*v, "view: " + bad), 1;
+    {
+      std::lock_guard lk(v->m);
+      if (!v->waiting_input) {
+        v->waiting_input = in.view.input;
+        v->input_at = std::chrono::steady_clock::now();
+      }
+    }
     std::function<void()> wake;
     {
       std::lock_guard lk(mutex_);
@@ -497,6 +515,8 @@ void web_view::encode_loop() {
         info["image"] = key.first == static_cast<int>(actors::image_format::png) ? "png" : "jpeg";
         info["owners"] = key.second;
         info["encode_ms"] = ms;
+        info["encoded_wall_ns"] = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                      std::chrono::system_clock::now().time_since_epoch()).count();
         info["image_bytes"] = bytes.size();
         const std::string head = info.dump();
         std::string m;
@@ -512,12 +532,20 @@ void web_view::encode_loop() {
         counters_.encoded_bytes += bytes.size();
       }
       std::lock_guard lk(v->m);
+      if (v->waiting_input && f->view.viewer == v->id && f->view.input >= v->waiting_input) {
+        const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - v->input_at).count();
+        v->waiting_input = 0;
+        std::lock_guard c(mutex_);
+        counters_.input_to_encoded_ms.push_back(ms);
+        if (counters_.input_to_encoded_ms.size() > 10000) counters_.input_to_encoded_ms.erase(counters_.input_to_encoded_ms.begin());
+      }
       if (v->frame) {
         ++v->dropped;
         std::lock_guard c(mutex_);
         ++counters_.dropped;
       }
       v->frame = msg;
+      v->frame_at = std::chrono::steady_clock::now();
       v->cv.notify_all();
     }
   }

@@ -60,6 +60,11 @@ struct web_counters {
   std::uint64_t published = 0, encoded = 0, sent = 0, dropped = 0;
   std::uint64_t viewers_seen = 0, inputs = 0, inputs_refused = 0, closed_malformed = 0, refused_token = 0;
   double encode_ms_total = 0;
+  double wait_ms_total = 0;  ///< frames sent: from encoded to their write's start (a viewer's acks pace it)
+  double write_ms_total = 0; ///< frames sent: their writes
+  /// Input to picture as the server sees it: from a view's arrival to the encoding of the first
+  /// frame rendered for it (or a later input of the same viewer), ms; the last 10000.
+  std::vector<double> input_to_encoded_ms;
   std::uint64_t encoded_bytes = 0;
 };
 

@@ -37,7 +37,8 @@ ws.onclose = (e) => {
 // In arrival order: a frame's image decodes asynchronously, the next message waits for it.
 let pending = Promise.resolve();
 ws.onmessage = (e) => {
-  pending = pending.then(() => (typeof e.data === 'string' ? onText(JSON.parse(e.data)) : onFrame(e.data)))
+  const arrived = Date.now();
+  pending = pending.then(() => (typeof e.data === 'string' ? onText(JSON.parse(e.data)) : onFrame(e.data, arrived)))
     .catch((err) => { state.errors.push(String(err)); status('page error: ' + err, true); });
 };
 
@@ -66,7 +67,8 @@ function onText(m) {
   }
 }
 
-async function onFrame(buf) {
+let statsShown = 0;
+async function onFrame(buf, arrived) {
   const n = new DataView(buf).getUint32(0, true);
   const info = JSON.parse(new TextDecoder().decode(new Uint8Array(buf, 4, n)));
   const blob = new Blob([new Uint8Array(buf, 4 + n)], { type: 'image/' + info.image });
@@ -79,6 +81,17 @@ async function onFrame(buf) {
   bitmap.close();
   if (ws.readyState === WebSocket.OPEN) ws.send('{"type":"ack"}'); // room for the next frame
   const now = performance.now();
+  // Composited to drawn (encode, send, decode): both clocks are wall clocks, the same host's
+  // when the page runs beside the compositor (else they differ by the hosts' offset).
+  state.transit = state.transit || [];
+  state.inPage = state.inPage || [];
+  if (info.written_wall_ns) state.transit.push(Date.now() - info.written_wall_ns / 1e6);
+  state.inPage.push(Date.now() - arrived); // arrival to drawn: decoding and drawing
+  state.toPage = state.toPage || [];
+  if (info.encoded_wall_ns) state.toPage.push(arrived - info.encoded_wall_ns / 1e6); // encoded to arrived: waiting to be sent, sending
+  if (state.toPage.length > 2000) state.toPage.splice(0, 1000);
+  if (state.transit.length > 2000) state.transit.splice(0, 1000);
+  if (state.inPage.length > 2000) state.inPage.splice(0, 1000);
   state.frames++;
   state.lastFrame = info.frame;
   state.lastInfo = info;
@@ -95,7 +108,10 @@ async function onFrame(buf) {
   }
   // Shared camera: follow what is shown unless we are the one moving it.
   if (state.camera === 'shared' && !dragging && !waitingFor) state.view = { yaw: info.view.yaw, pitch: info.view.pitch, distance: info.view.distance };
-  showStats(info);
+  if (now - statsShown > 200) { // five times a second: the panel's layout is not worth a frame
+    statsShown = now;
+    showStats(info);
+  }
 }
 
 const fmt = (x, d = 1) => (x === null || x === undefined ? '-' : Number(x).toFixed(d));
