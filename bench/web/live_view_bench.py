@@ -3,13 +3,14 @@
 
   1. viewers: the cluster's frame rate (frames written, from stats.json's written_wall_ns) in
      alternating phases with no viewer and with N viewers connected (WebSocket clients that read
-     and acknowledge every frame as the page does, without decoding it);
+     and acknowledge every frame as the page does, without decoding it, at nice 19: they share
+     the cluster's two cores, where real viewers would be on their own machines);
   2. input to picture: a headless chromium page is dragged; the page's own measurement, from the
      input event to the first frame drawn for it, against the frame interval and the encode;
   3. JPEG quality against bytes per frame, encode time and PSNR against the lossless PNG frame.
 
     bench/web/live_view_bench.py [--ecove BIN] [--mesh bunny.ply] [--agents 2] [--size 640x480]
-                                 [--viewers 8] [--phase 6] [--rounds 3] [--drags 20] [--json FILE]
+                                 [--viewers 8] [--phase 6] [--rounds 3] [--nice 19] [--drags 20] [--json FILE]
 
 Prints a table per part; --json writes every figure. Needs deploy/install-deps.sh --browser.
 """
@@ -56,10 +57,13 @@ def stop(p, out):
 
 
 class Reader(threading.Thread):
-    """A viewer that takes every frame (and acknowledges it) without decoding it."""
+    """A viewer that takes every frame (and acknowledges it) without decoding it. At nice 19
+    (--nice): its few percent of a core come from what the cluster leaves, as when the viewers
+    sit on other machines; if it fell behind, it would lose frames and show it in frames/s."""
 
-    def __init__(self, port):
+    def __init__(self, port, nice):
         super().__init__(daemon=True)
+        self.nice = nice
         self.ws = WsClient("127.0.0.1", port)
         self.frames = 0
         self.bytes = 0
@@ -67,6 +71,7 @@ class Reader(threading.Thread):
         self.start()
 
     def run(self):
+        os.nice(self.nice)  # this thread only (Linux: niceness is per thread)
         try:
             while self.running:
                 info, img = self.ws.recv_frame()
@@ -99,7 +104,7 @@ def part_viewers(args, out):
         time.sleep(2.0)  # past the first frames' warm-up
         for r in range(args.rounds):
             for n in (0, args.viewers):
-                readers = [Reader(port) for _ in range(n)]
+                readers = [Reader(port, args.nice) for _ in range(n)]
                 time.sleep(1.0)  # connected, frames flowing
                 t0, c0, s0, f0 = time.time_ns(), cpu_s(), cpu_s(ecove_pid), sum(x.frames for x in readers)
                 time.sleep(args.phase)
@@ -216,6 +221,7 @@ def main():
     ap.add_argument("--viewers", type=int, default=8)
     ap.add_argument("--phase", type=float, default=6.0)
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--nice", type=int, default=19, help="niceness of the viewers' threads (0: compete with the cluster)")
     ap.add_argument("--drags", type=int, default=20)
     ap.add_argument("--qualities", type=int, nargs="*", default=[50, 70, 80, 90, 95])
     ap.add_argument("--parts", default="viewers,input,quality")

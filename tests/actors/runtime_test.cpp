@@ -293,6 +293,17 @@ TEST_CASE("ecove cluster / node: bad configs and a port in use are clear errors"
   CHECK_THAT(r.output, !Catch::Contains("not-base64-at-all-but-secret"));
   fs::remove(dir / "cluster.key");
   REQUIRE(run_ecove("keygen --out \"" + (dir / "cluster.key").string() + "\"", "timeout 30 ").exit_code == 0);
+  // The live view on a port in use, an address that is not one, --serve on a node that does not
+  // composite: each named, exit 1, before anything starts.
+  r = run_ecove("cluster --mesh gaea-sphere:5 -p 1 --serve " + std::to_string(port), "timeout 30 ");
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.output, Catch::Contains("web view: cannot listen on 127.0.0.1:" + std::to_string(port) + " (web.serve)"));
+  r = run_ecove("cluster --mesh gaea-sphere:5 -p 1 --serve example.org:80", "timeout 30 ");
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.output, Catch::Contains("web.serve") && Catch::Contains("dotted IPv4"));
+  r = run_ecove("node --config \"" + (dir / "busy.toml").string() + "\" --id a --serve 0", "timeout 30 ");
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.output, Catch::Contains("--serve: node a does not composite (ds does"));
   r = run_ecove("node --config \"" + (dir / "busy.toml").string() + "\" --id ds", "timeout 30 ");
   ::close(fd);
   INFO(r.output);

@@ -466,7 +466,12 @@ std::size_t web_view::viewers() const {
 }
 
 void web_view::encode_loop() {
-  jpeg_encoder jpeg;
+  std::unique_ptr<jpeg_encoder> jpeg;
+  try {
+    jpeg = std::make_unique<jpeg_encoder>();
+  } catch (const std::exception& e) { // viewers still get PNG frames
+    std::cerr << "web view: " << e.what() << "; frames go out as PNG" << std::endl;
+  }
   for (;;) {
     std::unique_ptr<frame_out> f;
     {
@@ -506,7 +511,9 @@ void web_view::encode_loop() {
         try {
           const render::rgba_image tinted = key.second ? tint_by_owner(f->image, f->owners) : render::rgba_image{};
           const render::rgba_image& img = key.second ? tinted : f->image;
-          bytes = key.first == static_cast<int>(actors::image_format::png) ? encode_png(img) : jpeg.encode(img, o_.jpeg_quality);
+          const bool png = key.first == static_cast<int>(actors::image_format::png) || !jpeg;
+          key.first = static_cast<int>(png ? actors::image_format::png : actors::image_format::jpeg);
+          bytes = png ? encode_png(img) : jpeg->encode(img, o_.jpeg_quality);
         } catch (const std::exception& e) {
           std::cerr << "web view: frame " << f->frame << ": " << e.what() << std::endl;
           continue;
