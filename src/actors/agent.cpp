@@ -442,6 +442,16 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
         const auto v = b.version;
         if (st.trace_token) std::cerr << "buddy set of version " << v << " from peer " << b.owner << std::endl;
         try {
+          // A buddy set is pulled from a peer, maybe through a third node: when that node dies
+          // mid-transfer its chunks die with it. Such a set is not malformed, only lost; the pull
+          // retry (pull_retry_atom) asks again while this version is current.
+          if (b.bulk != 0 && !st.bulk_from.complete(b.bulk)) {
+            std::string why;
+            st.bulk_from.take(b.bulk, why); // forgets what did arrive
+            std::cerr << st.node << ": the buddy set of version " << v << " from peer " << b.owner << " was lost on the way ("
+                      << why << "); pulling it again" << std::endl;
+            return;
+          }
           if (std::string why; !receive_bulky(st.bulk_from, b, why)) throw std::invalid_argument(why);
           if (const std::string bad = check_block(b.block); !bad.empty()) throw std::invalid_argument(bad);
           st.buddies[v] = pack_block(b.block);

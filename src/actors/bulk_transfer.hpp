@@ -105,6 +105,11 @@ public:
   void drop(std::uint64_t from);
   /// The bytes of transfer `id`, removed; nullopt (why set) unless every byte is in.
   std::optional<std::vector<std::uint8_t>> take(std::uint64_t id, std::string& why);
+  /// Whether every byte of transfer `id` is in (take would give them).
+  bool complete(std::uint64_t id) const {
+    const auto i = open_.find(id);
+    return i != open_.end() && i->second.bytes.size() == i->second.total;
+  }
   std::size_t pending_bytes() const { return pending_; }
 
 private:

@@ -222,7 +222,7 @@ gossip::options gossip_options(const cluster_config& c) {
 /// "hh:mm:ss.mmm" (UTC) of a wall-clock time: log lines of several hosts line up.
 std::string time_of_day(std::int64_t ns) {
   const std::int64_t ms = ns / 1'000'000 % (24 * 3600 * 1000);
-  char out[16];
+  char out[48]; // 12 used; room for what the compiler cannot rule out (a negative ns)
   std::snprintf(out, sizeof out, "%02d:%02d:%02d.%03d", int(ms / 3'600'000), int(ms / 60'000 % 60), int(ms / 1000 % 60),
                 int(ms % 1000));
   return out;

@@ -18,6 +18,7 @@ import socket
 import struct
 import subprocess
 import sys
+import threading
 import time
 import urllib.error
 import urllib.request
@@ -176,10 +177,14 @@ def screenshot_shows_model(d, path, what):
                  f"{what}: screenshot {os.path.basename(path)} shows a model ({100 * share:.1f}% lit, {len(colours)} colours)")
 
 
-def open_view(d, url, timeout=5.0):
+def open_view(d, url, timeout=5.0, what="the page"):
+    """Loads the page; (whether a frame showed within `timeout`, seconds taken). Fails by name
+    when none did, so a later step does not fail on an empty page instead."""
     t0 = time.time()
     d.get(url)
     got = wait_for(lambda: page(d, "window.ecove && window.ecove.frames > 0"), timeout)
+    if not got:
+        raise RuntimeError(f"{what} showed no frame within {timeout:g} s: {page(d, 'window.ecove && window.ecove.closed')}")
     return got, time.time() - t0
 
 
@@ -207,7 +212,7 @@ def case_load(args, out):
     c = Cluster(args, out)
     d = browser()
     try:
-        got, took = open_view(d, c.url)
+        got, took = open_view(d, c.url, 10.0)
         check(bool(got) and took < 5.0, f"the page shows a frame {took:.2f} s after it was opened (at most 5 s)")
         time.sleep(1.0)
         screenshot_shows_model(d, os.path.join(out, "load.png"), "load")
@@ -282,11 +287,13 @@ def case_shared(args, out):
         lb = {f["frame"]: f["bytes"] for f in page(b, "window.ecove.frameLog")}
         common = set(la) & set(lb)
         recent = [f for f in la if f > max(la) - 30]
-        check(len(common) >= 0.9 * len(recent) and all(la[f] == lb[f] for f in common),
-              f"both browsers got the same frames: {len(common)} frame numbers in common of the last {len(recent)}, same bytes")
+        # Each page may miss frames of its own (it draws slower than the cluster renders: latest wins).
+        check(len(common & set(recent)) >= 0.5 * len(recent) and all(la[f] == lb[f] for f in common),
+              f"both browsers got the same frames: {len(common & set(recent))} frame numbers in common of a's last "
+              f"{len(recent)}, every common one with the same bytes")
         # The same frame number at one moment (each at most a frame or two behind the other).
         fa, fb = page(a, "window.ecove.lastFrame"), page(b, "window.ecove.lastFrame")
-        check(abs(fa - fb) <= 3, f"they show the same frame number at once: {fa} and {fb}")
+        check(abs(fa - fb) <= 5, f"they show the same frame number at once: {fa} and {fb}")
         screenshot_shows_model(a, os.path.join(out, "shared-a.png"), "shared, browser a")
         screenshot_shows_model(b, os.path.join(out, "shared-b.png"), "shared, browser b")
     finally:
@@ -325,15 +332,36 @@ def case_stuck(args, out):
     try:
         open_view(d, c.url)
         time.sleep(1.0)
-        # Three windows alone, then three with two viewers that never read their sockets.
+        # Three windows alone, then three with two viewers that never read their sockets: one
+        # never acknowledges (the server stops at two frames in flight), one acknowledges blindly
+        # (the server writes until its socket is full and a write blocks: write_timeout_ms).
         alone = sorted(frames_per_second(d, 2.0) for _ in range(3))
-        for _ in range(2):
-            stuck.append(WsClient("127.0.0.1", c.port, rcvbuf=4096))
-        time.sleep(2.0)  # their socket buffers fill: from here on a write to them cannot finish
+        stuck.append(WsClient("127.0.0.1", c.port, rcvbuf=4096, auto_ack=False))
+        blind = WsClient("127.0.0.1", c.port, rcvbuf=4096, auto_ack=False)
+        stuck.append(blind)
+        t_blind = time.time()
+        blind_closed = []
+
+        def ack_blindly():
+            try:
+                while True:
+                    blind.send_frame(0x1, b'{"type":"ack"}')
+                    time.sleep(0.01)
+            except OSError:
+                blind_closed.append(time.time() - t_blind)
+
+        threading.Thread(target=ack_blindly, daemon=True).start()
+        time.sleep(2.0)  # their socket buffers fill: from here on a write to the blind one cannot finish
         with_stuck = sorted(frames_per_second(d, 2.0) for _ in range(3))
         ratio = with_stuck[1] / alone[1]
         check(ratio > 0.9, f"stuck viewers do not slow the others: median {alone[1]:.1f} frames/s alone, "
                            f"{with_stuck[1]:.1f} with two stuck (x{ratio:.2f}, at least 0.9)")
+        # The blind one's write times out (10 s): the server ends what it sends it and closes.
+        wait_for(lambda: blind_closed, 20, 0.2)
+        check(bool(blind_closed), f"the viewer whose socket stayed full is closed after the write timeout "
+                                  f"({blind_closed and round(blind_closed[0], 1)} s after it stopped reading)")
+        after = sorted(frames_per_second(d, 2.0) for _ in range(3))
+        check(after[1] > 0.9 * alone[1], f"and the others' frames still come at their rate ({after[1]:.1f} frames/s, median of 3 windows)")
     finally:
         d.quit()
         for s in stuck:

@@ -201,10 +201,17 @@ int web_view::handle_request(mg_connection* conn) {
 }
 
 int web_view::handle_ws_connect(const mg_connection* conn) {
-  if (token_ok(conn)) return 0;
   std::lock_guard lk(mutex_);
-  ++counters_.refused_token;
-  return 1; // refused: civetweb closes the connection
+  if (!token_ok(conn)) {
+    ++counters_.refused_token;
+    return 1; // refused: civetweb closes the connection
+  }
+  // Full: refused here, before it holds a worker thread (handle_ws_ready closes a late racer).
+  if (viewers_.size() >= o_.max_viewers) {
+    ++counters_.refused_full;
+    return 1;
+  }
+  return 0;
 }
 
 void web_view::handle_ws_ready(mg_connection* conn) {
@@ -232,9 +239,9 @@ void web_view::handle_ws_ready(mg_connection* conn) {
              {"palette", owner_palette()},
              {"ring", ring_json_.empty() ? json(nullptr) : json::parse(ring_json_)},
              {"events", events}};
+    v->texts.push_back(hello.dump()); // before anyone else can find it in viewers_
     viewers_[conn] = v;
   }
-  v->texts.push_back(hello.dump());
   v->sender = std::thread([this, v] {
     for (;;) {
       std::unique_lock lk(v->m);
@@ -262,8 +269,11 @@ void web_view::handle_ws_ready(mg_connection* conn) {
         }
       }
       if (!ok) { // timed out (not read for write_timeout_ms) or gone: this viewer gets nothing more
-        std::lock_guard l2(v->m);
-        v->broken = true;
+        {
+          std::lock_guard l2(v->m);
+          v->broken = true;
+        }
+        viewer_gone(v->id); // own mode: its turns go to the others now
         return;
       }
     }
@@ -287,15 +297,21 @@ int web_view::handle_ws_data(mg_connection* conn, int bits, char* data, std::siz
   if (opcode == MG_WEBSOCKET_OPCODE_PING || opcode == MG_WEBSOCKET_OPCODE_PONG) return 1;
   const auto v = find(conn);
   if (!v) return 0;
+  {
+    std::lock_guard lk(v->m);
+    if (v->broken || v->closed) return 0; // it gets nothing more: close
+  }
   const auto close_malformed = [&](std::uint16_t code, const std::string& why) {
     {
       std::lock_guard lk(mutex_);
       ++counters_.closed_malformed;
     }
-    std::lock_guard lk(v->m);
-    v->closed = true; // the sender writes nothing after the close frame
+    {
+      std::lock_guard lk(v->m);
+      v->closed = true; // the sender writes nothing after the close frame
+    }
     v->cv.notify_all();
-    send_close(conn, code, why);
+    send_close(conn, code, why); // not under v->m: it may wait for the sender's write to end
     return 0;
   };
   if (opcode != MG_WEBSOCKET_OPCODE_TEXT) return close_malformed(1003, "only text (JSON) messages are understood");
@@ -355,7 +371,7 @@ int web_view::handle_ws_data(mg_connection* conn, int bits, char* data, std::siz
         v->image = val == "png" ? actors::image_format::png : actors::image_format::jpeg;
       else if (k == "owners" && val.is_boolean())
         v->owners = val.get<bool>();
-      else {
+      else if (v->texts.size() < viewer::max_texts) {
         v->texts.push_back(json{{"type", "error"}, {"message", "options: \"" + k + "\" is not image (\"jpeg\" or \"png\") or owners (true or false)"}}.dump());
         v->cv.notify_all();
       }
@@ -366,24 +382,31 @@ int web_view::handle_ws_data(mg_connection* conn, int bits, char* data, std::siz
   return 1;
 }
 
+void web_view::viewer_gone(std::uint32_t id) {
+  std::function<void()> wake;
+  {
+    std::lock_guard lk(mutex_);
+    actors::viewer_input gone;
+    gone.connected = false;
+    gone.mode = o_.camera;
+    gone.view.viewer = id;
+    inputs_[id] = gone;
+    if (!wake_pending_ && wake_) {
+      wake_pending_ = true;
+      wake = wake_;
+    }
+  }
+  if (wake) wake();
+}
+
 void web_view::handle_ws_close(const mg_connection* conn) {
   std::shared_ptr<viewer> v;
-  std::function<void()> wake;
   {
     std::lock_guard lk(mutex_);
     auto it = viewers_.find(conn);
     if (it == viewers_.end()) return;
     v = it->second;
     viewers_.erase(it);
-    actors::viewer_input gone;
-    gone.connected = false;
-    gone.mode = o_.camera;
-    gone.view.viewer = v->id;
-    inputs_[v->id] = gone;
-    if (!wake_pending_ && wake_) {
-      wake_pending_ = true;
-      wake = wake_;
-    }
   }
   {
     std::lock_guard lk(v->m);
@@ -391,7 +414,7 @@ void web_view::handle_ws_close(const mg_connection* conn) {
   }
   v->cv.notify_all();
   if (v->sender.joinable()) v->sender.join(); // the connection stays valid until we return
-  if (wake) wake();
+  viewer_gone(v->id);
 }
 
 std::shared_ptr<web_view::viewer> web_view::find(const mg_connection* conn) const {
@@ -401,8 +424,16 @@ std::shared_ptr<web_view::viewer> web_view::find(const mg_connection* conn) cons
 }
 
 void web_view::on_input(std::function<void()> wake) {
-  std::lock_guard lk(mutex_);
-  wake_ = std::move(wake);
+  std::function<void()> now;
+  {
+    std::lock_guard lk(mutex_);
+    wake_ = std::move(wake);
+    if (!inputs_.empty() && !wake_pending_) {
+      wake_pending_ = true;
+      now = wake_;
+    }
+  }
+  if (now) now(); // inputs that came before the compositor joined
 }
 
 std::vector<actors::viewer_input> web_view::take_inputs() {
@@ -417,7 +448,12 @@ std::vector<actors::viewer_input> web_view::take_inputs() {
 void web_view::publish(frame_out f) {
   {
     std::lock_guard lk(frame_mutex_);
-    next_frame_ = std::make_unique<frame_out>(std::move(f));
+    const std::uint32_t key = o_.camera == actors::camera_mode::own ? f.view.viewer : 0;
+    if (next_frames_.count(key)) {
+      std::lock_guard c(mutex_);
+      ++counters_.dropped; // replaced before the encoder took it
+    }
+    next_frames_[key] = std::make_unique<frame_out>(std::move(f));
   }
   frame_cv_.notify_one();
   std::lock_guard lk(mutex_);
@@ -430,12 +466,14 @@ void web_view::send_text_to_all(const std::string& text) {
     std::lock_guard lk(mutex_);
     for (auto& [c, v] : viewers_) all.push_back(v);
   }
-  for (auto& v : all) {
-    std::lock_guard lk(v->m);
-    if (v->texts.size() >= viewer::max_texts) v->texts.pop_front(); // a viewer this far behind loses the oldest
-    v->texts.push_back(text);
-    v->cv.notify_all();
-  }
+  for (auto& v : all) push_text(*v, text);
+}
+
+void web_view::push_text(viewer& v, std::string text) {
+  std::lock_guard lk(v.m);
+  if (v.texts.size() >= viewer::max_texts) v.texts.pop_front();
+  v.texts.push_back(std::move(text));
+  v.cv.notify_all();
 }
 
 void web_view::ring(std::string j) {
@@ -476,9 +514,13 @@ void web_view::encode_loop() {
     std::unique_ptr<frame_out> f;
     {
       std::unique_lock lk(frame_mutex_);
-      frame_cv_.wait(lk, [&] { return stopping_ || next_frame_; });
+      frame_cv_.wait(lk, [&] { return stopping_ || !next_frames_.empty(); });
       if (stopping_) return;
-      f = std::move(next_frame_);
+      auto oldest = next_frames_.begin(); // the lowest frame number first: viewers take turns
+      for (auto it = next_frames_.begin(); it != next_frames_.end(); ++it)
+        if (it->second->frame < oldest->second->frame) oldest = it;
+      f = std::move(oldest->second);
+      next_frames_.erase(oldest);
     }
     // Who gets it: everyone in shared mode; in own mode the viewer it was rendered for (a frame
     // for nobody in particular, viewer 0, goes to all).

@@ -58,7 +58,7 @@ struct frame_out {
 /// What the view has done so far (for stats.json and the tests).
 struct web_counters {
   std::uint64_t published = 0, encoded = 0, sent = 0, dropped = 0;
-  std::uint64_t viewers_seen = 0, inputs = 0, inputs_refused = 0, closed_malformed = 0, refused_token = 0;
+  std::uint64_t viewers_seen = 0, inputs = 0, inputs_refused = 0, closed_malformed = 0, refused_token = 0, refused_full = 0;
   double encode_ms_total = 0;
   double wait_ms_total = 0;  ///< frames sent: from encoded to their write's start (a viewer's acks pace it)
   double write_ms_total = 0; ///< frames sent: their writes
@@ -114,6 +114,8 @@ private:
   void send_text_to_all(const std::string& text);
   std::shared_ptr<viewer> find(const mg_connection* conn) const;
   void refuse_input(viewer& v, const std::string& why);
+  void push_text(viewer& v, std::string text); ///< bounded: a viewer this far behind loses the oldest
+  void viewer_gone(std::uint32_t id);         ///< tells the data server (own mode: no more turns)
 
   options o_;
   std::uint16_t port_ = 0;
@@ -131,7 +133,9 @@ private:
 
   std::mutex frame_mutex_;
   std::condition_variable frame_cv_;
-  std::unique_ptr<frame_out> next_frame_; ///< the latest published, not yet encoded
+  /// The latest published frame not yet encoded, per viewer it is for (own-camera mode: each
+  /// viewer's latest, so one viewer's frames cannot crowd out another's; shared: key 0 only).
+  std::map<std::uint32_t, std::unique_ptr<frame_out>> next_frames_;
   bool stopping_ = false;
   std::thread encoder_;
 };

@@ -9,7 +9,7 @@ const token = new URLSearchParams(location.search).get('token');
 // What the page has seen, for people and for the tests (tests/web).
 const state = window.ecove = {
   viewer: 0, camera: 'shared', connected: false, closed: null, errors: [],
-  frames: 0, lastFrame: -1, frameLog: [], events: [], ring: null, latencies: [],
+  frames: 0, lastFrame: -1, frameLog: [], events: [], ring: null, latencies: [], transit: [], inPage: [], toPage: [],
   view: { yaw: 0, pitch: 20, distance: 2.5 }, home: { yaw: 0, pitch: 20, distance: 2.5 },
   limits: { pitch: 89, min_distance: 0.5, max_distance: 100 }, palette: [],
 };
@@ -63,12 +63,22 @@ function onText(m) {
     showEvent(m.event);
   } else if (m.type === 'error') {
     state.errors.push(m.message);
+    waitingFor = 0; // a refused view is never rendered
+    inputAt.clear();
     status('the cluster refused: ' + m.message, true);
   }
 }
 
 let statsShown = 0;
 async function onFrame(buf, arrived) {
+  try {
+    await drawFrame(buf, arrived);
+  } finally {
+    if (ws.readyState === WebSocket.OPEN) ws.send('{"type":"ack"}'); // room for the next frame, drawn or not
+  }
+}
+
+async function drawFrame(buf, arrived) {
   const n = new DataView(buf).getUint32(0, true);
   const info = JSON.parse(new TextDecoder().decode(new Uint8Array(buf, 4, n)));
   const blob = new Blob([new Uint8Array(buf, 4 + n)], { type: 'image/' + info.image });
@@ -79,19 +89,13 @@ async function onFrame(buf, arrived) {
   }
   ctx2d.drawImage(bitmap, 0, 0);
   bitmap.close();
-  if (ws.readyState === WebSocket.OPEN) ws.send('{"type":"ack"}'); // room for the next frame
   const now = performance.now();
   // Composited to drawn (encode, send, decode): both clocks are wall clocks, the same host's
   // when the page runs beside the compositor (else they differ by the hosts' offset).
-  state.transit = state.transit || [];
-  state.inPage = state.inPage || [];
   if (info.written_wall_ns) state.transit.push(Date.now() - info.written_wall_ns / 1e6);
   state.inPage.push(Date.now() - arrived); // arrival to drawn: decoding and drawing
-  state.toPage = state.toPage || [];
-  if (info.encoded_wall_ns) state.toPage.push(arrived - info.encoded_wall_ns / 1e6); // encoded to arrived: waiting to be sent, sending
-  if (state.toPage.length > 2000) state.toPage.splice(0, 1000);
-  if (state.transit.length > 2000) state.transit.splice(0, 1000);
-  if (state.inPage.length > 2000) state.inPage.splice(0, 1000);
+  if (info.encoded_wall_ns) state.toPage.push(arrived - info.encoded_wall_ns / 1e6); // encoded to arrived
+  for (const list of [state.transit, state.inPage, state.toPage]) if (list.length > 2000) list.splice(0, 1000);
   state.frames++;
   state.lastFrame = info.frame;
   state.lastInfo = info;
@@ -105,6 +109,10 @@ async function onFrame(buf, arrived) {
     $('s-input').textContent = (now - inputAt.get(waitingFor)).toFixed(0);
     for (const k of inputAt.keys()) if (k <= info.view.input) inputAt.delete(k);
     waitingFor = 0;
+  } else if (waitingFor && now - inputAt.get(waitingFor) > 2000) {
+    // Shared camera: another viewer moved it before our view was rendered; ours never will be.
+    waitingFor = 0;
+    inputAt.clear();
   }
   // Shared camera: follow what is shown unless we are the one moving it.
   if (state.camera === 'shared' && !dragging && !waitingFor) state.view = { yaw: info.view.yaw, pitch: info.view.pitch, distance: info.view.distance };
