@@ -360,8 +360,9 @@ def case_stuck(args, out):
         wait_for(lambda: blind_closed, 20, 0.2)
         check(bool(blind_closed), f"the viewer whose socket stayed full is closed after the write timeout "
                                   f"({blind_closed and round(blind_closed[0], 1)} s after it stopped reading)")
-        # That the view goes on is the point here; the 10 % bound is the windows above (after the
-        # close this browser has run 40 s, and its rate has been seen to sag by up to 16 % alone).
+        # That the view goes on is the point here; the 10 % bound is the windows above. This late
+        # window (the browser has run 40 s) was 16 % below the first in one CI rehearsal and 8 %
+        # above it in a run here: the cause is not known.
         after = sorted(frames_per_second(d, 2.0) for _ in range(3))
         check(after[1] > 0.5 * alone[1], f"and the others' frames still come ({after[1]:.1f} frames/s, median of 3 windows)")
     finally:
