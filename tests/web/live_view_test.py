@@ -13,6 +13,7 @@ import argparse
 import json
 import os
 import re
+import shutil
 import signal
 import socket
 import struct
@@ -546,6 +547,7 @@ def main():
     ap.add_argument("--out", required=True)
     args = ap.parse_args()
     out = os.path.abspath(os.path.join(args.out, args.case))
+    shutil.rmtree(out, ignore_errors=True)  # deploy/cluster.sh appends to node logs: an old URL would be found first
     os.makedirs(out, exist_ok=True)
     if args.case not in ("bad-input", "token"):
         try:
