@@ -292,9 +292,19 @@ def case_shared(args, out):
         check(len(common & set(recent)) >= 0.5 * len(recent) and all(la[f] == lb[f] for f in common),
               f"both browsers got the same frames: {len(common & set(recent))} frame numbers in common of a's last "
               f"{len(recent)}, every common one with the same bytes")
-        # The same frame number at one moment (each at most a frame or two behind the other).
-        fa, fb = page(a, "window.ecove.lastFrame"), page(b, "window.ecove.lastFrame")
-        check(abs(fa - fb) <= 5, f"they show the same frame number at once: {fa} and {fb}")
+        # The same frame number at one moment: the pages share this host's wall clock, so what
+        # each showed at the same instants is compared (two reads through chromedriver are tens of
+        # ms apart, several frames at 60 fps).
+        log_a, log_b = page(a, "window.ecove.frameLog"), page(b, "window.ecove.frameLog")
+        end = min(log_a[-1]["wall"], log_b[-1]["wall"])
+
+        def shown(log, t):
+            return max((f["frame"] for f in log if f["wall"] <= t), default=-1)
+
+        gaps = sorted(abs(shown(log_a, t) - shown(log_b, t)) for t in range(end - 1500, end, 50))
+        check(gaps[len(gaps) // 2] <= 2 and gaps[-1] <= 6,
+              f"they show the same frame number at once: at 30 instants over 1.5 s the two pages' frame numbers differ by "
+              f"{gaps[len(gaps) // 2]} (median), {gaps[-1]} at most")
         screenshot_shows_model(a, os.path.join(out, "shared-a.png"), "shared, browser a")
         screenshot_shows_model(b, os.path.join(out, "shared-b.png"), "shared, browser b")
     finally:

@@ -99,7 +99,7 @@ async function drawFrame(buf, arrived) {
   state.frames++;
   state.lastFrame = info.frame;
   state.lastInfo = info;
-  state.frameLog.push({ frame: info.frame, at: now, bytes: info.image_bytes, viewer: info.view.viewer, input: info.view.input });
+  state.frameLog.push({ frame: info.frame, at: now, wall: Date.now(), bytes: info.image_bytes, viewer: info.view.viewer, input: info.view.input });
   if (state.frameLog.length > 2000) state.frameLog.splice(0, 1000);
   arrivals.push(now);
   while (arrivals.length > 1 && now - arrivals[0] > 2000) arrivals.shift();
