@@ -255,7 +255,7 @@ void write_frame(compositor_self self, complete_frame& cf) {
     std::vector<std::uint8_t> peer_owners(owners.size(), 255); // part index -> the peer's ring position
     for (std::size_t i = 0; i < owners.size(); ++i)
       if (owners[i] < peer_of.size()) peer_owners[i] = static_cast<std::uint8_t>(std::min<std::uint32_t>(peer_of[owners[i]], 254));
-    w.info_json = info.dump();
+    w.info = std::move(info);
     w.image = std::move(frame);
     w.owners = std::move(peer_owners);
     st.web->publish(std::move(w));

@@ -351,16 +351,7 @@ int web_view::handle_ws_data(mg_connection* conn, int bits, char* data, std::siz
         v->input_at = std::chrono::steady_clock::now();
       }
     }
-    std::function<void()> wake;
-    {
-      std::lock_guard lk(mutex_);
-      inputs_[v->id] = in; // coalesced: only the latest of each viewer waits
-      if (!wake_pending_ && wake_) {
-        wake_pending_ = true;
-        wake = wake_;
-      }
-    }
-    if (wake) wake();
+    queue_input(in);
     return 1;
   }
   if (type == "options") {
@@ -382,21 +373,25 @@ int web_view::handle_ws_data(mg_connection* conn, int bits, char* data, std::siz
   return 1;
 }
 
-void web_view::viewer_gone(std::uint32_t id) {
+void web_view::queue_input(const actors::viewer_input& in) {
   std::function<void()> wake;
   {
     std::lock_guard lk(mutex_);
-    actors::viewer_input gone;
-    gone.connected = false;
-    gone.mode = o_.camera;
-    gone.view.viewer = id;
-    inputs_[id] = gone;
+    inputs_[in.view.viewer] = in; // coalesced: only the latest of each viewer waits
     if (!wake_pending_ && wake_) {
       wake_pending_ = true;
       wake = wake_;
     }
   }
   if (wake) wake();
+}
+
+void web_view::viewer_gone(std::uint32_t id) {
+  actors::viewer_input gone;
+  gone.connected = false;
+  gone.mode = o_.camera;
+  gone.view.viewer = id;
+  queue_input(gone);
 }
 
 void web_view::handle_ws_close(const mg_connection* conn) {
@@ -531,8 +526,7 @@ void web_view::encode_loop() {
         if (o_.camera == actors::camera_mode::shared || f->view.viewer == 0 || f->view.viewer == v->id) targets.push_back(v);
     }
     if (targets.empty()) continue;
-    json info = json::parse(f->info_json, nullptr, false);
-    if (!info.is_object()) info = json::object();
+    json info = f->info.is_object() ? std::move(f->info) : json::object();
     info["frame"] = f->frame;
     info["view"] = view_json(f->view);
     info["width"] = f->image.width;

@@ -27,6 +27,8 @@
 #include <condition_variable>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "actors/cluster_config.hpp"
 #include "actors/messages.hpp"
 #include "render/image.hpp"
@@ -50,7 +52,7 @@ struct options {
 struct frame_out {
   std::uint64_t frame = 0;
   actors::view_spec view;
-  std::string info_json;              ///< stages and counters for the page (an object)
+  nlohmann::json info;                ///< stages and counters for the page (an object)
   render::rgba_image image;
   std::vector<std::uint8_t> owners;   ///< per pixel: the owning sub-image's index, 255 none
 };
@@ -115,6 +117,7 @@ private:
   std::shared_ptr<viewer> find(const mg_connection* conn) const;
   void refuse_input(viewer& v, const std::string& why);
   void push_text(viewer& v, std::string text); ///< bounded: a viewer this far behind loses the oldest
+  void queue_input(const actors::viewer_input& in); ///< the viewer's latest; wakes the compositor once
   void viewer_gone(std::uint32_t id);         ///< tells the data server (own mode: no more turns)
 
   options o_;
