@@ -98,7 +98,7 @@ unshape() { # $1: host number
     rm -f "$pidf"
   fi
   tc -n "$ns" qdisc del dev lan0 root 2>/dev/null || true
-  ip -n "$ns" link set dev lan0 gso_max_size 65536
+  ip -n "$ns" link set dev lan0 gso_max_size 65536 txqueuelen 1000
   ip netns exec "$ns" iptables -F INPUT
   ip netns exec "$ns" iptables -t mangle -F PREROUTING
 }
@@ -209,9 +209,15 @@ EOF
         # A link of that rate, as a switch port: packets of one MTU (no 64 KB GSO packets, each
         # 52 ms at 10 Mbit/s), a bucket of 2 ms at the rate (at least 16 KB) and a queue of 50 ms.
         # (A 256 KB bucket let 200 ms at 10 Mbit/s through at once and a 250 ms queue build.)
+        # Behind the bucket, packets wait in Linux's default pfifo_fast, which sends by priority:
+        # gossip's (SO_PRIORITY 6, band 0) ahead of bulk TCP (band 1). Each band holds
+        # txqueuelen packets, set to what tbf's own 50 ms queue holds (at least 4).
         ip -n "$ns" link set dev lan0 gso_max_size 1514
         burst=$(awk -v r="$rate" 'BEGIN { b = r * 1e6 / 8 * 0.002; printf "%d", b < 16384 ? 16384 : b }')
-        tc -n "$ns" qdisc add dev lan0 root tbf rate "${rate}mbit" burst "$burst" latency 50ms
+        packets=$(awk -v r="$rate" -v b="$burst" 'BEGIN { p = int((r * 1e6 / 8 * 0.050 + b) / 1514); printf "%d", p < 4 ? 4 : p }')
+        ip -n "$ns" link set dev lan0 txqueuelen "$packets"
+        tc -n "$ns" qdisc add dev lan0 root handle 1: tbf rate "${rate}mbit" burst "$burst" latency 50ms
+        tc -n "$ns" qdisc add dev lan0 parent 1:1 handle 10: pfifo_fast
       fi
       if [ -n "$loss" ]; then
         ip netns exec "$ns" iptables -A INPUT -i lan0 -m statistic --mode random \

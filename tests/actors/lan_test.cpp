@@ -230,8 +230,13 @@ TEST_CASE("test LAN: at 2 Mbit/s the scene takes longer to arrive than runtime.s
   REQUIRE(::geteuid() == 0);
   REQUIRE(lan_tools_present());
   const fs::path dir = ecove::testing::temp_dir();
+  // 2 Mbit/s behind a 50 ms FIFO (about 19 packets) while the scene pours through it: a lone
+  // keepalive can lose its retransmissions too (200 + 400 ms of TCP backoff), so 500 ms of
+  // silence is no sign of a dead peer on such a link; its config raises connection_timeout
+  // (docs/lan.md). Gossip needs no such help: its packets go ahead of the bulk (SO_PRIORITY).
   const auto r = ecove::testing::run_shell("ECOVE=\"" ECOVE_BINARY "\" timeout 600 \"" ECOVE_SOURCE_DIR "/deploy/lan-scenario.sh\" \"" +
-                                           dir.string() + "\" --hosts 3 --rate 2 --startup-timeout 5 --masks complement --frames 10");
+                                           dir.string() + "\" --hosts 3 --rate 2 --startup-timeout 5 --masks complement --frames 10 "
+                                           "--connection-timeout 1500");
   INFO(r.output);
   REQUIRE(r.exit_code == 0);
   CHECK_THAT(r.output, Catch::Contains("10 frames byte-identical to the one-process run"));

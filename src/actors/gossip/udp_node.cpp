@@ -99,6 +99,12 @@ udp_node::bound udp_node::bind_udp(const std::string& host, std::uint16_t port) 
   if (wanted >> 16 == 0) throw std::runtime_error("cannot bind " + where + ": the host must be a reachable address (it is the node id)");
   const int fd = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
   if (fd < 0) throw std::runtime_error("cannot bind " + where + ": socket: " + std::strerror(errno));
+  // Probes and acks are network control (DSCP CS6) and leave this host ahead of bulk data
+  // (priority 6: band 0 of pfifo_fast / prio): a link saturated by the scene's transfer delays
+  // or drops them less, so SWIM does not take a busy member for a dead one. Best effort.
+  const int tos = 0xc0, priority = 6;
+  (void)::setsockopt(fd, IPPROTO_IP, IP_TOS, &tos, sizeof tos);
+  (void)::setsockopt(fd, SOL_SOCKET, SO_PRIORITY, &priority, sizeof priority); // after IP_TOS, which resets it
   sockaddr_in a = sockaddr_of(wanted);
   socklen_t len = sizeof a;
   if (::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0 ||
