@@ -40,6 +40,7 @@ export ECOVE_TRACE_TOKEN=1
 "$ecove" node --config "$config" "$@" --list-nodes >"$logdir/nodes" || exit 2 # the config's error, if any, is printed
 names=$("$ecove" node --config "$config" "$@" --list)
 ds=$(echo "$names" | head -n1)
+standbys=$("$ecove" node --config "$config" "$@" --list-standbys)
 # Every node seals its messages with the config's cluster key: make one on first use (never
 # overwritten; copy it to the other machines of a real cluster).
 # Remote hosts of the config (node names whose host is not this machine), each once.
@@ -202,7 +203,20 @@ if [ "$node_local" = 1 ]; then
   if wait_for "$logdir/$ds.log" "cluster ready" 120 "$ds_pid"; then
     echo "deploy/cluster.sh: $(grep -m1 'cluster ready' "$logdir/$ds.log")"
   fi
-  wait "$ds_pid" || rc=$?
+  # With standby data servers (issue 16) each ends with the run's status unless killed, and the
+  # run's is the status of the data server that ended last (one that took over outlives the
+  # primary it replaced).
+  left=("$ds_pid")
+  for s in $standbys; do [ -z "${pid_of[$s]:-}" ] || left+=("${pid_of[$s]}"); done
+  while [ ${#left[@]} -gt 0 ]; do
+    st=0 ended=""
+    wait -n -p ended "${left[@]}" || st=$?
+    [ -n "$ended" ] || break
+    rc=$st
+    rest=()
+    for p in "${left[@]}"; do [ "$p" = "$ended" ] || rest+=("$p"); done
+    left=("${rest[@]}")
+  done
 else
   # A remote data server: wait on its host for its exit status (its wrapper's .rc file).
   rc=$("${node_ssh[@]}" "while kill -0 $ds_pid 2>/dev/null; do sleep 0.5; done; sleep 0.2; cat $(printf %q "$remote_dir/$ds.rc") 2>/dev/null || echo 1" </dev/null) || rc=1

@@ -7,7 +7,9 @@
 #           kill-token-holder | none | freeze-gossip-only (CAF heartbeats off: only the overlay
 #           can see the freeze) | freeze-gossip-lan (the same with runtime.gossip = "lan",
 #           hashicorp/memberlist's LAN timing; frozen for 12 s) | join-new (an agent not in the config joins through another
-#           agent's address) | intruders (two nodes with another cluster key try to join)
+#           agent's address) | intruders (two nodes with another cluster key try to join) |
+#           kill-data-server | freeze-data-server (3 s) | kill-data-server-and-agent (issue 16: the
+#           config has a standby data server "ds-2" and the compositor on its own node "comp")
 # DIR gets cluster.toml, logs/ (node logs, pids, chaos.log with wall-clock ns of each action)
 # and out/stats.json (frames, membership events with wall-clock ns). Exit status: the cluster's.
 # The mesh is bunny.ply (exact masks, 160x120) unless ECOVE_SCENARIO_MESH names another
@@ -35,7 +37,14 @@ base=$((20000 + ($$ % 600) * 20))
     freeze-gossip-only) printf 'heartbeat_interval = 0\n' ;;
     freeze-gossip-lan) printf 'heartbeat_interval = 0\ngossip = "lan"\nframe_timeout = 60\n' ;;
   esac
-  printf '[[node]]\nname = "ds"\nroles = ["data-server", "compositor"]\nport = %d\n' "$base"
+  case "$scenario" in
+    *data-server*)
+      printf '[[node]]\nname = "ds"\nroles = ["data-server"]\nport = %d\n' "$base"
+      printf '[[node]]\nname = "ds-2"\nroles = ["data-server"]\nport = %d\n' $((base + agents + 2))
+      printf '[[node]]\nname = "comp"\nroles = ["compositor"]\nport = %d\n' $((base + agents + 3))
+      ;;
+    *) printf '[[node]]\nname = "ds"\nroles = ["data-server", "compositor"]\nport = %d\n' "$base" ;;
+  esac
   for a in $(seq "$agents"); do printf '[[node]]\nname = "agent-%d"\nroles = ["agent"]\nport = %d\n' "$a" $((base + a)); done
 } >"$dir/cluster.toml"
 logs="$dir/logs"
@@ -57,6 +66,13 @@ case "$scenario" in
   kill-token-holder) "$chaos" "$logs" kill-holder ;;
   freeze-gossip-only) "$chaos" "$logs" freeze "${ring[1]}"; sleep 2; "$chaos" "$logs" resume "${ring[1]}" ;;
   freeze-gossip-lan) "$chaos" "$logs" freeze "${ring[1]}"; sleep 12; "$chaos" "$logs" resume "${ring[1]}" ;;
+  kill-data-server) "$chaos" "$logs" kill ds ;;
+  freeze-data-server) "$chaos" "$logs" freeze ds; sleep 3; "$chaos" "$logs" resume ds ;;
+  kill-data-server-and-agent) # at once: the agent is gone before the standby takes over
+    "$chaos" "$logs" kill ds &
+    k=$!
+    "$chaos" "$logs" kill "${ring[1]}"
+    wait "$k" ;;
   join-new) "$chaos" "$logs" join agent-new "127.0.0.1:$((base + 1))" $((base + agents + 1)) ;;
   intruders)
     # Same cluster, another key: one knows only an agent's address (gossip), one the config's

@@ -4,6 +4,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -66,8 +67,17 @@ private:
 /// Data server: serves `s` (loaded here) to the agents named in `config`, dispatches each frame's
 /// viewpoint and ends the run (outcome) when the last frame is written or anything fails.
 /// `gossip_id`: this node's member on the overlay (0: none), named as the clock of dispatch times.
+/// Standbys (issue 16): with `standby`, it loads nothing from the primary but its state
+/// (ds_replica, after a standby_of names the primary), refuses joins, and takes over when the
+/// primary goes (its connection, or `overlay` declaring it dead). A primary that sees a data
+/// server of a higher term alive steps down: outcome stepped_down_rc, the message that one's
+/// address. `overlay` (null: one process, no standbys) carries the term; `name`: this node's.
 data_server_actor spawn_data_server(caf::actor_system& sys, std::shared_ptr<const scene> s, const cluster_config& config,
-                             std::shared_ptr<run_outcome> outcome, std::uint64_t gossip_id = 0);
+                             std::shared_ptr<run_outcome> outcome, std::uint64_t gossip_id = 0,
+                             std::shared_ptr<gossip::udp_node> overlay = nullptr, const std::string& name = "ds",
+                             bool standby = false);
+/// A data server's outcome when it stepped down for one of a higher term (its node rejoins as a standby).
+inline constexpr int stepped_down_rc = -2;
 
 /// Agent (detached: it owns an EGL context on its own thread). It does nothing until it is sent
 /// the data server's handle (a data_server_actor message): then it joins as `name`. `ended` (may be
@@ -78,11 +88,14 @@ data_server_actor spawn_data_server(caf::actor_system& sys, std::shared_ptr<cons
 /// (null in one process) is this node's gossip member: the agent announces its owner-set version
 /// there and hears of its buddy's (gossip_event messages from the node's gossip thread). `links`
 /// (null in one process) opens the direct links to the next agent and the compositor for each
-/// ring it enters (peer_links.hpp).
+/// ring it enters (peer_links.hpp). `reconnect` (empty: none) is called when the data server goes
+/// down while the cluster has standbys: the agent keeps its sets and waits for the node to send
+/// it the handle of the data server that took over, then rejoins it saying what it holds.
 agent_actor spawn_agent(caf::actor_system& sys, const std::string& name,
                        std::shared_ptr<run_outcome> ended = nullptr,
                        std::shared_ptr<gossip::udp_node> overlay = nullptr,
-                       std::shared_ptr<peer_links> links = nullptr);
+                       std::shared_ptr<peer_links> links = nullptr,
+                       std::function<void()> reconnect = {});
 
 /// Compositor (detached: with config.reference it renders the single-node reference of
 /// `reference_scene`, which may then not be null). Joins when sent the data server's handle;
@@ -92,11 +105,12 @@ agent_actor spawn_agent(caf::actor_system& sys, const std::string& name,
 /// dispatch and send times of other processes to this one's clock (CLT, latency in stats.json).
 /// `web` (may be null): the node's live view; every written frame goes to it, its viewers'
 /// inputs go to the data server, and the ring and its membership events to its panel.
+/// `reconnect`: as spawn_agent's; the compositor rejoins saying how many frames it has written.
 compositor_actor spawn_compositor(caf::actor_system& sys, const std::string& name, const cluster_config& config,
                             std::shared_ptr<const scene> reference_scene, std::uint64_t gossip_id = 0,
                             std::shared_ptr<run_outcome> ended = nullptr,
                             std::shared_ptr<const gossip::udp_node> overlay = nullptr,
-                            std::shared_ptr<web::web_view> web = nullptr);
+                            std::shared_ptr<web::web_view> web = nullptr, std::function<void()> reconnect = {});
 
 /// Buddy monitor of peer `watcher`: watches `buddy` (peer `buddy_peer`, gossip member
 /// `buddy_gossip`, 0: none) through the overlay (gossip_event failed/left, forwarded by the

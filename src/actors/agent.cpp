@@ -303,11 +303,23 @@ void enter_ring(agent_self self) {
   maybe_ready(self);
 }
 
+/// Whether the message being handled comes from the data server this agent is joined to: a
+/// superseded one (back from a freeze while a standby took over, issue 16) may still send
+/// before it steps down, and its ring is not the ring.
+bool from_data_server(agent_self self) {
+  return self->state.ds && caf::actor_cast<caf::actor_addr>(self->current_sender()) == self->state.ds.address();
+}
+
 // The join request for this agent, with its overlay identity (and, as a side effect, the data
 // server's member, whose goodbye ends the run).
 join_request make_join(agent_self self) {
   auto& st = self->state;
   join_request j{st.node, node_role::agent, caf::actor_cast<caf::actor>(self)};
+  if (st.part) { // rejoining a data server that took over: what it holds
+    j.held_version = st.part->version;
+    j.held_peer = st.part->peer;
+    j.held_digest = st.part->digest;
+  }
   if (st.overlay) {
     j.gossip_id = st.overlay->id();
     for (const auto& m : st.overlay->members()) {
@@ -322,7 +334,8 @@ join_request make_join(agent_self self) {
 }
 
 agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_ptr<run_outcome> ended,
-                    std::shared_ptr<gossip::udp_node> overlay, std::shared_ptr<peer_links> links) {
+                    std::shared_ptr<gossip::udp_node> overlay, std::shared_ptr<peer_links> links,
+                    std::function<void()> reconnect) {
   self->state.node = std::move(node);
   self->state.overlay = std::move(overlay);
   self->state.links = std::move(links);
@@ -343,6 +356,13 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
     auto& st = self->state;
     if (msg.source == st.ds.address()) {
       std::cerr << st.node << ": the data server went down (" << caf::to_string(msg.reason) << ")\n";
+      if (reconnect) {
+        // A standby takes over (issue 16): the ring goes on, this agent keeps what it holds and
+        // rejoins the data server that acts now (the node connects it: a data_server_actor).
+        st.ds = nullptr;
+        reconnect();
+        return;
+      }
       if (st.monitor) self->send(st.monitor, stop_atom::value);
       self->quit(msg.reason);
       return;
@@ -366,9 +386,9 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
       // the node ends with the data server's reason.
       [=](join_refused& r) {
         auto& st = self->state;
-        if (st.part) return; // admitted meanwhile: a late answer to an earlier request
+        if (st.part && r.retry_ms == 0) return; // admitted meanwhile: a late answer to an earlier request
         if (r.retry) {
-          const auto wait = std::chrono::milliseconds(std::min(8000, 500 << std::min(st.join_refusals++, 4)));
+          const auto wait = std::chrono::milliseconds(r.retry_ms ? int(r.retry_ms) : std::min(8000, 500 << std::min(st.join_refusals++, 4)));
           std::cerr << st.node << ": the data server refused it for now (" << r.reason << "); asking again in "
                     << wait.count() << " ms" << std::endl;
           self->delayed_send(st.ds, wait, make_join(self));
@@ -382,6 +402,7 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
       // Promise: uploads the share, hands the owner set to the peer that watches us, and reports
       // ready once the buddy's set is in too (the ring is complete when every agent is).
       [=](scene_part& part) {
+        if (!from_data_server(self)) return;
         if (self->state.trace_token) std::cerr << "scene part of version " << part.version << std::endl;
         if (std::string why; !receive_bulky(self->state.bulk_from, part, why))
           throw std::runtime_error("the scene part of version " + std::to_string(part.version) + ": " + why);
@@ -394,6 +415,7 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
       // checked that they add up to the owner set the data server planned (u.digest).
       [=](ring_update& u) {
         auto& st = self->state;
+        if (!from_data_server(self)) return;
         if (std::string why; !receive_bulky(st.bulk_from, u, why))
           throw std::runtime_error("the ring update of version " + std::to_string(u.version) + ": " + why);
         if (!st.part || u.version <= st.part->version) return;
@@ -417,6 +439,9 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
           }
         }
         if (!u.extra.face_ids.empty()) own = merge_blocks(own, u.extra);
+        // The next agent holds what it held: so is our buddy set (a takeover's resumed ring).
+        if (u.buddy_unchanged)
+          if (auto it = st.buddies.find(p.version); it != st.buddies.end()) st.buddies.emplace(u.version, it->second);
         const auto digest = owner_set_digest(p.settings.mode == render_mode::classic ? own.face_ids : own.fragments);
         if (digest != u.digest) {
           self->send(st.ds, cluster_failure{st.node + ": the owner set after the takeover differs from the plan"});
@@ -530,6 +555,7 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
         }
       },
       [=](evicted_atom) {
+        if (!from_data_server(self)) return;
         // The data server dropped us from the ring (declared dead while frozen, say): leave the
         // run with `ended` unset, so the node rejoins as a fresh process.
         std::cerr << self->state.node << ": evicted from the ring by the data server" << std::endl;
@@ -540,6 +566,7 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
       // naming the frame and field, rather than drawing from nowhere.
       [=](viewpoint& v) {
         auto& st = self->state;
+        if (!from_data_server(self)) return;
         if (const std::string bad = check_view(v.view); !bad.empty())
           throw std::runtime_error("frame " + std::to_string(v.frame) + "'s viewpoint: " + bad);
         st.views[v.frame] = frame_token{v.frame, st.part->version, v.view, v.dispatched_ns, v.dispatch_clock};
@@ -573,8 +600,9 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
 } // namespace
 
 agent_actor spawn_agent(caf::actor_system& sys, const std::string& name, std::shared_ptr<run_outcome> ended,
-                       std::shared_ptr<gossip::udp_node> overlay, std::shared_ptr<peer_links> links) {
-  return sys.spawn<caf::detached>(agent, name, std::move(ended), std::move(overlay), std::move(links));
+                       std::shared_ptr<gossip::udp_node> overlay, std::shared_ptr<peer_links> links,
+                       std::function<void()> reconnect) {
+  return sys.spawn<caf::detached>(agent, name, std::move(ended), std::move(overlay), std::move(links), std::move(reconnect));
 }
 
 } // namespace ecove::actors

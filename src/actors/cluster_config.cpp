@@ -183,6 +183,13 @@ const node_config& cluster_config::data_server() const {
   throw config_error(source + ": node: no node has the role \"data-server\"");
 }
 
+std::vector<const node_config*> cluster_config::standby_data_servers() const {
+  std::vector<const node_config*> out;
+  for (const auto& n : nodes)
+    if (n.has(node_role::data_server) && &n != &data_server()) out.push_back(&n);
+  return out;
+}
+
 const node_config* cluster_config::compositor() const {
   for (const auto& n : nodes)
     if (n.has(node_role::compositor) && !n.has(node_role::data_server)) return &n;
@@ -313,7 +320,16 @@ void validate(const cluster_config& c) {
   }
   for (const auto& s : c.silent_agents)
     if (!names.count(s)) bad("faults.silent_agents", "no node named \"" + s + "\"");
-  if (servers != 1) bad("node.roles", "expected exactly one \"data-server\", found " + std::to_string(servers));
+  if (servers < 1) bad("node.roles", "expected one \"data-server\" (and, after it, standbys), found none");
+  // Standbys (issue 16): a data-server node after the first keeps the primary's state and takes
+  // over on its loss; it serves nothing else (a compositor there would die with no successor).
+  bool first = true;
+  for (const auto& n : c.nodes) {
+    if (!n.has(node_role::data_server)) continue;
+    if (!first && n.roles.size() > 1)
+      fail(at, "node \"" + n.name + "\".roles", "a standby data server (a \"data-server\" after the first) has no other role");
+    first = false;
+  }
   if (compositors != 1) bad("node.roles", "expected exactly one \"compositor\", found " + std::to_string(compositors));
   if (agents < 1 || agents > 64) bad("node.roles", "expected 1 to 64 agents, found " + std::to_string(agents));
 }

@@ -67,6 +67,7 @@ struct compositor_state {
   std::uint64_t mismatched_total = 0, holes_total = 0, conflicts_total = 0, bytes_total = 0;
   bool failed = false;
   bool stats_written = false;
+  bool joined = false;                           ///< joined a data server once (later: after a takeover)
   std::shared_ptr<web::web_view> web;            ///< the live view (null: none)
   std::map<std::string, std::uint64_t> sent_bytes; ///< sub-image bytes received, by node name
   std::uint64_t written = 0;                     ///< frames written
@@ -275,7 +276,8 @@ void write_frame(compositor_self self, complete_frame& cf) {
 
 compositor_actor::behavior_type compositor(compositor_self self, std::string node, cluster_config cfg, std::shared_ptr<const scene> ref,
                          std::uint64_t gossip_id, std::shared_ptr<run_outcome> ended,
-                         std::shared_ptr<const gossip::udp_node> overlay, std::shared_ptr<web::web_view> web) {
+                         std::shared_ptr<const gossip::udp_node> overlay, std::shared_ptr<web::web_view> web,
+                         std::function<void()> reconnect) {
   auto& st = self->state;
   st.web = std::move(web);
   st.gossip_id = gossip_id;
@@ -284,7 +286,14 @@ compositor_actor::behavior_type compositor(compositor_self self, std::string nod
   st.cfg = std::move(cfg);
   st.ref_scene = std::move(ref);
   self->set_down_handler([=](caf::down_msg& msg) {
-    if (msg.source == self->state.ds.address()) self->quit(msg.reason);
+    auto& st = self->state;
+    if (msg.source != st.ds.address()) return;
+    if (!reconnect) return self->quit(msg.reason);
+    // A standby takes over (issue 16): frames go on being written; the node connects this
+    // compositor to the data server that acts now, which it tells how far it got.
+    std::cerr << st.node << ": the data server went down (" << caf::to_string(msg.reason) << "); waiting for its standby\n";
+    st.ds = nullptr;
+    reconnect();
   });
   // Promise: an exception in a handler ends the compositor with its name and what failed as the
   // exit reason; the data server, which monitors it, ends the run with that reason.
@@ -296,6 +305,12 @@ compositor_actor::behavior_type compositor(compositor_self self, std::string nod
   });
   return {
       [=](join_refused& r) {
+        auto& st = self->state;
+        if (r.retry && st.ds) {
+          // A standby not yet taking over (issue 16): ask again.
+          self->delayed_send(self, std::chrono::milliseconds(r.retry_ms ? r.retry_ms : 500), st.ds);
+          return;
+        }
         const std::string why = "compositor " + self->state.node + ": the data server refused it: " + r.reason;
         std::cerr << why << std::endl;
         if (ended) ended->set(1, why);
@@ -303,8 +318,21 @@ compositor_actor::behavior_type compositor(compositor_self self, std::string nod
       },
       [=](data_server_actor& ds) {
         auto& st = self->state;
+        const bool again = static_cast<bool>(st.assembler) || st.joined;
         st.ds = ds;
+        st.joined = true;
         self->monitor(ds);
+        if (again) { // after a takeover: how far this compositor got, and whether a view is live
+          join_request j{st.node, node_role::compositor, caf::actor_cast<caf::actor>(self), gossip_id};
+          j.written = st.assembler ? st.assembler->next_frame() : 0;
+          self->send(ds, j);
+          if (st.web) {
+            viewer_input live;
+            live.mode = st.cfg.camera;
+            self->send(ds, live);
+          }
+          return;
+        }
         try {
           std::error_code ec;
           fs::create_directories(st.cfg.out_dir, ec);
@@ -349,6 +377,8 @@ compositor_actor::behavior_type compositor(compositor_self self, std::string nod
       // The first plan, and each re-formed ring's from its first frame on.
       [=](frame_plan& plan) {
         auto& st = self->state;
+        // Only the data server it is joined to plans (a superseded one may still send, issue 16).
+        if (!st.ds || caf::actor_cast<caf::actor_addr>(self->current_sender()) != st.ds.address()) return;
         const bool first = !st.assembler;
         if (first) st.assembler.emplace(st.cfg.width, st.cfg.height);
         st.assembler->expect(plan.first_frame, plan.frames, plan.digests, plan.version);
@@ -432,9 +462,9 @@ compositor_actor::behavior_type compositor(compositor_self self, std::string nod
 compositor_actor spawn_compositor(caf::actor_system& sys, const std::string& name, const cluster_config& config,
                             std::shared_ptr<const scene> reference_scene, std::uint64_t gossip_id,
                             std::shared_ptr<run_outcome> ended, std::shared_ptr<const gossip::udp_node> overlay,
-                            std::shared_ptr<web::web_view> web) {
+                            std::shared_ptr<web::web_view> web, std::function<void()> reconnect) {
   return sys.spawn<caf::detached>(compositor, name, config, std::move(reference_scene), gossip_id, std::move(ended),
-                                  std::move(overlay), std::move(web));
+                                  std::move(overlay), std::move(web), std::move(reconnect));
 }
 
 } // namespace ecove::actors

@@ -11,6 +11,7 @@
 #include "actors/ring_change.hpp"
 #include "actors/view_schedule.hpp"
 #include "actors/gossip/membership.hpp"
+#include "actors/gossip/udp_node.hpp"
 
 namespace ecove::actors {
 
@@ -71,6 +72,19 @@ struct ds_state {
   nlohmann::json events = nlohmann::json::array(); ///< membership changes, for stats.json
   bulk_out bulk; ///< scene parts and ring updates on their way (flow-controlled)
   std::optional<view_schedule> views; ///< each frame's viewpoint: the orbit, or the live view's cameras
+  // -- standby data servers (issue 16)
+  std::shared_ptr<gossip::udp_node> overlay; ///< null in one process: no standby there
+  std::string self_name;
+  std::uint32_t term = 1;          ///< gossiped as this data server's metadata version while primary
+  bool standby = false;            ///< replicating `primary`; takes over when it goes
+  bool have_replica = false;       ///< a ds_replica came (a standby without one cannot take over)
+  data_server_actor primary;
+  std::string primary_name;
+  std::uint64_t primary_gossip = 0;
+  std::vector<data_server_actor> standbys; ///< primary: who gets every ds_replica
+  bool taking_over = false;        ///< took over: waiting for the ring's nodes to reconnect
+  bool takeover_resend = false;    ///< a node came back holding another version: plan and send afresh
+  std::int64_t takeover_ns = 0;    ///< wall clock of the takeover
   bool until_stopped() const { return cfg.frames == 0; } ///< render.frames = 0: no last frame
   static inline const char* name = "ecove.data_server";
 };
@@ -91,8 +105,88 @@ void finish(ds_self self, int rc, const std::string& message) {
   for (const auto& a : st.agents)
     if (a) self->send(a, stop_atom::value);
   if (st.compositor) self->send(st.compositor, stop_atom::value);
+  // Standbys end as the run does: with its status.
+  for (const auto& b : st.standbys)
+    if (rc == 0) self->send(b, stop_atom::value);
+    else self->send(b, cluster_failure{message});
   self->quit();
 }
+
+/// Primary: every standby gets the state it would take over with (ds_replica's comment).
+void replicate(ds_self self) {
+  auto& st = self->state;
+  if (st.standbys.empty()) return;
+  ds_replica r;
+  r.term = st.term;
+  r.version = st.version;
+  r.from_frame = st.from_frame;
+  r.done = st.done;
+  r.names = st.names; // before the first ring: none (the config's agents join a new primary afresh)
+  for (std::size_t p = 0; p < st.names.size() && p < st.gossip.size(); ++p) {
+    r.gossip_ids.push_back(st.gossip[p].id);
+    r.gossip_incarnations.push_back(st.gossip[p].incarnation);
+  }
+  r.compositor_name = st.compositor_name;
+  r.compositor_gossip = st.compositor_gossip;
+  r.fragments_of = st.plan.fragments_of;
+  if (st.plan.fragments_of.empty()) r.faces_of = st.plan.faces_of;
+  r.digests = st.plan.digests;
+  if (st.version > 0) r.memory = st.memory;
+  r.events = st.events.dump();
+  r.rebalance_pending = st.rebalance_pending;
+  r.faces = st.sc->mesh.faces.size();
+  r.fragments = st.sc->data.fragments.size();
+  for (const auto& b : st.standbys) self->send(b, r);
+}
+
+/// Standby: the primary's state as its own. Returns what is wrong with it, or empty.
+std::string adopt(ds_state& st, ds_replica& r) {
+  if (r.faces != st.sc->mesh.faces.size() || r.fragments != st.sc->data.fragments.size())
+    return "the primary's scene has " + std::to_string(r.faces) + " faces in " + std::to_string(r.fragments) +
+           " fragments, this standby's copy " + std::to_string(st.sc->mesh.faces.size()) + " in " +
+           std::to_string(st.sc->data.fragments.size()) + " (another mesh file, or other scene settings)";
+  const std::size_t n = r.names.size();
+  if (r.gossip_ids.size() != n || r.gossip_incarnations.size() != n || r.digests.size() != (r.version ? n : 0) ||
+      r.memory.size() != (r.version ? n : 0) || (r.fragments_of.size() != (r.version ? n : 0) && r.faces_of.size() != (r.version ? n : 0)))
+    return "the replica's ring of " + std::to_string(n) + " names has lists of other lengths";
+  st.term = r.term;
+  st.version = r.version;
+  st.from_frame = r.from_frame;
+  st.done = std::max(st.done, r.done);
+  st.names = std::move(r.names);
+  st.gossip.clear();
+  for (std::size_t i = 0; i < n; ++i) st.gossip.push_back({r.gossip_ids[i], r.gossip_incarnations[i]});
+  st.agents.assign(n, {});
+  st.compositor_name = std::move(r.compositor_name);
+  st.compositor_gossip = r.compositor_gossip;
+  st.plan = {};
+  st.plan.digests = std::move(r.digests);
+  if (!r.fragments_of.empty()) {
+    // Jigsaw: a set's faces are its fragments' (scene_slicer's plan_of), rebuilt from this copy.
+    const auto& frags = st.sc->data.fragments;
+    for (const auto& fs : r.fragments_of) {
+      std::vector<std::uint32_t> faces;
+      for (const auto k : fs) {
+        if (k >= frags.size()) return "the replica names fragment " + std::to_string(k) + " of " + std::to_string(frags.size());
+        faces.insert(faces.end(), frags[k].faces.begin(), frags[k].faces.end());
+      }
+      std::sort(faces.begin(), faces.end());
+      st.plan.faces_of.push_back(std::move(faces));
+    }
+    st.plan.fragments_of = std::move(r.fragments_of);
+  } else {
+    st.plan.faces_of = std::move(r.faces_of);
+  }
+  st.memory = std::move(r.memory);
+  try {
+    st.events = nlohmann::json::parse(r.events);
+  } catch (const std::exception& e) {
+    return std::string("the replica's events do not parse: ") + e.what();
+  }
+  st.rebalance_pending = r.rebalance_pending;
+  return {};
+}
+
 
 /// Records a membership event for stats.json and tells the compositor (its live view's panel).
 /// `announce` false: start_ring, which follows at once, adds what moved and tells it then.
@@ -174,6 +268,7 @@ void start_ring(ds_self self) {
   }
   std::cerr << "data server: version " << st.version << ": " << peers << " owner sets planned in " << (t1 - t0) / 1'000'000
             << " ms, scene parts built in " << (wall_ns() - t1) / 1'000'000 << " ms" << std::endl;
+  replicate(self);
 }
 
 /// Agent at `position` is gone: its set goes to the nearest live agent before it, from the
@@ -196,8 +291,11 @@ void lose_agent(ds_self self, std::uint32_t position, const std::string& how) {
     gossip.push_back(st.gossip[p]);
   }
   // If it is alive after all (frozen, cut off), it must not go on as if in the ring: it rejoins.
-  self->send(st.agents[position], evicted_atom::value);
-  st.bulk.drop(std::hash<caf::actor_addr>{}(st.agents[position].address()));
+  // (No handle: it never reconnected to a data server that took over.)
+  if (st.agents[position]) {
+    self->send(st.agents[position], evicted_atom::value);
+    st.bulk.drop(std::hash<caf::actor_addr>{}(st.agents[position].address()));
+  }
   ++st.version;
   st.from_frame = st.done;
   st.next_dispatch = st.done;
@@ -213,6 +311,10 @@ void lose_agent(ds_self self, std::uint32_t position, const std::string& how) {
     u.agents = peers;
     u.digest = next.digests[i];
     u.take_buddy = to.takes_buddy[i];
+    // Its next is the agent it was, holding the set it held: the buddy set it has stays current.
+    const std::uint32_t j = (i + 1) % peers, n_before = static_cast<std::uint32_t>(st.agents.size());
+    u.buddy_unchanged = peers > 1 && to.survivors[j] == (to.survivors[i] + 1) % n_before && !to.takes_buddy[j] &&
+                        to.from_data_server[j].empty();
     if (!to.from_data_server[i].empty()) {
       std::vector<std::uint32_t> faces, frags;
       for (auto d : to.from_data_server[i]) {
@@ -247,12 +349,172 @@ void lose_agent(ds_self self, std::uint32_t position, const std::string& how) {
                       {"from_frame", st.from_frame}, {"agents_left", peers}});
   std::cerr << "data server: agent " << name << " lost (" << how << "); " << takers << "; ring of " << peers
             << " from frame " << st.from_frame << " (version " << st.version << ")" << std::endl;
+  replicate(self);
+}
+
+/// A standby that took over, every agent of the ring back with the set it held: the same sets
+/// under a new version from the first frame not yet written; nothing is sent that they hold.
+void resume_ring(ds_self self) {
+  auto& st = self->state;
+  ++st.version;
+  st.from_frame = st.done;
+  st.next_dispatch = st.done;
+  st.running = false;
+  st.ready = 0;
+  const auto peers = static_cast<std::uint32_t>(st.agents.size());
+  st.memory.assign(peers, {});
+  for (std::uint32_t i = 0; i < peers; ++i) {
+    ring_update u;
+    u.version = st.version;
+    u.from_frame = st.from_frame;
+    u.peer = i;
+    u.agents = peers;
+    u.digest = st.plan.digests[i];
+    u.buddy_unchanged = peers > 1;
+    u.next = st.agents[(i + 1) % peers];
+    u.previous = st.agents[(i + peers - 1) % peers];
+    u.compositor = st.compositor;
+    u.next_gossip = st.gossip[(i + 1) % peers].id;
+    u.compositor_gossip = st.compositor_gossip;
+    send_bulky(self, st.bulk, st.agents[i], std::move(u));
+  }
+  std::cerr << "data server: ring of " << peers << " resumed from frame " << st.from_frame << " (version " << st.version
+            << "), every owner set where it was" << std::endl;
+  replicate(self);
+}
+
+/// The wait after a takeover is over (everyone back, or takeover_atom): the ring goes on
+/// without whoever did not come back, like after any loss.
+void end_takeover(ds_self self) {
+  auto& st = self->state;
+  if (!st.taking_over) return;
+  st.taking_over = false;
+  if (!st.compositor)
+    return finish(self, 1, "compositor " + st.compositor_name + " did not reconnect to data server " + st.self_name +
+                               " after the takeover");
+  std::size_t back = 0;
+  for (const auto& a : st.agents) back += a ? 1 : 0;
+  if (back == 0) return finish(self, 1, "no agent reconnected to data server " + st.self_name + " after the takeover");
+  std::cerr << "data server: " << back << " of " << st.agents.size() << " agents and the compositor are back after "
+            << (wall_ns() - st.takeover_ns) / 1'000'000 << " ms" << std::endl;
+  st.events.back()["nodes_back_ms"] = double(wall_ns() - st.takeover_ns) * 1e-6;
+  st.events.back()["agents_back"] = back;
+  st.events.back()["resumed_from_frame"] = st.done;
+  if (st.compositor) self->send(st.compositor, ring_event{st.events.back().dump()});
+  if (st.takeover_resend) {
+    // Someone holds another version (the primary died between ring updates): plan afresh over
+    // those who are back, as after a join.
+    std::vector<std::string> names;
+    std::vector<agent_actor> agents;
+    std::vector<ds_state::member> gossip;
+    for (std::size_t p = 0; p < st.agents.size(); ++p)
+      if (st.agents[p]) {
+        names.push_back(st.names[p]);
+        agents.push_back(st.agents[p]);
+        gossip.push_back(st.gossip[p]);
+      }
+    st.names = std::move(names);
+    st.agents = std::move(agents);
+    st.gossip = std::move(gossip);
+    st.version = std::max<std::uint32_t>(st.version, 1);
+    st.plan = plan_owners(*st.sc, st.cfg, static_cast<std::uint32_t>(st.agents.size()));
+    return start_ring(self);
+  }
+  if (back == st.agents.size()) return resume_ring(self);
+  for (;;) {
+    std::uint32_t missing = 0;
+    while (missing < st.agents.size() && st.agents[missing]) ++missing;
+    if (missing == st.agents.size()) return;
+    lose_agent(self, missing, "did not reconnect to data server " + st.self_name + " after the takeover");
+    if (st.finished) return;
+  }
+}
+
+/// Standby: the primary is gone (`how`). The first standby alive in config order takes over as
+/// term + 1 (gossiped, so a primary that comes back sees it and steps down); the ring's nodes
+/// reconnect to it and the ring goes on from the first frame not yet written.
+void take_over(ds_self self, const std::string& how) {
+  auto& st = self->state;
+  if (!st.standby || st.finished) return;
+  if (!st.until_stopped() && st.done >= st.cfg.frames) return finish(self, 0, "the primary ended the run");
+  if (st.overlay) {
+    // Split-brain guard: only the first live data server after the lost primary acts.
+    for (const auto* n : st.cfg.standby_data_servers()) {
+      if (n->name == st.self_name) break;
+      const auto id = gossip::address_id(n->host == "localhost" ? "127.0.0.1" : n->host, n->port);
+      for (const auto& m : st.overlay->members())
+        if (m.id == id && (m.state == gossip::member_state::alive || m.state == gossip::member_state::suspect)) {
+          std::cerr << "data server " << st.self_name << ": primary lost (" << how << "); " << n->name
+                    << " comes first and takes over" << std::endl;
+          return;
+        }
+    }
+  }
+  st.standby = false;
+  ++st.term;
+  st.takeover_ns = wall_ns();
+  if (st.overlay) st.overlay->set_metadata(gossip::pack_metadata(gossip::role::data_server, st.term));
+  record_event(self, {{"event", "data_server_lost"}, {"data_server", st.primary_name}, {"how", how}, {"by", st.self_name},
+                      {"term", st.term}, {"wall_ns", st.takeover_ns}, {"from_frame", st.done}, {"version", st.version}},
+               false);
+  std::cerr << "data server " << st.self_name << ": primary " << st.primary_name << " lost (" << how << "); taking over as term "
+            << st.term << (st.have_replica && st.version > 0 ? " with the ring of version " + std::to_string(st.version) : "")
+            << std::endl;
+  if (!st.have_replica || st.version == 0) {
+    // No ring yet: a primary from the start; the nodes join it afresh.
+    std::vector<std::string> names;
+    for (const auto* a : st.cfg.agents()) names.push_back(a->name);
+    st.members = std::make_unique<static_membership>(names);
+    st.names.clear();
+    st.agents.assign(names.size(), {});
+    st.gossip.assign(names.size(), {});
+    st.version = 0;
+    return;
+  }
+  st.taking_over = true;
+  st.agents.assign(st.names.size(), {});
+  st.compositor = nullptr;
+  const double wait_s = std::max(3.0, 6.0 * st.cfg.connection_timeout * 1e-3);
+  self->delayed_send(self, std::chrono::milliseconds(static_cast<long>(wait_s * 1000)), takeover_atom::value);
+}
+
+/// Primary: a data server of a higher term is alive (this one was declared dead, frozen or cut
+/// off, and a standby took over): this one leaves the run to it and rejoins as its standby.
+bool step_down_if_superseded(ds_self self) {
+  auto& st = self->state;
+  if (st.standby || !st.overlay || st.finished) return false;
+  for (const auto& m : st.overlay->members()) {
+    if (m.id == st.self_gossip || m.state != gossip::member_state::alive) continue;
+    if (gossip::role_of(m.owner_set_version) != gossip::role::data_server || gossip::version_of(m.owner_set_version) <= st.term) continue;
+    const std::string who = gossip::address_text(m.id);
+    std::cerr << "data server " << st.self_name << ": " << who << " took over as term " << gossip::version_of(m.owner_set_version)
+              << " (this one: term " << st.term << "); stepping down to rejoin as its standby" << std::endl;
+    st.finished = true;
+    st.outcome->set(stepped_down_rc, who);
+    self->quit();
+    return true;
+  }
+  return false;
 }
 
 data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const scene> s, cluster_config cfg,
-                          std::shared_ptr<run_outcome> outcome, std::uint64_t gossip_id) {
+                          std::shared_ptr<run_outcome> outcome, std::uint64_t gossip_id,
+                          std::shared_ptr<gossip::udp_node> overlay, std::string self_name, bool standby) {
   auto& st = self->state;
   st.self_gossip = gossip_id;
+  st.overlay = std::move(overlay);
+  st.self_name = std::move(self_name);
+  st.standby = standby;
+  {
+    const auto& p = cfg.data_server();
+    st.primary_name = p.name;
+    try {
+      st.primary_gossip = gossip::address_id(p.host == "localhost" ? "127.0.0.1" : p.host, p.port);
+    } catch (const std::exception&) {
+      st.primary_gossip = 0; // a host name: the primary is then watched by its connection only
+    }
+  }
+  if (st.overlay && !st.standby) st.overlay->set_metadata(gossip::pack_metadata(gossip::role::data_server, st.term));
   st.sc = std::move(s);
   st.outcome = std::move(outcome);
   std::vector<std::string> names;
@@ -265,6 +527,12 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
   self->set_down_handler([=](caf::down_msg& msg) {
     auto& st = self->state;
     if (st.finished) return;
+    if (st.primary && st.primary.address() == msg.source) return take_over(self, "connection lost: " + caf::to_string(msg.reason));
+    if (std::erase_if(st.standbys, [&](const data_server_actor& b) { return b.address() == msg.source; })) {
+      std::cerr << "data server: a standby went down (" << caf::to_string(msg.reason) << ")" << std::endl;
+      return;
+    }
+    if (step_down_if_superseded(self)) return;
     if (st.compositor && st.compositor.address() == msg.source)
       return finish(self, 1, "compositor " + st.compositor_name + " went down (" + caf::to_string(msg.reason) + ")");
     if (std::erase_if(st.newcomers, [&](const join_request& n) { return n.handle.address() == msg.source; }))
@@ -301,9 +569,56 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
         if (st.finished) return;
         if (const std::string bad = node_name_error(j.name); !bad.empty())
           return refuse(j, "its name " + bad, false);
+        if (j.role == node_role::data_server) {
+          // Any other data-server node of the config (the first one too: back as a standby
+          // after it stepped down).
+          bool configured = false;
+          for (const auto& n : st.cfg.nodes) configured |= n.name == j.name && n.name != st.self_name && n.has(node_role::data_server);
+          if (!configured) return refuse(j, "it joins as a data server but is no other data-server node of the config", false);
+          if (st.standby) return refuse(j, "this data server is a standby too", false);
+          const auto b = caf::actor_cast<data_server_actor>(j.handle);
+          st.standbys.push_back(b);
+          self->monitor(b);
+          std::cerr << "data server: standby " << j.name << " registered" << std::endl;
+          return replicate(self);
+        }
         if (j.role != node_role::agent && j.role != node_role::compositor)
           return refuse(j, "it joins as " + (is_named(j.role) ? std::string(name_of(j.role)) : "role " + std::to_string(unsigned(j.role))) +
                                " (expected agent or compositor)", false);
+        if (st.standby) {
+          std::string why = "data server " + st.self_name + " is a standby (" + st.primary_name + " is the primary)";
+          if (j.handle) caf::anon_send(j.handle, join_refused{why, true, 100});
+          return;
+        }
+        if (st.taking_over) {
+          // Back after the takeover: the ring's nodes with what they hold.
+          if (j.role == node_role::compositor) {
+            if (j.name != st.compositor_name) return refuse(j, "the ring's compositor is " + st.compositor_name, false);
+            st.compositor = caf::actor_cast<compositor_actor>(j.handle);
+            st.compositor_gossip = j.gossip_id;
+            st.done = std::max(st.done, j.written);
+            self->monitor(j.handle);
+          } else {
+            std::uint32_t p = 0;
+            while (p < st.names.size() && st.names[p] != j.name) ++p;
+            if (p == st.names.size()) {
+              if (j.handle) caf::anon_send(j.handle, join_refused{"data server " + st.self_name + " is taking over; joins wait", true, 500});
+              return;
+            }
+            st.agents[p] = caf::actor_cast<agent_actor>(j.handle);
+            st.gossip[p] = {j.gossip_id, j.gossip_incarnation};
+            self->monitor(j.handle);
+            if (j.held_version != st.version || j.held_peer != p || j.held_digest != st.plan.digests[p]) {
+              std::cerr << "data server: agent " << j.name << " is back holding version " << j.held_version << " (the ring's: "
+                        << st.version << "): its set is sent again" << std::endl;
+              st.takeover_resend = true;
+            }
+          }
+          bool all = static_cast<bool>(st.compositor);
+          for (const auto& a : st.agents) all = all && a;
+          if (all) end_takeover(self);
+          return;
+        }
         bool configured = false, in_ring = false;
         for (const auto* a : st.cfg.agents()) configured |= a->name == j.name;
         for (const auto& n : st.names) in_ring |= n == j.name;
@@ -354,8 +669,20 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
       // connection dropped; whichever evidence comes first counts, the rest finds it gone.
       [=](gossip_event& e) {
         auto& st = self->state;
-        if (st.finished || (e.what != gossip::event::failed && e.what != gossip::event::left) || e.node == 0) return;
+        if (st.finished || e.node == 0) return;
+        // A data server of a higher term: this one was superseded (standby.md's split-brain rule).
+        if ((e.what == gossip::event::joined || e.what == gossip::event::alive || e.what == gossip::event::metadata_changed) &&
+            gossip::role_of(e.metadata) == gossip::role::data_server && gossip::version_of(e.metadata) > st.term && !st.standby) {
+          step_down_if_superseded(self);
+          return;
+        }
+        if (e.what != gossip::event::failed && e.what != gossip::event::left) return;
         const std::string how = e.what == gossip::event::failed ? "gossip: declared dead (SWIM)" : "gossip: left";
+        if (st.standby) {
+          if (e.node == st.primary_gossip) take_over(self, how);
+          return;
+        }
+        if (step_down_if_superseded(self)) return;
         if (e.node == st.compositor_gossip) return finish(self, 1, "compositor " + st.compositor_name + " went down (" + how + ")");
         std::erase_if(st.newcomers, [&](const join_request& n) { return n.gossip_id == e.node && n.gossip_incarnation <= e.incarnation; });
         for (std::uint32_t p = 0; p < st.gossip.size(); ++p)
@@ -367,7 +694,7 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
       },
       [=](node_ready& r) {
         auto& st = self->state;
-        if (st.finished || r.memory.version != st.version || r.memory.peer >= st.memory.size()) return;
+        if (st.finished || st.standby || st.taking_over || r.memory.version != st.version || r.memory.peer >= st.memory.size()) return;
         ++st.progress;
         st.memory[r.memory.peer] = r.memory;
         if (++st.ready < st.agents.size()) return;
@@ -377,11 +704,14 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
         self->send(st.compositor, frame_plan{st.version, st.from_frame, left, st.plan.digests, run_json(st)});
         std::cerr << (st.version == 1 ? "cluster ready: " : "ring ready again: ") << st.agents.size()
                   << " agents in ring order " << names_of(st.names) << std::endl;
+        replicate(self); // with the memory reports (stats.json's nodes)
         dispatch(self);
       },
       [=](frame_done& d) {
         auto& st = self->state;
         st.done = std::max(st.done, d.frame + 1);
+        if (st.standby || st.taking_over) return; // from the primary; a takeover's compositor says it on joining
+        for (const auto& b : st.standbys) self->send(b, d);
         if (!st.until_stopped() && st.done >= st.cfg.frames) return finish(self, 0, "all " + std::to_string(st.cfg.frames) + " frames written");
         // After a takeover the ring runs on at once; CAMP then re-plans the sets (thesis 3.4,
         // step 4) once the takeover ring has written a frame.
@@ -424,12 +754,43 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
         auto& st = self->state;
         if (!st.views->update(in)) std::cerr << "data server: ignored viewer " << in.view.viewer << "'s view: " << check_view(in.view) << "\n";
       },
+      // Standby: the primary's handle, connected by the node; registers with it.
+      [=](standby_of& b) {
+        auto& st = self->state;
+        if (!st.standby || st.finished) return;
+        st.primary = caf::actor_cast<data_server_actor>(b.primary);
+        if (!b.name.empty()) st.primary_name = b.name;
+        if (b.gossip) st.primary_gossip = b.gossip;
+        self->monitor(st.primary);
+        join_request j{st.self_name, node_role::data_server, caf::actor_cast<caf::actor>(self), st.self_gossip};
+        self->send(st.primary, j);
+      },
+      // Promise (standby): holds the primary's latest state; a replica of another scene ends the
+      // standby with the reason (it could not take over).
+      [=](ds_replica& r) {
+        auto& st = self->state;
+        if (!st.standby || st.finished) return;
+        if (const std::string bad = adopt(st, r); !bad.empty()) return finish(self, 1, "standby data server " + st.self_name + ": " + bad);
+        st.have_replica = true;
+      },
+      [=](takeover_atom) { end_takeover(self); },
+      // The primary refused this standby (another config, say): it could never take over.
+      [=](join_refused& r) {
+        auto& st = self->state;
+        if (st.standby) finish(self, 1, "standby data server " + st.self_name + ": the primary " + st.primary_name + " refused it: " + r.reason);
+      },
+      // The primary ended the run (this is its standby).
+      [=](stop_atom) { finish(self, 0, "the primary data server ended the run"); },
       [=](progress_atom, std::uint32_t version) {
         if (version == self->state.version) ++self->state.progress;
       },
       [=](tick_atom) {
         auto& st = self->state;
         if (st.ever_running || st.finished) return;
+        if (st.standby || st.taking_over) { // the primary's deadline, not this one's
+          self->delayed_send(self, std::chrono::milliseconds(static_cast<long>(st.cfg.startup_timeout * 1000)), tick_atom::value);
+          return;
+        }
         std::string why;
         // The ring formed and the scene moved since the last tick (an ack, a readiness report,
         // an agent's report that its buddy set is arriving): a slow link, the deadline runs from
@@ -463,8 +824,9 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
 } // namespace
 
 data_server_actor spawn_data_server(caf::actor_system& sys, std::shared_ptr<const scene> s, const cluster_config& config,
-                             std::shared_ptr<run_outcome> outcome, std::uint64_t gossip_id) {
-  return sys.spawn(data_server, std::move(s), config, std::move(outcome), gossip_id);
+                             std::shared_ptr<run_outcome> outcome, std::uint64_t gossip_id,
+                             std::shared_ptr<gossip::udp_node> overlay, const std::string& name, bool standby) {
+  return sys.spawn(data_server, std::move(s), config, std::move(outcome), gossip_id, std::move(overlay), name, standby);
 }
 
 } // namespace ecove::actors

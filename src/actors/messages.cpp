@@ -33,6 +33,8 @@ void register_messages(caf::actor_system_config& cfg) {
   cfg.add_message_type<view_spec>("ecove::view_spec");
   cfg.add_message_type<viewer_input>("ecove::viewer_input");
   cfg.add_message_type<ring_event>("ecove::ring_event");
+  cfg.add_message_type<ds_replica>("ecove::ds_replica");
+  cfg.add_message_type<standby_of>("ecove::standby_of");
 }
 
 std::string describe(const std::exception_ptr& e) {

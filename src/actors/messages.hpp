@@ -20,6 +20,8 @@ using stop_atom = caf::atom_constant<caf::atom("stop")>;
 using tick_atom = caf::atom_constant<caf::atom("tick")>;
 /// Data server -> an agent it dropped from the ring (declared dead, e.g. after a freeze): rejoin.
 using evicted_atom = caf::atom_constant<caf::atom("evicted")>;
+/// Standby data server -> itself: the wait for the ring's nodes after a takeover is over.
+using takeover_atom = caf::atom_constant<caf::atom("takeover")>;
 /// Agent -> itself: pull the buddy set of this version again if it has not arrived.
 using pull_retry_atom = caf::atom_constant<caf::atom("pullretry")>;
 /// The node's peer_links -> its agent: the direct links of this owner-set version are open
@@ -54,6 +56,8 @@ struct bulk_chunk;
 struct bulk_ack;
 struct viewer_input;
 struct ring_event;
+struct ds_replica;
+struct standby_of;
 
 // -- The roles' interfaces (Figure 3.2). Handles to them travel inside messages (a ring's next
 // and previous agent, its compositor) and are typed there too; a joiner's own handle is not
@@ -64,7 +68,9 @@ using data_server_actor =
     caf::typed_actor<caf::reacts_to<join_request>, caf::reacts_to<gossip_event>, caf::reacts_to<node_ready>,
                      caf::reacts_to<frame_done>, caf::reacts_to<cluster_failure>, caf::reacts_to<stop_request>,
                      caf::reacts_to<buddy_down>, caf::reacts_to<tick_atom>, caf::reacts_to<bulk_ack>,
-                     caf::reacts_to<progress_atom, std::uint32_t>, caf::reacts_to<viewer_input>>;
+                     caf::reacts_to<progress_atom, std::uint32_t>, caf::reacts_to<viewer_input>, caf::reacts_to<ds_replica>,
+                     caf::reacts_to<standby_of>, caf::reacts_to<takeover_atom>, caf::reacts_to<stop_atom>,
+                     caf::reacts_to<join_refused>>;
 
 /// Compositor: told the data server's handle (then joins), the frame plans and the sub-images.
 using compositor_actor =
@@ -152,6 +158,9 @@ struct ring_update {
   std::uint32_t peer = 0, agents = 0;
   std::uint64_t digest = 0; ///< of the new owner set
   bool take_buddy = false;
+  /// The next agent is the one it was, with the same set: the buddy set of the last version is
+  /// still the buddy set (kept, not pulled again).
+  bool buddy_unchanged = false;
   face_block extra;
   /// Complement masks: the mask of the new owner set's complement replaces the agent's (its old
   /// one covers faces it now owns). Otherwise the agent removes what it took from its masks.
@@ -302,6 +311,39 @@ struct join_request {
   /// Its SWIM incarnation once it joined the overlay: a failure the overlay reports about an
   /// earlier incarnation (the process it replaced at the same address) is not about this one.
   std::uint32_t gossip_incarnation = 0;
+  /// Rejoining a data server that took over (issue 16): the ring version, position and owner-set
+  /// digest the agent holds (held_version 0: nothing, a fresh join), and for a compositor the
+  /// frames it has written.
+  std::uint32_t held_version = 0, held_peer = 0;
+  std::uint64_t held_digest = 0, written = 0;
+};
+
+/// Primary data server -> each standby data server (issue 16): what the standby needs to take
+/// over, whole at its registration and after every ring change (a few KB: fragment ids, not
+/// geometry; the standby loaded the scene itself); a frame_done follows each written frame.
+struct ds_replica {
+  std::uint32_t term = 1; ///< the primary's term: a data server that takes over runs term + 1
+  std::uint32_t version = 0;
+  std::uint64_t from_frame = 0, done = 0;
+  std::vector<std::string> names;                   ///< the ring, in running order
+  std::vector<std::uint64_t> gossip_ids;            ///< the same positions
+  std::vector<std::uint32_t> gossip_incarnations;
+  std::string compositor_name;
+  std::uint64_t compositor_gossip = 0;
+  std::vector<std::vector<std::uint32_t>> fragments_of; ///< jigsaw: the plan by position
+  std::vector<std::vector<std::uint32_t>> faces_of;     ///< classic only (jigsaw: from the fragments)
+  std::vector<std::uint64_t> digests;
+  std::vector<memory_report> memory;
+  std::string events;                               ///< membership events so far (JSON array)
+  bool rebalance_pending = false;
+  std::uint64_t faces = 0, fragments = 0;           ///< the primary's scene: the standby's copy must match
+};
+
+/// The standby's node -> its data server actor: the primary's handle (connected), to register with.
+struct standby_of {
+  caf::actor primary;
+  std::string name;        ///< how the log names it (empty: the config's first data server)
+  std::uint64_t gossip = 0; ///< its member on the overlay (0: the config's first data server's)
 };
 
 /// Data server -> a node whose join_request it refused, naming why. `retry`: the reason may pass
@@ -310,6 +352,7 @@ struct join_request {
 struct join_refused {
   std::string reason;
   bool retry = false;
+  std::uint32_t retry_ms = 0; ///< ask again after this long (0: the joiner's own backoff)
 };
 
 /// Agent -> data server: scene uploaded and buddy set in hand.
@@ -398,7 +441,8 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
            x.masks, x.next, x.previous, x.compositor, x.next_gossip, x.compositor_gossip, x.silent, x.bulk);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, ring_update& x) {
-  return f(caf::meta::type_name("ring_update"), x.version, x.from_frame, x.peer, x.agents, x.digest, x.take_buddy, x.extra,
+  return f(caf::meta::type_name("ring_update"), x.version, x.from_frame, x.peer, x.agents, x.digest, x.take_buddy,
+           x.buddy_unchanged, x.extra,
            x.new_masks, x.masks, x.next, x.previous, x.compositor, x.next_gossip, x.compositor_gossip, x.bulk);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, buddy_set& x) {
@@ -452,11 +496,20 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
   return f(caf::meta::type_name("stop_request"), x.signal);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, join_refused& x) {
-  return f(caf::meta::type_name("join_refused"), x.reason, x.retry);
+  return f(caf::meta::type_name("join_refused"), x.reason, x.retry, x.retry_ms);
 }
 
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, join_request& x) {
-  return f(caf::meta::type_name("join_request"), x.name, x.role, x.handle, x.gossip_id, x.gossip_incarnation);
+  return f(caf::meta::type_name("join_request"), x.name, x.role, x.handle, x.gossip_id, x.gossip_incarnation, x.held_version,
+           x.held_peer, x.held_digest, x.written);
+}
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, ds_replica& x) {
+  return f(caf::meta::type_name("ds_replica"), x.term, x.version, x.from_frame, x.done, x.names, x.gossip_ids,
+           x.gossip_incarnations, x.compositor_name, x.compositor_gossip, x.fragments_of, x.faces_of, x.digests, x.memory,
+           x.events, x.rebalance_pending, x.faces, x.fragments);
+}
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, standby_of& x) {
+  return f(caf::meta::type_name("standby_of"), x.primary, x.name, x.gossip);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, node_ready& x) {
   return f(caf::meta::type_name("node_ready"), x.memory);

@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <functional>
 #include <fstream>
+#include <mutex>
 #include <optional>
 #include <vector>
 #include <thread>
@@ -301,6 +302,89 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
   }
 }
 
+/// "host:port" split; nullopt unless the port is 1..65535.
+std::optional<address> parse_address(const std::string& text) {
+  const auto colon = text.rfind(':');
+  if (colon == std::string::npos) return std::nullopt;
+  char* end = nullptr;
+  const unsigned long port = std::strtoul(text.c_str() + colon + 1, &end, 10);
+  if (colon + 1 == text.size() || *end != '\0' || port == 0 || port > 65535) return std::nullopt;
+  return address{text.substr(0, colon), static_cast<std::uint16_t>(port)};
+}
+
+/// After the data server's loss in a cluster with standbys (issue 16): finds the data server
+/// that acts now and hands its handle to the node's agent or compositor, which rejoins it.
+struct reconnector {
+  caf::actor_system& sys;
+  node_links& links;
+  const cluster_config& c;
+  std::string name, who;
+  caf::actor target;  ///< the agent or compositor
+  std::mutex mutex;
+  address current;    ///< the data server it is connected to
+  std::vector<std::unique_ptr<security::tunnel_client>> clients; ///< kept: their connections are the links
+
+  /// Where to look, best first: the overlay's data servers by term (highest first), then the
+  /// config's standbys and primary; never the one just lost.
+  std::vector<address> candidates(const address& lost) const {
+    std::vector<std::pair<std::uint64_t, address>> by_term;
+    for (const auto& m : links.overlay->members()) {
+      if (m.state != gossip::member_state::alive || gossip::role_of(m.owner_set_version) != gossip::role::data_server) continue;
+      if (auto a = parse_address(gossip::address_text(m.id))) by_term.push_back({gossip::version_of(m.owner_set_version), *a});
+    }
+    std::stable_sort(by_term.begin(), by_term.end(), [](const auto& x, const auto& y) { return x.first > y.first; });
+    std::vector<address> out;
+    const auto add = [&](address a) {
+      if (a.host == "localhost") a.host = "127.0.0.1";
+      if (a.host == lost.host && a.port == lost.port) return;
+      for (const auto& o : out)
+        if (o.host == a.host && o.port == a.port) return;
+      out.push_back(a);
+    };
+    for (const auto& [term, a] : by_term) add(a);
+    for (const auto* n : c.standby_data_servers()) add({n->host, n->port});
+    add({c.data_server().host, c.data_server().port});
+    return out;
+  }
+
+  void start() {
+    std::thread([this] {
+      address lost;
+      {
+        std::lock_guard lock(mutex);
+        lost = current;
+      }
+      const auto deadline = std::chrono::steady_clock::now() +
+                            std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(c.startup_timeout));
+      std::cerr << "node " << name << ": the data server at " << lost.host << ":" << lost.port
+                << " is gone; looking for the one that takes over" << std::endl;
+      for (;;) {
+        for (const auto& a : candidates(lost)) {
+          auto client = std::make_unique<security::tunnel_client>(links.keys, links.overlay->id(), a.host, a.port, tunnel_limits_of(c));
+          auto fd = client->open();
+          if (!fd.valid()) continue;
+          auto ds = connect_over(sys, std::move(fd), a.port, std::chrono::seconds(5));
+          if (!ds) continue;
+          if (links.peers) links.peers->add_known(gossip::address_id(a.host, a.port));
+          {
+            std::lock_guard lock(mutex);
+            current = a;
+            clients.push_back(std::move(client));
+          }
+          std::cerr << "node " << name << ": reconnected to the data server at " << a.host << ":" << a.port << std::endl;
+          caf::anon_send(target, *ds);
+          return;
+        }
+        if (std::chrono::steady_clock::now() > deadline)
+          end_process({1, "node " + name + ": no data server took over within " + std::to_string(int(c.startup_timeout)) +
+                              " s (runtime.startup_timeout)"},
+                      who);
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      }
+    }).detach();
+  }
+};
+
 /// Ends the process itself once its actor_system exists (see run_node_and_exit).
 [[noreturn]] void run_node(const cluster_config& c, const std::string& name, const std::optional<std::string>& seed,
                            const std::string& who) {
@@ -311,7 +395,12 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
   const std::string where = me.host + ":" + std::to_string(me.port);
   node_links links(load_keys(c));
   auto fail = [&](std::string why) { end_process({1, "node " + name + ": " + std::move(why)}, who); };
-  const std::uint8_t role = me.has(node_role::data_server) ? gossip::role::data_server
+  // A standby data server (issue 16): any data-server node after the first, or the first one
+  // itself after it stepped down for a standby that took over (ECOVE_STANDBY_OF: that one).
+  const char* standby_env = std::getenv("ECOVE_STANDBY_OF");
+  const bool standby = me.has(node_role::data_server) && (&me != &c.data_server() || (standby_env && *standby_env));
+  const std::uint8_t role = standby                         ? gossip::role::standby
+                            : me.has(node_role::data_server) ? gossip::role::data_server
                             : me.has(node_role::agent)     ? gossip::role::agent
                                                   : gossip::role::compositor;
   try {
@@ -330,7 +419,7 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
   if (me.has(node_role::data_server) || (me.has(node_role::compositor) && c.reference)) s = load_with_progress(c, name);
   caf::actor_system sys{cfg};
   if (me.has(node_role::data_server)) {
-    auto ds = spawn_data_server(sys, s, c, outcome, links.overlay->id());
+    auto ds = spawn_data_server(sys, s, c, outcome, links.overlay->id(), links.overlay, name, standby);
     // A stop signal ends the run: the compositor writes the frames done, the agents are stopped.
     stop_signal::set_handler([ds](int sig) { caf::anon_send(ds, stop_request{sig}); });
     try {
@@ -349,13 +438,64 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
     if (me.has(node_role::compositor))
       caf::anon_send(spawn_compositor(sys, name, c, c.reference ? s : nullptr, links.overlay->id(), nullptr, links.overlay, web), ds);
     std::cerr << "node " << name << ": data server listening on " << where << " (sealed, key id "
-              << links.keys.primary().id().hex() << ")" << std::endl;
+              << links.keys.primary().id().hex() << ")" << (standby ? " as a standby" : "") << std::endl;
+    if (standby) {
+      // Registers with the primary (retrying until runtime.startup_timeout), through whom it
+      // also joins the overlay.
+      const auto& p = c.data_server();
+      const auto primary = standby_env && *standby_env ? parse_address(standby_env) : std::optional<address>(address{p.host, p.port});
+      if (!primary) fail(std::string("ECOVE_STANDBY_OF=") + standby_env + " is not HOST:PORT");
+      const std::string primary_text = primary->host + ":" + std::to_string(primary->port);
+      try {
+        links.overlay->join(primary->host, primary->port);
+      } catch (const std::exception& e) {
+        fail("cannot join the overlay through the primary data server " + primary_text + ": " + e.what());
+      }
+      const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                                                   std::chrono::duration<double>(c.startup_timeout));
+      links.to_data_server = std::make_unique<security::tunnel_client>(links.keys, links.overlay->id(), primary->host,
+                                                                       primary->port, tunnel_limits_of(c));
+      for (;;) {
+        if (auto fd = links.to_data_server->open(); fd.valid())
+          if (auto h = connect_over(sys, std::move(fd), primary->port, std::chrono::seconds(10))) {
+            standby_of b{caf::actor_cast<caf::actor>(*h)};
+            if (standby_env && *standby_env) {
+              b.name = primary_text;
+              b.gossip = gossip::address_id(primary->host, primary->port);
+            }
+            caf::anon_send(ds, std::move(b));
+            break;
+          }
+        if (std::chrono::steady_clock::now() > deadline)
+          fail("no primary data server at " + primary_text + " after " + std::to_string(int(c.startup_timeout)) +
+               " s (runtime.startup_timeout): " + links.to_data_server->last_error());
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      }
+      std::cerr << "node " << name << ": standby of the data server at " << primary_text << std::endl;
+    }
     sys.await_all_actors_done();
     // Say goodbye on the overlay, and let the last messages (the agents' stop) leave through
     // the tunnels: the agents close their connections when they end (at most 2 s).
     links.overlay->leave();
     for (int i = 0; i < 100 && links.server->open_connections() > 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(20));
     std::cerr << "node " << name << ": " << links.report() << std::endl;
+    bool stepped_down = false;
+    std::string successor;
+    {
+      std::lock_guard lock(outcome->mutex);
+      stepped_down = outcome->rc == stepped_down_rc;
+      successor = outcome->message;
+    }
+    if (stepped_down) {
+      // Superseded (frozen or cut off while a standby took over): rejoin as that one's standby.
+      const char* inc = std::getenv("ECOVE_INCARNATION");
+      ::setenv("ECOVE_STANDBY_OF", successor.c_str(), 1);
+      std::cerr << "node " << name << ": rejoining as the standby of " << successor << std::endl;
+      links.server.reset();
+      links.to_data_server.reset();
+      links.overlay.reset();
+      rejoin_as_fresh_process((inc ? std::atoi(inc) : 1) + 1);
+    }
     end_process(outcome_of(outcome), who);
   }
   // Agents and the compositor join the overlay through the data server (or the seed given) and
@@ -363,13 +503,21 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
   auto ended = std::make_shared<run_outcome>();
   agent_actor agent;
   compositor_actor compositor;
+  // With standbys, losing the data server is not the end: the node finds the one that took over.
+  std::unique_ptr<reconnector> finder;
+  std::function<void()> reconnect;
+  if (!c.standby_data_servers().empty()) {
+    finder.reset(new reconnector{sys, links, c, name, who, {}, {}, {}, {}});
+    reconnect = [f = finder.get()] { f->start(); };
+  }
   if (me.has(node_role::agent)) {
     if (c.direct_links)
       links.peers = std::make_shared<peer_links>(sys, links.keys, links.overlay->id(), tunnel_limits_of(c), std::set<std::uint64_t>{});
-    agent = spawn_agent(sys, name, ended, links.overlay, links.peers);
+    agent = spawn_agent(sys, name, ended, links.overlay, links.peers, reconnect);
   } else {
-    compositor = spawn_compositor(sys, name, c, s, links.overlay->id(), ended, links.overlay, web);
+    compositor = spawn_compositor(sys, name, c, s, links.overlay->id(), ended, links.overlay, web, reconnect);
   }
+  if (finder) finder->target = agent ? caf::actor_cast<caf::actor>(agent) : caf::actor_cast<caf::actor>(compositor);
   // Peers link to this node directly (peer_links.hpp): its tunnel publishes its own actor.
   if (c.direct_links) try {
     const auto published = agent ? caf::actor_cast<caf::strong_actor_ptr>(agent) : caf::actor_cast<caf::strong_actor_ptr>(compositor);
@@ -441,6 +589,10 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
       auto ds = connect_over(sys, std::move(fd), ds_at->port, std::chrono::seconds(10));
       if (ds) {
         if (links.peers) links.peers->add_known(gossip::address_id(ds_at->host, ds_at->port));
+        if (finder) {
+          std::lock_guard lock(finder->mutex);
+          finder->current = {ds_at->host == "localhost" ? "127.0.0.1" : ds_at->host, ds_at->port};
+        }
         if (agent) caf::anon_send(agent, *ds);
         else caf::anon_send(compositor, *ds);
         break;

@@ -96,6 +96,7 @@ node_command::node_command(CLI::App& parent) {
   o_.add_to(*cmd_, false);
   cmd_->add_option("--id", id_, "The node's name (in the config, or new with --join)");
   cmd_->add_flag("--list", list_, "Print the config's node names, data server first, and exit");
+  cmd_->add_flag("--list-standbys", list_standbys_, "Print the standby data servers' names (data-server nodes after the first), one per line");
   cmd_->add_flag("--list-nodes", list_nodes_,
                  "Print one line per node, data server first, for deploy/cluster.sh: NAME ADDRESS PORT LOCAL "
                  "SSH_HOST SSH_USER ECOVE [SSH_OPTION...], each field single-quoted for a shell (eval \"set -- $line\"); "
@@ -184,14 +185,20 @@ int node_command::run() const {
     }
     if (list_nodes_) {
       print_node_line(c, c.data_server());
+      for (const auto* n : c.standby_data_servers()) print_node_line(c, *n);
       for (const auto& n : c.nodes)
         if (!n.has(actors::node_role::data_server)) print_node_line(c, n);
       return 0;
     }
     if (list_) {
       std::cout << c.data_server().name << "\n";
+      for (const auto* n : c.standby_data_servers()) std::cout << n->name << "\n";
       for (const auto& n : c.nodes)
         if (!n.has(actors::node_role::data_server)) std::cout << n.name << "\n";
+      return 0;
+    }
+    if (list_standbys_) {
+      for (const auto* n : c.standby_data_servers()) std::cout << n->name << "\n";
       return 0;
     }
     if (id_.empty()) throw std::invalid_argument("--id NAME is required (or --list)");

@@ -70,7 +70,8 @@ TEST_CASE("data server: refused joins are answered, with the reason and whether 
   CHECK(r->reason.find("it joins as role 7 (expected agent or compositor)") != std::string::npos);
   r = f.join(self, {"agent-1", node_role::data_server, {}});
   REQUIRE(r);
-  CHECK(r->reason.find("it joins as data-server") != std::string::npos);
+  // Only another data-server node of the config registers as a standby (issue 16).
+  CHECK(r->reason.find("it joins as a data server but is no other data-server node of the config") != std::string::npos);
   // The compositor joins (no answer: it waits for the plan); a second one is refused.
   CHECK_FALSE(f.join(self, {"ds", node_role::compositor, {}}));
   r = f.join(self, {"c2", node_role::compositor, {}});

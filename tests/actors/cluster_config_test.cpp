@@ -82,7 +82,11 @@ TEST_CASE("cluster config: bad input names the file, the line and the key", "[ac
   CHECK_THAT(error_of(two + "[[node]]\nname='b'\nroles=['agent']\nport=3\n"), Catch::Contains("\"b\" appears twice"));
   CHECK_THAT(error_of(two + "[[node]]\nname='c'\nroles=['agent']\nport=2\n"), Catch::Contains("given to two nodes"));
   CHECK_THAT(error_of(two + "[[node]]\nname='c'\nroles=['renderer']\nport=3\n"), Catch::Contains("renderer"));
-  CHECK_THAT(error_of("[[node]]\nname='b'\nroles=['agent']\nport=2\n"), Catch::Contains("exactly one \"data-server\""));
+  CHECK_THAT(error_of("[[node]]\nname='b'\nroles=['agent']\nport=2\n"), Catch::Contains("one \"data-server\"") && Catch::Contains("found none"));
+  // A second data server is a standby, which serves nothing else.
+  CHECK(error_of(two + "[[node]]\nname='ds2'\nroles=['data-server']\nport=4\n") == "(no error)");
+  CHECK_THAT(error_of(two + "[[node]]\nname='ds2'\nroles=['data-server', 'compositor']\nport=4\n"),
+             Catch::Contains("node \"ds2\".roles") && Catch::Contains("standby"));
   CHECK_THAT(error_of(two + "[[node]]\nname='c'\nroles=['agent']\nport=70000\n"), Catch::Contains("node.port") &&
                                                                                      Catch::Contains("70000"));
   CHECK_THAT(error_of("agents = 2\n" + two), Catch::Contains("not both"));

@@ -226,3 +226,87 @@ TEST_CASE("security: nodes with another cluster key cannot join, and the run doe
   // No key material in any log.
   for (const auto& [name, log] : r.logs) CHECK(log.find("ecove-key-v1:") == std::string::npos);
 }
+
+// -- No single point of failure (issue 16): the config has a standby data server ds-2 and the
+// compositor on its own node; the primary ds goes.
+namespace {
+
+/// The one data_server_lost event: ds lost, ds-2 took over as term 2. Its time from the action
+/// (chaos.log, just before the signal) is how long the takeover took.
+const nlohmann::json& takeover_event(const scenario_result& r) {
+  static const nlohmann::json none;
+  const nlohmann::json* found = &none;
+  std::size_t n = 0;
+  for (const auto& e : r.stats["membership_events"])
+    if (e["event"] == "data_server_lost") found = &e, ++n;
+  CHECK(n == 1);
+  return *found;
+}
+
+// What a takeover promises: the standby acts within a bound of the action, the ring's nodes keep
+// what they hold (no scene part or buddy set of the resumed version goes out), and every agent
+// still alive came back.
+void check_takeover(const scenario_result& r, std::size_t agents_back) {
+  const auto& e = takeover_event(r);
+  REQUIRE(e.is_object());
+  CHECK(e["data_server"] == "ds");
+  CHECK(e["by"] == "ds-2");
+  CHECK(e["term"] == 2);
+  CHECK(e["agents_back"] == agents_back);
+  REQUIRE(!r.actions.empty());
+  const auto action_ns = std::stoll(r.actions[0].substr(r.actions[0].rfind(' ') + 1));
+  const double after_ms = double(e["wall_ns"].get<std::int64_t>() - action_ns) * 1e-6;
+  INFO("takeover " << after_ms << " ms after the action; nodes back after " << e["nodes_back_ms"]);
+  CHECK(after_ms >= 0);
+  CHECK(after_ms < 2000); // the target is 1 s (bench/failover); this catches a fallback to the 3 s wait
+  const auto resumed = "version " + std::to_string(e["version"].get<int>() + 1);
+  for (const auto& [name, log] : r.logs)
+    if (name.rfind("agent-", 0) == 0) {
+      INFO(name);
+      CHECK(log.find("scene part of " + resumed) == std::string::npos);
+      CHECK(log.find("pulling the buddy set of " + resumed) == std::string::npos);
+    }
+  CHECK_THAT(log_of(r, "comp"), Catch::Contains("reconnected to the data server"));
+}
+
+} // namespace
+
+TEST_CASE("standby: kill -9 of the primary data server, the standby takes over, no frame lost", "[slow][failover][standby]") {
+  if (!ecove::testing::need_mesh("bunny.ply", "the scenarios render the bunny")) return;
+  const auto r = run_scenario("kill-data-server", 4, kill_frames);
+  check_frames(r, kill_frames);
+  check_takeover(r, 4);
+  CHECK(events_of(r, "lost").empty());
+  CHECK(r.stats["agents"] == 4);
+  CHECK_THAT(log_of(r, "ds-2"), Catch::Contains("every owner set where it was"));
+}
+
+TEST_CASE("standby: the primary frozen 3 s is declared dead, the standby takes over, the primary steps down and rejoins as its standby",
+          "[slow][failover][standby]") {
+  if (!ecove::testing::need_mesh("bunny.ply", "the scenarios render the bunny")) return;
+  const auto r = run_scenario("freeze-data-server", 4, rejoin_frames);
+  check_frames(r, rejoin_frames);
+  check_takeover(r, 4);
+  CHECK(events_of(r, "lost").empty());
+  // Split-brain guard: back from the freeze it sees term 2 and stands by instead of acting.
+  const std::string ds = log_of(r, "ds");
+  CHECK_THAT(ds, Catch::Contains("took over as term 2 (this one: term 1); stepping down"));
+  CHECK_THAT(ds, Catch::Contains("data server listening on") && Catch::Contains("as a standby"));
+  CHECK_THAT(log_of(r, "ds-2"), Catch::Contains("standby ds registered"));
+}
+
+TEST_CASE("standby: kill -9 of the primary data server and an agent together, the standby takes over and the ring goes on without the agent",
+          "[slow][failover][standby]") {
+  if (!ecove::testing::need_mesh("bunny.ply", "the scenarios render the bunny")) return;
+  const auto r = run_scenario("kill-data-server-and-agent", 4, kill_frames);
+  check_frames(r, kill_frames);
+  REQUIRE(r.actions.size() == 2);
+  std::multiset<std::string> killed_agents;
+  for (const auto& a : r.actions)
+    if (target_of(a) != "ds") killed_agents.insert(target_of(a));
+  CHECK(events_of(r, "lost") == killed_agents);
+  CHECK(r.stats["agents"] == 3);
+  // Whether the agent died before or after reconnecting, the takeover happened once.
+  const auto& e = takeover_event(r);
+  CHECK(e["by"] == "ds-2");
+}

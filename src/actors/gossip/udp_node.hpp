@@ -46,6 +46,8 @@ std::string address_text(node_id id);
 /// bits, a version in the low 56.
 namespace role {
 inline constexpr std::uint8_t unknown = 0, data_server = 1, agent = 2, compositor = 3;
+/// A standby data server (issue 16) until it takes over (then data_server, its term the version).
+inline constexpr std::uint8_t standby = 4;
 }
 inline constexpr std::uint64_t version_mask = (std::uint64_t{1} << 56) - 1;
 inline std::uint64_t pack_metadata(std::uint8_t role, std::uint64_t version) {
