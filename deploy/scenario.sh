@@ -8,8 +8,10 @@
 #           can see the freeze) | freeze-gossip-lan (the same with runtime.gossip = "lan",
 #           hashicorp/memberlist's LAN timing; frozen for 12 s) | join-new (an agent not in the config joins through another
 #           agent's address) | intruders (two nodes with another cluster key try to join) |
-#           kill-data-server | freeze-data-server (3 s) | kill-data-server-and-agent (issue 16: the
-#           config has a standby data server "ds-2" and the compositor on its own node "comp")
+#           kill-data-server | freeze-data-server (3 s) | kill-data-server-and-agent | kill-compositor |
+#           kill-data-server-during-join (an agent not in the config joins; the primary dies as it plans) |
+#           standby-idle (issue 16: the config has a standby data server "ds-2", the compositor on
+#           its own node "comp" and a standby compositor "comp-2"; standby-idle kills nothing)
 # DIR gets cluster.toml, logs/ (node logs, pids, chaos.log with wall-clock ns of each action)
 # and out/stats.json (frames, membership events with wall-clock ns). Exit status: the cluster's.
 # The mesh is bunny.ply (exact masks, 160x120) unless ECOVE_SCENARIO_MESH names another
@@ -38,10 +40,11 @@ base=$((20000 + ($$ % 600) * 20))
     freeze-gossip-lan) printf 'heartbeat_interval = 0\ngossip = "lan"\nframe_timeout = 60\n' ;;
   esac
   case "$scenario" in
-    *data-server*)
+    *data-server* | kill-compositor | standby-idle)
       printf '[[node]]\nname = "ds"\nroles = ["data-server"]\nport = %d\n' "$base"
       printf '[[node]]\nname = "ds-2"\nroles = ["data-server"]\nport = %d\n' $((base + agents + 2))
       printf '[[node]]\nname = "comp"\nroles = ["compositor"]\nport = %d\n' $((base + agents + 3))
+      printf '[[node]]\nname = "comp-2"\nroles = ["compositor"]\nport = %d\n' $((base + agents + 4))
       ;;
     *) printf '[[node]]\nname = "ds"\nroles = ["data-server", "compositor"]\nport = %d\n' "$base" ;;
   esac
@@ -67,6 +70,12 @@ case "$scenario" in
   freeze-gossip-only) "$chaos" "$logs" freeze "${ring[1]}"; sleep 2; "$chaos" "$logs" resume "${ring[1]}" ;;
   freeze-gossip-lan) "$chaos" "$logs" freeze "${ring[1]}"; sleep 12; "$chaos" "$logs" resume "${ring[1]}" ;;
   kill-data-server) "$chaos" "$logs" kill ds ;;
+  kill-compositor) "$chaos" "$logs" kill comp ;;
+  kill-data-server-during-join) # the newcomer has joined the data server; the re-plan is on its way
+    "$chaos" "$logs" join agent-new "127.0.0.1:$((base + 1))" $((base + agents + 1))
+    for _ in $(seq 200); do grep -q "agent agent-new (new) joins" "$logs/ds.log" && break; sleep 0.01; done
+    "$chaos" "$logs" kill ds ;;
+  standby-idle) ;;
   freeze-data-server) "$chaos" "$logs" freeze ds; sleep 3; "$chaos" "$logs" resume ds ;;
   kill-data-server-and-agent) # at once: the agent is gone before the standby takes over
     "$chaos" "$logs" kill ds &

@@ -106,11 +106,14 @@ agent_actor spawn_agent(caf::actor_system& sys, const std::string& name,
 /// `web` (may be null): the node's live view; every written frame goes to it, its viewers'
 /// inputs go to the data server, and the ring and its membership events to its panel.
 /// `reconnect`: as spawn_agent's; the compositor rejoins saying how many frames it has written.
+/// `standby` (issue 16): it registers as a standby compositor, keeps every written frame's
+/// stats entry (frame_done from the data server) and composites once a frame_plan comes.
 compositor_actor spawn_compositor(caf::actor_system& sys, const std::string& name, const cluster_config& config,
                             std::shared_ptr<const scene> reference_scene, std::uint64_t gossip_id = 0,
                             std::shared_ptr<run_outcome> ended = nullptr,
                             std::shared_ptr<const gossip::udp_node> overlay = nullptr,
-                            std::shared_ptr<web::web_view> web = nullptr, std::function<void()> reconnect = {});
+                            std::shared_ptr<web::web_view> web = nullptr, std::function<void()> reconnect = {},
+                            bool standby = false);
 
 /// Buddy monitor of peer `watcher`: watches `buddy` (peer `buddy_peer`, gossip member
 /// `buddy_gossip`, 0: none) through the overlay (gossip_event failed/left, forwarded by the

@@ -190,9 +190,20 @@ std::vector<const node_config*> cluster_config::standby_data_servers() const {
   return out;
 }
 
-const node_config* cluster_config::compositor() const {
+std::vector<const node_config*> cluster_config::standby_compositors() const {
+  std::vector<const node_config*> out;
+  bool first = true;
   for (const auto& n : nodes)
-    if (n.has(node_role::compositor) && !n.has(node_role::data_server)) return &n;
+    if (n.has(node_role::compositor)) {
+      if (!first) out.push_back(&n);
+      first = false;
+    }
+  return out;
+}
+
+const node_config* cluster_config::compositor() const {
+  for (const auto& n : nodes) // the first compositor (standbys come after it)
+    if (n.has(node_role::compositor)) return n.has(node_role::data_server) ? nullptr : &n;
   return nullptr;
 }
 
@@ -330,7 +341,10 @@ void validate(const cluster_config& c) {
       fail(at, "node \"" + n.name + "\".roles", "a standby data server (a \"data-server\" after the first) has no other role");
     first = false;
   }
-  if (compositors != 1) bad("node.roles", "expected exactly one \"compositor\", found " + std::to_string(compositors));
+  if (compositors < 1) bad("node.roles", "expected one \"compositor\" (and, after it, standbys), found none");
+  for (const auto* n : c.standby_compositors())
+    if (n->roles.size() > 1)
+      fail(at, "node \"" + n->name + "\".roles", "a standby compositor (a \"compositor\" after the first) has no other role");
   if (agents < 1 || agents > 64) bad("node.roles", "expected 1 to 64 agents, found " + std::to_string(agents));
 }
 

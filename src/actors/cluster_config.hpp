@@ -105,6 +105,8 @@ struct cluster_config {
   const node_config& data_server() const; ///< the primary: the first node with the data-server role
   /// The data-server nodes after the first, in config order: standbys (issue 16).
   std::vector<const node_config*> standby_data_servers() const;
+  /// The compositor nodes after the first, in config order: standbys (issue 16).
+  std::vector<const node_config*> standby_compositors() const;
   const node_config* compositor() const; ///< nullptr: the data server's node composites
   const node_config& node(const std::string& name) const; ///< config_error naming the known nodes
   /// The mesh as load_mesh_source takes it (path resolved against the config file's folder,

@@ -68,6 +68,11 @@ struct compositor_state {
   bool failed = false;
   bool stats_written = false;
   bool joined = false;                           ///< joined a data server once (later: after a takeover)
+  // -- standby compositors (issue 16)
+  bool standby = false;          ///< holds the written frames' entries until a frame_plan makes it the compositor
+  bool has_standbys = false;     ///< the config has standby compositors: frame_done carries each frame's entry
+  std::uint64_t adopted = 0;     ///< frames written by the compositor before this one (entries only)
+  std::int64_t last_flush_ns = 0; ///< stats.json was last written then (every second while running)
   std::shared_ptr<web::web_view> web;            ///< the live view (null: none)
   std::map<std::string, std::uint64_t> sent_bytes; ///< sub-image bytes received, by node name
   std::uint64_t written = 0;                     ///< frames written
@@ -94,8 +99,10 @@ double median(std::vector<double> v) {
   return v[v.size() / 2];
 }
 
-void write_stats(compositor_state& st) {
-  st.stats_written = true;
+/// stats.json, atomically (a reader never sees half of it). `final`: the run's last, with its
+/// summary printed; otherwise the frames so far, quietly (a compositor killed mid-run leaves them).
+void write_stats(compositor_state& st, bool final = true) {
+  if (final) st.stats_written = true;
   std::vector<double> interval, rt, clt, cmp, latency;
   for (const auto& f : st.frames) {
     if (f.contains("interval_ms")) interval.push_back(f["interval_ms"]);
@@ -124,7 +131,8 @@ void write_stats(compositor_state& st) {
   const double span_s = double(st.last_written_ns - st.first_written_ns) * 1e-9;
   nlohmann::json summary = {
       {"frames", st.written},
-      {"fps", st.written > 1 && span_s > 0 ? double(st.written - 1) / span_s : 0.0},
+      {"fps", st.written - st.adopted > 1 && span_s > 0 ? double(st.written - st.adopted - 1) / span_s : 0.0},
+      {"frames_written_here", st.written - st.adopted},
       {"median_ms", {{"frame_interval", median(interval)}, {"RT_max", median(rt)}, {"CLT_max", clt.empty() ? nlohmann::json(nullptr) : nlohmann::json(median(clt))},
                      {"CMP", median(cmp)}, {"latency", latency.empty() ? nlohmann::json(nullptr) : nlohmann::json(median(latency))}}},
       {"bytes_per_frame", st.written == 0 ? 0.0 : double(st.bytes_total) / double(st.written)},
@@ -147,6 +155,7 @@ void write_stats(compositor_state& st) {
   doc["summary"] = summary;
   doc["frames"] = st.frames;
   geometry::write_file_atomically(fs::path(st.cfg.out_dir) / "stats.json", doc.dump(2) + "\n");
+  if (!final) return;
   std::printf("%s: %llu frames, %.2f fps; median frame interval %.1f ms, RT (slowest agent) %.1f ms, CLT %.2f ms, "
               "CMP %.2f ms, %.0f bytes a frame\n",
               st.node.c_str(), static_cast<unsigned long long>(st.written), summary["fps"].get<double>(), median(interval), median(rt), median(clt),
@@ -220,8 +229,8 @@ void write_frame(compositor_self self, complete_frame& cf) {
                                                  : nlohmann::json(0.0)}};
   f["clock_error_ms"] = {{"CLT_max", clt_missing ? nlohmann::json(nullptr) : nlohmann::json(clt_error)},
                          {"latency", dispatched_here ? nlohmann::json(dispatched_here->error_ms) : nlohmann::json(nullptr)}};
-  if (!st.frames.empty()) f["interval_ms"] = double(t_now - st.last_written_ns) * 1e-6;
-  if (st.frames.empty()) st.first_written_ns = t_now;
+  if (st.written > st.adopted) f["interval_ms"] = double(t_now - st.last_written_ns) * 1e-6;
+  if (st.written == st.adopted) st.first_written_ns = t_now;
   st.last_written_ns = t_now;
   const fs::path out(st.cfg.out_dir);
   const bool png = st.cfg.png && !st.until_stopped(); // a run until stopped would fill the disk
@@ -271,13 +280,16 @@ void write_frame(compositor_self self, complete_frame& cf) {
   if (n == st.cfg.frames) {
     if (::isatty(STDERR_FILENO)) std::cerr << "\r\033[K";
     write_stats(st);
+  } else if (t_now - st.last_flush_ns > 1'000'000'000) {
+    write_stats(st, false);
+    st.last_flush_ns = t_now;
   }
 }
 
 compositor_actor::behavior_type compositor(compositor_self self, std::string node, cluster_config cfg, std::shared_ptr<const scene> ref,
                          std::uint64_t gossip_id, std::shared_ptr<run_outcome> ended,
                          std::shared_ptr<const gossip::udp_node> overlay, std::shared_ptr<web::web_view> web,
-                         std::function<void()> reconnect) {
+                         std::function<void()> reconnect, bool standby) {
   auto& st = self->state;
   st.web = std::move(web);
   st.gossip_id = gossip_id;
@@ -285,6 +297,8 @@ compositor_actor::behavior_type compositor(compositor_self self, std::string nod
   st.node = std::move(node);
   st.cfg = std::move(cfg);
   st.ref_scene = std::move(ref);
+  st.standby = standby;
+  st.has_standbys = !st.cfg.standby_compositors().empty();
   self->set_down_handler([=](caf::down_msg& msg) {
     auto& st = self->state;
     if (msg.source != st.ds.address()) return;
@@ -325,6 +339,7 @@ compositor_actor::behavior_type compositor(compositor_self self, std::string nod
         if (again) { // after a takeover: how far this compositor got, and whether a view is live
           join_request j{st.node, node_role::compositor, caf::actor_cast<caf::actor>(self), gossip_id};
           j.written = st.assembler ? st.assembler->next_frame() : 0;
+          j.standby = st.standby;
           self->send(ds, j);
           if (st.web) {
             viewer_input live;
@@ -349,7 +364,10 @@ compositor_actor::behavior_type compositor(compositor_self self, std::string nod
           self->send(ds, cluster_failure{st.node + ": " + e.what()});
           return;
         }
-        self->send(ds, join_request{st.node, node_role::compositor, caf::actor_cast<caf::actor>(self), gossip_id});
+        join_request j{st.node, node_role::compositor, caf::actor_cast<caf::actor>(self), gossip_id};
+        j.standby = st.standby;
+        self->send(ds, j);
+        if (st.standby) return; // no view: the compositor's node serves it
         if (st.web) {
           // The cameras are the viewers' from now on; their inputs come through us.
           viewer_input live;
@@ -371,6 +389,22 @@ compositor_actor::behavior_type compositor(compositor_self self, std::string nod
           self->send(st.ds, std::move(in));
         }
       },
+      // Standby: a frame the compositor wrote, its stats.json entry kept in order.
+      [=](frame_done& d) {
+        auto& st = self->state;
+        if (!st.standby || d.frame != st.written || d.stats.empty()) return;
+        try {
+          auto e = nlohmann::json::parse(d.stats);
+          st.mismatched_total += e.value("mismatched_pixels", std::uint64_t{0});
+          st.holes_total += e.value("holes", std::uint64_t{0});
+          st.conflicts_total += e.value("conflicts", std::uint64_t{0});
+          st.bytes_total += e.value("bytes", std::uint64_t{0});
+          st.frames.push_back(std::move(e));
+          st.written = st.adopted = d.frame + 1;
+        } catch (const std::exception& ex) {
+          std::cerr << st.node << ": frame " << d.frame << "'s entry does not parse: " << ex.what() << "\n";
+        }
+      },
       [=](ring_event& e) {
         if (self->state.web) self->state.web->event(std::move(e.json));
       },
@@ -381,6 +415,16 @@ compositor_actor::behavior_type compositor(compositor_self self, std::string nod
         if (!st.ds || caf::actor_cast<caf::actor_addr>(self->current_sender()) != st.ds.address()) return;
         const bool first = !st.assembler;
         if (first) st.assembler.emplace(st.cfg.width, st.cfg.height);
+        if (st.standby) {
+          // A standby made the compositor: frames before the plan's are written (their entries in).
+          st.standby = false;
+          if (plan.first_frame != st.written)
+            std::cerr << st.node << ": taking over at frame " << plan.first_frame << " with the entries of " << st.written
+                      << " frames (stats.json lacks those between)\n";
+          std::cerr << st.node << ": the compositor now, from frame " << plan.first_frame << std::endl;
+          st.assembler->start_at(plan.first_frame);
+          st.written = st.adopted = plan.first_frame;
+        }
         st.assembler->expect(plan.first_frame, plan.frames, plan.digests, plan.version);
         st.run = nlohmann::json::parse(plan.run_json);
         if (st.web) st.web->ring(nlohmann::json{{"version", plan.version}, {"first_frame", plan.first_frame}, {"nodes", st.run["nodes"]},
@@ -420,7 +464,7 @@ compositor_actor::behavior_type compositor(compositor_self self, std::string nod
             self->send(st.ds, cluster_failure{st.node + ": frame " + std::to_string(cf->frame) + ": " + e.what()});
             return;
           }
-          self->send(st.ds, frame_done{cf->frame});
+          self->send(st.ds, frame_done{cf->frame, st.has_standbys ? st.frames.back().dump() : std::string()});
         }
       },
       [=](tick_atom) {
@@ -462,9 +506,9 @@ compositor_actor::behavior_type compositor(compositor_self self, std::string nod
 compositor_actor spawn_compositor(caf::actor_system& sys, const std::string& name, const cluster_config& config,
                             std::shared_ptr<const scene> reference_scene, std::uint64_t gossip_id,
                             std::shared_ptr<run_outcome> ended, std::shared_ptr<const gossip::udp_node> overlay,
-                            std::shared_ptr<web::web_view> web, std::function<void()> reconnect) {
+                            std::shared_ptr<web::web_view> web, std::function<void()> reconnect, bool standby) {
   return sys.spawn<caf::detached>(compositor, name, config, std::move(reference_scene), gossip_id, std::move(ended),
-                                  std::move(overlay), std::move(web), std::move(reconnect));
+                                  std::move(overlay), std::move(web), std::move(reconnect), standby);
 }
 
 } // namespace ecove::actors

@@ -82,6 +82,12 @@ struct ds_state {
   std::string primary_name;
   std::uint64_t primary_gossip = 0;
   std::vector<data_server_actor> standbys; ///< primary: who gets every ds_replica
+  struct standby_compositor {
+    std::string name;
+    compositor_actor handle;
+    std::uint64_t gossip = 0;
+  };
+  std::vector<standby_compositor> compositor_standbys; ///< in the order they registered
   bool taking_over = false;        ///< took over: waiting for the ring's nodes to reconnect
   bool takeover_resend = false;    ///< a node came back holding another version: plan and send afresh
   std::int64_t takeover_ns = 0;    ///< wall clock of the takeover
@@ -109,6 +115,7 @@ void finish(ds_self self, int rc, const std::string& message) {
   for (const auto& b : st.standbys)
     if (rc == 0) self->send(b, stop_atom::value);
     else self->send(b, cluster_failure{message});
+  for (const auto& b : st.compositor_standbys) self->send(b.handle, stop_atom::value);
   self->quit();
 }
 
@@ -430,6 +437,25 @@ void end_takeover(ds_self self) {
   }
 }
 
+/// The compositor is gone (`how`): the first standby compositor takes over (the agents send to
+/// it from a new version on, from the first frame not yet written), or the run ends.
+void lose_compositor(ds_self self, const std::string& how) {
+  auto& st = self->state;
+  if (st.compositor_standbys.empty()) return finish(self, 1, "compositor " + st.compositor_name + " went down (" + how + ")");
+  const auto next = st.compositor_standbys.front();
+  st.compositor_standbys.erase(st.compositor_standbys.begin());
+  record_event(self, {{"event", "compositor_lost"}, {"compositor", st.compositor_name}, {"how", how}, {"by", next.name},
+                      {"wall_ns", wall_ns()}, {"from_frame", st.done}, {"version", st.version}},
+               false);
+  std::cerr << "data server: compositor " << st.compositor_name << " lost (" << how << "); standby compositor " << next.name
+            << " takes over from frame " << st.done << std::endl;
+  st.compositor = next.handle;
+  st.compositor_name = next.name;
+  st.compositor_gossip = next.gossip;
+  if (st.version > 0 && !st.taking_over) resume_ring(self);
+  else replicate(self);
+}
+
 /// Standby: the primary is gone (`how`). The first standby alive in config order takes over as
 /// term + 1 (gossiped, so a primary that comes back sees it and steps down); the ring's nodes
 /// reconnect to it and the ring goes on from the first frame not yet written.
@@ -533,8 +559,8 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
       return;
     }
     if (step_down_if_superseded(self)) return;
-    if (st.compositor && st.compositor.address() == msg.source)
-      return finish(self, 1, "compositor " + st.compositor_name + " went down (" + caf::to_string(msg.reason) + ")");
+    if (std::erase_if(st.compositor_standbys, [&](const auto& b) { return b.handle.address() == msg.source; })) return;
+    if (st.compositor && st.compositor.address() == msg.source) return lose_compositor(self, caf::to_string(msg.reason));
     if (std::erase_if(st.newcomers, [&](const join_request& n) { return n.handle.address() == msg.source; }))
       return; // not in a ring yet: it is simply not in the first one
     for (std::uint32_t p = 0; p < st.agents.size(); ++p)
@@ -588,6 +614,15 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
         if (st.standby) {
           std::string why = "data server " + st.self_name + " is a standby (" + st.primary_name + " is the primary)";
           if (j.handle) caf::anon_send(j.handle, join_refused{why, true, 100});
+          return;
+        }
+        if (j.role == node_role::compositor && j.standby) {
+          bool configured = false;
+          for (const auto* n : st.cfg.standby_compositors()) configured |= n->name == j.name;
+          if (!configured) return refuse(j, "it joins as a standby compositor but is no compositor after the first in the config", false);
+          st.compositor_standbys.push_back({j.name, caf::actor_cast<compositor_actor>(j.handle), j.gossip_id});
+          self->monitor(j.handle);
+          std::cerr << "data server: standby compositor " << j.name << " registered" << std::endl;
           return;
         }
         if (st.taking_over) {
@@ -683,7 +718,7 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
           return;
         }
         if (step_down_if_superseded(self)) return;
-        if (e.node == st.compositor_gossip) return finish(self, 1, "compositor " + st.compositor_name + " went down (" + how + ")");
+        if (e.node == st.compositor_gossip) return lose_compositor(self, how);
         std::erase_if(st.newcomers, [&](const join_request& n) { return n.gossip_id == e.node && n.gossip_incarnation <= e.incarnation; });
         for (std::uint32_t p = 0; p < st.gossip.size(); ++p)
           if (st.gossip[p].id == e.node && st.agents[p]) {
@@ -711,7 +746,8 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
         auto& st = self->state;
         st.done = std::max(st.done, d.frame + 1);
         if (st.standby || st.taking_over) return; // from the primary; a takeover's compositor says it on joining
-        for (const auto& b : st.standbys) self->send(b, d);
+        for (const auto& b : st.standbys) self->send(b, frame_done{d.frame, {}});
+        for (const auto& b : st.compositor_standbys) self->send(b.handle, d);
         if (!st.until_stopped() && st.done >= st.cfg.frames) return finish(self, 0, "all " + std::to_string(st.cfg.frames) + " frames written");
         // After a takeover the ring runs on at once; CAMP then re-plans the sets (thesis 3.4,
         // step 4) once the takeover ring has written a frame.

@@ -56,6 +56,14 @@ public:
   std::optional<overdue_frame> overdue(std::int64_t now_ns, std::int64_t timeout_ns);
 
   std::uint64_t next_frame() const { return next_; }
+  /// Frames before `frame` are written elsewhere (a standby compositor taking over, issue 16):
+  /// the next to write is `frame` (never goes back).
+  void start_at(std::uint64_t frame) {
+    if (frame <= next_) return;
+    next_ = frame;
+    pending_.erase(pending_.begin(), pending_.lower_bound(frame));
+    waiting_since_ = -1;
+  }
 
 private:
   struct plan {

@@ -76,7 +76,8 @@ using data_server_actor =
 using compositor_actor =
     caf::typed_actor<caf::reacts_to<data_server_actor>, caf::reacts_to<join_refused>, caf::reacts_to<frame_plan>,
                      caf::reacts_to<sub_image>, caf::reacts_to<tick_atom>, caf::reacts_to<stop_atom>,
-                     caf::reacts_to<stop_request>, caf::reacts_to<ring_event>, caf::reacts_to<web_input_atom>>;
+                     caf::reacts_to<stop_request>, caf::reacts_to<ring_event>, caf::reacts_to<web_input_atom>,
+                     caf::reacts_to<frame_done>>;
 
 /// Rendering agent: told the data server's handle (then joins), its scene part and ring changes,
 /// its buddy's set, the viewpoints, tokens and send turns of the ring.
@@ -316,6 +317,7 @@ struct join_request {
   /// frames it has written.
   std::uint32_t held_version = 0, held_peer = 0;
   std::uint64_t held_digest = 0, written = 0;
+  bool standby = false; ///< a standby compositor (issue 16): gets frame_done's entries until it takes over
 };
 
 /// Primary data server -> each standby data server (issue 16): what the standby needs to take
@@ -363,6 +365,9 @@ struct node_ready {
 /// Compositor -> data server: frame written, complete.
 struct frame_done {
   std::uint64_t frame = 0;
+  /// With standby compositors (issue 16): the frame's stats.json entry (JSON), which the data
+  /// server passes to them, so one that takes over writes every frame's; else empty.
+  std::string stats;
 };
 
 /// Anyone -> data server: the run cannot go on; the reason names the node.
@@ -501,7 +506,7 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
 
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, join_request& x) {
   return f(caf::meta::type_name("join_request"), x.name, x.role, x.handle, x.gossip_id, x.gossip_incarnation, x.held_version,
-           x.held_peer, x.held_digest, x.written);
+           x.held_peer, x.held_digest, x.written, x.standby);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, ds_replica& x) {
   return f(caf::meta::type_name("ds_replica"), x.term, x.version, x.from_frame, x.done, x.names, x.gossip_ids,
@@ -515,7 +520,7 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
   return f(caf::meta::type_name("node_ready"), x.memory);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, frame_done& x) {
-  return f(caf::meta::type_name("frame_done"), x.frame);
+  return f(caf::meta::type_name("frame_done"), x.frame, x.stats);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, cluster_failure& x) {
   return f(caf::meta::type_name("cluster_failure"), x.reason);

@@ -409,8 +409,10 @@ struct reconnector {
     fail("cannot listen on " + where + " (UDP, gossip; port in use?): " + e.what());
   }
   // web.serve is for the compositor's node; the others ignore it (node_command refuses --serve there).
+  bool standby_compositor = false; // a compositor node after the first (issue 16)
+  for (const auto* n : c.standby_compositors()) standby_compositor |= n == &me;
   std::shared_ptr<web::web_view> web;
-  if (me.has(node_role::compositor)) try {
+  if (me.has(node_role::compositor) && !standby_compositor) try {
     web = start_web_view(c, name);
   } catch (const std::exception& e) {
     fail(e.what());
@@ -506,7 +508,7 @@ struct reconnector {
   // With standbys, losing the data server is not the end: the node finds the one that took over.
   std::unique_ptr<reconnector> finder;
   std::function<void()> reconnect;
-  if (!c.standby_data_servers().empty()) {
+  if (!c.standby_data_servers().empty() || standby_compositor) {
     finder.reset(new reconnector{sys, links, c, name, who, {}, {}, {}, {}});
     reconnect = [f = finder.get()] { f->start(); };
   }
@@ -515,7 +517,7 @@ struct reconnector {
       links.peers = std::make_shared<peer_links>(sys, links.keys, links.overlay->id(), tunnel_limits_of(c), std::set<std::uint64_t>{});
     agent = spawn_agent(sys, name, ended, links.overlay, links.peers, reconnect);
   } else {
-    compositor = spawn_compositor(sys, name, c, s, links.overlay->id(), ended, links.overlay, web, reconnect);
+    compositor = spawn_compositor(sys, name, c, s, links.overlay->id(), ended, links.overlay, web, reconnect, standby_compositor);
   }
   if (finder) finder->target = agent ? caf::actor_cast<caf::actor>(agent) : caf::actor_cast<caf::actor>(compositor);
   // Peers link to this node directly (peer_links.hpp): its tunnel publishes its own actor.

@@ -310,3 +310,36 @@ TEST_CASE("standby: kill -9 of the primary data server and an agent together, th
   const auto& e = takeover_event(r);
   CHECK(e["by"] == "ds-2");
 }
+
+TEST_CASE("standby: kill -9 of the compositor, the standby compositor takes over with every frame's entry, no frame lost or repeated",
+          "[slow][failover][standby]") {
+  if (!ecove::testing::need_mesh("bunny.ply", "the scenarios render the bunny")) return;
+  const auto r = run_scenario("kill-compositor", 4, kill_frames);
+  check_frames(r, kill_frames); // the standby's stats.json: the frames written before it too, once each
+  std::size_t lost = 0;
+  for (const auto& e : r.stats["membership_events"])
+    if (e["event"] == "compositor_lost") {
+      ++lost;
+      CHECK(e["compositor"] == "comp");
+      CHECK(e["by"] == "comp-2");
+    }
+  CHECK(lost == 1);
+  CHECK(events_of(r, "lost").empty());
+  const auto here = r.stats["summary"]["frames_written_here"].get<unsigned>();
+  CHECK(here > 0);
+  CHECK(here < kill_frames); // the killed compositor wrote the first ones
+  CHECK_THAT(log_of(r, "comp-2"), Catch::Contains("the compositor now, from frame " + std::to_string(kill_frames - here)));
+}
+
+TEST_CASE("standby: kill -9 of the primary data server while an agent not in the config joins, the standby admits it",
+          "[slow][failover][standby]") {
+  if (!ecove::testing::need_mesh("bunny.ply", "the scenarios render the bunny")) return;
+  const auto r = run_scenario("kill-data-server-during-join", 3, rejoin_frames);
+  check_frames(r, rejoin_frames);
+  const auto& e = takeover_event(r);
+  CHECK(e["by"] == "ds-2");
+  CHECK(events_of(r, "joined") == std::multiset<std::string>{"agent-new"});
+  CHECK(events_of(r, "lost").empty());
+  CHECK(r.stats["agents"] == 4); // the last plan: CAMP over four owner sets, made by ds-2
+  CHECK_THAT(log_of(r, "agent-new"), Catch::Contains("reconnected to the data server"));
+}
