@@ -44,8 +44,8 @@ record() { local line="$1 $2 $3 $4"; echo "$line" >>"$logdir/chaos.log"; echo "$
 case "$action" in
   kill | freeze | resume)
     # "PID WALL_NS" (signal_node); a failure there ends this script under set -e.
-    signal_node "$name" "$(case $action in kill) echo KILL ;; freeze) echo STOP ;; resume) echo CONT ;; esac)" >"$logdir/.signalled"
-    read -r p t <"$logdir/.signalled"
+    signal_node "$name" "$(case $action in kill) echo KILL ;; freeze) echo STOP ;; resume) echo CONT ;; esac)" >"$logdir/.signalled.$$"
+    read -r p t <"$logdir/.signalled.$$"; rm -f "$logdir/.signalled.$$"
     record "$action" "$name" "$p" "$t" ;;
   link-down | link-up | partition | heal)
     h=$(host_of "$name")
@@ -89,8 +89,8 @@ case "$action" in
         n=$(basename "$log" .log)
         last=$(grep '^token ' "$log" 2>/dev/null | tail -n1 || true)
         if [[ "$last" == *held ]]; then
-          signal_node "$n" KILL >"$logdir/.signalled"
-          read -r p t <"$logdir/.signalled"
+          signal_node "$n" KILL >"$logdir/.signalled.$$"
+          read -r p t <"$logdir/.signalled.$$"; rm -f "$logdir/.signalled.$$"
           record kill-holder "$n" "$p" "$t"
           exit 0
         fi

@@ -208,6 +208,10 @@ if [ "$node_local" = 1 ]; then
   # primary it replaced).
   left=("$ds_pid")
   for s in $standbys; do [ -z "${pid_of[$s]:-}" ] || left+=("${pid_of[$s]}"); done
+  if [ "${BASH_VERSINFO[0]}${BASH_VERSINFO[1]}" -lt 51 ]; then # no wait -p before bash 5.1: the primary's
+    wait "$ds_pid" || rc=$?
+    left=()
+  fi
   while [ ${#left[@]} -gt 0 ]; do
     st=0 ended=""
     wait -n -p ended "${left[@]}" || st=$?

@@ -10,7 +10,7 @@
 #           agent's address) | intruders (two nodes with another cluster key try to join) |
 #           kill-data-server | freeze-data-server (3 s) | kill-data-server-and-agent | kill-compositor |
 #           kill-data-server-during-join (an agent not in the config joins; the primary dies as it plans) |
-#           standby-idle (issue 16: the config has a standby data server "ds-2", the compositor on
+#           standby-idle | freeze-resume-standby (issue 16: the config has a standby data server "ds-2", the compositor on
 #           its own node "comp" and a standby compositor "comp-2"; standby-idle kills nothing)
 # DIR gets cluster.toml, logs/ (node logs, pids, chaos.log with wall-clock ns of each action)
 # and out/stats.json (frames, membership events with wall-clock ns). Exit status: the cluster's.
@@ -40,7 +40,7 @@ base=$((20000 + ($$ % 600) * 20))
     freeze-gossip-lan) printf 'heartbeat_interval = 0\ngossip = "lan"\nframe_timeout = 60\n' ;;
   esac
   case "$scenario" in
-    *data-server* | kill-compositor | standby-idle)
+    *data-server* | kill-compositor | standby-idle | freeze-resume-standby)
       printf '[[node]]\nname = "ds"\nroles = ["data-server"]\nport = %d\n' "$base"
       printf '[[node]]\nname = "ds-2"\nroles = ["data-server"]\nport = %d\n' $((base + agents + 2))
       printf '[[node]]\nname = "comp"\nroles = ["compositor"]\nport = %d\n' $((base + agents + 3))
@@ -64,7 +64,7 @@ case "$scenario" in
   kill-one) "$chaos" "$logs" kill "${ring[1]}" ;;
   kill-two-apart) "$chaos" "$logs" kill "${ring[0]}"; "$chaos" "$logs" kill "${ring[2]}" ;;
   kill-two-adjacent) "$chaos" "$logs" kill "${ring[1]}"; "$chaos" "$logs" kill "${ring[2]}" ;;
-  freeze-resume) "$chaos" "$logs" freeze "${ring[1]}"; sleep 2; "$chaos" "$logs" resume "${ring[1]}" ;;
+  freeze-resume | freeze-resume-standby) "$chaos" "$logs" freeze "${ring[1]}"; sleep 2; "$chaos" "$logs" resume "${ring[1]}" ;;
   kill-and-replace) "$chaos" "$logs" kill "${ring[1]}"; sleep 1; "$chaos" "$logs" restart "${ring[1]}" ;;
   kill-token-holder) "$chaos" "$logs" kill-holder ;;
   freeze-gossip-only) "$chaos" "$logs" freeze "${ring[1]}"; sleep 2; "$chaos" "$logs" resume "${ring[1]}" ;;

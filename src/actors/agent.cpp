@@ -322,9 +322,13 @@ join_request make_join(agent_self self) {
   }
   if (st.overlay) {
     j.gossip_id = st.overlay->id();
+    std::uint64_t term = 0;
     for (const auto& m : st.overlay->members()) {
       if (m.id == j.gossip_id) j.gossip_incarnation = m.incarnation;
-      if (m.state == gossip::member_state::alive && gossip::role_of(m.owner_set_version) == gossip::role::data_server) {
+      // The data server acting now: of the highest term (a standby that took over, issue 16).
+      if (m.state == gossip::member_state::alive && gossip::role_of(m.owner_set_version) == gossip::role::data_server &&
+          (st.ds_member == 0 || gossip::version_of(m.owner_set_version) >= term)) {
+        term = gossip::version_of(m.owner_set_version);
         st.ds_member = m.id;
         st.ds_incarnation = m.incarnation;
       }
@@ -460,6 +464,7 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
         p.previous = u.previous;
         p.compositor = u.compositor;
         p.next_gossip = u.next_gossip;
+        p.compositor_gossip = u.compositor_gossip; // a standby compositor may have taken over
         enter_ring(self);
       },
       [=](buddy_set& b) {
@@ -555,7 +560,8 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
         }
       },
       [=](evicted_atom) {
-        if (!from_data_server(self)) return;
+        // From the data server, or from this node (no sender: its reconnector, runtime.cpp).
+        if (!from_data_server(self) && self->current_sender()) return;
         // The data server dropped us from the ring (declared dead while frozen, say): leave the
         // run with `ended` unset, so the node rejoins as a fresh process.
         std::cerr << self->state.node << ": evicted from the ring by the data server" << std::endl;

@@ -72,7 +72,7 @@ struct compositor_state {
   bool standby = false;          ///< holds the written frames' entries until a frame_plan makes it the compositor
   bool has_standbys = false;     ///< the config has standby compositors: frame_done carries each frame's entry
   std::uint64_t adopted = 0;     ///< frames written by the compositor before this one (entries only)
-  std::int64_t last_flush_ns = 0; ///< stats.json was last written then (every second while running)
+  std::int64_t next_flush_ns = 0; ///< stats.json is written again then (about every second while running)
   std::shared_ptr<web::web_view> web;            ///< the live view (null: none)
   std::map<std::string, std::uint64_t> sent_bytes; ///< sub-image bytes received, by node name
   std::uint64_t written = 0;                     ///< frames written
@@ -280,9 +280,11 @@ void write_frame(compositor_self self, complete_frame& cf) {
   if (n == st.cfg.frames) {
     if (::isatty(STDERR_FILENO)) std::cerr << "\r\033[K";
     write_stats(st);
-  } else if (t_now - st.last_flush_ns > 1'000'000'000) {
+  } else if (t_now >= st.next_flush_ns) {
+    // At most 5% of the compositor's time: a long run's stats.json takes long to write.
     write_stats(st, false);
-    st.last_flush_ns = t_now;
+    const std::int64_t took = now_ns() - t_now;
+    st.next_flush_ns = now_ns() + std::max<std::int64_t>(1'000'000'000, 20 * took);
   }
 }
 

@@ -1,5 +1,6 @@
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
 
 #include <nlohmann/json.hpp>
@@ -91,6 +92,11 @@ struct ds_state {
   bool taking_over = false;        ///< took over: waiting for the ring's nodes to reconnect
   bool takeover_resend = false;    ///< a node came back holding another version: plan and send afresh
   std::int64_t takeover_ns = 0;    ///< wall clock of the takeover
+  std::vector<std::uint8_t> gone;  ///< taking over: agents the overlay declared dead meanwhile (not waited for)
+  bool compositor_gone = false;    ///< taking over: the compositor died too (with the primary's node, or since)
+  /// The highest owner-set version any rejoining agent held: every version planned from now on
+  /// is above it (a primary may have sent a version and died before its replica went).
+  std::uint32_t version_floor = 0;
   bool until_stopped() const { return cfg.frames == 0; } ///< render.frames = 0: no last frame
   static inline const char* name = "ecove.data_server";
 };
@@ -238,22 +244,29 @@ std::string run_json(const ds_state& st) {
       .dump();
 }
 
+/// A new owner-set version (one more, and above any an agent holds), rendering from the first
+/// frame not yet written; nobody is ready for it yet.
+void begin_version(ds_state& st) {
+  st.version = std::max(st.version, st.version_floor) + 1;
+  st.from_frame = st.done;
+  st.next_dispatch = st.done;
+  st.running = false;
+  st.ready = 0;
+}
+
 /// Plans owner sets for the ring as it stands (CAMP) and sends every agent its full share: the
 /// first ring, and every re-plan (a node joined, or the rebalance after a loss).
 void start_ring(ds_self self) {
   auto& st = self->state;
   const auto peers = static_cast<std::uint32_t>(st.agents.size());
-  ++st.version;
-  st.from_frame = st.done;
-  st.next_dispatch = st.done;
-  st.running = false;
-  st.ready = 0;
+  const bool first = st.plan.faces_of.empty();
+  begin_version(st);
   ++st.progress; // a ring forming is progress too: the startup deadline runs from it
   // The first ring: CAMP from scratch; after a join or a takeover: its incremental re-plan.
   const std::int64_t t0 = wall_ns();
-  owner_plan next = st.version == 1 ? plan_owners(*st.sc, st.cfg, peers) : replan_owners(*st.sc, st.cfg, st.plan, peers);
+  owner_plan next = first ? plan_owners(*st.sc, st.cfg, peers) : replan_owners(*st.sc, st.cfg, st.plan, peers);
   const std::int64_t t1 = wall_ns();
-  if (st.version > 1 && !st.events.empty()) { // after a join or a rebalance (record_event)
+  if (!first && !st.events.empty()) { // after a join or a rebalance (record_event)
     if (st.cfg.mode == render_mode::jigsaw) st.events.back()["fragments_moved"] = fragments_moved(st.plan, next);
     if (st.compositor) self->send(st.compositor, ring_event{st.events.back().dump()});
   }
@@ -303,11 +316,7 @@ void lose_agent(ds_self self, std::uint32_t position, const std::string& how) {
     self->send(st.agents[position], evicted_atom::value);
     st.bulk.drop(std::hash<caf::actor_addr>{}(st.agents[position].address()));
   }
-  ++st.version;
-  st.from_frame = st.done;
-  st.next_dispatch = st.done;
-  st.running = false;
-  st.ready = 0;
+  begin_version(st);
   const auto peers = static_cast<std::uint32_t>(agents.size());
   std::string takers;
   for (std::uint32_t i = 0; i < peers; ++i) {
@@ -363,11 +372,7 @@ void lose_agent(ds_self self, std::uint32_t position, const std::string& how) {
 /// under a new version from the first frame not yet written; nothing is sent that they hold.
 void resume_ring(ds_self self) {
   auto& st = self->state;
-  ++st.version;
-  st.from_frame = st.done;
-  st.next_dispatch = st.done;
-  st.running = false;
-  st.ready = 0;
+  begin_version(st);
   const auto peers = static_cast<std::uint32_t>(st.agents.size());
   st.memory.assign(peers, {});
   for (std::uint32_t i = 0; i < peers; ++i) {
@@ -390,15 +395,35 @@ void resume_ring(ds_self self) {
   replicate(self);
 }
 
+/// Taking over: every agent of the ring is back or known dead, and the compositor is back (or
+/// known dead with a standby compositor there to replace it).
+bool takeover_complete(const ds_state& st) {
+  for (std::size_t p = 0; p < st.agents.size(); ++p)
+    if (!st.agents[p] && !(p < st.gone.size() && st.gone[p])) return false;
+  return st.compositor || (st.compositor_gone && !st.compositor_standbys.empty());
+}
+
 /// The wait after a takeover is over (everyone back, or takeover_atom): the ring goes on
 /// without whoever did not come back, like after any loss.
 void end_takeover(ds_self self) {
   auto& st = self->state;
   if (!st.taking_over) return;
   st.taking_over = false;
-  if (!st.compositor)
-    return finish(self, 1, "compositor " + st.compositor_name + " did not reconnect to data server " + st.self_name +
-                               " after the takeover");
+  if (!st.until_stopped() && st.done >= st.cfg.frames) return finish(self, 0, "all " + std::to_string(st.cfg.frames) + " frames written");
+  if (!st.compositor) {
+    // It died with the primary (their node, say): a standby compositor that came back takes over.
+    if (st.compositor_standbys.empty())
+      return finish(self, 1, "compositor " + st.compositor_name + " did not reconnect to data server " + st.self_name +
+                                 " after the takeover");
+    const auto next = st.compositor_standbys.front();
+    st.compositor_standbys.erase(st.compositor_standbys.begin());
+    std::cerr << "data server: compositor " << st.compositor_name << " did not come back; standby compositor " << next.name
+              << " takes over from frame " << st.done << std::endl;
+    st.events.back()["compositor_replaced_by"] = next.name;
+    st.compositor = next.handle;
+    st.compositor_name = next.name;
+    st.compositor_gossip = next.gossip;
+  }
   std::size_t back = 0;
   for (const auto& a : st.agents) back += a ? 1 : 0;
   if (back == 0) return finish(self, 1, "no agent reconnected to data server " + st.self_name + " after the takeover");
@@ -423,7 +448,6 @@ void end_takeover(ds_self self) {
     st.names = std::move(names);
     st.agents = std::move(agents);
     st.gossip = std::move(gossip);
-    st.version = std::max<std::uint32_t>(st.version, 1);
     st.plan = plan_owners(*st.sc, st.cfg, static_cast<std::uint32_t>(st.agents.size()));
     return start_ring(self);
   }
@@ -499,9 +523,25 @@ void take_over(ds_self self, const std::string& how) {
   }
   st.taking_over = true;
   st.agents.assign(st.names.size(), {});
+  st.gone.assign(st.names.size(), 0);
+  st.compositor_gone = st.compositor_gossip != 0 && st.compositor_gossip == st.primary_gossip; // on the primary's node
   st.compositor = nullptr;
   const double wait_s = std::max(3.0, 6.0 * st.cfg.connection_timeout * 1e-3);
   self->delayed_send(self, std::chrono::milliseconds(static_cast<long>(wait_s * 1000)), takeover_atom::value);
+}
+
+/// Where a data-server node comes in the config (0: the first), by its overlay id; large if none.
+std::size_t data_server_rank(const cluster_config& c, std::uint64_t id) {
+  std::size_t k = 0;
+  for (const auto& n : c.nodes) {
+    if (!n.has(node_role::data_server)) continue;
+    try {
+      if (gossip::address_id(n.host == "localhost" ? "127.0.0.1" : n.host, n.port) == id) return k;
+    } catch (const std::exception&) {
+    }
+    ++k;
+  }
+  return std::size_t(-1);
 }
 
 /// Primary: a data server of a higher term is alive (this one was declared dead, frozen or cut
@@ -511,7 +551,11 @@ bool step_down_if_superseded(ds_self self) {
   if (st.standby || !st.overlay || st.finished) return false;
   for (const auto& m : st.overlay->members()) {
     if (m.id == st.self_gossip || m.state != gossip::member_state::alive) continue;
-    if (gossip::role_of(m.owner_set_version) != gossip::role::data_server || gossip::version_of(m.owner_set_version) <= st.term) continue;
+    if (gossip::role_of(m.owner_set_version) != gossip::role::data_server) continue;
+    // A higher term wins; two of one term (two standbys that each saw the other dead): the
+    // first in config order.
+    const auto term = gossip::version_of(m.owner_set_version);
+    if (term < st.term || (term == st.term && data_server_rank(st.cfg, m.id) > data_server_rank(st.cfg, st.self_gossip))) continue;
     const std::string who = gossip::address_text(m.id);
     std::cerr << "data server " << st.self_name << ": " << who << " took over as term " << gossip::version_of(m.owner_set_version)
               << " (this one: term " << st.term << "); stepping down to rejoin as its standby" << std::endl;
@@ -532,10 +576,22 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
   st.self_name = std::move(self_name);
   st.standby = standby;
   {
+    // Whom a standby replicates: the config's first data server, or the successor a primary
+    // that stepped down now stands by for (ECOVE_STANDBY_OF, runtime.cpp).
     const auto& p = cfg.data_server();
+    const char* successor = std::getenv("ECOVE_STANDBY_OF");
+    std::string host = p.host == "localhost" ? "127.0.0.1" : p.host;
+    unsigned long port = p.port;
     st.primary_name = p.name;
+    if (standby && successor && *successor) {
+      const std::string text = successor;
+      const auto colon = text.rfind(':');
+      host = text.substr(0, colon);
+      port = std::strtoul(text.c_str() + colon + 1, nullptr, 10);
+      st.primary_name = text;
+    }
     try {
-      st.primary_gossip = gossip::address_id(p.host == "localhost" ? "127.0.0.1" : p.host, p.port);
+      st.primary_gossip = gossip::address_id(host, static_cast<std::uint16_t>(port));
     } catch (const std::exception&) {
       st.primary_gossip = 0; // a host name: the primary is then watched by its connection only
     }
@@ -560,6 +616,13 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
     }
     if (step_down_if_superseded(self)) return;
     if (std::erase_if(st.compositor_standbys, [&](const auto& b) { return b.handle.address() == msg.source; })) return;
+    if (st.taking_over) { // one that came back and went again: waited for no more
+      for (std::uint32_t p = 0; p < st.agents.size(); ++p)
+        if (st.agents[p] && st.agents[p].address() == msg.source) st.agents[p] = nullptr, st.gone[p] = 1;
+      if (st.compositor && st.compositor.address() == msg.source) st.compositor = nullptr, st.compositor_gone = true;
+      if (takeover_complete(st)) end_takeover(self);
+      return;
+    }
     if (st.compositor && st.compositor.address() == msg.source) return lose_compositor(self, caf::to_string(msg.reason));
     if (std::erase_if(st.newcomers, [&](const join_request& n) { return n.handle.address() == msg.source; }))
       return; // not in a ring yet: it is simply not in the first one
@@ -623,6 +686,7 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
           st.compositor_standbys.push_back({j.name, caf::actor_cast<compositor_actor>(j.handle), j.gossip_id});
           self->monitor(j.handle);
           std::cerr << "data server: standby compositor " << j.name << " registered" << std::endl;
+          if (st.taking_over && takeover_complete(st)) end_takeover(self);
           return;
         }
         if (st.taking_over) {
@@ -642,6 +706,7 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
             }
             st.agents[p] = caf::actor_cast<agent_actor>(j.handle);
             st.gossip[p] = {j.gossip_id, j.gossip_incarnation};
+            st.version_floor = std::max(st.version_floor, j.held_version);
             self->monitor(j.handle);
             if (j.held_version != st.version || j.held_peer != p || j.held_digest != st.plan.digests[p]) {
               std::cerr << "data server: agent " << j.name << " is back holding version " << j.held_version << " (the ring's: "
@@ -649,9 +714,7 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
               st.takeover_resend = true;
             }
           }
-          bool all = static_cast<bool>(st.compositor);
-          for (const auto& a : st.agents) all = all && a;
-          if (all) end_takeover(self);
+          if (takeover_complete(st)) end_takeover(self);
           return;
         }
         bool configured = false, in_ring = false;
@@ -707,14 +770,29 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
         if (st.finished || e.node == 0) return;
         // A data server of a higher term: this one was superseded (standby.md's split-brain rule).
         if ((e.what == gossip::event::joined || e.what == gossip::event::alive || e.what == gossip::event::metadata_changed) &&
-            gossip::role_of(e.metadata) == gossip::role::data_server && gossip::version_of(e.metadata) > st.term && !st.standby) {
-          step_down_if_superseded(self);
+            gossip::role_of(e.metadata) == gossip::role::data_server && gossip::version_of(e.metadata) >= st.term) {
+          if (!st.standby) {
+            step_down_if_superseded(self);
+          } else if (gossip::version_of(e.metadata) > st.term && e.node != st.primary_gossip) {
+            // Another standby took over: this one does not follow a successor (docs/standby.md).
+            finish(self, 0, "standby data server " + st.self_name + ": " + gossip::address_text(e.node) + " took over as term " +
+                                std::to_string(gossip::version_of(e.metadata)) + "; this standby stands down");
+          }
           return;
         }
         if (e.what != gossip::event::failed && e.what != gossip::event::left) return;
         const std::string how = e.what == gossip::event::failed ? "gossip: declared dead (SWIM)" : "gossip: left";
         if (st.standby) {
-          if (e.node == st.primary_gossip) take_over(self, how);
+          // A goodbye ("left") comes at the run's end, after the stop on the primary's connection;
+          // a primary that stops otherwise closes that connection (down_msg): no takeover here.
+          if (e.node == st.primary_gossip && e.what == gossip::event::failed) take_over(self, how);
+          return;
+        }
+        if (st.taking_over) {
+          for (std::uint32_t p = 0; p < st.gossip.size(); ++p)
+            if (st.gossip[p].id == e.node && !st.agents[p]) st.gone[p] = 1;
+          if (e.node == st.compositor_gossip && !st.compositor) st.compositor_gone = true;
+          if (takeover_complete(st)) end_takeover(self);
           return;
         }
         if (step_down_if_superseded(self)) return;
@@ -733,11 +811,12 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
         ++st.progress;
         st.memory[r.memory.peer] = r.memory;
         if (++st.ready < st.agents.size()) return;
+        const bool first_ready = !st.ever_running;
         st.running = true;
         st.ever_running = true;
         const std::uint64_t left = st.until_stopped() ? frame_plan::until_stopped : st.cfg.frames - st.from_frame;
         self->send(st.compositor, frame_plan{st.version, st.from_frame, left, st.plan.digests, run_json(st)});
-        std::cerr << (st.version == 1 ? "cluster ready: " : "ring ready again: ") << st.agents.size()
+        std::cerr << (first_ready ? "cluster ready: " : "ring ready again: ") << st.agents.size()
                   << " agents in ring order " << names_of(st.names) << std::endl;
         replicate(self); // with the memory reports (stats.json's nodes)
         dispatch(self);

@@ -320,6 +320,7 @@ struct reconnector {
   const cluster_config& c;
   std::string name, who;
   caf::actor target;  ///< the agent or compositor
+  bool agent_node = false;
   std::mutex mutex;
   address current;    ///< the data server it is connected to
   std::vector<std::unique_ptr<security::tunnel_client>> clients; ///< kept: their connections are the links
@@ -358,7 +359,30 @@ struct reconnector {
                             std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(c.startup_timeout));
       std::cerr << "node " << name << ": the data server at " << lost.host << ":" << lost.port
                 << " is gone; looking for the one that takes over" << std::endl;
+      const auto started = std::chrono::steady_clock::now();
+      // While the lost one is alive on the overlay and no other data server acts, it may be this
+      // node that was cut off (frozen, say), not the data server: after `grace`, rejoin it as a
+      // fresh process, as without standbys.
+      const auto grace = std::chrono::seconds(c.gossip == gossip_profile::lan ? 20 : 3);
+      const std::uint64_t lost_id = gossip::address_id(lost.host, lost.port);
       for (;;) {
+        bool lost_alive = false, other_acts = false;
+        for (const auto& m : links.overlay->members()) {
+          if (m.state != gossip::member_state::alive || gossip::role_of(m.owner_set_version) != gossip::role::data_server) continue;
+          (m.id == lost_id ? lost_alive : other_acts) = true;
+        }
+        if (lost_alive && !other_acts) {
+          if (std::chrono::steady_clock::now() - started > grace) {
+            std::cerr << "node " << name << ": the data server at " << lost.host << ":" << lost.port
+                      << " is still alive and no other took over: this node was cut off; rejoining" << std::endl;
+            // An agent leaves the run unended (the node rejoins); a compositor ends.
+            if (agent_node) caf::anon_send(target, evicted_atom::value);
+            else caf::anon_send(target, stop_atom::value);
+            return;
+          }
+          std::this_thread::sleep_for(std::chrono::milliseconds(20));
+          continue;
+        }
         for (const auto& a : candidates(lost)) {
           auto client = std::make_unique<security::tunnel_client>(links.keys, links.overlay->id(), a.host, a.port, tunnel_limits_of(c));
           auto fd = client->open();
@@ -476,11 +500,6 @@ struct reconnector {
       std::cerr << "node " << name << ": standby of the data server at " << primary_text << std::endl;
     }
     sys.await_all_actors_done();
-    // Say goodbye on the overlay, and let the last messages (the agents' stop) leave through
-    // the tunnels: the agents close their connections when they end (at most 2 s).
-    links.overlay->leave();
-    for (int i = 0; i < 100 && links.server->open_connections() > 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    std::cerr << "node " << name << ": " << links.report() << std::endl;
     bool stepped_down = false;
     std::string successor;
     {
@@ -488,6 +507,13 @@ struct reconnector {
       stepped_down = outcome->rc == stepped_down_rc;
       successor = outcome->message;
     }
+    // Say goodbye on the overlay (not when stepping down: the agents take a data server's
+    // goodbye for the run's end), and let the last messages (the agents' stop) leave through
+    // the tunnels: the agents close their connections when they end (at most 2 s).
+    if (!stepped_down) links.overlay->leave();
+    for (int i = 0; i < 100 && !stepped_down && links.server->open_connections() > 0; ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    std::cerr << "node " << name << ": " << links.report() << std::endl;
     if (stepped_down) {
       // Superseded (frozen or cut off while a standby took over): rejoin as that one's standby.
       const char* inc = std::getenv("ECOVE_INCARNATION");
@@ -519,7 +545,10 @@ struct reconnector {
   } else {
     compositor = spawn_compositor(sys, name, c, s, links.overlay->id(), ended, links.overlay, web, reconnect, standby_compositor);
   }
-  if (finder) finder->target = agent ? caf::actor_cast<caf::actor>(agent) : caf::actor_cast<caf::actor>(compositor);
+  if (finder) {
+    finder->target = agent ? caf::actor_cast<caf::actor>(agent) : caf::actor_cast<caf::actor>(compositor);
+    finder->agent_node = static_cast<bool>(agent);
+  }
   // Peers link to this node directly (peer_links.hpp): its tunnel publishes its own actor.
   if (c.direct_links) try {
     const auto published = agent ? caf::actor_cast<caf::strong_actor_ptr>(agent) : caf::actor_cast<caf::strong_actor_ptr>(compositor);

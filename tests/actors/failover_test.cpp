@@ -343,3 +343,11 @@ TEST_CASE("standby: kill -9 of the primary data server while an agent not in the
   CHECK(r.stats["agents"] == 4); // the last plan: CAMP over four owner sets, made by ds-2
   CHECK_THAT(log_of(r, "agent-new"), Catch::Contains("reconnected to the data server"));
 }
+
+TEST_CASE("standby: an agent frozen 2 s in a cluster with standbys rejoins the primary (it was the one cut off, not the data server)",
+          "[slow][failover][standby]") {
+  if (!ecove::testing::need_mesh("bunny.ply", "the scenarios render the bunny")) return;
+  const auto r = run_scenario("freeze-resume-standby", 4, rejoin_frames);
+  check_freeze_and_rejoin(r, rejoin_frames);
+  for (const auto& e : r.stats["membership_events"]) CHECK(e["event"] != "data_server_lost");
+}
