@@ -199,31 +199,44 @@ done
 echo "deploy/cluster.sh: started $(echo "$names" | wc -l) nodes, ${#remote_names[@]} of them over ssh (logs and pids in $logdir)"
 node_info "$ds"
 rc=0
-if [ "$node_local" = 1 ]; then
-  if wait_for "$logdir/$ds.log" "cluster ready" 120 "$ds_pid"; then
-    echo "deploy/cluster.sh: $(grep -m1 'cluster ready' "$logdir/$ds.log")"
+if [ "$node_local" = 1 ] && wait_for "$logdir/$ds.log" "cluster ready" 120 "$ds_pid"; then
+  echo "deploy/cluster.sh: $(grep -m1 'cluster ready' "$logdir/$ds.log")"
+fi
+# Sets ds_rc and succeeds once data-server node $1 has ended (locally: reaped; remotely: its
+# wrapper's .rc file).
+ds_ended() {
+  local p=${pid_of[$1]} out
+  node_info "$1"
+  if [ "$node_local" = 1 ]; then
+    if [ -e "/proc/$p" ] && ! grep -q '^State:[[:space:]]*Z' "/proc/$p/status" 2>/dev/null; then return 1; fi
+    ds_rc=0
+    wait "$p" 2>/dev/null || ds_rc=$?
+    return 0
   fi
+  out=$("${node_ssh[@]}" "if kill -0 $p 2>/dev/null; then echo running; else sleep 0.2; cat $(printf %q "$remote_dir/$1.rc") 2>/dev/null || echo 1; fi" </dev/null) || out=1
+  [ "$out" != running ] || return 1
+  ds_rc=$out
+}
+if [ -z "$standbys" ]; then
+  if [ "$node_local" = 1 ]; then
+    wait "$ds_pid" || rc=$?
+  else
+    # A remote data server: wait on its host for its exit status (its wrapper's .rc file).
+    rc=$("${node_ssh[@]}" "while kill -0 $ds_pid 2>/dev/null; do sleep 0.5; done; sleep 0.2; cat $(printf %q "$remote_dir/$ds.rc") 2>/dev/null || echo 1" </dev/null) || rc=1
+  fi
+else
   # With standby data servers (issue 16) each ends with the run's status unless killed, and the
   # run's is the status of the data server that ended last (one that took over outlives the
-  # primary it replaced).
-  left=("$ds_pid")
-  for s in $standbys; do [ -z "${pid_of[$s]:-}" ] || left+=("${pid_of[$s]}"); done
-  if [ "${BASH_VERSINFO[0]}${BASH_VERSINFO[1]}" -lt 51 ]; then # no wait -p before bash 5.1: the primary's
-    wait "$ds_pid" || rc=$?
-    left=()
-  fi
-  while [ ${#left[@]} -gt 0 ]; do
-    st=0 ended=""
-    wait -n -p ended "${left[@]}" || st=$?
-    [ -n "$ended" ] || break
-    rc=$st
-    rest=()
-    for p in "${left[@]}"; do [ "$p" = "$ended" ] || rest+=("$p"); done
-    left=("${rest[@]}")
+  # primary it replaced): every data server, local or remote, looked at twice a second.
+  running=("$ds" $standbys)
+  while [ ${#running[@]} -gt 0 ]; do
+    still=()
+    for n in "${running[@]}"; do
+      if ds_ended "$n"; then rc=$ds_rc; else still+=("$n"); fi
+    done
+    running=("${still[@]}")
+    [ ${#running[@]} -eq 0 ] || sleep 0.5
   done
-else
-  # A remote data server: wait on its host for its exit status (its wrapper's .rc file).
-  rc=$("${node_ssh[@]}" "while kill -0 $ds_pid 2>/dev/null; do sleep 0.5; done; sleep 0.2; cat $(printf %q "$remote_dir/$ds.rc") 2>/dev/null || echo 1" </dev/null) || rc=1
 fi
 grep -v '^frame ' "$logdir/$ds.log" | tail -n 5
 if [ $rc -ne 0 ]; then

@@ -14,7 +14,10 @@
 #                          [--fault none|kill|freeze|link-down|partition|join] [--frames N] [--mesh M]
 #                          [--masks exact|complement|flattened] [--connection-timeout MS] [--window N]
 #                          [--compositor ds|own] [--direct-links true|false] [--tokens K] [--gossip fast|lan]
-#                          [--startup-timeout S] [--launcher h1|own]
+#                          [--startup-timeout S] [--launcher h1|own] [--standby no|yes]
+#
+# --standby yes (issue 16): a standby data server ds-2 on h3 and the compositor alone on h2
+# (agents from h4 on); --fault kill-ds then kills the primary data server on h1.
 #
 # H: 2 to 17 hosts (default 4: 3 agents). Shaping applies to every host (delay and loss each way,
 # see testlan.sh). freeze, link-down and partition last 2 s (ECOVE_LAN_FAULT_S). The agents'
@@ -28,7 +31,7 @@ die() { echo "$me: $*" >&2; exit 2; }
 [ $# -ge 1 ] || die "usage: $me DIR [--hosts H] [--delay MS] [--loss PCT] [--rate MBIT] [--fault F] [--frames N] [--mesh M]"
 dir=$1
 shift
-hosts=4 fault=none frames=150 mesh=bunny.ply shaping=() conn_timeout="" masks=exact window="" compositor=ds direct="" tokens="" gossip="" startup=60 launcher=h1
+hosts=4 fault=none frames=150 mesh=bunny.ply shaping=() conn_timeout="" masks=exact window="" compositor=ds direct="" tokens="" gossip="" startup=60 launcher=h1 standby=no
 while [ $# -gt 0 ]; do
   [ $# -ge 2 ] || die "$1 needs a value"
   case "$1" in
@@ -46,13 +49,16 @@ while [ $# -gt 0 ]; do
     --gossip) gossip=$2 ;;       # runtime.gossip
     --startup-timeout) startup=$2 ;;
     --launcher) launcher=$2 ;;
+    --standby) standby=$2 ;;
     *) die "unknown option $1" ;;
   esac
   shift 2
 done
 [[ "$hosts" =~ ^[0-9]+$ ]] && [ "$hosts" -ge 2 ] && [ "$hosts" -le 17 ] || die "--hosts $hosts: expected 2 to 17"
 [[ "$frames" =~ ^[0-9]+$ ]] && [ "$frames" -ge 1 ] || die "--frames $frames: expected a positive integer"
+case "$standby" in no) ;; yes) compositor=own ;; *) die "--standby $standby: expected no or yes" ;; esac
 case "$compositor" in ds) first_agent=2 ;; own) first_agent=3 ;; *) die "--compositor $compositor: expected ds or own" ;; esac
+[ "$standby" = no ] || first_agent=4
 [ "$hosts" -ge "$first_agent" ] || die "--hosts $hosts: --compositor own needs 3 hosts at least"
 extra=0
 [ "$fault" != join ] || extra=$((extra + 1))
@@ -61,7 +67,7 @@ extra=0
 case "$direct" in "" | true | false) ;; *) die "--direct-links $direct: expected true or false" ;; esac
 case "$gossip" in "" | fast | lan) ;; *) die "--gossip $gossip: expected fast or lan" ;; esac
 case "$launcher" in h1 | own) ;; *) die "--launcher $launcher: expected h1 or own" ;; esac
-case "$fault" in none | kill | freeze | link-down | partition | join) ;; *) die "--fault $fault: expected none, kill, freeze, link-down, partition or join" ;; esac
+case "$fault" in none | kill | freeze | link-down | partition | join) ;; kill-ds) [ "$standby" = yes ] || die "--fault kill-ds needs --standby yes" ;; *) die "--fault $fault: expected none, kill, freeze, link-down, partition, join or kill-ds" ;; esac
 case "$masks" in exact) ;; complement | flattened) [ "$fault" = none ] || die "--masks $masks: only with --fault none (a takeover re-plans approximate masks, so no one-process run shows the same pixels)" ;; *) die "--masks $masks: expected exact, complement or flattened" ;; esac
 ecove=${ECOVE:-$root/build/src/app/ecove}
 [ -x "$ecove" ] || die "no $ecove (run deploy/build.sh first)"
@@ -123,6 +129,7 @@ base=4700 # each host has its own port space: every node can use the same port
     printf '[[node]]\nname = "ds"\nroles = ["data-server"]\nhost = "%s"\nport = %d\n' "$("$testlan" addr "$lan" h1)" "$base"
     printf '[[node]]\nname = "comp"\nroles = ["compositor"]\nhost = "h2"\nport = %d\n' "$base"
   fi
+  [ "$standby" = no ] || printf '[[node]]\nname = "ds-2"\nroles = ["data-server"]\nhost = "h3"\nport = %d\n' "$base"
   for k in $(seq "$first_agent" "$hosts"); do
     printf '[[node]]\nname = "agent-%d"\nroles = ["agent"]\nhost = "h%d"\nport = %d\n' $((k - first_agent + 1)) "$k" "$base"
   done
@@ -147,6 +154,7 @@ hold=${ECOVE_LAN_FAULT_S:-2}
 case "$fault" in
   none) ;;
   kill) chaos kill "$victim" ;;
+  kill-ds) chaos kill ds ;;
   freeze) chaos freeze "$victim"; sleep "$hold"; chaos resume "$victim" ;;
   link-down) chaos link-down "$victim"; sleep "$hold"; chaos link-up "$victim" ;;
   partition) chaos partition "$victim"; sleep "$hold"; chaos heal "$victim" ;;
@@ -192,6 +200,10 @@ for i, f in enumerate(got):
 if exact and stats["summary"]["holes"] != 0: bad.append(f"{stats['summary']['holes']} holes")
 lost = [e.get("agent") for e in stats.get("membership_events", []) if e.get("event") == "lost"]
 joined = [e.get("agent") for e in stats.get("membership_events", []) if e.get("event") == "joined"]
+takeovers = [e for e in stats.get("membership_events", []) if e.get("event") == "data_server_lost"]
+if fault == "kill-ds":
+    if len(takeovers) != 1 or takeovers[0].get("by") != "ds-2": bad.append(f"takeovers: {takeovers}, expected one by ds-2")
+    if lost: bad.append(f"lost: {lost}, expected nobody")
 if fault == "join":
     if joined != ["agent-new"]: bad.append(f"joined: {joined or 'nobody'}, expected agent-new")
     if lost: bad.append(f"lost: {lost}, expected nobody")

@@ -491,7 +491,12 @@ void take_over(ds_self self, const std::string& how) {
     // Split-brain guard: only the first live data server after the lost primary acts.
     for (const auto* n : st.cfg.standby_data_servers()) {
       if (n->name == st.self_name) break;
-      const auto id = gossip::address_id(n->host == "localhost" ? "127.0.0.1" : n->host, n->port);
+      std::uint64_t id = 0;
+      try {
+        id = gossip::address_id(n->host == "localhost" ? "127.0.0.1" : n->host, n->port);
+      } catch (const std::exception&) {
+        continue; // not an IPv4 address: not on the overlay
+      }
       for (const auto& m : st.overlay->members())
         if (m.id == id && (m.state == gossip::member_state::alive || m.state == gossip::member_state::suspect)) {
           std::cerr << "data server " << st.self_name << ": primary lost (" << how << "); " << n->name
@@ -811,7 +816,7 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
         ++st.progress;
         st.memory[r.memory.peer] = r.memory;
         if (++st.ready < st.agents.size()) return;
-        const bool first_ready = !st.ever_running;
+        const bool first_ready = !st.ever_running && st.term == 1; // after a takeover: "again"
         st.running = true;
         st.ever_running = true;
         const std::uint64_t left = st.until_stopped() ? frame_plan::until_stopped : st.cfg.frames - st.from_frame;

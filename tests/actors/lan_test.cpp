@@ -274,3 +274,31 @@ TEST_CASE("test LAN: launched from a host that runs no node, the data server and
   CHECK_THAT(slurp(dir / "logs" / "ds.log"), Catch::Contains("data server listening on 10.77.0.11:4700"));
   fs::remove_all(dir);
 }
+
+TEST_CASE("test LAN: kill -9 of the primary data server at 5 ms each way, its standby on another host (started over ssh) "
+          "takes over: every frame exact, the run's status is the standby's, nothing left after teardown",
+          "[slow][lan][standby]") {
+  if (!ecove::testing::need_mesh("bunny.ply", "the LAN scenario renders the bunny")) return;
+  REQUIRE(::geteuid() == 0);
+  REQUIRE(lan_tools_present());
+  const fs::path dir = ecove::testing::temp_dir();
+  const unsigned frames = 150;
+  const auto r = ecove::testing::run_shell("ECOVE=\"" ECOVE_BINARY "\" timeout 600 \"" ECOVE_SOURCE_DIR "/deploy/lan-scenario.sh\" \"" +
+                                           dir.string() + "\" --hosts 6 --delay 5 --standby yes --fault kill-ds --frames " +
+                                           std::to_string(frames));
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0); // cluster.sh returned the standby's status, not the killed primary's
+  CHECK_THAT(r.output, Catch::Contains(std::to_string(frames) + " frames exact"));
+  CHECK_THAT(r.output, Catch::Contains("teardown clean"));
+  const auto stats = nlohmann::json::parse(slurp(dir / "out" / "stats.json"));
+  std::size_t takeovers = 0;
+  for (const auto& e : stats["membership_events"])
+    if (e["event"] == "data_server_lost") {
+      ++takeovers;
+      CHECK(e["by"] == "ds-2");
+      CHECK(e["agents_back"] == 3);
+    }
+  CHECK(takeovers == 1);
+  CHECK_THAT(slurp(dir / "logs" / "ds-2.log"), Catch::Contains("every owner set where it was"));
+  fs::remove_all(dir);
+}
