@@ -120,6 +120,7 @@ void finish(ds_self self, int rc, const std::string& message) {
   // Standbys end as the run does: with its status.
   for (const auto& b : st.standbys)
     if (rc == 0) self->send(b, stop_atom::value);
+    else if (rc > 128) self->send(b, stop_request{rc - 128}); // stopped by a signal: the same status
     else self->send(b, cluster_failure{message});
   for (const auto& b : st.compositor_standbys) self->send(b.handle, stop_atom::value);
   self->quit();
