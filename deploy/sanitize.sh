@@ -16,7 +16,10 @@ echo "sanitize: building with ASan + UBSan in $build"
 cmake --build "$build" -j "$jobs"
 export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:strict_string_checks=1:detect_stack_use_after_return=1"
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1:suppressions=$root/deploy/ubsan.supp"
-export LSAN_OPTIONS="suppressions=$root/deploy/lsan.supp:print_suppressions=0"
+# use_tls=0: LSan's tracer crashed (signal 11) reading the thread-local storage of a process
+# that had dlopen'ed Mesa's driver, every time `ecove render --masks exact` ran under the test
+# binary (2026-12-18); without TLS roots only ld.so's own dlopen bookkeeping shows (lsan.supp).
+export LSAN_OPTIONS="suppressions=$root/deploy/lsan.supp:print_suppressions=0:use_tls=0"
 export ECOVE_TEST_CONNECTION_TIMEOUT=3000
 cd "$build"
 ctest --output-on-failure -j "$jobs" -E '^slow:'
