@@ -14,10 +14,12 @@
 #                          [--fault none|kill|freeze|link-down|partition|join] [--frames N] [--mesh M]
 #                          [--masks exact|complement|flattened] [--connection-timeout MS] [--window N]
 #                          [--compositor ds|own] [--direct-links true|false] [--tokens K] [--gossip fast|lan]
-#                          [--startup-timeout S] [--launcher h1|own] [--standby no|yes]
+#                          [--startup-timeout S] [--launcher h1|own] [--standby no|yes|no-copy]
 #
 # --standby yes (issue 16): a standby data server ds-2 on h3 and the compositor alone on h2
-# (agents from h4 on); --fault kill-ds then kills the primary data server on h1.
+# (agents from h4 on); --fault kill-ds then kills the primary data server on h1. --standby no-copy:
+# the same, ds-2's host has no copy of the mesh (its node's mesh names a missing file): it fetches
+# the primary's over the LAN into DIR/cache.
 #
 # H: 2 to 17 hosts (default 4: 3 agents). Shaping applies to every host (delay and loss each way,
 # see testlan.sh). freeze, link-down and partition last 2 s (ECOVE_LAN_FAULT_S). The agents'
@@ -56,7 +58,7 @@ while [ $# -gt 0 ]; do
 done
 [[ "$hosts" =~ ^[0-9]+$ ]] && [ "$hosts" -ge 2 ] && [ "$hosts" -le 17 ] || die "--hosts $hosts: expected 2 to 17"
 [[ "$frames" =~ ^[0-9]+$ ]] && [ "$frames" -ge 1 ] || die "--frames $frames: expected a positive integer"
-case "$standby" in no) ;; yes) compositor=own ;; *) die "--standby $standby: expected no or yes" ;; esac
+case "$standby" in no) ;; yes | no-copy) compositor=own ;; *) die "--standby $standby: expected no, yes or no-copy" ;; esac
 case "$compositor" in ds) first_agent=2 ;; own) first_agent=3 ;; *) die "--compositor $compositor: expected ds or own" ;; esac
 [ "$standby" = no ] || first_agent=4
 [ "$hosts" -ge "$first_agent" ] || die "--hosts $hosts: --compositor own needs 3 hosts at least"
@@ -67,7 +69,7 @@ extra=0
 case "$direct" in "" | true | false) ;; *) die "--direct-links $direct: expected true or false" ;; esac
 case "$gossip" in "" | fast | lan) ;; *) die "--gossip $gossip: expected fast or lan" ;; esac
 case "$launcher" in h1 | own) ;; *) die "--launcher $launcher: expected h1 or own" ;; esac
-case "$fault" in none | kill | freeze | link-down | partition | join) ;; kill-ds) [ "$standby" = yes ] || die "--fault kill-ds needs --standby yes" ;; *) die "--fault $fault: expected none, kill, freeze, link-down, partition, join or kill-ds" ;; esac
+case "$fault" in none | kill | freeze | link-down | partition | join) ;; kill-ds) [ "$standby" != no ] || die "--fault kill-ds needs --standby yes or no-copy" ;; *) die "--fault $fault: expected none, kill, freeze, link-down, partition, join or kill-ds" ;; esac
 case "$masks" in exact) ;; complement | flattened) [ "$fault" = none ] || die "--masks $masks: only with --fault none (a takeover re-plans approximate masks, so no one-process run shows the same pixels)" ;; *) die "--masks $masks: expected exact, complement or flattened" ;; esac
 ecove=${ECOVE:-$root/build/src/app/ecove}
 [ -x "$ecove" ] || die "no $ecove (run deploy/build.sh first)"
@@ -122,6 +124,7 @@ base=4700 # each host has its own port space: every node can use the same port
   [ -z "$direct" ] || printf 'direct_links = %s\n' "$direct"
   [ -z "$tokens" ] || printf 'tokens = %s\n' "$tokens"
   [ -z "$gossip" ] || printf 'gossip = "%s"\n' "$gossip"
+  [ "$standby" != no-copy ] || printf 'cache_dir = "cache"\n'
   printf '[ssh]\nuser = "root"\noptions = ["-o", "ConnectTimeout=10", "-o", "ServerAliveInterval=5"]\n'
   if [ "$compositor" = ds ]; then
     printf '[[node]]\nname = "ds"\nroles = ["data-server", "compositor"]\nhost = "%s"\nport = %d\n' "$("$testlan" addr "$lan" h1)" "$base"
@@ -130,6 +133,7 @@ base=4700 # each host has its own port space: every node can use the same port
     printf '[[node]]\nname = "comp"\nroles = ["compositor"]\nhost = "h2"\nport = %d\n' "$base"
   fi
   [ "$standby" = no ] || printf '[[node]]\nname = "ds-2"\nroles = ["data-server"]\nhost = "h3"\nport = %d\n' "$base"
+  [ "$standby" != no-copy ] || printf 'mesh = "%s"\n' "$dir/no-copy/$mesh"
   for k in $(seq "$first_agent" "$hosts"); do
     printf '[[node]]\nname = "agent-%d"\nroles = ["agent"]\nhost = "h%d"\nport = %d\n' $((k - first_agent + 1)) "$k" "$base"
   done

@@ -9,6 +9,10 @@
 #           hashicorp/memberlist's LAN timing; frozen for 12 s) | join-new (an agent not in the config joins through another
 #           agent's address) | intruders (two nodes with another cluster key try to join) |
 #           kill-data-server | freeze-data-server (3 s) | kill-data-server-and-agent | kill-compositor |
+#           kill-data-server-no-copy (the standby's host has no copy of the mesh: it fetches the primary's) |
+#           kill-data-server-twice (a second standby ds-3: kill ds, then ds-2 once ds-3 is its standby) |
+#           kill-data-server-then-restart-agent (after the takeover an agent is killed and started again,
+#           finding the acting data server on the overlay) |
 #           kill-data-server-during-join (an agent not in the config joins; the primary dies as it plans) |
 #           standby-idle | freeze-resume-standby (issue 16: the config has a standby data server "ds-2", the compositor on
 #           its own node "comp" and a standby compositor "comp-2"; standby-idle kills nothing)
@@ -35,6 +39,7 @@ base=$((20000 + ($$ % 600) * 20))
   printf '[render]\nwidth = 160\nheight = 120\nframes = %d\ntoken = "%s"\n' "$frames" "$token"
   printf '[output]\npng = false\n'
   printf '[runtime]\nstartup_timeout = 60\n'
+  [ "$scenario" = kill-data-server-no-copy ] && printf 'cache_dir = "cache"\n'
   case "$scenario" in
     freeze-gossip-only) printf 'heartbeat_interval = 0\n' ;;
     freeze-gossip-lan) printf 'heartbeat_interval = 0\ngossip = "lan"\nframe_timeout = 60\n' ;;
@@ -43,6 +48,10 @@ base=$((20000 + ($$ % 600) * 20))
     *data-server* | kill-compositor | standby-idle | freeze-resume-standby)
       printf '[[node]]\nname = "ds"\nroles = ["data-server"]\nport = %d\n' "$base"
       printf '[[node]]\nname = "ds-2"\nroles = ["data-server"]\nport = %d\n' $((base + agents + 2))
+      # Its host has no copy of the mesh: it fetches the primary's into the cache folder.
+      [ "$scenario" = kill-data-server-no-copy ] && printf 'mesh = "%s"\n' "$dir/no-copy/$mesh"
+      # A second standby: after the first took over it becomes that one's standby, and takes over next.
+      [ "$scenario" = kill-data-server-twice ] && printf '[[node]]\nname = "ds-3"\nroles = ["data-server"]\nport = %d\n' $((base + agents + 5))
       printf '[[node]]\nname = "comp"\nroles = ["compositor"]\nport = %d\n' $((base + agents + 3))
       printf '[[node]]\nname = "comp-2"\nroles = ["compositor"]\nport = %d\n' $((base + agents + 4))
       ;;
@@ -51,7 +60,7 @@ base=$((20000 + ($$ % 600) * 20))
   for a in $(seq "$agents"); do printf '[[node]]\nname = "agent-%d"\nroles = ["agent"]\nport = %d\n' "$a" $((base + a)); done
 } >"$dir/cluster.toml"
 logs="$dir/logs"
-rm -rf "$logs" "$dir/out"
+rm -rf "$logs" "$dir/out" "$dir/cache"
 ECOVE_LOG_DIR="$logs" "$root/deploy/cluster.sh" "$dir/cluster.toml" --out "$dir/out" >"$dir/cluster.out" 2>&1 &
 cluster=$!
 chaos="$root/deploy/chaos.sh"
@@ -69,7 +78,19 @@ case "$scenario" in
   kill-token-holder) "$chaos" "$logs" kill-holder ;;
   freeze-gossip-only) "$chaos" "$logs" freeze "${ring[1]}"; sleep 2; "$chaos" "$logs" resume "${ring[1]}" ;;
   freeze-gossip-lan) "$chaos" "$logs" freeze "${ring[1]}"; sleep 12; "$chaos" "$logs" resume "${ring[1]}" ;;
-  kill-data-server) "$chaos" "$logs" kill ds ;;
+  kill-data-server | kill-data-server-no-copy) "$chaos" "$logs" kill ds ;;
+  kill-data-server-then-restart-agent) # after the takeover an agent is killed and started again, no --join
+    "$chaos" "$logs" kill ds
+    for _ in $(seq 400); do grep -q "every owner set where it was" "$logs/ds-2.log" && break; sleep 0.05; done
+    sleep 1
+    "$chaos" "$logs" kill "${ring[1]}"
+    sleep 1
+    "$chaos" "$logs" restart "${ring[1]}" ;;
+  kill-data-server-twice) # ds-2 takes over, ds-3 registers with it, then ds-2 goes too
+    "$chaos" "$logs" kill ds
+    for _ in $(seq 400); do grep -q "standby ds-3 registered" "$logs/ds-2.log" && break; sleep 0.05; done
+    sleep 1
+    "$chaos" "$logs" kill ds-2 ;;
   kill-compositor) "$chaos" "$logs" kill comp ;;
   kill-data-server-during-join) # the newcomer has joined the data server; the re-plan is on its way
     "$chaos" "$logs" join agent-new "127.0.0.1:$((base + 1))" $((base + agents + 1))

@@ -40,6 +40,7 @@ add_executable(ecove_tests
   actors/sealed_channel_test.cpp
   actors/sealed_tunnel_test.cpp
   actors/bulk_transfer_test.cpp
+  actors/mesh_fetch_test.cpp
   actors/view_schedule_test.cpp
   actors/web_view_test.cpp
 )

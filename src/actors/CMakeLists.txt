@@ -11,6 +11,7 @@ add_library(ecove_actors STATIC
   stop_signal.cpp
   messages.cpp
   bulk_transfer.cpp
+  mesh_fetch.cpp
   data_server.cpp
   agent.cpp
   buddy_monitor.cpp
@@ -30,7 +31,7 @@ add_custom_command(OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/web_page.cpp
   COMMENT "Embedding the live view's page")
 target_include_directories(ecove_actors PUBLIC ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(ecove_actors PUBLIC ecove_geometry ecove_render ecove_gossip ecove_security caf::core caf::io
-  PRIVATE tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json civetweb::civetweb PkgConfig::turbojpeg PNG::PNG)
+  PRIVATE PkgConfig::sodium tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json civetweb::civetweb PkgConfig::turbojpeg PNG::PNG)
 # Where scene.mesh names are looked up (after ECOVE_MESH_DIR): see geometry/mesh_dir.hpp.
 set_source_files_properties(cluster_config.cpp PROPERTIES COMPILE_DEFINITIONS
   "ECOVE_DEFAULT_MESH_DIR=\"${PROJECT_SOURCE_DIR}/../shared/meshes\";ECOVE_SOURCE_DIR=\"${PROJECT_SOURCE_DIR}\"")

@@ -216,6 +216,12 @@ const node_config& cluster_config::node(const std::string& name) const {
   throw config_error(source + ": no node named \"" + name + "\" (nodes: " + known + ")");
 }
 
+cluster_config cluster_config::as_seen_by(const node_config& n) const {
+  cluster_config c = *this;
+  if (n.mesh) c.mesh = *n.mesh;
+  return c;
+}
+
 std::string cluster_config::resolved_mesh() const {
   namespace fs = std::filesystem;
   if (mesh.rfind("gaea-sphere:", 0) == 0) return mesh;
@@ -414,6 +420,7 @@ cluster_config parse_cluster_config(const std::string& text, const std::string& 
       r.get("direct_links", c.direct_links);
       r.get("key_file", c.key_file);
       r.get("accept_key_files", c.accept_key_files);
+      r.get("cache_dir", c.cache_dir);
     }
     if (auto* n = root.get("web")) {
       table_reader r(*n->as_table(), "web", source);
@@ -466,6 +473,11 @@ cluster_config parse_cluster_config(const std::string& text, const std::string& 
         if (r.get_checked("ssh_user", user, shown + ".ssh_user", ssh_user_error)) nc.ssh_user = user;
         std::vector<std::string> options;
         if (r.get_checked("ssh_options", options, shown + ".ssh_options", ssh_options_error)) nc.ssh_options = options;
+        if (const toml::node* m = r.find("mesh")) {
+          if (!m->is_string() || m->as_string()->get().empty())
+            fail(where(source, *m), shown + ".mesh", "expected a non-empty string (a path on the node's host)");
+          nc.mesh = m->as_string()->get();
+        }
         c.nodes.push_back(std::move(nc));
       }
     }

@@ -29,6 +29,9 @@ struct node_config {
   std::string host_name;                               ///< host as the file wrote it (ssh goes there); "" = host
   std::optional<std::string> ssh_user;                 ///< overrides [ssh].user for this node
   std::optional<std::vector<std::string>> ssh_options; ///< overrides [ssh].options for this node
+  /// Where this node's host keeps the scene's mesh, in place of scene.mesh (resolved the same
+  /// way). A standby data server with no file there fetches the primary's (mesh_fetch.hpp).
+  std::optional<std::string> mesh;
   bool has(node_role role) const;
   const std::string& ssh_host() const { return host_name.empty() ? host : host_name; }
 };
@@ -79,6 +82,10 @@ struct cluster_config {
   /// are against the config file's folder; empty: "cluster.key" there. resolved_key_file().
   std::string key_file;
   std::vector<std::string> accept_key_files; ///< older keys still accepted while a rotation rolls out
+  /// Where a standby data server keeps the meshes it fetched from a primary (mesh_fetch.hpp).
+  /// Relative paths are against the config file's folder; empty: $XDG_CACHE_HOME/ecove/meshes,
+  /// else $HOME/.cache/ecove/meshes.
+  std::string cache_dir;
 
   // [web] (the live view, served by the compositor's node: web/web_view.hpp)
   std::string serve;             ///< "[HOST:]PORT" to serve it on ("" : no view); HOST defaults to 127.0.0.1
@@ -109,6 +116,8 @@ struct cluster_config {
   std::vector<const node_config*> standby_compositors() const;
   const node_config* compositor() const; ///< nullptr: the data server's node composites
   const node_config& node(const std::string& name) const; ///< config_error naming the known nodes
+  /// This config as node `n` reads the scene: scene.mesh replaced by the node's own mesh path.
+  cluster_config as_seen_by(const node_config& n) const;
   /// The mesh as load_mesh_source takes it (path resolved against the config file's folder,
   /// then the mesh folder); config_error when no such file.
   std::string resolved_mesh() const;

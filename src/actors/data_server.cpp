@@ -7,6 +7,7 @@
 
 #include "actors/actors.hpp"
 #include "actors/bulk_transfer.hpp"
+#include "actors/mesh_fetch.hpp"
 #include "actors/stop_signal.hpp"
 #include "actors/messages.hpp"
 #include "actors/ring_change.hpp"
@@ -83,6 +84,9 @@ struct ds_state {
   std::string primary_name;
   std::uint64_t primary_gossip = 0;
   std::vector<data_server_actor> standbys; ///< primary: who gets every ds_replica
+  /// Primary: standbys' nodes fetching the mesh (mesh_fetch.hpp), by their requester's address:
+  /// the bulk destination to drop when one goes down mid-transfer.
+  std::map<caf::actor_addr, std::uint64_t> mesh_fetches;
   struct standby_compositor {
     std::string name;
     compositor_actor handle;
@@ -498,6 +502,7 @@ void take_over(ds_self self, const std::string& how) {
       } catch (const std::exception&) {
         continue; // not an IPv4 address: not on the overlay
       }
+      if (id == st.primary_gossip) continue; // the one lost (a standby that had taken over): its connection said so
       for (const auto& m : st.overlay->members())
         if (m.id == id && (m.state == gossip::member_state::alive || m.state == gossip::member_state::suspect)) {
           std::cerr << "data server " << st.self_name << ": primary lost (" << how << "); " << n->name
@@ -616,6 +621,11 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
     auto& st = self->state;
     if (st.finished) return;
     if (st.primary && st.primary.address() == msg.source) return take_over(self, "connection lost: " + caf::to_string(msg.reason));
+    if (const auto f = st.mesh_fetches.find(msg.source); f != st.mesh_fetches.end()) { // done, or gone mid-transfer
+      st.bulk.drop(f->second);
+      st.mesh_fetches.erase(f);
+      return;
+    }
     if (std::erase_if(st.standbys, [&](const data_server_actor& b) { return b.address() == msg.source; })) {
       std::cerr << "data server: a standby went down (" << caf::to_string(msg.reason) << ")" << std::endl;
       return;
@@ -780,9 +790,14 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
           if (!st.standby) {
             step_down_if_superseded(self);
           } else if (gossip::version_of(e.metadata) > st.term && e.node != st.primary_gossip) {
-            // Another standby took over: this one does not follow a successor (docs/standby.md).
-            finish(self, 0, "standby data server " + st.self_name + ": " + gossip::address_text(e.node) + " took over as term " +
-                                std::to_string(gossip::version_of(e.metadata)) + "; this standby stands down");
+            // Another standby took over: this one becomes its standby (the node runs again with
+            // ECOVE_STANDBY_OF, as a primary that stepped down does), so the role keeps a successor.
+            const std::string who = gossip::address_text(e.node);
+            std::cerr << "standby data server " << st.self_name << ": " << who << " took over as term "
+                      << gossip::version_of(e.metadata) << "; rejoining as its standby" << std::endl;
+            st.finished = true;
+            st.outcome->set(stepped_down_rc, who);
+            self->quit();
           }
           return;
         }
@@ -895,6 +910,38 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
         st.have_replica = true;
       },
       [=](takeover_atom) { end_takeover(self); },
+      // Promise: a standby's node asking for the mesh gets one mesh_file, after the file's bytes
+      // as a bulk transfer unless it holds them; a standby asked (it has no scene yet to give)
+      // answers with the reason.
+      [=](mesh_request& m) {
+        auto& st = self->state;
+        if (!m.requester) return;
+        if (st.standby) {
+          self->send(m.requester, mesh_file{{}, {}, 0, 0, st.self_name + " is a standby data server, not the primary"});
+          return;
+        }
+        auto offer = offer_mesh(st.cfg, m.have);
+        std::cerr << "data server: a standby's node asks for the mesh: "
+                  << (!offer.file.error.empty() ? offer.file.error
+                      : offer.file.digest.empty() ? "built from its name"
+                      : offer.bytes.empty()       ? "it holds " + offer.file.name
+                                                  : "sending " + offer.file.name + " (" + std::to_string(offer.file.size) + " bytes)")
+                  << std::endl;
+        if (offer.bytes.empty()) {
+          self->send(m.requester, std::move(offer.file));
+          return;
+        }
+        const std::uint64_t dest = std::hash<caf::actor_addr>{}(m.requester.address());
+        st.mesh_fetches[m.requester.address()] = dest;
+        self->monitor(m.requester);
+        auto file = std::make_shared<mesh_file>(std::move(offer.file));
+        st.bulk.start(
+            dest, std::move(offer.bytes), [self, to = m.requester](bulk_chunk c) { self->send(to, std::move(c)); },
+            [self, to = m.requester, file](std::uint64_t id) {
+              file->bulk = id;
+              self->send(to, std::move(*file));
+            });
+      },
       // The primary refused this standby (another config, say): it could never take over.
       [=](join_refused& r) {
         auto& st = self->state;

@@ -35,6 +35,8 @@ void register_messages(caf::actor_system_config& cfg) {
   cfg.add_message_type<ring_event>("ecove::ring_event");
   cfg.add_message_type<ds_replica>("ecove::ds_replica");
   cfg.add_message_type<standby_of>("ecove::standby_of");
+  cfg.add_message_type<mesh_request>("ecove::mesh_request");
+  cfg.add_message_type<mesh_file>("ecove::mesh_file");
 }
 
 std::string describe(const std::exception_ptr& e) {

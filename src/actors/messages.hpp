@@ -58,6 +58,8 @@ struct viewer_input;
 struct ring_event;
 struct ds_replica;
 struct standby_of;
+struct mesh_request;
+struct mesh_file;
 
 // -- The roles' interfaces (Figure 3.2). Handles to them travel inside messages (a ring's next
 // and previous agent, its compositor) and are typed there too; a joiner's own handle is not
@@ -70,7 +72,7 @@ using data_server_actor =
                      caf::reacts_to<buddy_down>, caf::reacts_to<tick_atom>, caf::reacts_to<bulk_ack>,
                      caf::reacts_to<progress_atom, std::uint32_t>, caf::reacts_to<viewer_input>, caf::reacts_to<ds_replica>,
                      caf::reacts_to<standby_of>, caf::reacts_to<takeover_atom>, caf::reacts_to<stop_atom>,
-                     caf::reacts_to<join_refused>>;
+                     caf::reacts_to<join_refused>, caf::reacts_to<mesh_request>>;
 
 /// Compositor: told the data server's handle (then joins), the frame plans and the sub-images.
 using compositor_actor =
@@ -93,6 +95,9 @@ using agent_actor = caf::typed_actor<
 /// Whoever sends a bulk transfer (bulk_transfer.hpp): the data server or an agent. Its receiver
 /// acknowledges to the chunks' sender through this handle.
 using bulk_sender_actor = caf::typed_actor<caf::reacts_to<bulk_ack>>;
+
+/// A standby's node fetching the primary's mesh (mesh_fetch.hpp): the file's chunks, then the file.
+using mesh_receiver_actor = caf::typed_actor<caf::reacts_to<bulk_chunk>, caf::reacts_to<mesh_file>>;
 
 /// Buddy monitor: its agent forwards the overlay's failures; stop ends it.
 using buddy_monitor_actor = caf::typed_actor<caf::reacts_to<gossip_event>, caf::reacts_to<stop_atom>>;
@@ -348,6 +353,26 @@ struct standby_of {
   std::uint64_t gossip = 0; ///< its member on the overlay (0: the config's first data server's)
 };
 
+/// A standby data server's node -> the primary, before the standby loads the scene (issue 16):
+/// send me the mesh file you loaded unless I hold it. `have`: BLAKE2b-256 digests (hex) of the
+/// copies this node holds (its own, its cache's); `requester` takes bulk_chunk and mesh_file and
+/// acknowledges the chunks to the primary.
+struct mesh_request {
+  mesh_receiver_actor requester;
+  std::vector<std::string> have;
+};
+
+/// Primary -> mesh_request's requester: the file it loaded. Its bytes went ahead as bulk transfer
+/// `bulk` (0: none sent, because the requester holds `digest`, the mesh is built from its name
+/// (gaea-sphere:N), or `error` says why the primary could not read it).
+struct mesh_file {
+  std::string name;   ///< the file's base name (its extension names the format), or the built mesh's
+  std::string digest; ///< BLAKE2b-256 of the bytes, hex ("" for a built mesh)
+  std::uint64_t size = 0;
+  std::uint64_t bulk = 0;
+  std::string error;
+};
+
 /// Data server -> a node whose join_request it refused, naming why. `retry`: the reason may pass
 /// (an agent restarted before its former self was declared lost), so the node asks again later;
 /// otherwise it ends with the reason.
@@ -515,6 +540,12 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, standby_of& x) {
   return f(caf::meta::type_name("standby_of"), x.primary, x.name, x.gossip);
+}
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, mesh_request& x) {
+  return f(caf::meta::type_name("mesh_request"), x.requester, x.have);
+}
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, mesh_file& x) {
+  return f(caf::meta::type_name("mesh_file"), x.name, x.digest, x.size, x.bulk, x.error);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, node_ready& x) {
   return f(caf::meta::type_name("node_ready"), x.memory);

@@ -25,6 +25,7 @@
 
 #include "actors/actors.hpp"
 #include "actors/messages.hpp"
+#include "actors/mesh_fetch.hpp"
 #include "actors/middleman_link.hpp"
 #include "actors/peer_links.hpp"
 #include "actors/stop_signal.hpp"
@@ -63,11 +64,13 @@ security::tunnel_limits tunnel_limits_of(const cluster_config& c) {
   return l;
 }
 
-std::shared_ptr<const scene> load_with_progress(const cluster_config& c, const std::string& who) {
+/// `shown`: the scene's name when not c.mesh (a standby's fetched copy keeps the cluster's name).
+std::shared_ptr<const scene> load_with_progress(const cluster_config& c, const std::string& who, const std::string& shown = {}) {
   const bool tty = ::isatty(STDERR_FILENO);
   auto s = std::make_shared<scene>(load_scene(c, [&](std::string_view stage, double f) {
     if (tty) std::cerr << "\r" << who << ": " << stage << " " << int(100 * f) << "%\033[K" << std::flush;
   }));
+  if (!shown.empty()) s->name = shown;
   if (tty) std::cerr << "\r\033[K";
   std::cerr << who << ": " << s->name << ": " << s->mesh.faces.size() << " faces in " << s->data.fragments.size()
             << " fragments (load " << int(s->load_ms) << " ms, partition " << int(s->partition_ms) << " ms)" << std::endl;
@@ -287,17 +290,25 @@ security::tunnel_limits server_limits(const cluster_config& c, std::shared_ptr<c
 
 /// The data server's address: from the config, or (a node started with only a seed) from the
 /// overlay, where the data server's member carries the data-server role.
+/// The data server to connect to: the config's primary, or (from_overlay) the alive data-server
+/// member of the overlay with the highest term, waited for until `deadline`; `fallback`: the
+/// config's primary once `deadline` passes with none in sight (nullopt: no fallback).
 std::optional<address> find_data_server(const cluster_config& c, const gossip::udp_node& g, bool from_overlay,
-                                        std::chrono::steady_clock::time_point deadline) {
+                                        std::chrono::steady_clock::time_point deadline, bool fallback = false) {
   if (!from_overlay) return address{c.data_server().host, c.data_server().port};
   for (;;) {
+    std::optional<gossip::member_info> best;
     for (const auto& m : g.members())
-      if (m.state == gossip::member_state::alive && gossip::role_of(m.owner_set_version) == gossip::role::data_server) {
-        const std::string text = gossip::address_text(m.id);
-        const auto colon = text.rfind(':');
-        return address{text.substr(0, colon), static_cast<std::uint16_t>(std::stoi(text.substr(colon + 1)))};
-      }
-    if (std::chrono::steady_clock::now() > deadline) return std::nullopt;
+      if (m.state == gossip::member_state::alive && gossip::role_of(m.owner_set_version) == gossip::role::data_server &&
+          (!best || gossip::version_of(m.owner_set_version) > gossip::version_of(best->owner_set_version)))
+        best = m;
+    if (best) {
+      const std::string text = gossip::address_text(best->id);
+      const auto colon = text.rfind(':');
+      return address{text.substr(0, colon), static_cast<std::uint16_t>(std::stoi(text.substr(colon + 1)))};
+    }
+    if (std::chrono::steady_clock::now() > deadline)
+      return fallback ? std::optional<address>(address{c.data_server().host, c.data_server().port}) : std::nullopt;
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
 }
@@ -441,11 +452,43 @@ struct reconnector {
   } catch (const std::exception& e) {
     fail(e.what());
   }
+  // The scene as this node reads it: its own mesh path (node.mesh) in place of scene.mesh.
+  cluster_config mine = c.as_seen_by(me);
   std::shared_ptr<const scene> s;
-  if (me.has(node_role::data_server) || (me.has(node_role::compositor) && c.reference)) s = load_with_progress(c, name);
+  if ((me.has(node_role::data_server) && !standby) || (me.has(node_role::compositor) && c.reference))
+    s = load_with_progress(mine, name, c.mesh);
   caf::actor_system sys{cfg};
   if (me.has(node_role::data_server)) {
-    auto ds = spawn_data_server(sys, s, c, outcome, links.overlay->id(), links.overlay, name, standby);
+    // A standby first reaches the primary (retrying until runtime.startup_timeout), then loads
+    // the primary's mesh: its own copy when the digests agree, else fetched (mesh_fetch.hpp).
+    std::optional<data_server_actor> primary_handle;
+    std::string primary_text;
+    if (standby) {
+      const auto& p = c.data_server();
+      const auto primary = standby_env && *standby_env ? parse_address(standby_env) : std::optional<address>(address{p.host, p.port});
+      if (!primary) fail(std::string("ECOVE_STANDBY_OF=") + standby_env + " is not HOST:PORT");
+      primary_text = primary->host + ":" + std::to_string(primary->port);
+      const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                                                   std::chrono::duration<double>(c.startup_timeout));
+      links.to_data_server = std::make_unique<security::tunnel_client>(links.keys, links.overlay->id(), primary->host,
+                                                                       primary->port, tunnel_limits_of(c));
+      while (!primary_handle) {
+        if (auto fd = links.to_data_server->open(); fd.valid())
+          if (auto h = connect_over(sys, std::move(fd), primary->port, std::chrono::seconds(10))) primary_handle = *h;
+        if (primary_handle) break;
+        if (std::chrono::steady_clock::now() > deadline)
+          fail("no primary data server at " + primary_text + " after " + std::to_string(int(c.startup_timeout)) +
+               " s (runtime.startup_timeout): " + links.to_data_server->last_error());
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      }
+      try {
+        mine.mesh = standby_mesh(sys, *primary_handle, mine, "node " + name, c.startup_timeout);
+        s = load_with_progress(mine, name, c.mesh);
+      } catch (const std::exception& e) {
+        fail(std::string("the primary's mesh: ") + e.what());
+      }
+    }
+    auto ds = spawn_data_server(sys, s, mine, outcome, links.overlay->id(), links.overlay, name, standby);
     // A stop signal ends the run: the compositor writes the frames done, the agents are stopped.
     stop_signal::set_handler([ds](int sig) { caf::anon_send(ds, stop_request{sig}); });
     try {
@@ -466,37 +509,22 @@ struct reconnector {
     std::cerr << "node " << name << ": data server listening on " << where << " (sealed, key id "
               << links.keys.primary().id().hex() << ")" << (standby ? " as a standby" : "") << std::endl;
     if (standby) {
-      // Registers with the primary (retrying until runtime.startup_timeout), through whom it
-      // also joins the overlay.
-      const auto& p = c.data_server();
-      const auto primary = standby_env && *standby_env ? parse_address(standby_env) : std::optional<address>(address{p.host, p.port});
-      if (!primary) fail(std::string("ECOVE_STANDBY_OF=") + standby_env + " is not HOST:PORT");
-      const std::string primary_text = primary->host + ":" + std::to_string(primary->port);
+      // Registers with the primary (connected above), through whom it also joins the overlay.
+      const auto at = parse_address(primary_text);
       try {
-        links.overlay->join(primary->host, primary->port);
+        links.overlay->join(at->host, at->port);
       } catch (const std::exception& e) {
         fail("cannot join the overlay through the primary data server " + primary_text + ": " + e.what());
       }
-      const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                                                                   std::chrono::duration<double>(c.startup_timeout));
-      links.to_data_server = std::make_unique<security::tunnel_client>(links.keys, links.overlay->id(), primary->host,
-                                                                       primary->port, tunnel_limits_of(c));
-      for (;;) {
-        if (auto fd = links.to_data_server->open(); fd.valid())
-          if (auto h = connect_over(sys, std::move(fd), primary->port, std::chrono::seconds(10))) {
-            standby_of b{caf::actor_cast<caf::actor>(*h)};
-            if (standby_env && *standby_env) {
-              b.name = primary_text;
-              b.gossip = gossip::address_id(primary->host, primary->port);
-            }
-            caf::anon_send(ds, std::move(b));
-            break;
-          }
-        if (std::chrono::steady_clock::now() > deadline)
-          fail("no primary data server at " + primary_text + " after " + std::to_string(int(c.startup_timeout)) +
-               " s (runtime.startup_timeout): " + links.to_data_server->last_error());
-        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      standby_of b{caf::actor_cast<caf::actor>(*primary_handle)};
+      if (standby_env && *standby_env) { // the one that took over: named as the config names it
+        b.name = primary_text;
+        for (const auto& n : c.nodes)
+          if (n.has(node_role::data_server) && n.port == at->port && (n.host == at->host || (n.host == "localhost" && at->host == "127.0.0.1")))
+            b.name = n.name;
+        b.gossip = gossip::address_id(at->host, at->port);
       }
+      caf::anon_send(ds, std::move(b));
       std::cerr << "node " << name << ": standby of the data server at " << primary_text << std::endl;
     }
     sys.await_all_actors_done();
@@ -577,34 +605,48 @@ struct reconnector {
   start_gossip(*links.overlay, agent ? to_actor(agent) : nullptr, name);
   const auto deadline = std::chrono::steady_clock::now() +
                         std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(c.startup_timeout));
-  const std::string seed_text = seed ? *seed : c.data_server().host + ":" + std::to_string(c.data_server().port);
-  // Every error from here on must end the process: the actor system exists, and its destructor
-  // would wait for actors that never finish.
-  try {
-    const auto colon = seed_text.rfind(':');
-    const std::string port_text = colon == std::string::npos ? "" : seed_text.substr(colon + 1);
-    char* end = nullptr;
-    const unsigned long port = std::strtoul(port_text.c_str(), &end, 10);
-    if (port_text.empty() || *end != '\0' || port == 0 || port > 65535)
-      fail("the seed " + seed_text + " is not HOST:PORT with a port from 1 to 65535");
-    links.overlay->join(seed_text.substr(0, colon), static_cast<std::uint16_t>(port));
-  } catch (const std::exception& e) {
-    fail("cannot join the overlay through the seed " + seed_text + ": " + e.what());
-  }
+  // The overlay's seeds: the one given, else the config's data servers (the primary, then its
+  // standbys: after a takeover the primary may be gone, and the acting one is found on the overlay).
+  std::vector<std::string> seeds;
+  if (seed) seeds.push_back(*seed);
+  else
+    for (const auto& n : c.nodes)
+      if (n.has(node_role::data_server)) seeds.push_back(n.host + ":" + std::to_string(n.port));
+  const std::string seed_text = seeds.front();
   // In the overlay before asking to join: once the seed's join_reply is in, our SWIM
   // incarnation is settled (a node restarted at an address the overlay still holds, alive,
   // suspect or dead, has refuted its former self's incarnation, however its wall clock started
   // it), and it goes with the join. A node that cannot join the overlay (another key) still tries
   // the data server's tunnel after 3 probe periods (the join's retries), so that the error names
-  // the handshake.
-  const auto joined_by = std::min(deadline, std::chrono::steady_clock::now() + 3 * std::chrono::milliseconds(gossip_options(c).probe_interval) +
-                                                std::chrono::milliseconds(500));
-  while (std::chrono::steady_clock::now() < joined_by && !links.overlay->joined())
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  if (!links.overlay->joined())
-    std::cerr << "node " << name << ": the seed " << seed_text << " has not answered the gossip join; going on (incarnation "
+  // the handshake. Every error from here on must end the process: the actor system exists, and
+  // its destructor would wait for actors that never finish.
+  for (const auto& s : seeds) {
+    try {
+      const auto at = parse_address(s);
+      if (!at) fail("the seed " + s + " is not HOST:PORT with a port from 1 to 65535");
+      links.overlay->join(at->host, at->port);
+    } catch (const std::exception& e) {
+      fail("cannot join the overlay through the seed " + s + ": " + e.what());
+    }
+    const auto joined_by = std::min(deadline, std::chrono::steady_clock::now() + 3 * std::chrono::milliseconds(gossip_options(c).probe_interval) +
+                                                  std::chrono::milliseconds(seeds.size() > 1 ? 200 : 500));
+    while (std::chrono::steady_clock::now() < joined_by && !links.overlay->joined())
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    if (links.overlay->joined()) break;
+  }
+  if (!links.overlay->joined()) {
+    std::string tried;
+    for (const auto& s : seeds) tried += (tried.empty() ? "" : ", ") + s;
+    std::cerr << "node " << name << ": the seed" << (seeds.size() > 1 ? "s " : " ") << tried
+              << (seeds.size() > 1 ? " have" : " has") << " not answered the gossip join; going on (incarnation "
               << links.overlay->incarnation() << ")" << std::endl;
-  const auto ds_at = find_data_server(c, *links.overlay, seed.has_value(), deadline);
+  }
+  // With standbys, the data server that acts is the overlay's data server of the highest term
+  // (the config's primary when the overlay shows none within 2 s: the first ring's start).
+  const bool standbys = seeds.size() > 1;
+  const auto ds_at = standbys && links.overlay->joined()
+                         ? find_data_server(c, *links.overlay, true, std::min(deadline, std::chrono::steady_clock::now() + std::chrono::seconds(2)), true)
+                         : find_data_server(c, *links.overlay, seed.has_value(), deadline);
   if (!ds_at)
     fail("no data server found through the seed " + seed_text + " after " + std::to_string(int(c.startup_timeout)) +
                    " s (is the seed up, and does this node have the cluster's key? key id " + links.keys.primary().id().hex() + ")");

@@ -207,10 +207,13 @@ int node_command::run() const {
       throw std::invalid_argument("--serve: node " + id_ + " does not composite (" +
                                   (c.compositor() ? c.compositor()->name : c.data_server().name) + " does; serve the view there)");
     // Only the data server reads the scene file, and a compositor that renders the reference:
-    // an agent's host needs no copy of the mesh.
+    // an agent's host needs no copy of the mesh, nor a standby data server's (it fetches the
+    // primary's when it has none).
     if (!o_.config.empty()) {
       const auto& me = c.node(id_);
-      if (me.has(actors::node_role::data_server) || (me.has(actors::node_role::compositor) && c.reference)) c.resolved_mesh();
+      const bool standby = me.has(actors::node_role::data_server) && &me != &c.data_server();
+      if ((me.has(actors::node_role::data_server) && !standby) || (me.has(actors::node_role::compositor) && c.reference))
+        c.as_seen_by(me).resolved_mesh();
     }
     actors::run_node_and_exit(c, id_, "ecove node", join_.empty() ? std::nullopt : std::optional<std::string>(join_));
   } catch (const std::exception& e) {

@@ -124,6 +124,23 @@ TEST_CASE("serve address: host and port, 127.0.0.1 by default, loopback told apa
   CHECK_THROWS_WITH(parse_serve_address("999999"), Catch::Contains("0 to 65535"));
 }
 
+TEST_CASE("cluster config: a node may keep the mesh at its own path, which replaces scene.mesh only as that node reads it",
+          "[actors][config]") {
+  const std::string ds = "[scene]\nmesh='bunny.ply'\n[[node]]\nname='ds'\nroles=['data-server','compositor']\nport=4700\n";
+  const auto c = parse_cluster_config(ds + "[[node]]\nname='ds-2'\nroles=['data-server']\nport=4701\nmesh='/srv/m/bunny.ply'\n"
+                                               "[[node]]\nname='a'\nroles=['agent']\nport=4702\n",
+                                      "t.toml");
+  CHECK(c.node("ds-2").mesh == std::optional<std::string>("/srv/m/bunny.ply"));
+  CHECK_FALSE(c.node("ds").mesh);
+  CHECK(c.as_seen_by(c.node("ds-2")).mesh == "/srv/m/bunny.ply");
+  CHECK(c.as_seen_by(c.node("ds")).mesh == "bunny.ply");
+  CHECK(c.mesh == "bunny.ply");
+  CHECK_THAT(error_of(ds + "[[node]]\nname='a'\nroles=['agent']\nport=1\nmesh=''\n"),
+             Catch::Contains("t.toml:11") && Catch::Contains("node \"a\".mesh") && Catch::Contains("non-empty string"));
+  CHECK_THAT(error_of(ds + "[[node]]\nname='a'\nroles=['agent']\nport=1\nmesh=3\n"),
+             Catch::Contains("t.toml:11") && Catch::Contains("node \"a\".mesh"));
+}
+
 TEST_CASE("cluster config: host names resolve to IPv4 where the file is read, and ssh users and options come per cluster and per node",
           "[actors][config]") {
   const std::string ds = "[[node]]\nname='ds'\nroles=['data-server','compositor']\nhost='localhost'\nport=4700\n";
@@ -347,6 +364,7 @@ const std::vector<key_case>& every_key() {
       {"runtime", "key_file", "\"k.key\"", [](auto& c) { return c.key_file; }, "k.key", "7"},
       {"runtime", "accept_key_files", "[\"old.key\", \"older.key\"]", [](auto& c) { return joined(c.accept_key_files); },
        "old.key,older.key", "\"old.key\""},
+      {"runtime", "cache_dir", "\"/var/cache/ecove\"", [](auto& c) { return c.cache_dir; }, "/var/cache/ecove", "[]"},
       {"web", "serve", "\"0.0.0.0:8080\"", [](auto& c) { return c.serve; }, "0.0.0.0:8080", "\"8080x\""},
       {"web", "camera", "\"own\"", [](auto& c) { return std::string(ecove::name_of(c.camera)); }, "own", "\"mine\""},
       {"web", "image", "\"png\"", [](auto& c) { return std::string(ecove::name_of(c.image)); }, "png", "\"gif\""},
@@ -379,7 +397,7 @@ TEST_CASE("cluster config: every key of defaults.toml is read into its field, an
   }
   for (const auto& k : every_key()) covered.insert(std::string(k.table) + "." + k.key);
   CHECK(documented == covered);
-  CHECK(covered.size() == 44);
+  CHECK(covered.size() == 45);
 
   const cluster_config built_in;
   const auto d = read_cluster_config(ECOVE_SOURCE_DIR "/config/defaults.toml");

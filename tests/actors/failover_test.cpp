@@ -12,6 +12,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "geometry/mesh_dir.hpp"
 #include "run_ecove.hpp"
 #include "test_meshes.hpp"
 
@@ -279,6 +280,74 @@ TEST_CASE("standby: kill -9 of the primary data server, the standby takes over, 
   CHECK(events_of(r, "lost").empty());
   CHECK(r.stats["agents"] == 4);
   CHECK_THAT(log_of(r, "ds-2"), Catch::Contains("every owner set where it was"));
+}
+
+TEST_CASE("standby: a standby whose host has no copy of the mesh fetches the primary's in chunks, then takes over from "
+          "the kill -9 of the primary, no frame lost",
+          "[slow][failover][standby]") {
+  const auto* mesh = ecove::testing::need_mesh("bunny.ply", "the scenarios render the bunny");
+  if (!mesh) return;
+  const auto r = run_scenario("kill-data-server-no-copy", 4, kill_frames);
+  check_frames(r, kill_frames);
+  check_takeover(r, 4);
+  CHECK(events_of(r, "lost").empty());
+  CHECK_THAT(log_of(r, "ds"), Catch::Contains("a standby's node asks for the mesh: sending bunny.ply (3033193 bytes)"));
+  // What arrived is the primary's file: its BLAKE2b-256 as Python's hashlib computes it, and the
+  // scene the standby built from it has the bunny's faces.
+  const auto digest = ecove::testing::run_shell(
+      "python3 -c 'import hashlib,sys; print(hashlib.blake2b(open(sys.argv[1],\"rb\").read(), digest_size=32).hexdigest())' \"" +
+      ecove::geometry::find_mesh("bunny.ply")->string() + "\"");
+  REQUIRE(digest.exit_code == 0);
+  const std::string ds2 = log_of(r, "ds-2");
+  CHECK_THAT(ds2, Catch::Contains("fetched bunny.ply from the primary data server"));
+  CHECK_THAT(ds2, Catch::Contains("/cache/" + digest.output.substr(0, 64) + "/bunny.ply"));
+  CHECK_THAT(ds2, Catch::Contains("bunny.ply: " + std::to_string(mesh->faces.size()) + " faces"));
+  CHECK_THAT(ds2, Catch::Contains("every owner set where it was"));
+}
+
+TEST_CASE("standby: two standbys; kill -9 of the primary, then of the standby that took over: the other standby, its "
+          "standby by then, takes over as term 3, no frame lost",
+          "[slow][failover][standby]") {
+  if (!ecove::testing::need_mesh("bunny.ply", "the scenarios render the bunny")) return;
+  const auto r = run_scenario("kill-data-server-twice", 4, rejoin_frames);
+  check_frames(r, rejoin_frames);
+  std::vector<nlohmann::json> takeovers;
+  for (const auto& e : r.stats["membership_events"])
+    if (e["event"] == "data_server_lost") takeovers.push_back(e);
+  REQUIRE(takeovers.size() == 2);
+  REQUIRE(r.actions.size() == 2);
+  const char* lost[] = {"ds", "ds-2"};
+  const char* by[] = {"ds-2", "ds-3"};
+  for (std::size_t i = 0; i < 2; ++i) {
+    INFO("takeover " << i + 1);
+    CHECK(takeovers[i]["data_server"] == lost[i]);
+    CHECK(takeovers[i]["by"] == by[i]);
+    CHECK(takeovers[i]["term"] == i + 2);
+    CHECK(takeovers[i]["agents_back"] == 4);
+    const auto action_ns = std::stoll(r.actions[i].substr(r.actions[i].rfind(' ') + 1));
+    const double after_ms = double(takeovers[i]["wall_ns"].get<std::int64_t>() - action_ns) * 1e-6;
+    INFO("after " << after_ms << " ms");
+    CHECK(after_ms >= 0);
+    CHECK(after_ms < 2000);
+  }
+  CHECK(events_of(r, "lost").empty());
+  CHECK(r.stats["agents"] == 4);
+  CHECK_THAT(log_of(r, "ds-3"), Catch::Contains("took over as term 2; rejoining as its standby"));
+  CHECK_THAT(log_of(r, "ds-2"), Catch::Contains("standby ds-3 registered"));
+}
+
+TEST_CASE("standby: after the takeover an agent is killed and started again as the config says (no --join): it finds the "
+          "acting data server on the overlay and rejoins, no frame lost",
+          "[slow][failover][standby]") {
+  if (!ecove::testing::need_mesh("bunny.ply", "the scenarios render the bunny")) return;
+  const auto r = run_scenario("kill-data-server-then-restart-agent", 4, rejoin_frames);
+  check_frames(r, rejoin_frames);
+  check_takeover(r, 4);
+  REQUIRE(r.actions.size() == 3);
+  const std::string agent = target_of(r.actions[1]);
+  CHECK(events_of(r, "lost") == std::multiset<std::string>{agent});
+  CHECK(events_of(r, "joined") == std::multiset<std::string>{agent});
+  CHECK(r.stats["agents"] == 4); // admitted by ds-2: ds was dead by then
 }
 
 TEST_CASE("standby: the primary frozen 3 s is declared dead, the standby takes over, the primary steps down and rejoins as its standby",

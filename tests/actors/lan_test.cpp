@@ -14,6 +14,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "geometry/mesh_dir.hpp"
+
 #include "run_ecove.hpp"
 #include "test_meshes.hpp"
 
@@ -275,8 +277,9 @@ TEST_CASE("test LAN: launched from a host that runs no node, the data server and
   fs::remove_all(dir);
 }
 
-TEST_CASE("test LAN: kill -9 of the primary data server at 5 ms each way, its standby on another host (started over ssh) "
-          "takes over: every frame exact, the run's status is the standby's, nothing left after teardown",
+TEST_CASE("test LAN: kill -9 of the primary data server at 5 ms each way, its standby on another host (started over ssh, "
+          "no copy of the mesh there: fetched from the primary) takes over: every frame exact, the run's status is the "
+          "standby's, nothing left after teardown",
           "[slow][lan][standby]") {
   if (!ecove::testing::need_mesh("bunny.ply", "the LAN scenario renders the bunny")) return;
   REQUIRE(::geteuid() == 0);
@@ -284,7 +287,7 @@ TEST_CASE("test LAN: kill -9 of the primary data server at 5 ms each way, its st
   const fs::path dir = ecove::testing::temp_dir();
   const unsigned frames = 150;
   const auto r = ecove::testing::run_shell("ECOVE=\"" ECOVE_BINARY "\" timeout 600 \"" ECOVE_SOURCE_DIR "/deploy/lan-scenario.sh\" \"" +
-                                           dir.string() + "\" --hosts 6 --delay 5 --standby yes --fault kill-ds --frames " +
+                                           dir.string() + "\" --hosts 6 --delay 5 --standby no-copy --fault kill-ds --frames " +
                                            std::to_string(frames));
   INFO(r.output);
   REQUIRE(r.exit_code == 0); // cluster.sh returned the standby's status, not the killed primary's
@@ -299,6 +302,15 @@ TEST_CASE("test LAN: kill -9 of the primary data server at 5 ms each way, its st
       CHECK(e["agents_back"] == 3);
     }
   CHECK(takeovers == 1);
-  CHECK_THAT(slurp(dir / "logs" / "ds-2.log"), Catch::Contains("every owner set where it was"));
+  const std::string ds2 = slurp(dir / "logs" / "ds-2.log");
+  CHECK_THAT(ds2, Catch::Contains("every owner set where it was"));
+  CHECK_THAT(ds2, Catch::Contains("fetched bunny.ply from the primary data server"));
+  // The copy it loaded, kept in the cache folder, is the primary's file byte for byte.
+  std::size_t copies = 0;
+  for (const auto& d : fs::directory_iterator(dir / "cache")) {
+    ++copies;
+    CHECK(slurp(d.path() / "bunny.ply") == slurp(*ecove::geometry::find_mesh("bunny.ply")));
+  }
+  CHECK(copies == 1);
   fs::remove_all(dir);
 }
