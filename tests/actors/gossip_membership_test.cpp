@@ -267,6 +267,42 @@ TEST_CASE("gossip: a slow member is suspected, refutes with a higher incarnation
   CHECK(n.count(event::failed) == 0);
 }
 
+TEST_CASE("gossip: fast profile, a member whose own packets leave 250 ms late (its link full) accuses others, and no one "
+          "dies on its word alone",
+          "[gossip]") {
+  // What a data server sending scene parts did on the test LAN: its probes and its suspicion
+  // went out late, the suspect's refutation came back after a one-accuser minimum timeout.
+  // Returns (suspicions raised by the slow member, deaths of members other than it).
+  const auto run = [](const options& opt, std::uint64_t seed) {
+    net n(opt, seed);
+    n.start(8);
+    REQUIRE(n.run_until(n.now + convergence_bound(n.opt), [&] { return n.converged(); }));
+    n.run_until(n.now + 500);
+    n.extra_delay[2] = 250;
+    n.run_until(n.now + 3000);
+    n.extra_delay.erase(2);
+    n.run_until(n.now + 5000);
+    std::pair<std::size_t, std::size_t> out{0, 0};
+    for (const auto& s : n.events) {
+      if (s.observer == 2 && s.ev.what == event::suspected) ++out.first;
+      if (s.ev.what == event::failed && s.ev.node != 2) ++out.second; // the slow one may die, on everyone's word
+    }
+    REQUIRE(n.run_until(n.now + 3 * n.opt.reconnect_interval, [&] { return n.converged(); }));
+    return out;
+  };
+  options eager = options::fast();
+  eager.suspicion_confirmations = 0; // min from the start, as fast() had it
+  std::size_t eager_deaths = 0;
+  for (std::uint64_t seed : {1, 2, 3, 4}) {
+    INFO("seed " << seed);
+    const auto [accused, deaths] = run(options::fast(), seed);
+    CHECK(accused > 0); // it did accuse
+    CHECK(deaths == 0);
+    eager_deaths += run(eager, seed).second;
+  }
+  CHECK(eager_deaths > 0); // the case is real: without confirmations members die of it
+}
+
 TEST_CASE("gossip: a member cut off long enough is declared dead, then refutes and is back", "[gossip]") {
   const options opt = options::fast();
   net n(opt, 9);

@@ -12,8 +12,8 @@
 /// hears in time to refute. A suspicion turns into death after a timeout of
 ///     min = suspicion_mult * max(1, log10(N)) * probe_interval,
 /// starting at max = suspicion_max_timeout_mult * min and shrinking towards min with each
-/// independent accuser heard (Lifeguard; k = suspicion_mult - 2 accusers bring it to min, and
-/// with k < 1 it is min from the start). The suspect, once it hears, refutes by raising its
+/// independent accuser heard (Lifeguard; k = suspicion_confirmations accusers, by default
+/// suspicion_mult - 2, bring it to min, and with k < 1 it is min from the start). The suspect, once it hears, refutes by raising its
 /// incarnation and gossiping alive.
 ///
 /// Precedence (SWIM, as memberlist): about a member at incarnation i,
@@ -71,6 +71,9 @@ struct options {
   int indirect_checks = 3;               ///< members asked to ping-req
   int suspicion_mult = 4;                ///< min suspicion = this * max(1, log10 N) * probe_interval
   int suspicion_max_timeout_mult = 6;    ///< a suspicion starts at this * min (Lifeguard)
+  /// k: independent accusers besides the first that bring a suspicion down to min; -1:
+  /// suspicion_mult - 2 (memberlist). Fewer live members than k + 2: 0.
+  int suspicion_confirmations = -1;
   int retransmit_mult = 4;               ///< each change is sent this * ceil(log10(N + 1)) times
   time_ms gossip_interval = 200;
   int gossip_nodes = 3;                  ///< gossip targets per gossip_interval
@@ -87,8 +90,9 @@ struct options {
   /// Loopback / one switch: 10x faster probes, dead everywhere in ~0.5 s for 8 members, 10x the
   /// probe traffic (~1.5 KB/s per member at N = 8); a member that cannot answer for ~0.3 s (a
   /// long render, a stalled process) is suspected and, unless it refutes within
-  /// 2 * max(1, log10 N) periods, declared dead (it then rejoins by refuting with a higher
-  /// incarnation). Use for tests and a single host.
+  /// 2 * max(1, log10 N) periods once a second member accuses it too (8 * that on one member's
+  /// word: that one may be the slow side, its link full), declared dead (it then rejoins by
+  /// refuting with a higher incarnation). Use for tests and a single host.
   static options fast();
 };
 

@@ -101,7 +101,7 @@ void member_list::apply_suspect(const member_update& u, time_ms now) {
   set_state(*r, member_state::suspect, now);
   queue(*r, u.from);
   // k accusers besides the first bring the timeout to min; too few members to expect them: 0.
-  int k = opt_.suspicion_mult - 2;
+  int k = opt_.suspicion_confirmations >= 0 ? opt_.suspicion_confirmations : opt_.suspicion_mult - 2;
   if (static_cast<long long>(live_) - 2 < k) k = 0;
   const time_ms min = suspicion_timeout(opt_.suspicion_mult, live_, scaled(opt_.probe_interval));
   const time_ms max = std::max<time_ms>(1, opt_.suspicion_max_timeout_mult) * min;

@@ -59,8 +59,12 @@ options options::fast() {
   options o;
   o.probe_interval = 100;
   o.probe_timeout = 40;
-  o.suspicion_mult = 2; // k = suspicion_mult - 2 = 0: the suspicion timeout is min from the start
+  o.suspicion_mult = 2;
   o.suspicion_max_timeout_mult = 4;
+  // One accuser alone waits max: on a LAN at 20 ms, 0.5% loss, a data server whose link was full
+  // of scene parts suspected an agent and, with min from the start (0.23 s), declared it dead
+  // before its refutation came back (1 run in 6). A second accuser brings it to min.
+  o.suspicion_confirmations = 1;
   o.gossip_interval = 20;
   o.gossip_to_the_dead = 3000;
   o.push_pull_interval = 2000;
