@@ -305,8 +305,8 @@ TEST_CASE("standby: a standby whose host has no copy of the mesh fetches the pri
   CHECK_THAT(ds2, Catch::Contains("every owner set where it was"));
 }
 
-TEST_CASE("standby: two standbys; kill -9 of the primary, then of the standby that took over: the other standby, its "
-          "standby by then, takes over as term 3, no frame lost",
+TEST_CASE("standby: with two standbys, kill -9 of the primary and then of the standby that took over: the other standby, "
+          "its standby by then, takes over as term 3, no frame lost",
           "[slow][failover][standby]") {
   if (!ecove::testing::need_mesh("bunny.ply", "the scenarios render the bunny")) return;
   const auto r = run_scenario("kill-data-server-twice", 4, rejoin_frames);

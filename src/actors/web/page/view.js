@@ -114,8 +114,9 @@ async function drawFrame(buf, arrived) {
     waitingFor = 0;
     inputAt.clear();
   }
-  // Shared camera: follow what is shown unless we are the one moving it.
-  if (state.camera === 'shared' && !dragging && !waitingFor) state.view = { yaw: info.view.yaw, pitch: info.view.pitch, distance: info.view.distance };
+  // Shared camera: follow what is shown unless we are the one moving it (an input queued by
+  // sendView and not yet sent counts: a frame arriving in between took back a wheel's zoom).
+  if (state.camera === 'shared' && !dragging && !waitingFor && !sendQueued) state.view = { yaw: info.view.yaw, pitch: info.view.pitch, distance: info.view.distance };
   if (now - statsShown > 200) { // five times a second: the panel's layout is not worth a frame
     statsShown = now;
     showStats(info);
