@@ -283,11 +283,16 @@ int main(int argc, char** argv) {
   app.add_option("--seed", seed, "base seed");
   app.add_option("--delay-min", delay_min, "per-message delay, uniform from (ms)");
   app.add_option("--delay-max", delay_max, "per-message delay, uniform to (ms)");
+  int confirmations = -2;
+  app.add_option("--confirmations", confirmations,
+                 "Lifeguard's k, independent accusers that bring a suspicion to its minimum (default: the profile's; -1: "
+                 "suspicion_mult - 2)");
   app.add_option("--json", json_file, "write the results here");
   app.add_flag("--no-skip", no_skip, "also run sizes above one that collapsed at the same loss rate (minutes each at N = 10^4)");
   CLI11_PARSE(app, argc, argv);
 
-  const options opt = profile == "fast" ? options::fast() : options::lan();
+  options opt = profile == "fast" ? options::fast() : options::lan();
+  if (confirmations >= -1) opt.suspicion_confirmations = confirmations;
   std::vector<std::size_t> sizes;
   std::vector<double> losses;
   for (const auto& s : bench::split_list(nodes_list)) sizes.push_back(std::stoul(s));
@@ -298,10 +303,11 @@ int main(int argc, char** argv) {
   for (const auto& s : bench::split_list(loss_list)) losses.push_back(std::stod(s) / 100.0);
 
   nlohmann::json rows = nlohmann::json::array();
-  std::printf("profile %s: probe %lld ms (timeout %lld), suspicion mult %d (max x%d), retransmit mult %d, gossip %lld ms x %d; "
+  std::printf("profile %s: probe %lld ms (timeout %lld), suspicion mult %d (max x%d, k %d), retransmit mult %d, gossip %lld ms x %d; "
               "delay U(%.2f, %.2f) ms\n",
               profile.c_str(), static_cast<long long>(opt.probe_interval), static_cast<long long>(opt.probe_timeout), opt.suspicion_mult,
-              opt.suspicion_max_timeout_mult, opt.retransmit_mult, static_cast<long long>(opt.gossip_interval), opt.gossip_nodes, delay_min,
+              opt.suspicion_max_timeout_mult, opt.suspicion_confirmations >= 0 ? opt.suspicion_confirmations : opt.suspicion_mult - 2,
+              opt.retransmit_mult, static_cast<long long>(opt.gossip_interval), opt.gossip_nodes, delay_min,
               delay_max);
   std::printf("%6s %5s %4s | %9s %7s %7s | %9s %9s %9s | %8s %6s %5s | %9s %9s | %6s\n", "N", "loss", "runs", "join ms", "periods",
               "rounds", "suspect s", "detect s", "all s", "false/nm", "deaths", "coll.", "B/node/s", "B/n/s run", "wall s");
