@@ -12,6 +12,8 @@ and a standby compositor "comp-2" besides the agents (bunny, 160x120, exact mask
   interval_ms   the median gap, for scale
   lost          frames planned but missing from stats.json, plus frames written twice
   mismatched    pixels differing from the single-node reference, all frames
+  takeover2_ms  kill-data-server-twice: the second takeover (ds-3) after the second kill (of ds-2)
+  fetch_ms      kill-data-server-no-copy: the standby's fetch of the mesh (its log line)
 
 Medians over --runs runs. The standby's cost while nothing fails: scenario standby-idle at two
 frame counts; the sealed bytes ds-2 and comp-2 received (their "sealed links" log line), the
@@ -37,6 +39,9 @@ SCENARIOS = {  # name: (agents, frames)
     "kill-data-server-and-agent": (4, 150),
     "kill-compositor": (4, 150),
     "kill-data-server-during-join": (3, 250),
+    "kill-data-server-no-copy": (4, 150),
+    "kill-data-server-twice": (4, 250),
+    "kill-data-server-then-restart-agent": (4, 250),
 }
 
 
@@ -59,7 +64,7 @@ def run(scenario, agents, frames):
         shutil.rmtree(d, ignore_errors=True)
 
 
-def measure(stats, actions, frames):
+def measure(stats, actions, frames, logs):
     fr = stats["frames"]
     numbers = [f["frame"] for f in fr]
     ts = [f["written_wall_ns"] for f in fr]
@@ -72,6 +77,11 @@ def measure(stats, actions, frames):
         out["takeover_ms"] = (ev[0]["wall_ns"] - int(actions[0][3])) / 1e6
         if "nodes_back_ms" in ev[0]:
             out["back_ms"] = ev[0]["nodes_back_ms"]
+    if len(ev) > 1 and len(actions) > 1 and actions[1][0] == "kill":  # kill-data-server-twice: the second takeover
+        out["takeover2_ms"] = (ev[1]["wall_ns"] - int(actions[1][3])) / 1e6
+    m = re.search(r"fetched \S+ from the primary data server \(([\d.]+) MB in ([\d.]+) s\)", logs.get("ds-2", ""))
+    if m:  # kill-data-server-no-copy: the standby's fetch of the mesh
+        out["fetch_ms"] = float(m.group(2)) * 1e3
     return out
 
 
@@ -92,8 +102,8 @@ def main():
         per = []
         for i in range(a.runs):
             print(f"{s}: run {i + 1}/{a.runs}", file=sys.stderr, flush=True)
-            stats, actions, _ = run(s, agents, frames)
-            per.append(measure(stats, actions, frames))
+            stats, actions, logs = run(s, agents, frames)
+            per.append(measure(stats, actions, frames, logs))
         med = {k: statistics.median([p[k] for p in per if k in p]) for k in per[0]}
         result["scenarios"][s] = {"runs": per, "median": med}
         rows.append((s, med))
@@ -107,11 +117,12 @@ def main():
     per_frame = {n: (idle[300][n] - idle[100][n]) / 200.0 for n in ("ds-2", "comp-2")}
     result["standby_idle"] = {"sealed_bytes_in": idle, "bytes_per_frame": per_frame}
 
-    print(f"{'scenario':30} {'takeover ms':>11} {'back ms':>8} {'pause ms':>9} {'interval ms':>11} {'lost':>5} {'mismatched':>10}")
+    print(f"{'scenario':36} {'takeover ms':>11} {'back ms':>8} {'pause ms':>9} {'interval ms':>11} {'lost':>5} {'mismatched':>10}")
     for s, m in rows:
         f = lambda k, fmt: (fmt % m[k]) if k in m else "-"
-        print(f"{s:30} {f('takeover_ms', '%.0f'):>11} {f('back_ms', '%.0f'):>8} {f('pause_ms', '%.0f'):>9} "
-              f"{f('interval_ms', '%.1f'):>11} {f('lost', '%d'):>5} {f('mismatched', '%d'):>10}")
+        extra = "".join(f"  {k} {m[k]:.0f}" for k in ("takeover2_ms", "fetch_ms") if k in m)
+        print(f"{s:36} {f('takeover_ms', '%.0f'):>11} {f('back_ms', '%.0f'):>8} {f('pause_ms', '%.0f'):>9} "
+              f"{f('interval_ms', '%.1f'):>11} {f('lost', '%d'):>5} {f('mismatched', '%d'):>10}{extra}")
     print(f"standby cost while nothing fails: ds-2 {per_frame['ds-2']:.0f} B/frame, comp-2 {per_frame['comp-2']:.0f} B/frame "
           f"(sealed bytes in, 300 minus 100 frames; {idle[300]['fps']:.1f} fps)")
     if a.json:
