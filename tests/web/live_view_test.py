@@ -183,10 +183,13 @@ def open_view(d, url, timeout=5.0, what="the page"):
     when none did, so a later step does not fail on an empty page instead."""
     t0 = time.time()
     d.get(url)
+    loaded = time.time() - t0  # the document and its script (d.get returns on the load event)
     got = wait_for(lambda: page(d, "window.ecove && window.ecove.frames > 0"), timeout)
     if not got:
         raise RuntimeError(f"{what} showed no frame within {timeout:g} s: {page(d, 'window.ecove && window.ecove.closed')}")
-    return got, time.time() - t0
+    took = time.time() - t0
+    print(f"     {what}: loaded after {loaded:.2f} s, first frame after {took:.2f} s", flush=True)
+    return got, took
 
 
 def drag(d, dx, dy):
