@@ -23,6 +23,12 @@ namespace fs = std::filesystem;
 
 namespace {
 
+/// deploy/lan-scenario.sh DIR ARGS with this build's binary, killed after `timeout_s`.
+ecove::testing::result run_lan_scenario(const fs::path& dir, const std::string& args, int timeout_s = 600) {
+  return ecove::testing::run_shell("ECOVE=\"" ECOVE_BINARY "\" timeout " + std::to_string(timeout_s) +
+                                   " \"" ECOVE_SOURCE_DIR "/deploy/lan-scenario.sh\" \"" + dir.string() + "\" " + args);
+}
+
 std::string slurp(const fs::path& p) {
   std::ifstream in(p);
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
@@ -104,8 +110,7 @@ TEST_CASE("test LAN: bunny on 4 hosts (3 agents started over ssh), 0.5 ms each w
               .exit_code == 0);
   const fs::path dir = ecove::testing::temp_dir();
   const unsigned frames = 150;
-  const auto r = ecove::testing::run_shell("ECOVE=\"" ECOVE_BINARY "\" timeout 600 \"" ECOVE_SOURCE_DIR "/deploy/lan-scenario.sh\" \"" +
-                                           dir.string() + "\" --hosts 4 --delay 0.5 --fault kill --frames " + std::to_string(frames));
+  const auto r = run_lan_scenario(dir, "--hosts 4 --delay 0.5 --fault kill --frames " + std::to_string(frames));
   INFO(r.output);
   REQUIRE(r.exit_code == 0);
   CHECK_THAT(r.output, Catch::Contains("started 4 nodes, 3 of them over ssh"));
@@ -159,9 +164,7 @@ TEST_CASE("test LAN: the dragon on 5 hosts at 20 ms each way, 0.5% loss, 100 Mbi
   REQUIRE(::geteuid() == 0);
   REQUIRE(lan_tools_present());
   const fs::path dir = ecove::testing::temp_dir();
-  const auto r = ecove::testing::run_shell("ECOVE=\"" ECOVE_BINARY "\" timeout 900 \"" ECOVE_SOURCE_DIR "/deploy/lan-scenario.sh\" \"" +
-                                           dir.string() +
-                                           "\" --hosts 5 --delay 20 --loss 0.5 --rate 100 --mesh dragon.ply --masks complement --frames 24");
+  const auto r = run_lan_scenario(dir, "--hosts 5 --delay 20 --loss 0.5 --rate 100 --mesh dragon.ply --masks complement --frames 24", 900);
   INFO(r.output);
   REQUIRE(r.exit_code == 0);
   CHECK_THAT(r.output, Catch::Contains("24 frames byte-identical to the one-process run"));
@@ -184,8 +187,7 @@ TEST_CASE("test LAN: freeze and silent partition of a remote agent at 20 ms each
   for (const std::string fault : {"freeze", "partition"}) {
     SECTION(fault) {
       const fs::path dir = ecove::testing::temp_dir();
-      const auto r = ecove::testing::run_shell("ECOVE=\"" ECOVE_BINARY "\" timeout 600 \"" ECOVE_SOURCE_DIR "/deploy/lan-scenario.sh\" \"" +
-                                               dir.string() + "\" --hosts 4 --delay 20 --loss 0.5 --fault " + fault + " --frames 100");
+      const auto r = run_lan_scenario(dir, "--hosts 4 --delay 20 --loss 0.5 --fault " + fault + " --frames 100");
       INFO(r.output);
       REQUIRE(r.exit_code == 0);
       CHECK_THAT(r.output, Catch::Contains("100 frames exact"));
@@ -208,8 +210,7 @@ TEST_CASE("test LAN: an agent not in the config joins from a seed on another hos
   REQUIRE(lan_tools_present());
   const fs::path dir = ecove::testing::temp_dir();
   const unsigned frames = 300;
-  const auto r = ecove::testing::run_shell("ECOVE=\"" ECOVE_BINARY "\" timeout 600 \"" ECOVE_SOURCE_DIR "/deploy/lan-scenario.sh\" \"" +
-                                           dir.string() + "\" --hosts 4 --delay 0.5 --fault join --frames " + std::to_string(frames));
+  const auto r = run_lan_scenario(dir, "--hosts 4 --delay 0.5 --fault join --frames " + std::to_string(frames));
   INFO(r.output);
   REQUIRE(r.exit_code == 0);
   CHECK_THAT(r.output, Catch::Contains(std::to_string(frames) + " frames exact; agents at the end 4; lost: none; joined: agent-new"));
@@ -236,8 +237,7 @@ TEST_CASE("test LAN: at 2 Mbit/s the scene takes longer to arrive than runtime.s
   // keepalive can lose its retransmissions too (200 + 400 ms of TCP backoff), so 500 ms of
   // silence is no sign of a dead peer on such a link; its config raises connection_timeout
   // (docs/lan.md). Gossip needs no such help: its packets go ahead of the bulk (SO_PRIORITY).
-  const auto r = ecove::testing::run_shell("ECOVE=\"" ECOVE_BINARY "\" timeout 600 \"" ECOVE_SOURCE_DIR "/deploy/lan-scenario.sh\" \"" +
-                                           dir.string() + "\" --hosts 3 --rate 2 --startup-timeout 5 --masks complement --frames 10 "
+  const auto r = run_lan_scenario(dir, "--hosts 3 --rate 2 --startup-timeout 5 --masks complement --frames 10 "
                                            "--connection-timeout 1500");
   INFO(r.output);
   REQUIRE(r.exit_code == 0);
@@ -261,8 +261,7 @@ TEST_CASE("test LAN: launched from a host that runs no node, the data server and
   REQUIRE(lan_tools_present());
   const fs::path dir = ecove::testing::temp_dir();
   const unsigned frames = 150;
-  const auto r = ecove::testing::run_shell("ECOVE=\"" ECOVE_BINARY "\" timeout 600 \"" ECOVE_SOURCE_DIR "/deploy/lan-scenario.sh\" \"" +
-                                           dir.string() + "\" --hosts 4 --delay 0.5 --fault kill --launcher own --frames " +
+  const auto r = run_lan_scenario(dir, "--hosts 4 --delay 0.5 --fault kill --launcher own --frames " +
                                            std::to_string(frames));
   INFO(r.output);
   REQUIRE(r.exit_code == 0);
@@ -286,8 +285,7 @@ TEST_CASE("test LAN: kill -9 of the primary data server at 5 ms each way, its st
   REQUIRE(lan_tools_present());
   const fs::path dir = ecove::testing::temp_dir();
   const unsigned frames = 150;
-  const auto r = ecove::testing::run_shell("ECOVE=\"" ECOVE_BINARY "\" timeout 600 \"" ECOVE_SOURCE_DIR "/deploy/lan-scenario.sh\" \"" +
-                                           dir.string() + "\" --hosts 6 --delay 5 --standby no-copy --fault kill-ds --frames " +
+  const auto r = run_lan_scenario(dir, "--hosts 6 --delay 5 --standby no-copy --fault kill-ds --frames " +
                                            std::to_string(frames));
   INFO(r.output);
   REQUIRE(r.exit_code == 0); // cluster.sh returned the standby's status, not the killed primary's
