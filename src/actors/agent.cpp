@@ -322,16 +322,13 @@ join_request make_join(agent_self self) {
   }
   if (st.overlay) {
     j.gossip_id = st.overlay->id();
-    std::uint64_t term = 0;
-    for (const auto& m : st.overlay->members()) {
+    const auto members = st.overlay->members();
+    for (const auto& m : members)
       if (m.id == j.gossip_id) j.gossip_incarnation = m.incarnation;
-      // The data server acting now: of the highest term (a standby that took over, issue 16).
-      if (m.state == gossip::member_state::alive && gossip::role_of(m.owner_set_version) == gossip::role::data_server &&
-          (st.ds_member == 0 || gossip::version_of(m.owner_set_version) >= term)) {
-        term = gossip::version_of(m.owner_set_version);
-        st.ds_member = m.id;
-        st.ds_incarnation = m.incarnation;
-      }
+    // The data server acting now (a standby that took over, issue 16).
+    if (const auto ds = gossip::data_servers_by_term(members); !ds.empty()) {
+      st.ds_member = ds.front().id;
+      st.ds_incarnation = ds.front().incarnation;
     }
   }
   return j;

@@ -297,13 +297,8 @@ std::optional<address> find_data_server(const cluster_config& c, const gossip::u
                                         std::chrono::steady_clock::time_point deadline, bool fallback = false) {
   if (!from_overlay) return address{c.data_server().host, c.data_server().port};
   for (;;) {
-    std::optional<gossip::member_info> best;
-    for (const auto& m : g.members())
-      if (m.state == gossip::member_state::alive && gossip::role_of(m.owner_set_version) == gossip::role::data_server &&
-          (!best || gossip::version_of(m.owner_set_version) > gossip::version_of(best->owner_set_version)))
-        best = m;
-    if (best) {
-      const std::string text = gossip::address_text(best->id);
+    if (const auto ds = gossip::data_servers_by_term(g.members()); !ds.empty()) {
+      const std::string text = gossip::address_text(ds.front().id);
       const auto colon = text.rfind(':');
       return address{text.substr(0, colon), static_cast<std::uint16_t>(std::stoi(text.substr(colon + 1)))};
     }
@@ -339,12 +334,6 @@ struct reconnector {
   /// Where to look, best first: the overlay's data servers by term (highest first), then the
   /// config's standbys and primary; never the one just lost.
   std::vector<address> candidates(const address& lost) const {
-    std::vector<std::pair<std::uint64_t, address>> by_term;
-    for (const auto& m : links.overlay->members()) {
-      if (m.state != gossip::member_state::alive || gossip::role_of(m.owner_set_version) != gossip::role::data_server) continue;
-      if (auto a = parse_address(gossip::address_text(m.id))) by_term.push_back({gossip::version_of(m.owner_set_version), *a});
-    }
-    std::stable_sort(by_term.begin(), by_term.end(), [](const auto& x, const auto& y) { return x.first > y.first; });
     std::vector<address> out;
     const auto add = [&](address a) {
       if (a.host == "localhost") a.host = "127.0.0.1";
@@ -353,7 +342,8 @@ struct reconnector {
         if (o.host == a.host && o.port == a.port) return;
       out.push_back(a);
     };
-    for (const auto& [term, a] : by_term) add(a);
+    for (const auto& m : gossip::data_servers_by_term(links.overlay->members()))
+      if (auto a = parse_address(gossip::address_text(m.id))) add(*a);
     for (const auto* n : c.standby_data_servers()) add({n->host, n->port});
     add({c.data_server().host, c.data_server().port});
     return out;

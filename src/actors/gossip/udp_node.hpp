@@ -20,6 +20,7 @@
 /// complete within 10 s is dropped, and at most 16 are pending). Time for the member_list is
 /// steady_clock milliseconds. docs/gossip.md, "On the network".
 
+#include <algorithm>
 #include <atomic>
 #include <cstdint>
 #include <functional>
@@ -55,6 +56,16 @@ inline std::uint64_t pack_metadata(std::uint8_t role, std::uint64_t version) {
 }
 inline std::uint8_t role_of(std::uint64_t metadata) { return static_cast<std::uint8_t>(metadata >> 56); }
 inline std::uint64_t version_of(std::uint64_t metadata) { return metadata & version_mask; }
+/// The alive members in the data-server role, highest term (version) first, ties in the order
+/// given: the first is the data server acting now (issue 16: a standby that took over).
+inline std::vector<member_info> data_servers_by_term(const std::vector<member_info>& members) {
+  std::vector<member_info> out;
+  for (const auto& m : members)
+    if (m.state == member_state::alive && role_of(m.owner_set_version) == role::data_server) out.push_back(m);
+  std::stable_sort(out.begin(), out.end(),
+                   [](const member_info& a, const member_info& b) { return version_of(a.owner_set_version) > version_of(b.owner_set_version); });
+  return out;
+}
 
 /// A node's clocks, injectable for tests; empty functions mean the real ones.
 struct node_clocks {
