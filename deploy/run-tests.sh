@@ -6,7 +6,8 @@
 # (deploy/fuzz.sh, build-fuzz/, about 9 minutes on 2 cores with its build); under CI (or with
 # ECOVE_SANITIZE=1) the fast tests run again built with ASan + UBSan (deploy/sanitize.sh,
 # build-asan/: about 35 minutes to build from scratch on 2 cores, 4 to test). ECOVE_FUZZ=0 or
-# ECOVE_SANITIZE=0 skips a stage under CI.
+# ECOVE_SANITIZE=0 skips a stage under CI. Every pass runs; the script exits 1 after the last when
+# any failed, naming them.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 slow=0
@@ -21,20 +22,33 @@ fi
 "$root/deploy/build.sh"
 cd "$root/build"
 jobs="$(nproc 2>/dev/null || echo 2)"
-ctest --output-on-failure -j "$jobs" -E '^slow:'
+# Every pass runs even when one before it failed, so that one failure does not hide the state of
+# the others; the failed passes are named at the end and the script exits 1.
+failed=()
+pass() {  # NAME COMMAND...
+  local name=$1; shift
+  echo "== $name" >&2
+  "$@" || failed+=("$name")
+}
+pass "fast tests" ctest --output-on-failure -j "$jobs" -E '^slow:'
 if [ $slow -eq 1 ]; then
-  ctest --output-on-failure -j "$jobs" -R '^slow:' -E '^slow:(test LAN|web:)'
+  pass "slow tests" ctest --output-on-failure -j "$jobs" -R '^slow:' -E '^slow:(test LAN|web:)'
   # The live view's browser tests, one at a time ("stuck" compares frame rates).
-  ctest --output-on-failure -j 1 -R '^slow:web:'
+  pass "live view tests" ctest --output-on-failure -j 1 -R '^slow:web:'
   # One at a time: each builds a LAN of 4-5 namespaces with its own shaping, and their detection
   # bounds (under 1 s) assume the machine is not running another cluster beside them.
-  ctest --output-on-failure -j 1 -R '^slow:test LAN'
+  pass "test LAN" ctest --output-on-failure -j 1 -R '^slow:test LAN'
 fi
 ci_default=0
 [ "${CI:-}" = "true" ] && ci_default=1
 if [ "${ECOVE_FUZZ:-$ci_default}" = "1" ]; then
-  FUZZ_ARGS="${FUZZ_ARGS:--seed=1}" "$root/deploy/fuzz.sh"
+  pass "fuzzing" env FUZZ_ARGS="${FUZZ_ARGS:--seed=1}" "$root/deploy/fuzz.sh"
 fi
 if [ "${ECOVE_SANITIZE:-$ci_default}" = "1" ]; then
-  "$root/deploy/sanitize.sh"
+  pass "ASan + UBSan" "$root/deploy/sanitize.sh"
 fi
+if [ ${#failed[@]} -gt 0 ]; then
+  printf 'run-tests.sh: failed: %s\n' "$(IFS=,; echo "${failed[*]}" | sed 's/,/, /g')" >&2
+  exit 1
+fi
+echo "run-tests.sh: every pass passed" >&2

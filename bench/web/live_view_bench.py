@@ -7,10 +7,13 @@
      the cluster's two cores, where real viewers would be on their own machines);
   2. input to picture: a headless chromium page is dragged; the page's own measurement, from the
      input event to the first frame drawn for it, against the frame interval and the encode;
-  3. JPEG quality against bytes per frame, encode time and PSNR against the lossless PNG frame.
+  3. JPEG quality against bytes per frame, encode time and PSNR against the lossless PNG frame;
+  4. flood: a page's first frame after opening it, and how many of a flood of views are forwarded
+     to the data server after coalescing (timings the tests leave to the bench).
 
     bench/web/live_view_bench.py [--ecove BIN] [--mesh bunny.ply] [--agents 2] [--size 640x480]
-                                 [--viewers 8] [--phase 6] [--rounds 3] [--nice 19] [--drags 20] [--json FILE]
+                                 [--viewers 8] [--phase 6] [--rounds 3] [--nice 19] [--drags 20] [--flood 3000]
+                                 [--parts viewers,input,quality,flood] [--json FILE]
 
 Prints a table per part; --json writes every figure. Needs deploy/install-deps.sh --browser.
 """
@@ -167,6 +170,44 @@ def part_input(args, out):
             "send_write_ms_mean": stats["summary"]["web"]["send_write_ms_mean"]}
 
 
+def part_flood(args, out):
+    """The figures the live-view tests leave to the bench: a page's first frame (seconds from
+    opening it), and how many views of a flood reach the data server after coalescing."""
+    p, port = start(args, out)
+    firsts, floods = [], []
+    try:
+        time.sleep(1.0)
+        for _ in range(args.rounds):
+            d = lvt.browser()
+            try:
+                _, took = lvt.open_view(d, f"http://127.0.0.1:{port}/", 60)
+                firsts.append(took)
+            finally:
+                d.quit()
+        ws = WsClient("127.0.0.1", port)
+        ws.recv_text()
+        base = 0
+        for _ in range(args.rounds):
+            before = forwarded_so_far(out)
+            for i in range(1, args.flood + 1):
+                ws.send_json({"type": "view", "yaw": (base + i) * 0.1, "pitch": 10, "distance": 3, "input": base + i})
+            base += args.flood
+            while ws.recv_frame()[0]["view"]["input"] != base:
+                pass
+            time.sleep(1.5)  # stats.json is flushed about once a second
+            floods.append(forwarded_so_far(out) - before)
+        ws.close()
+    finally:
+        stop(p, out)
+    return {"first_frame_s": firsts, "first_frame_s_median": statistics.median(firsts), "flood": args.flood,
+            "forwarded_per_flood": floods, "forwarded_share_median": statistics.median(floods) / args.flood}
+
+
+def forwarded_so_far(out):
+    with open(os.path.join(out, "run", "stats.json")) as f:
+        return json.load(f)["summary"]["web"]["inputs_forwarded"]
+
+
 def psnr(a, b):
     from PIL import Image
     x = Image.open(io.BytesIO(a)).convert("RGB").tobytes()
@@ -224,7 +265,8 @@ def main():
     ap.add_argument("--nice", type=int, default=19, help="niceness of the viewers' threads (0: compete with the cluster)")
     ap.add_argument("--drags", type=int, default=20)
     ap.add_argument("--qualities", type=int, nargs="*", default=[50, 70, 80, 90, 95])
-    ap.add_argument("--parts", default="viewers,input,quality")
+    ap.add_argument("--flood", type=int, default=3000, help="views sent back to back in each round of --parts flood")
+    ap.add_argument("--parts", default="viewers,input,quality,flood")
     ap.add_argument("--out", default="/tmp/ecove-web-bench")
     ap.add_argument("--json")
     args = ap.parse_args()
@@ -259,6 +301,13 @@ def main():
         print(f"\n{'image':<10}{'bytes/frame':>12}{'encode ms':>11}{'PSNR dB':>9}")
         for r in rows:
             print(f"{r['format']:<10}{r['bytes_median']:>12.0f}{r['encode_ms_median']:>11.2f}{r['psnr_db']:>9.1f}")
+    if "flood" in parts:
+        print(f"first frame and a flood of {args.flood} views, {args.rounds} rounds", file=sys.stderr)
+        r = res["flood"] = part_flood(args, os.path.join(args.out, "flood"))
+        print(f"\na page's first frame: median {r['first_frame_s_median']:.2f} s after opening it "
+              f"({', '.join(f'{x:.2f}' for x in r['first_frame_s'])}); target 5 s")
+        print(f"a flood of {r['flood']} views: {', '.join(map(str, r['forwarded_per_flood']))} forwarded to the data server "
+              f"(median {100 * r['forwarded_share_median']:.1f} %)")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(res, f, indent=2, default=lambda x: None)
