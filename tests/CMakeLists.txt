@@ -17,6 +17,7 @@ add_executable(ecove_tests
   geometry/choose_owner_sets_test.cpp
   geometry/numerical_extremes_test.cpp
   geometry/complement_mask_test.cpp
+  geometry/set_proxy_test.cpp
   geometry/build_clusters_test.cpp
   geometry/mesh_closure_test.cpp
   render/jigsaw_test.cpp

@@ -52,7 +52,7 @@ for f in glob.glob(d + "/logs/*.log"):
     sus += len(re.findall(r"gossip: \S+ suspected", t))
     fail += len(re.findall(r"gossip: \S+ failed", t))
 try:
-    plans = re.findall(r"planned in (\d+) ms, scene parts built in (\d+) ms", open(d + "/logs/ds.log", errors="replace").read())
+    plans = re.findall(r"planned in (\d+) ms, (?:mask proxies in \d+ ms, )?scene parts built in (\d+) ms", open(d + "/logs/ds.log", errors="replace").read())
 except OSError:
     plans = []
 line = f"{args}: exit {rc}"

@@ -62,7 +62,7 @@ struct agent_state {
   std::map<std::uint64_t, sub_image> unsent;
   /// Blocks arriving ahead of their scene part, ring update or buddy set (at most one scene's
   /// worth, 256 MB, pending), and the buddy sets this agent sends.
-  bulk_in bulk_from{std::size_t{256} << 20};
+  bulk_in bulk_from{transfer_limit_bytes()};
   bulk_out bulk_to;
   std::set<std::uint64_t> bulk_peers; ///< peers monitored for their transfers (keys of bulk_in/out)
   std::chrono::steady_clock::time_point progress_reported{}; ///< last progress_atom to the data server
@@ -315,6 +315,7 @@ bool from_data_server(agent_self self) {
 join_request make_join(agent_self self) {
   auto& st = self->state;
   join_request j{st.node, node_role::agent, caf::actor_cast<caf::actor>(self)};
+  j.max_transfer_bytes = transfer_limit_bytes();
   if (st.part) { // rejoining a data server that took over: what it holds
     j.held_version = st.part->version;
     j.held_peer = st.part->peer;

@@ -2,10 +2,25 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdlib>
+
+#include <unistd.h>
 
 #include "geometry/byte_io.hpp"
 
 namespace ecove::actors {
+
+std::size_t transfer_limit_bytes() {
+  if (const char* v = std::getenv("ECOVE_MAX_TRANSFER_BYTES"); v && *v) { // a node's own cap, and the tests'
+    char* end = nullptr;
+    const unsigned long long n = std::strtoull(v, &end, 10);
+    if (*end == '\0' && n > 0) return static_cast<std::size_t>(n);
+  }
+  const long pages = sysconf(_SC_PHYS_PAGES), page = sysconf(_SC_PAGE_SIZE);
+  const std::size_t floor = std::size_t{256} << 20;
+  if (pages <= 0 || page <= 0) return floor;
+  return std::max(floor, static_cast<std::size_t>(pages) / 4 * 3 * static_cast<std::size_t>(page));
+}
 
 bulk_out::bulk_out(std::function<double()> now_ms) : ids_(std::random_device{}()), now_(std::move(now_ms)) {
   if (!now_)

@@ -138,6 +138,12 @@ bool restore_blocks(buddy_set& m, const std::vector<std::uint8_t>& bytes);
 /// whose interface takes bulk_ack.
 template <class Self, class Handle, class Msg> void send_bulky(Self self, bulk_out& out, const Handle& to, Msg m) {
   const std::uint64_t dest = std::hash<caf::actor_addr>{}(to.address());
+  // In one process the message moves to its receiver as it is: nothing packed, chunked,
+  // acknowledged or unpacked (a 400 MB scene part took seconds that way).
+  if (to.node() == self->node() && !out.sending_to(dest)) {
+    self->send(to, std::move(m));
+    return;
+  }
   std::vector<std::uint8_t> blocks = take_blocks(m);
   const bool small = blocks.size() <= bulk_out::chunk_bytes;
   if (small) restore_blocks(m, blocks);
@@ -155,6 +161,11 @@ template <class Self, class Handle, class Msg> void send_bulky(Self self, bulk_o
         self->send(to, std::move(*msg));
       });
 }
+
+/// What a node lets all transfers to it hold at once: 3/4 of this machine's memory, at least
+/// 256 MiB, or ECOVE_MAX_TRANSFER_BYTES when set (bytes). The bound is on memory, not on a
+/// fixed size a large scene exceeds: a part is held whole once in.
+std::size_t transfer_limit_bytes();
 
 /// The receiving side of send_bulky: puts the blocks of transfer m.bulk back into `m`; false
 /// (why set) when they did not all arrive or do not decode. A message with bulk 0 is left as is.

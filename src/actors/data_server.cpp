@@ -1,3 +1,5 @@
+#include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -59,6 +61,13 @@ struct ds_state {
   compositor_actor compositor;
   std::string compositor_name;
   owner_plan plan;                 ///< of the current version, by position
+  /// Owner-set proxies (complement masks, issue 26) by owner-set digest, made for proxy_peers
+  /// sets: each set of `plan` has one once its scene parts went out. A set that stays as it was
+  /// across a re-plan keeps its proxy; a takeover's merged set gets the union of its parts'.
+  std::map<std::uint64_t, std::shared_ptr<const geometry::set_proxy>> proxies;
+  std::uint32_t proxy_peers = 0;
+  /// Each agent's join_request::max_transfer_bytes (0: not said), by its handle's address.
+  std::map<caf::actor_addr, std::uint64_t> transfer_limit;
   std::vector<memory_report> memory;
   std::uint32_t version = 0;       ///< 0 until the first ring is planned
   std::uint64_t from_frame = 0;    ///< the current ring renders from here
@@ -245,6 +254,7 @@ std::string run_json(const ds_state& st) {
                         {"owners", jigsaw ? name_of(st.cfg.owners) : name_of(st.cfg.split)}, {"agents", st.agents.size()},
                         {"width", st.cfg.width}, {"height", st.cfg.height}, {"window", st.cfg.window},
                         {"version", st.version}, {"load_ms", st.sc->load_ms}, {"partition_ms", st.sc->partition_ms},
+                        {"normals_ms", st.sc->normals_ms},
                         {"nodes", nodes}, {"membership_events", st.events}}
       .dump();
 }
@@ -257,6 +267,46 @@ void begin_version(ds_state& st) {
   st.next_dispatch = st.done;
   st.running = false;
   st.ready = 0;
+}
+
+/// The proxies of `plan`'s sets by position (empty unless uses_proxies), those the cache lacks
+/// built on worker threads; the cache then holds `plan`'s sets only.
+std::vector<const geometry::set_proxy*> proxies_of(ds_state& st, const owner_plan& plan) {
+  if (!uses_proxies(st.cfg)) return {};
+  const auto peers = static_cast<std::uint32_t>(plan.faces_of.size());
+  if (st.proxy_peers != peers) st.proxies.clear(); // a proxy keeps budget / (P - 1) of its set
+  st.proxy_peers = peers;
+  std::vector<std::uint32_t> missing;
+  for (std::uint32_t p = 0; p < peers; ++p)
+    if (!st.proxies.count(plan.digests[p])) missing.push_back(p);
+  if (!missing.empty()) {
+    const std::int64_t t0 = wall_ns();
+    const geometry::proxy_frame frame = geometry::frame_of(st.sc->mesh);
+    geometry::complement_options o;
+    o.budget = st.cfg.mask_budget;
+    o.error = st.cfg.mask_error;
+    const double fraction = geometry::proxy_fraction(st.cfg.mask_budget, peers);
+    std::vector<geometry::set_proxy> built(missing.size());
+    std::atomic<std::size_t> done{0};
+    geometry::parallel_for(missing.size(), 0, [&](std::size_t i) {
+      built[i] = geometry::build_set_proxy(st.sc->mesh, frame, plan.faces_of[missing[i]], fraction, o);
+      const std::size_t k = done.fetch_add(1) + 1;
+      if (missing.size() > 1)
+        std::cerr << "data server: masks: " + std::to_string(k) + " of " + std::to_string(missing.size()) +
+                         " owner-set proxies built (" + std::to_string((wall_ns() - t0) / 1'000'000) + " ms)\n"
+                  << std::flush;
+    });
+    for (std::size_t i = 0; i < missing.size(); ++i)
+      st.proxies[plan.digests[missing[i]]] = std::make_shared<const geometry::set_proxy>(std::move(built[i]));
+  }
+  std::map<std::uint64_t, std::shared_ptr<const geometry::set_proxy>> kept;
+  std::vector<const geometry::set_proxy*> out;
+  for (std::uint32_t p = 0; p < peers; ++p) {
+    kept[plan.digests[p]] = st.proxies[plan.digests[p]];
+    out.push_back(kept[plan.digests[p]].get());
+  }
+  st.proxies = std::move(kept);
+  return out;
 }
 
 /// Plans owner sets for the ring as it stands (CAMP) and sends every agent its full share: the
@@ -277,9 +327,11 @@ void start_ring(ds_self self) {
   }
   st.plan = std::move(next);
   st.memory.assign(peers, {});
+  const auto proxies = proxies_of(st, st.plan);
+  const std::int64_t t2 = wall_ns();
   for (std::uint32_t p = 0; p < peers; ++p) {
     std::string note;
-    scene_part part = make_scene_part(*st.sc, st.cfg, st.plan, p, &note);
+    scene_part part = make_scene_part(*st.sc, st.cfg, st.plan, p, proxies, &note);
     if (!note.empty()) std::cerr << "data server: " << note << std::endl;
     part.version = st.version;
     part.from_frame = st.from_frame;
@@ -289,10 +341,21 @@ void start_ring(ds_self self) {
     part.next_gossip = st.gossip[(p + 1) % peers].id;
     part.compositor_gossip = st.compositor_gossip;
     for (const auto& s : st.cfg.silent_agents) part.silent |= s == st.names[p];
+    // Refused here, before any byte goes, rather than by the agent part-way through.
+    const std::uint64_t need = block_bytes(part.own) + block_bytes(part.masks) + block_bytes(part.exact_masks);
+    const auto limit = st.transfer_limit.find(st.agents[p].address());
+    if (limit != st.transfer_limit.end() && limit->second > 0 && need > limit->second && st.agents[p].node() != self->node())
+      return finish(self, 1,
+                    "agent " + st.names[p] + "'s scene part is " + std::to_string(need >> 20) + " MiB (own faces " +
+                        std::to_string(block_bytes(part.own) >> 20) + " MiB, masks " +
+                        std::to_string((block_bytes(part.masks) + block_bytes(part.exact_masks)) >> 20) + " MiB), more than the " +
+                        std::to_string(limit->second >> 20) + " MiB its node can hold (3/4 of its memory): run more agents, " +
+                        "or complement masks instead of exact");
     send_bulky(self, st.bulk, st.agents[p], std::move(part));
   }
   std::cerr << "data server: version " << st.version << ": " << peers << " owner sets planned in " << (t1 - t0) / 1'000'000
-            << " ms, scene parts built in " << (wall_ns() - t1) / 1'000'000 << " ms" << std::endl;
+            << " ms, mask proxies in " << (t2 - t1) / 1'000'000 << " ms, scene parts built in " << (wall_ns() - t2) / 1'000'000
+            << " ms" << std::endl;
   replicate(self);
 }
 
@@ -323,6 +386,16 @@ void lose_agent(ds_self self, std::uint32_t position, const std::string& how) {
   }
   begin_version(st);
   const auto peers = static_cast<std::uint32_t>(agents.size());
+  // Each new set is a union of old ones: its complement is the union of the other old sets'
+  // proxies (built with the old plan; a standby that never built them builds them now).
+  const auto old_proxies = proxies_of(st, st.plan);
+  const auto n_old = static_cast<std::uint32_t>(st.plan.faces_of.size());
+  std::vector<std::uint32_t> new_of_old(n_old, UINT32_MAX); // old position -> the new set it is part of (plan_after_takeover)
+  for (std::uint32_t i = 0; i < peers; ++i) {
+    new_of_old[to.survivors[i]] = i;
+    if (to.takes_buddy[i]) new_of_old[(to.survivors[i] + 1) % n_old] = i;
+    for (auto d : to.from_data_server[i]) new_of_old[d] = i;
+  }
   std::string takers;
   for (std::uint32_t i = 0; i < peers; ++i) {
     ring_update u;
@@ -351,7 +424,14 @@ void lose_agent(ds_self self, std::uint32_t position, const std::string& how) {
     if (u.take_buddy) takers += (takers.empty() ? "" : "; ") + names[i] + " takes over its buddy set";
     if (st.cfg.mode == render_mode::jigsaw && st.cfg.masks == mask_mode::complement && (u.take_buddy || !u.extra.face_ids.empty())) {
       u.new_masks = true; // its old complement covers faces it now owns
-      u.masks = complement_block(*st.sc, st.cfg, next.faces_of[i]);
+      if (uses_proxies(st.cfg)) {
+        std::vector<const geometry::set_proxy*> others;
+        for (std::uint32_t q = 0; q < n_old; ++q)
+          if (new_of_old[q] != i) others.push_back(old_proxies[q]);
+        u.masks = complement_block(*st.sc, others);
+      } else {
+        u.masks = complement_block(*st.sc, st.cfg, next.faces_of[i]);
+      }
     }
     u.next = agents[(i + 1) % peers];
     u.previous = agents[(i + peers - 1) % peers];
@@ -359,6 +439,22 @@ void lose_agent(ds_self self, std::uint32_t position, const std::string& how) {
     u.next_gossip = gossip[(i + 1) % peers].id;
     u.compositor_gossip = st.compositor_gossip;
     send_bulky(self, st.bulk, agents[i], std::move(u));
+  }
+  if (uses_proxies(st.cfg)) { // the merged sets' proxies: the union of their parts' (simplifies nothing)
+    std::map<std::uint64_t, std::shared_ptr<const geometry::set_proxy>> merged;
+    for (std::uint32_t i = 0; i < peers; ++i) {
+      geometry::set_proxy m;
+      for (std::uint32_t q = 0; q < n_old; ++q)
+        if (new_of_old[q] == i) {
+          m.triangles.insert(m.triangles.end(), old_proxies[q]->triangles.begin(), old_proxies[q]->triangles.end());
+          m.source_triangles += old_proxies[q]->source_triangles;
+          m.error = std::max(m.error, old_proxies[q]->error);
+          m.simplified |= old_proxies[q]->simplified;
+        }
+      merged[next.digests[i]] = std::make_shared<const geometry::set_proxy>(std::move(m));
+    }
+    st.proxies = std::move(merged);
+    st.proxy_peers = peers;
   }
   st.names = std::move(names);
   st.agents = std::move(agents);
@@ -672,6 +768,7 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
       [=](join_request& j) {
         auto& st = self->state;
         if (st.finished) return;
+        if (j.role == node_role::agent && j.handle) st.transfer_limit[j.handle.address()] = j.max_transfer_bytes;
         if (const std::string bad = node_name_error(j.name); !bad.empty())
           return refuse(j, "its name " + bad, false);
         if (j.role == node_role::data_server) {

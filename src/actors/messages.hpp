@@ -323,6 +323,9 @@ struct join_request {
   std::uint32_t held_version = 0, held_peer = 0;
   std::uint64_t held_digest = 0, written = 0;
   bool standby = false; ///< a standby compositor (issue 16): gets frame_done's entries until it takes over
+  /// An agent: the most bytes a transfer to it may hold (bulk_in's limit, from its memory); a
+  /// scene part beyond it is refused by the data server before it is sent. 0: not said.
+  std::uint64_t max_transfer_bytes = 0;
 };
 
 /// Primary data server -> each standby data server (issue 16): what the standby needs to take
@@ -531,7 +534,7 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
 
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, join_request& x) {
   return f(caf::meta::type_name("join_request"), x.name, x.role, x.handle, x.gossip_id, x.gossip_incarnation, x.held_version,
-           x.held_peer, x.held_digest, x.written, x.standby);
+           x.held_peer, x.held_digest, x.written, x.standby, x.max_transfer_bytes);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, ds_replica& x) {
   return f(caf::meta::type_name("ds_replica"), x.term, x.version, x.from_frame, x.done, x.names, x.gossip_ids,

@@ -73,7 +73,7 @@ std::shared_ptr<const scene> load_with_progress(const cluster_config& c, const s
   if (!shown.empty()) s->name = shown;
   if (tty) std::cerr << "\r\033[K";
   std::cerr << who << ": " << s->name << ": " << s->mesh.faces.size() << " faces in " << s->data.fragments.size()
-            << " fragments (load " << int(s->load_ms) << " ms, partition " << int(s->partition_ms) << " ms)" << std::endl;
+            << " fragments (load " << int(s->load_ms) << " ms, partition " << int(s->partition_ms) << " ms, normals and closure " << int(s->normals_ms) << " ms)" << std::endl;
   for (const auto& w : s->load_warnings) std::cerr << who << ": " << w << std::endl;
   if (const auto cull = choose_cull(c.cull, s->closure); !cull.note.empty()) std::cerr << who << ": " << cull.note << std::endl;
   return s;

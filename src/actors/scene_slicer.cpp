@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <random>
+#include <stdexcept>
 #include <unordered_map>
 
 #include "actors/frame_assembler.hpp"
@@ -47,9 +48,11 @@ scene load_scene(const cluster_config& config, const std::function<void(std::str
   if (config.masks == mask_mode::flattened) masks = geometry::flatten_fragments(s.mesh, p.fragments, mo);
   s.data = geometry::make_partition_data(s.mesh, o.schema, o.rule, o.connectivity, p.fragments, p.codes.codes, masks);
   s.partition_ms = ms_since(t0);
+  t0 = std::chrono::steady_clock::now();
   s.bounds = render::bounds_of(s.mesh);
   s.normals = render::smooth_vertex_normals(s.mesh);
   s.closure = geometry::measure_closure(s.mesh);
+  s.normals_ms = ms_since(t0);
   return s;
 }
 
@@ -93,6 +96,45 @@ mask_block complement_block(const scene& s, const cluster_config& config, const 
     *report = std::move(m);
   }
   return b;
+}
+
+mask_block complement_block(const scene& s, std::span<const geometry::set_proxy* const> others,
+                            geometry::complement_mask* report) {
+  auto m = geometry::complement_from_proxies(s.mesh, others);
+  mask_block b;
+  b.positions.reserve(m.vertices.size() * 3);
+  for (const auto& v : m.vertices) b.positions.insert(b.positions.end(), {v.x, v.y, v.z});
+  b.triangles.reserve(m.triangles.size() * 3);
+  for (const auto& t : m.triangles) b.triangles.insert(b.triangles.end(), t.begin(), t.end());
+  b.offsets = {0, static_cast<std::uint32_t>(m.triangles.size())};
+  if (report) {
+    m.vertices.clear();
+    m.triangles.clear();
+    *report = std::move(m);
+  }
+  return b;
+}
+
+bool uses_proxies(const cluster_config& config) {
+  return config.mode == render_mode::jigsaw && config.masks == mask_mode::complement &&
+         config.mask_simplifier == geometry::mask_simplifier::meshopt;
+}
+
+std::vector<geometry::set_proxy> build_proxies(const scene& s, const cluster_config& config, const owner_plan& plan,
+                                               const std::function<void(std::size_t)>& done) {
+  if (!uses_proxies(config)) return {};
+  geometry::complement_options o;
+  o.budget = config.mask_budget;
+  o.error = config.mask_error;
+  o.with = config.mask_simplifier;
+  const auto peers = static_cast<std::uint32_t>(plan.faces_of.size());
+  return geometry::build_set_proxies(s.mesh, plan.faces_of, geometry::proxy_fraction(config.mask_budget, peers), o, 0, done);
+}
+
+std::vector<const geometry::set_proxy*> refs_of(const std::vector<geometry::set_proxy>& proxies) {
+  std::vector<const geometry::set_proxy*> out;
+  for (const auto& p : proxies) out.push_back(&p);
+  return out;
 }
 
 namespace {
@@ -235,7 +277,7 @@ std::string complement_note(const geometry::complement_mask& m, std::uint32_t pe
 }
 
 scene_part make_scene_part(const scene& s, const cluster_config& config, const owner_plan& plan, std::uint32_t peer,
-                           std::string* note) {
+                           std::span<const geometry::set_proxy* const> proxies, std::string* note) {
   scene_part part;
   const auto peers = static_cast<std::uint32_t>(plan.faces_of.size());
   part.peer = peer;
@@ -271,7 +313,17 @@ scene_part make_scene_part(const scene& s, const cluster_config& config, const o
   }
   if (config.masks == mask_mode::complement) {
     geometry::complement_mask report;
-    part.masks = complement_block(s, config, plan.faces_of[peer], &report);
+    if (uses_proxies(config)) {
+      if (proxies.size() != peers)
+        throw std::logic_error("make_scene_part: " + std::to_string(proxies.size()) + " proxies for " + std::to_string(peers) +
+                               " owner sets");
+      std::vector<const geometry::set_proxy*> others;
+      for (std::uint32_t q = 0; q < peers; ++q)
+        if (q != peer) others.push_back(proxies[q]);
+      part.masks = complement_block(s, others, &report);
+    } else {
+      part.masks = complement_block(s, config, plan.faces_of[peer], &report);
+    }
     if (note) *note = complement_note(report, peer);
     return part;
   }

@@ -5,6 +5,7 @@
 #include <array>
 #include <cstdint>
 #include <functional>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -16,6 +17,7 @@
 #include "geometry/complement_mask.hpp"
 #include "geometry/mesh_closure.hpp"
 #include "geometry/partition_file.hpp"
+#include "geometry/set_proxy.hpp"
 #include "geometry/triangle_mesh.hpp"
 #include "render/camera.hpp"
 
@@ -30,6 +32,7 @@ struct scene {
   std::vector<glm::vec3> normals; ///< the whole mesh's smooth vertex normals (render::smooth_vertex_normals)
   geometry::mesh_closure closure;  ///< whether back faces can show (render.cull = auto)
   double load_ms = 0.0, partition_ms = 0.0;
+  double normals_ms = 0.0; ///< bounds, smooth vertex normals and the closure test, after the partition
   std::vector<std::string> load_warnings; ///< the reader's, and geometry::precision_warning's
 };
 
@@ -42,9 +45,15 @@ struct cull_choice {
 };
 cull_choice choose_cull(cull_mode cull, const geometry::mesh_closure& c);
 
-/// The complement mask of `faces` (an owner set) as sent: one surface, offsets {0, total}.
-/// `m` gets the simplifier's report when given.
+/// The complement mask of `faces` (an owner set) as sent: one surface, offsets {0, total},
+/// simplified as one surface with only its border to `faces` locked: (P - 1) / P of the mesh for
+/// each agent. The path of mask_simplifier = openmesh, and the reference the proxies are
+/// compared with. `m` gets the simplifier's report when given.
 mask_block complement_block(const scene& s, const cluster_config& config, const std::vector<std::uint32_t>& faces,
+                            geometry::complement_mask* m = nullptr);
+
+/// The same mask as the union of the other sets' proxies (geometry/set_proxy.hpp).
+mask_block complement_block(const scene& s, std::span<const geometry::set_proxy* const> others,
                             geometry::complement_mask* m = nullptr);
 
 /// Loads config.scene.mesh and partitions it (weeding orphans; masks flattened at
@@ -59,6 +68,16 @@ struct owner_plan {
   std::vector<std::uint64_t> digests;                   ///< per peer
 };
 owner_plan plan_owners(const scene& s, const cluster_config& config, std::uint32_t peers);
+
+/// Whether `config`'s masks are built from owner-set proxies: jigsaw, complement masks, meshopt.
+bool uses_proxies(const cluster_config& config);
+
+/// The proxy of every set of `plan` (empty unless uses_proxies), the sets spread over the
+/// machine's cores. `done(k)` (may be empty) hears of each set finished, from a worker thread.
+std::vector<geometry::set_proxy> build_proxies(const scene& s, const cluster_config& config, const owner_plan& plan,
+                                               const std::function<void(std::size_t)>& done = {});
+/// Pointers to each of `proxies`, as make_scene_part takes them.
+std::vector<const geometry::set_proxy*> refs_of(const std::vector<geometry::set_proxy>& proxies);
 
 /// The ring changed: CAMP's incremental re-plan from `before` (the sets of the ring that renders
 /// now, by position) instead of a fresh one, so few fragments move. `peers` == before's count:
@@ -76,9 +95,11 @@ face_block make_face_block(const scene& s, const std::vector<std::uint32_t>& fac
 
 /// What peer `peer` is sent: settings, its own faces and, in jigsaw mode, everyone else's masks
 /// (flattened triangles, or with exact masks every other face). Handles are left empty.
-/// `note` (when given) gets what the user should hear about this part's masks, or nothing.
+/// Complement masks come from `proxies` (one per set of `plan`) when uses_proxies,
+/// else from the whole complement. `note` (when given) gets what the user should hear about
+/// this part's masks, or nothing.
 scene_part make_scene_part(const scene& s, const cluster_config& config, const owner_plan& plan, std::uint32_t peer,
-                           std::string* note = nullptr);
+                           std::span<const geometry::set_proxy* const> proxies, std::string* note = nullptr);
 
 /// What to say of a complement mask that could not be simplified (empty when it was).
 std::string complement_note(const geometry::complement_mask& m, std::uint32_t peer);

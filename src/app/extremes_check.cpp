@@ -107,9 +107,11 @@ run_result run_once(const fs::path& file, std::uint32_t close_face, const extrem
   ao.cull_back = cull.back;
   ao.front_ccw = cull.front_ccw;
   std::vector<std::unique_ptr<render::agent_scene>> agents(o.agents);
+  const auto proxies = exact ? std::vector<geometry::set_proxy>{} : actors::build_proxies(sc, c, r.plan);
+  const auto proxy_refs = actors::refs_of(proxies);
   if (!exact)
     for (unsigned a = 0; a < o.agents; ++a) {
-      const auto part = actors::make_scene_part(sc, c, r.plan, a);
+      const auto part = actors::make_scene_part(sc, c, r.plan, a, proxy_refs);
       std::vector<std::array<std::uint32_t, 3>> own;
       for (auto f : r.plan.faces_of[a]) own.push_back(sc.mesh.faces[f]);
       const auto masks = actors::geometry_of(part.masks);

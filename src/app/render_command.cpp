@@ -189,11 +189,17 @@ int render_command::run() const {
     const double whole = double(actors::whole_mesh_bytes(sc));
     std::vector<actors::scene_part> parts(agents_);
     std::vector<double> part_ms(agents_); // the data server's work per agent: its share and its masks
+    // Complement masks: every owner set's proxy once, on the machine's cores; each agent's
+    // share of that time is counted in its part.
+    const auto q0 = clock_type::now();
+    const auto proxies = actors::build_proxies(sc, plan_config, plan);
+    const auto proxy_refs = actors::refs_of(proxies);
+    const double proxies_ms = ms(q0, clock_type::now());
     for (unsigned a = 0; a < agents_; ++a) {
       std::string note;
       const auto p0 = clock_type::now();
-      parts[a] = actors::make_scene_part(sc, plan_config, plan, a, &note);
-      part_ms[a] = ms(p0, clock_type::now());
+      parts[a] = actors::make_scene_part(sc, plan_config, plan, a, proxy_refs, &note);
+      part_ms[a] = ms(p0, clock_type::now()) + proxies_ms / agents_;
       if (!note.empty()) std::cerr << "ecove render: " << note << "\n";
     }
     for (unsigned a = 0; a < agents_; ++a) {

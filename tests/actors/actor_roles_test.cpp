@@ -99,9 +99,10 @@ TEST_CASE("check_scene_part: real parts pass, each kind of damage is named", "[a
     c.masks = masks;
     const scene sc = load_scene(c); // flattened masks are made as the scene loads
     const auto plan = plan_owners(sc, c, 2);
+    const auto proxies = build_proxies(sc, c, plan);
     for (std::uint32_t p = 0; p < 2; ++p) {
       INFO(name_of(masks) << " peer " << p);
-      const scene_part part = make_scene_part(sc, c, plan, p);
+      const scene_part part = make_scene_part(sc, c, plan, p, refs_of(proxies));
       INFO(check_scene_part(part));
       REQUIRE(check_scene_part(part).empty());
       const auto damaged = [&](auto&& damage) {
@@ -148,7 +149,9 @@ TEST_CASE("agent: a malformed scene part ends it, named, with what is wrong", "[
   bool joined = false;
   self->receive([&](join_request& j) { joined = j.name == "agent-1"; }, caf::after(std::chrono::seconds(5)) >> [] {});
   REQUIRE(joined);
-  scene_part part = make_scene_part(*f.sc, f.cfg, plan_owners(*f.sc, f.cfg, 2), 0);
+  const auto plan = plan_owners(*f.sc, f.cfg, 2);
+  const auto proxies = build_proxies(*f.sc, f.cfg, plan);
+  scene_part part = make_scene_part(*f.sc, f.cfg, plan, 0, refs_of(proxies));
   part.own.triangles[0] = 1u << 31;
   self->send(agent, part);
   std::string reason;

@@ -407,6 +407,25 @@ TEST_CASE("deploy/cluster.sh: 4 agent processes on loopback, 200 frames equal to
   fs::remove_all(dir);
 }
 
+TEST_CASE("deploy/cluster.sh: a scene part larger than its agent can hold is refused before it is sent, agent and sizes "
+          "named, and the run ends", "[actors][runtime][multiprocess]") {
+  if (!ecove::testing::need_mesh("bunny.ply", "the runtime renders the bunny")) return;
+  const fs::path dir = temp_dir();
+  // Exact masks: each agent's part is the whole bunny (about 3 MB); its node says it holds 2 MB.
+  const auto config = write_config(dir, 2, "[scene]\nmesh = \"bunny.ply\"\nmasks = \"exact\"\n"
+                                           "[render]\nwidth = 160\nheight = 120\nframes = 5\n[output]\npng = false\n");
+  const auto r = run_shell("ECOVE=\"" ECOVE_BINARY "\" ECOVE_MAX_TRANSFER_BYTES=2097152 ECOVE_LOG_DIR=\"" + (dir / "logs").string() +
+                           "\" timeout 120 \"" ECOVE_SOURCE_DIR "/deploy/cluster.sh\" \"" + config.string() + "\" --out \"" +
+                           (dir / "out").string() + "\"");
+  std::ifstream in(dir / "logs" / "ds.log");
+  const std::string log((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  INFO(r.output << "\nds.log:\n" << log);
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(log, Catch::Contains("agent agent-1's scene part is") && Catch::Contains("more than the 2 MiB its node can hold"));
+  CHECK_THAT(log, !Catch::Contains("bulk transfer")); // refused before a chunk went, not by the agent
+  fs::remove_all(dir);
+}
+
 TEST_CASE("ecove cluster: drawing only the masks that can cover an agent's pixels changes no pixel", "[actors][runtime]") {
   if (!ecove::testing::need_mesh("bunny.ply", "the runtime renders the bunny")) return;
   nlohmann::json runs[2];

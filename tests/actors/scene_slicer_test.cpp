@@ -60,8 +60,9 @@ TEST_CASE("scene slicer: owner sets split the faces, each peer gets its faces an
       CHECK(std::all_of(seen.begin(), seen.end(), [](int n) { return n == 1; }));
       std::set<std::uint64_t> digests(plan.digests.begin(), plan.digests.end());
       CHECK(digests.size() == P);
+      const auto proxies = build_proxies(s, c, plan);
       for (std::uint32_t p = 0; p < P; ++p) {
-        const auto part = make_scene_part(s, c, plan, p);
+        const auto part = make_scene_part(s, c, plan, p, refs_of(proxies));
         CHECK(part.own.face_ids == plan.faces_of[p]);
         check_block_faces(s, part.own);
         if (mode == "classic") {
@@ -314,12 +315,18 @@ TEST_CASE("make_scene_part: complement masks and the cull choice reach the setti
         c.cull = cull;
         c.depth_cull = depth_cull;
         std::string note = "(unset)";
-        const auto part = make_scene_part(s, c, plan, 1, &note);
+        const auto proxies = build_proxies(s, c, plan);
+        REQUIRE(proxies.size() == 2);
+        const auto part = make_scene_part(s, c, plan, 1, refs_of(proxies), &note);
         CHECK(part.settings.cull_back == (cull != cull_mode::none));
         CHECK(part.settings.front_ccw == !inward);
         CHECK(part.settings.depth_cull == depth_cull);
         CHECK(part.own.face_ids == plan.faces_of[1]);
-        const auto expected = complement_block(s, c, plan.faces_of[1]);
+        // Peer 1's complement is set 0's proxy, simplified on its own to the whole budget.
+        const ecove::geometry::set_proxy* other = &proxies[0];
+        const auto expected = complement_block(s, std::span<const ecove::geometry::set_proxy* const>(&other, 1));
+        CHECK(proxies[0].triangles ==
+              ecove::geometry::build_set_proxy(s.mesh, ecove::geometry::frame_of(s.mesh), plan.faces_of[0], c.mask_budget, {}).triangles);
         CHECK(part.masks.triangles == expected.triangles);
         CHECK(part.masks.positions == expected.positions);
         CHECK(part.masks.offsets == expected.offsets);

@@ -1,0 +1,2 @@
+ecove_add_bench(ecove_make_large_mesh make_large_mesh.cpp)
+target_link_libraries(ecove_make_large_mesh PRIVATE OpenMeshCore OpenMeshTools)

@@ -1,0 +1,178 @@
+#!/usr/bin/python3
+"""Large meshes (issue 26): every stage until the first frame, the frame time and the peak RSS of
+`ecove cluster` on the dragon and on copies of it made 4^L times larger by Loop subdivision.
+
+    bench/large_mesh/run.py [--meshes dragon,x4,x16] [--ecove BIN] [--baseline BIN2] [--agents 4]
+                            [--frames 6] [--size 1024x768] [--runs 1] [--cache data/large]
+                            [--json FILE] [--plot FILE.png]
+
+dragon-xN.ply is made once into --cache by build/bench/large_mesh/ecove_make_large_mesh (deploy/
+build.sh --bench) and checked by its SHA-256 against the digest file written beside it; it is
+never committed. --baseline runs a second ecove binary on the same meshes, alternating with the
+first, for figures side by side. Stages come from the data server's log lines, timed as they
+arrive: load, partition, normals and closure, CAMP's plan, mask proxies (builds that print
+them), scene parts, distribution (from the parts until the ring is ready: transfer and the agents'
+setup), first frame (ring ready to the first frame written), then the median frame interval.
+The log-log plot (gnuplot) has the time to the first frame against faces.
+"""
+import argparse
+import hashlib
+import json
+import os
+import re
+import shutil
+import statistics
+import subprocess
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(os.path.dirname(HERE))
+LEVELS = {"x4": 1, "x16": 2, "x64": 3}
+
+
+def sha256(path):
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 22), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def mesh_dir():
+    d = os.environ.get("ECOVE_MESH_DIR") or os.path.join(ROOT, "..", "shared", "meshes")
+    return d if os.path.isdir(d) else os.path.join(ROOT, "data", "meshes")
+
+
+def ensure_mesh(name, cache, maker):
+    """The path of mesh `name` (dragon, x4, x16, x64), made into `cache` when missing or damaged."""
+    dragon = os.path.join(mesh_dir(), "dragon.ply")
+    if name == "dragon":
+        return dragon
+    path = os.path.join(cache, f"dragon-{name}.ply")
+    digest_file = path + ".sha256"
+    source = sha256(dragon)
+    if os.path.exists(path) and os.path.exists(digest_file):
+        want = open(digest_file).read().split()
+        if len(want) == 2 and want[1] == source and sha256(path) == want[0]:
+            return path
+        print(f"{path}: not the file its digest names (or made from another dragon): made again", file=sys.stderr)
+    os.makedirs(cache, exist_ok=True)
+    print(f"making {path} ({LEVELS[name]} rounds of Loop subdivision)", file=sys.stderr, flush=True)
+    subprocess.run([maker, dragon, path, "--levels", str(LEVELS[name])], check=True)
+    with open(digest_file + ".tmp", "w") as f:
+        f.write(f"{sha256(path)} {source}\n")
+    os.replace(digest_file + ".tmp", digest_file)
+    return path
+
+
+def run_once(ecove, mesh, args, out):
+    """One `ecove cluster` run: its stages in ms, frame interval, peak RSS in MB."""
+    shutil.rmtree(out, ignore_errors=True)
+    os.makedirs(out)
+    w, h = args.size.split("x")
+    cmd = ["/usr/bin/time", "-f", "peak_rss_kb %M", ecove, "cluster", "--mesh", mesh, "--agents", str(args.agents),
+           "--frames", str(args.frames), "--masks", "complement", "--width", w, "--height", h, "--no-png",
+           "--no-reference", "--out", os.path.join(out, "run")]
+    t0 = time.time()
+    seen = []  # (seconds since start, line)
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, errors="replace")
+    with open(os.path.join(out, "log"), "w") as log:
+        for line in p.stdout:
+            seen.append((time.time() - t0, line.rstrip("\n")))
+            log.write(f"{seen[-1][0]:9.3f} {line}")
+            if "owner-set proxies built" in line or line.startswith("frame 1/") or "cluster ready" in line:
+                print(f"    {seen[-1][0]:7.1f} s  {line.strip()}", file=sys.stderr, flush=True)
+    rc = p.wait()
+    if rc != 0:
+        raise RuntimeError(f"{' '.join(cmd)} exited {rc}; see {out}/log")
+
+    def at(pattern):
+        for t, line in seen:
+            m = re.search(pattern, line)
+            if m:
+                return t, m
+        raise RuntimeError(f"no line matching {pattern!r} in {out}/log")
+
+    _, m = at(r"fragments \(load (\d+) ms, partition (\d+) ms(?:, normals and closure (\d+) ms)?\)")
+    r = {"load": int(m.group(1)), "partition": int(m.group(2)),
+         "normals_closure": int(m.group(3)) if m.group(3) else None}
+    t_plan, m = at(r"owner sets planned in (\d+) ms, (?:mask proxies in (\d+) ms, )?scene parts built in (\d+) ms")
+    r["camp_plan"] = int(m.group(1))
+    r["mask_proxies"] = int(m.group(2)) if m.group(2) else None
+    r["scene_parts"] = int(m.group(3))
+    t_ready, _ = at(r"cluster ready")
+    t_first, _ = at(r"^frame 1/")
+    r["distribution"] = round(1000 * (t_ready - t_plan))
+    r["ready_to_first_frame"] = round(1000 * (t_first - t_ready))
+    r["to_first_frame"] = round(1000 * t_first)
+    r["to_ring_ready"] = round(1000 * t_ready)
+    with open(os.path.join(out, "run", "stats.json")) as f:
+        r["frame_interval"] = json.load(f)["summary"]["median_ms"]["frame_interval"]
+    r["peak_rss_mb"] = int(at(r"^peak_rss_kb (\d+)")[1].group(1)) / 1024
+    return r
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--meshes", default="dragon,x4,x16")
+    ap.add_argument("--ecove", default=os.path.join(ROOT, "build", "src", "app", "ecove"))
+    ap.add_argument("--baseline", help="a second ecove binary, run alternately on the same meshes")
+    ap.add_argument("--maker", default=os.path.join(ROOT, "build", "bench", "large_mesh", "ecove_make_large_mesh"))
+    ap.add_argument("--agents", type=int, default=4)
+    ap.add_argument("--frames", type=int, default=6)
+    ap.add_argument("--size", default="1024x768")
+    ap.add_argument("--runs", type=int, default=1)
+    ap.add_argument("--cache", default=os.path.join(ROOT, "data", "large"))
+    ap.add_argument("--out", default="/tmp/ecove-large-bench")
+    ap.add_argument("--json")
+    ap.add_argument("--plot")
+    args = ap.parse_args()
+    binaries = {"ecove": args.ecove}
+    if args.baseline:
+        binaries["baseline"] = args.baseline
+    results = []
+    for name in args.meshes.split(","):
+        mesh = ensure_mesh(name, args.cache, args.maker)
+        for run in range(args.runs):
+            for label, binary in binaries.items():
+                print(f"{name}, {label}, run {run + 1} of {args.runs}", file=sys.stderr, flush=True)
+                r = run_once(binary, mesh, args, os.path.join(args.out, f"{name}-{label}-{run}"))
+                r.update({"mesh": name, "binary": label, "run": run})
+                results.append(r)
+    stages = ["load", "partition", "normals_closure", "camp_plan", "mask_proxies", "scene_parts", "distribution",
+              "ready_to_first_frame", "to_first_frame", "frame_interval", "peak_rss_mb"]
+    print(f"\n{'mesh':<8}{'binary':<10}" + "".join(f"{s:>14}" for s in stages))
+    summary = []
+    for name in args.meshes.split(","):
+        for label in binaries:
+            rows = [r for r in results if r["mesh"] == name and r["binary"] == label]
+            med = {s: (statistics.median([r[s] for r in rows]) if all(r[s] is not None for r in rows) else None) for s in stages}
+            med.update({"mesh": name, "binary": label})
+            summary.append(med)
+            print(f"{name:<8}{label:<10}" + "".join(f"{'-' if med[s] is None else f'{med[s]:.0f}':>14}" for s in stages))
+    print("(ms, but peak RSS in MB; medians of", args.runs, "runs)")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"agents": args.agents, "size": args.size, "frames": args.frames, "runs": results, "medians": summary}, f, indent=2)
+        print(f"wrote {args.json}")
+    if args.plot and shutil.which("gnuplot"):
+        faces = {"dragon": 871414, "x4": 3485656, "x16": 13942624, "x64": 55770496}
+        dat = args.plot + ".dat"
+        with open(dat, "w") as f:
+            for label in binaries:
+                f.write(f"# {label}\n")
+                for m in summary:
+                    if m["binary"] == label:
+                        f.write(f"{faces[m['mesh']]} {m['to_first_frame'] / 1000:.3f}\n")
+                f.write("\n\n")
+        plots = ", ".join(f"'{dat}' index {i} with linespoints title '{label}'" for i, label in enumerate(binaries))
+        subprocess.run(["gnuplot", "-e", f"set terminal pngcairo size 800,560; set output '{args.plot}'; set logscale xy; "
+                        f"set xlabel 'faces'; set ylabel 'seconds to the first frame'; set grid; set key top left; "
+                        f"set title 'ecove cluster, {args.agents} agents, complement masks, {args.size}'; plot {plots}"],
+                       check=True)
+        print(f"wrote {args.plot}")
+
+
+if __name__ == "__main__":
+    main()

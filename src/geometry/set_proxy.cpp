@@ -1,0 +1,221 @@
+#include "geometry/set_proxy.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <exception>
+#include <limits>
+#include <mutex>
+#include <stdexcept>
+#include <thread>
+#include <unordered_map>
+
+#include <glm/common.hpp>
+
+#include <meshoptimizer.h>
+
+namespace ecove::geometry {
+
+proxy_frame frame_of(const triangle_mesh& mesh) {
+  glm::dvec3 lo(std::numeric_limits<double>::max()), hi(std::numeric_limits<double>::lowest());
+  for (const auto& v : mesh.vertices) {
+    lo = glm::min(lo, v);
+    hi = glm::max(hi, v);
+  }
+  proxy_frame f;
+  if (mesh.vertices.empty()) return f;
+  f.centre = 0.5 * (lo + hi);
+  const double e = std::max({hi.x - lo.x, hi.y - lo.y, hi.z - lo.z});
+  f.extent = e > 0.0 ? e : 1.0;
+  return f;
+}
+
+double proxy_fraction(double budget, std::uint32_t peers) {
+  return peers > 1 ? budget / double(peers - 1) : budget;
+}
+
+namespace {
+
+/// Border vertices (local ids) of a triangle list: on an edge exactly one triangle uses. Sorted
+/// edge keys instead of a hash map: one allocation, and no rehashing at millions of edges.
+std::size_t count_border_vertices(const std::vector<std::uint32_t>& tri) {
+  std::vector<std::uint64_t> edges;
+  edges.reserve(tri.size());
+  for (std::size_t t = 0; t + 2 < tri.size(); t += 3)
+    for (int k = 0; k < 3; ++k) {
+      const std::uint64_t a = tri[t + k], b = tri[t + (k + 1) % 3];
+      edges.push_back(std::min(a, b) << 32 | std::max(a, b));
+    }
+  std::sort(edges.begin(), edges.end());
+  std::vector<std::uint32_t> on;
+  for (std::size_t i = 0; i < edges.size();) {
+    std::size_t j = i + 1;
+    while (j < edges.size() && edges[j] == edges[i]) ++j;
+    if (j - i == 1) on.insert(on.end(), {static_cast<std::uint32_t>(edges[i] >> 32), static_cast<std::uint32_t>(edges[i])});
+    i = j;
+  }
+  std::sort(on.begin(), on.end());
+  return static_cast<std::size_t>(std::unique(on.begin(), on.end()) - on.begin());
+}
+
+} // namespace
+
+set_proxy build_set_proxy(const triangle_mesh& mesh, const proxy_frame& frame, std::span<const std::uint32_t> faces,
+                          double fraction, const complement_options& o) {
+  if (o.with != mask_simplifier::meshopt)
+    throw std::invalid_argument("mask_simplifier openmesh: owner-set proxies are built with meshopt only");
+  if (!(fraction > 0.0)) throw std::invalid_argument("build_set_proxy: the fraction kept must be above 0");
+  set_proxy p;
+  p.source_triangles = faces.size();
+  if (faces.empty()) return p;
+  // Local vertices in ascending mesh order (the same set numbers its vertices the same way,
+  // whatever order its faces come in), triangles in the faces' own order.
+  std::vector<std::uint32_t> verts;
+  verts.reserve(faces.size() * 3);
+  for (auto f : faces) verts.insert(verts.end(), mesh.faces[f].begin(), mesh.faces[f].end());
+  std::sort(verts.begin(), verts.end());
+  verts.erase(std::unique(verts.begin(), verts.end()), verts.end());
+  std::vector<std::uint32_t> in(faces.size() * 3);
+  for (std::size_t t = 0; t < faces.size(); ++t)
+    for (int k = 0; k < 3; ++k)
+      in[3 * t + k] = static_cast<std::uint32_t>(
+          std::lower_bound(verts.begin(), verts.end(), mesh.faces[faces[t]][k]) - verts.begin());
+  p.border_vertices = count_border_vertices(in);
+  const auto target = static_cast<std::size_t>(std::ceil(fraction * double(faces.size())));
+  std::vector<std::uint32_t> out;
+  if (faces.size() > target) {
+    // Snapped to 2^-16 of the whole mesh's extent: the collapse order depends on ties, and the
+    // snap keeps a model moved far from the origin collapsing as at the origin (see
+    // build_complement_mask). A vertex whose snapped position another vertex of the set took
+    // first (mesh order) keeps its unsnapped one: meshoptimizer takes equal positions for one
+    // vertex and would lock it as a seam.
+    const double grid = 65536.0;
+    std::vector<float> xyz(verts.size() * 3), plain(verts.size() * 3);
+    for (std::size_t v = 0; v < verts.size(); ++v)
+      for (int k = 0; k < 3; ++k) {
+        const double u = (mesh.vertices[verts[v]][k] - frame.centre[k]) / frame.extent;
+        xyz[3 * v + k] = static_cast<float>(std::round(u * grid) / grid);
+        plain[3 * v + k] = static_cast<float>(u);
+      }
+    std::vector<std::uint32_t> order(verts.size());
+    for (std::uint32_t v = 0; v < order.size(); ++v) order[v] = v;
+    const auto key = [&](std::uint32_t v) { return std::array<float, 3>{xyz[3 * v], xyz[3 * v + 1], xyz[3 * v + 2]}; };
+    std::sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
+      const auto ka = key(a), kb = key(b);
+      return ka != kb ? ka < kb : a < b;
+    });
+    for (std::size_t i = 0; i < order.size();) {
+      std::size_t j = i + 1;
+      while (j < order.size() && key(order[j]) == key(order[i])) ++j;
+      for (std::size_t r = i + 1; r < j; ++r)
+        if (mesh.vertices[verts[order[r]]] != mesh.vertices[verts[order[i]]])
+          for (int k = 0; k < 3; ++k) xyz[3 * order[r] + k] = plain[3 * order[r] + k];
+      i = j;
+    }
+    plain = {};
+    // meshoptimizer's error is relative to the extent of the positions it is given (this set's
+    // box, in units of the whole extent): scaled so that the bound stays a fraction of the whole.
+    float lo[3] = {std::numeric_limits<float>::max(), std::numeric_limits<float>::max(), std::numeric_limits<float>::max()};
+    float hi[3] = {std::numeric_limits<float>::lowest(), std::numeric_limits<float>::lowest(), std::numeric_limits<float>::lowest()};
+    for (std::size_t v = 0; v < verts.size(); ++v)
+      for (int k = 0; k < 3; ++k) {
+        lo[k] = std::min(lo[k], xyz[3 * v + k]);
+        hi[k] = std::max(hi[k], xyz[3 * v + k]);
+      }
+    const float set_extent = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]});
+    if (set_extent > 0.0f) {
+      out.resize(in.size());
+      float reached = 0.0f;
+      const std::size_t n = meshopt_simplify(out.data(), in.data(), in.size(), xyz.data(), verts.size(), 3 * sizeof(float),
+                                             3 * target, static_cast<float>(o.error / set_extent),
+                                             meshopt_SimplifyLockBorder, &reached);
+      out.resize(n);
+      p.error = double(reached) * set_extent;
+      p.simplified = n < in.size();
+    }
+  }
+  const std::vector<std::uint32_t>& kept = p.simplified ? out : in;
+  if (!p.simplified) p.error = 0.0;
+  p.triangles.resize(kept.size() / 3);
+  for (std::size_t t = 0; t < p.triangles.size(); ++t)
+    for (int k = 0; k < 3; ++k) p.triangles[t][k] = verts[kept[3 * t + k]];
+  return p;
+}
+
+void parallel_for(std::size_t n, unsigned threads, const std::function<void(std::size_t)>& fn) {
+  if (threads == 0) threads = std::max(1u, std::thread::hardware_concurrency());
+  threads = static_cast<unsigned>(std::min<std::size_t>(threads, n));
+  if (threads <= 1) {
+    for (std::size_t i = 0; i < n; ++i) fn(i);
+    return;
+  }
+  std::atomic<std::size_t> next{0};
+  std::exception_ptr error;
+  std::mutex m;
+  const auto work = [&] {
+    for (std::size_t i; (i = next.fetch_add(1)) < n;) {
+      try {
+        fn(i);
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(m);
+        if (!error) error = std::current_exception();
+        next = n; // the others stop at their next item
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (unsigned t = 1; t < threads; ++t) pool.emplace_back(work);
+  work();
+  for (auto& t : pool) t.join();
+  if (error) std::rethrow_exception(error);
+}
+
+std::vector<set_proxy> build_set_proxies(const triangle_mesh& mesh, const std::vector<std::vector<std::uint32_t>>& sets,
+                                         double fraction, const complement_options& o, unsigned threads,
+                                         const std::function<void(std::size_t)>& done) {
+  check_complement_options(o);
+  const proxy_frame frame = frame_of(mesh);
+  std::vector<set_proxy> out(sets.size());
+  // Largest sets first: with fewer threads than sets the last one to start is a small one.
+  std::vector<std::size_t> order(sets.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return sets[a].size() > sets[b].size(); });
+  std::atomic<std::size_t> finished{0};
+  parallel_for(sets.size(), threads, [&](std::size_t i) {
+    out[order[i]] = build_set_proxy(mesh, frame, sets[order[i]], fraction, o);
+    const std::size_t k = finished.fetch_add(1) + 1;
+    if (done) done(k);
+  });
+  return out;
+}
+
+complement_mask complement_from_proxies(const triangle_mesh& mesh, std::span<const set_proxy* const> others) {
+  complement_mask m;
+  std::size_t kept = 0;
+  for (const set_proxy* p : others) {
+    m.source_triangles += p->source_triangles;
+    m.simplified |= p->simplified;
+    m.error = std::max(m.error, p->error);
+    kept += p->triangles.size();
+  }
+  std::unordered_map<std::uint32_t, std::uint32_t> local;
+  local.reserve(kept * 2);
+  m.triangles.reserve(kept);
+  for (const set_proxy* p : others)
+    for (const auto& t : p->triangles) {
+      std::array<std::uint32_t, 3> u{};
+      for (int k = 0; k < 3; ++k) {
+        auto [it, fresh] = local.try_emplace(t[k], static_cast<std::uint32_t>(m.vertices.size()));
+        if (fresh) m.vertices.push_back(mesh.vertices[t[k]]);
+        u[k] = it->second;
+      }
+      m.triangles.push_back(u);
+    }
+  std::vector<std::uint32_t> flat;
+  flat.reserve(m.triangles.size() * 3);
+  for (const auto& t : m.triangles) flat.insert(flat.end(), t.begin(), t.end());
+  m.border_vertices = count_border_vertices(flat);
+  return m;
+}
+
+} // namespace ecove::geometry
