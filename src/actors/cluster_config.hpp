@@ -45,7 +45,7 @@ struct cluster_config {
   owner_mode owners = owner_mode::camp;
   mask_mode masks = mask_mode::complement;
   double mask_tolerance = 0.005;  ///< flattened: of the bounding diagonal
-  double mask_budget = 0.1;       ///< complement: triangles per agent, fraction of its own faces, > 0
+  double mask_budget = 0.15;      ///< complement: triangles per agent, fraction of its own faces, > 0 (docs/large_meshes.md)
   double mask_error = 0.01;       ///< complement: simplifier's error bound, fraction of the mesh's extent, >= 0
   geometry::mask_simplifier mask_simplifier = geometry::mask_simplifier::meshopt; ///< complement
 

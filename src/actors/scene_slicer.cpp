@@ -4,6 +4,7 @@
 #include <chrono>
 #include <random>
 #include <stdexcept>
+#include <thread>
 #include <unordered_map>
 
 #include "actors/frame_assembler.hpp"
@@ -50,8 +51,19 @@ scene load_scene(const cluster_config& config, const std::function<void(std::str
   s.partition_ms = ms_since(t0);
   t0 = std::chrono::steady_clock::now();
   s.bounds = render::bounds_of(s.mesh);
-  s.normals = render::smooth_vertex_normals(s.mesh);
-  s.closure = geometry::measure_closure(s.mesh);
+  { // two independent linear passes, one per core
+    std::exception_ptr failed;
+    std::thread closure([&] {
+      try {
+        s.closure = geometry::measure_closure(s.mesh);
+      } catch (...) {
+        failed = std::current_exception();
+      }
+    });
+    s.normals = render::smooth_vertex_normals(s.mesh);
+    closure.join();
+    if (failed) std::rethrow_exception(failed);
+  }
   s.normals_ms = ms_since(t0);
   return s;
 }
@@ -172,15 +184,18 @@ owner_plan plan_of(const scene& s, const std::vector<std::uint32_t>& owner, std:
   plan.faces_of.resize(peers);
   plan.fragments_of.resize(peers);
   const auto& frags = s.data.fragments;
+  // Faces in ascending order by one pass over a face -> peer table (no sort of n faces).
+  std::vector<std::uint32_t> peer_of(s.mesh.faces.size(), peers);
+  std::vector<std::size_t> count(peers, 0);
   for (std::uint32_t k = 0; k < frags.size(); ++k) {
     plan.fragments_of[owner[k]].push_back(k);
-    auto& faces = plan.faces_of[owner[k]];
-    faces.insert(faces.end(), frags[k].faces.begin(), frags[k].faces.end());
+    for (auto f : frags[k].faces) peer_of[f] = owner[k];
+    count[owner[k]] += frags[k].faces.size();
   }
-  for (std::uint32_t p = 0; p < peers; ++p) {
-    std::sort(plan.faces_of[p].begin(), plan.faces_of[p].end());
-    plan.digests.push_back(owner_set_digest(plan.fragments_of[p]));
-  }
+  for (std::uint32_t p = 0; p < peers; ++p) plan.faces_of[p].reserve(count[p]);
+  for (std::uint32_t f = 0; f < peer_of.size(); ++f)
+    if (peer_of[f] < peers) plan.faces_of[peer_of[f]].push_back(f);
+  for (std::uint32_t p = 0; p < peers; ++p) plan.digests.push_back(owner_set_digest(plan.fragments_of[p]));
   return plan;
 }
 

@@ -214,7 +214,7 @@ TEST_CASE("static membership: peer IDs in joining order, configured names once e
 TEST_CASE("cluster config: complement masks and culling keys parse, with their defaults", "[actors][config]") {
   const cluster_config built_in;
   CHECK(built_in.masks == mask_mode::complement);
-  CHECK(built_in.mask_budget == 0.1);
+  CHECK(built_in.mask_budget == 0.15);
   CHECK(built_in.mask_error == 0.01);
   CHECK(built_in.mask_simplifier == ecove::geometry::mask_simplifier::meshopt);
   CHECK(built_in.cull == cull_mode::automatic);
@@ -222,7 +222,7 @@ TEST_CASE("cluster config: complement masks and culling keys parse, with their d
   // An empty file gives the same defaults; defaults.toml repeats them.
   const auto empty = parse_cluster_config("", "t.toml");
   CHECK(empty.masks == mask_mode::complement);
-  CHECK(empty.mask_budget == 0.1);
+  CHECK(empty.mask_budget == 0.15);
   CHECK(empty.mask_error == 0.01);
   CHECK(empty.mask_simplifier == ecove::geometry::mask_simplifier::meshopt);
   CHECK(empty.cull == cull_mode::automatic);
