@@ -87,15 +87,10 @@ cull_choice choose_cull(cull_mode cull, const geometry::mesh_closure& c) {
   return out;
 }
 
-mask_block complement_block(const scene& s, const cluster_config& config, const std::vector<std::uint32_t>& faces,
-                            geometry::complement_mask* report) {
-  std::vector<std::uint8_t> owned(s.mesh.faces.size(), 0);
-  for (auto f : faces) owned[f] = 1;
-  geometry::complement_options o;
-  o.budget = config.mask_budget;
-  o.error = config.mask_error;
-  o.with = config.mask_simplifier;
-  auto m = geometry::build_complement_mask(s.mesh, owned, o);
+namespace {
+
+/// A complement mask as sent: one surface, offsets {0, total}; `report` gets the rest of `m`.
+mask_block block_of(geometry::complement_mask m, geometry::complement_mask* report) {
   mask_block b;
   b.positions.reserve(m.vertices.size() * 3);
   for (const auto& v : m.vertices) b.positions.insert(b.positions.end(), {v.x, v.y, v.z});
@@ -110,21 +105,22 @@ mask_block complement_block(const scene& s, const cluster_config& config, const 
   return b;
 }
 
+} // namespace
+
+mask_block complement_block(const scene& s, const cluster_config& config, const std::vector<std::uint32_t>& faces,
+                            geometry::complement_mask* report) {
+  std::vector<std::uint8_t> owned(s.mesh.faces.size(), 0);
+  for (auto f : faces) owned[f] = 1;
+  geometry::complement_options o;
+  o.budget = config.mask_budget;
+  o.error = config.mask_error;
+  o.with = config.mask_simplifier;
+  return block_of(geometry::build_complement_mask(s.mesh, owned, o), report);
+}
+
 mask_block complement_block(const scene& s, std::span<const geometry::set_proxy* const> others,
                             geometry::complement_mask* report) {
-  auto m = geometry::complement_from_proxies(s.mesh, others);
-  mask_block b;
-  b.positions.reserve(m.vertices.size() * 3);
-  for (const auto& v : m.vertices) b.positions.insert(b.positions.end(), {v.x, v.y, v.z});
-  b.triangles.reserve(m.triangles.size() * 3);
-  for (const auto& t : m.triangles) b.triangles.insert(b.triangles.end(), t.begin(), t.end());
-  b.offsets = {0, static_cast<std::uint32_t>(m.triangles.size())};
-  if (report) {
-    m.vertices.clear();
-    m.triangles.clear();
-    *report = std::move(m);
-  }
-  return b;
+  return block_of(geometry::complement_from_proxies(s.mesh, others), report);
 }
 
 bool uses_proxies(const cluster_config& config) {

@@ -126,11 +126,16 @@ complement_mask build_complement_mask(const triangle_mesh& mesh, std::span<const
     kept = std::move(rest);
     m.error = 0.0;
   }
-  // Compact the vertices the kept triangles use, in first-use order.
-  std::unordered_map<std::uint32_t, std::uint32_t> local;
+  local_vertices local; // the kept triangles' vertices, compacted in first-use order
   local.reserve(kept.size() * 2);
   m.triangles.reserve(kept.size());
-  for (const auto& t : kept) {
+  append_compacted(mesh, kept, local, m);
+  return m;
+}
+
+void append_compacted(const triangle_mesh& mesh, std::span<const std::array<std::uint32_t, 3>> triangles,
+                      local_vertices& local, complement_mask& m) {
+  for (const auto& t : triangles) {
     std::array<std::uint32_t, 3> u{};
     for (int k = 0; k < 3; ++k) {
       auto [it, fresh] = local.try_emplace(t[k], static_cast<std::uint32_t>(m.vertices.size()));
@@ -139,7 +144,6 @@ complement_mask build_complement_mask(const triangle_mesh& mesh, std::span<const
     }
     m.triangles.push_back(u);
   }
-  return m;
 }
 
 } // namespace ecove::geometry

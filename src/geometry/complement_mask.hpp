@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <span>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include <glm/vec3.hpp>
@@ -54,6 +55,14 @@ struct complement_mask {
 /// A complement with no faces gives an empty mask.
 complement_mask build_complement_mask(const triangle_mesh& mesh, std::span<const std::uint8_t> owned,
                                       const complement_options& o);
+
+/// Mesh vertex -> its index in a mask's own vertices.
+using local_vertices = std::unordered_map<std::uint32_t, std::uint32_t>;
+
+/// Appends `triangles` (into the mesh's vertices) to m.triangles, each vertex added to m.vertices
+/// the first time `local` sees it (the mesh's doubles, bit for bit).
+void append_compacted(const triangle_mesh& mesh, std::span<const std::array<std::uint32_t, 3>> triangles,
+                      local_vertices& local, complement_mask& m);
 
 /// Vertices on the border of a triangle set: on an edge that exactly one of the triangles uses.
 /// Edges are compared by vertex index. Sorted, unique.

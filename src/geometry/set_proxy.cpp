@@ -198,19 +198,10 @@ complement_mask complement_from_proxies(const triangle_mesh& mesh, std::span<con
     m.error = std::max(m.error, p->error);
     kept += p->triangles.size();
   }
-  std::unordered_map<std::uint32_t, std::uint32_t> local;
+  local_vertices local;
   local.reserve(kept * 2);
   m.triangles.reserve(kept);
-  for (const set_proxy* p : others)
-    for (const auto& t : p->triangles) {
-      std::array<std::uint32_t, 3> u{};
-      for (int k = 0; k < 3; ++k) {
-        auto [it, fresh] = local.try_emplace(t[k], static_cast<std::uint32_t>(m.vertices.size()));
-        if (fresh) m.vertices.push_back(mesh.vertices[t[k]]);
-        u[k] = it->second;
-      }
-      m.triangles.push_back(u);
-    }
+  for (const set_proxy* p : others) append_compacted(mesh, p->triangles, local, m);
   std::vector<std::uint32_t> flat;
   flat.reserve(m.triangles.size() * 3);
   for (const auto& t : m.triangles) flat.insert(flat.end(), t.begin(), t.end());
