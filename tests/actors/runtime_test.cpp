@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <regex>
 #include <set>
 #include <sstream>
 #include <thread>
@@ -421,7 +422,8 @@ TEST_CASE("deploy/cluster.sh: a scene part larger than its agent can hold is ref
   const std::string log((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   INFO(r.output << "\nds.log:\n" << log);
   CHECK(r.exit_code == 1);
-  CHECK_THAT(log, Catch::Contains("agent agent-1's scene part is") && Catch::Contains("more than the 2 MiB its node can hold"));
+  // The first ring is in join order, so the agent refused is whichever joined first.
+  CHECK(std::regex_search(log, std::regex("agent agent-[12]'s scene part is [0-9]+ MiB .*more than the 2 MiB its node can hold")));
   CHECK_THAT(log, !Catch::Contains("bulk transfer")); // refused before a chunk went, not by the agent
   fs::remove_all(dir);
 }
