@@ -32,8 +32,9 @@ token=overlap
 [ "$scenario" = kill-token-holder ] && token=chain
 [ "$scenario" = kill-two-apart ] && [ "$agents" -lt 4 ] && agents=4
 mkdir -p "$dir"
-# Ports below the ephemeral range (32768-60999 here): at most 20000 + 599 * 20 + agents.
-base=$((20000 + ($$ % 600) * 20))
+# Ports below the ephemeral range (32768-60999 here), from the tests' one allocator.
+. "$root/deploy/port-block.sh"
+port_block base
 {
   printf '[scene]\nmesh = "%s"\nmasks = "%s"\n' "$mesh" "$masks"
   printf '[render]\nwidth = 160\nheight = 120\nframes = %d\ntoken = "%s"\n' "$frames" "$token"

@@ -16,6 +16,7 @@
 
 #include "geometry/mesh_dir.hpp"
 
+#include "port_block.hpp"
 #include "run_ecove.hpp"
 #include "test_meshes.hpp"
 
@@ -34,8 +35,8 @@ std::string slurp(const fs::path& p) {
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
 }
 
-// A free port below the ephemeral range (32768-60999), from the test process's PID.
-int test_port() { return 21000 + (::getpid() % 500) * 20; }
+// A free port below the ephemeral range (32768-60999): this process's block (tests/port_block.hpp).
+int test_port() { return ecove::testing::port_block(); }
 
 } // namespace
 

@@ -29,6 +29,7 @@
 #include "render/gl_renderer.hpp"
 #include "render/image.hpp"
 #include "geometry/mesh_dir.hpp"
+#include "port_block.hpp"
 #include "run_ecove.hpp"
 #include "test_meshes.hpp"
 
@@ -46,9 +47,8 @@ nlohmann::json stats_of(const fs::path& dir) {
   return nlohmann::json::parse(in);
 }
 
-// The first port of a test process's loopback cluster: 20000-31980 (+ agents), below the
-// ephemeral range (32768-60999), 20 apart between test processes.
-int base_port() { return 20000 + static_cast<int>(::getpid() % 600) * 20; }
+// The first port of this test process's loopback cluster (its block of 20, tests/port_block.hpp).
+int base_port() { return ecove::testing::port_block(); }
 
 // A loopback cluster config with `agents` agents on ports from base_port().
 fs::path write_config(const fs::path& dir, unsigned agents, const std::string& extra) {

@@ -10,6 +10,7 @@ writes screenshots and a log into DIR, stops the cluster with SIGINT and checks 
 Exit status 0 when every check held; a missing browser or mesh fails, it never passes unchecked.
 """
 import argparse
+import fcntl
 import json
 import os
 import re
@@ -18,6 +19,7 @@ import signal
 import socket
 import struct
 import subprocess
+import tempfile
 import sys
 import threading
 import time
@@ -404,9 +406,45 @@ def case_stuck(args, out):
           f"the stuck viewers' frames were dropped ({stats and stats['summary']['web']['frames_dropped']} in all)")
 
 
+_port_block = None
+
+
+def port_block():
+    """The first port of this process's block of 20, held until it exits: the tests' one port
+    allocator (tests/port_block.hpp has the protocol; deploy/port-block.sh is the shell's)."""
+    global _port_block
+    if _port_block is not None:
+        return _port_block[0]
+    d = os.path.join(tempfile.gettempdir(), "ecove-port-blocks")
+    os.makedirs(d, exist_ok=True)
+    start = int.from_bytes(os.urandom(2), "little") % 600  # where the search starts
+    for i in range(600):
+        b = 20000 + ((start + i) % 600) * 20
+        f = open(os.path.join(d, f"{b}.lock"), "a")
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.close()
+            continue
+        if all(_port_free(p, t) for p in range(b, b + 20) for t in (socket.SOCK_STREAM, socket.SOCK_DGRAM)):
+            _port_block = (b, f)  # the open file keeps the lock
+            return b
+        f.close()
+    raise RuntimeError(f"no free block of 20 ports in 20000-31999 (locks in {d})")
+
+
+def _port_free(port, kind):
+    with socket.socket(socket.AF_INET, kind) as s:
+        try:
+            s.bind(("0.0.0.0", port))
+            return True
+        except OSError:
+            return False
+
+
 def case_lost(args, out):
     cfg = os.path.join(out, "cluster.toml")
-    base = 20000 + (os.getpid() % 600) * 20  # below the ephemeral range (32768-60999)
+    base = port_block()
     with open(cfg, "w") as f:
         f.write('[web]\nserve = "0"\n[output]\npng = false\n[runtime]\nstartup_timeout = 60\n')
         f.write(f'[[node]]\nname = "ds"\nroles = ["data-server", "compositor"]\nport = {base}\n')
