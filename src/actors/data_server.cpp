@@ -281,21 +281,18 @@ std::vector<const geometry::set_proxy*> proxies_of(ds_state& st, const owner_pla
     if (!st.proxies.count(plan.digests[p])) missing.push_back(p);
   if (!missing.empty()) {
     const std::int64_t t0 = wall_ns();
-    const geometry::proxy_frame frame = geometry::frame_of(st.sc->mesh);
     geometry::complement_options o;
     o.budget = st.cfg.mask_budget;
     o.error = st.cfg.mask_error;
-    const double fraction = geometry::proxy_fraction(st.cfg.mask_budget, peers);
-    std::vector<geometry::set_proxy> built(missing.size());
-    std::atomic<std::size_t> done{0};
-    geometry::parallel_for(missing.size(), 0, [&](std::size_t i) {
-      built[i] = geometry::build_set_proxy(st.sc->mesh, frame, plan.faces_of[missing[i]], fraction, o);
-      const std::size_t k = done.fetch_add(1) + 1;
-      if (missing.size() > 1)
-        std::cerr << "data server: masks: " + std::to_string(k) + " of " + std::to_string(missing.size()) +
-                         " owner-set proxies built (" + std::to_string((wall_ns() - t0) / 1'000'000) + " ms)\n"
-                  << std::flush;
-    });
+    std::vector<std::span<const std::uint32_t>> sets;
+    for (auto p : missing) sets.emplace_back(plan.faces_of[p]);
+    auto built = geometry::build_set_proxies(st.sc->mesh, sets, geometry::proxy_fraction(st.cfg.mask_budget, peers), o, 0,
+                                             [&](std::size_t k) {
+                                               std::cerr << "data server: masks: " + std::to_string(k) + " of " +
+                                                                  std::to_string(missing.size()) + " owner-set proxies built (" +
+                                                                  std::to_string((wall_ns() - t0) / 1'000'000) + " ms)\n"
+                                                           << std::flush;
+                                             });
     for (std::size_t i = 0; i < missing.size(); ++i)
       st.proxies[plan.digests[missing[i]]] = std::make_shared<const geometry::set_proxy>(std::move(built[i]));
   }

@@ -173,6 +173,13 @@ void parallel_for(std::size_t n, unsigned threads, const std::function<void(std:
 std::vector<set_proxy> build_set_proxies(const triangle_mesh& mesh, const std::vector<std::vector<std::uint32_t>>& sets,
                                          double fraction, const complement_options& o, unsigned threads,
                                          const std::function<void(std::size_t)>& done) {
+  const std::vector<std::span<const std::uint32_t>> views(sets.begin(), sets.end());
+  return build_set_proxies(mesh, views, fraction, o, threads, done);
+}
+
+std::vector<set_proxy> build_set_proxies(const triangle_mesh& mesh, std::span<const std::span<const std::uint32_t>> sets,
+                                         double fraction, const complement_options& o, unsigned threads,
+                                         const std::function<void(std::size_t)>& done) {
   check_complement_options(o);
   const proxy_frame frame = frame_of(mesh);
   std::vector<set_proxy> out(sets.size());

@@ -51,6 +51,9 @@ double proxy_fraction(double budget, std::uint32_t peers);
 
 /// Every set's proxy, the sets spread over `threads` worker threads (0: the machine's cores).
 /// `done(k)` (may be empty) is called from a worker after each set, k sets done so far.
+std::vector<set_proxy> build_set_proxies(const triangle_mesh& mesh, std::span<const std::span<const std::uint32_t>> sets,
+                                         double fraction, const complement_options& o, unsigned threads = 0,
+                                         const std::function<void(std::size_t)>& done = {});
 std::vector<set_proxy> build_set_proxies(const triangle_mesh& mesh, const std::vector<std::vector<std::uint32_t>>& sets,
                                          double fraction, const complement_options& o, unsigned threads = 0,
                                          const std::function<void(std::size_t)>& done = {});

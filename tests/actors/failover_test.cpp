@@ -142,6 +142,15 @@ TEST_CASE("failover: kill -9 one agent with complement masks, the taker's masks 
     worst = std::max<std::size_t>(worst, r.stats["frames"][f]["mismatched_pixels"].get<std::size_t>());
   }
   CHECK(worst <= 40); // margin 2.5x over the measured worst
+  // The takers' complements are unions of the proxies built for the first ring (issue 26): the
+  // takeover simplifies nothing. The data server logs each proxy it builds, before it says the loss.
+  const std::string& ds = r.logs.at("ds");
+  const auto first_ring = ds.find("data server: version 1: 4 owner sets planned");
+  const auto lost = ds.find("agent " + target_of(r.actions[0]) + " lost");
+  REQUIRE(first_ring != std::string::npos);
+  REQUIRE(lost != std::string::npos);
+  CHECK(ds.rfind("owner-set proxies built", first_ring) != std::string::npos); // the first ring's, logged
+  CHECK(ds.substr(first_ring, lost - first_ring).find("owner-set proxies built") == std::string::npos);
 }
 
 TEST_CASE("failover: kill two agents that are not neighbours", "[slow][failover]") {
