@@ -42,6 +42,8 @@ def check(ok, what):
 
 
 def wait_for(predicate, timeout, step=0.05):
+    """predicate()'s first true value within `timeout` s (else its last). Every timeout in this
+    file bounds a hang, never a speed: these machines are shared, and speed is bench/web's."""
     end = time.time() + timeout
     while time.time() < end:
         v = predicate()
@@ -180,9 +182,10 @@ def screenshot_shows_model(d, path, what):
                  f"{what}: screenshot {os.path.basename(path)} shows a model ({100 * share:.1f}% lit, {len(colours)} colours)")
 
 
-def open_view(d, url, timeout=5.0, what="the page"):
+def open_view(d, url, timeout=60.0, what="the page"):
     """Loads the page; (whether a frame showed within `timeout`, seconds taken). Fails by name
-    when none did, so a later step does not fail on an empty page instead."""
+    when none did, so a later step does not fail on an empty page instead. The bound is for a
+    hang: how soon the first frame comes is bench/web's figure (--parts flood)."""
     t0 = time.time()
     d.get(url)
     loaded = time.time() - t0  # the document and its script (d.get returns on the load event)
@@ -241,12 +244,12 @@ def case_load(args, out):
         n = frames_within(d, 5, 30.0)
         check(n >= 5, f"frames keep coming: {n} more")
         d.find_element("id", "owners").click()
-        check(wait_for(lambda: page(d, "window.ecove.lastInfo.owners === true"), 5), "the owner colouring toggle reaches the server")
+        check(wait_for(lambda: page(d, "window.ecove.lastInfo.owners === true"), 20), "the owner colouring toggle reaches the server")
         time.sleep(0.5)
         screenshot_shows_model(d, os.path.join(out, "owners.png"), "owners")
         from selenium.webdriver.support.ui import Select
         Select(d.find_element("id", "image")).select_by_visible_text("png")
-        check(wait_for(lambda: page(d, "window.ecove.lastInfo.image === 'png'"), 5), "PNG frames when the page asks for them")
+        check(wait_for(lambda: page(d, "window.ecove.lastInfo.image === 'png'"), 20), "PNG frames when the page asks for them")
         screenshot_shows_model(d, os.path.join(out, "png.png"), "png")
     finally:
         d.quit()
@@ -265,7 +268,7 @@ def case_drag(args, out):
         before = canvas_digest(d)
         screenshot_shows_model(d, os.path.join(out, "before-drag.png"), "before the drag")
         drag(d, 160, 40)
-        moved = wait_for(lambda: page(d, "window.ecove.lastInfo.view.input > 0 && window.ecove.latencies.length > 0"), 5)
+        moved = wait_for(lambda: page(d, "window.ecove.lastInfo.view.input > 0 && window.ecove.latencies.length > 0"), 20)
         check(bool(moved), "a frame rendered for the drag arrives")
         time.sleep(0.5)
         after_view = page(d, "window.ecove.lastInfo.view")
@@ -278,10 +281,10 @@ def case_drag(args, out):
         check(len(lat) > 0, f"input to picture measured in the page: {[round(x) for x in lat]} ms")
         # Wheel zooms, R resets.
         d.execute_script("document.getElementById('frame').dispatchEvent(new WheelEvent('wheel', {deltaY: -500, bubbles: true, cancelable: true}))")
-        check(wait_for(lambda: page(d, "window.ecove.lastInfo.view.distance < 2.0"), 5), "the wheel zooms in")
+        check(wait_for(lambda: page(d, "window.ecove.lastInfo.view.distance < 2.0"), 20), "the wheel zooms in")
         from selenium.webdriver.common.action_chains import ActionChains
         ActionChains(d).send_keys("r").perform()
-        check(wait_for(lambda: page(d, "Math.abs(window.ecove.lastInfo.view.yaw) < 1e-6 && window.ecove.lastInfo.view.distance === 2.5"), 5),
+        check(wait_for(lambda: page(d, "Math.abs(window.ecove.lastInfo.view.yaw) < 1e-6 && window.ecove.lastInfo.view.distance === 2.5"), 20),
               "R resets the view")
     finally:
         d.quit()
@@ -297,7 +300,7 @@ def case_shared(args, out):
         open_view(a, c.url)
         open_view(b, c.url)
         drag(a, 120, 0)
-        check(wait_for(lambda: page(b, "window.ecove.lastInfo.view.input > 0"), 5), "a drag in one browser moves the other's view")
+        check(wait_for(lambda: page(b, "window.ecove.lastInfo.view.input > 0"), 20), "a drag in one browser moves the other's view")
         va, vb = page(a, "window.ecove.lastInfo.view"), page(b, "window.ecove.lastInfo.view")
         check(abs(va["yaw"] - vb["yaw"]) < 1e-9, f"both show the same yaw ({va['yaw']:.2f}, {vb['yaw']:.2f})")
         time.sleep(2.0)
@@ -339,7 +342,7 @@ def case_own(args, out):
         open_view(b, c.url)
         ida, idb = page(a, "window.ecove.viewer"), page(b, "window.ecove.viewer")
         drag(a, 200, 0)
-        check(wait_for(lambda: page(a, "window.ecove.lastInfo.view.input > 0"), 5), "viewer a's drag is rendered for it")
+        check(wait_for(lambda: page(a, "window.ecove.lastInfo.view.input > 0"), 20), "viewer a's drag is rendered for it")
         time.sleep(1.5)
         fa, fb = page(a, "window.ecove.frameLog.slice(-20)"), page(b, "window.ecove.frameLog.slice(-20)")
         check(all(f["viewer"] == ida for f in fa) and all(f["viewer"] == idb for f in fb),
@@ -388,8 +391,11 @@ def case_stuck(args, out):
         # quiet machine) is bench/web's figure (--parts viewers), not a bound a busy machine keeps.
         check(ratio > 0.5, f"stuck viewers do not stop the others: median {alone[1]:.1f} frames/s alone, "
                            f"{with_stuck[1]:.1f} with two stuck (x{ratio:.2f}; a stall would be 0)")
-        # The blind one's write times out (10 s): the server ends what it sends it and closes.
-        wait_for(lambda: blind_closed, 20, 0.2)
+        # The blind one's write times out (10 s): the server ends what it sends it and closes. Before
+        # that its socket must fill (seconds: the kernel grows a send buffer to 4 MB) and civetweb's
+        # close frame may wait out the write timeout once more: 24.8 s here on a quiet machine, and
+        # beyond the 28 s this test allowed once it was loaded (3 of 5 runs). 90 s bounds a hang only.
+        wait_for(lambda: blind_closed, 90, 0.2)
         check(bool(blind_closed), f"the viewer whose socket stayed full is closed after the write timeout "
                                   f"({blind_closed and round(blind_closed[0], 1)} s after it stopped reading)")
         # That the view goes on is the point here; the 10 % bound is the windows above. This late
@@ -453,7 +459,7 @@ def case_lost(args, out):
     c = Cluster(args, out, nodes=cfg)
     d = browser()
     try:
-        open_view(d, c.url, 10)
+        open_view(d, c.url)
         time.sleep(1.0)
         pids = {}
         with open(os.path.join(out, "logs", "pids")) as f:
@@ -462,13 +468,13 @@ def case_lost(args, out):
                 pids[name] = int(pid)
         os.kill(pids["agent-2"], signal.SIGKILL)
         t_kill = time.time()
-        lost = wait_for(lambda: page(d, "window.ecove.events.filter(e => e.event === 'lost')"), 10)
+        lost = wait_for(lambda: page(d, "window.ecove.events.filter(e => e.event === 'lost')"), 30)
         check(bool(lost) and lost[0]["agent"] == "agent-2",
               f"the panel shows agent-2 lost {time.time() - t_kill:.2f} s after kill -9: {lost and lost[0]['how']}")
-        check(wait_for(lambda: "lost agent-2" in d.find_element("id", "events").text, 2), "the event is on the page")
+        check(wait_for(lambda: "lost agent-2" in d.find_element("id", "events").text, 20), "the event is on the page")
         n = frames_within(d, 6, 30.0)
         check(n >= 6, f"frames keep coming after the loss ({n} more)")
-        check(wait_for(lambda: page(d, "window.ecove.ring.nodes.length === 2"), 10), "the ring panel shows the two agents left")
+        check(wait_for(lambda: page(d, "window.ecove.ring.nodes.length === 2"), 30), "the ring panel shows the two agents left")
         screenshot_shows_model(d, os.path.join(out, "after-loss.png"), "after the loss")
         d.save_screenshot(os.path.join(out, "after-loss-page.png"))
     finally:
