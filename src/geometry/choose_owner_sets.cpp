@@ -18,6 +18,14 @@ public:
   partition_state(const std::vector<camp_fragment>& f, std::vector<std::uint32_t> set_of, const camp_options& o)
       : f_(f), o_(o), set_of_(std::move(set_of)), rt_(o.nodes, 0.0), fps_(o.nodes, 0),
         cover_(static_cast<std::size_t>(o.nodes) * o.grid_cells, 0), sum_(o.nodes, glm::dvec3(0.0)), count_(o.nodes, 0) {
+    // A footprint is a set of cells: each counted once however often a fragment lists it.
+    cells_.reserve(f_.size());
+    for (const auto& x : f_) {
+      auto c = x.cells;
+      std::sort(c.begin(), c.end());
+      c.erase(std::unique(c.begin(), c.end()), c.end());
+      cells_.push_back(std::move(c));
+    }
     for (std::size_t k = 0; k < f_.size(); ++k) {
       add(k, set_of_[k]);
       mask_total_ += f_[k].mask_ms;
@@ -30,6 +38,42 @@ public:
     set_of_[k] = to;
   }
   double render(std::uint32_t s) const { return rt_[s] + (mask_total_ - mask_[s]); }
+
+  /// Set s's load were fragment k (not in s) added to it with s's footprint `fps` cells. The
+  /// same operations as move() then load(), so the same value to the last bit; with fps_[s] it
+  /// bounds that load from below (a footprint only grows).
+  double load_with(std::uint32_t s, std::size_t k, std::size_t fps) const {
+    return (rt_[s] + f_[k].render_ms) + (mask_total_ - (mask_[s] + f_[k].mask_ms)) + o_.cell_ms * static_cast<double>(fps);
+  }
+
+  /// (cost, maximum load) after moving fragment k to set `to`, state unchanged: equal to
+  /// move(k, to) then cost() and max_load(), without the rounding an undo would leave.
+  std::pair<double, double> peek(std::size_t k, std::uint32_t to) const {
+    const std::uint32_t from = set_of_[k];
+    std::size_t fps_from = fps_[from], fps_to = fps_[to];
+    for (auto c : cells_[k]) {
+      fps_from -= cover_[from * o_.grid_cells + c] == 1;
+      fps_to += cover_[to * o_.grid_cells + c] == 0;
+    }
+    double max_load = 0.0;
+    std::size_t total = 0;
+    for (std::uint32_t s = 0; s < o_.nodes; ++s) {
+      double l;
+      if (s == from) {
+        l = (rt_[s] - f_[k].render_ms) + (mask_total_ - (mask_[s] - f_[k].mask_ms)) + o_.cell_ms * static_cast<double>(fps_from);
+        total += fps_from;
+      } else if (s == to) {
+        l = load_with(s, k, fps_to);
+        total += fps_to;
+      } else {
+        l = load(s);
+        total += fps_[s];
+      }
+      max_load = std::max(max_load, l);
+    }
+    return {std::max(max_load, o_.cell_ms * static_cast<double>(total)), max_load};
+  }
+  std::size_t footprint(std::uint32_t s) const { return fps_[s]; }
   double load(std::uint32_t s) const { return render(s) + o_.cell_ms * static_cast<double>(fps_[s]); }
   double max_load() const {
     double m = 0.0;
@@ -71,7 +115,7 @@ private:
     mask_[s] += f_[k].mask_ms;
     sum_[s] += f_[k].centroid;
     ++count_[s];
-    for (auto c : f_[k].cells)
+    for (auto c : cells_[k])
       if (cover_[s * o_.grid_cells + c]++ == 0) ++fps_[s];
   }
   void remove(std::size_t k, std::uint32_t s) {
@@ -79,7 +123,7 @@ private:
     mask_[s] -= f_[k].mask_ms;
     sum_[s] -= f_[k].centroid;
     --count_[s];
-    for (auto c : f_[k].cells)
+    for (auto c : cells_[k])
       if (--cover_[s * o_.grid_cells + c] == 0) --fps_[s];
   }
 
@@ -91,6 +135,7 @@ private:
   double mask_total_ = 0.0;
   std::vector<std::size_t> fps_;
   std::vector<std::uint32_t> cover_;
+  std::vector<std::vector<std::uint16_t>> cells_; ///< each fragment's footprint, ascending, no repeats
   std::vector<glm::dvec3> sum_;
   std::vector<std::size_t> count_;
 };
@@ -212,6 +257,23 @@ owner_sets rebalance_owner_sets(const std::vector<camp_fragment>& fragments, std
   check(fragments, options);
   partition_state state(fragments, std::move(set_of), options);
   std::size_t moves = 0;
+  // Centroids in one array: the scan below reads nothing else of a fragment.
+  std::vector<glm::dvec3> centroid(fragments.size());
+  for (std::size_t k = 0; k < fragments.size(); ++k) centroid[k] = fragments[k].centroid;
+  struct candidate {
+    double d;
+    std::size_t k;
+    std::uint32_t to;
+  };
+  // Nearest first, then by fragment, then by set: a strict total order, so a heap pops the
+  // candidates in the one order a full sort would give.
+  const auto later = [](const candidate& a, const candidate& b) {
+    return a.d != b.d ? a.d > b.d : a.k != b.k ? a.k > b.k : a.to > b.to;
+  };
+  std::vector<candidate> candidates;
+  // Each set's fragments, ascending: the scans visit the most loaded set's only, in k order.
+  std::vector<std::vector<std::uint32_t>> members(options.nodes);
+  for (std::uint32_t k = 0; k < fragments.size(); ++k) members[state.set_of()[k]].push_back(k);
   while (moves < options.max_moves) {
     // A move must lower (cost, maximum load) lexicographically: while the load term sets the
     // cost that is Algorithm 3.2's rule; once the transmission term sets it, the maximum load
@@ -220,39 +282,48 @@ owner_sets rebalance_owner_sets(const std::vector<camp_fragment>& fragments, std
     std::uint32_t worst = 0;
     for (std::uint32_t s = 1; s < options.nodes; ++s)
       if (state.load(s) > state.load(worst)) worst = s;
+    if (state.count(worst) <= 1) break; // its last fragment stays
     // Candidates: fragments of the most loaded set, towards every other set, nearest first.
-    struct candidate {
-      double d;
-      std::size_t k;
-      std::uint32_t to;
-    };
-    std::vector<candidate> candidates;
+    // One whose target's load would reach the cost even with no new footprint cell cannot be
+    // taken (the new maximum load would be at least the cost, so neither the cost nor the
+    // maximum load falls) and is left out: most are (the dragon at P = 4: 13,356 moves, and
+    // 6.3 M candidates tried and refused before them when all were tried).
     std::vector<glm::dvec3> centre(options.nodes);
     for (std::uint32_t s = 0; s < options.nodes; ++s) centre[s] = state.centre(s);
-    for (std::size_t k = 0; k < fragments.size(); ++k)
-      if (state.set_of()[k] == worst && state.count(worst) > 1)
-        for (std::uint32_t s = 0; s < options.nodes; ++s)
-          if (s != worst)
-            candidates.push_back({state.count(s) ? dist2(fragments[k].centroid, centre[s]) : std::numeric_limits<double>::max(), k, s});
-    // Nearest first, taken from a heap: the first few are usually accepted, and a full sort of
-    // every candidate at every move was most of the dragon's 20 s plan (same order either way:
-    // the comparison is a strict total order).
-    const auto later = [](const candidate& a, const candidate& b) {
-      return a.d != b.d ? a.d > b.d : a.k != b.k ? a.k > b.k : a.to > b.to;
+    const auto viable = [&](std::size_t k, std::uint32_t s) { return state.load_with(s, k, state.footprint(s)) < cost; };
+    const auto distance = [&](std::size_t k, std::uint32_t s) {
+      return state.count(s) ? dist2(centroid[k], centre[s]) : std::numeric_limits<double>::max();
     };
+    const auto take = [&](const candidate& c) {
+      const auto [new_cost, new_load] = state.peek(c.k, c.to);
+      if (!(new_cost < cost || (new_cost == cost && new_load < load))) return false;
+      state.move(c.k, c.to);
+      auto& from = members[worst];
+      from.erase(std::lower_bound(from.begin(), from.end(), c.k));
+      auto& to = members[c.to];
+      to.insert(std::lower_bound(to.begin(), to.end(), c.k), static_cast<std::uint32_t>(c.k));
+      ++moves;
+      return true;
+    };
+    // The nearest is nearly always taken (all 13,356 moves on the dragon at P = 4): one scan
+    // finds it, in k then s order so that only a strictly nearer one replaces it, which is the
+    // heap's order below. Only when it is refused are the others ordered.
+    candidate first{std::numeric_limits<double>::infinity(), 0, 0};
+    for (const std::size_t k : members[worst])
+      for (std::uint32_t s = 0; s < options.nodes; ++s)
+        if (s != worst && viable(k, s))
+          if (const double d = distance(k, s); d < first.d) first = {d, k, s};
+    if (first.d == std::numeric_limits<double>::infinity()) break; // no candidate
+    if (take(first)) continue;
+    candidates.clear();
+    for (const std::size_t k : members[worst])
+      for (std::uint32_t s = 0; s < options.nodes; ++s)
+        if (s != worst && !(k == first.k && s == first.to) && viable(k, s)) candidates.push_back({distance(k, s), k, s});
     std::make_heap(candidates.begin(), candidates.end(), later);
     bool moved = false;
-    for (auto end = candidates.end(); end != candidates.begin(); --end) {
+    for (auto end = candidates.end(); end != candidates.begin() && !moved; --end) {
       std::pop_heap(candidates.begin(), end, later);
-      const candidate c = *(end - 1);
-      state.move(c.k, c.to);
-      const double new_cost = state.cost();
-      if (new_cost < cost || (new_cost == cost && state.max_load() < load)) {
-        moved = true;
-        ++moves;
-        break;
-      }
-      state.move(c.k, worst); // undo
+      moved = take(*(end - 1));
     }
     if (!moved) break;
   }

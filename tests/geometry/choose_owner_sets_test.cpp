@@ -2,7 +2,11 @@
 
 #include <algorithm>
 #include <numeric>
+#include <limits>
 #include <random>
+#include <tuple>
+
+#include <glm/geometric.hpp>
 
 #include "geometry/buddy_ring.hpp"
 #include "geometry/choose_owner_sets.hpp"
@@ -205,4 +209,84 @@ TEST_CASE("expected_frame_time and the buddy ring", "[geometry]") {
   CHECK(assign_buddies({5, 9, 2}) == std::vector<std::uint64_t>{9, 2, 5});
   CHECK(assign_buddies({7}) == std::vector<std::uint64_t>{7});
   CHECK(assign_buddies({}).empty());
+}
+
+// Algorithm 3.2 as written: every candidate of the most loaded set, sorted (distance, fragment,
+// set), each tried by evaluating the whole assignment afresh. Quarter-millisecond times and
+// integer coordinates keep every sum exact, so the incremental rebalance must agree move for move.
+static std::vector<std::uint32_t> rebalance_by_brute_force(const std::vector<camp_fragment>& f, std::vector<std::uint32_t> set_of,
+                                                    const camp_options& o, std::size_t& moves) {
+  moves = 0;
+  for (;;) {
+    const owner_sets now = evaluate_owner_sets(f, set_of, o);
+    std::uint32_t worst = 0;
+    for (std::uint32_t s = 1; s < o.nodes; ++s)
+      if (now.load_ms[s] > now.load_ms[worst]) worst = s;
+    std::vector<std::size_t> count(o.nodes, 0);
+    std::vector<glm::dvec3> sum(o.nodes, glm::dvec3(0.0));
+    for (std::size_t k = 0; k < f.size(); ++k) {
+      ++count[set_of[k]];
+      sum[set_of[k]] += f[k].centroid;
+    }
+    if (count[worst] <= 1) return set_of;
+    std::vector<std::tuple<double, std::size_t, std::uint32_t>> c;
+    for (std::size_t k = 0; k < f.size(); ++k)
+      if (set_of[k] == worst)
+        for (std::uint32_t s = 0; s < o.nodes; ++s)
+          if (s != worst) {
+            const glm::dvec3 d = f[k].centroid - sum[s] / double(count[s]);
+            c.emplace_back(count[s] ? glm::dot(d, d) : std::numeric_limits<double>::max(), k, s);
+          }
+    std::sort(c.begin(), c.end());
+    bool moved = false;
+    for (const auto& [d, k, s] : c) {
+      auto next = set_of;
+      next[k] = s;
+      const owner_sets then = evaluate_owner_sets(f, next, o);
+      if (then.cost_ms < now.cost_ms || (then.cost_ms == now.cost_ms && then.max_load_ms < now.max_load_ms)) {
+        set_of = std::move(next);
+        moved = true;
+        ++moves;
+        break;
+      }
+    }
+    if (!moved) return set_of;
+  }
+}
+
+TEST_CASE("rebalance_owner_sets: move for move what Algorithm 3.2 gives tried by brute force", "[geometry]") {
+  std::mt19937_64 rng(7);
+  std::uniform_int_distribution<int> coord(-50, 50), quarters(1, 40), side(0, 4);
+  std::size_t total_moves = 0;
+  for (int round = 0; round < 24; ++round) {
+    const std::size_t n = 20 + 10 * (round % 6);
+    std::vector<camp_fragment> f;
+    for (std::size_t k = 0; k < n; ++k) {
+      std::vector<std::uint16_t> cells;
+      const int cx = side(rng), cy = side(rng);
+      for (int dy = 0; dy < 2; ++dy)
+        for (int dx = 0; dx < 3; ++dx) cells.push_back(static_cast<std::uint16_t>((cy + dy) * 10 + cx + dx));
+      if (k % 5 == 0) cells.push_back(cells.front()); // a repeated cell counts once
+      camp_fragment c = frag(coord(rng), coord(rng), 0.25 * quarters(rng), cells);
+      c.mask_ms = round % 2 ? 0.25 * (k % 3) : 0.0;
+      f.push_back(c);
+    }
+    camp_options o;
+    o.nodes = 2 + round % 4;
+    o.cell_ms = round % 3 == 0 ? 0.0 : 0.5 * (round % 3);
+    // A lopsided start (everything in set 0 but one fragment per other set), so that many moves follow.
+    std::vector<std::uint32_t> start(n, 0);
+    for (std::uint32_t s = 1; s < o.nodes; ++s) start[s] = s;
+    std::size_t moves = 0;
+    const auto reference = rebalance_by_brute_force(f, start, o, moves);
+    const owner_sets got = rebalance_owner_sets(f, start, o);
+    INFO("round " << round << ": " << n << " fragments, P = " << o.nodes);
+    CHECK(got.set_of == reference);
+    CHECK(got.moves == moves);
+    const owner_sets fresh = evaluate_owner_sets(f, got.set_of, o); // the incremental figures are the assignment's
+    CHECK(got.cost_ms == fresh.cost_ms);
+    CHECK(got.footprint == fresh.footprint);
+    total_moves += moves;
+  }
+  CHECK(total_moves > 200); // the rounds exercise the loop, not just its exit
 }
