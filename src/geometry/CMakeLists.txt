@@ -20,6 +20,7 @@ add_library(ecove_geometry STATIC
   write_colored_ply.cpp
   write_file_atomically.cpp
   complement_mask.cpp
+  parallel_for.cpp
   set_proxy.cpp
   decimate_openmesh.cpp
   build_clusters.cpp

@@ -4,10 +4,14 @@
 
 #include <meshoptimizer.h>
 
+#include "geometry/parallel_for.hpp"
+
 namespace ecove::geometry {
 
-clustered_triangles build_clusters(std::span<const glm::vec3> positions, std::span<const std::array<std::uint32_t, 3>> triangles,
-                                   const cluster_options& o) {
+namespace {
+
+clustered_triangles build_chunk(std::span<const glm::vec3> positions, std::span<const std::array<std::uint32_t, 3>> triangles,
+                                const cluster_options& o) {
   clustered_triangles out;
   if (triangles.empty()) return out;
   const std::size_t n = triangles.size() * 3;
@@ -50,6 +54,33 @@ clustered_triangles build_clusters(std::span<const glm::vec3> positions, std::sp
     c.axis = glm::vec3(b.cone_axis[0], b.cone_axis[1], b.cone_axis[2]);
     c.cutoff = b.cone_cutoff;
     out.clusters.push_back(c);
+  }
+  return out;
+}
+
+} // namespace
+
+clustered_triangles build_clusters(std::span<const glm::vec3> positions, std::span<const std::array<std::uint32_t, 3>> triangles,
+                                   const cluster_options& o) {
+  const std::size_t chunk = std::max<std::size_t>(o.chunk_triangles, 1);
+  if (triangles.size() <= chunk) return build_chunk(positions, triangles, o);
+  // Pieces of the list clustered on their own, joined in list order: the same clusters on any
+  // number of threads. A cluster never spans two pieces.
+  const std::size_t pieces = (triangles.size() + chunk - 1) / chunk;
+  std::vector<clustered_triangles> part(pieces);
+  parallel_for(pieces, o.threads, [&](std::size_t i) {
+    part[i] = build_chunk(positions, triangles.subspan(i * chunk, std::min(chunk, triangles.size() - i * chunk)), o);
+  });
+  clustered_triangles out;
+  out.triangles.reserve(triangles.size());
+  for (auto& p : part) {
+    const auto base = static_cast<std::uint32_t>(out.triangles.size());
+    for (auto c : p.clusters) {
+      c.first += base;
+      out.clusters.push_back(c);
+    }
+    out.triangles.insert(out.triangles.end(), p.triangles.begin(), p.triangles.end());
+    p = {}; // its memory back before the next is copied
   }
   return out;
 }

@@ -15,6 +15,7 @@
 #include <glm/vec3.hpp>
 
 #include "geometry/complement_mask.hpp"
+#include "geometry/parallel_for.hpp"
 #include "geometry/triangle_mesh.hpp"
 
 namespace ecove::geometry {
@@ -61,9 +62,5 @@ std::vector<set_proxy> build_set_proxies(const triangle_mesh& mesh, const std::v
 /// The complement mask of an agent from the proxies of every set it does not own (`others`):
 /// their triangles, vertices compacted in first-use order. `simplified` is true when any was.
 complement_mask complement_from_proxies(const triangle_mesh& mesh, std::span<const set_proxy* const> others);
-
-/// Runs fn(i) for i in [0, n) on `threads` threads (0: the machine's cores), each i once; an
-/// exception thrown by fn is rethrown here after every thread stopped.
-void parallel_for(std::size_t n, unsigned threads, const std::function<void(std::size_t)>& fn);
 
 } // namespace ecove::geometry

@@ -163,6 +163,36 @@ TEST_CASE("build_clusters: every triangle once with its winding, contiguous rang
   }
 }
 
+TEST_CASE("build_clusters: a long list in pieces, on 1 or 3 threads the same clusters, each within one piece", "[geometry]") {
+  const auto* bunny = testing::need_mesh("bunny.ply", "clusters are built over the thesis's bunny");
+  REQUIRE(bunny != nullptr);
+  const auto pos = centred(*bunny);
+  cluster_options o;
+  o.chunk_triangles = 10000; // the bunny's 69,451 triangles in 7 pieces
+  o.threads = 1;
+  const auto one = build_clusters(pos, bunny->faces, o);
+  check_clustering(pos, bunny->faces, one, o);
+  o.threads = 3;
+  const auto three = build_clusters(pos, bunny->faces, o);
+  CHECK(three.triangles == one.triangles);
+  REQUIRE(three.clusters.size() == one.clusters.size());
+  std::size_t spanning = 0, differing = 0;
+  for (std::size_t i = 0; i < one.clusters.size(); ++i) {
+    const auto& c = one.clusters[i];
+    spanning += c.first / o.chunk_triangles != (c.first + c.count - 1) / o.chunk_triangles;
+    differing += c.first != three.clusters[i].first || c.count != three.clusters[i].count || c.center != three.clusters[i].center ||
+                 c.radius != three.clusters[i].radius || c.axis != three.clusters[i].axis || c.cutoff != three.clusters[i].cutoff;
+  }
+  CHECK(spanning == 0);
+  CHECK(differing == 0);
+  // Piece by piece is what one call per piece gives.
+  const auto last = build_clusters(pos, std::span(bunny->faces).subspan(60000), cluster_options{});
+  REQUIRE(last.clusters.size() <= one.clusters.size());
+  const std::size_t at = one.clusters.size() - last.clusters.size();
+  CHECK(one.clusters[at].first == 60000);
+  CHECK(std::equal(last.triangles.begin(), last.triangles.end(), one.triangles.begin() + 60000));
+}
+
 TEST_CASE("build_clusters: smaller limits are kept (64 vertices, 126 triangles asked: 124)", "[geometry]") {
   const auto sphere = gaea_sphere_mesh(24);
   std::vector<glm::vec3> pos;
