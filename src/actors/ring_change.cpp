@@ -2,9 +2,9 @@
 
 #include <algorithm>
 #include <set>
-#include <unordered_map>
 
 #include "actors/frame_assembler.hpp"
+#include "geometry/local_numbering.hpp"
 
 namespace ecove::actors {
 
@@ -89,7 +89,7 @@ face_block merge_blocks(const face_block& a, const face_block& b) {
 face_block remove_faces(const face_block& b, const std::vector<std::uint32_t>& faces) {
   face_block out;
   out.fragments = b.fragments;
-  std::unordered_map<std::uint32_t, std::uint32_t> local;
+  geometry::local_numbering local(b.positions.size() / 3);
   std::size_t r = 0;
   for (std::size_t f = 0; f < b.face_ids.size(); ++f) {
     while (r < faces.size() && faces[r] < b.face_ids[f]) ++r;
@@ -97,12 +97,12 @@ face_block remove_faces(const face_block& b, const std::vector<std::uint32_t>& f
     out.face_ids.push_back(b.face_ids[f]);
     for (int k = 0; k < 3; ++k) {
       const std::uint32_t l = b.triangles[3 * f + k];
-      auto [it, fresh] = local.try_emplace(l, static_cast<std::uint32_t>(local.size()));
+      const auto [to, fresh] = local.add(l);
       if (fresh) {
         out.positions.insert(out.positions.end(), {b.positions[3 * l], b.positions[3 * l + 1], b.positions[3 * l + 2]});
         if (!b.normals.empty()) out.normals.insert(out.normals.end(), {b.normals[3 * l], b.normals[3 * l + 1], b.normals[3 * l + 2]});
       }
-      out.triangles.push_back(it->second);
+      out.triangles.push_back(to);
     }
   }
   return out;
@@ -111,7 +111,7 @@ face_block remove_faces(const face_block& b, const std::vector<std::uint32_t>& f
 mask_block remove_fragments(const mask_block& m, const std::vector<std::uint32_t>& fragments) {
   const std::set<std::uint32_t> drop(fragments.begin(), fragments.end());
   mask_block out;
-  std::unordered_map<std::uint32_t, std::uint32_t> local;
+  geometry::local_numbering local(m.positions.size() / 3);
   for (std::size_t k = 0; k < m.fragments.size(); ++k) {
     if (drop.count(m.fragments[k])) continue;
     out.fragments.push_back(m.fragments[k]);
@@ -119,9 +119,9 @@ mask_block remove_fragments(const mask_block& m, const std::vector<std::uint32_t
     for (std::size_t t = m.offsets[k]; t < m.offsets[k + 1]; ++t)
       for (int c = 0; c < 3; ++c) {
         const std::uint32_t l = m.triangles[3 * t + c];
-        auto [it, fresh] = local.try_emplace(l, static_cast<std::uint32_t>(local.size()));
+        const auto [to, fresh] = local.add(l);
         if (fresh) out.positions.insert(out.positions.end(), {m.positions[3 * l], m.positions[3 * l + 1], m.positions[3 * l + 2]});
-        out.triangles.push_back(it->second);
+        out.triangles.push_back(to);
       }
   }
   out.offsets.push_back(static_cast<std::uint32_t>(out.triangles.size() / 3));

@@ -5,9 +5,9 @@
 #include <random>
 #include <stdexcept>
 #include <thread>
-#include <unordered_map>
 
 #include "actors/frame_assembler.hpp"
+#include "geometry/local_numbering.hpp"
 #include "geometry/choose_owner_sets.hpp"
 #include "geometry/flatten_fragment.hpp"
 #include "geometry/mesh_source.hpp"
@@ -264,19 +264,18 @@ std::size_t fragments_moved(const owner_plan& before, const owner_plan& after) {
 face_block make_face_block(const scene& s, const std::vector<std::uint32_t>& faces, bool with_normals) {
   face_block b;
   b.face_ids = faces;
-  std::sort(b.face_ids.begin(), b.face_ids.end());
-  std::unordered_map<std::uint32_t, std::uint32_t> local;
-  local.reserve(faces.size() * 2);
+  if (!std::is_sorted(b.face_ids.begin(), b.face_ids.end())) std::sort(b.face_ids.begin(), b.face_ids.end()); // plans' are
+  geometry::local_numbering local(s.mesh.vertices.size());
   b.triangles.reserve(faces.size() * 3);
   for (std::uint32_t f : b.face_ids)
     for (std::uint32_t v : s.mesh.faces[f]) {
-      auto [it, fresh] = local.try_emplace(v, static_cast<std::uint32_t>(local.size()));
+      const auto [l, fresh] = local.add(v);
       if (fresh) {
         const auto& p = s.mesh.vertices[v];
         b.positions.insert(b.positions.end(), {p.x, p.y, p.z});
         if (with_normals) b.normals.insert(b.normals.end(), {s.normals[v].x, s.normals[v].y, s.normals[v].z});
       }
-      b.triangles.push_back(it->second);
+      b.triangles.push_back(l);
     }
   return b;
 }
@@ -339,7 +338,7 @@ scene_part make_scene_part(const scene& s, const cluster_config& config, const o
     return part;
   }
   // Flattened masks of every fragment outside the owner set, their vertices renumbered.
-  std::unordered_map<std::uint32_t, std::uint32_t> local;
+  geometry::local_numbering local(s.data.mask_vertices.size());
   for (std::uint32_t q = 0; q < peers; ++q) {
     if (q == peer) continue;
     for (std::uint32_t k : plan.fragments_of[q]) {
@@ -347,12 +346,12 @@ scene_part make_scene_part(const scene& s, const cluster_config& config, const o
       part.masks.offsets.push_back(static_cast<std::uint32_t>(part.masks.triangles.size() / 3));
       for (const auto& t : s.data.fragments[k].mask)
         for (std::uint32_t v : t) {
-          auto [it, fresh] = local.try_emplace(v, static_cast<std::uint32_t>(local.size()));
+          const auto [l, fresh] = local.add(v);
           if (fresh) {
             const auto& p = s.data.mask_vertices[v];
             part.masks.positions.insert(part.masks.positions.end(), {p.x, p.y, p.z});
           }
-          part.masks.triangles.push_back(it->second);
+          part.masks.triangles.push_back(l);
         }
     }
   }

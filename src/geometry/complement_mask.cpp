@@ -126,21 +126,20 @@ complement_mask build_complement_mask(const triangle_mesh& mesh, std::span<const
     kept = std::move(rest);
     m.error = 0.0;
   }
-  local_vertices local; // the kept triangles' vertices, compacted in first-use order
-  local.reserve(kept.size() * 2);
+  local_numbering local(mesh.vertices.size()); // the kept triangles' vertices, compacted in first-use order
   m.triangles.reserve(kept.size());
   append_compacted(mesh, kept, local, m);
   return m;
 }
 
 void append_compacted(const triangle_mesh& mesh, std::span<const std::array<std::uint32_t, 3>> triangles,
-                      local_vertices& local, complement_mask& m) {
+                      local_numbering& local, complement_mask& m) {
   for (const auto& t : triangles) {
     std::array<std::uint32_t, 3> u{};
     for (int k = 0; k < 3; ++k) {
-      auto [it, fresh] = local.try_emplace(t[k], static_cast<std::uint32_t>(m.vertices.size()));
+      const auto [l, fresh] = local.add(t[k]);
       if (fresh) m.vertices.push_back(mesh.vertices[t[k]]);
-      u[k] = it->second;
+      u[k] = l;
     }
     m.triangles.push_back(u);
   }

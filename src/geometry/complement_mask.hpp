@@ -8,12 +8,12 @@
 #include <cstdint>
 #include <span>
 #include <string>
-#include <unordered_map>
 #include <vector>
 
 #include <glm/vec3.hpp>
 
 #include "geometry/enum_names.hpp"
+#include "geometry/local_numbering.hpp"
 #include "geometry/triangle_mesh.hpp"
 
 namespace ecove::geometry {
@@ -56,13 +56,11 @@ struct complement_mask {
 complement_mask build_complement_mask(const triangle_mesh& mesh, std::span<const std::uint8_t> owned,
                                       const complement_options& o);
 
-/// Mesh vertex -> its index in a mask's own vertices.
-using local_vertices = std::unordered_map<std::uint32_t, std::uint32_t>;
-
 /// Appends `triangles` (into the mesh's vertices) to m.triangles, each vertex added to m.vertices
-/// the first time `local` sees it (the mesh's doubles, bit for bit).
+/// the first time `local` (over the mesh's vertices, used for m alone) sees it: the mesh's
+/// doubles, bit for bit.
 void append_compacted(const triangle_mesh& mesh, std::span<const std::array<std::uint32_t, 3>> triangles,
-                      local_vertices& local, complement_mask& m);
+                      local_numbering& local, complement_mask& m);
 
 /// Vertices on the border of a triangle set: on an edge that exactly one of the triangles uses.
 /// Edges are compared by vertex index. Sorted, unique.

@@ -174,8 +174,7 @@ complement_mask complement_from_proxies(const triangle_mesh& mesh, std::span<con
     m.error = std::max(m.error, p->error);
     kept += p->triangles.size();
   }
-  local_vertices local;
-  local.reserve(kept * 2);
+  local_numbering local(mesh.vertices.size());
   m.triangles.reserve(kept);
   for (const set_proxy* p : others) append_compacted(mesh, p->triangles, local, m);
   std::vector<std::uint32_t> flat;
