@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <stdexcept>
 #include <unordered_map>
@@ -33,26 +34,38 @@ double proxy_fraction(double budget, std::uint32_t peers) {
 
 namespace {
 
-/// Border vertices (local ids) of a triangle list: on an edge exactly one triangle uses. Sorted
-/// edge keys instead of a hash map: one allocation, and no rehashing at millions of edges.
+/// Border vertices (local ids) of a triangle list: on an edge exactly one triangle uses
+/// (counted with multiplicity, so a degenerate triangle's repeated edge counts twice). O(n):
+/// each edge is looked up among the triangles around its first vertex.
 std::size_t count_border_vertices(const std::vector<std::uint32_t>& tri) {
-  std::vector<std::uint64_t> edges;
-  edges.reserve(tri.size());
-  for (std::size_t t = 0; t + 2 < tri.size(); t += 3)
-    for (int k = 0; k < 3; ++k) {
-      const std::uint64_t a = tri[t + k], b = tri[t + (k + 1) % 3];
-      edges.push_back(std::min(a, b) << 32 | std::max(a, b));
-    }
-  std::sort(edges.begin(), edges.end());
-  std::vector<std::uint32_t> on;
-  for (std::size_t i = 0; i < edges.size();) {
-    std::size_t j = i + 1;
-    while (j < edges.size() && edges[j] == edges[i]) ++j;
-    if (j - i == 1) on.insert(on.end(), {static_cast<std::uint32_t>(edges[i] >> 32), static_cast<std::uint32_t>(edges[i])});
-    i = j;
+  std::uint32_t vertices = 0;
+  for (auto v : tri) vertices = std::max(vertices, v + 1);
+  const std::size_t n = tri.size() / 3;
+  std::vector<std::uint32_t> start(std::size_t{vertices} + 1, 0), around(3 * n);
+  for (std::size_t c = 0; c < 3 * n; ++c) ++start[tri[c] + 1];
+  for (std::uint32_t v = 0; v < vertices; ++v) start[v + 1] += start[v];
+  {
+    std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
+    for (std::size_t c = 0; c < 3 * n; ++c) around[fill[tri[c]]++] = static_cast<std::uint32_t>(c / 3); // ascending per vertex
   }
-  std::sort(on.begin(), on.end());
-  return static_cast<std::size_t>(std::unique(on.begin(), on.end()) - on.begin());
+  const auto uses = [&](std::uint32_t t, std::uint32_t a, std::uint32_t b) {
+    int k = 0;
+    for (int e = 0; e < 3; ++e) {
+      const std::uint32_t x = tri[3 * t + e], y = tri[3 * t + (e + 1) % 3];
+      k += (x == a && y == b) || (x == b && y == a);
+    }
+    return k;
+  };
+  std::vector<std::uint8_t> on(vertices, 0);
+  for (std::size_t t = 0; t < n; ++t)
+    for (int e = 0; e < 3; ++e) {
+      const std::uint32_t a = tri[3 * t + e], b = tri[3 * t + (e + 1) % 3];
+      int count = 0;
+      for (std::uint32_t i = start[a], last = UINT32_MAX; i < start[a + 1] && count < 2; ++i)
+        if (around[i] != last) count += uses(last = around[i], a, b); // a triangle listed once per corner at a
+      if (count == 1) on[a] = on[b] = 1;
+    }
+  return static_cast<std::size_t>(std::count(on.begin(), on.end(), std::uint8_t{1}));
 }
 
 } // namespace
@@ -67,16 +80,18 @@ set_proxy build_set_proxy(const triangle_mesh& mesh, const proxy_frame& frame, s
   if (faces.empty()) return p;
   // Local vertices in ascending mesh order (the same set numbers its vertices the same way,
   // whatever order its faces come in), triangles in the faces' own order.
-  std::vector<std::uint32_t> verts;
-  verts.reserve(faces.size() * 3);
-  for (auto f : faces) verts.insert(verts.end(), mesh.faces[f].begin(), mesh.faces[f].end());
-  std::sort(verts.begin(), verts.end());
-  verts.erase(std::unique(verts.begin(), verts.end()), verts.end());
+  std::vector<std::uint32_t> local(mesh.vertices.size(), 0), verts; // mesh vertex -> 1 + local id (0: unused)
+  for (auto f : faces)
+    for (auto v : mesh.faces[f]) local[v] = 1;
+  for (std::uint32_t v = 0; v < local.size(); ++v)
+    if (local[v]) {
+      verts.push_back(v);
+      local[v] = static_cast<std::uint32_t>(verts.size());
+    }
   std::vector<std::uint32_t> in(faces.size() * 3);
   for (std::size_t t = 0; t < faces.size(); ++t)
-    for (int k = 0; k < 3; ++k)
-      in[3 * t + k] = static_cast<std::uint32_t>(
-          std::lower_bound(verts.begin(), verts.end(), mesh.faces[faces[t]][k]) - verts.begin());
+    for (int k = 0; k < 3; ++k) in[3 * t + k] = local[mesh.faces[faces[t]][k]] - 1;
+  local = {};
   p.border_vertices = count_border_vertices(in);
   const auto target = static_cast<std::size_t>(std::ceil(fraction * double(faces.size())));
   std::vector<std::uint32_t> out;
@@ -94,20 +109,22 @@ set_proxy build_set_proxy(const triangle_mesh& mesh, const proxy_frame& frame, s
         xyz[3 * v + k] = static_cast<float>(std::round(u * grid) / grid);
         plain[3 * v + k] = static_cast<float>(u);
       }
-    std::vector<std::uint32_t> order(verts.size());
-    for (std::uint32_t v = 0; v < order.size(); ++v) order[v] = v;
-    const auto key = [&](std::uint32_t v) { return std::array<float, 3>{xyz[3 * v], xyz[3 * v + 1], xyz[3 * v + 2]}; };
-    std::sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
-      const auto ka = key(a), kb = key(b);
-      return ka != kb ? ka < kb : a < b;
-    });
-    for (std::size_t i = 0; i < order.size();) {
-      std::size_t j = i + 1;
-      while (j < order.size() && key(order[j]) == key(order[i])) ++j;
-      for (std::size_t r = i + 1; r < j; ++r)
-        if (mesh.vertices[verts[order[r]]] != mesh.vertices[verts[order[i]]])
-          for (int k = 0; k < 3; ++k) xyz[3 * order[r] + k] = plain[3 * order[r] + k];
-      i = j;
+    {
+      struct key_hash {
+        std::size_t operator()(const std::array<float, 3>& k) const { // equal keys, equal hashes: -0 is +0 here
+          const float z[3] = {k[0] + 0.0f, k[1] + 0.0f, k[2] + 0.0f};
+          std::uint32_t b[3];
+          std::memcpy(b, z, sizeof b);
+          return (std::size_t{b[0]} * 0x9E3779B97F4A7C15ull) ^ (std::size_t{b[1]} * 0xC2B2AE3D27D4EB4Full) ^ b[2];
+        }
+      };
+      std::unordered_map<std::array<float, 3>, std::uint32_t, key_hash> first; // snapped position -> its first vertex
+      first.reserve(verts.size());
+      for (std::uint32_t v = 0; v < verts.size(); ++v) {
+        const auto [it, fresh] = first.try_emplace(std::array<float, 3>{xyz[3 * v], xyz[3 * v + 1], xyz[3 * v + 2]}, v);
+        if (!fresh && mesh.vertices[verts[v]] != mesh.vertices[verts[it->second]])
+          for (int k = 0; k < 3; ++k) xyz[3 * v + k] = plain[3 * v + k];
+      }
     }
     plain = {};
     // meshoptimizer's error is relative to the extent of the positions it is given (this set's

@@ -177,3 +177,27 @@ TEST_CASE("set proxies: empty sets, a set within its target, the fraction per pe
                                  }),
                     "item 3");
 }
+
+TEST_CASE("build_set_proxy and complement_from_proxies count the border vertices border_vertices() finds", "[geometry]") {
+  const auto* bunny = testing::need_mesh("bunny.ply", "proxies are built over the thesis's bunny");
+  REQUIRE(bunny != nullptr);
+  complement_options o;
+  const auto sets = slabs(*bunny, 4);
+  const auto proxies = build_set_proxies(*bunny, sets, proxy_fraction(o.budget, 4), o);
+  for (std::size_t s = 0; s < sets.size(); ++s) {
+    std::vector<tri> faces;
+    for (auto f : sets[s]) faces.push_back(bunny->faces[f]);
+    INFO("set " << s);
+    CHECK(proxies[s].border_vertices > 0);
+    CHECK(proxies[s].border_vertices == border_vertices(faces).size());
+  }
+  const std::vector<const set_proxy*> others{&proxies[1], &proxies[2], &proxies[3]};
+  const auto m = complement_from_proxies(*bunny, others);
+  CHECK(m.border_vertices == border_vertices(m.triangles).size());
+  // Degenerate triangles: an edge a triangle holds twice counts twice, so it is no border.
+  triangle_mesh d;
+  d.vertices = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0}};
+  d.faces = {{0, 1, 2}, {1, 3, 2}, {0, 1, 1}};
+  const auto p = build_set_proxy(d, frame_of(d), std::vector<std::uint32_t>{0, 1, 2}, 1.0, o);
+  CHECK(p.border_vertices == border_vertices(d.faces).size());
+}
