@@ -194,10 +194,12 @@ TEST_CASE("build_set_proxy and complement_from_proxies count the border vertices
   const std::vector<const set_proxy*> others{&proxies[1], &proxies[2], &proxies[3]};
   const auto m = complement_from_proxies(*bunny, others);
   CHECK(m.border_vertices == border_vertices(m.triangles).size());
-  // Degenerate triangles: an edge a triangle holds twice counts twice, so it is no border.
+  // A closed tetrahedron and a degenerate triangle: {0, 1} twice more (no border), {1, 1} once
+  // (a border at vertex 1 alone, though the triangle lists vertex 1 twice).
   triangle_mesh d;
-  d.vertices = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0}};
-  d.faces = {{0, 1, 2}, {1, 3, 2}, {0, 1, 1}};
-  const auto p = build_set_proxy(d, frame_of(d), std::vector<std::uint32_t>{0, 1, 2}, 1.0, o);
-  CHECK(p.border_vertices == border_vertices(d.faces).size());
+  d.vertices = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+  d.faces = {{0, 2, 1}, {0, 1, 3}, {1, 2, 3}, {0, 3, 2}, {0, 1, 1}};
+  const auto p = build_set_proxy(d, frame_of(d), std::vector<std::uint32_t>{0, 1, 2, 3, 4}, 1.0, o);
+  CHECK(border_vertices(d.faces) == std::vector<std::uint32_t>{1});
+  CHECK(p.border_vertices == 1);
 }
