@@ -14,6 +14,7 @@
 #include "actors/messages.hpp"
 #include "actors/ring_change.hpp"
 #include "actors/view_schedule.hpp"
+#include "geometry/parallel_for.hpp"
 #include "actors/gossip/membership.hpp"
 #include "actors/gossip/udp_node.hpp"
 
@@ -326,10 +327,15 @@ void start_ring(ds_self self) {
   st.memory.assign(peers, {});
   const auto proxies = proxies_of(st, st.plan);
   const std::int64_t t2 = wall_ns();
+  // Built on the machine's cores (each reads the scene and the plan only), then sent in ring order.
+  std::vector<scene_part> parts(peers);
+  std::vector<std::string> notes(peers);
+  geometry::parallel_for(peers, 0, [&](std::size_t p) {
+    parts[p] = make_scene_part(*st.sc, st.cfg, st.plan, static_cast<std::uint32_t>(p), proxies, &notes[p]);
+  });
   for (std::uint32_t p = 0; p < peers; ++p) {
-    std::string note;
-    scene_part part = make_scene_part(*st.sc, st.cfg, st.plan, p, proxies, &note);
-    if (!note.empty()) std::cerr << "data server: " << note << std::endl;
+    scene_part part = std::move(parts[p]);
+    if (!notes[p].empty()) std::cerr << "data server: " << notes[p] << std::endl;
     part.version = st.version;
     part.from_frame = st.from_frame;
     part.next = st.agents[(p + 1) % peers];
