@@ -44,6 +44,7 @@ add_executable(ecove_tests
   actors/mesh_fetch_test.cpp
   actors/view_schedule_test.cpp
   actors/web_view_test.cpp
+  actors/large_mesh_test.cpp
 )
 target_include_directories(ecove_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(ecove_tests PRIVATE ecove_checks ecove_geometry ecove_render ecove_actors ecove_security PkgConfig::sodium Catch2::Catch2 nlohmann_json::nlohmann_json)
@@ -52,8 +53,13 @@ target_compile_definitions(ecove_tests PRIVATE
   ECOVE_DEFAULT_MESH_DIR="${PROJECT_SOURCE_DIR}/../shared/meshes"
   ECOVE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   ECOVE_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
-  ECOVE_BINARY="$<TARGET_FILE:ecove>")
-add_dependencies(ecove_tests ecove)
+  ECOVE_BINARY="$<TARGET_FILE:ecove>"
+  ECOVE_MAKE_LARGE_MESH="$<TARGET_FILE:ecove_make_large_mesh>")
+add_dependencies(ecove_tests ecove ecove_make_large_mesh)
+# bench/large_mesh's maker of Loop-subdivided meshes, built here too: the [slow] x4 test makes its
+# mesh with it, and CI builds no benchmarks.
+add_executable(ecove_make_large_mesh ${PROJECT_SOURCE_DIR}/bench/large_mesh/make_large_mesh.cpp)
+target_link_libraries(ecove_make_large_mesh PRIVATE ecove_geometry CLI11::CLI11 OpenMeshCore OpenMeshTools)
 # Fast tests under their own names; [slow] ones with the prefix "slow:" so that ctest can run
 # them as a second pass (deploy/run-tests.sh).
 # --warn NoAssertions: a test case that checked nothing (a mesh it skipped, say) fails. (Catch2 2
