@@ -393,8 +393,8 @@ def case_stuck(args, out):
                            f"{with_stuck[1]:.1f} with two stuck (x{ratio:.2f}; a stall would be 0)")
         # The blind one's write times out (10 s): the server ends what it sends it and closes. Before
         # that its socket must fill (seconds: the kernel grows a send buffer to 4 MB) and civetweb's
-        # close frame may wait out the write timeout once more: 24.8 s here on a quiet machine, and
-        # beyond the 28 s this test allowed once it was loaded (3 of 5 runs). 90 s bounds a hang only.
+        # close frame may wait out the write timeout once more: 24.6-30.9 s here (median 29.6 s, 20
+        # runs), so the 28 s this test allowed failed 3 runs of 5. 90 s bounds a hang only.
         wait_for(lambda: blind_closed, 90, 0.2)
         check(bool(blind_closed), f"the viewer whose socket stayed full is closed after the write timeout "
                                   f"({blind_closed and round(blind_closed[0], 1)} s after it stopped reading)")
