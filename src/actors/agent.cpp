@@ -142,6 +142,7 @@ void upload(agent_state& st) {
   o.front_ccw = s.front_ccw;
   o.scissor = s.scissor;
   o.depth_cull = s.depth_cull;
+  o.clusters.builder = s.grid_clusters ? geometry::cluster_builder::grid : geometry::cluster_builder::meshlets;
   st.view = std::make_unique<render::agent_scene>(*st.gl, centred, mesh.faces, masks.vertices, masks.triangles,
                                                   st.bounds, o);
 }

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "actors/modes.hpp"
+#include "geometry/build_clusters.hpp"
 #include "geometry/complement_mask.hpp"
 
 namespace ecove::actors {
@@ -59,6 +60,7 @@ struct cluster_config {
   bool scissor = true;           ///< jigsaw agents draw only inside their own faces' screen rectangle
   cull_mode cull = cull_mode::automatic;
   bool depth_cull = false;       ///< jigsaw: skip mask clusters behind the agent's own surface (coarse depth test)
+  geometry::cluster_builder clusters = geometry::cluster_builder::grid; ///< how agents group triangles for culling
 
   // [output]
   std::string out_dir = "out/cluster";

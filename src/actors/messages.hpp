@@ -132,6 +132,7 @@ struct render_settings {
   bool cull_back = false;                    ///< back faces (and clusters facing away) are not drawn
   bool front_ccw = true;                     ///< front faces wind counter-clockwise (false: the mesh winds inward)
   bool depth_cull = false;                   ///< skip mask clusters behind the own surface
+  bool grid_clusters = true;                 ///< clusters by grid cell and normal (else meshoptimizer's meshlets)
   double cx = 0.0, cy = 0.0, cz = 0.0, radius = 1.0; ///< the whole scene's bounding sphere
 };
 
@@ -467,7 +468,7 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, render_settings& x) {
   return f(caf::meta::type_name("render_settings"), x.mode, x.masks, x.token, x.tokens, x.width, x.height, x.pitch, x.scissor, x.cull_back,
-           x.front_ccw, x.depth_cull, x.cx, x.cy, x.cz, x.radius);
+           x.front_ccw, x.depth_cull, x.grid_clusters, x.cx, x.cy, x.cz, x.radius);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, scene_part& x) {
   return f(caf::meta::type_name("scene_part"), x.peer, x.agents, x.version, x.from_frame, x.digest, x.settings, x.own, x.exact_masks,

@@ -75,6 +75,8 @@ render_command::render_command(CLI::App& parent) {
   cmd_->add_flag("--no-clusters", no_clusters_, "Draw every triangle (no per-view cluster culling)");
   add_enum_option(cmd_, "--index-order", index_order_,
                   "Triangle order before clustering: cache (meshoptimizer's vertex-cache order) or none");
+  add_enum_option(cmd_, "--clusters", cluster_builder_,
+                  "How own and mask triangles are grouped for culling: meshlets (meshoptimizer) or grid (cells and normal directions, O(n))");
   add_enum_option(cmd_, "--split", split_, "classic polygon split: random (the thesis's baseline) or slices (ParaView)");
   add_enum_option(cmd_, "--owners", owners_, "jigsaw owner sets: camp (thesis 3.2) or slices along the longest axis");
   cmd_->add_option("--schema", schema_, "Schema when partitioning a mesh here")->capture_default_str();
@@ -181,6 +183,7 @@ int render_command::run() const {
     view_options.scissor = !no_scissor_;
     view_options.depth_cull = depth_cull_ == on_off::on;
     view_options.clusters.optimize_vertex_cache = index_order_ == index_order::cache;
+    view_options.clusters.builder = cluster_builder_;
     std::vector<std::unique_ptr<agent_scene>> views(agents_);
     std::vector<std::vector<glm::vec3>> own_points(agents_); // exact masks: the scissor rectangle
     std::size_t mask_triangles_max = 0;
@@ -325,7 +328,7 @@ int render_command::run() const {
                           {"split", classic ? name_of(split_) : "-"}, {"agents", agents_}, {"width", width_}, {"height", height_},
                           {"faces", mesh.faces.size()}, {"fragments", data.fragments.size()},
                           {"mask_triangles_max", mask_triangles_max}, {"cull", cull.back ? "back" : "none"},
-                          {"depth_cull", depth_cull_ == on_off::on}, {"scissor", !no_scissor_}, {"index_order", name_of(index_order_)},
+                          {"depth_cull", depth_cull_ == on_off::on}, {"scissor", !no_scissor_}, {"index_order", name_of(index_order_)}, {"cluster_builder", name_of(cluster_builder_)},
                           {"mask_budget", mask_budget_}, {"mask_error", mask_error_}, {"mask_simplifier", name_of(simplifier_)},
                           {"share_of_whole_mesh_max", *std::max_element(holds.begin(), holds.end())},
                           {"nodes", nodes}, {"renderer", context.renderer()}, {"frames", frames}};

@@ -7,6 +7,7 @@
 #include <CLI/CLI.hpp>
 
 #include "actors/modes.hpp"
+#include "geometry/build_clusters.hpp"
 #include "geometry/complement_mask.hpp"
 
 namespace ecove::app {
@@ -45,6 +46,7 @@ private:
   actors::cull_mode cull_ = actors::cull_mode::automatic;
   geometry::mask_simplifier simplifier_ = geometry::mask_simplifier::meshopt;
   index_order index_order_ = index_order::none;
+  geometry::cluster_builder cluster_builder_ = geometry::cluster_builder::grid;
   on_off depth_cull_ = on_off::off;
   unsigned agents_ = 4, frames_ = 8;
   int width_ = 1024, height_ = 768;

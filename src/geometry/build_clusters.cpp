@@ -1,7 +1,11 @@
 #include "geometry/build_clusters.hpp"
 
 #include <algorithm>
+#include <cmath>
+#include <limits>
 
+#include <glm/common.hpp>
+#include <glm/geometric.hpp>
 #include <meshoptimizer.h>
 
 #include "geometry/parallel_for.hpp"
@@ -58,10 +62,112 @@ clustered_triangles build_chunk(std::span<const glm::vec3> positions, std::span<
   return out;
 }
 
+// The grid builder's bins: 8 x 8 cells of the octahedral map of the normal (about 14 degrees
+// across), and cells of a cubic grid holding about 2,000 triangles each on a surface.
+constexpr int normal_bins = 8;
+
+std::uint32_t normal_bin(const glm::vec3& n) {
+  const float l = std::fabs(n.x) + std::fabs(n.y) + std::fabs(n.z);
+  float u = n.x / l, v = n.y / l;
+  if (n.z < 0.0f) { // the lower half folded over the diagonals
+    const float fu = (1.0f - std::fabs(v)) * (u >= 0.0f ? 1.0f : -1.0f), fv = (1.0f - std::fabs(u)) * (v >= 0.0f ? 1.0f : -1.0f);
+    u = fu;
+    v = fv;
+  }
+  const auto cell = [](float x) { return std::clamp(static_cast<int>((x * 0.5f + 0.5f) * normal_bins), 0, normal_bins - 1); };
+  return static_cast<std::uint32_t>(cell(v) * normal_bins + cell(u));
+}
+
+clustered_triangles build_grid(std::span<const glm::vec3> positions, std::span<const std::array<std::uint32_t, 3>> triangles,
+                               std::size_t max_v, std::size_t max_t) {
+  clustered_triangles out;
+  const std::size_t n = triangles.size();
+  if (n == 0) return out;
+  glm::vec3 lo(std::numeric_limits<float>::max()), hi(std::numeric_limits<float>::lowest());
+  for (const auto& t : triangles)
+    for (auto v : t) {
+      lo = glm::min(lo, positions[v]);
+      hi = glm::max(hi, positions[v]);
+    }
+  const glm::vec3 extent = hi - lo;
+  const float longest = std::max({extent.x, extent.y, extent.z});
+  const int g = std::clamp(static_cast<int>(std::lround(std::sqrt(double(n) / 2000.0))), 1, 256);
+  const float cell = longest > 0.0f ? longest / float(g) : 1.0f;
+  int dims[3];
+  for (int k = 0; k < 3; ++k) dims[k] = std::clamp(static_cast<int>(std::ceil(extent[k] / cell)), 1, g);
+  // Key: cell, then normal bin. A zero-area triangle takes the bin of the one before it in the
+  // list (it rasterizes nothing, and so must not start a cluster of its own).
+  std::vector<std::uint32_t> cell_of(n), bin_of(n);
+  std::uint32_t last_bin = 0;
+  for (std::size_t t = 0; t < n; ++t) {
+    const glm::vec3 &a = positions[triangles[t][0]], &b = positions[triangles[t][1]], &c = positions[triangles[t][2]];
+    const glm::vec3 nrm = glm::cross(b - a, c - a);
+    if (std::fabs(nrm.x) + std::fabs(nrm.y) + std::fabs(nrm.z) > 0.0f) last_bin = normal_bin(nrm);
+    bin_of[t] = last_bin;
+    const glm::vec3 centre = (a + b + c) / 3.0f - lo;
+    int i[3];
+    for (int k = 0; k < 3; ++k) i[k] = std::clamp(static_cast<int>(centre[k] / cell), 0, dims[k] - 1);
+    cell_of[t] = static_cast<std::uint32_t>((i[2] * dims[1] + i[1]) * dims[0] + i[0]);
+  }
+  // Counting sorts, stable: by bin, then by cell (so by cell, then bin, then list order).
+  const auto counting_sort = [&](const std::vector<std::uint32_t>& key, std::size_t keys, const std::vector<std::uint32_t>& in) {
+    std::vector<std::uint32_t> start(keys + 1, 0), sorted(in.size());
+    for (auto t : in) ++start[key[t] + 1];
+    for (std::size_t k = 0; k < keys; ++k) start[k + 1] += start[k];
+    for (auto t : in) sorted[start[key[t]]++] = t;
+    return sorted;
+  };
+  std::vector<std::uint32_t> order(n);
+  for (std::uint32_t t = 0; t < n; ++t) order[t] = t;
+  order = counting_sort(bin_of, normal_bins * normal_bins, order);
+  order = counting_sort(cell_of, std::size_t(dims[0]) * dims[1] * dims[2], order);
+  // Packed in that order; a cluster ends at a new key or at a limit.
+  std::vector<std::uint32_t> stamp(positions.size(), UINT32_MAX), index;
+  std::uint32_t id = 0, vertices = 0;
+  out.triangles.reserve(n);
+  const auto close = [&] {
+    if (index.empty()) return;
+    const meshopt_Bounds b = meshopt_computeClusterBounds(index.data(), index.size(), &positions[0].x, positions.size(), sizeof(glm::vec3));
+    cluster c;
+    c.count = static_cast<std::uint32_t>(index.size() / 3);
+    c.first = static_cast<std::uint32_t>(out.triangles.size() - c.count);
+    c.center = glm::vec3(b.center[0], b.center[1], b.center[2]);
+    c.radius = b.radius;
+    c.apex = glm::vec3(b.cone_apex[0], b.cone_apex[1], b.cone_apex[2]);
+    c.axis = glm::vec3(b.cone_axis[0], b.cone_axis[1], b.cone_axis[2]);
+    c.cutoff = b.cone_cutoff;
+    out.clusters.push_back(c);
+    index.clear();
+    vertices = 0;
+    ++id;
+  };
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::uint32_t t = order[i];
+    std::uint32_t fresh = 0;
+    for (auto v : triangles[t]) fresh += stamp[v] != id;
+    if (i > 0 && (cell_of[t] != cell_of[order[i - 1]] || bin_of[t] != bin_of[order[i - 1]] || vertices + fresh > max_v ||
+                  index.size() / 3 >= max_t))
+      close();
+    for (auto v : triangles[t]) {
+      if (stamp[v] != id) {
+        stamp[v] = id;
+        ++vertices;
+      }
+      index.push_back(v);
+    }
+    out.triangles.push_back(triangles[t]);
+  }
+  close();
+  return out;
+}
+
 } // namespace
 
 clustered_triangles build_clusters(std::span<const glm::vec3> positions, std::span<const std::array<std::uint32_t, 3>> triangles,
                                    const cluster_options& o) {
+  if (o.builder == cluster_builder::grid)
+    return build_grid(positions, triangles, std::clamp<std::size_t>(o.max_vertices, 3, 255),
+                      std::clamp<std::size_t>(o.max_triangles / 4 * 4, 4, 512));
   const std::size_t chunk = std::max<std::size_t>(o.chunk_triangles, 1);
   if (triangles.size() <= chunk) return build_chunk(positions, triangles, o);
   // Pieces of the list clustered on their own, joined in list order: the same clusters on any

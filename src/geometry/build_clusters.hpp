@@ -9,6 +9,8 @@
 
 #include <glm/vec3.hpp>
 
+#include "geometry/enum_names.hpp"
+
 namespace ecove::geometry {
 
 struct cluster {
@@ -26,7 +28,14 @@ struct clustered_triangles {
   std::vector<cluster> clusters;
 };
 
+/// How triangles are grouped. meshlets: meshoptimizer's builder (connected, compact, cone
+/// aware; about 0.7 M triangles a second on one core here). grid: triangles binned by a cell of
+/// a uniform grid and one of 64 directions of their normal, then packed in list order to the
+/// limits (O(n), a few per cent of the meshlet builder's time; see docs/large_meshes.md).
+enum class cluster_builder { meshlets, grid };
+
 struct cluster_options {
+  cluster_builder builder = cluster_builder::grid;
   std::size_t max_vertices = 255; ///< per cluster, 3..255 (clamped to meshoptimizer's limits)
   std::size_t max_triangles = 512; ///< per cluster, 4..512, rounded down to a multiple of 4
   float cone_weight = 0.5f;       ///< 0: compact spheres only; toward 1: tighter normal cones
@@ -44,3 +53,9 @@ clustered_triangles build_clusters(std::span<const glm::vec3> positions, std::sp
                                    const cluster_options& o = {});
 
 } // namespace ecove::geometry
+
+template <> struct ecove::enum_table<ecove::geometry::cluster_builder> {
+  static constexpr std::string_view what = "cluster builder";
+  static constexpr enum_names_of<geometry::cluster_builder, 2> names{
+      {{geometry::cluster_builder::meshlets, "meshlets"}, {geometry::cluster_builder::grid, "grid"}}};
+};

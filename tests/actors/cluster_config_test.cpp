@@ -219,6 +219,7 @@ TEST_CASE("cluster config: complement masks and culling keys parse, with their d
   CHECK(built_in.mask_simplifier == ecove::geometry::mask_simplifier::meshopt);
   CHECK(built_in.cull == cull_mode::automatic);
   CHECK(built_in.depth_cull == false);
+  CHECK(built_in.clusters == ecove::geometry::cluster_builder::grid);
   // An empty file gives the same defaults; defaults.toml repeats them.
   const auto empty = parse_cluster_config("", "t.toml");
   CHECK(empty.masks == mask_mode::complement);
@@ -227,12 +228,14 @@ TEST_CASE("cluster config: complement masks and culling keys parse, with their d
   CHECK(empty.mask_simplifier == ecove::geometry::mask_simplifier::meshopt);
   CHECK(empty.cull == cull_mode::automatic);
   CHECK_FALSE(empty.depth_cull);
+  CHECK(empty.clusters == ecove::geometry::cluster_builder::grid);
   const auto d = read_cluster_config(ECOVE_SOURCE_DIR "/config/defaults.toml");
   CHECK(d.mask_budget == built_in.mask_budget);
   CHECK(d.mask_error == built_in.mask_error);
   CHECK(d.mask_simplifier == built_in.mask_simplifier);
   CHECK(d.cull == built_in.cull);
   CHECK(d.depth_cull == built_in.depth_cull);
+  CHECK(d.clusters == built_in.clusters);
   // Each key read from TOML, away from its default.
   const auto c = parse_cluster_config("[scene]\nmasks = \"flattened\"\nmask_budget = 0.25\nmask_error = 0.5\n"
                                       "mask_simplifier = \"openmesh\"\n[render]\ncull = \"back\"\ndepth_cull = true\n",
@@ -244,6 +247,8 @@ TEST_CASE("cluster config: complement masks and culling keys parse, with their d
   CHECK(c.cull == cull_mode::back);
   CHECK(c.depth_cull);
   CHECK(parse_cluster_config("[render]\ncull = \"none\"\n", "t.toml").cull == cull_mode::none);
+  CHECK(parse_cluster_config("[render]\nclusters = \"meshlets\"\n", "t.toml").clusters == ecove::geometry::cluster_builder::meshlets);
+  CHECK_THAT(error_of("[render]\nclusters = \"kd\"\n"), Catch::Contains("render.clusters") && Catch::Contains("meshlets"));
   CHECK(parse_cluster_config("[scene]\nmasks = \"exact\"\n", "t.toml").masks == mask_mode::exact);
   // Integers are numbers too; the edges of the ranges are accepted.
   CHECK(parse_cluster_config("[scene]\nmask_budget = 2\n", "t.toml").mask_budget == 2.0);
@@ -348,6 +353,7 @@ const std::vector<key_case>& every_key() {
       {"render", "scissor", "false", [](auto& c) { return text_of(c.scissor); }, "0", "\"no\""},
       {"render", "cull", "\"none\"", [](auto& c) { return std::string(ecove::name_of(c.cull)); }, "none", "\"front\""},
       {"render", "depth_cull", "true", [](auto& c) { return text_of(c.depth_cull); }, "1", "1"},
+      {"render", "clusters", "\"meshlets\"", [](auto& c) { return std::string(ecove::name_of(c.clusters)); }, "meshlets", "\"kd\""},
       {"output", "dir", "\"elsewhere\"", [](auto& c) { return c.out_dir; }, "elsewhere", "5"},
       {"output", "png", "false", [](auto& c) { return text_of(c.png); }, "0", "0"},
       {"output", "reference", "false", [](auto& c) { return text_of(c.reference); }, "0", "\"yes\""},
@@ -397,7 +403,7 @@ TEST_CASE("cluster config: every key of defaults.toml is read into its field, an
   }
   for (const auto& k : every_key()) covered.insert(std::string(k.table) + "." + k.key);
   CHECK(documented == covered);
-  CHECK(covered.size() == 45);
+  CHECK(covered.size() == 46);
 
   const cluster_config built_in;
   const auto d = read_cluster_config(ECOVE_SOURCE_DIR "/config/defaults.toml");

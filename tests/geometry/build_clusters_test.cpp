@@ -152,9 +152,11 @@ TEST_CASE("build_clusters: every triangle once with its winding, contiguous rang
   const auto* bunny = testing::need_mesh("bunny.ply", "clusters are built over the thesis's bunny");
   REQUIRE(bunny != nullptr);
   const auto pos = centred(*bunny);
-  for (bool cache : {true, false}) {
-    INFO("optimize_vertex_cache " << cache);
+  for (auto [builder, cache] : {std::pair{cluster_builder::meshlets, true}, std::pair{cluster_builder::meshlets, false},
+                                std::pair{cluster_builder::grid, false}}) {
+    INFO(name_of(builder) << ", optimize_vertex_cache " << cache);
     cluster_options o;
+    o.builder = builder;
     o.optimize_vertex_cache = cache;
     const auto c = build_clusters(pos, bunny->faces, o);
     // 69,451 triangles at most 512 each: at least 136 clusters.
@@ -168,6 +170,7 @@ TEST_CASE("build_clusters: a long list in pieces, on 1 or 3 threads the same clu
   REQUIRE(bunny != nullptr);
   const auto pos = centred(*bunny);
   cluster_options o;
+  o.builder = cluster_builder::meshlets; // the grid builder is one pass, never in pieces
   o.chunk_triangles = 10000; // the bunny's 69,451 triangles in 7 pieces
   o.threads = 1;
   const auto one = build_clusters(pos, bunny->faces, o);
@@ -186,7 +189,9 @@ TEST_CASE("build_clusters: a long list in pieces, on 1 or 3 threads the same clu
   CHECK(spanning == 0);
   CHECK(differing == 0);
   // Piece by piece is what one call per piece gives.
-  const auto last = build_clusters(pos, std::span(bunny->faces).subspan(60000), cluster_options{});
+  cluster_options whole;
+  whole.builder = cluster_builder::meshlets;
+  const auto last = build_clusters(pos, std::span(bunny->faces).subspan(60000), whole);
   REQUIRE(last.clusters.size() <= one.clusters.size());
   const std::size_t at = one.clusters.size() - last.clusters.size();
   CHECK(one.clusters[at].first == 60000);
@@ -194,17 +199,20 @@ TEST_CASE("build_clusters: a long list in pieces, on 1 or 3 threads the same clu
 }
 
 TEST_CASE("build_clusters: smaller limits are kept (64 vertices, 126 triangles asked: 124)", "[geometry]") {
+  const auto builder = GENERATE(cluster_builder::meshlets, cluster_builder::grid);
+  INFO(name_of(builder));
   const auto sphere = gaea_sphere_mesh(24);
   std::vector<glm::vec3> pos;
   for (const auto& v : sphere.vertices) pos.push_back(glm::vec3(v));
   cluster_options o;
+  o.builder = builder;
   o.max_vertices = 64;
   o.max_triangles = 126;
   o.cone_weight = 0.0f;
   const auto c = build_clusters(pos, sphere.faces, o);
   check_clustering(pos, sphere.faces, c, o);
   std::size_t over = 0;
-  for (const auto& k : c.clusters) over += k.count > 124; // meshoptimizer takes multiples of 4
+  for (const auto& k : c.clusters) over += k.count > 124; // multiples of 4 (meshoptimizer's rule, kept by both)
   CHECK(over == 0);
   CHECK(c.clusters.size() >= sphere.faces.size() / 124);
 }
@@ -212,8 +220,11 @@ TEST_CASE("build_clusters: smaller limits are kept (64 vertices, 126 triangles a
 TEST_CASE("build_clusters: normal cones hold every triangle's normal and cull only back faces", "[geometry]") {
   const auto* bunny = testing::need_mesh("bunny.ply", "normal cones are checked on the thesis's bunny");
   REQUIRE(bunny != nullptr);
+  const auto builder = GENERATE(cluster_builder::meshlets, cluster_builder::grid);
+  INFO(name_of(builder));
   const auto pos = centred(*bunny);
   cluster_options o;
+  o.builder = builder;
   o.cone_weight = 0.8f;
   const auto c = build_clusters(pos, bunny->faces, o);
   // Eyes within 4 half-extents of the centre (the bunny is about 0.16 across).
@@ -248,15 +259,19 @@ TEST_CASE("build_clusters: zero-area triangles are kept but do not widen a cone"
   tris.push_back({at(2, 2), at(2, 2), at(3, 3)});
   tris.push_back({at(0, 0), at(1, 0), at(2, 0)});
   tris.push_back({at(0, 4), at(0, 6), at(0, 5)});
-  const auto c = build_clusters(pos, tris);
-  check_clustering(pos, tris, c, {});
+  const auto builder = GENERATE(cluster_builder::meshlets, cluster_builder::grid);
+  INFO(name_of(builder));
+  cluster_options o;
+  o.builder = builder;
+  const auto c = build_clusters(pos, tris, o);
+  check_clustering(pos, tris, c, o);
   REQUIRE(c.clusters.size() == 1); // 131 triangles, 81 vertices: one cluster
   CHECK(c.clusters[0].count == flat + 3);
   // The cone of a flat patch: axis +z, any cutoff below 1 (a cone exists).
   CHECK(c.clusters[0].cutoff < 1.0f);
   CHECK(c.clusters[0].axis.z > 0.999f);
   // Without the zero-area triangles the cone is the same.
-  const auto plain = build_clusters(pos, std::span(tris.data(), flat));
+  const auto plain = build_clusters(pos, std::span(tris.data(), flat), o);
   REQUIRE(plain.clusters.size() == 1);
   CHECK(plain.clusters[0].cutoff == Approx(c.clusters[0].cutoff).margin(1e-6));
 }
