@@ -81,6 +81,7 @@ def run_once(ecove, mesh, args, out):
         for line in p.stdout:
             seen.append((time.time() - t0, line.rstrip("\n")))
             log.write(f"{seen[-1][0]:9.3f} {line}")
+            log.flush()  # a run stopped by hand (x64 takes minutes) keeps its log
             if "owner-set proxies built" in line or line.startswith("frame 1/") or "cluster ready" in line:
                 print(f"    {seen[-1][0]:7.1f} s  {line.strip()}", file=sys.stderr, flush=True)
     rc = p.wait()
@@ -142,7 +143,8 @@ def main():
                 results.append(r)
     stages = ["load", "partition", "normals_closure", "camp_plan", "mask_proxies", "scene_parts", "distribution",
               "ready_to_first_frame", "to_first_frame", "frame_interval", "peak_rss_mb"]
-    print(f"\n{'mesh':<8}{'binary':<10}" + "".join(f"{s:>14}" for s in stages))
+    width = {s: max(len(s), 7) + 2 for s in stages}  # a column per stage, wide enough for its name
+    print(f"\n{'mesh':<8}{'binary':<10}" + "".join(f"{s:>{width[s]}}" for s in stages))
     summary = []
     for name in args.meshes.split(","):
         for label in binaries:
@@ -150,7 +152,7 @@ def main():
             med = {s: (statistics.median([r[s] for r in rows]) if all(r[s] is not None for r in rows) else None) for s in stages}
             med.update({"mesh": name, "binary": label})
             summary.append(med)
-            print(f"{name:<8}{label:<10}" + "".join(f"{'-' if med[s] is None else f'{med[s]:.0f}':>14}" for s in stages))
+            print(f"{name:<8}{label:<10}" + "".join(f"{'-' if med[s] is None else f'{med[s]:.0f}':>{width[s]}}" for s in stages))
     print("(ms, but peak RSS in MB; medians of", args.runs, "runs)")
     if args.json:
         with open(args.json, "w") as f:

@@ -14,6 +14,19 @@ namespace ecove::geometry {
 
 namespace {
 
+/// A cluster of triangles [first, first + count) with meshoptimizer's bounds.
+cluster cluster_of(std::uint32_t first, std::uint32_t count, const meshopt_Bounds& b) {
+  cluster c;
+  c.first = first;
+  c.count = count;
+  c.center = glm::vec3(b.center[0], b.center[1], b.center[2]);
+  c.radius = b.radius;
+  c.apex = glm::vec3(b.cone_apex[0], b.cone_apex[1], b.cone_apex[2]);
+  c.axis = glm::vec3(b.cone_axis[0], b.cone_axis[1], b.cone_axis[2]);
+  c.cutoff = b.cone_cutoff;
+  return c;
+}
+
 clustered_triangles build_chunk(std::span<const glm::vec3> positions, std::span<const std::array<std::uint32_t, 3>> triangles,
                                 const cluster_options& o) {
   clustered_triangles out;
@@ -41,23 +54,17 @@ clustered_triangles build_chunk(std::span<const glm::vec3> positions, std::span<
   out.triangles.reserve(triangles.size());
   out.clusters.reserve(meshlets.size());
   for (const auto& m : meshlets) {
-    cluster c;
-    c.first = static_cast<std::uint32_t>(out.triangles.size());
-    c.count = m.triangle_count;
+    const auto first = static_cast<std::uint32_t>(out.triangles.size());
     for (std::uint32_t t = 0; t < m.triangle_count; ++t) {
       std::array<std::uint32_t, 3> tri{};
       for (int k = 0; k < 3; ++k)
         tri[k] = meshlet_vertices[m.vertex_offset + meshlet_triangles[m.triangle_offset + 3 * t + k]];
       out.triangles.push_back(tri);
     }
-    const meshopt_Bounds b = meshopt_computeMeshletBounds(&meshlet_vertices[m.vertex_offset], &meshlet_triangles[m.triangle_offset],
-                                                          m.triangle_count, xyz, positions.size(), stride);
-    c.center = glm::vec3(b.center[0], b.center[1], b.center[2]);
-    c.radius = b.radius;
-    c.apex = glm::vec3(b.cone_apex[0], b.cone_apex[1], b.cone_apex[2]);
-    c.axis = glm::vec3(b.cone_axis[0], b.cone_axis[1], b.cone_axis[2]);
-    c.cutoff = b.cone_cutoff;
-    out.clusters.push_back(c);
+    out.clusters.push_back(cluster_of(first, m.triangle_count,
+                                      meshopt_computeMeshletBounds(&meshlet_vertices[m.vertex_offset],
+                                                                   &meshlet_triangles[m.triangle_offset], m.triangle_count, xyz,
+                                                                   positions.size(), stride)));
   }
   return out;
 }
@@ -127,16 +134,10 @@ clustered_triangles build_grid(std::span<const glm::vec3> positions, std::span<c
   out.triangles.reserve(n);
   const auto close = [&] {
     if (index.empty()) return;
-    const meshopt_Bounds b = meshopt_computeClusterBounds(index.data(), index.size(), &positions[0].x, positions.size(), sizeof(glm::vec3));
-    cluster c;
-    c.count = static_cast<std::uint32_t>(index.size() / 3);
-    c.first = static_cast<std::uint32_t>(out.triangles.size() - c.count);
-    c.center = glm::vec3(b.center[0], b.center[1], b.center[2]);
-    c.radius = b.radius;
-    c.apex = glm::vec3(b.cone_apex[0], b.cone_apex[1], b.cone_apex[2]);
-    c.axis = glm::vec3(b.cone_axis[0], b.cone_axis[1], b.cone_axis[2]);
-    c.cutoff = b.cone_cutoff;
-    out.clusters.push_back(c);
+    const auto count = static_cast<std::uint32_t>(index.size() / 3);
+    out.clusters.push_back(cluster_of(static_cast<std::uint32_t>(out.triangles.size() - count), count,
+                                      meshopt_computeClusterBounds(index.data(), index.size(), &positions[0].x,
+                                                                   positions.size(), sizeof(glm::vec3))));
     index.clear();
     vertices = 0;
     ++id;
