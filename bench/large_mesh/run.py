@@ -3,7 +3,7 @@
 `ecove cluster` on the dragon and on copies of it made 4^L times larger by Loop subdivision.
 
     bench/large_mesh/run.py [--meshes dragon,x4,x16] [--ecove BIN] [--baseline BIN2] [--agents 4]
-                            [--frames 6] [--size 1024x768] [--runs 1] [--cache data/large]
+                            [--frames 6] [--size 1024x768] [--runs 1] [--cache data/large] [--frame-timeout S]
                             [--json FILE] [--plot FILE.png]
 
 dragon-xN.ply is made once into --cache by build/bench/large_mesh/ecove_make_large_mesh (deploy/
@@ -74,6 +74,11 @@ def run_once(ecove, mesh, args, out):
     cmd = ["/usr/bin/time", "-f", "peak_rss_kb %M", ecove, "cluster", "--mesh", mesh, "--agents", str(args.agents),
            "--frames", str(args.frames), "--masks", "complement", "--width", w, "--height", h, "--no-png",
            "--no-reference", "--out", os.path.join(out, "run")]
+    if args.frame_timeout:  # a frame of x64 on two cores takes longer than the default 10 s
+        config = os.path.join(out, "bench.toml")
+        with open(config, "w") as f:
+            f.write(f"[runtime]\nframe_timeout = {args.frame_timeout}\n")
+        cmd += ["--config", config]
     t0 = time.time()
     seen = []  # (seconds since start, line)
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, errors="replace")
@@ -124,6 +129,7 @@ def main():
     ap.add_argument("--frames", type=int, default=6)
     ap.add_argument("--size", default="1024x768")
     ap.add_argument("--runs", type=int, default=1)
+    ap.add_argument("--frame-timeout", type=float, help="runtime.frame_timeout in seconds (default: the config's 10)")
     ap.add_argument("--cache", default=os.path.join(ROOT, "data", "large"))
     ap.add_argument("--out", default="/tmp/ecove-large-bench")
     ap.add_argument("--json")
