@@ -311,8 +311,8 @@ owner_sets rebalance_owner_sets(const std::vector<camp_fragment>& fragments, std
     candidate first{std::numeric_limits<double>::infinity(), 0, 0};
     for (const std::size_t k : members[worst])
       for (std::uint32_t s = 0; s < options.nodes; ++s)
-        if (s != worst && viable(k, s))
-          if (const double d = distance(k, s); d < first.d) first = {d, k, s};
+        if (s != worst)
+          if (const double d = distance(k, s); d < first.d && viable(k, s)) first = {d, k, s};
     if (first.d == std::numeric_limits<double>::infinity()) break; // no candidate
     if (take(first)) continue;
     candidates.clear();
