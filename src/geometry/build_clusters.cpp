@@ -14,6 +14,11 @@ namespace ecove::geometry {
 
 namespace {
 
+/// Cluster limits as meshoptimizer asserts them: 3..255 vertices, 4..512 triangles, a multiple
+/// of 4. Both builders keep the same ones.
+std::size_t vertex_limit(const cluster_options& o) { return std::clamp<std::size_t>(o.max_vertices, 3, 255); }
+std::size_t triangle_limit(const cluster_options& o) { return std::clamp<std::size_t>(o.max_triangles / 4 * 4, 4, 512); }
+
 /// A cluster of triangles [first, first + count) with meshoptimizer's bounds.
 cluster cluster_of(std::uint32_t first, std::uint32_t count, const meshopt_Bounds& b) {
   cluster c;
@@ -42,9 +47,7 @@ clustered_triangles build_chunk(std::span<const glm::vec3> positions, std::span<
     meshopt_optimizeVertexCache(ordered.data(), index.data(), n, positions.size());
     index.swap(ordered);
   }
-  // meshoptimizer asserts 3 <= vertices <= 255 and 4 <= triangles <= 512, a multiple of 4.
-  const std::size_t max_v = std::clamp<std::size_t>(o.max_vertices, 3, 255);
-  const std::size_t max_t = std::clamp<std::size_t>(o.max_triangles / 4 * 4, 4, 512);
+  const std::size_t max_v = vertex_limit(o), max_t = triangle_limit(o);
   const std::size_t bound = meshopt_buildMeshletsBound(n, max_v, max_t);
   std::vector<meshopt_Meshlet> meshlets(bound);
   std::vector<unsigned int> meshlet_vertices(bound * max_v);
@@ -167,8 +170,7 @@ clustered_triangles build_grid(std::span<const glm::vec3> positions, std::span<c
 clustered_triangles build_clusters(std::span<const glm::vec3> positions, std::span<const std::array<std::uint32_t, 3>> triangles,
                                    const cluster_options& o) {
   if (o.builder == cluster_builder::grid)
-    return build_grid(positions, triangles, std::clamp<std::size_t>(o.max_vertices, 3, 255),
-                      std::clamp<std::size_t>(o.max_triangles / 4 * 4, 4, 512));
+    return build_grid(positions, triangles, vertex_limit(o), triangle_limit(o));
   const std::size_t chunk = std::max<std::size_t>(o.chunk_triangles, 1);
   if (triangles.size() <= chunk) return build_chunk(positions, triangles, o);
   // Pieces of the list clustered on their own, joined in list order: the same clusters on any
