@@ -38,6 +38,7 @@ scene load_scene(const cluster_config& config, const std::function<void(std::str
   geometry::partition_options o;
   o.schema = geometry::gaea_schema::parse(config.schema);
   o.weeding = geometry::weeding_options{};
+  o.threads = 0; // every core: the same partition, sooner
   if (progress) o.progress = progress;
   const auto p = geometry::partition_mesh(s.mesh, o);
   // Complement masks are built per owner set when the sets are planned (make_scene_part);

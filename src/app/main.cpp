@@ -1,6 +1,11 @@
 // ecove: collaborative distributed rendering of large triangle meshes.
 // Run `ecove --help` for the sub-commands.
 #include <malloc.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <cstring>
+#include <string>
 
 #include <CLI/CLI.hpp>
 
@@ -11,7 +16,44 @@
 #include "app/partition_command.hpp"
 #include "app/render_command.hpp"
 
+namespace {
+
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define ECOVE_ASAN 1
+#endif
+#endif
+#if defined(__SANITIZE_ADDRESS__)
+#define ECOVE_ASAN 1
+#endif
+
+/// Runs this same command again with glibc's malloc backing its memory by transparent huge
+/// pages (GLIBC_TUNABLES=glibc.malloc.hugetlb=1), unless it already is, ECOVE_HUGE_PAGES=0 says
+/// not to, or the exec fails (then it goes on as it is). The kernel here gives huge pages only
+/// on request ("madvise"), and a large mesh touches gigabytes of fresh memory: page faults were
+/// a third of loading dragon x16. Same pid, arguments and environment otherwise.
+/// (x16, 4 agents, one process: 24.4 s to the last of 2 frames against 20.6 s; docs/large_meshes.md)
+void exec_with_huge_pages(char** argv) {
+#if defined(__GLIBC__) && !defined(ECOVE_ASAN)
+  if (const char* off = std::getenv("ECOVE_HUGE_PAGES"); off && std::strcmp(off, "0") == 0) return;
+  const char* had = std::getenv("GLIBC_TUNABLES");
+  const std::string old = had ? had : "";
+  if (old.find("glibc.malloc.hugetlb") != std::string::npos) return;
+  const std::string tunables = old.empty() ? "glibc.malloc.hugetlb=1" : old + ":glibc.malloc.hugetlb=1";
+  if (setenv("GLIBC_TUNABLES", tunables.c_str(), 1) != 0) return;
+  execv("/proc/self/exe", argv);
+  // Still here: the exec failed. Go on without huge pages, and leave the environment as it was.
+  if (had) setenv("GLIBC_TUNABLES", old.c_str(), 1);
+  else unsetenv("GLIBC_TUNABLES");
+#else
+  (void)argv;
+#endif
+}
+
+} // namespace
+
 int main(int argc, char** argv) {
+  exec_with_huge_pages(argv);
   // Before any thread: SIGTERM/SIGINT/SIGHUP end a command at once unless it asks to finish
   // first (render, cluster and node write what they have).
   ecove::actors::stop_signal::install();

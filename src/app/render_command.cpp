@@ -114,6 +114,7 @@ int render_command::run() const {
       partition_options o;
       o.schema = gaea_schema::parse(schema_);
       o.weeding = weeding_options{};
+      o.threads = 0;
       const auto p = partition_mesh(mesh, o);
       mask_options mo;
       mo.tolerance = mask_tolerance_;

@@ -1,11 +1,13 @@
 #include "geometry/classify_faces.hpp"
 
 #include "geometry/face_normals.hpp"
+#include "geometry/parallel_for.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <array>
 #include <limits>
+#include <mutex>
 
 namespace ecove::geometry {
 
@@ -15,28 +17,36 @@ glm::dvec3 quantize_normal(const glm::dvec3& n) {
 }
 
 face_codes classify_faces(const triangle_mesh& mesh, const vertex_faces& incidence, const normal_classifier& classify,
-                          const progress_fn& progress) {
+                          const progress_fn& progress, unsigned threads) {
   const std::size_t n = mesh.faces.size();
   std::vector<std::uint32_t> codes(n);
+  // Blocks of faces on the threads; within a block, normals go through a small buffer so that
+  // the classifier can batch its lookups. Each block lists its degenerate faces (ascending).
+  constexpr std::size_t block = 1u << 16, batch = 256;
+  const std::size_t blocks = (n + block - 1) / block;
+  std::vector<std::vector<std::uint32_t>> degenerate_in(blocks);
+  std::mutex progress_lock;
+  std::size_t blocks_done = 0;
+  parallel_for(blocks, threads, [&](std::size_t b) {
+    std::array<glm::dvec3, batch> normals;
+    const std::size_t end = std::min(n, (b + 1) * block);
+    for (std::size_t begin = b * block; begin < end; begin += batch) {
+      const std::size_t count = std::min(batch, end - begin);
+      for (std::size_t i = 0; i < count; ++i) {
+        const auto& t = mesh.faces[begin + i];
+        normals[i] = quantize_normal(triangle_normal(mesh.vertices[t[0]], mesh.vertices[t[1]], mesh.vertices[t[2]]));
+        if (normals[i] == glm::dvec3(0.0)) degenerate_in[b].push_back(static_cast<std::uint32_t>(begin + i));
+      }
+      // Zero normals classify to 0, then resolve_degenerate_faces gives them their real code.
+      classify.classify(std::span(normals.data(), count), std::span(codes.data() + begin, count));
+    }
+    if (progress) {
+      std::lock_guard<std::mutex> lock(progress_lock);
+      progress(static_cast<double>(++blocks_done) / static_cast<double>(blocks));
+    }
+  });
   std::vector<std::uint32_t> degenerate;
-  // Normals go through a small buffer so that the classifier can batch its lookups.
-  constexpr std::size_t batch = 256, progress_every = 1u << 16;
-  std::array<glm::dvec3, batch> normals;
-  std::size_t next_progress = progress_every;
-  for (std::size_t begin = 0; begin < n; begin += batch) {
-    const std::size_t count = std::min(batch, n - begin);
-    for (std::size_t i = 0; i < count; ++i) {
-      const auto& t = mesh.faces[begin + i];
-      normals[i] = quantize_normal(triangle_normal(mesh.vertices[t[0]], mesh.vertices[t[1]], mesh.vertices[t[2]]));
-      if (normals[i] == glm::dvec3(0.0)) degenerate.push_back(static_cast<std::uint32_t>(begin + i));
-    }
-    // Zero normals classify to 0, then resolve_degenerate_faces gives them their real code.
-    classify.classify(std::span(normals.data(), count), std::span(codes.data() + begin, count));
-    if (progress && (begin + count >= next_progress || begin + count == n)) {
-      progress(static_cast<double>(begin + count) / static_cast<double>(n));
-      next_progress += progress_every;
-    }
-  }
+  for (const auto& d : degenerate_in) degenerate.insert(degenerate.end(), d.begin(), d.end());
   return resolve_degenerate_faces(mesh, incidence, std::move(codes), degenerate);
 }
 

@@ -37,8 +37,10 @@ struct face_codes {
 /// dragon's faces to the other side. Symmetric in sign, so exact ties stay exact.
 glm::dvec3 quantize_normal(const glm::dvec3& n);
 
+/// Blocks of 65,536 faces go to `threads` worker threads (0: the machine's cores); the codes do
+/// not depend on it. `progress` is called after each block, from one thread at a time.
 face_codes classify_faces(const triangle_mesh& mesh, const vertex_faces& incidence, const normal_classifier& classify,
-                          const progress_fn& progress = {});
+                          const progress_fn& progress = {}, unsigned threads = 1);
 
 /// The degenerate-face step of classify_faces on its own, for codes classified elsewhere (the
 /// brute-force reference): the faces listed in `degenerate` (ascending) get codes as described

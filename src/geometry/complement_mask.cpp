@@ -27,6 +27,7 @@ void check_complement_options(const complement_options& o) {
                                 ": expected a fraction of the own triangles above 0 (0.1: a tenth), at most 1e6");
   if (!(o.error >= 0.0 && o.error <= 1.0))
     throw std::invalid_argument("mask_error " + text(o.error) + ": expected a fraction of the mesh's extent, 0 to 1");
+  if (o.piece_triangles == 0) throw std::invalid_argument("piece_triangles 0: expected at least 1 triangle a piece");
 }
 
 std::vector<std::uint32_t> border_vertices(std::span<const std::array<std::uint32_t, 3>> triangles) {

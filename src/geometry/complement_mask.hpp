@@ -35,6 +35,11 @@ struct complement_options {
   /// the extent, not a distance (measured 9.3x).
   double error = 0.01;
   mask_simplifier with = mask_simplifier::meshopt;
+  /// Owner-set proxies only: a set of more than twice this many triangles is simplified in two
+  /// stages, first in pieces of at most this many (nearby triangles, every piece's border
+  /// locked, on all cores), then as one surface. meshoptimizer runs 2.8x faster per triangle on
+  /// 100 k triangles than on 3.4 M (docs/large_meshes.md). At least 1.
+  std::size_t piece_triangles = 131072;
 };
 
 /// Throws std::invalid_argument naming the field ("mask_budget", "mask_error") and what was expected.

@@ -1,10 +1,11 @@
 #include "geometry/partition_mesh.hpp"
 
+#include <algorithm>
 #include <chrono>
 
 #include "geometry/face_normals.hpp"
 #include "geometry/merge_fragments.hpp"
-
+#include "geometry/parallel_for.hpp"
 
 namespace ecove::geometry {
 namespace {
@@ -37,7 +38,7 @@ mesh_partition partition_mesh(const triangle_mesh& mesh, const partition_options
   t0 = clock::now();
   progress_fn progress;
   if (options.progress) progress = [&](double f) { options.progress("classify", f); };
-  out.codes = classify_faces(mesh, incidence, classifier, progress);
+  out.codes = classify_faces(mesh, incidence, classifier, progress, options.threads);
   out.timings_ms.classify = ms_since(t0);
 
   t0 = clock::now();
@@ -52,12 +53,15 @@ mesh_partition partition_mesh(const triangle_mesh& mesh, const partition_options
     t0 = clock::now();
     std::vector<glm::dvec3> normals(mesh.faces.size());
     std::vector<double> areas(mesh.faces.size());
-    for (std::size_t f = 0; f < mesh.faces.size(); ++f) {
-      const auto& t = mesh.faces[f];
-      const auto &a = mesh.vertices[t[0]], &b = mesh.vertices[t[1]], &c = mesh.vertices[t[2]];
-      normals[f] = quantize_normal(triangle_normal(a, b, c)); // as classified
-      areas[f] = triangle_area(a, b, c);
-    }
+    constexpr std::size_t block = 1u << 16;
+    parallel_for((mesh.faces.size() + block - 1) / block, options.threads, [&](std::size_t b) {
+      for (std::size_t f = b * block, end = std::min(mesh.faces.size(), f + block); f < end; ++f) {
+        const auto& t = mesh.faces[f];
+        const auto &a = mesh.vertices[t[0]], &c1 = mesh.vertices[t[1]], &c2 = mesh.vertices[t[2]];
+        normals[f] = quantize_normal(triangle_normal(a, c1, c2)); // as classified
+        areas[f] = triangle_area(a, c1, c2);
+      }
+    });
     const double normals_ms = ms_since(t0); // charged to the first step that needs them
     if (options.weeding) {
       weeding_result w = weed_orphans(mesh, incidence, out.codes.codes, out.fragments, normals, areas, book.vectors(),

@@ -33,14 +33,17 @@ struct set_proxy {
   /// Into the mesh's own vertices: a kept position is the mesh's double, bit for bit.
   std::vector<std::array<std::uint32_t, 3>> triangles;
   std::size_t source_triangles = 0; ///< the set's faces
-  std::size_t border_vertices = 0;  ///< on the set's border (locked)
-  double error = 0.0;               ///< meshopt's error reached, fraction of the whole mesh's extent (0: kept exact)
+  /// meshopt's error reached, a fraction of the whole mesh's extent (0: kept exact); for a set
+  /// simplified in two stages, the sum of both (each within its share of the bound).
+  double error = 0.0;
   bool simplified = false;          ///< false: kept as it is (within its target, or nothing could go)
 };
 
 /// The proxy of one owner set (`faces`: face indices, any order, no repeats): its faces
 /// simplified by meshoptimizer to ceil(fraction x faces) triangles or o.error, whichever comes
-/// first, with its border locked. o.budget is ignored (the caller turns it into `fraction`);
+/// first, with its border locked. A set of more than 2 x o.piece_triangles goes in two stages:
+/// pieces of nearby triangles, each with its own border locked too, to 2 x fraction within
+/// o.error / 2, then the whole set to its target within what is left of o.error. o.budget is ignored (the caller turns it into `fraction`);
 /// o.with must be meshopt (the OpenMesh decimater is kept for the whole-complement comparison).
 /// Deterministic: the same set gives the same proxy on any thread, in any process.
 set_proxy build_set_proxy(const triangle_mesh& mesh, const proxy_frame& frame, std::span<const std::uint32_t> faces,
@@ -50,8 +53,9 @@ set_proxy build_set_proxy(const triangle_mesh& mesh, const proxy_frame& frame, s
 /// sets' proxies) holds about budget x its own faces, as one whole-complement mask did.
 double proxy_fraction(double budget, std::uint32_t peers);
 
-/// Every set's proxy, the sets spread over `threads` worker threads (0: the machine's cores).
-/// `done(k)` (may be empty) is called from a worker after each set, k sets done so far.
+/// Every set's proxy, the sets (or, for large sets, their pieces) spread over `threads` worker
+/// threads (0: the machine's cores). `done(k)` (may be empty) is called from a worker after each
+/// set, k sets done so far. The same proxies on any number of threads.
 std::vector<set_proxy> build_set_proxies(const triangle_mesh& mesh, std::span<const std::span<const std::uint32_t>> sets,
                                          double fraction, const complement_options& o, unsigned threads = 0,
                                          const std::function<void(std::size_t)>& done = {});
@@ -61,6 +65,12 @@ std::vector<set_proxy> build_set_proxies(const triangle_mesh& mesh, const std::v
 
 /// The complement mask of an agent from the proxies of every set it does not own (`others`):
 /// their triangles, vertices compacted in first-use order. `simplified` is true when any was.
+/// The same, in a frame already computed (frame_of(mesh)).
+std::vector<set_proxy> build_set_proxies(const triangle_mesh& mesh, const proxy_frame& frame,
+                                         std::span<const std::span<const std::uint32_t>> sets, double fraction,
+                                         const complement_options& o, unsigned threads,
+                                         const std::function<void(std::size_t)>& done);
+
 complement_mask complement_from_proxies(const triangle_mesh& mesh, std::span<const set_proxy* const> others);
 
 } // namespace ecove::geometry

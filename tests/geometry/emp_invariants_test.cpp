@@ -66,3 +66,22 @@ TEST_CASE("emp: invariants hold on the large meshes", "[geometry][slow]") {
     if (m) check_invariants(name, *m);
   }
 }
+
+TEST_CASE("emp: the partition is the same on any number of threads", "[geometry]") {
+  // The bunny (69,451 faces) is two classification blocks of 65,536; a grid-built model, so
+  // many normals lie on cell boundaries, where a tie rule that depended on order would show.
+  const auto* m = ecove::testing::need_mesh("bunny.ply", "the partition is compared across thread counts on the bunny");
+  REQUIRE(m != nullptr);
+  partition_options o;
+  o.weeding = weeding_options{};
+  const auto one = partition_mesh(*m, o);
+  for (unsigned threads : {2u, 3u, 0u}) {
+    INFO(threads << " threads");
+    o.threads = threads;
+    const auto many = partition_mesh(*m, o);
+    CHECK(many.codes.codes == one.codes.codes);
+    CHECK(many.codes.degenerate == one.codes.degenerate);
+    CHECK(many.fragments.fragment_of_face == one.fragments.fragment_of_face);
+    CHECK(many.weeded == one.weeded);
+  }
+}

@@ -71,10 +71,13 @@ TEST_CASE("set proxies: every inter-set border kept bit for bit, no new border v
           "[geometry]") {
   const auto* bunny = testing::need_mesh("bunny.ply", "owner-set proxies are checked on the thesis's bunny");
   REQUIRE(bunny != nullptr);
+  // Whole sets (one stage), and pieces of at most 2,000 triangles (two stages: 5 to 18 pieces a set).
+  const std::size_t piece = GENERATE(std::size_t{131072}, std::size_t{2000});
   for (std::uint32_t P : {2u, 4u, 7u}) {
-    INFO("P = " << P);
+    INFO("P = " << P << ", pieces of " << piece);
     const auto sets = slabs(*bunny, P);
     complement_options o; // the cluster's defaults: budget 0.1, error 0.01 of the extent
+    o.piece_triangles = piece;
     const auto proxies = build_set_proxies(*bunny, sets, proxy_fraction(o.budget, P), o);
     REQUIRE(proxies.size() == P);
     for (std::uint32_t s = 0; s < P; ++s) {
@@ -94,6 +97,33 @@ TEST_CASE("set proxies: every inter-set border kept bit for bit, no new border v
         for (auto v : t) all_own &= own_vertices.count(v) == 1;
       CHECK(all_own);
     }
+  }
+}
+
+TEST_CASE("set proxies in two stages: about the triangles of one stage, the same on any number of threads, bunny",
+          "[geometry]") {
+  const auto* bunny = testing::need_mesh("bunny.ply", "owner-set proxies are checked on the thesis's bunny");
+  REQUIRE(bunny != nullptr);
+  const std::uint32_t P = 3;
+  const auto sets = slabs(*bunny, P);
+  complement_options whole, pieces;
+  pieces.piece_triangles = 1500;
+  const double fraction = proxy_fraction(whole.budget, P);
+  const auto one_stage = build_set_proxies(*bunny, sets, fraction, whole);
+  const auto on_one = build_set_proxies(*bunny, sets, fraction, pieces, 1);
+  const auto on_two = build_set_proxies(*bunny, sets, fraction, pieces, 2);
+  const auto on_five = build_set_proxies(*bunny, sets, fraction, pieces, 5);
+  for (std::uint32_t s = 0; s < P; ++s) {
+    INFO("set " << s << ": " << sets[s].size() << " faces, one stage " << one_stage[s].triangles.size() << " triangles, two "
+                << on_one[s].triangles.size());
+    CHECK(on_one[s].triangles == on_two[s].triangles);
+    CHECK(on_one[s].triangles == on_five[s].triangles);
+    CHECK(on_one[s].error == on_two[s].error);
+    // Both stop at the same target; the pieces' locked borders may leave a few more.
+    const auto target = static_cast<std::size_t>(std::ceil(fraction * double(sets[s].size())));
+    CHECK(one_stage[s].triangles.size() <= target);
+    CHECK(on_one[s].triangles.size() <= target + target / 10);
+    CHECK(on_one[s].triangles.size() >= target / 2);
   }
 }
 
@@ -161,7 +191,6 @@ TEST_CASE("set proxies: empty sets, a set within its target, the fraction per pe
   const auto kept = build_set_proxy(m, frame, std::vector<std::uint32_t>{0, 1}, 1.0, o);
   CHECK_FALSE(kept.simplified);
   CHECK(kept.triangles == std::vector<tri>{{0, 1, 2}, {1, 3, 2}});
-  CHECK(kept.border_vertices == 4);
   CHECK(proxy_fraction(0.1, 1) == 0.1);
   CHECK(proxy_fraction(0.1, 5) == Approx(0.025));
   o.with = mask_simplifier::openmesh;
@@ -169,6 +198,9 @@ TEST_CASE("set proxies: empty sets, a set within its target, the fraction per pe
   o.with = mask_simplifier::meshopt;
   o.error = -1;
   CHECK_THROWS_WITH(build_set_proxies(m, {{0}}, 0.1, o), Catch::Contains("mask_error"));
+  o.error = 0.01;
+  o.piece_triangles = 0;
+  CHECK_THROWS_WITH(build_set_proxies(m, {{0}}, 0.1, o), Catch::Contains("piece_triangles"));
   std::atomic<std::size_t> calls{0};
   CHECK_THROWS_WITH(parallel_for(8, 2,
                                  [&](std::size_t i) {
@@ -178,21 +210,15 @@ TEST_CASE("set proxies: empty sets, a set within its target, the fraction per pe
                     "item 3");
 }
 
-TEST_CASE("build_set_proxy and complement_from_proxies count the border vertices border_vertices() finds", "[geometry]") {
+TEST_CASE("complement_from_proxies counts the border vertices border_vertices() finds", "[geometry]") {
   const auto* bunny = testing::need_mesh("bunny.ply", "proxies are built over the thesis's bunny");
   REQUIRE(bunny != nullptr);
   complement_options o;
   const auto sets = slabs(*bunny, 4);
   const auto proxies = build_set_proxies(*bunny, sets, proxy_fraction(o.budget, 4), o);
-  for (std::size_t s = 0; s < sets.size(); ++s) {
-    std::vector<tri> faces;
-    for (auto f : sets[s]) faces.push_back(bunny->faces[f]);
-    INFO("set " << s);
-    CHECK(proxies[s].border_vertices > 0);
-    CHECK(proxies[s].border_vertices == border_vertices(faces).size());
-  }
   const std::vector<const set_proxy*> others{&proxies[1], &proxies[2], &proxies[3]};
   const auto m = complement_from_proxies(*bunny, others);
+  CHECK(m.border_vertices > 0);
   CHECK(m.border_vertices == border_vertices(m.triangles).size());
   // A closed tetrahedron and a degenerate triangle: {0, 1} twice more (no border), {1, 1} once
   // (a border at vertex 1 alone, though the triangle lists vertex 1 twice).
@@ -201,5 +227,6 @@ TEST_CASE("build_set_proxy and complement_from_proxies count the border vertices
   d.faces = {{0, 2, 1}, {0, 1, 3}, {1, 2, 3}, {0, 3, 2}, {0, 1, 1}};
   const auto p = build_set_proxy(d, frame_of(d), std::vector<std::uint32_t>{0, 1, 2, 3, 4}, 1.0, o);
   CHECK(border_vertices(d.faces) == std::vector<std::uint32_t>{1});
-  CHECK(p.border_vertices == 1);
+  const std::vector<const set_proxy*> just_p{&p};
+  CHECK(complement_from_proxies(d, just_p).border_vertices == 1);
 }
