@@ -72,7 +72,7 @@ struct cluster_config {
   unsigned window = 2;             ///< frames in flight (viewpoints dispatched ahead)
   unsigned tokens = 1;             ///< frames going round the ring at once (token_logic); > window gains nothing
   bool rebalance = true;           ///< after a takeover, re-plan the owner sets with CAMP
-  double frame_timeout = 10.0;     ///< s: a frame still incomplete after this fails the run
+  double frame_timeout = 10.0;     ///< s: a frame still incomplete after this (+ 5 us a triangle of the busiest agent) fails the run
   double startup_timeout = 60.0;   ///< s: to connect to the data server and complete the ring (from the last transfer progress once it formed)
   unsigned heartbeat_interval = 100; ///< ms: a sealed link idle this long sends a keepalive (0: none, no silence check)
   unsigned connection_timeout = 500; ///< ms: the least silence before a link counts as lost (security::silence_for)

@@ -169,6 +169,37 @@ void write_stats(compositor_state& st, bool final = true) {
   std::fflush(stdout);
 }
 
+/// How long a frame may stay incomplete: runtime.frame_timeout, plus 5 us for each triangle the
+/// busiest agent of the ring draws (own and masks): 200 k triangles a second, ten times below one
+/// llvmpipe core's rate, so that a first frame of 14 M triangles an agent on a shared core is not
+/// taken for a silent agent (dragon x64, 4 agents: 70 s more; the bunny: 0.1 s).
+struct frame_bound {
+  double seconds = 0.0;
+  std::string why; ///< "12.5 s (runtime.frame_timeout 10 s + 5 us a triangle, 0.5 M at agent-2)"
+};
+frame_bound frame_bound_of(const compositor_state& st) {
+  std::uint64_t most = 0;
+  std::string busiest;
+  if (const auto it = st.run.find("nodes"); it != st.run.end() && it->is_array())
+    for (const auto& n : *it) {
+      const std::uint64_t t = n.value("own_faces", std::uint64_t{0}) + n.value("mask_triangles", std::uint64_t{0});
+      if (t > most) {
+        most = t;
+        busiest = n.value("name", std::string());
+      }
+    }
+  frame_bound b;
+  const double extra = 5e-6 * double(most);
+  b.seconds = st.cfg.frame_timeout + extra;
+  char text[160];
+  if (most == 0) std::snprintf(text, sizeof text, "%g s (runtime.frame_timeout)", st.cfg.frame_timeout);
+  else
+    std::snprintf(text, sizeof text, "%.3g s (runtime.frame_timeout %g s + 5 us a triangle, %.3g M at %s)", b.seconds,
+                  st.cfg.frame_timeout, double(most) * 1e-6, busiest.c_str());
+  b.why = text;
+  return b;
+}
+
 void write_frame(compositor_self self, complete_frame& cf) {
   auto& st = self->state;
   const std::int64_t t_now = now_ns();
@@ -472,17 +503,15 @@ compositor_actor::behavior_type compositor(compositor_self self, std::string nod
       [=](tick_atom) {
         auto& st = self->state;
         if (st.failed || !st.assembler) return;
-        const auto timeout = static_cast<std::int64_t>(st.cfg.frame_timeout * 1e9);
-        if (auto o = st.assembler->overdue(now_ns(), timeout)) {
+        const frame_bound bound = frame_bound_of(st);
+        if (auto o = st.assembler->overdue(now_ns(), static_cast<std::int64_t>(bound.seconds * 1e9))) {
           std::string who;
           const auto& nodes = st.run["nodes"];
           for (auto q : o->missing)
             who += (who.empty() ? "" : ", ") + (q < nodes.size() ? nodes[q]["name"].get<std::string>() : "peer " + std::to_string(q));
           st.failed = true;
-          char secs[32];
-          std::snprintf(secs, sizeof secs, "%g", st.cfg.frame_timeout);
-          self->send(st.ds, cluster_failure{"frame " + std::to_string(o->frame) + " still incomplete after " + secs +
-                                            " s (runtime.frame_timeout): no sub-image from " + who});
+          self->send(st.ds, cluster_failure{"frame " + std::to_string(o->frame) + " still incomplete after " + bound.why +
+                                            ": no sub-image from " + who});
           return;
         }
         self->delayed_send(self, std::chrono::milliseconds(100), tick_atom::value);

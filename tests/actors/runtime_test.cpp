@@ -249,7 +249,11 @@ TEST_CASE("ecove cluster: an agent that never sends stops the run, named, within
                            "timeout 60 ");
   INFO(r.output);
   CHECK(r.exit_code == 1); // not 124: it did not hang
-  CHECK_THAT(r.output, Catch::Contains("frame 0 still incomplete after 1 s") && Catch::Contains("no sub-image from agent-2"));
+  // The bound is the config's 1 s plus 5 us for each triangle of the busiest agent (the bunny's
+  // 69,451 faces over 3 agents and their masks: about 0.1 s more).
+  CHECK_THAT(r.output, Catch::Contains("frame 0 still incomplete after 1.") &&
+                           Catch::Contains(" s (runtime.frame_timeout 1 s + 5 us a triangle, ") &&
+                           Catch::Contains("no sub-image from agent-2"));
   CHECK_FALSE(fs::exists(dir / "stats.json"));
   fs::remove_all(dir);
 }
