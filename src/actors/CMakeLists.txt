@@ -18,6 +18,7 @@ add_library(ecove_actors STATIC
   compositor.cpp
   middleman_link.cpp
   peer_links.cpp
+  progress_report.cpp
   runtime.cpp
   web/encode_image.cpp
   web/web_view.cpp

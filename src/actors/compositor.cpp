@@ -441,6 +441,9 @@ compositor_actor::behavior_type compositor(compositor_self self, std::string nod
       [=](ring_event& e) {
         if (self->state.web) self->state.web->event(std::move(e.json));
       },
+      [=](stage_progress& p) {
+        if (self->state.web) self->state.web->progress(std::move(p.json));
+      },
       // The first plan, and each re-formed ring's from its first frame on.
       [=](frame_plan& plan) {
         auto& st = self->state;

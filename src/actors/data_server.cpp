@@ -10,6 +10,7 @@
 #include "actors/actors.hpp"
 #include "actors/bulk_transfer.hpp"
 #include "actors/mesh_fetch.hpp"
+#include "actors/progress_report.hpp"
 #include "actors/stop_signal.hpp"
 #include "actors/messages.hpp"
 #include "actors/ring_change.hpp"
@@ -287,13 +288,18 @@ std::vector<const geometry::set_proxy*> proxies_of(ds_state& st, const owner_pla
     o.error = st.cfg.mask_error;
     std::vector<std::span<const std::uint32_t>> sets;
     for (auto p : missing) sets.emplace_back(plan.faces_of[p]);
+    // Reported from the pool's threads: the compositor's handle is copied, never `self`.
+    const compositor_actor to = st.compositor;
+    progress_report report("data server", [to](std::string json) {
+      if (to) caf::anon_send(to, stage_progress{std::move(json)});
+    });
+    const std::string stage = "mask proxies of " + std::to_string(missing.size()) + " owner sets";
+    report(stage, 0.0);
     auto built = geometry::build_set_proxies(st.sc->mesh, sets, geometry::proxy_fraction(st.cfg.mask_budget, peers), o, 0,
-                                             [&](std::size_t k) {
-                                               std::cerr << "data server: masks: " + std::to_string(k) + " of " +
-                                                                  std::to_string(missing.size()) + " owner-set proxies built (" +
-                                                                  std::to_string((wall_ns() - t0) / 1'000'000) + " ms)\n"
-                                                           << std::flush;
-                                             });
+                                             [&](double done) { report(stage, done); });
+    report.clear();
+    std::cerr << "data server: masks: " << missing.size() << " owner-set proxies built (" << (wall_ns() - t0) / 1'000'000
+              << " ms)" << std::endl;
     for (std::size_t i = 0; i < missing.size(); ++i)
       st.proxies[plan.digests[missing[i]]] = std::make_shared<const geometry::set_proxy>(std::move(built[i]));
   }

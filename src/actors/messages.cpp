@@ -33,6 +33,7 @@ void register_messages(caf::actor_system_config& cfg) {
   cfg.add_message_type<view_spec>("ecove::view_spec");
   cfg.add_message_type<viewer_input>("ecove::viewer_input");
   cfg.add_message_type<ring_event>("ecove::ring_event");
+  cfg.add_message_type<stage_progress>("ecove::stage_progress");
   cfg.add_message_type<ds_replica>("ecove::ds_replica");
   cfg.add_message_type<standby_of>("ecove::standby_of");
   cfg.add_message_type<mesh_request>("ecove::mesh_request");

@@ -56,6 +56,7 @@ struct bulk_chunk;
 struct bulk_ack;
 struct viewer_input;
 struct ring_event;
+struct stage_progress;
 struct ds_replica;
 struct standby_of;
 struct mesh_request;
@@ -78,7 +79,7 @@ using data_server_actor =
 using compositor_actor =
     caf::typed_actor<caf::reacts_to<data_server_actor>, caf::reacts_to<join_refused>, caf::reacts_to<frame_plan>,
                      caf::reacts_to<sub_image>, caf::reacts_to<tick_atom>, caf::reacts_to<stop_atom>,
-                     caf::reacts_to<stop_request>, caf::reacts_to<ring_event>, caf::reacts_to<web_input_atom>,
+                     caf::reacts_to<stop_request>, caf::reacts_to<ring_event>, caf::reacts_to<stage_progress>, caf::reacts_to<web_input_atom>,
                      caf::reacts_to<frame_done>>;
 
 /// Rendering agent: told the data server's handle (then joins), its scene part and ring changes,
@@ -309,6 +310,12 @@ struct ring_event {
   std::string json;
 };
 
+/// Data server -> compositor: a long stage's progress before the first frame (progress_report's
+/// JSON: node, stage, done, elapsed_s), for the live view's status line.
+struct stage_progress {
+  std::string json;
+};
+
 /// Any node -> data server on connecting, as an agent or the compositor.
 struct join_request {
   std::string name;
@@ -515,6 +522,9 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, ring_event& x) {
   return f(caf::meta::type_name("ring_event"), x.json);
+}
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, stage_progress& x) {
+  return f(caf::meta::type_name("stage_progress"), x.json);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, send_turn& x) {
   return f(caf::meta::type_name("send_turn"), x.frame, x.version);

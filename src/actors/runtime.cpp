@@ -1,5 +1,7 @@
 #include "actors/runtime.hpp"
 
+#include "actors/progress_report.hpp"
+
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -65,13 +67,18 @@ security::tunnel_limits tunnel_limits_of(const cluster_config& c) {
 }
 
 /// `shown`: the scene's name when not c.mesh (a standby's fetched copy keeps the cluster's name).
-std::shared_ptr<const scene> load_with_progress(const cluster_config& c, const std::string& who, const std::string& shown = {}) {
-  const bool tty = ::isatty(STDERR_FILENO);
-  auto s = std::make_shared<scene>(load_scene(c, [&](std::string_view stage, double f) {
-    if (tty) std::cerr << "\r" << who << ": " << stage << " " << int(100 * f) << "%\033[K" << std::flush;
-  }));
+/// `web`: this node's live view, if it has one: it shows the stages' progress too.
+std::shared_ptr<const scene> load_with_progress(const cluster_config& c, const std::string& who, const std::string& shown = {},
+                                                const std::shared_ptr<web::web_view>& web = nullptr) {
+  std::shared_ptr<scene> s;
+  {
+    progress_report report(who, [web](std::string json) {
+      if (web) web->progress(std::move(json));
+    });
+    report("load", 0.0);
+    s = std::make_shared<scene>(load_scene(c, [&](std::string_view stage, double f) { report(stage, f); }));
+  }
   if (!shown.empty()) s->name = shown;
-  if (tty) std::cerr << "\r\033[K";
   std::cerr << who << ": " << s->name << ": " << s->mesh.faces.size() << " faces in " << s->data.fragments.size()
             << " fragments (load " << int(s->load_ms) << " ms, partition " << int(s->partition_ms) << " ms, normals and closure " << int(s->normals_ms) << " ms)" << std::endl;
   for (const auto& w : s->load_warnings) std::cerr << who << ": " << w << std::endl;
@@ -114,7 +121,7 @@ run_result run_in_process(const cluster_config& c) {
   } catch (const std::exception& e) {
     return {1, e.what()};
   }
-  auto s = load_with_progress(c, "data server");
+  auto s = load_with_progress(c, "data server", {}, web);
   auto outcome = std::make_shared<run_outcome>();
   {
     caf::actor_system sys{cfg};
@@ -446,7 +453,7 @@ struct reconnector {
   cluster_config mine = c.as_seen_by(me);
   std::shared_ptr<const scene> s;
   if ((me.has(node_role::data_server) && !standby) || (me.has(node_role::compositor) && c.reference))
-    s = load_with_progress(mine, name, c.mesh);
+    s = load_with_progress(mine, name, c.mesh, web);
   caf::actor_system sys{cfg};
   if (me.has(node_role::data_server)) {
     // A standby first reaches the primary (retrying until runtime.startup_timeout), then loads

@@ -32,6 +32,7 @@ scene load_scene(const cluster_config& config, const std::function<void(std::str
   geometry::mesh_load_report report;
   s.mesh = geometry::load_mesh_source(config.resolved_mesh(), &report);
   s.load_ms = ms_since(t0);
+  if (progress) progress("load", 1.0);
   s.load_warnings = std::move(report.warnings);
   if (std::string w = geometry::precision_warning(s.mesh); !w.empty()) s.load_warnings.push_back(std::move(w));
   t0 = std::chrono::steady_clock::now();
@@ -39,7 +40,7 @@ scene load_scene(const cluster_config& config, const std::function<void(std::str
   o.schema = geometry::gaea_schema::parse(config.schema);
   o.weeding = geometry::weeding_options{};
   o.threads = 0; // every core: the same partition, sooner
-  if (progress) o.progress = progress;
+  if (progress) o.progress = [&](std::string_view stage, double f) { progress(std::string("partition: ") + std::string(stage), f); };
   const auto p = geometry::partition_mesh(s.mesh, o);
   // Complement masks are built per owner set when the sets are planned (make_scene_part);
   // only flattened masks come from the fragments.
@@ -51,6 +52,7 @@ scene load_scene(const cluster_config& config, const std::function<void(std::str
   s.data = geometry::make_partition_data(s.mesh, o.schema, o.rule, o.connectivity, p.fragments, p.codes.codes, masks);
   s.partition_ms = ms_since(t0);
   t0 = std::chrono::steady_clock::now();
+  if (progress) progress("normals and closure", 0.0);
   s.bounds = render::bounds_of(s.mesh);
   { // two independent linear passes, one per core
     std::exception_ptr failed;
@@ -66,6 +68,7 @@ scene load_scene(const cluster_config& config, const std::function<void(std::str
     if (failed) std::rethrow_exception(failed);
   }
   s.normals_ms = ms_since(t0);
+  if (progress) progress("normals and closure", 1.0);
   return s;
 }
 
@@ -130,14 +133,14 @@ bool uses_proxies(const cluster_config& config) {
 }
 
 std::vector<geometry::set_proxy> build_proxies(const scene& s, const cluster_config& config, const owner_plan& plan,
-                                               const std::function<void(std::size_t)>& done) {
+                                               const std::function<void(double)>& progress) {
   if (!uses_proxies(config)) return {};
   geometry::complement_options o;
   o.budget = config.mask_budget;
   o.error = config.mask_error;
   o.with = config.mask_simplifier;
   const auto peers = static_cast<std::uint32_t>(plan.faces_of.size());
-  return geometry::build_set_proxies(s.mesh, plan.faces_of, geometry::proxy_fraction(config.mask_budget, peers), o, 0, done);
+  return geometry::build_set_proxies(s.mesh, plan.faces_of, geometry::proxy_fraction(config.mask_budget, peers), o, 0, progress);
 }
 
 std::vector<const geometry::set_proxy*> refs_of(const std::vector<geometry::set_proxy>& proxies) {

@@ -73,9 +73,9 @@ owner_plan plan_owners(const scene& s, const cluster_config& config, std::uint32
 bool uses_proxies(const cluster_config& config);
 
 /// The proxy of every set of `plan` (empty unless uses_proxies), the sets spread over the
-/// machine's cores. `done(k)` (may be empty) hears of each set finished, from a worker thread.
+/// machine's cores. `progress` (may be empty) hears the share done, from a worker thread.
 std::vector<geometry::set_proxy> build_proxies(const scene& s, const cluster_config& config, const owner_plan& plan,
-                                               const std::function<void(std::size_t)>& done = {});
+                                               const std::function<void(double)>& progress = {});
 /// Pointers to each of `proxies`, as make_scene_part takes them.
 std::vector<const geometry::set_proxy*> refs_of(const std::vector<geometry::set_proxy>& proxies);
 

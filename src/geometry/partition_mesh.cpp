@@ -42,6 +42,7 @@ mesh_partition partition_mesh(const triangle_mesh& mesh, const partition_options
   out.timings_ms.classify = ms_since(t0);
 
   t0 = clock::now();
+  if (options.progress) options.progress("group", 0.0);
   out.fragments = group_polygons(mesh, incidence, out.codes.codes, options.connectivity);
   out.timings_ms.group = incidence_ms + ms_since(t0);
   if (options.progress) options.progress("group", 1.0);
@@ -51,6 +52,7 @@ mesh_partition partition_mesh(const triangle_mesh& mesh, const partition_options
 
   if (options.weeding || options.distortion || options.merge_to > 0) {
     t0 = clock::now();
+    if (options.progress && options.weeding) options.progress("weed", 0.0);
     std::vector<glm::dvec3> normals(mesh.faces.size());
     std::vector<double> areas(mesh.faces.size());
     constexpr std::size_t block = 1u << 16;
@@ -72,6 +74,7 @@ mesh_partition partition_mesh(const triangle_mesh& mesh, const partition_options
       out.stranded = w.stranded;
       out.summary = summarize_fragments(out.fragments);
       out.timings_ms.weed = ms_since(t0);
+      if (options.progress) options.progress("weed", 1.0);
     }
     if (options.merge_to > 0) {
       t0 = clock::now();

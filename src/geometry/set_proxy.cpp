@@ -335,22 +335,22 @@ set_proxy build_set_proxy(const triangle_mesh& mesh, const proxy_frame& frame, s
 
 std::vector<set_proxy> build_set_proxies(const triangle_mesh& mesh, const std::vector<std::vector<std::uint32_t>>& sets,
                                          double fraction, const complement_options& o, unsigned threads,
-                                         const std::function<void(std::size_t)>& done) {
+                                         const std::function<void(double)>& progress) {
   const std::vector<std::span<const std::uint32_t>> views(sets.begin(), sets.end());
-  return build_set_proxies(mesh, views, fraction, o, threads, done);
+  return build_set_proxies(mesh, views, fraction, o, threads, progress);
 }
 
 std::vector<set_proxy> build_set_proxies(const triangle_mesh& mesh, std::span<const std::span<const std::uint32_t>> sets,
                                          double fraction, const complement_options& o, unsigned threads,
-                                         const std::function<void(std::size_t)>& done) {
+                                         const std::function<void(double)>& progress) {
   check_complement_options(o);
-  return build_set_proxies(mesh, frame_of(mesh), sets, fraction, o, threads, done);
+  return build_set_proxies(mesh, frame_of(mesh), sets, fraction, o, threads, progress);
 }
 
 std::vector<set_proxy> build_set_proxies(const triangle_mesh& mesh, const proxy_frame& frame,
                                          std::span<const std::span<const std::uint32_t>> sets, double fraction,
                                          const complement_options& o, unsigned threads,
-                                         const std::function<void(std::size_t)>& done) {
+                                         const std::function<void(double)>& progress) {
   if (o.with != mask_simplifier::meshopt)
     throw std::invalid_argument("mask_simplifier openmesh: owner-set proxies are built with meshopt only");
   if (!(fraction > 0.0)) throw std::invalid_argument("build_set_proxy: the fraction kept must be above 0");
@@ -361,12 +361,20 @@ std::vector<set_proxy> build_set_proxies(const triangle_mesh& mesh, const proxy_
   std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return sets[a].size() > sets[b].size(); });
   std::vector<set_work> work(sets.size());
   std::vector<set_proxy> out(sets.size());
-  std::atomic<std::size_t> finished{0};
+  double total = 0.0, done = 0.0; // work, in triangles
+  for (const auto& set : sets) total += double(set.size()) * (set.size() > 2 * o.piece_triangles ? 1.1 : 1.0);
+  std::mutex progress_lock;
+  const auto did = [&](double triangles) {
+    if (!progress) return;
+    std::lock_guard<std::mutex> lock(progress_lock);
+    done += triangles;
+    progress(total > 0.0 ? std::min(1.0, done / total) : 1.0);
+  };
   const auto finish = [&](std::size_t s) {
     out[s] = finish_set(mesh, work[s], sets[s], o);
+    const bool split = work[s].split();
     work[s] = {};
-    const std::size_t k = finished.fetch_add(1) + 1;
-    if (done) done(k);
+    did(double(sets[s].size()) * (split ? 0.1 : 1.0));
   };
   // Sets within two pieces are simplified whole, one set a task; the pieces of larger sets are
   // the tasks of stage 1, spread over the threads, each set's stage 2 one task after.
@@ -382,14 +390,23 @@ std::vector<set_proxy> build_set_proxies(const triangle_mesh& mesh, const proxy_
       widest = std::max(widest, work[s].verts.size());
       for (std::size_t k = 0; k < work[s].piece_end.size(); ++k) pieces.emplace_back(s, k);
     }
-  if (pieces.empty()) return out;
+  if (pieces.empty()) {
+    if (progress) progress(1.0);
+    return out;
+  }
   table_pool pool(widest);
   parallel_for(pieces.size(), threads,
-               [&](std::size_t i) { simplify_piece(work[pieces[i].first], pieces[i].second, fraction, o, pool); });
+               [&](std::size_t i) {
+                 set_work& w = work[pieces[i].first];
+                 const std::size_t k = pieces[i].second;
+                 simplify_piece(w, k, fraction, o, pool);
+                 did(double(w.piece_end[k] - (k == 0 ? 0 : w.piece_end[k - 1])));
+               });
   std::vector<std::size_t> split;
   for (std::size_t s : order)
     if (work[s].split()) split.push_back(s);
   parallel_for(split.size(), threads, [&](std::size_t i) { finish(split[i]); });
+  if (progress) progress(1.0);
   return out;
 }
 

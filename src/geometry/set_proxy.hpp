@@ -54,14 +54,15 @@ set_proxy build_set_proxy(const triangle_mesh& mesh, const proxy_frame& frame, s
 double proxy_fraction(double budget, std::uint32_t peers);
 
 /// Every set's proxy, the sets (or, for large sets, their pieces) spread over `threads` worker
-/// threads (0: the machine's cores). `done(k)` (may be empty) is called from a worker after each
-/// set, k sets done so far. The same proxies on any number of threads.
+/// threads (0: the machine's cores). `progress(share)` (may be empty) is called from a worker,
+/// one call at a time, after each set or piece: the share of the work done (its triangles; a
+/// set's second stage counts a tenth of them), 1 last. The same proxies on any number of threads.
 std::vector<set_proxy> build_set_proxies(const triangle_mesh& mesh, std::span<const std::span<const std::uint32_t>> sets,
                                          double fraction, const complement_options& o, unsigned threads = 0,
-                                         const std::function<void(std::size_t)>& done = {});
+                                         const std::function<void(double)>& progress = {});
 std::vector<set_proxy> build_set_proxies(const triangle_mesh& mesh, const std::vector<std::vector<std::uint32_t>>& sets,
                                          double fraction, const complement_options& o, unsigned threads = 0,
-                                         const std::function<void(std::size_t)>& done = {});
+                                         const std::function<void(double)>& progress = {});
 
 /// The complement mask of an agent from the proxies of every set it does not own (`others`):
 /// their triangles, vertices compacted in first-use order. `simplified` is true when any was.
@@ -69,7 +70,7 @@ std::vector<set_proxy> build_set_proxies(const triangle_mesh& mesh, const std::v
 std::vector<set_proxy> build_set_proxies(const triangle_mesh& mesh, const proxy_frame& frame,
                                          std::span<const std::span<const std::uint32_t>> sets, double fraction,
                                          const complement_options& o, unsigned threads,
-                                         const std::function<void(std::size_t)>& done);
+                                         const std::function<void(double)>& progress);
 
 complement_mask complement_from_proxies(const triangle_mesh& mesh, std::span<const set_proxy* const> others);
 

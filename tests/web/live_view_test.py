@@ -239,6 +239,13 @@ def case_load(args, out):
         check(ring is not None and len(ring["nodes"]) == 2 and all(n["own_faces"] > 0 for n in ring["nodes"]),
               "the ring panel lists both agents with their owner sets")
         check(page(d, "document.querySelectorAll('#ring tbody tr').length") == 2, "the ring table has a row per agent")
+        # The stages before the first frame reach the page (the newest in its hello, later ones
+        # as they end): each names its node and stage, its share done in [0, 1] and its time.
+        progress = page(d, "window.ecove.progress")
+        check(bool(progress) and all(p["node"] and p["stage"] and 0 <= p["done"] <= 1 and p["elapsed_s"] >= 0
+                                     for p in progress), f"the page heard the stages before the first frame: {progress}")
+        check(not page(d, "document.getElementById('status').textContent").startswith("preparing"),
+              "the status line no longer says the scene is being prepared once frames come")
         stages = page(d, "window.ecove.lastInfo.timings_ms")
         check(all(k in stages for k in ("RT_max", "CLT_max", "CMP", "latency")), f"each frame carries eq. 3.3's stages: {stages}")
         n = frames_within(d, 5, 30.0)

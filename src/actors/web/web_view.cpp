@@ -238,7 +238,8 @@ void web_view::handle_ws_ready(mg_connection* conn) {
              {"limits", {{"pitch", actors::max_pitch}, {"min_distance", actors::min_distance}, {"max_distance", actors::max_distance}}},
              {"palette", owner_palette()},
              {"ring", ring_json_.empty() ? json(nullptr) : json::parse(ring_json_)},
-             {"events", events}};
+             {"events", events},
+             {"progress", progress_json_.empty() ? json(nullptr) : json::parse(progress_json_)}};
     v->texts.push_back(hello.dump()); // before anyone else can find it in viewers_
     viewers_[conn] = v;
   }
@@ -486,6 +487,15 @@ void web_view::event(std::string j) {
     if (events_.size() > 64) events_.pop_front();
   }
   send_text_to_all(json{{"type", "event"}, {"event", json::parse(j)}}.dump());
+}
+
+void web_view::progress(std::string j) {
+  json parsed = json::parse(j);
+  {
+    std::lock_guard lk(mutex_);
+    progress_json_ = std::move(j);
+  }
+  send_text_to_all(json{{"type", "progress"}, {"progress", std::move(parsed)}}.dump());
 }
 
 web_counters web_view::counters() const {

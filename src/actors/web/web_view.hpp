@@ -11,7 +11,8 @@
 /// - server -> page, binary: a frame, u32 little-endian n, n bytes of JSON (frame number, view,
 ///   eq. 3.3's stages, bytes per owner), then the image (image/jpeg or image/png);
 /// - server -> page, text JSON: "hello" (viewer id, camera mode, ring, recent events), "ring"
-///   (each re-formed ring), "event" (lost, joined, rebalanced, as they happen), "error";
+///   (each re-formed ring), "event" (lost, joined, rebalanced, as they happen), "progress" (a
+///   stage before the first frame: loading, partitioning, mask proxies), "error";
 /// - page -> server, text JSON: {"type":"view", "yaw", "pitch", "distance", "input"} and
 ///   {"type":"options", "image":"jpeg"|"png", "owners":bool} and {"type":"ack"} (a frame drawn).
 
@@ -98,6 +99,9 @@ public:
   void ring(std::string json);
   /// A membership event (JSON object), sent to all; the last 64 go to every newcomer.
   void event(std::string json);
+  /// Progress of a stage before the first frame (JSON object: node, stage, done, elapsed_s;
+  /// progress_report's), sent to all; the latest goes to every newcomer in its hello.
+  void progress(std::string json);
 
   web_counters counters() const;
   std::size_t viewers() const;
@@ -132,6 +136,7 @@ private:
   bool wake_pending_ = false;
   std::string ring_json_;
   std::deque<std::string> events_;
+  std::string progress_json_; ///< the latest progress report (empty: none yet)
   web_counters counters_;
 
   std::mutex frame_mutex_;

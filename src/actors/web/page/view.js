@@ -11,7 +11,7 @@ const state = window.ecove = {
   viewer: 0, camera: 'shared', connected: false, closed: null, errors: [],
   frames: 0, lastFrame: -1, frameLog: [], events: [], ring: null, latencies: [], transit: [], inPage: [], toPage: [],
   view: { yaw: 0, pitch: 20, distance: 2.5 }, home: { yaw: 0, pitch: 20, distance: 2.5 },
-  limits: { pitch: 89, min_distance: 0.5, max_distance: 100 }, palette: [],
+  limits: { pitch: 89, min_distance: 0.5, max_distance: 100 }, palette: [], progress: [],
 };
 let input = 0;                 // number of our last input
 const inputAt = new Map();     // input number -> performance.now() when it was made
@@ -56,17 +56,30 @@ function onText(m) {
       : `own camera: your views are rendered in turn with the other viewers' (you are viewer ${m.viewer})`;
     if (m.ring) showRing(m.ring);
     m.events.forEach(showEvent);
+    showProgress(m.progress);
     if (m.camera === 'own') sendView(); // own mode: the cluster renders for us once it has our camera
   } else if (m.type === 'ring') {
     showRing(m.ring);
   } else if (m.type === 'event') {
     showEvent(m.event);
+  } else if (m.type === 'progress') {
+    showProgress(m.progress);
   } else if (m.type === 'error') {
     state.errors.push(m.message);
     waitingFor = 0; // a refused view is never rendered
     inputAt.clear();
     status('the cluster refused: ' + m.message, true);
   }
+}
+
+// A stage before the first frame (loading, partitioning, mask proxies), in the status line
+// until a frame is drawn.
+function showProgress(p) {
+  if (!p) return;
+  state.progress.push(p);
+  if (state.progress.length > 200) state.progress.splice(0, 100);
+  if (state.frames > 0) return;
+  status(`preparing the scene: ${p.node}: ${p.stage} ${Math.floor(100 * p.done)}% (${p.elapsed_s.toFixed(1)} s)`);
 }
 
 let statsShown = 0;
@@ -97,6 +110,7 @@ async function drawFrame(buf, arrived) {
   if (info.encoded_wall_ns) state.toPage.push(arrived - info.encoded_wall_ns / 1e6); // encoded to arrived
   for (const list of [state.transit, state.inPage, state.toPage]) if (list.length > 2000) list.splice(0, 1000);
   state.frames++;
+  if (state.frames === 1 && state.progress.length && state.connected) status('connected');
   state.lastFrame = info.frame;
   state.lastInfo = info;
   state.frameLog.push({ frame: info.frame, at: now, wall: Date.now(), bytes: info.image_bytes, viewer: info.view.viewer, input: info.view.input });
