@@ -362,8 +362,13 @@ TEST_CASE("deploy/cluster.sh: 4 agent processes on loopback, 200 frames equal to
   // connections from the tunnels in-process, so there is no local port to send BASP to. The
   // issue's 32 bytes (a BASP header announcing 1 GiB) sent to a node's port meet the sealed
   // handshake.
+  // Every node listening before any is looked at: the processes start in parallel, and under
+  // ASan with other tests beside it agent-1 was once not listening yet when agent-4 was.
   auto pids = node_pids(dir / "logs", 5, [](auto& p) {
-    return listening_ports(p["ds"]).count(base_port()) && listening_ports(p["agent-4"]).count(base_port() + 4);
+    if (!listening_ports(p["ds"]).count(base_port())) return false;
+    for (int a = 1; a <= 4; ++a)
+      if (!listening_ports(p["agent-" + std::to_string(a)]).count(base_port() + a)) return false;
+    return true;
   });
   REQUIRE(pids.size() == 5);
   std::map<std::string, std::set<int>> listens;
