@@ -14,6 +14,11 @@ arrive: load, partition, normals and closure, CAMP's plan, mask proxies (builds 
 them), scene parts, distribution (from the parts until the ring is ready: transfer and the agents'
 setup), first frame (ring ready to the first frame written), then the median frame interval.
 The log-log plot (gnuplot) has the time to the first frame against faces.
+
+--nodes runs one process per node instead (deploy/cluster.sh: the data server with the compositor,
+and each agent, on loopback, ports from the tests' one allocator, deploy/port-block.sh): the same
+stages from the data server's log, timed as its lines appear, and the peak RSS of each role (the
+data server's, and the largest agent's), read from /proc while the nodes run.
 """
 import argparse
 import hashlib
@@ -24,6 +29,7 @@ import shutil
 import statistics
 import subprocess
 import sys
+import threading
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -119,6 +125,103 @@ def run_once(ecove, mesh, args, out):
     return r
 
 
+def run_nodes(ecove, mesh, args, out):
+    """One run of one process per node (deploy/cluster.sh): its stages in ms, frame interval, and
+    the peak RSS in MB of the data server's process and of the largest agent's."""
+    shutil.rmtree(out, ignore_errors=True)
+    os.makedirs(out)
+    w, h = args.size.split("x")
+    logs = os.path.join(out, "logs")
+    template = os.path.join(out, "cluster.toml.in")
+    with open(template, "w") as f:
+        f.write(f'[scene]\nmesh = "{os.path.abspath(mesh)}"\nmasks = "complement"\n'
+                f"[render]\nwidth = {w}\nheight = {h}\nframes = {args.frames}\n"
+                f'[output]\ndir = "{os.path.join(out, "run")}"\npng = false\nreference = false\n'
+                f'[runtime]\nkey_file = "{os.path.join(out, "cluster.key")}"\n')
+        if args.frame_timeout:
+            f.write(f"frame_timeout = {args.frame_timeout}\n")
+        f.write('[[node]]\nname = "ds"\nroles = ["data-server", "compositor"]\nport = @P0@\n')
+        for a in range(1, args.agents + 1):
+            f.write(f'[[node]]\nname = "agent-{a}"\nroles = ["agent"]\nport = @P{a}@\n')
+    config = os.path.join(out, "cluster.toml")
+    # Ports: a block of the tests' allocator, held while the shell (and so the cluster) runs.
+    script = (f'source "{ROOT}/deploy/port-block.sh" && port_block base && cp "{template}" "{config}" && '
+              f'for k in $(seq 0 {args.agents}); do sed -i "s/@P$k@/$((base + k))/" "{config}"; done && '
+              f'ECOVE="{ecove}" ECOVE_LOG_DIR="{logs}" "{ROOT}/deploy/cluster.sh" "{config}"')
+    seen = []  # (seconds since start, line) of the data server's log
+    peaks = {}  # node name -> peak RSS in kB (VmHWM), last read while it ran
+    done = threading.Event()
+
+    def watch():
+        pos = 0
+        partial = ""
+        while True:
+            finished = done.is_set()
+            try:
+                with open(os.path.join(logs, "ds.log"), errors="replace") as f:
+                    f.seek(pos)
+                    chunk = f.read()
+                    pos = f.tell()
+            except FileNotFoundError:
+                chunk = ""
+            now = time.time() - t0
+            partial += chunk
+            *lines, partial = partial.split("\n")
+            seen.extend((now, line) for line in lines)
+            try:
+                with open(os.path.join(logs, "pids")) as f:
+                    for row in f:
+                        name, _host, pid = row.split()
+                        try:
+                            with open(f"/proc/{pid}/status") as st:
+                                for line in st:
+                                    if line.startswith("VmHWM:"):
+                                        peaks[name] = max(peaks.get(name, 0), int(line.split()[1]))
+                        except (FileNotFoundError, ProcessLookupError):
+                            pass
+            except FileNotFoundError:
+                pass
+            if finished:
+                return
+            time.sleep(0.02)
+
+    t0 = time.time()
+    watcher = threading.Thread(target=watch)
+    watcher.start()
+    with open(os.path.join(out, "cluster.out"), "w") as log:
+        p = subprocess.run(["bash", "-c", script], stdout=log, stderr=subprocess.STDOUT)
+    done.set()
+    watcher.join()
+    if p.returncode != 0:
+        raise RuntimeError(f"deploy/cluster.sh exited {p.returncode}; see {out}/cluster.out and {logs}")
+
+    def at(pattern):
+        for t, line in seen:
+            m = re.search(pattern, line)
+            if m:
+                return t, m
+        raise RuntimeError(f"no line matching {pattern!r} in {logs}/ds.log")
+
+    _, m = at(r"fragments \(load (\d+) ms, partition (\d+) ms(?:, normals and closure (\d+) ms)?\)")
+    r = {"load": int(m.group(1)), "partition": int(m.group(2)),
+         "normals_closure": int(m.group(3)) if m.group(3) else None}
+    t_plan, m = at(r"owner sets planned in (\d+) ms, (?:mask proxies in (\d+) ms, )?scene parts built in (\d+) ms")
+    r["camp_plan"] = int(m.group(1))
+    r["mask_proxies"] = int(m.group(2)) if m.group(2) else None
+    r["scene_parts"] = int(m.group(3))
+    t_ready, _ = at(r"cluster ready")
+    t_first, _ = at(r"^frame 1/")
+    r["distribution"] = round(1000 * (t_ready - t_plan))
+    r["ready_to_first_frame"] = round(1000 * (t_first - t_ready))
+    r["to_first_frame"] = round(1000 * t_first)
+    r["to_ring_ready"] = round(1000 * t_ready)
+    with open(os.path.join(out, "run", "stats.json")) as f:
+        r["frame_interval"] = json.load(f)["summary"]["median_ms"]["frame_interval"]
+    r["peak_rss_mb"] = peaks.get("ds", 0) / 1024
+    r["agent_peak_rss_mb"] = max([v for k, v in peaks.items() if k != "ds"] or [0]) / 1024
+    return r
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--meshes", default="dragon,x4,x16")
@@ -132,6 +235,7 @@ def main():
     ap.add_argument("--frame-timeout", type=float, help="runtime.frame_timeout in seconds (default: the config's 10)")
     ap.add_argument("--cache", default=os.path.join(ROOT, "data", "large"))
     ap.add_argument("--out", default="/tmp/ecove-large-bench")
+    ap.add_argument("--nodes", action="store_true", help="one process per node (deploy/cluster.sh) instead of one in all")
     ap.add_argument("--json")
     ap.add_argument("--plot")
     args = ap.parse_args()
@@ -144,11 +248,14 @@ def main():
         for run in range(args.runs):
             for label, binary in binaries.items():
                 print(f"{name}, {label}, run {run + 1} of {args.runs}", file=sys.stderr, flush=True)
-                r = run_once(binary, mesh, args, os.path.join(args.out, f"{name}-{label}-{run}"))
+                where = os.path.join(args.out, f"{name}-{label}-{run}")
+                r = run_nodes(binary, mesh, args, where) if args.nodes else run_once(binary, mesh, args, where)
                 r.update({"mesh": name, "binary": label, "run": run})
                 results.append(r)
     stages = ["load", "partition", "normals_closure", "camp_plan", "mask_proxies", "scene_parts", "distribution",
-              "ready_to_first_frame", "to_first_frame", "frame_interval", "peak_rss_mb"]
+              "ready_to_first_frame", "to_ring_ready", "to_first_frame", "frame_interval", "peak_rss_mb"]
+    if args.nodes:
+        stages.append("agent_peak_rss_mb")
     width = {s: max(len(s), 7) + 2 for s in stages}  # a column per stage, wide enough for its name
     print(f"\n{'mesh':<8}{'binary':<10}" + "".join(f"{s:>{width[s]}}" for s in stages))
     summary = []
@@ -159,10 +266,12 @@ def main():
             med.update({"mesh": name, "binary": label})
             summary.append(med)
             print(f"{name:<8}{label:<10}" + "".join(f"{'-' if med[s] is None else f'{med[s]:.0f}':>{width[s]}}" for s in stages))
-    print("(ms, but peak RSS in MB; medians of", args.runs, "runs)")
+    print("(ms, but peak RSS in MB; medians of", args.runs, "runs;",
+          "one process per node: peak_rss_mb is the data server's with the compositor)" if args.nodes else "one process)")
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"agents": args.agents, "size": args.size, "frames": args.frames, "runs": results, "medians": summary}, f, indent=2)
+            json.dump({"agents": args.agents, "size": args.size, "frames": args.frames, "nodes": args.nodes, "runs": results,
+                       "medians": summary}, f, indent=2)
         print(f"wrote {args.json}")
     if args.plot and shutil.which("gnuplot"):
         faces = {"dragon": 871414, "x4": 3485656, "x16": 13942624, "x64": 55770496}

@@ -1,6 +1,7 @@
 // ecove: collaborative distributed rendering of large triangle meshes.
 // Run `ecove --help` for the sub-commands.
 #include <malloc.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cstdlib>
@@ -41,6 +42,17 @@ void exec_with_huge_pages(char** argv) {
   if (old.find("glibc.malloc.hugetlb") != std::string::npos) return;
   const std::string tunables = old.empty() ? "glibc.malloc.hugetlb=1" : old + ":glibc.malloc.hugetlb=1";
   if (setenv("GLIBC_TUNABLES", tunables.c_str(), 1) != 0) return;
+  // By the binary's own path when it is still there, so that the process keeps its name
+  // ("ecove", not "exe") for ps, top and pgrep.
+  char self[4096];
+  const ssize_t n = readlink("/proc/self/exe", self, sizeof self - 1);
+  struct stat here {}, there {};
+  if (n > 0) {
+    self[n] = '\0';
+    if (stat("/proc/self/exe", &here) == 0 && stat(self, &there) == 0 && here.st_dev == there.st_dev &&
+        here.st_ino == there.st_ino)
+      execv(self, argv);
+  }
   execv("/proc/self/exe", argv);
   // Still here: the exec failed. Go on without huge pages, and leave the environment as it was.
   if (had) setenv("GLIBC_TUNABLES", old.c_str(), 1);
