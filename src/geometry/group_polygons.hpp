@@ -28,8 +28,10 @@ struct fragmentation {
 };
 
 /// Groups faces into fragments. `codes[f]` is face f's code-vector (any integer labels work).
+/// With the edge rule, the mesh's vertices are split over `threads` worker threads (0: the
+/// machine's cores; the vertex rule keeps one); the fragments do not depend on it.
 fragmentation group_polygons(const triangle_mesh& mesh, const vertex_faces& incidence,
-                             std::span<const std::uint32_t> codes, adjacency rule);
+                             std::span<const std::uint32_t> codes, adjacency rule, unsigned threads = 1);
 
 } // namespace ecove::geometry
 

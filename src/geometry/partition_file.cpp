@@ -4,9 +4,11 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <exception>
 #include <fstream>
 #include <limits>
 #include <sstream>
+#include <thread>
 #include <unordered_map>
 
 #include <glm/common.hpp>
@@ -116,8 +118,22 @@ partition_data make_partition_data(const triangle_mesh& mesh, const gaea_schema&
   d.connectivity = connectivity;
   d.source_vertices = mesh.vertices.size();
   d.source_faces = mesh.faces.size();
-  d.source = mesh_checksum(mesh);
+  // The checksum (BLAKE2b over the whole mesh: 0.3 s at dragon x16) runs beside the per-face pass.
+  std::exception_ptr failed;
+  std::thread checksummer([&] {
+    try {
+      d.source = mesh_checksum(mesh);
+    } catch (...) {
+      failed = std::current_exception();
+    }
+  });
+  struct joiner {
+    std::thread& t;
+    ~joiner() { if (t.joinable()) t.join(); }
+  } join_checksummer{checksummer};
   d.fragments.resize(fragments.count());
+  if (fragments.fragment_size.size() == d.fragments.size())
+    for (std::size_t k = 0; k < d.fragments.size(); ++k) d.fragments[k].faces.reserve(fragments.fragment_size[k]);
   const double inf = std::numeric_limits<double>::infinity();
   for (auto& f : d.fragments) {
     f.bbox_min = glm::dvec3(inf);
@@ -161,6 +177,8 @@ partition_data make_partition_data(const triangle_mesh& mesh, const gaea_schema&
       f.mask.push_back(local);
     }
   }
+  checksummer.join();
+  if (failed) std::rethrow_exception(failed);
   return d;
 }
 

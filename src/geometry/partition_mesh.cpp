@@ -43,7 +43,7 @@ mesh_partition partition_mesh(const triangle_mesh& mesh, const partition_options
 
   t0 = clock::now();
   if (options.progress) options.progress("group", 0.0);
-  out.fragments = group_polygons(mesh, incidence, out.codes.codes, options.connectivity);
+  out.fragments = group_polygons(mesh, incidence, out.codes.codes, options.connectivity, options.threads);
   out.timings_ms.group = incidence_ms + ms_since(t0);
   if (options.progress) options.progress("group", 1.0);
 

@@ -27,7 +27,8 @@ struct partition_options {
   std::size_t merge_to = 0;
   /// Also measure the L2,1 distortion of the final fragments.
   bool distortion = false;
-  /// Worker threads for the per-face steps (classification, normals and areas for weeding);
+  /// Worker threads for the per-face steps (classification, grouping by edges, normals and
+  /// areas for weeding);
   /// 0: the machine's cores. The partition does not depend on it; `ecove partition` keeps 1 so
   /// that its step timings compare with the thesis's single-core tables.
   unsigned threads = 1;

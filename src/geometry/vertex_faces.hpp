@@ -28,11 +28,13 @@ private:
 /// Calls visit(f, g) once for every pair of distinct faces that share an edge (both ends), in
 /// a fixed order. Around each vertex a, the edges (a, b) with b > a of the faces at a are
 /// sorted by b; equal b means a shared edge, so each edge is seen once, from its lower end,
-/// and the faces' corners are read once per vertex (no per-edge search).
+/// and the faces' corners are read once per vertex (no per-edge search). This overload visits
+/// the edges whose lower end is in [first, last): ranges that split the vertices split the edges.
 template <class Visit>
-void for_each_shared_edge(const triangle_mesh& mesh, const vertex_faces& incidence, Visit&& visit) {
+void for_each_shared_edge(const triangle_mesh& mesh, const vertex_faces& incidence, std::uint32_t first, std::uint32_t last,
+                          Visit&& visit) {
   std::vector<std::pair<std::uint32_t, std::uint32_t>> spokes; // (b, face)
-  for (std::uint32_t a = 0; a < incidence.vertex_count(); ++a) {
+  for (std::uint32_t a = first; a < last; ++a) {
     spokes.clear();
     for (std::uint32_t g : incidence[a])
       for (std::uint32_t b : mesh.faces[g])
@@ -46,6 +48,9 @@ void for_each_shared_edge(const triangle_mesh& mesh, const vertex_faces& inciden
       i = j;
     }
   }
+}
+template <class Visit> void for_each_shared_edge(const triangle_mesh& mesh, const vertex_faces& incidence, Visit&& visit) {
+  for_each_shared_edge(mesh, incidence, 0, incidence.vertex_count(), visit);
 }
 
 /// True when face `f` of `mesh` has vertex `v` among its corners.

@@ -68,10 +68,14 @@ TEST_CASE("emp: invariants hold on the large meshes", "[geometry][slow]") {
 }
 
 TEST_CASE("emp: the partition is the same on any number of threads", "[geometry]") {
-  // The bunny (69,451 faces) is two classification blocks of 65,536; a grid-built model, so
-  // many normals lie on cell boundaries, where a tie rule that depended on order would show.
-  const auto* m = ecove::testing::need_mesh("bunny.ply", "the partition is compared across thread counts on the bunny");
+  // The bunny (69,451 faces) is two classification blocks of 65,536 and two grouping blocks of
+  // 32,768 vertices; a grid-built model, so many normals lie on cell boundaries, where a tie
+  // rule that depended on order would show. The armadillo is 6 grouping blocks, so fragments
+  // are joined from several threads at once.
+  const char* name = GENERATE("bunny.ply", "armadillo.off");
+  const auto* m = ecove::testing::need_mesh(name, "the partition is compared across thread counts");
   REQUIRE(m != nullptr);
+  INFO(name);
   partition_options o;
   o.weeding = weeding_options{};
   const auto one = partition_mesh(*m, o);
