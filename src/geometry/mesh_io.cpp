@@ -255,6 +255,18 @@ struct raw_mesh {
   std::vector<glm::dvec3> vertices;
   std::vector<std::uint32_t> corners;
   std::vector<std::size_t> polygon_end; ///< polygon p is corners[end[p-1], end[p])
+  /// A binary PLY's faces while every one so far is a triangle (then corners and polygon_end
+  /// stay empty: 20 bytes a face less at the peak); moved into them at the first other polygon.
+  std::vector<std::array<std::uint32_t, 3>> triangles;
+  /// triangles into corners and polygon_end, in file order (before a polygon of other size).
+  void spill_triangles() {
+    corners.reserve(corners.size() + 3 * triangles.size());
+    for (const auto& t : triangles) {
+      corners.insert(corners.end(), t.begin(), t.end());
+      polygon_end.push_back(corners.size());
+    }
+    triangles = {};
+  }
 };
 
 /// Counts above this cannot be indexed by triangle_mesh's 32-bit corners.
@@ -597,26 +609,41 @@ void read_ply_binary(const fs::path& file, std::string_view bytes, const ply_hea
       }
       continue;
     }
-    if (face) {
+    const bool tight = face && e.properties.size() == 1 && !big && *e.properties[0].count == ply_type::u8 &&
+                       (e.properties[0].type == ply_type::i32 || e.properties[0].type == ply_type::u32);
+    if (tight) {
+      raw.triangles.reserve(bounded(e.count, left, 13)); // "3 a b c": 13 bytes
+    } else if (face) {
       raw.polygon_end.reserve(bounded(e.count, left, 4));
       raw.corners.reserve(3 * raw.polygon_end.capacity());
     }
-    if (face && e.properties.size() == 1 && !big && *e.properties[0].count == ply_type::u8 &&
-        (e.properties[0].type == ply_type::i32 || e.properties[0].type == ply_type::u32)) {
+    if (tight) {
       // The common layout (`list uchar int vertex_indices` alone, little-endian), in one tight
-      // loop; the general loop below gives the same result for it.
+      // loop, triangles straight into raw.triangles until another polygon comes; the general
+      // loop below gives the same result for it.
       const bool is_signed = e.properties[0].type == ply_type::i32;
+      const auto corner = [&](std::uint64_t i, const char* at) {
+        std::uint32_t u;
+        std::memcpy(&u, at, 4);
+        const std::int64_t v = is_signed ? std::int64_t{static_cast<std::int32_t>(u)} : std::int64_t{u};
+        if (v < 0 || static_cast<std::uint64_t>(v) >= l.vertex_count) fail(file, face_index_error(i, v, l.vertex_count));
+        return static_cast<std::uint32_t>(v);
+      };
+      bool all_triangles = true;
       for (std::uint64_t i = 0; i < e.count; ++i) {
         if (p == end) fail(file, truncated(e.count, i, ply_element_noun(e, true)));
         const std::size_t n = static_cast<unsigned char>(*p++);
         if (static_cast<std::size_t>(end - p) / 4 < n) fail(file, truncated(e.count, i, ply_element_noun(e, true)));
-        for (std::size_t k = 0; k < n; ++k, p += 4) {
-          std::uint32_t u;
-          std::memcpy(&u, p, 4);
-          const std::int64_t v = is_signed ? std::int64_t{static_cast<std::int32_t>(u)} : std::int64_t{u};
-          if (v < 0 || static_cast<std::uint64_t>(v) >= l.vertex_count) fail(file, face_index_error(i, v, l.vertex_count));
-          raw.corners.push_back(static_cast<std::uint32_t>(v));
+        if (n == 3 && all_triangles) {
+          raw.triangles.push_back({corner(i, p), corner(i, p + 4), corner(i, p + 8)});
+          p += 12;
+          continue;
         }
+        if (all_triangles) {
+          raw.spill_triangles();
+          all_triangles = false;
+        }
+        for (std::size_t k = 0; k < n; ++k, p += 4) raw.corners.push_back(corner(i, p));
         raw.polygon_end.push_back(raw.corners.size());
       }
       continue;
@@ -1014,30 +1041,41 @@ triangle_mesh read_mesh(const std::filesystem::path& file, mesh_load_report* rep
         fail(file, std::string("not a text ") + (fmt == mesh_format::obj ? "OBJ" : "OFF") + " file (a NUL byte at offset " +
                        std::to_string(*at) + ")");
   }
-  const file_bytes contents(file);
-  const std::string_view bytes = contents.view();
-
   raw_mesh raw;
   mesh_load_report r;
-  switch (fmt) {
-  case mesh_format::ply: read_ply(file, bytes, raw, r.warnings); break;
-  case mesh_format::off: read_off(file, bytes, raw); break;
-  case mesh_format::obj: read_obj(file, bytes, raw); break;
-  case mesh_format::stl: read_stl(file, bytes, raw); break;
+  { // the file's bytes are let go as soon as they are parsed
+    const file_bytes contents(file);
+    const std::string_view bytes = contents.view();
+    switch (fmt) {
+    case mesh_format::ply: read_ply(file, bytes, raw, r.warnings); break;
+    case mesh_format::off: read_off(file, bytes, raw); break;
+    case mesh_format::obj: read_obj(file, bytes, raw); break;
+    case mesh_format::stl: read_stl(file, bytes, raw); break;
+    }
   }
 
   r.format = format_name(fmt);
   if (fmt == mesh_format::stl) weld_exact(raw);
   r.file_vertices = raw.vertices.size();
+  triangle_mesh mesh;
+  const bool as_triangles = !raw.triangles.empty();
+  if (as_triangles) { // every polygon a triangle (binary PLY): kept in place, minus repeats
+    r.file_polygons = raw.triangles.size();
+    mesh.faces = std::move(raw.triangles);
+    const auto kept = std::remove_if(mesh.faces.begin(), mesh.faces.end(), [](const std::array<std::uint32_t, 3>& t) {
+      return t[0] == t[1] || t[1] == t[2] || t[0] == t[2];
+    });
+    r.dropped_polygons = static_cast<std::size_t>(mesh.faces.end() - kept);
+    mesh.faces.erase(kept, mesh.faces.end());
+  }
   const std::size_t np = raw.polygon_end.size();
-  r.file_polygons = np;
+  if (!as_triangles) r.file_polygons = np;
 
   // Polygons to triangles, in file order: drop repeated consecutive corners (cyclically),
   // fan from the first corner, skip fan triangles that still repeat a corner (a pinched
   // polygon, corner repeated further apart, is otherwise fanned as it is); a polygon that
   // yields no triangle is dropped. A fan of k corners gives k - 2 triangles.
-  triangle_mesh mesh;
-  mesh.faces.reserve(raw.corners.size() >= 2 * np ? raw.corners.size() - 2 * np : np);
+  if (np > 0) mesh.faces.reserve(raw.corners.size() >= 2 * np ? raw.corners.size() - 2 * np : np);
   std::vector<std::uint32_t> poly;
   for (std::size_t p = 0, c = 0; p < np; ++p) {
     if (raw.polygon_end[p] - c == 3) { // a triangle: kept unless two corners repeat

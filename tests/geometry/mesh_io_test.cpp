@@ -247,6 +247,44 @@ TEST_CASE("read_mesh: ascii and binary PLY of one mesh give identical meshes", "
   CHECK(big.faces == ascii.faces);
 }
 
+TEST_CASE("read_mesh: binary PLY of triangles only, and triangles then other polygons, as the OFF reader reads them",
+          "[geometry]") {
+  // The tight binary layout keeps faces as triangles while every one is; a repeated corner drops
+  // the triangle either way, and a later quad or a 2-gon moves what came before into polygons.
+  const std::vector<std::array<double, 3>> v = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}, {0, 0, 1}, {5, 5, 5}};
+  const std::vector<std::vector<std::vector<std::int32_t>>> cases = {
+      {{0, 1, 2}, {0, 2, 3}, {1, 1, 2}, {0, 3, 4}},               // triangles only, one degenerate
+      {{0, 1, 2}, {2, 2, 3}, {0, 1, 2, 3}, {0, 3, 4}, {1, 2}},    // then a quad and a 2-gon
+      {{0, 0, 1}, {1, 2, 2}}};                                     // triangles, all degenerate: no faces
+  const scratch_dir dir;
+  for (std::size_t c = 0; c < cases.size(); ++c) {
+    INFO("case " << c);
+    std::string off = "OFF\n" + std::to_string(v.size()) + " " + std::to_string(cases[c].size()) + " 0\n";
+    for (const auto& p : v) off += std::to_string(p[0]) + " " + std::to_string(p[1]) + " " + std::to_string(p[2]) + "\n";
+    for (const auto& f : cases[c]) {
+      off += std::to_string(f.size());
+      for (auto i : f) off += " " + std::to_string(i);
+      off += "\n";
+    }
+    const auto ply = dir.write("case" + std::to_string(c) + ".ply", binary_ply({v, cases[c]}, false, "double"));
+    const auto off_file = dir.write("case" + std::to_string(c) + ".off", off);
+    if (c == 2) {
+      CHECK_THROWS_WITH(read_mesh(ply), Catch::Contains("no faces"));
+      CHECK_THROWS_WITH(read_mesh(off_file), Catch::Contains("no faces"));
+      continue;
+    }
+    mesh_load_report rp, ro;
+    const triangle_mesh a = read_mesh(ply, &rp), b = read_mesh(off_file, &ro);
+    CHECK(a.faces == b.faces);
+    CHECK(a.vertices == b.vertices);
+    CHECK(rp.file_polygons == cases[c].size());
+    CHECK(rp.file_polygons == ro.file_polygons);
+    CHECK(rp.dropped_polygons == ro.dropped_polygons);
+    CHECK(rp.triangulated_polygons == ro.triangulated_polygons);
+    CHECK(rp.unreferenced_vertices == ro.unreferenced_vertices);
+  }
+}
+
 TEST_CASE("read_mesh: OBJ quad and pentagon are fan-triangulated in file order", "[geometry]") {
   mesh_load_report r;
   const triangle_mesh m = read_mesh(fixture("quad_and_pentagon.obj"), &r);
