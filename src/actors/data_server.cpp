@@ -44,6 +44,9 @@ std::vector<std::string> static_membership::missing() const {
 namespace {
 
 struct ds_state {
+  /// The stage from the scene parts sent until every agent is ready (null outside it).
+  std::shared_ptr<progress_report> setup_progress;
+  std::string setup_stage;
   std::shared_ptr<const scene> sc;
   cluster_config cfg;
   std::shared_ptr<run_outcome> outcome;
@@ -365,6 +368,13 @@ void start_ring(ds_self self) {
   std::cerr << "data server: version " << st.version << ": " << peers << " owner sets planned in " << (t1 - t0) / 1'000'000
             << " ms, mask proxies in " << (t2 - t1) / 1'000'000 << " ms, scene parts built in " << (wall_ns() - t2) / 1'000'000
             << " ms" << std::endl;
+  // The parts' transfer and the agents' setup, reported as agents report ready.
+  const compositor_actor to = st.compositor;
+  st.setup_progress = std::make_shared<progress_report>("data server", [to](std::string json) {
+    if (to) caf::anon_send(to, stage_progress{std::move(json)});
+  });
+  st.setup_stage = "scene parts to " + std::to_string(peers) + " agents, and their setup";
+  (*st.setup_progress)(st.setup_stage, 0.0);
   replicate(self);
 }
 
@@ -937,7 +947,10 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
         if (st.finished || st.standby || st.taking_over || r.memory.version != st.version || r.memory.peer >= st.memory.size()) return;
         ++st.progress;
         st.memory[r.memory.peer] = r.memory;
-        if (++st.ready < st.agents.size()) return;
+        ++st.ready;
+        if (st.setup_progress) (*st.setup_progress)(st.setup_stage, double(st.ready) / double(st.agents.size()));
+        if (st.ready < st.agents.size()) return;
+        st.setup_progress.reset();
         const bool first_ready = !st.ever_running && st.term == 1; // after a takeover: "again"
         st.running = true;
         st.ever_running = true;
