@@ -53,14 +53,17 @@ mesh_partition partition_mesh(const triangle_mesh& mesh, const partition_options
   if (options.weeding || options.distortion || options.merge_to > 0) {
     t0 = clock::now();
     if (options.progress && options.weeding) options.progress("weed", 0.0);
-    std::vector<glm::dvec3> normals(mesh.faces.size());
+    // Weeding alone needs only its orphans' normals (it makes them as classified); merging and
+    // the distortion need every face's: 24 bytes a face (335 MB at dragon x16) only then.
+    const bool all_normals = options.distortion || options.merge_to > 0;
+    std::vector<glm::dvec3> normals(all_normals ? mesh.faces.size() : 0);
     std::vector<double> areas(mesh.faces.size());
     constexpr std::size_t block = 1u << 16;
     parallel_for((mesh.faces.size() + block - 1) / block, options.threads, [&](std::size_t b) {
       for (std::size_t f = b * block, end = std::min(mesh.faces.size(), f + block); f < end; ++f) {
         const auto& t = mesh.faces[f];
         const auto &a = mesh.vertices[t[0]], &c1 = mesh.vertices[t[1]], &c2 = mesh.vertices[t[2]];
-        normals[f] = quantize_normal(triangle_normal(a, c1, c2)); // as classified
+        if (all_normals) normals[f] = quantize_normal(triangle_normal(a, c1, c2)); // as classified
         areas[f] = triangle_area(a, c1, c2);
       }
     });

@@ -5,7 +5,9 @@
 #include <numeric>
 #include <stdexcept>
 
+#include "geometry/classify_faces.hpp"
 #include "geometry/classify_normal.hpp"
+#include "geometry/face_normals.hpp"
 
 namespace ecove::geometry {
 namespace {
@@ -59,8 +61,14 @@ weeding_result weed_orphans(const triangle_mesh& mesh, const vertex_faces& incid
                             std::span<const glm::dvec3> normals, std::span<const double> areas,
                             std::span<const glm::dvec3> code_vectors, const weeding_options& options) {
   const std::size_t n = mesh.faces.size(), count = fragments.count();
-  if (codes.size() != n || normals.size() != n || areas.size() != n || fragments.fragment_of_face.size() != n)
-    throw std::invalid_argument("weed_orphans: one code, normal and area per face expected");
+  if (codes.size() != n || (normals.size() != n && !normals.empty()) || areas.size() != n ||
+      fragments.fragment_of_face.size() != n)
+    throw std::invalid_argument("weed_orphans: one code, normal (or none) and area per face expected");
+  const auto normal_of = [&](std::uint32_t f) {
+    if (!normals.empty()) return normals[f];
+    const auto& t = mesh.faces[f];
+    return quantize_normal(triangle_normal(mesh.vertices[t[0]], mesh.vertices[t[1]], mesh.vertices[t[2]]));
+  };
 
   // Which fragments to weed.
   std::vector<char> weed(count, 0);
@@ -104,11 +112,12 @@ weeding_result weed_orphans(const triangle_mesh& mesh, const vertex_faces& incid
     for (std::size_t i = 0; i < frontier.size(); ++i) {
       const std::uint32_t f = frontier[i];
       double best_dot = -3.0;
-      const bool degenerate = normals[f] == glm::dvec3(0.0);
+      const glm::dvec3 normal = normal_of(f);
+      const bool degenerate = normal == glm::dvec3(0.0);
       for_each_neighbour(mesh, incidence, f, options.connectivity, [&](std::uint32_t g) {
         const std::uint32_t k = owner[g];
         if (k == none) return;
-        const double d = degenerate ? 0.0 : dot3(normals[f], code_vectors[fragment_code[k]]);
+        const double d = degenerate ? 0.0 : dot3(normal, code_vectors[fragment_code[k]]);
         if (d > best_dot || (d == best_dot && k < choice[i])) {
           best_dot = d;
           choice[i] = k;

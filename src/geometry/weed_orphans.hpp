@@ -43,7 +43,9 @@ std::vector<double> fragment_popularity(const fragmentation& f, std::span<const 
 /// nearest its normal (largest dot; ties to the lower fragment), so they grow inward from the
 /// neighbours. A face only ever joins a fragment it touches, so fragments stay connected and
 /// each face stays in exactly one. Fragments are never merged with each other.
-/// `normals` may hold zero vectors (degenerate faces: they join their lowest adjacent fragment).
+/// `normals` may hold zero vectors (degenerate faces: they join their lowest adjacent fragment);
+/// empty, each face's normal is made when needed as classify_faces makes it (quantize_normal of
+/// triangle_normal), for the orphans only.
 weeding_result weed_orphans(const triangle_mesh& mesh, const vertex_faces& incidence,
                             std::span<const std::uint32_t> codes, const fragmentation& fragments,
                             std::span<const glm::dvec3> normals, std::span<const double> areas,

@@ -69,6 +69,23 @@ TEST_CASE("weed_orphans: no orphan is left, none joins a non-neighbour, fragment
   }
 }
 
+TEST_CASE("weed_orphans: the orphans' normals made on demand weed as the whole normal array does", "[geometry]") {
+  for (const char* name : {"bunny.ply", "armadillo.off", "fandisk.obj"}) {
+    const auto* m = ecove::testing::need_mesh(name, "weeding is checked on real meshes");
+    REQUIRE(m != nullptr);
+    INFO(name);
+    const auto with_array = run(*m, "gaea-3", weeding_options{}); // distortion on: every face's normal made first
+    partition_options o;
+    o.schema = gaea_schema::parse("gaea-3");
+    o.weeding = weeding_options{};
+    const auto on_demand = partition_mesh(*m, o);
+    CHECK(on_demand.weeded == with_array.weeded);
+    CHECK(on_demand.weeded > 0);
+    CHECK(on_demand.fragments.fragment_of_face == with_array.fragments.fragment_of_face);
+    CHECK(on_demand.codes.codes == with_array.codes.codes);
+  }
+}
+
 TEST_CASE("weed_orphans: weeding to K fragments leaves K", "[geometry]") {
   const auto* bunny = ecove::testing::need_mesh("bunny.ply", "the thesis's bunny");
   if (!bunny) return;
