@@ -41,8 +41,8 @@ TEST_CASE("ecove cluster: dragon x4 (3.5 M faces), complement masks from proxies
                                            "timeout 600 ");
   INFO(r.output);
   REQUIRE(r.exit_code == 0);
-  // Every set simplified into its proxy, each once.
-  CHECK_THAT(r.output, Catch::Contains("4 of 4 owner-set proxies built"));
+  // Every set simplified into its proxy, each once (in two stages: 870 k faces a set).
+  CHECK_THAT(r.output, Catch::Contains("masks: 4 owner-set proxies built"));
   std::ifstream in(dir / "out" / "stats.json");
   REQUIRE(in);
   const auto stats = nlohmann::json::parse(in);
