@@ -72,6 +72,37 @@ def ensure_mesh(name, cache, maker):
     return path
 
 
+def line_at(seen, pattern, where):
+    """(seconds, match) of the first line of `seen` matching `pattern`; `where` names the log."""
+    for t, line in seen:
+        m = re.search(pattern, line)
+        if m:
+            return t, m
+    raise RuntimeError(f"no line matching {pattern!r} in {where}")
+
+
+def stages_of(seen, where, run_dir):
+    """The stages in ms from the data server's lines `seen` ((seconds since start, line)), and the
+    median frame interval from run_dir/stats.json."""
+    _, m = line_at(seen, r"fragments \(load (\d+) ms, partition (\d+) ms(?:, normals and closure (\d+) ms)?\)", where)
+    r = {"load": int(m.group(1)), "partition": int(m.group(2)),
+         "normals_closure": int(m.group(3)) if m.group(3) else None}
+    t_plan, m = line_at(seen, r"owner sets planned in (\d+) ms, (?:mask proxies in (\d+) ms, )?scene parts built in (\d+) ms",
+                        where)
+    r["camp_plan"] = int(m.group(1))
+    r["mask_proxies"] = int(m.group(2)) if m.group(2) else None
+    r["scene_parts"] = int(m.group(3))
+    t_ready, _ = line_at(seen, r"cluster ready", where)
+    t_first, _ = line_at(seen, r"^frame 1/", where)
+    r["distribution"] = round(1000 * (t_ready - t_plan))
+    r["ready_to_first_frame"] = round(1000 * (t_first - t_ready))
+    r["to_first_frame"] = round(1000 * t_first)
+    r["to_ring_ready"] = round(1000 * t_ready)
+    with open(os.path.join(run_dir, "stats.json")) as f:
+        r["frame_interval"] = json.load(f)["summary"]["median_ms"]["frame_interval"]
+    return r
+
+
 def run_once(ecove, mesh, args, out):
     """One `ecove cluster` run: its stages in ms, frame interval, peak RSS in MB."""
     shutil.rmtree(out, ignore_errors=True)
@@ -99,29 +130,8 @@ def run_once(ecove, mesh, args, out):
     if rc != 0:
         raise RuntimeError(f"{' '.join(cmd)} exited {rc}; see {out}/log")
 
-    def at(pattern):
-        for t, line in seen:
-            m = re.search(pattern, line)
-            if m:
-                return t, m
-        raise RuntimeError(f"no line matching {pattern!r} in {out}/log")
-
-    _, m = at(r"fragments \(load (\d+) ms, partition (\d+) ms(?:, normals and closure (\d+) ms)?\)")
-    r = {"load": int(m.group(1)), "partition": int(m.group(2)),
-         "normals_closure": int(m.group(3)) if m.group(3) else None}
-    t_plan, m = at(r"owner sets planned in (\d+) ms, (?:mask proxies in (\d+) ms, )?scene parts built in (\d+) ms")
-    r["camp_plan"] = int(m.group(1))
-    r["mask_proxies"] = int(m.group(2)) if m.group(2) else None
-    r["scene_parts"] = int(m.group(3))
-    t_ready, _ = at(r"cluster ready")
-    t_first, _ = at(r"^frame 1/")
-    r["distribution"] = round(1000 * (t_ready - t_plan))
-    r["ready_to_first_frame"] = round(1000 * (t_first - t_ready))
-    r["to_first_frame"] = round(1000 * t_first)
-    r["to_ring_ready"] = round(1000 * t_ready)
-    with open(os.path.join(out, "run", "stats.json")) as f:
-        r["frame_interval"] = json.load(f)["summary"]["median_ms"]["frame_interval"]
-    r["peak_rss_mb"] = int(at(r"^peak_rss_kb (\d+)")[1].group(1)) / 1024
+    r = stages_of(seen, os.path.join(out, "log"), os.path.join(out, "run"))
+    r["peak_rss_mb"] = int(line_at(seen, r"^peak_rss_kb (\d+)", os.path.join(out, "log"))[1].group(1)) / 1024
     return r
 
 
@@ -195,28 +205,7 @@ def run_nodes(ecove, mesh, args, out):
     if p.returncode != 0:
         raise RuntimeError(f"deploy/cluster.sh exited {p.returncode}; see {out}/cluster.out and {logs}")
 
-    def at(pattern):
-        for t, line in seen:
-            m = re.search(pattern, line)
-            if m:
-                return t, m
-        raise RuntimeError(f"no line matching {pattern!r} in {logs}/ds.log")
-
-    _, m = at(r"fragments \(load (\d+) ms, partition (\d+) ms(?:, normals and closure (\d+) ms)?\)")
-    r = {"load": int(m.group(1)), "partition": int(m.group(2)),
-         "normals_closure": int(m.group(3)) if m.group(3) else None}
-    t_plan, m = at(r"owner sets planned in (\d+) ms, (?:mask proxies in (\d+) ms, )?scene parts built in (\d+) ms")
-    r["camp_plan"] = int(m.group(1))
-    r["mask_proxies"] = int(m.group(2)) if m.group(2) else None
-    r["scene_parts"] = int(m.group(3))
-    t_ready, _ = at(r"cluster ready")
-    t_first, _ = at(r"^frame 1/")
-    r["distribution"] = round(1000 * (t_ready - t_plan))
-    r["ready_to_first_frame"] = round(1000 * (t_first - t_ready))
-    r["to_first_frame"] = round(1000 * t_first)
-    r["to_ring_ready"] = round(1000 * t_ready)
-    with open(os.path.join(out, "run", "stats.json")) as f:
-        r["frame_interval"] = json.load(f)["summary"]["median_ms"]["frame_interval"]
+    r = stages_of(seen, os.path.join(logs, "ds.log"), os.path.join(out, "run"))
     r["peak_rss_mb"] = peaks.get("ds", 0) / 1024
     r["agent_peak_rss_mb"] = max([v for k, v in peaks.items() if k != "ds"] or [0]) / 1024
     return r
