@@ -76,6 +76,22 @@ std::uint64_t snap_key(const std::int64_t q[3]) {
 }
 constexpr std::uint64_t empty_key = UINT64_MAX;
 
+/// The box of positions given 3 floats each; extent(): its longest side (0 for one point).
+struct float_box {
+  float lo[3] = {std::numeric_limits<float>::max(), std::numeric_limits<float>::max(), std::numeric_limits<float>::max()};
+  float hi[3] = {std::numeric_limits<float>::lowest(), std::numeric_limits<float>::lowest(),
+                 std::numeric_limits<float>::lowest()};
+  float extent() const { return std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]}); }
+};
+float_box box_of(const std::vector<float>& xyz) {
+  float_box b;
+  for (std::size_t i = 0; i < xyz.size(); ++i) {
+    b.lo[i % 3] = std::min(b.lo[i % 3], xyz[i]);
+    b.hi[i % 3] = std::max(b.hi[i % 3], xyz[i]);
+  }
+  return b;
+}
+
 /// One owner set in its own vertex numbering: what both stages simplify.
 struct set_work {
   std::vector<std::uint32_t> verts;     ///< local id -> mesh vertex, ascending
@@ -147,14 +163,10 @@ set_work prepare_set(const triangle_mesh& mesh, const proxy_frame& frame, std::s
   }
   keys = {};
   owner = {};
-  float lo[3] = {std::numeric_limits<float>::max(), std::numeric_limits<float>::max(), std::numeric_limits<float>::max()};
-  float hi[3] = {std::numeric_limits<float>::lowest(), std::numeric_limits<float>::lowest(), std::numeric_limits<float>::lowest()};
-  for (std::size_t v = 0; v < nv; ++v)
-    for (int k = 0; k < 3; ++k) {
-      lo[k] = std::min(lo[k], w.xyz[3 * v + k]);
-      hi[k] = std::max(hi[k], w.xyz[3 * v + k]);
-    }
-  w.extent = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]});
+  const float_box box = box_of(w.xyz);
+  const float* lo = box.lo;
+  const float* hi = box.hi;
+  w.extent = box.extent();
   if (!(w.extent > 0.0f)) {
     w.simplify = false; // a set of one point: nothing meshoptimizer can measure
     return w;
@@ -264,15 +276,9 @@ void simplify_piece(set_work& w, std::size_t k, double fraction, const complemen
   for (auto v : back) table[v] = table_pool::none;
   pool.give(std::move(table));
   std::vector<float> xyz(back.size() * 3);
-  float lo[3] = {std::numeric_limits<float>::max(), std::numeric_limits<float>::max(), std::numeric_limits<float>::max()};
-  float hi[3] = {std::numeric_limits<float>::lowest(), std::numeric_limits<float>::lowest(), std::numeric_limits<float>::lowest()};
   for (std::size_t v = 0; v < back.size(); ++v)
-    for (int a = 0; a < 3; ++a) {
-      xyz[3 * v + a] = w.xyz[3 * back[v] + a];
-      lo[a] = std::min(lo[a], xyz[3 * v + a]);
-      hi[a] = std::max(hi[a], xyz[3 * v + a]);
-    }
-  const float extent = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]});
+    for (int a = 0; a < 3; ++a) xyz[3 * v + a] = w.xyz[3 * back[v] + a];
+  const float extent = box_of(xyz).extent();
   const std::size_t triangles = last - first;
   const auto target = static_cast<std::size_t>(std::ceil(std::min(1.0, 2.0 * fraction) * double(triangles)));
   std::vector<std::uint32_t> out;
