@@ -160,6 +160,7 @@ def run_nodes(ecove, mesh, args, out):
               f'ECOVE="{ecove}" ECOVE_LOG_DIR="{logs}" "{ROOT}/deploy/cluster.sh" "{config}"')
     seen = []  # (seconds since start, line) of the data server's log
     peaks = {}  # node name -> peak RSS in kB (VmHWM), last read while it ran
+    trace = []  # (seconds since start, node name, RSS in kB): written to rss.tsv, to see where peaks come
     done = threading.Event()
 
     def watch():
@@ -187,6 +188,8 @@ def run_nodes(ecove, mesh, args, out):
                                 for line in st:
                                     if line.startswith("VmHWM:"):
                                         peaks[name] = max(peaks.get(name, 0), int(line.split()[1]))
+                                    elif line.startswith("VmRSS:"):
+                                        trace.append((now, name, int(line.split()[1])))
                         except (FileNotFoundError, ProcessLookupError):
                             pass
             except FileNotFoundError:
@@ -205,6 +208,11 @@ def run_nodes(ecove, mesh, args, out):
     if p.returncode != 0:
         raise RuntimeError(f"deploy/cluster.sh exited {p.returncode}; see {out}/cluster.out and {logs}")
 
+    with open(os.path.join(out, "rss.tsv"), "w") as f:
+        f.write("seconds\tnode\trss_mb\n")
+        f.writelines(f"{t:.2f}\t{name}\t{kb / 1024:.0f}\n" for t, name, kb in trace)
+    with open(os.path.join(out, "ds-log.tsv"), "w") as f:
+        f.writelines(f"{t:.2f}\t{line}\n" for t, line in seen)
     r = stages_of(seen, os.path.join(logs, "ds.log"), os.path.join(out, "run"))
     r["peak_rss_mb"] = peaks.get("ds", 0) / 1024
     r["agent_peak_rss_mb"] = max([v for k, v in peaks.items() if k != "ds"] or [0]) / 1024

@@ -434,10 +434,12 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
             return;
           }
           try {
-            own = merge_blocks(own, unpack_block(it->second));
+            face_block taken = unpack_block(it->second);
+            if (const std::string bad = check_block(taken); !bad.empty()) throw std::invalid_argument(bad);
+            own = merge_blocks(own, taken);
           } catch (const std::exception& e) {
             self->send(st.ds, cluster_failure{st.node + ": its buddy set of version " + std::to_string(p.version) +
-                                              " does not unpack: " + e.what()});
+                                              " does not unpack or is malformed: " + e.what()});
             return;
           }
         }
@@ -482,8 +484,9 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
             return;
           }
           if (std::string why; !receive_bulky(st.bulk_from, b, why)) throw std::invalid_argument(why);
-          if (const std::string bad = check_block(b.block); !bad.empty()) throw std::invalid_argument(bad);
-          st.buddies[v] = pack_block(b.block);
+          // Held as packed: its streams are decoded and checked if it is ever taken over.
+          if (b.block.faces > 0 && b.block.bytes.empty()) throw std::invalid_argument("no bytes for its " + std::to_string(b.block.faces) + " faces");
+          st.buddies[v] = std::move(b.block);
         } catch (const std::exception& e) {
           self->send(st.ds, cluster_failure{st.node + ": the buddy set of version " + std::to_string(v) + " from peer " +
                                             std::to_string(b.owner) + " is malformed: " + e.what()});
@@ -497,7 +500,7 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
         if (!st.part || st.part->version != r.version) return;
         const auto& p = *st.part;
         watch_bulk_peer(self, r.requester.address());
-        send_bulky(self, st.bulk_to, r.requester, buddy_set{p.peer, p.version, p.digest, p.own});
+        send_bulky(self, st.bulk_to, r.requester, buddy_set{p.peer, p.version, p.digest, pack_block(p.own)});
       },
       // Promise: every chunk is acknowledged to its sender, or the agent ends naming what was
       // wrong with it (a peer of this build sends none such).

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <utility>
 #include <cstdlib>
 
 #include <unistd.h>
@@ -206,18 +207,30 @@ std::optional<std::vector<std::uint8_t>> bulk_in::take(std::uint64_t id, std::st
 
 namespace {
 
+// Each block as a byte array (u64 count, then wire::pack's bytes), written in place: one
+// allocation for the whole part, no block packed apart and copied in (x16: 130 MB a part).
 template <class... Block> std::vector<std::uint8_t> pack_all(Block&... b) {
   std::vector<std::uint8_t> out;
+  out.reserve(((sizeof(std::uint64_t) + wire::packed_size(b)) + ...));
   bytes::writer w(out);
-  (w.put_array(std::span<const std::uint8_t>(wire::pack(b))), ...);
-  ((b = Block{}), ...);
+  const auto one = [&](auto& block) {
+    w.put(static_cast<std::uint64_t>(wire::packed_size(block)));
+    wire::put(w, block);
+    block = {}; // freed as soon as written
+  };
+  (one(b), ...);
   return out;
 }
 
+// Each block decoded from its span of `in` (no copy of the span first).
 template <class... Block> bool unpack_all(const std::vector<std::uint8_t>& in, Block&... b) {
   bytes::reader r(in);
-  std::vector<std::uint8_t> one;
-  const bool ok = ((r.get_array(one) && wire::unpack(one, b)) && ...);
+  const auto one = [&](auto& block) {
+    const auto n = r.get<std::uint64_t>();
+    if (!r.ok() || n > r.remaining()) return false;
+    return wire::unpack(r.get_bytes(static_cast<std::size_t>(n)), block);
+  };
+  const bool ok = (one(b) && ...);
   return ok && r.remaining() == 0;
 }
 
@@ -225,9 +238,14 @@ template <class... Block> bool unpack_all(const std::vector<std::uint8_t>& in, B
 
 std::vector<std::uint8_t> take_blocks(scene_part& m) { return pack_all(m.own, m.exact_masks, m.masks); }
 std::vector<std::uint8_t> take_blocks(ring_update& m) { return pack_all(m.extra, m.masks); }
-std::vector<std::uint8_t> take_blocks(buddy_set& m) { return pack_all(m.block); }
+std::vector<std::uint8_t> take_blocks(buddy_set& m) { return std::exchange(m.block.bytes, {}); } // already packed
 bool restore_blocks(scene_part& m, const std::vector<std::uint8_t>& in) { return unpack_all(in, m.own, m.exact_masks, m.masks); }
 bool restore_blocks(ring_update& m, const std::vector<std::uint8_t>& in) { return unpack_all(in, m.extra, m.masks); }
-bool restore_blocks(buddy_set& m, const std::vector<std::uint8_t>& in) { return unpack_all(in, m.block); }
+bool restore_blocks(buddy_set& m, const std::vector<std::uint8_t>& in) { return restore_blocks(m, std::vector(in)); }
+// The streams are decoded (and checked) only when the set is taken over.
+bool restore_blocks(buddy_set& m, std::vector<std::uint8_t>&& in) {
+  m.block.bytes = std::move(in);
+  return true;
+}
 
 } // namespace ecove::actors

@@ -130,6 +130,7 @@ std::vector<std::uint8_t> take_blocks(buddy_set& m);
 bool restore_blocks(scene_part& m, const std::vector<std::uint8_t>& bytes);
 bool restore_blocks(ring_update& m, const std::vector<std::uint8_t>& bytes);
 bool restore_blocks(buddy_set& m, const std::vector<std::uint8_t>& bytes);
+bool restore_blocks(buddy_set& m, std::vector<std::uint8_t>&& bytes); ///< the bytes moved in, not copied
 
 /// Sends `m` to `to` from the actor `self`: whole when its blocks are small, else its blocks as a
 /// bulk transfer through `out` and then `m` with `bulk` set; never ahead of an earlier send_bulky
@@ -173,7 +174,7 @@ template <class Msg> bool receive_bulky(bulk_in& in, Msg& m, std::string& why) {
   if (m.bulk == 0) return true;
   auto bytes = in.take(m.bulk, why);
   if (!bytes) return false;
-  if (!restore_blocks(m, *bytes)) {
+  if (!restore_blocks(m, std::move(*bytes))) {
     why = "bulk transfer " + std::to_string(m.bulk) + " does not decode into the message's blocks";
     return false;
   }

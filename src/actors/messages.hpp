@@ -180,12 +180,21 @@ struct ring_update {
   std::uint64_t bulk = 0; ///< as scene_part::bulk
 };
 
-/// Agent -> the peer that monitors it: the owner set it would take over.
+/// A face block held for later, compressed without loss (issue 12; actors/packed_block.hpp packs
+/// and unpacks it): the buddy set a node keeps only to take it over if its buddy dies.
+struct packed_block {
+  std::uint32_t fragments = 0, faces = 0, vertices = 0; ///< counts; normals present when has_normals
+  bool has_normals = false;
+  std::vector<std::uint8_t> bytes; ///< five streams: fragments, face ids, positions, normals, triangles
+};
+
+/// Agent -> the peer that monitors it: the owner set it would take over, packed by its owner
+/// (about 0.46 of the block at dragon x16), so the watcher stores it as it comes.
 struct buddy_set {
   std::uint32_t owner = 0;
   std::uint32_t version = 0;
   std::uint64_t digest = 0;
-  face_block block;
+  packed_block block;
   std::uint64_t bulk = 0; ///< as scene_part::bulk
 };
 
@@ -431,26 +440,36 @@ struct buddy_down {
 /// middleman busy for seconds misses its heartbeats. Each array is a u64 count and its
 /// elements, little-endian (geometry/byte_io.hpp: one memcpy on x86-64 and ARM64).
 namespace wire {
-template <class T> void put(std::vector<std::uint8_t>& out, const std::vector<T>& v) {
-  bytes::writer(out).put_array(std::span<const T>(v));
-}
+template <class T> void put(bytes::writer& w, const std::vector<T>& v) { w.put_array(std::span<const T>(v)); }
 template <class T> bool get(bytes::reader& in, std::vector<T>& v) { return in.get_array(v); }
-inline std::vector<std::uint8_t> pack(const face_block& x) {
+template <class T> std::size_t size_of(const std::vector<T>& v) { return sizeof(std::uint64_t) + v.size() * sizeof(T); }
+/// Bytes pack(x) makes, so a caller can reserve them once.
+inline std::size_t packed_size(const face_block& x) {
+  return size_of(x.fragments) + size_of(x.face_ids) + size_of(x.positions) + size_of(x.normals) + size_of(x.triangles);
+}
+inline std::size_t packed_size(const mask_block& x) {
+  return size_of(x.positions) + size_of(x.triangles) + size_of(x.fragments) + size_of(x.offsets);
+}
+/// Appends x's arrays (packed_size(x) bytes).
+inline void put(bytes::writer& w, const face_block& x) {
+  put(w, x.fragments), put(w, x.face_ids), put(w, x.positions), put(w, x.normals), put(w, x.triangles);
+}
+inline void put(bytes::writer& w, const mask_block& x) {
+  put(w, x.positions), put(w, x.triangles), put(w, x.fragments), put(w, x.offsets);
+}
+template <class Block> std::vector<std::uint8_t> pack(const Block& x) {
   std::vector<std::uint8_t> out;
-  put(out, x.fragments), put(out, x.face_ids), put(out, x.positions), put(out, x.normals), put(out, x.triangles);
+  out.reserve(packed_size(x));
+  bytes::writer w(out);
+  put(w, x);
   return out;
 }
-inline bool unpack(const std::vector<std::uint8_t>& in, face_block& x) {
+inline bool unpack(std::span<const std::uint8_t> in, face_block& x) {
   bytes::reader r(in);
   return get(r, x.fragments) && get(r, x.face_ids) && get(r, x.positions) && get(r, x.normals) && get(r, x.triangles) &&
          r.remaining() == 0;
 }
-inline std::vector<std::uint8_t> pack(const mask_block& x) {
-  std::vector<std::uint8_t> out;
-  put(out, x.positions), put(out, x.triangles), put(out, x.fragments), put(out, x.offsets);
-  return out;
-}
-inline bool unpack(const std::vector<std::uint8_t>& in, mask_block& x) {
+inline bool unpack(std::span<const std::uint8_t> in, mask_block& x) {
   bytes::reader r(in);
   return get(r, x.positions) && get(r, x.triangles) && get(r, x.fragments) && get(r, x.offsets) && r.remaining() == 0;
 }
@@ -485,6 +504,9 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
   return f(caf::meta::type_name("ring_update"), x.version, x.from_frame, x.peer, x.agents, x.digest, x.take_buddy,
            x.buddy_unchanged, x.extra,
            x.new_masks, x.masks, x.next, x.previous, x.compositor, x.next_gossip, x.compositor_gossip, x.bulk);
+}
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, packed_block& x) {
+  return f(caf::meta::type_name("packed_block"), x.fragments, x.faces, x.vertices, x.has_normals, x.bytes);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, buddy_set& x) {
   return f(caf::meta::type_name("buddy_set"), x.owner, x.version, x.digest, x.block, x.bulk);

@@ -1,6 +1,7 @@
 #include "actors/packed_block.hpp"
 
 #include <cstring>
+#include <memory>
 #include <stdexcept>
 
 #include <meshoptimizer.h>
@@ -10,16 +11,21 @@
 namespace ecove::actors {
 namespace {
 
-// One stream: its encoded length (u32, little-endian) then the codec's bytes.
+template <class T> std::size_t stream_bound(const std::vector<T>& v, std::size_t record) {
+  return 4 + meshopt_encodeVertexBufferBound(v.size() * sizeof(T) / record, record);
+}
+
+// One stream: its encoded length (u32, little-endian) then the codec's bytes. The codec writes
+// into uninitialized memory (a vector would zero all of the worst case first, touching every page).
 template <class T> void put_stream(std::vector<std::uint8_t>& out, const std::vector<T>& v, std::size_t record) {
   const std::size_t n = v.size() * sizeof(T) / record;
-  std::vector<std::uint8_t> enc(meshopt_encodeVertexBufferBound(n, record));
-  enc.resize(meshopt_encodeVertexBuffer(enc.data(), enc.size(), v.data(), n, record));
-  const auto len = static_cast<std::uint32_t>(enc.size());
+  const std::size_t bound = stream_bound(v, record);
+  const auto enc = std::make_unique_for_overwrite<std::uint8_t[]>(bound);
+  const std::size_t len = meshopt_encodeVertexBuffer(enc.get(), bound, v.data(), n, record);
   const auto at = out.size();
-  out.resize(at + 4 + enc.size());
-  bytes::store(out.data() + at, len);
-  std::memcpy(out.data() + at + 4, enc.data(), enc.size());
+  out.resize(at + 4);
+  bytes::store(out.data() + at, static_cast<std::uint32_t>(len));
+  out.insert(out.end(), enc.get(), enc.get() + len);
 }
 
 template <class T> void get_stream(const std::vector<std::uint8_t>& in, std::size_t& pos, std::vector<T>& v, std::size_t count,
@@ -45,12 +51,15 @@ packed_block pack_block(const face_block& b) {
   p.has_normals = !b.normals.empty();
   if (b.triangles.size() != 3 * b.face_ids.size() || (p.has_normals && b.normals.size() != b.positions.size()))
     throw std::invalid_argument("pack_block: the block's arrays disagree in length");
+  // Reserved for the worst case: the pages past what is written are never touched, so they cost
+  // address space only (no shrink_to_fit copy).
+  p.bytes.reserve(stream_bound(b.fragments, 4) + stream_bound(b.face_ids, 4) + stream_bound(b.positions, 24) +
+                  stream_bound(b.normals, 12) + stream_bound(b.triangles, 12));
   put_stream(p.bytes, b.fragments, 4);
   put_stream(p.bytes, b.face_ids, 4);
   put_stream(p.bytes, b.positions, 24);
   put_stream(p.bytes, b.normals, 12);
   put_stream(p.bytes, b.triangles, 12);
-  p.bytes.shrink_to_fit();
   return p;
 }
 

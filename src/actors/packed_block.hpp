@@ -11,11 +11,7 @@
 
 namespace ecove::actors {
 
-struct packed_block {
-  std::uint32_t fragments = 0, faces = 0, vertices = 0; ///< counts; normals present when has_normals
-  bool has_normals = false;
-  std::vector<std::uint8_t> bytes; ///< five streams: fragments, face ids, positions, normals, triangles
-};
+// packed_block itself is in messages.hpp: a buddy set carries one.
 
 packed_block pack_block(const face_block& b);
 /// Throws std::runtime_error when a stream is truncated, does not decode, or bytes are left over.

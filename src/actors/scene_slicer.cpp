@@ -1,3 +1,4 @@
+#include <malloc.h>
 #include "actors/scene_slicer.hpp"
 
 #include <algorithm>
@@ -69,6 +70,9 @@ scene load_scene(const cluster_config& config, const std::function<void(std::str
   }
   s.normals_ms = ms_since(t0);
   if (progress) progress("normals and closure", 1.0);
+#ifdef __GLIBC__
+  malloc_trim(0); // the reader's and the partition's transients, back to the system
+#endif
   return s;
 }
 
@@ -271,6 +275,11 @@ face_block make_face_block(const scene& s, const std::vector<std::uint32_t>& fac
   if (!std::is_sorted(b.face_ids.begin(), b.face_ids.end())) std::sort(b.face_ids.begin(), b.face_ids.end()); // plans' are
   geometry::local_numbering local(s.mesh.vertices.size());
   b.triangles.reserve(faces.size() * 3);
+  // At most this many vertices: reserved once instead of doubled into (pages never written are
+  // never resident, so the unused rest costs address space only).
+  const std::size_t most = std::min(faces.size() * 3, s.mesh.vertices.size());
+  b.positions.reserve(most * 3);
+  if (with_normals) b.normals.reserve(most * 3);
   for (std::uint32_t f : b.face_ids)
     for (std::uint32_t v : s.mesh.faces[f]) {
       const auto [l, fresh] = local.add(v);

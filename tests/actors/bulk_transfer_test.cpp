@@ -5,6 +5,7 @@
 #include <random>
 
 #include "actors/bulk_transfer.hpp"
+#include "actors/packed_block.hpp"
 
 using namespace ecove::actors;
 
@@ -256,12 +257,14 @@ TEST_CASE("bulk transfer: a scene part's, ring update's and buddy set's blocks r
   more.push_back(0);
   CHECK_FALSE(restore_blocks(p, more));
 
-  buddy_set b;
-  b.block = some_block(100, 6);
+  buddy_set b; // travels packed: its bytes are the packed block's, moved out and back
+  b.block = pack_block(some_block(100, 6));
+  const auto packed = b.block.bytes;
   const auto bb = take_blocks(b);
-  CHECK(b.block.face_ids.empty());
+  CHECK(bb == packed);
+  CHECK(b.block.bytes.empty());
   REQUIRE(restore_blocks(b, bb));
-  CHECK(b.block.positions == some_block(100, 6).positions);
+  CHECK(unpack_block(b.block).positions == some_block(100, 6).positions);
   ring_update u;
   u.extra = some_block(10, 7);
   const auto ub = take_blocks(u);
