@@ -132,10 +132,18 @@ void upload(agent_state& st) {
     for (const auto& v : a.vertices) st.own_points.emplace_back(render::render_space_f(st.bounds, v));
     return;
   }
-  append_block(p.own, mesh, normals);
-  st.gl->set_scene(mesh, normals, st.bounds);
-  std::vector<glm::vec3> centred(mesh.vertices.size());
-  for (std::size_t v = 0; v < mesh.vertices.size(); ++v) centred[v] = render::render_space_f(st.bounds, mesh.vertices[v]);
+  // Straight from the block: its vertices uploaded once, its triangles read in place (an array
+  // of three u32 is three u32, nothing else); no mesh copy and no set per face (agent_scene
+  // uploads its own triangles in cluster order).
+  static_assert(sizeof(std::array<std::uint32_t, 3>) == 3 * sizeof(std::uint32_t) &&
+                alignof(std::array<std::uint32_t, 3>) == alignof(std::uint32_t));
+  st.gl->set_vertices(p.own.positions, p.own.normals, st.bounds);
+  const std::size_t vertices = p.own.positions.size() / 3;
+  std::vector<glm::vec3> centred(vertices);
+  for (std::size_t v = 0; v < vertices; ++v)
+    centred[v] = render::render_space_f(st.bounds, glm::dvec3(p.own.positions[3 * v], p.own.positions[3 * v + 1], p.own.positions[3 * v + 2]));
+  const std::span<const std::array<std::uint32_t, 3>> own_triangles(
+      reinterpret_cast<const std::array<std::uint32_t, 3>*>(p.own.triangles.data()), p.own.triangles.size() / 3);
   const mask_geometry masks = s.mode == render_mode::jigsaw ? geometry_of(p.masks) : mask_geometry{};
   render::agent_scene_options o;
   o.cull_back = s.cull_back;
@@ -143,7 +151,7 @@ void upload(agent_state& st) {
   o.scissor = s.scissor;
   o.depth_cull = s.depth_cull;
   o.clusters.builder = s.grid_clusters ? geometry::cluster_builder::grid : geometry::cluster_builder::meshlets;
-  st.view = std::make_unique<render::agent_scene>(*st.gl, centred, mesh.faces, masks.vertices, masks.triangles,
+  st.view = std::make_unique<render::agent_scene>(*st.gl, centred, own_triangles, masks.vertices, masks.triangles,
                                                   st.bounds, o);
 }
 

@@ -227,25 +227,40 @@ void gl_renderer::set_scene(const geometry::triangle_mesh& mesh, std::span<const
   if (normals.size() != mesh.vertices.size())
     throw render_error("set_scene: " + std::to_string(normals.size()) + " normals for " +
                        std::to_string(mesh.vertices.size()) + " vertices");
-  bounds_ = bounds;
-  std::vector<float> data(mesh.vertices.size() * 6);
-  for (std::size_t v = 0; v < mesh.vertices.size(); ++v) {
-    const glm::dvec3 p = render_space(bounds, mesh.vertices[v]);
-    for (int k = 0; k < 3; ++k) {
-      data[6 * v + k] = static_cast<float>(p[k]);
-      data[6 * v + 3 + k] = normals[v][k];
-    }
-  }
-  gl_->scene.reset();
-  if (gl_->scene_vbo) glDeleteBuffers(1, &gl_->scene_vbo);
-  glGenBuffers(1, &gl_->scene_vbo);
-  glBindBuffer(GL_ARRAY_BUFFER, gl_->scene_vbo);
-  glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(data.size() * 4), data.data(), GL_STATIC_DRAW);
+  // glm::dvec3 and glm::vec3 hold their three components and nothing else.
+  static_assert(sizeof(glm::dvec3) == 3 * sizeof(double) && sizeof(glm::vec3) == 3 * sizeof(float));
+  const bool any = !mesh.vertices.empty();
+  set_vertices(any ? std::span<const double>(&mesh.vertices[0].x, mesh.vertices.size() * 3) : std::span<const double>(),
+               any ? std::span<const float>(&normals[0].x, normals.size() * 3) : std::span<const float>(), bounds);
   std::vector<std::uint32_t> indices(mesh.faces.size() * 3);
   for (std::size_t f = 0; f < mesh.faces.size(); ++f)
     for (int k = 0; k < 3; ++k) indices[3 * f + k] = mesh.faces[f][k];
   gl_->scene = make_set(gl_->scene_vbo, indices, false);
   scene_index_ = std::move(indices);
+}
+
+void gl_renderer::set_vertices(std::span<const double> positions, std::span<const float> normals, const bounding_sphere& bounds) {
+  if (positions.size() % 3 != 0 || (!normals.empty() && normals.size() != positions.size()))
+    throw render_error("set_vertices: " + std::to_string(positions.size()) + " coordinates and " + std::to_string(normals.size()) +
+                       " normal components (three per vertex each, or no normals)");
+  bounds_ = bounds;
+  const std::size_t n = positions.size() / 3;
+  std::vector<float> data(n * 6);
+  for (std::size_t v = 0; v < n; ++v) {
+    const glm::dvec3 p = render_space(bounds, glm::dvec3(positions[3 * v], positions[3 * v + 1], positions[3 * v + 2]));
+    for (int k = 0; k < 3; ++k) {
+      data[6 * v + k] = static_cast<float>(p[k]);
+      data[6 * v + 3 + k] = normals.empty() ? (k == 2 ? 1.0f : 0.0f) : normals[3 * v + k];
+    }
+  }
+  gl_->scene.reset();
+  scene_index_.clear();
+  scene_index_.shrink_to_fit();
+  if (gl_->scene_vbo) glDeleteBuffers(1, &gl_->scene_vbo);
+  glGenBuffers(1, &gl_->scene_vbo);
+  glBindBuffer(GL_ARRAY_BUFFER, gl_->scene_vbo);
+  glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(data.size() * 4), data.data(), GL_STATIC_DRAW);
+  check_gl("uploading vertices");
 }
 
 std::shared_ptr<gl_renderer::triangle_set> gl_renderer::scene_faces(std::span<const std::uint32_t> faces) {
@@ -258,7 +273,7 @@ std::shared_ptr<gl_renderer::triangle_set> gl_renderer::scene_faces(std::span<co
 }
 
 std::shared_ptr<gl_renderer::triangle_set> gl_renderer::scene_triangles(std::span<const std::array<std::uint32_t, 3>> triangles) {
-  if (!gl_->scene) throw render_error("scene_triangles before set_scene");
+  if (!gl_->scene_vbo) throw render_error("scene_triangles before set_scene or set_vertices");
   std::vector<std::uint32_t> indices;
   indices.reserve(triangles.size() * 3);
   for (const auto& t : triangles) indices.insert(indices.end(), t.begin(), t.end());

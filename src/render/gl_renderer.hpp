@@ -60,6 +60,12 @@ public:
   /// shades it exactly as the whole mesh would be shaded when it gets the whole mesh's normals.
   void set_scene(const geometry::triangle_mesh& mesh, std::span<const glm::vec3> normals, const bounding_sphere& bounds);
 
+  /// The scene's vertices only (x, y, z per vertex; normals the same, or empty: (0, 0, 1)), for
+  /// a node that draws only sets it makes with scene_triangles: no triangle per face is
+  /// uploaded or kept (at dragon x16, 84 MB an agent neither wrote nor drew). render,
+  /// render_agent_exact, scene_faces and time_face_groups need set_scene.
+  void set_vertices(std::span<const double> positions, std::span<const float> normals, const bounding_sphere& bounds);
+
   /// Back-face culling for every draw, the reference's included: back faces are not drawn when
   /// `back`; front faces wind counter-clockwise on screen when front_ccw. Off by default.
   void set_cull(bool back, bool front_ccw = true);
