@@ -132,20 +132,11 @@ bool restore_blocks(ring_update& m, const std::vector<std::uint8_t>& bytes);
 bool restore_blocks(buddy_set& m, const std::vector<std::uint8_t>& bytes);
 bool restore_blocks(buddy_set& m, std::vector<std::uint8_t>&& bytes); ///< the bytes moved in, not copied
 
-/// Sends `m` to `to` from the actor `self`: whole when its blocks are small, else its blocks as a
-/// bulk transfer through `out` and then `m` with `bulk` set; never ahead of an earlier send_bulky
-/// to `to` (a ring update sent whole overtook the scene part whose chunks still queued, and the
-/// agent applied it to the part before: "the owner set after the takeover differs from the plan"). `Self` is a typed actor's pointer
-/// whose interface takes bulk_ack.
-template <class Self, class Handle, class Msg> void send_bulky(Self self, bulk_out& out, const Handle& to, Msg m) {
+/// send_bulky's second half, for a message whose blocks the caller took already (take_blocks(m),
+/// say on a worker thread): `blocks` go as the transfer, or back into m when small.
+template <class Self, class Handle, class Msg>
+void send_taken(Self self, bulk_out& out, const Handle& to, Msg m, std::vector<std::uint8_t> blocks) {
   const std::uint64_t dest = std::hash<caf::actor_addr>{}(to.address());
-  // In one process the message moves to its receiver as it is: nothing packed, chunked,
-  // acknowledged or unpacked (a 400 MB scene part took seconds that way).
-  if (to.node() == self->node() && !out.sending_to(dest)) {
-    self->send(to, std::move(m));
-    return;
-  }
-  std::vector<std::uint8_t> blocks = take_blocks(m);
   const bool small = blocks.size() <= bulk_out::chunk_bytes;
   if (small) restore_blocks(m, blocks);
   if (small && !out.sending_to(dest)) {
@@ -161,6 +152,22 @@ template <class Self, class Handle, class Msg> void send_bulky(Self self, bulk_o
         if (!small) msg->bulk = id;
         self->send(to, std::move(*msg));
       });
+}
+
+/// Sends `m` to `to` from the actor `self`: whole when its blocks are small, else its blocks as a
+/// bulk transfer through `out` and then `m` with `bulk` set; never ahead of an earlier send_bulky
+/// to `to` (a ring update sent whole overtook the scene part whose chunks still queued, and the
+/// agent applied it to the part before: "the owner set after the takeover differs from the plan"). `Self` is a typed actor's pointer
+/// whose interface takes bulk_ack.
+template <class Self, class Handle, class Msg> void send_bulky(Self self, bulk_out& out, const Handle& to, Msg m) {
+  // In one process the message moves to its receiver as it is: nothing packed, chunked,
+  // acknowledged or unpacked (a 400 MB scene part took seconds that way).
+  if (to.node() == self->node() && !out.sending_to(std::hash<caf::actor_addr>{}(to.address()))) {
+    self->send(to, std::move(m));
+    return;
+  }
+  std::vector<std::uint8_t> blocks = take_blocks(m);
+  send_taken(self, out, to, std::move(m), std::move(blocks));
 }
 
 /// What a node lets all transfers to it hold at once: 3/4 of this machine's memory, at least

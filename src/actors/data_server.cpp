@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <iostream>
+#include <optional>
 
 #include <nlohmann/json.hpp>
 
@@ -336,11 +337,19 @@ void start_ring(ds_self self) {
   st.memory.assign(peers, {});
   const auto proxies = proxies_of(st, st.plan);
   const std::int64_t t2 = wall_ns();
-  // Built on the machine's cores (each reads the scene and the plan only), then sent in ring order.
+  // Built on the machine's cores (each reads the scene and the plan only), a remote agent's
+  // packed there too (its structure freed as it is written), then sent in ring order.
   std::vector<scene_part> parts(peers);
   std::vector<std::string> notes(peers);
+  struct sizes {
+    std::uint64_t own = 0, masks = 0;
+  };
+  std::vector<sizes> size(peers);
+  std::vector<std::optional<std::vector<std::uint8_t>>> packed(peers);
   geometry::parallel_for(peers, 0, [&](std::size_t p) {
     parts[p] = make_scene_part(*st.sc, st.cfg, st.plan, static_cast<std::uint32_t>(p), proxies, &notes[p]);
+    size[p] = {block_bytes(parts[p].own), block_bytes(parts[p].masks) + block_bytes(parts[p].exact_masks)};
+    if (st.agents[p].node() != self->node()) packed[p] = take_blocks(parts[p]);
   });
   for (std::uint32_t p = 0; p < peers; ++p) {
     scene_part part = std::move(parts[p]);
@@ -354,16 +363,17 @@ void start_ring(ds_self self) {
     part.compositor_gossip = st.compositor_gossip;
     for (const auto& s : st.cfg.silent_agents) part.silent |= s == st.names[p];
     // Refused here, before any byte goes, rather than by the agent part-way through.
-    const std::uint64_t need = block_bytes(part.own) + block_bytes(part.masks) + block_bytes(part.exact_masks);
+    const std::uint64_t need = size[p].own + size[p].masks;
     const auto limit = st.transfer_limit.find(st.agents[p].address());
     if (limit != st.transfer_limit.end() && limit->second > 0 && need > limit->second && st.agents[p].node() != self->node())
       return finish(self, 1,
                     "agent " + st.names[p] + "'s scene part is " + std::to_string(need >> 20) + " MiB (own faces " +
-                        std::to_string(block_bytes(part.own) >> 20) + " MiB, masks " +
-                        std::to_string((block_bytes(part.masks) + block_bytes(part.exact_masks)) >> 20) + " MiB), more than the " +
+                        std::to_string(size[p].own >> 20) + " MiB, masks " + std::to_string(size[p].masks >> 20) +
+                        " MiB), more than the " +
                         std::to_string(limit->second >> 20) + " MiB its node can hold (3/4 of its memory): run more agents, " +
                         "or complement masks instead of exact");
-    send_bulky(self, st.bulk, st.agents[p], std::move(part));
+    if (packed[p]) send_taken(self, st.bulk, st.agents[p], std::move(part), std::move(*packed[p]));
+    else send_bulky(self, st.bulk, st.agents[p], std::move(part));
   }
   std::cerr << "data server: version " << st.version << ": " << peers << " owner sets planned in " << (t1 - t0) / 1'000'000
             << " ms, mask proxies in " << (t2 - t1) / 1'000'000 << " ms, scene parts built in " << (wall_ns() - t2) / 1'000'000
