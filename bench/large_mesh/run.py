@@ -18,7 +18,11 @@ The log-log plot (gnuplot) has the time to the first frame against faces.
 --nodes runs one process per node instead (deploy/cluster.sh: the data server with the compositor,
 and each agent, on loopback, ports from the tests' one allocator, deploy/port-block.sh): the same
 stages from the data server's log, timed as its lines appear, and the peak RSS of each role (the
-data server's, and the largest agent's), read from /proc while the nodes run.
+data server's, and the largest agent's), read from /proc while the nodes run. Each run's folder
+gets rss.tsv (every node's RSS over time) and ds-log.tsv (the data server's lines, timed).
+
+--both runs every binary both ways, one process and one process per node, alternating, and prints
+the ratio of their times to the ring ready (issue 26 asks at most 1.5 at x16).
 """
 import argparse
 import hashlib
@@ -233,41 +237,59 @@ def main():
     ap.add_argument("--cache", default=os.path.join(ROOT, "data", "large"))
     ap.add_argument("--out", default="/tmp/ecove-large-bench")
     ap.add_argument("--nodes", action="store_true", help="one process per node (deploy/cluster.sh) instead of one in all")
+    ap.add_argument("--both", action="store_true", help="one process and one process per node, alternating")
     ap.add_argument("--json")
     ap.add_argument("--plot")
     args = ap.parse_args()
-    binaries = {"ecove": args.ecove}
+    programs = {"ecove": args.ecove}
     if args.baseline:
-        binaries["baseline"] = args.baseline
+        programs["baseline"] = args.baseline
+    # label -> (binary, one process per node?)
+    modes = [False, True] if args.both else [args.nodes]
+    binaries = {}
+    for label, binary in programs.items():
+        for nodes in modes:
+            binaries[f"{label}/{'nodes' if nodes else 'one'}" if args.both else label] = (binary, nodes)
     results = []
     for name in args.meshes.split(","):
         mesh = ensure_mesh(name, args.cache, args.maker)
         for run in range(args.runs):
-            for label, binary in binaries.items():
+            for label, (binary, nodes) in binaries.items():
                 print(f"{name}, {label}, run {run + 1} of {args.runs}", file=sys.stderr, flush=True)
-                where = os.path.join(args.out, f"{name}-{label}-{run}")
-                r = run_nodes(binary, mesh, args, where) if args.nodes else run_once(binary, mesh, args, where)
+                where = os.path.join(args.out, f"{name}-{label.replace('/', '-')}-{run}")
+                r = run_nodes(binary, mesh, args, where) if nodes else run_once(binary, mesh, args, where)
                 r.update({"mesh": name, "binary": label, "run": run})
                 results.append(r)
     stages = ["load", "partition", "normals_closure", "camp_plan", "mask_proxies", "scene_parts", "distribution",
               "ready_to_first_frame", "to_ring_ready", "to_first_frame", "frame_interval", "peak_rss_mb"]
-    if args.nodes:
+    if args.nodes or args.both:
         stages.append("agent_peak_rss_mb")
     width = {s: max(len(s), 7) + 2 for s in stages}  # a column per stage, wide enough for its name
-    print(f"\n{'mesh':<8}{'binary':<10}" + "".join(f"{s:>{width[s]}}" for s in stages))
+    lw = max(10, max(len(b) for b in binaries) + 2)
+    print(f"\n{'mesh':<8}{'binary':<{lw}}" + "".join(f"{s:>{width[s]}}" for s in stages))
     summary = []
     for name in args.meshes.split(","):
         for label in binaries:
             rows = [r for r in results if r["mesh"] == name and r["binary"] == label]
-            med = {s: (statistics.median([r[s] for r in rows]) if all(r[s] is not None for r in rows) else None) for s in stages}
+            med = {s: (statistics.median([r[s] for r in rows]) if all(r.get(s) is not None for r in rows) else None) for s in stages}
             med.update({"mesh": name, "binary": label})
             summary.append(med)
-            print(f"{name:<8}{label:<10}" + "".join(f"{'-' if med[s] is None else f'{med[s]:.0f}':>{width[s]}}" for s in stages))
+            print(f"{name:<8}{label:<{lw}}" + "".join(f"{'-' if med[s] is None else f'{med[s]:.0f}':>{width[s]}}" for s in stages))
     print("(ms, but peak RSS in MB; medians of", args.runs, "runs;",
-          "one process per node: peak_rss_mb is the data server's with the compositor)" if args.nodes else "one process)")
+          "one process per node: peak_rss_mb is the data server's with the compositor)" if args.nodes or args.both
+          else "one process)")
+    if args.both:
+        for name in args.meshes.split(","):
+            for label in programs:
+                one = next(m for m in summary if m["mesh"] == name and m["binary"] == f"{label}/one")
+                many = next(m for m in summary if m["mesh"] == name and m["binary"] == f"{label}/nodes")
+                if one["to_ring_ready"] and many["to_ring_ready"]:
+                    print(f"{name}, {label}: ring ready one process per node / one process = "
+                          f"{many['to_ring_ready'] / one['to_ring_ready']:.2f}")
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"agents": args.agents, "size": args.size, "frames": args.frames, "nodes": args.nodes, "runs": results,
+            json.dump({"agents": args.agents, "size": args.size, "frames": args.frames, "nodes": args.nodes, "both": args.both,
+                       "runs": results,
                        "medians": summary}, f, indent=2)
         print(f"wrote {args.json}")
     if args.plot and shutil.which("gnuplot"):
