@@ -21,6 +21,9 @@ stages from the data server's log, timed as its lines appear, and the peak RSS o
 data server's, and the largest agent's), read from /proc while the nodes run. Each run's folder
 gets rss.tsv (every node's RSS over time) and ds-log.tsv (the data server's lines, timed).
 
+--reference has the compositor render the whole mesh as well (its memory and time count in the
+figures then) and adds each run's median and largest count of mismatched pixels in a frame.
+
 --both runs every binary both ways, one process and one process per node, alternating, and prints
 the ratio of their times to the ring ready (issue 26 asks at most 1.5 at x16).
 """
@@ -103,7 +106,11 @@ def stages_of(seen, where, run_dir):
     r["to_first_frame"] = round(1000 * t_first)
     r["to_ring_ready"] = round(1000 * t_ready)
     with open(os.path.join(run_dir, "stats.json")) as f:
-        r["frame_interval"] = json.load(f)["summary"]["median_ms"]["frame_interval"]
+        stats = json.load(f)
+    r["frame_interval"] = stats["summary"]["median_ms"]["frame_interval"]
+    wrong = [f["mismatched_pixels"] for f in stats["frames"] if "mismatched_pixels" in f]
+    r["mismatched_px_median"] = statistics.median(wrong) if wrong else None  # --reference only
+    r["mismatched_px_max"] = max(wrong) if wrong else None
     return r
 
 
@@ -114,7 +121,7 @@ def run_once(ecove, mesh, args, out):
     w, h = args.size.split("x")
     cmd = ["/usr/bin/time", "-f", "peak_rss_kb %M", ecove, "cluster", "--mesh", mesh, "--agents", str(args.agents),
            "--frames", str(args.frames), "--masks", "complement", "--width", w, "--height", h, "--no-png",
-           "--no-reference", "--out", os.path.join(out, "run")]
+           "--out", os.path.join(out, "run")] + ([] if args.reference else ["--no-reference"])
     if args.frame_timeout:  # a frame of x64 on two cores takes longer than the default 10 s
         config = os.path.join(out, "bench.toml")
         with open(config, "w") as f:
@@ -150,7 +157,7 @@ def run_nodes(ecove, mesh, args, out):
     with open(template, "w") as f:
         f.write(f'[scene]\nmesh = "{os.path.abspath(mesh)}"\nmasks = "complement"\n'
                 f"[render]\nwidth = {w}\nheight = {h}\nframes = {args.frames}\n"
-                f'[output]\ndir = "{os.path.join(out, "run")}"\npng = false\nreference = false\n'
+                f'[output]\ndir = "{os.path.join(out, "run")}"\npng = false\nreference = {str(args.reference).lower()}\n'
                 f'[runtime]\nkey_file = "{os.path.join(out, "cluster.key")}"\n')
         if args.frame_timeout:
             f.write(f"frame_timeout = {args.frame_timeout}\n")
@@ -238,6 +245,8 @@ def main():
     ap.add_argument("--out", default="/tmp/ecove-large-bench")
     ap.add_argument("--nodes", action="store_true", help="one process per node (deploy/cluster.sh) instead of one in all")
     ap.add_argument("--both", action="store_true", help="one process and one process per node, alternating")
+    ap.add_argument("--reference", action="store_true",
+                    help="the compositor renders the whole mesh too, and each frame's mismatched pixels are reported")
     ap.add_argument("--json")
     ap.add_argument("--plot")
     args = ap.parse_args()
@@ -264,6 +273,8 @@ def main():
               "ready_to_first_frame", "to_ring_ready", "to_first_frame", "frame_interval", "peak_rss_mb"]
     if args.nodes or args.both:
         stages.append("agent_peak_rss_mb")
+    if args.reference:
+        stages += ["mismatched_px_median", "mismatched_px_max"]
     width = {s: max(len(s), 7) + 2 for s in stages}  # a column per stage, wide enough for its name
     lw = max(10, max(len(b) for b in binaries) + 2)
     print(f"\n{'mesh':<8}{'binary':<{lw}}" + "".join(f"{s:>{width[s]}}" for s in stages))
