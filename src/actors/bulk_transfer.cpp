@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include "geometry/byte_io.hpp"
+#include "geometry/release_memory.hpp"
 
 namespace ecove::actors {
 
@@ -37,11 +38,36 @@ std::uint64_t bulk_out::start(std::uint64_t dest, std::vector<std::uint8_t> byte
   auto& t = open_[id];
   t.dest = dest;
   t.bytes = std::move(bytes);
+  t.total = t.bytes.size();
   t.send = std::move(send);
   t.finish = std::move(finish);
   waiting_[dest].push_back(id);
   pump();
   return id;
+}
+
+std::uint64_t bulk_out::start_made(std::uint64_t dest, std::function<std::vector<std::uint8_t>()> make, send_chunk send,
+                                   std::function<void(std::uint64_t)> finish) {
+  std::uint64_t id = 0;
+  while (id == 0 || open_.count(id)) id = ids_();
+  auto& t = open_[id];
+  t.dest = dest;
+  t.make = std::move(make);
+  t.made = false;
+  t.send = std::move(send);
+  t.finish = std::move(finish);
+  waiting_[dest].push_back(id);
+  made_order_.push_back(id);
+  launch();
+  pump();
+  return id;
+}
+
+void bulk_out::launch() {
+  for (std::size_t k = 0; k < std::min<std::size_t>(2, made_order_.size()); ++k) {
+    transfer& t = open_.at(made_order_[k]);
+    if (t.make) t.making = std::async(std::launch::async, std::exchange(t.make, {}));
+  }
 }
 
 std::size_t bulk_out::in_flight() const {
@@ -70,11 +96,17 @@ void bulk_out::pump() {
       if (queue.empty()) continue;
       const std::uint64_t id = queue.front();
       transfer& t = open_.at(id);
-      if (t.sent < t.bytes.size()) {
-        const std::size_t n = std::min(size, t.bytes.size() - t.sent);
+      if (!t.made) { // start_made's go one at a time, in order: waits for its bytes at its turn
+        if (made_order_.front() != id) continue;
+        t.bytes = t.making.get(); // rethrows what make threw
+        t.total = t.bytes.size();
+        t.made = true;
+      }
+      if (t.sent < t.total) {
+        const std::size_t n = std::min(size, t.total - t.sent);
         if (flying > 0 && flying + n > window_) continue;
-        bulk_chunk c{id, t.bytes.size(), {t.bytes.begin() + static_cast<std::ptrdiff_t>(t.sent),
-                                          t.bytes.begin() + static_cast<std::ptrdiff_t>(t.sent + n)}};
+        bulk_chunk c{id, t.total, {t.bytes.begin() + static_cast<std::ptrdiff_t>(t.sent),
+                                   t.bytes.begin() + static_cast<std::ptrdiff_t>(t.sent + n)}};
         t.sent += n;
         flying += n;
         t.marks.emplace_back(t.sent, now_());
@@ -82,11 +114,16 @@ void bulk_out::pump() {
         last_dest_ = dest;
       }
       progress = true;
-      if (t.sent == t.bytes.size()) {
+      if (t.sent == t.total) {
         queue.pop_front();
+        geometry::release(t.bytes); // sent: only the acknowledgements are left
+        if (!made_order_.empty() && made_order_.front() == id) {
+          made_order_.pop_front();
+          launch(); // the one after the next, made while the next sends
+        }
         auto finish = std::move(t.finish);
-        if (t.bytes.empty()) open_.erase(id); // nothing to acknowledge
-        if (finish) finish(id);               // may not touch this bulk_out
+        if (t.total == 0) open_.erase(id); // nothing to acknowledge
+        if (finish) finish(id);            // may not touch this bulk_out
       }
     }
   }
@@ -141,13 +178,15 @@ void bulk_out::on_ack(const bulk_ack& ack) {
       }
     }
   }
-  if (t.acked == t.bytes.size()) open_.erase(i);
+  if (t.acked == t.total) open_.erase(i);
   pump();
 }
 
 void bulk_out::drop(std::uint64_t dest) {
-  std::erase_if(open_, [&](const auto& kv) { return kv.second.dest == dest; });
+  std::erase_if(made_order_, [&](std::uint64_t id) { return open_.at(id).dest == dest; });
+  std::erase_if(open_, [&](const auto& kv) { return kv.second.dest == dest; }); // waits for one being made
   waiting_.erase(dest);
+  launch();
   pump(); // the window they held is free
 }
 

@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <deque>
 #include <functional>
+#include <future>
 #include <map>
 #include <optional>
 #include <random>
@@ -57,6 +58,14 @@ public:
   /// Returns the id (nonzero).
   std::uint64_t start(std::uint64_t dest, std::vector<std::uint8_t> bytes, send_chunk send,
                       std::function<void(std::uint64_t)> finish);
+  /// As start, but the bytes are made by `make` on a worker thread (it must touch nothing the
+  /// caller changes meanwhile), and made transfers go out one at a time, in the order they were
+  /// started, whatever their destinations: at most two are made at once (the one sending, and
+  /// the next, made while it sends), so a sender of many large transfers (a data server's
+  /// scene parts) holds two, not all. The sender's thread waits for `make` only when the next
+  /// one is not made yet by its turn. A transfer's bytes are freed once all are sent.
+  std::uint64_t start_made(std::uint64_t dest, std::function<std::vector<std::uint8_t>()> make, send_chunk send,
+                           std::function<void(std::uint64_t)> finish);
   /// The receiver has `ack.received` bytes: adapts the window, sends what it allows now (of any
   /// transfer); forgets a transfer acknowledged in full. Acks of unknown transfers (dropped,
   /// finished) are ignored.
@@ -74,14 +83,20 @@ public:
 private:
   struct transfer {
     std::uint64_t dest = 0;
-    std::vector<std::uint8_t> bytes;
+    std::vector<std::uint8_t> bytes; ///< freed once all are sent
+    std::size_t total = 0;           ///< bytes.size() until then
     std::size_t sent = 0, acked = 0;
+    std::function<std::vector<std::uint8_t>()> make; ///< start_made's, until it is launched
+    std::future<std::vector<std::uint8_t>> making;   ///< launched, not yet taken
+    bool made = true;                                ///< false until start_made's bytes are in
     std::deque<std::pair<std::size_t, double>> marks; ///< (end offset, time sent) of unacknowledged chunks
     send_chunk send;
     std::function<void(std::uint64_t)> finish;
   };
   void pump();
+  void launch(); ///< starts making the first two of made_order_ that are not started yet
   std::map<std::uint64_t, transfer> open_;
+  std::deque<std::uint64_t> made_order_; ///< start_made's transfers not yet all sent, oldest first
   std::map<std::uint64_t, std::deque<std::uint64_t>> waiting_; ///< per destination: ids not yet all sent, oldest first
   std::mt19937_64 ids_;
   std::function<double()> now_;
@@ -168,6 +183,20 @@ template <class Self, class Handle, class Msg> void send_bulky(Self self, bulk_o
   }
   std::vector<std::uint8_t> blocks = take_blocks(m);
   send_taken(self, out, to, std::move(m), std::move(blocks));
+}
+
+/// Sends the message `msg` will hold to `to` as a transfer whose bytes `make` returns, made on a
+/// worker thread when its turn nears (bulk_out::start_made); `make` fills *msg (blocks taken).
+/// Never ahead of an earlier send_bulky to `to`. A part's bytes are never empty (each block has
+/// its length), so the message always names its transfer.
+template <class Self, class Handle, class Msg>
+void send_made(Self self, bulk_out& out, const Handle& to, std::shared_ptr<Msg> msg, std::function<std::vector<std::uint8_t>()> make) {
+  out.start_made(
+      std::hash<caf::actor_addr>{}(to.address()), std::move(make), [self, to](bulk_chunk c) { self->send(to, std::move(c)); },
+      [self, to, msg](std::uint64_t id) {
+        msg->bulk = id;
+        self->send(to, std::move(*msg));
+      });
 }
 
 /// What a node lets all transfers to it hold at once: 3/4 of this machine's memory, at least

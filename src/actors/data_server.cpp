@@ -17,6 +17,7 @@
 #include "actors/ring_change.hpp"
 #include "actors/view_schedule.hpp"
 #include "geometry/parallel_for.hpp"
+#include "geometry/release_memory.hpp"
 #include "actors/gossip/membership.hpp"
 #include "actors/gossip/udp_node.hpp"
 
@@ -66,7 +67,8 @@ struct ds_state {
   std::uint64_t self_gossip = 0;   ///< this node's member id: whose clock viewpoints' dispatched_ns read
   compositor_actor compositor;
   std::string compositor_name;
-  owner_plan plan;                 ///< of the current version, by position
+  /// Of the current version, by position; shared with the workers that make scene parts.
+  std::shared_ptr<const owner_plan> plan = std::make_shared<const owner_plan>();
   /// Owner-set proxies (complement masks, issue 26) by owner-set digest, made for proxy_peers
   /// sets: each set of `plan` has one once its scene parts went out. A set that stays as it was
   /// across a re-plan keeps its proxy; a takeover's merged set gets the union of its parts'.
@@ -161,9 +163,9 @@ void replicate(ds_self self) {
   }
   r.compositor_name = st.compositor_name;
   r.compositor_gossip = st.compositor_gossip;
-  r.fragments_of = st.plan.fragments_of;
-  if (st.plan.fragments_of.empty()) r.faces_of = st.plan.faces_of;
-  r.digests = st.plan.digests;
+  r.fragments_of = st.plan->fragments_of;
+  if (st.plan->fragments_of.empty()) r.faces_of = st.plan->faces_of;
+  r.digests = st.plan->digests;
   if (st.version > 0) r.memory = st.memory;
   r.events = st.events.dump();
   r.rebalance_pending = st.rebalance_pending;
@@ -192,8 +194,8 @@ std::string adopt(ds_state& st, ds_replica& r) {
   st.agents.assign(n, {});
   st.compositor_name = std::move(r.compositor_name);
   st.compositor_gossip = r.compositor_gossip;
-  st.plan = {};
-  st.plan.digests = std::move(r.digests);
+  owner_plan plan;
+  plan.digests = std::move(r.digests);
   if (!r.fragments_of.empty()) {
     // Jigsaw: a set's faces are its fragments' (scene_slicer's plan_of), rebuilt from this copy.
     const auto& frags = st.sc->data.fragments;
@@ -204,12 +206,13 @@ std::string adopt(ds_state& st, ds_replica& r) {
         faces.insert(faces.end(), frags[k].faces.begin(), frags[k].faces.end());
       }
       std::sort(faces.begin(), faces.end());
-      st.plan.faces_of.push_back(std::move(faces));
+      plan.faces_of.push_back(std::move(faces));
     }
-    st.plan.fragments_of = std::move(r.fragments_of);
+    plan.fragments_of = std::move(r.fragments_of);
   } else {
-    st.plan.faces_of = std::move(r.faces_of);
+    plan.faces_of = std::move(r.faces_of);
   }
+  st.plan = std::make_shared<const owner_plan>(std::move(plan));
   st.memory = std::move(r.memory);
   try {
     st.events = nlohmann::json::parse(r.events);
@@ -248,7 +251,7 @@ std::string run_json(const ds_state& st) {
   for (std::size_t p = 0; p < st.agents.size(); ++p) {
     const auto& m = st.memory[p];
     nodes.push_back({{"peer", p}, {"name", st.names[p]}, {"buddy", st.names[(p + 1) % st.agents.size()]},
-                     {"fragments", st.plan.fragments_of.empty() ? 0 : st.plan.fragments_of[p].size()},
+                     {"fragments", st.plan->fragments_of.empty() ? 0 : st.plan->fragments_of[p].size()},
                      {"own_faces", m.own_faces}, {"buddy_faces", m.buddy_faces}, {"mask_triangles", m.mask_triangles},
                      {"bytes", {{"own", m.own_bytes}, {"buddy", m.buddy_bytes}, {"masks", m.mask_bytes},
                                 {"total", m.own_bytes + m.buddy_bytes + m.mask_bytes}, {"whole_mesh", whole}}},
@@ -306,6 +309,7 @@ std::vector<const geometry::set_proxy*> proxies_of(ds_state& st, const owner_pla
               << " ms)" << std::endl;
     for (std::size_t i = 0; i < missing.size(); ++i)
       st.proxies[plan.digests[missing[i]]] = std::make_shared<const geometry::set_proxy>(std::move(built[i]));
+    geometry::release_free_memory(); // the workers' copies of the sets
   }
   std::map<std::uint64_t, std::shared_ptr<const geometry::set_proxy>> kept;
   std::vector<const geometry::set_proxy*> out;
@@ -322,47 +326,43 @@ std::vector<const geometry::set_proxy*> proxies_of(ds_state& st, const owner_pla
 void start_ring(ds_self self) {
   auto& st = self->state;
   const auto peers = static_cast<std::uint32_t>(st.agents.size());
-  const bool first = st.plan.faces_of.empty();
+  const bool first = st.plan->faces_of.empty();
   begin_version(st);
   ++st.progress; // a ring forming is progress too: the startup deadline runs from it
   // The first ring: CAMP from scratch; after a join or a takeover: its incremental re-plan.
   const std::int64_t t0 = wall_ns();
-  owner_plan next = first ? plan_owners(*st.sc, st.cfg, peers) : replan_owners(*st.sc, st.cfg, st.plan, peers);
+  owner_plan next = first ? plan_owners(*st.sc, st.cfg, peers) : replan_owners(*st.sc, st.cfg, *st.plan, peers);
   const std::int64_t t1 = wall_ns();
   if (!first && !st.events.empty()) { // after a join or a rebalance (record_event)
-    if (st.cfg.mode == render_mode::jigsaw) st.events.back()["fragments_moved"] = fragments_moved(st.plan, next);
+    if (st.cfg.mode == render_mode::jigsaw) st.events.back()["fragments_moved"] = fragments_moved(*st.plan, next);
     if (st.compositor) self->send(st.compositor, ring_event{st.events.back().dump()});
   }
-  st.plan = std::move(next);
+  st.plan = std::make_shared<const owner_plan>(std::move(next));
   st.memory.assign(peers, {});
-  const auto proxies = proxies_of(st, st.plan);
+  const auto proxies = proxies_of(st, *st.plan);
   const std::int64_t t2 = wall_ns();
-  // Built on the machine's cores (each reads the scene and the plan only), a remote agent's
-  // packed there too (its structure freed as it is written), then sent in ring order.
+  // With masks from proxies, an agent on another node gets a part made on a worker while the
+  // one before it is sent, one at a time (bulk_out::start_made): the data server holds two
+  // parts, not all (at dragon x64, 0.5 GB each). Its size is counted first (scene_part_size).
+  // The other parts are built on the machine's cores, then moved (same node) or packed there
+  // and sent. Each part reads the scene, the plan and the proxies only.
+  std::vector<std::uint8_t> later(peers, 0);
+  for (std::uint32_t p = 0; p < peers; ++p) later[p] = uses_proxies(st.cfg) && st.agents[p].node() != self->node();
   std::vector<scene_part> parts(peers);
   std::vector<std::string> notes(peers);
-  struct sizes {
-    std::uint64_t own = 0, masks = 0;
-  };
-  std::vector<sizes> size(peers);
+  std::vector<part_size> size(peers);
   std::vector<std::optional<std::vector<std::uint8_t>>> packed(peers);
   geometry::parallel_for(peers, 0, [&](std::size_t p) {
-    parts[p] = make_scene_part(*st.sc, st.cfg, st.plan, static_cast<std::uint32_t>(p), proxies, &notes[p]);
+    if (later[p]) {
+      size[p] = scene_part_size(*st.sc, *st.plan, static_cast<std::uint32_t>(p), proxies);
+      return;
+    }
+    parts[p] = make_scene_part(*st.sc, st.cfg, *st.plan, static_cast<std::uint32_t>(p), proxies, &notes[p]);
     size[p] = {block_bytes(parts[p].own), block_bytes(parts[p].masks) + block_bytes(parts[p].exact_masks)};
     if (st.agents[p].node() != self->node()) packed[p] = take_blocks(parts[p]);
   });
+  // Refused here, before any byte goes, rather than by the agent part-way through.
   for (std::uint32_t p = 0; p < peers; ++p) {
-    scene_part part = std::move(parts[p]);
-    if (!notes[p].empty()) std::cerr << "data server: " << notes[p] << std::endl;
-    part.version = st.version;
-    part.from_frame = st.from_frame;
-    part.next = st.agents[(p + 1) % peers];
-    part.previous = st.agents[(p + peers - 1) % peers];
-    part.compositor = st.compositor;
-    part.next_gossip = st.gossip[(p + 1) % peers].id;
-    part.compositor_gossip = st.compositor_gossip;
-    for (const auto& s : st.cfg.silent_agents) part.silent |= s == st.names[p];
-    // Refused here, before any byte goes, rather than by the agent part-way through.
     const std::uint64_t need = size[p].own + size[p].masks;
     const auto limit = st.transfer_limit.find(st.agents[p].address());
     if (limit != st.transfer_limit.end() && limit->second > 0 && need > limit->second && st.agents[p].node() != self->node())
@@ -372,12 +372,58 @@ void start_ring(ds_self self) {
                         " MiB), more than the " +
                         std::to_string(limit->second >> 20) + " MiB its node can hold (3/4 of its memory): run more agents, " +
                         "or complement masks instead of exact");
+  }
+  // The ring's fields of part p (its settings and blocks are make_scene_part's).
+  const auto address = [&](scene_part& part, std::uint32_t p) {
+    part.version = st.version;
+    part.from_frame = st.from_frame;
+    part.next = st.agents[(p + 1) % peers];
+    part.previous = st.agents[(p + peers - 1) % peers];
+    part.compositor = st.compositor;
+    part.next_gossip = st.gossip[(p + 1) % peers].id;
+    part.compositor_gossip = st.compositor_gossip;
+    for (const auto& s : st.cfg.silent_agents) part.silent |= s == st.names[p];
+  };
+  std::size_t made_later = 0;
+  for (std::uint32_t p = 0; p < peers; ++p) {
+    if (later[p]) {
+      ++made_later;
+      scene_part ring; // the ring's fields only, copied into the part once it is made
+      address(ring, p);
+      std::vector<std::shared_ptr<const geometry::set_proxy>> held;
+      for (std::uint32_t q = 0; q < peers; ++q) held.push_back(st.proxies.at(st.plan->digests[q]));
+      auto msg = std::make_shared<scene_part>();
+      auto make = [sc = st.sc, cfg = st.cfg, plan = st.plan, held = std::move(held), p, ring = std::move(ring), msg] {
+        std::vector<const geometry::set_proxy*> refs;
+        for (const auto& h : held) refs.push_back(h.get());
+        std::string note;
+        scene_part part = make_scene_part(*sc, cfg, *plan, p, refs, &note);
+        if (!note.empty()) std::cerr << "data server: " << note << std::endl;
+        part.version = ring.version;
+        part.from_frame = ring.from_frame;
+        part.next = ring.next;
+        part.previous = ring.previous;
+        part.compositor = ring.compositor;
+        part.next_gossip = ring.next_gossip;
+        part.compositor_gossip = ring.compositor_gossip;
+        part.silent = ring.silent;
+        std::vector<std::uint8_t> bytes = take_blocks(part);
+        *msg = std::move(part); // read by the actor once the bytes are taken (future::get)
+        return bytes;
+      };
+      send_made(self, st.bulk, st.agents[p], std::move(msg), std::move(make));
+      continue;
+    }
+    scene_part part = std::move(parts[p]);
+    if (!notes[p].empty()) std::cerr << "data server: " << notes[p] << std::endl;
+    address(part, p);
     if (packed[p]) send_taken(self, st.bulk, st.agents[p], std::move(part), std::move(*packed[p]));
     else send_bulky(self, st.bulk, st.agents[p], std::move(part));
   }
   std::cerr << "data server: version " << st.version << ": " << peers << " owner sets planned in " << (t1 - t0) / 1'000'000
             << " ms, mask proxies in " << (t2 - t1) / 1'000'000 << " ms, scene parts built in " << (wall_ns() - t2) / 1'000'000
-            << " ms" << std::endl;
+            << " ms" << (made_later ? " (" + std::to_string(made_later) + " made while the one before it is sent)" : std::string())
+            << std::endl;
   // The parts' transfer and the agents' setup, reported as agents report ready.
   const compositor_actor to = st.compositor;
   st.setup_progress = std::make_shared<progress_report>("data server", [to](std::string json) {
@@ -398,7 +444,7 @@ void lose_agent(ds_self self, std::uint32_t position, const std::string& how) {
   alive[position] = 0;
   const takeover to = plan_takeover(alive, st.running);
   if (to.survivors.empty()) return finish(self, 1, "agent " + name + " went down (" + how + ") and no agent is left");
-  const owner_plan next = plan_after_takeover(st.plan, to);
+  const owner_plan next = plan_after_takeover(*st.plan, to);
   std::vector<std::string> names;
   std::vector<agent_actor> agents;
   std::vector<ds_state::member> gossip;
@@ -417,8 +463,8 @@ void lose_agent(ds_self self, std::uint32_t position, const std::string& how) {
   const auto peers = static_cast<std::uint32_t>(agents.size());
   // Each new set is a union of old ones: its complement is the union of the other old sets'
   // proxies (built with the old plan; a standby that never built them builds them now).
-  const auto old_proxies = proxies_of(st, st.plan);
-  const auto n_old = static_cast<std::uint32_t>(st.plan.faces_of.size());
+  const auto old_proxies = proxies_of(st, *st.plan);
+  const auto n_old = static_cast<std::uint32_t>(st.plan->faces_of.size());
   std::vector<std::uint32_t> new_of_old(n_old, UINT32_MAX); // old position -> the new set it is part of (plan_after_takeover)
   for (std::uint32_t i = 0; i < peers; ++i) {
     new_of_old[to.survivors[i]] = i;
@@ -441,9 +487,9 @@ void lose_agent(ds_self self, std::uint32_t position, const std::string& how) {
     if (!to.from_data_server[i].empty()) {
       std::vector<std::uint32_t> faces, frags;
       for (auto d : to.from_data_server[i]) {
-        faces.insert(faces.end(), st.plan.faces_of[d].begin(), st.plan.faces_of[d].end());
-        if (!st.plan.fragments_of.empty())
-          frags.insert(frags.end(), st.plan.fragments_of[d].begin(), st.plan.fragments_of[d].end());
+        faces.insert(faces.end(), st.plan->faces_of[d].begin(), st.plan->faces_of[d].end());
+        if (!st.plan->fragments_of.empty())
+          frags.insert(frags.end(), st.plan->fragments_of[d].begin(), st.plan->fragments_of[d].end());
       }
       u.extra = make_face_block(*st.sc, faces, true);
       std::sort(frags.begin(), frags.end());
@@ -488,7 +534,7 @@ void lose_agent(ds_self self, std::uint32_t position, const std::string& how) {
   st.names = std::move(names);
   st.agents = std::move(agents);
   st.gossip = std::move(gossip);
-  st.plan = next;
+  st.plan = std::make_shared<const owner_plan>(next);
   st.memory.assign(peers, {});
   st.rebalance_pending = true;
   record_event(self, {{"event", "lost"}, {"agent", name}, {"how", how}, {"wall_ns", t}, {"version", st.version},
@@ -511,7 +557,7 @@ void resume_ring(ds_self self) {
     u.from_frame = st.from_frame;
     u.peer = i;
     u.agents = peers;
-    u.digest = st.plan.digests[i];
+    u.digest = st.plan->digests[i];
     u.buddy_unchanged = peers > 1;
     u.next = st.agents[(i + 1) % peers];
     u.previous = st.agents[(i + peers - 1) % peers];
@@ -578,7 +624,7 @@ void end_takeover(ds_self self) {
     st.names = std::move(names);
     st.agents = std::move(agents);
     st.gossip = std::move(gossip);
-    st.plan = plan_owners(*st.sc, st.cfg, static_cast<std::uint32_t>(st.agents.size()));
+    st.plan = std::make_shared<const owner_plan>(plan_owners(*st.sc, st.cfg, static_cast<std::uint32_t>(st.agents.size())));
     return start_ring(self);
   }
   if (back == st.agents.size()) return resume_ring(self);
@@ -850,7 +896,7 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
             st.gossip[p] = {j.gossip_id, j.gossip_incarnation};
             st.version_floor = std::max(st.version_floor, j.held_version);
             self->monitor(j.handle);
-            if (j.held_version != st.version || j.held_peer != p || j.held_digest != st.plan.digests[p]) {
+            if (j.held_version != st.version || j.held_peer != p || j.held_digest != st.plan->digests[p]) {
               std::cerr << "data server: agent " << j.name << " is back holding version " << j.held_version << " (the ring's: "
                         << st.version << "): its set is sent again" << std::endl;
               st.takeover_resend = true;
@@ -965,7 +1011,7 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
         st.running = true;
         st.ever_running = true;
         const std::uint64_t left = st.until_stopped() ? frame_plan::until_stopped : st.cfg.frames - st.from_frame;
-        self->send(st.compositor, frame_plan{st.version, st.from_frame, left, st.plan.digests, run_json(st)});
+        self->send(st.compositor, frame_plan{st.version, st.from_frame, left, st.plan->digests, run_json(st)});
         std::cerr << (first_ready ? "cluster ready: " : "ring ready again: ") << st.agents.size()
                   << " agents in ring order " << names_of(st.names) << std::endl;
         replicate(self); // with the memory reports (stats.json's nodes)

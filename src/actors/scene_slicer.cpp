@@ -1,4 +1,3 @@
-#include <malloc.h>
 #include "actors/scene_slicer.hpp"
 
 #include <algorithm>
@@ -6,12 +5,14 @@
 #include <random>
 #include <stdexcept>
 #include <thread>
+#include <utility>
 
 #include "actors/frame_assembler.hpp"
 #include "geometry/local_numbering.hpp"
 #include "geometry/choose_owner_sets.hpp"
 #include "geometry/flatten_fragment.hpp"
 #include "geometry/mesh_source.hpp"
+#include "geometry/release_memory.hpp"
 #include "geometry/partition_mesh.hpp"
 #include "geometry/slice_owners.hpp"
 #include "render/footprint.hpp"
@@ -54,25 +55,17 @@ scene load_scene(const cluster_config& config, const std::function<void(std::str
   s.partition_ms = ms_since(t0);
   t0 = std::chrono::steady_clock::now();
   if (progress) progress("normals and closure", 0.0);
+  geometry::release_free_memory(); // the partition's transients, before two more passes
   s.bounds = render::bounds_of(s.mesh);
-  { // two independent linear passes, one per core
-    std::exception_ptr failed;
-    std::thread closure([&] {
-      try {
-        s.closure = geometry::measure_closure(s.mesh);
-      } catch (...) {
-        failed = std::current_exception();
-      }
-    });
-    s.normals = render::smooth_vertex_normals(s.mesh);
-    closure.join();
-    if (failed) std::rethrow_exception(failed);
-  }
+  // One after the other: each holds about 36 bytes a vertex or 12 a face beside the mesh. At
+  // dragon x64 the two at once peaked at 3.3 x the mesh, and were no faster on two cores (3.0 s
+  // against 2.7 s one after the other: both are bound by memory).
+  s.closure = geometry::measure_closure(s.mesh);
+  geometry::release_free_memory();
+  s.normals = render::smooth_vertex_normals(s.mesh);
   s.normals_ms = ms_since(t0);
   if (progress) progress("normals and closure", 1.0);
-#ifdef __GLIBC__
-  malloc_trim(0); // the reader's and the partition's transients, back to the system
-#endif
+  geometry::release_free_memory(); // the reader's and the partition's transients
   return s;
 }
 
@@ -382,6 +375,28 @@ mask_geometry geometry_of(const mask_block& m) {
   for (std::size_t t = 0; t * 3 < m.triangles.size(); ++t)
     g.triangles.push_back({m.triangles[3 * t], m.triangles[3 * t + 1], m.triangles[3 * t + 2]});
   return g;
+}
+
+part_size scene_part_size(const scene& s, const owner_plan& plan, std::uint32_t peer,
+                          std::span<const geometry::set_proxy* const> proxies) {
+  std::vector<std::uint8_t> seen(s.mesh.vertices.size(), 0);
+  std::uint64_t vertices = 0;
+  for (std::uint32_t f : plan.faces_of[peer])
+    for (std::uint32_t v : s.mesh.faces[f]) vertices += std::exchange(seen[v], 1) == 0;
+  part_size out;
+  const std::uint64_t faces = plan.faces_of[peer].size();
+  const std::uint64_t fragments = plan.fragments_of.empty() ? 0 : plan.fragments_of[peer].size();
+  out.own = 4 * (fragments + faces + 3 * faces + 3 * vertices) + 8 * 3 * vertices; // ids, triangles, normals; positions
+  std::fill(seen.begin(), seen.end(), 0);
+  std::uint64_t mask_vertices = 0, mask_triangles = 0;
+  for (std::uint32_t q = 0; q < proxies.size(); ++q) {
+    if (q == peer) continue;
+    mask_triangles += proxies[q]->triangles.size();
+    for (const auto& t : proxies[q]->triangles)
+      for (std::uint32_t v : t) mask_vertices += std::exchange(seen[v], 1) == 0;
+  }
+  out.masks = 8 * 3 * mask_vertices + 4 * (3 * mask_triangles + 2); // offsets {0, total}
+  return out;
 }
 
 std::uint64_t block_bytes(const face_block& b) {

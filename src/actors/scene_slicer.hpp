@@ -101,6 +101,15 @@ face_block make_face_block(const scene& s, const std::vector<std::uint32_t>& fac
 scene_part make_scene_part(const scene& s, const cluster_config& config, const owner_plan& plan, std::uint32_t peer,
                            std::span<const geometry::set_proxy* const> proxies, std::string* note = nullptr);
 
+/// block_bytes of make_scene_part's own faces and of its masks, counted without building them
+/// (a pass over the set's faces and the other sets' proxies): a part too large for its agent is
+/// refused before it is made. Complement masks from proxies only (uses_proxies).
+struct part_size {
+  std::uint64_t own = 0, masks = 0;
+};
+part_size scene_part_size(const scene& s, const owner_plan& plan, std::uint32_t peer,
+                          std::span<const geometry::set_proxy* const> proxies);
+
 /// What to say of a complement mask that could not be simplified (empty when it was).
 std::string complement_note(const geometry::complement_mask& m, std::uint32_t peer);
 

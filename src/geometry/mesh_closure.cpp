@@ -7,6 +7,8 @@
 
 #include <glm/geometric.hpp>
 
+#include "geometry/release_memory.hpp"
+
 namespace ecove::geometry {
 
 mesh_closure measure_closure(const triangle_mesh& mesh) {
@@ -30,7 +32,7 @@ mesh_closure measure_closure(const triangle_mesh& mesh) {
       // The low bit says the direction: set for (min, max), clear for (max, min).
       other[fill[std::min(a, b)]++] = std::max(a, b) << 1 | (a < b ? 1u : 0u);
     }
-  fill = {};
+  release(fill);
   for (std::size_t v = 0; v < nv; ++v) {
     auto* lo = other.data() + start[v];
     auto* hi = other.data() + start[v + 1];

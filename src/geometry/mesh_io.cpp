@@ -39,6 +39,8 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "geometry/release_memory.hpp"
+
 namespace ecove::geometry {
 namespace {
 
@@ -265,7 +267,7 @@ struct raw_mesh {
       corners.insert(corners.end(), t.begin(), t.end());
       polygon_end.push_back(corners.size());
     }
-    triangles = {};
+    release(triangles);
   }
 };
 

@@ -7,10 +7,13 @@
 #include <limits>
 #include <mutex>
 #include <stdexcept>
+#include <thread>
 
 #include <glm/common.hpp>
 
 #include <meshoptimizer.h>
+
+#include "geometry/release_memory.hpp"
 
 namespace ecove::geometry {
 
@@ -161,8 +164,8 @@ set_work prepare_set(const triangle_mesh& mesh, const proxy_frame& frame, std::s
     for (int k = 0; k < 3; ++k)
       w.xyz[3 * v + k] = taken ? static_cast<float>(u[k]) : static_cast<float>(double(q[k]) / grid);
   }
-  keys = {};
-  owner = {};
+  release(keys);
+  release(owner);
   const float_box box = box_of(w.xyz);
   const float* lo = box.lo;
   const float* hi = box.hi;
@@ -206,7 +209,7 @@ set_work prepare_set(const triangle_mesh& mesh, const proxy_frame& frame, std::s
     for (auto x : order) spare[start[(x >> shift) & 0x3ff]++] = x;
     order.swap(spare);
   }
-  spare = {};
+  release(spare);
   std::vector<std::uint32_t> sorted(w.tri.size());
   for (std::size_t i = 0; i < n; ++i) {
     const std::size_t t = order[i] & 0xffffffffu;
@@ -307,15 +310,35 @@ set_proxy finish_set(const triangle_mesh& mesh, set_work& w, std::span<const std
       size += w.piece_out[k].size();
       stage1 = std::max(stage1, w.piece_error[k]);
     }
+    // Stage 2 sees only the vertices the pieces kept (a tenth of the set's or so), renumbered in
+    // ascending order: meshoptimizer allocates its tables for every vertex it is given, and two
+    // sets' stage 2 over all their vertices took 1.2 GB at dragon x64.
+    release(w.tri);
+    constexpr std::uint32_t none = std::numeric_limits<std::uint32_t>::max();
+    std::vector<std::uint32_t> local(w.verts.size(), none), back;
+    for (const auto& piece : w.piece_out)
+      for (auto v : piece) local[v] = 0;
+    for (std::uint32_t v = 0; v < local.size(); ++v)
+      if (local[v] == 0) {
+        local[v] = static_cast<std::uint32_t>(back.size());
+        back.push_back(v);
+      }
     std::vector<std::uint32_t> in;
     in.reserve(size);
     for (auto& piece : w.piece_out) {
-      in.insert(in.end(), piece.begin(), piece.end());
-      piece = {};
+      for (auto v : piece) in.push_back(local[v]);
+      release(piece);
     }
-    w.tri = {};
+    release(local);
+    std::vector<float> xyz(back.size() * 3);
+    for (std::size_t v = 0; v < back.size(); ++v)
+      for (int a = 0; a < 3; ++a) xyz[3 * v + a] = w.xyz[3 * back[v] + a];
+    release(w.xyz);
     double stage2 = 0.0;
-    out = simplify_locked(in, w.xyz.data(), w.verts.size(), w.extent, w.target, std::max(0.0, o.error - stage1), stage2);
+    const float extent = box_of(xyz).extent();
+    out = extent > 0.0f ? simplify_locked(in, xyz.data(), back.size(), extent, w.target, std::max(0.0, o.error - stage1), stage2)
+                        : std::move(in); // what the pieces kept is one point: nothing to measure
+    for (auto& v : out) v = back[v];
     p.error = stage1 + stage2;
   }
   p.simplified = w.simplify && out.size() / 3 < faces.size();
@@ -382,36 +405,39 @@ std::vector<set_proxy> build_set_proxies(const triangle_mesh& mesh, const proxy_
     work[s] = {};
     did(double(sets[s].size()) * (split ? 0.1 : 1.0));
   };
-  // Sets within two pieces are simplified whole, one set a task; the pieces of larger sets are
-  // the tasks of stage 1, spread over the threads, each set's stage 2 one task after.
-  parallel_for(sets.size(), threads, [&](std::size_t i) {
-    const std::size_t s = order[i];
-    work[s] = prepare_set(mesh, frame, sets[s], fraction, o);
-    if (!work[s].split()) finish(s);
-  });
-  std::vector<std::pair<std::size_t, std::size_t>> pieces; // (set, piece)
-  std::size_t widest = 0;
-  for (std::size_t s : order)
-    if (work[s].split()) {
-      widest = std::max(widest, work[s].verts.size());
-      for (std::size_t k = 0; k < work[s].piece_end.size(); ++k) pieces.emplace_back(s, k);
-    }
-  if (pieces.empty()) {
-    if (progress) progress(1.0);
-    return out;
+  // In waves of as many sets as threads, largest first, so that only one wave's working copies
+  // (its sets' vertices, snapped positions and triangles: about 20 bytes a face) are held at
+  // once: at dragon x16 four sets' at once were 0.6 GB beside the mesh. In a wave, sets within
+  // two pieces are simplified whole, one set a task; the pieces of larger sets are the tasks of
+  // stage 1, spread over the threads, each set's stage 2 one task after.
+  const std::size_t wave = std::max<std::size_t>(1, threads == 0 ? std::max(1u, std::thread::hardware_concurrency()) : threads);
+  for (std::size_t first = 0; first < order.size(); first += wave) {
+    const std::span<const std::size_t> these(order.data() + first, std::min(wave, order.size() - first));
+    parallel_for(these.size(), threads, [&](std::size_t i) {
+      const std::size_t s = these[i];
+      work[s] = prepare_set(mesh, frame, sets[s], fraction, o);
+      if (!work[s].split()) finish(s);
+    });
+    std::vector<std::pair<std::size_t, std::size_t>> pieces; // (set, piece)
+    std::vector<std::size_t> split;
+    std::size_t widest = 0;
+    for (std::size_t s : these)
+      if (work[s].split()) {
+        split.push_back(s);
+        widest = std::max(widest, work[s].verts.size());
+        for (std::size_t k = 0; k < work[s].piece_end.size(); ++k) pieces.emplace_back(s, k);
+      }
+    if (pieces.empty()) continue;
+    table_pool pool(widest);
+    parallel_for(pieces.size(), threads, [&](std::size_t i) {
+      set_work& w = work[pieces[i].first];
+      const std::size_t k = pieces[i].second;
+      simplify_piece(w, k, fraction, o, pool);
+      did(double(w.piece_end[k] - (k == 0 ? 0 : w.piece_end[k - 1])));
+    });
+    parallel_for(split.size(), threads, [&](std::size_t i) { finish(split[i]); });
+    release_free_memory(); // this wave's copies, freed in the workers' arenas, before the next
   }
-  table_pool pool(widest);
-  parallel_for(pieces.size(), threads,
-               [&](std::size_t i) {
-                 set_work& w = work[pieces[i].first];
-                 const std::size_t k = pieces[i].second;
-                 simplify_piece(w, k, fraction, o, pool);
-                 did(double(w.piece_end[k] - (k == 0 ? 0 : w.piece_end[k - 1])));
-               });
-  std::vector<std::size_t> split;
-  for (std::size_t s : order)
-    if (work[s].split()) split.push_back(s);
-  parallel_for(split.size(), threads, [&](std::size_t i) { finish(split[i]); });
   if (progress) progress(1.0);
   return out;
 }

@@ -334,3 +334,22 @@ TEST_CASE("make_scene_part: complement masks and the cull choice reach the setti
         CHECK(note.empty()); // half a sphere simplifies
       }
 }
+
+TEST_CASE("scene_part_size: the bytes of each part's own faces and masks, counted before the part is made", "[actors]") {
+  if (!ecove::testing::need_mesh("bunny.ply", "a part's size is checked on a real mesh")) return;
+  const auto c = config_for("jigsaw", "complement", "camp");
+  REQUIRE(uses_proxies(c));
+  const scene s = load_scene(c);
+  for (std::uint32_t P : {2u, 3u, 5u}) {
+    const auto plan = plan_owners(s, c, P);
+    const auto proxies = build_proxies(s, c, plan);
+    for (std::uint32_t p = 0; p < P; ++p) {
+      INFO("P = " << P << ", peer " << p);
+      const auto part = make_scene_part(s, c, plan, p, refs_of(proxies));
+      const auto size = scene_part_size(s, plan, p, refs_of(proxies));
+      CHECK(size.own == block_bytes(part.own));
+      CHECK(size.masks == block_bytes(part.masks) + block_bytes(part.exact_masks));
+      CHECK(size.masks > 0);
+    }
+  }
+}
