@@ -24,6 +24,12 @@ gets rss.tsv (every node's RSS over time) and ds-log.tsv (the data server's line
 --reference has the compositor render the whole mesh as well (its memory and time count in the
 figures then) and adds each run's median and largest count of mismatched pixels in a frame.
 
+--paraview runs ParaView 5.11's pvbatch beside ecove on every mesh (paraview_frames.py, on 1 and 2
+MPI ranks, one llvmpipe thread a rank, under an Xvfb of its own: Debian's ParaView draws through X):
+the time from launch to the data loaded and to the first frame, the median frame and the ranks'
+peak RSS, and the ratio of ecove's first frame to ParaView's on one rank (issue 26: at most 1.5 at
+x16). It needs `apt-get install paraview python3-paraview openmpi-bin xvfb`.
+
 --both runs every binary both ways, one process and one process per node, alternating, and prints
 the ratio of their times to the ring ready (issue 26 asks at most 1.5 at x16).
 """
@@ -230,6 +236,76 @@ def run_nodes(ecove, mesh, args, out):
     return r
 
 
+def start_xvfb():
+    """An Xvfb on a free display (ParaView's Debian build draws through X, not EGL): (process, ":N")."""
+    for n in range(57, 100):
+        if not os.path.exists(f"/tmp/.X{n}-lock"):
+            x = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", "1280x1024x24", "-nolisten", "tcp"],
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            for _ in range(50):
+                if os.path.exists(f"/tmp/.X11-unix/X{n}"):
+                    return x, f":{n}"
+                time.sleep(0.1)
+            x.kill()
+    raise RuntimeError("no display free for Xvfb in :57..:99")
+
+
+def run_paraview(mesh, ranks, args, display, out):
+    """ParaView's pvbatch on `ranks` MPI ranks, one llvmpipe thread each (paraview_frames.py): the
+    seconds from launch to the data loaded and to the first frame, the median later frame, and the
+    peak RSS of its ranks together (VmHWM, read from /proc while they run)."""
+    shutil.rmtree(out, ignore_errors=True)
+    os.makedirs(out)
+    w, h = args.size.split("x")
+    env = dict(os.environ, DISPLAY=display, LP_NUM_THREADS="1", OMPI_ALLOW_RUN_AS_ROOT="1",
+               OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+    cmd = ["mpiexec", "-np", str(ranks), "--oversubscribe", "--bind-to", "none", "--mca", "btl", "self,vader",
+           "pvbatch", "--force-offscreen-rendering", "--disable-xdisplay-test", os.path.join(HERE, "paraview_frames.py"),
+           mesh, str(args.frames), w, h]
+    t0 = time.time()
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, errors="replace", env=env)
+    peaks = {}
+    done = threading.Event()
+
+    def watch():
+        while not done.is_set():
+            for pid in os.listdir("/proc"):
+                try:
+                    with open(f"/proc/{pid}/comm") as f:
+                        if f.read().strip() != "pvbatch":
+                            continue
+                    with open(f"/proc/{pid}/status") as f:
+                        for line in f:
+                            if line.startswith("VmHWM:"):
+                                peaks[pid] = max(peaks.get(pid, 0), int(line.split()[1]))
+                except (FileNotFoundError, ProcessLookupError, NotADirectoryError, ValueError):
+                    pass
+            time.sleep(0.1)
+
+    watcher = threading.Thread(target=watch)
+    watcher.start()
+    r = {"loaded": None, "to_first_frame": None, "frame_interval": None}
+    frames = []
+    with open(os.path.join(out, "log"), "w") as log:
+        for line in p.stdout:
+            now = time.time() - t0
+            log.write(f"{now:9.3f} {line}")
+            if line.startswith("loaded "):
+                r["loaded"] = round(1000 * now)
+            elif line.startswith("first frame "):
+                r["to_first_frame"] = round(1000 * now)
+            elif line.startswith("frame "):
+                frames.append(float(line.split()[1]))
+    rc = p.wait()
+    done.set()
+    watcher.join()
+    if rc != 0 or r["to_first_frame"] is None:
+        raise RuntimeError(f"pvbatch on {ranks} ranks exited {rc}; see {out}/log")
+    r["frame_interval"] = statistics.median(frames) if frames else None
+    r["peak_rss_mb"] = sum(peaks.values()) / 1024
+    return r
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--meshes", default="dragon,x4,x16")
@@ -245,6 +321,8 @@ def main():
     ap.add_argument("--out", default="/tmp/ecove-large-bench")
     ap.add_argument("--nodes", action="store_true", help="one process per node (deploy/cluster.sh) instead of one in all")
     ap.add_argument("--both", action="store_true", help="one process and one process per node, alternating")
+    ap.add_argument("--paraview", action="store_true",
+                    help="ParaView's pvbatch too, on 1 and 2 ranks, on every mesh, alternating with ecove")
     ap.add_argument("--reference", action="store_true",
                     help="the compositor renders the whole mesh too, and each frame's mismatched pixels are reported")
     ap.add_argument("--json")
@@ -260,9 +338,16 @@ def main():
         for nodes in modes:
             binaries[f"{label}/{'nodes' if nodes else 'one'}" if args.both else label] = (binary, nodes)
     results = []
+    peer = []  # ParaView's runs
+    xvfb = start_xvfb() if args.paraview else None
     for name in args.meshes.split(","):
         mesh = ensure_mesh(name, args.cache, args.maker)
         for run in range(args.runs):
+            for ranks in ([1, 2] if args.paraview else []):
+                print(f"{name}, ParaView on {ranks} rank(s), run {run + 1} of {args.runs}", file=sys.stderr, flush=True)
+                r = run_paraview(mesh, ranks, args, xvfb[1], os.path.join(args.out, f"{name}-paraview-{ranks}-{run}"))
+                r.update({"mesh": name, "ranks": ranks, "run": run})
+                peer.append(r)
             for label, (binary, nodes) in binaries.items():
                 print(f"{name}, {label}, run {run + 1} of {args.runs}", file=sys.stderr, flush=True)
                 where = os.path.join(args.out, f"{name}-{label.replace('/', '-')}-{run}")
@@ -289,19 +374,35 @@ def main():
     print("(ms, but peak RSS in MB; medians of", args.runs, "runs;",
           "one process per node: peak_rss_mb is the data server's with the compositor)" if args.nodes or args.both
           else "one process)")
+    if xvfb:
+        xvfb[0].kill()
+        print(f"\n{'mesh':<8}{'ParaView':<12}{'loaded':>9}{'to_first_frame':>16}{'frame_interval':>16}{'peak_rss_mb':>13}")
+        for name in args.meshes.split(","):
+            for ranks in (1, 2):
+                rows = [r for r in peer if r["mesh"] == name and r["ranks"] == ranks]
+                med = {k: statistics.median([r[k] for r in rows]) for k in ("loaded", "to_first_frame", "frame_interval",
+                                                                            "peak_rss_mb")}
+                med.update({"mesh": name, "ranks": ranks})
+                summary.append(med)
+                print(f"{name:<8}{f'{ranks} rank(s)':<12}{med['loaded']:>9.0f}{med['to_first_frame']:>16.0f}"
+                      f"{med['frame_interval']:>16.0f}{med['peak_rss_mb']:>13.0f}")
+                one = next((m for m in summary if m["mesh"] == name and m.get("binary") in ("ecove", "ecove/one")), None)
+                if ranks == 1 and one:
+                    print(f"{name}: ecove's first frame / ParaView's on one rank = "
+                          f"{one['to_first_frame'] / med['to_first_frame']:.2f} (issue 26 asks at most 1.5 at x16)")
+        print("(ParaView: ms, from launch; one llvmpipe thread a rank; peak RSS of all ranks together)")
     if args.both:
         for name in args.meshes.split(","):
             for label in programs:
-                one = next(m for m in summary if m["mesh"] == name and m["binary"] == f"{label}/one")
-                many = next(m for m in summary if m["mesh"] == name and m["binary"] == f"{label}/nodes")
+                one = next(m for m in summary if m["mesh"] == name and m.get("binary") == f"{label}/one")
+                many = next(m for m in summary if m["mesh"] == name and m.get("binary") == f"{label}/nodes")
                 if one["to_ring_ready"] and many["to_ring_ready"]:
                     print(f"{name}, {label}: ring ready one process per node / one process = "
                           f"{many['to_ring_ready'] / one['to_ring_ready']:.2f}")
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"agents": args.agents, "size": args.size, "frames": args.frames, "nodes": args.nodes, "both": args.both,
-                       "runs": results,
-                       "medians": summary}, f, indent=2)
+                       "runs": results, "paraview_runs": peer, "medians": summary}, f, indent=2)
         print(f"wrote {args.json}")
     if args.plot and shutil.which("gnuplot"):
         faces = {"dragon": 871414, "x4": 3485656, "x16": 13942624, "x64": 55770496}
@@ -310,7 +411,7 @@ def main():
             for label in binaries:
                 f.write(f"# {label}\n")
                 for m in summary:
-                    if m["binary"] == label:
+                    if m.get("binary") == label:
                         f.write(f"{faces[m['mesh']]} {m['to_first_frame'] / 1000:.3f}\n")
                 f.write("\n\n")
         plots = ", ".join(f"'{dat}' index {i} with linespoints title '{label}'" for i, label in enumerate(binaries))
