@@ -1,5 +1,6 @@
 #include <chrono>
 #include <cstdlib>
+#include <future>
 #include <iostream>
 #include <map>
 #include <set>
@@ -33,6 +34,11 @@ struct agent_state {
   data_server_actor ds;
   buddy_monitor_actor monitor;
   std::optional<scene_part> part; ///< this node's share of the scene: kept, it is what the node holds
+  /// part->own packed for our watcher (its buddy set) on a worker while the part is uploaded,
+  /// for version packing_version; part is not changed while it runs (settle_packing). Declared
+  /// after part: destroyed first, so it is waited for before the block it reads goes.
+  std::future<packed_block> packing;
+  std::uint32_t packing_version = 0;
   /// By version: the owner set it takes over if its buddy dies, held packed (unpacked only then).
   std::map<std::uint32_t, packed_block> buddies;
   std::shared_ptr<gossip::udp_node> overlay;  ///< null in one process: announcements then go directly
@@ -278,9 +284,22 @@ void run(agent_self self, std::vector<token_action> actions) {
 /// (Re-)enters the ring described by st.part: uploads the share, restarts the token at
 /// from_frame, hands the owner set to the peer that watches us and watches the next one. Ready
 /// once the buddy's set of this version is in too.
+/// Waits for the packing of our own set, if one runs, before anything changes the part.
+void settle_packing(agent_state& st) {
+  if (st.packing.valid()) st.packing.wait();
+}
+
 void enter_ring(agent_self self) {
   auto& st = self->state;
   st.ready = false;
+  // Our set packed for our watcher while we upload it: on two cores the last agent's watcher
+  // no longer waits for its upload and then its packing, one after the other.
+  settle_packing(st);
+  st.packing = {};
+  if (st.part->agents > 1) {
+    st.packing_version = st.part->version;
+    st.packing = std::async(std::launch::async, [own = &st.part->own] { return pack_block(*own); });
+  }
   st.views.clear();
   st.unsent.clear();
   if (st.monitor) self->send(st.monitor, stop_atom::value);
@@ -419,6 +438,7 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
           throw std::runtime_error("the scene part of version " + std::to_string(part.version) + ": " + why);
         if (const std::string bad = check_scene_part(part); !bad.empty())
           throw std::runtime_error("the scene part of version " + std::to_string(part.version) + " is malformed: " + bad);
+        settle_packing(self->state);
         self->state.part = std::move(part);
         enter_ring(self);
       },
@@ -430,6 +450,7 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
         if (std::string why; !receive_bulky(st.bulk_from, u, why))
           throw std::runtime_error("the ring update of version " + std::to_string(u.version) + ": " + why);
         if (!st.part || u.version <= st.part->version) return;
+        settle_packing(st);
         if (const std::string bad = check_ring_update(u); !bad.empty())
           throw std::runtime_error("the ring update of version " + std::to_string(u.version) + " is malformed: " + bad);
         auto& p = *st.part;
@@ -508,7 +529,9 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
         if (!st.part || st.part->version != r.version) return;
         const auto& p = *st.part;
         watch_bulk_peer(self, r.requester.address());
-        send_bulky(self, st.bulk_to, r.requester, buddy_set{p.peer, p.version, p.digest, pack_block(p.own)});
+        // The packing enter_ring started, taken once; a repeated request packs again.
+        packed_block own = st.packing.valid() && st.packing_version == p.version ? st.packing.get() : pack_block(p.own);
+        send_bulky(self, st.bulk_to, r.requester, buddy_set{p.peer, p.version, p.digest, std::move(own)});
       },
       // Promise: every chunk is acknowledged to its sender, or the agent ends naming what was
       // wrong with it (a peer of this build sends none such).
