@@ -407,14 +407,17 @@ def main():
     if args.plot and shutil.which("gnuplot"):
         faces = {"dragon": 871414, "x4": 3485656, "x16": 13942624, "x64": 55770496}
         dat = args.plot + ".dat"
+        series = [(label, lambda m, label=label: m.get("binary") == label) for label in binaries]
+        if args.paraview:
+            series += [(f"ParaView, {n} rank{'s' if n > 1 else ''}", lambda m, n=n: m.get("ranks") == n) for n in (1, 2)]
         with open(dat, "w") as f:
-            for label in binaries:
+            for label, chosen in series:
                 f.write(f"# {label}\n")
                 for m in summary:
-                    if m.get("binary") == label:
+                    if chosen(m):
                         f.write(f"{faces[m['mesh']]} {m['to_first_frame'] / 1000:.3f}\n")
                 f.write("\n\n")
-        plots = ", ".join(f"'{dat}' index {i} with linespoints title '{label}'" for i, label in enumerate(binaries))
+        plots = ", ".join(f"'{dat}' index {i} with linespoints title '{label}'" for i, (label, _) in enumerate(series))
         subprocess.run(["gnuplot", "-e", f"set terminal pngcairo size 800,560; set output '{args.plot}'; set logscale xy; "
                         f"set xlabel 'faces'; set ylabel 'seconds to the first frame'; set grid; set key top left; "
                         f"set title 'ecove cluster, {args.agents} agents, complement masks, {args.size}'; plot {plots}"],
