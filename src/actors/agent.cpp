@@ -514,7 +514,13 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
           }
           if (std::string why; !receive_bulky(st.bulk_from, b, why)) throw std::invalid_argument(why);
           // Held as packed: its streams are decoded and checked if it is ever taken over.
+          // Its counts are checked now, so a takeover never allocates what this node cannot hold.
           if (b.block.faces > 0 && b.block.bytes.empty()) throw std::invalid_argument("no bytes for its " + std::to_string(b.block.faces) + " faces");
+          if (b.block.vertices > 3 * std::uint64_t{b.block.faces})
+            throw std::invalid_argument(std::to_string(b.block.vertices) + " vertices for " + std::to_string(b.block.faces) + " faces");
+          if (const auto n = unpacked_bytes(b.block); n > transfer_limit_bytes())
+            throw std::invalid_argument("it would unpack to " + std::to_string(n >> 20) + " MiB, more than the " +
+                                        std::to_string(transfer_limit_bytes() >> 20) + " MiB this node can hold");
           st.buddies[v] = std::move(b.block);
         } catch (const std::exception& e) {
           self->send(st.ds, cluster_failure{st.node + ": the buddy set of version " + std::to_string(v) + " from peer " +

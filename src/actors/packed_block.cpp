@@ -77,4 +77,8 @@ face_block unpack_block(const packed_block& p) {
 
 std::uint64_t block_bytes(const packed_block& p) { return p.bytes.size() + 16; }
 
+std::uint64_t unpacked_bytes(const packed_block& p) {
+  return 4 * std::uint64_t{p.fragments} + 16 * std::uint64_t{p.faces} + (p.has_normals ? 36 : 24) * std::uint64_t{p.vertices};
+}
+
 } // namespace ecove::actors

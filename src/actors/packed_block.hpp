@@ -18,6 +18,8 @@ packed_block pack_block(const face_block& b);
 /// (meshoptimizer's decoder does not notice a count larger than what was encoded: a block's
 /// counts are checked by its owner-set digest after a takeover, not here.)
 face_block unpack_block(const packed_block& p);
+/// The bytes unpack_block would make (from the counts alone).
+std::uint64_t unpacked_bytes(const packed_block& p);
 /// What a packed block holds in memory (its bytes and counts).
 std::uint64_t block_bytes(const packed_block& p);
 

@@ -1,7 +1,9 @@
 // Bulk transfers: bounded chunks, a bounded window, exact reassembly, refusals, block round trips.
 #include <catch2/catch.hpp>
 
+#include <atomic>
 #include <deque>
+#include <map>
 #include <random>
 
 #include "actors/bulk_transfer.hpp"
@@ -321,4 +323,68 @@ TEST_CASE("bulk transfer: one destination's transfers go out in the order starte
   expected.push_back("second message");
   expected.push_back("small message");
   CHECK(to_1 == expected);
+}
+
+TEST_CASE("bulk transfer: made transfers go one at a time in the order started, at most two made at once, "
+          "each arriving exact; a dropped one is not sent", "[bulk]") {
+  bulk_out out([] { return 0.0; });
+  bulk_in in(64u << 20);
+  std::deque<bulk_chunk> wire;
+  std::vector<std::uint64_t> order; // the transfer of each chunk sent, in order
+  std::map<std::uint64_t, std::string> name_of;
+  std::vector<std::string> finished;
+  std::atomic<int> making{0}, most{0}, made{0};
+  const auto maker = [&](std::size_t n, std::uint64_t seed) {
+    return [&, n, seed] {
+      const int now = ++making;
+      for (int m = most; now > m && !most.compare_exchange_weak(m, now);) {
+      }
+      auto bytes = random_bytes(n, seed);
+      ++made;
+      --making;
+      return bytes;
+    };
+  };
+  const auto sender = [&](bulk_chunk c) {
+    order.push_back(c.transfer);
+    wire.push_back(std::move(c));
+  };
+  const auto finisher = [&](std::string name) { return [&finished, name](std::uint64_t) { finished.push_back(name); }; };
+  // Four parts to four destinations, one small message behind the second (its own destination's
+  // order holds), and a fifth part whose destination goes away before its turn.
+  const std::uint64_t a = out.start_made(1, maker(300'000, 1), sender, finisher("a"));
+  const std::uint64_t b = out.start_made(2, maker(200'000, 2), sender, finisher("b"));
+  out.start(2, {}, sender, finisher("after b"));
+  const std::uint64_t c = out.start_made(3, maker(250'000, 3), sender, finisher("c"));
+  out.start_made(5, maker(100'000, 5), sender, finisher("dropped"));
+  const std::uint64_t d = out.start_made(4, maker(150'000, 4), sender, finisher("d"));
+  name_of = {{a, "a"}, {b, "b"}, {c, "c"}, {d, "d"}};
+  out.drop(5);
+  std::map<std::uint64_t, std::vector<std::uint8_t>> got;
+  while (!wire.empty()) {
+    bulk_chunk ch = std::move(wire.front());
+    wire.pop_front();
+    std::string why;
+    const auto ack = in.add(ch, why);
+    REQUIRE(ack);
+    if (ack->received == ch.total) {
+      auto bytes = in.take(ch.transfer, why);
+      REQUIRE(bytes);
+      got[ch.transfer] = std::move(*bytes);
+    }
+    out.on_ack(*ack);
+  }
+  CHECK(out.transfers() == 0);
+  CHECK(most <= 2);
+  CHECK(made <= 5); // the dropped one may have been made already, never sent
+  CHECK(finished == std::vector<std::string>{"a", "b", "after b", "c", "d"});
+  // One at a time: every chunk of a before any of b, and so on.
+  std::vector<std::string> runs;
+  for (auto id : order)
+    if (runs.empty() || runs.back() != name_of.at(id)) runs.push_back(name_of.at(id));
+  CHECK(runs == std::vector<std::string>{"a", "b", "c", "d"});
+  CHECK(got[a] == random_bytes(300'000, 1));
+  CHECK(got[b] == random_bytes(200'000, 2));
+  CHECK(got[c] == random_bytes(250'000, 3));
+  CHECK(got[d] == random_bytes(150'000, 4));
 }
