@@ -326,7 +326,7 @@ TEST_CASE("bulk transfer: one destination's transfers go out in the order starte
 }
 
 TEST_CASE("bulk transfer: made transfers go one at a time in the order started, at most two made at once, "
-          "each arriving exact; a dropped one is not sent", "[bulk]") {
+          "each arriving exact, and a dropped one is not sent", "[bulk]") {
   bulk_out out([] { return 0.0; });
   bulk_in in(64u << 20);
   std::deque<bulk_chunk> wire;
