@@ -32,7 +32,9 @@ scene load_scene(const cluster_config& config, const std::function<void(std::str
   s.name = config.mesh;
   auto t0 = std::chrono::steady_clock::now();
   geometry::mesh_load_report report;
-  s.mesh = geometry::load_mesh_source(config.resolved_mesh(), &report);
+  std::function<void(double)> reading;
+  if (progress) reading = [&](double f) { progress("load", f); };
+  s.mesh = geometry::load_mesh_source(config.resolved_mesh(), &report, reading);
   s.load_ms = ms_since(t0);
   if (progress) progress("load", 1.0);
   s.load_warnings = std::move(report.warnings);

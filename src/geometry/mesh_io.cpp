@@ -85,9 +85,22 @@ mesh_format format_of(const fs::path& file) {
 
 /// The whole file in memory (read, not mapped: a file truncated while mapped would kill us
 /// with SIGBUS). Throws naming the file when it is missing, unreadable or empty.
+/// read_mesh's progress: the bytes read and the bytes parsed, each half of the whole.
+struct load_progress {
+  const std::function<void(double)>* hear = nullptr;
+  std::size_t total = 1;
+  void read(std::size_t done) const {
+    if (hear && *hear) (*hear)(0.5 * double(done) / double(total));
+  }
+  void parsed(std::size_t done) const {
+    if (hear && *hear) (*hear)(0.5 + 0.5 * double(done) / double(total));
+  }
+};
+
 class file_bytes {
 public:
-  explicit file_bytes(const fs::path& file) {
+  /// Read in pieces of 64 MiB, each reported to `progress` (its total set here).
+  explicit file_bytes(const fs::path& file, load_progress* progress = nullptr) {
     std::error_code ec;
     const fs::file_status st = fs::status(file, ec);
     if (st.type() == fs::file_type::not_found) fail(file, "cannot open: no such file");
@@ -100,12 +113,14 @@ public:
     if (::fstat(fd, &info) == 0) {
       size_ = static_cast<std::size_t>(info.st_size);
       data_ = std::make_unique_for_overwrite<char[]>(size_); // no zero-fill
+      if (progress) progress->total = std::max<std::size_t>(size_, 1);
       std::size_t done = 0;
       while (done < size_) {
-        const ssize_t n = ::read(fd, data_.get() + done, size_ - done);
+        const ssize_t n = ::read(fd, data_.get() + done, std::min<std::size_t>(size_ - done, std::size_t{64} << 20));
         if (n < 0 && errno == EINTR) continue;
         if (n <= 0) break;
         done += static_cast<std::size_t>(n);
+        if (progress) progress->read(done);
       }
       size_ = done; // shorter if the file shrank meanwhile
     }
@@ -570,7 +585,11 @@ void read_ply_ascii(const fs::path& file, std::string_view bytes, const ply_head
 /// Binary PLY: walks every record, reading positions and corners and checking each against
 /// the bytes left, so a short file fails naming the element it ends in.
 void read_ply_binary(const fs::path& file, std::string_view bytes, const ply_header& h, const ply_layout& l,
-                     raw_mesh& raw) {
+                     raw_mesh& raw, const load_progress& progress) {
+  // Every 65,536 records: a few calls a second at most, none on a small file.
+  const auto tick = [&](std::uint64_t i, const char* at) {
+    if ((i & 0xffff) == 0xffff) progress.parsed(static_cast<std::size_t>(at - bytes.data()));
+  };
   const bool big = h.encoding == ply_header::binary_be;
   const char* p = bytes.data() + h.data_offset;
   const char* const end = bytes.data() + bytes.size();
@@ -602,6 +621,7 @@ void read_ply_binary(const fs::path& file, std::string_view bytes, const ply_hea
         at += ply_size(e.properties[pi].type);
       }
       for (std::uint64_t i = 0; i < e.count; ++i, p += fixed) {
+        tick(i, p);
         glm::dvec3 position;
         for (int k = 0; k < 3; ++k) {
           position[k] = ply_load_double(p + offset[k], type[k], big);
@@ -633,6 +653,7 @@ void read_ply_binary(const fs::path& file, std::string_view bytes, const ply_hea
       };
       bool all_triangles = true;
       for (std::uint64_t i = 0; i < e.count; ++i) {
+        tick(i, p);
         if (p == end) fail(file, truncated(e.count, i, ply_element_noun(e, true)));
         const std::size_t n = static_cast<unsigned char>(*p++);
         if (static_cast<std::size_t>(end - p) / 4 < n) fail(file, truncated(e.count, i, ply_element_noun(e, true)));
@@ -651,6 +672,7 @@ void read_ply_binary(const fs::path& file, std::string_view bytes, const ply_hea
       continue;
     }
     for (std::uint64_t i = 0; i < e.count; ++i) {
+      tick(i, p);
       glm::dvec3 position(0.0);
       for (std::size_t pi = 0; pi < e.properties.size(); ++pi) {
         const ply_property& q = e.properties[pi];
@@ -686,11 +708,12 @@ void read_ply_binary(const fs::path& file, std::string_view bytes, const ply_hea
   }
 }
 
-void read_ply(const fs::path& file, std::string_view bytes, raw_mesh& raw, std::vector<std::string>& warnings) {
+void read_ply(const fs::path& file, std::string_view bytes, raw_mesh& raw, std::vector<std::string>& warnings,
+              const load_progress& progress) {
   const ply_header h = parse_ply_header(file, bytes, warnings);
   const ply_layout l = ply_layout_of(file, h);
   if (h.encoding == ply_header::ascii) read_ply_ascii(file, bytes, h, l, raw);
-  else read_ply_binary(file, bytes, h, l, raw);
+  else read_ply_binary(file, bytes, h, l, raw, progress);
 }
 
 // ---- OFF -------------------------------------------------------------------------------
@@ -1034,7 +1057,8 @@ std::string precision_warning(const triangle_mesh& mesh) {
   return text;
 }
 
-triangle_mesh read_mesh(const std::filesystem::path& file, mesh_load_report* report) {
+triangle_mesh read_mesh(const std::filesystem::path& file, mesh_load_report* report,
+                        const std::function<void(double)>& hear) {
   const mesh_format fmt = format_of(file);
   if (fmt == mesh_format::obj || fmt == mesh_format::off) {
     std::error_code ec;
@@ -1046,14 +1070,16 @@ triangle_mesh read_mesh(const std::filesystem::path& file, mesh_load_report* rep
   raw_mesh raw;
   mesh_load_report r;
   { // the file's bytes are let go as soon as they are parsed
-    const file_bytes contents(file);
+    load_progress progress{&hear};
+    const file_bytes contents(file, &progress);
     const std::string_view bytes = contents.view();
     switch (fmt) {
-    case mesh_format::ply: read_ply(file, bytes, raw, r.warnings); break;
+    case mesh_format::ply: read_ply(file, bytes, raw, r.warnings, progress); break;
     case mesh_format::off: read_off(file, bytes, raw); break;
     case mesh_format::obj: read_obj(file, bytes, raw); break;
     case mesh_format::stl: read_stl(file, bytes, raw); break;
     }
+    progress.parsed(bytes.size());
   }
 
   r.format = format_name(fmt);

@@ -3,6 +3,7 @@
 
 #include <cstddef>
 #include <filesystem>
+#include <functional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -39,7 +40,11 @@ struct mesh_load_report {
 /// malformed or truncated file, a NaN or Inf coordinate or one beyond double range, a face
 /// index out of range, no faces, an extent beyond 1e30. Element numbers in messages count from
 /// 0 (PLY, OFF, STL) or from 1 (OBJ, as OBJ itself does). Thread-safe.
-triangle_mesh read_mesh(const std::filesystem::path& file, mesh_load_report* report = nullptr);
+/// `progress` (may be empty) hears the share done, in bytes: half for reading the file, half for
+/// parsing it (a binary PLY reports every 65,536 records; the text readers only their start and
+/// end); the clean-up after (triangulation, welding, unused vertices) counts in its last step.
+triangle_mesh read_mesh(const std::filesystem::path& file, mesh_load_report* report = nullptr,
+                        const std::function<void(double)>& progress = {});
 
 /// What to tell the user about a model so far from the origin, against its size, that its
 /// doubles hold its shape to worse than 1e-7 of its extent (from about 1e9 extents away):

@@ -6,9 +6,9 @@
 
 namespace ecove::geometry {
 
-triangle_mesh load_mesh_source(std::string_view spec, mesh_load_report* report) {
+triangle_mesh load_mesh_source(std::string_view spec, mesh_load_report* report, const std::function<void(double)>& progress) {
   constexpr std::string_view prefix = "gaea-sphere:";
-  if (spec.substr(0, prefix.size()) != prefix) return read_mesh(std::string(spec), report);
+  if (spec.substr(0, prefix.size()) != prefix) return read_mesh(std::string(spec), report, progress);
   const std::string_view digits = spec.substr(prefix.size());
   int n = 0;
   const auto [ptr, ec] = std::from_chars(digits.data(), digits.data() + digits.size(), n);

@@ -10,6 +10,8 @@ namespace ecove::geometry {
 
 /// "gaea-sphere:N" generates gaea_sphere_mesh(N) (the thesis's Gaea-5 sphere is
 /// "gaea-sphere:5", 300 triangles); anything else is a file for read_mesh. Throws mesh_error.
-triangle_mesh load_mesh_source(std::string_view spec, mesh_load_report* report = nullptr);
+/// `progress` as read_mesh's (a generated model reports nothing).
+triangle_mesh load_mesh_source(std::string_view spec, mesh_load_report* report = nullptr,
+                               const std::function<void(double)>& progress = {});
 
 } // namespace ecove::geometry

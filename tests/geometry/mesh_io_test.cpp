@@ -756,3 +756,17 @@ TEST_CASE("read_mesh: real-world oddities: a header line with no keyword, zero-f
                                              "property list uchar int vertex_indices\nend_header\n\x03"),
               "PLY vertex element has no 'x' property");
 }
+
+TEST_CASE("read_mesh: progress rises from reading to parsing a binary PLY and ends at 1", "[geometry]") {
+  const auto* dragon = ecove::testing::need_mesh("dragon.ply", "the reader's progress is checked on a binary PLY");
+  if (!dragon) return;
+  std::vector<double> heard;
+  const auto mesh = read_mesh(*find_mesh("dragon.ply"), nullptr, [&](double f) { heard.push_back(f); });
+  CHECK(mesh.faces.size() == dragon->faces.size());
+  REQUIRE(heard.size() >= 10); // 437,645 vertices and 871,414 faces: a report every 65,536 records
+  CHECK(std::is_sorted(heard.begin(), heard.end()));
+  CHECK(heard.front() > 0.0);
+  CHECK(heard.front() <= 0.5); // the file read first
+  CHECK(std::count_if(heard.begin(), heard.end(), [](double f) { return f > 0.5 && f < 1.0; }) >= 8);
+  CHECK(heard.back() == 1.0);
+}
