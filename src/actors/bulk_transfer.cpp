@@ -31,32 +31,33 @@ bulk_out::bulk_out(std::function<double()> now_ms) : ids_(std::random_device{}()
     };
 }
 
-std::uint64_t bulk_out::start(std::uint64_t dest, std::vector<std::uint8_t> bytes, send_chunk send,
-                              std::function<void(std::uint64_t)> finish) {
+std::uint64_t bulk_out::add(std::uint64_t dest, send_chunk send, std::function<void(std::uint64_t)> finish) {
   std::uint64_t id = 0;
   while (id == 0 || open_.count(id)) id = ids_();
   auto& t = open_[id];
   t.dest = dest;
-  t.bytes = std::move(bytes);
-  t.total = t.bytes.size();
   t.send = std::move(send);
   t.finish = std::move(finish);
   waiting_[dest].push_back(id);
+  return id;
+}
+
+std::uint64_t bulk_out::start(std::uint64_t dest, std::vector<std::uint8_t> bytes, send_chunk send,
+                              std::function<void(std::uint64_t)> finish) {
+  const std::uint64_t id = add(dest, std::move(send), std::move(finish));
+  transfer& t = open_.at(id);
+  t.bytes = std::move(bytes);
+  t.total = t.bytes.size();
   pump();
   return id;
 }
 
 std::uint64_t bulk_out::start_made(std::uint64_t dest, std::function<std::vector<std::uint8_t>()> make, send_chunk send,
                                    std::function<void(std::uint64_t)> finish) {
-  std::uint64_t id = 0;
-  while (id == 0 || open_.count(id)) id = ids_();
-  auto& t = open_[id];
-  t.dest = dest;
+  const std::uint64_t id = add(dest, std::move(send), std::move(finish));
+  transfer& t = open_.at(id);
   t.make = std::move(make);
   t.made = false;
-  t.send = std::move(send);
-  t.finish = std::move(finish);
-  waiting_[dest].push_back(id);
   made_order_.push_back(id);
   launch();
   pump();

@@ -93,6 +93,8 @@ private:
     send_chunk send;
     std::function<void(std::uint64_t)> finish;
   };
+  /// A new transfer to `dest`, queued behind that destination's others, its bytes not yet set.
+  std::uint64_t add(std::uint64_t dest, send_chunk send, std::function<void(std::uint64_t)> finish);
   void pump();
   void launch(); ///< starts making the first two of made_order_ that are not started yet
   std::map<std::uint64_t, transfer> open_;
