@@ -373,40 +373,45 @@ void start_ring(ds_self self) {
                         std::to_string(limit->second >> 20) + " MiB its node can hold (3/4 of its memory): run more agents, " +
                         "or complement masks instead of exact");
   }
-  // The ring's fields of part p (its settings and blocks are make_scene_part's).
-  const auto address = [&](scene_part& part, std::uint32_t p) {
-    part.version = st.version;
-    part.from_frame = st.from_frame;
-    part.next = st.agents[(p + 1) % peers];
-    part.previous = st.agents[(p + peers - 1) % peers];
-    part.compositor = st.compositor;
-    part.next_gossip = st.gossip[(p + 1) % peers].id;
-    part.compositor_gossip = st.compositor_gossip;
-    for (const auto& s : st.cfg.silent_agents) part.silent |= s == st.names[p];
+  // The ring's fields of part p (its settings and blocks are make_scene_part's): copied, so a
+  // worker can set them on a part it makes.
+  struct ring_fields {
+    std::uint32_t version = 0;
+    std::uint64_t from_frame = 0, next_gossip = 0, compositor_gossip = 0;
+    agent_actor next, previous;
+    compositor_actor compositor;
+    bool silent = false;
+    void apply(scene_part& part) const {
+      part.version = version;
+      part.from_frame = from_frame;
+      part.next = next;
+      part.previous = previous;
+      part.compositor = compositor;
+      part.next_gossip = next_gossip;
+      part.compositor_gossip = compositor_gossip;
+      part.silent = silent;
+    }
+  };
+  const auto ring_of = [&](std::uint32_t p) {
+    ring_fields r{st.version, st.from_frame, st.gossip[(p + 1) % peers].id, st.compositor_gossip,
+                  st.agents[(p + 1) % peers], st.agents[(p + peers - 1) % peers], st.compositor};
+    for (const auto& s : st.cfg.silent_agents) r.silent |= s == st.names[p];
+    return r;
   };
   std::size_t made_later = 0;
   for (std::uint32_t p = 0; p < peers; ++p) {
     if (later[p]) {
       ++made_later;
-      scene_part ring; // the ring's fields only, copied into the part once it is made
-      address(ring, p);
       std::vector<std::shared_ptr<const geometry::set_proxy>> held;
       for (std::uint32_t q = 0; q < peers; ++q) held.push_back(st.proxies.at(st.plan->digests[q]));
       auto msg = std::make_shared<scene_part>();
-      auto make = [sc = st.sc, cfg = st.cfg, plan = st.plan, held = std::move(held), p, ring = std::move(ring), msg] {
+      auto make = [sc = st.sc, cfg = st.cfg, plan = st.plan, held = std::move(held), p, ring = ring_of(p), msg] {
         std::vector<const geometry::set_proxy*> refs;
         for (const auto& h : held) refs.push_back(h.get());
         std::string note;
         scene_part part = make_scene_part(*sc, cfg, *plan, p, refs, &note);
         if (!note.empty()) std::cerr << "data server: " << note << std::endl;
-        part.version = ring.version;
-        part.from_frame = ring.from_frame;
-        part.next = ring.next;
-        part.previous = ring.previous;
-        part.compositor = ring.compositor;
-        part.next_gossip = ring.next_gossip;
-        part.compositor_gossip = ring.compositor_gossip;
-        part.silent = ring.silent;
+        ring.apply(part);
         std::vector<std::uint8_t> bytes = take_blocks(part);
         *msg = std::move(part); // read by the actor once the bytes are taken (future::get)
         return bytes;
@@ -416,7 +421,7 @@ void start_ring(ds_self self) {
     }
     scene_part part = std::move(parts[p]);
     if (!notes[p].empty()) std::cerr << "data server: " << notes[p] << std::endl;
-    address(part, p);
+    ring_of(p).apply(part);
     if (packed[p]) send_taken(self, st.bulk, st.agents[p], std::move(part), std::move(*packed[p]));
     else send_bulky(self, st.bulk, st.agents[p], std::move(part));
   }
