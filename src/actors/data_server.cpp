@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <future>
 #include <iostream>
 #include <optional>
 
@@ -74,6 +75,16 @@ struct ds_state {
   /// across a re-plan keeps its proxy; a takeover's merged set gets the union of its parts'.
   std::map<std::uint64_t, std::shared_ptr<const geometry::set_proxy>> proxies;
   std::uint32_t proxy_peers = 0;
+  /// Proxies being built on a worker for the sets of version `version` (start_ring): the actor
+  /// goes on meanwhile, and whoever needs them first waits (settle_proxies).
+  struct proxy_build {
+    std::uint32_t version = 0;
+    std::vector<std::uint64_t> digests;
+    std::future<std::vector<geometry::set_proxy>> built;
+    std::int64_t begun_ns = 0;
+  };
+  std::optional<proxy_build> building;
+  std::int64_t plan_ns = 0, proxies_ns = 0; ///< the current version's planning and proxy wall time
   /// Each agent's join_request::max_transfer_bytes (0: not said), by its handle's address.
   std::map<caf::actor_addr, std::uint64_t> transfer_limit;
   std::vector<memory_report> memory;
@@ -278,48 +289,82 @@ void begin_version(ds_state& st) {
   st.ready = 0;
 }
 
-/// The proxies of `plan`'s sets by position (empty unless uses_proxies), those the cache lacks
-/// built on worker threads; the cache then holds `plan`'s sets only.
-std::vector<const geometry::set_proxy*> proxies_of(ds_state& st, const owner_plan& plan) {
-  if (!uses_proxies(st.cfg)) return {};
+/// Positions of `plan`'s sets whose proxies the cache lacks (all of them when the number of
+/// sets changed: a proxy keeps budget / (P - 1) of its set).
+std::vector<std::uint32_t> missing_proxies(ds_state& st, const owner_plan& plan) {
   const auto peers = static_cast<std::uint32_t>(plan.faces_of.size());
-  if (st.proxy_peers != peers) st.proxies.clear(); // a proxy keeps budget / (P - 1) of its set
+  if (st.proxy_peers != peers) st.proxies.clear();
   st.proxy_peers = peers;
   std::vector<std::uint32_t> missing;
   for (std::uint32_t p = 0; p < peers; ++p)
     if (!st.proxies.count(plan.digests[p])) missing.push_back(p);
-  if (!missing.empty()) {
-    const std::int64_t t0 = wall_ns();
-    geometry::complement_options o;
-    o.budget = st.cfg.mask_budget;
-    o.error = st.cfg.mask_error;
-    std::vector<std::span<const std::uint32_t>> sets;
-    for (auto p : missing) sets.emplace_back(plan.faces_of[p]);
-    // Reported from the pool's threads: the compositor's handle is copied, never `self`.
-    const compositor_actor to = st.compositor;
+  return missing;
+}
+
+/// Starts building the proxies of `plan`'s sets at `missing` on a worker (which runs the pool),
+/// as st.building for `version`; `done` runs on the worker once they are built. The worker
+/// reads the scene and the plan only, and reports progress through the compositor's handle.
+void launch_proxies(ds_state& st, std::shared_ptr<const owner_plan> plan, const std::vector<std::uint32_t>& missing,
+                    std::uint32_t version, std::function<void()> done) {
+  ds_state::proxy_build b;
+  b.version = version;
+  for (auto p : missing) b.digests.push_back(plan->digests[p]);
+  b.begun_ns = wall_ns();
+  geometry::complement_options o;
+  o.budget = st.cfg.mask_budget;
+  o.error = st.cfg.mask_error;
+  const double fraction = geometry::proxy_fraction(st.cfg.mask_budget, static_cast<std::uint32_t>(plan->faces_of.size()));
+  const compositor_actor to = st.compositor;
+  b.built = std::async(std::launch::async, [sc = st.sc, plan = std::move(plan), missing, o, fraction, to, done = std::move(done)] {
     progress_report report("data server", [to](std::string json) {
       if (to) caf::anon_send(to, stage_progress{std::move(json)});
     });
     const std::string stage = "mask proxies of " + std::to_string(missing.size()) + " owner sets";
     report(stage, 0.0);
-    auto built = geometry::build_set_proxies(st.sc->mesh, sets, geometry::proxy_fraction(st.cfg.mask_budget, peers), o, 0,
-                                             [&](double done) { report(stage, done); });
+    std::vector<std::span<const std::uint32_t>> sets;
+    for (auto p : missing) sets.emplace_back(plan->faces_of[p]);
+    auto built = geometry::build_set_proxies(sc->mesh, sets, fraction, o, 0, [&](double f) { report(stage, f); });
     report.clear();
-    std::cerr << "data server: masks: " << missing.size() << " owner-set proxies built (" << (wall_ns() - t0) / 1'000'000
-              << " ms)" << std::endl;
-    for (std::size_t i = 0; i < missing.size(); ++i)
-      st.proxies[plan.digests[missing[i]]] = std::make_shared<const geometry::set_proxy>(std::move(built[i]));
-    geometry::release_free_memory(); // the workers' copies of the sets
+    if (done) done();
+    return built;
+  });
+  st.building = std::move(b);
+}
+
+/// Waits for the proxies in flight, if any, and caches them.
+void settle_proxies(ds_state& st) {
+  if (!st.building) return;
+  auto built = st.building->built.get();
+  const std::int64_t ms = (wall_ns() - st.building->begun_ns) / 1'000'000;
+  std::cerr << "data server: masks: " << built.size() << " owner-set proxies built (" << ms << " ms)" << std::endl;
+  st.proxies_ns = wall_ns() - st.building->begun_ns;
+  for (std::size_t i = 0; i < built.size(); ++i)
+    st.proxies[st.building->digests[i]] = std::make_shared<const geometry::set_proxy>(std::move(built[i]));
+  st.building.reset();
+  geometry::release_free_memory(); // the workers' copies of the sets
+}
+
+/// The proxies of `plan`'s sets by position (empty unless uses_proxies), those the cache lacks
+/// built now (the actor waits); the cache then holds `plan`'s sets only.
+std::vector<const geometry::set_proxy*> proxies_of(ds_state& st, const std::shared_ptr<const owner_plan>& plan) {
+  if (!uses_proxies(st.cfg)) return {};
+  settle_proxies(st);
+  const auto missing = missing_proxies(st, *plan);
+  if (!missing.empty()) {
+    launch_proxies(st, plan, missing, st.version, {});
+    settle_proxies(st);
   }
   std::map<std::uint64_t, std::shared_ptr<const geometry::set_proxy>> kept;
   std::vector<const geometry::set_proxy*> out;
-  for (std::uint32_t p = 0; p < peers; ++p) {
-    kept[plan.digests[p]] = st.proxies[plan.digests[p]];
-    out.push_back(kept[plan.digests[p]].get());
+  for (std::size_t p = 0; p < plan->faces_of.size(); ++p) {
+    kept[plan->digests[p]] = st.proxies[plan->digests[p]];
+    out.push_back(kept[plan->digests[p]].get());
   }
   st.proxies = std::move(kept);
   return out;
 }
+
+void send_ring(ds_self self);
 
 /// Plans owner sets for the ring as it stands (CAMP) and sends every agent its full share: the
 /// first ring, and every re-plan (a node joined, or the rebalance after a loss).
@@ -339,7 +384,27 @@ void start_ring(ds_self self) {
   }
   st.plan = std::make_shared<const owner_plan>(std::move(next));
   st.memory.assign(peers, {});
-  const auto proxies = proxies_of(st, *st.plan);
+  settle_proxies(st); // a build for an earlier version (this re-plan came during it)
+  st.plan_ns = t1 - t0;
+  st.proxies_ns = 0;
+  if (uses_proxies(st.cfg)) {
+    const auto missing = missing_proxies(st, *st.plan);
+    if (!missing.empty()) { // built on a worker; the actor goes on, and send_ring follows
+      const auto me = caf::actor_cast<data_server_actor>(self);
+      launch_proxies(st, st.plan, missing, st.version,
+                     [me, v = st.version] { caf::anon_send(me, proxies_atom::value, v); });
+      return;
+    }
+  }
+  send_ring(self);
+}
+
+/// start_ring's second half, once the plan's proxies are built: makes and sends every agent its
+/// scene part.
+void send_ring(ds_self self) {
+  auto& st = self->state;
+  const auto peers = static_cast<std::uint32_t>(st.agents.size());
+  const auto proxies = proxies_of(st, st.plan);
   const std::int64_t t2 = wall_ns();
   // With masks from proxies, an agent on another node gets a part made on a worker while the
   // one before it is sent, one at a time (bulk_out::start_made): the data server holds two
@@ -425,8 +490,8 @@ void start_ring(ds_self self) {
     if (packed[p]) send_taken(self, st.bulk, st.agents[p], std::move(part), std::move(*packed[p]));
     else send_bulky(self, st.bulk, st.agents[p], std::move(part));
   }
-  std::cerr << "data server: version " << st.version << ": " << peers << " owner sets planned in " << (t1 - t0) / 1'000'000
-            << " ms, mask proxies in " << (t2 - t1) / 1'000'000 << " ms, scene parts built in " << (wall_ns() - t2) / 1'000'000
+  std::cerr << "data server: version " << st.version << ": " << peers << " owner sets planned in " << st.plan_ns / 1'000'000
+            << " ms, mask proxies in " << st.proxies_ns / 1'000'000 << " ms, scene parts built in " << (wall_ns() - t2) / 1'000'000
             << " ms" << (made_later ? " (" + std::to_string(made_later) + " made while the one before it is sent)" : std::string())
             << std::endl;
   // The parts' transfer and the agents' setup, reported as agents report ready.
@@ -468,7 +533,7 @@ void lose_agent(ds_self self, std::uint32_t position, const std::string& how) {
   const auto peers = static_cast<std::uint32_t>(agents.size());
   // Each new set is a union of old ones: its complement is the union of the other old sets'
   // proxies (built with the old plan; a standby that never built them builds them now).
-  const auto old_proxies = proxies_of(st, *st.plan);
+  const auto old_proxies = proxies_of(st, st.plan);
   const auto n_old = static_cast<std::uint32_t>(st.plan->faces_of.size());
   std::vector<std::uint32_t> new_of_old(n_old, UINT32_MAX); // old position -> the new set it is part of (plan_after_takeover)
   for (std::uint32_t i = 0; i < peers; ++i) {
@@ -1090,6 +1155,14 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
         st.have_replica = true;
       },
       [=](takeover_atom) { end_takeover(self); },
+      // The proxies begun by start_ring are built: its parts go out, unless the version moved on
+      // meanwhile (then they are only cached, for whoever needs them).
+      [=](proxies_atom, std::uint32_t version) {
+        auto& st = self->state;
+        if (!st.building || st.building->version != version) return; // settled already
+        settle_proxies(st);
+        if (!st.finished && st.version == version) send_ring(self);
+      },
       // Promise: a standby's node asking for the mesh gets one mesh_file, after the file's bytes
       // as a bulk transfer unless it holds them; a standby asked (it has no scene yet to give)
       // answers with the reason.

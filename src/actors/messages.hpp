@@ -22,6 +22,9 @@ using tick_atom = caf::atom_constant<caf::atom("tick")>;
 using evicted_atom = caf::atom_constant<caf::atom("evicted")>;
 /// Standby data server -> itself: the wait for the ring's nodes after a takeover is over.
 using takeover_atom = caf::atom_constant<caf::atom("takeover")>;
+/// Data server -> itself, from the worker building owner-set proxies: the build begun for this
+/// owner-set version is done (its scene parts can be made).
+using proxies_atom = caf::atom_constant<caf::atom("proxies")>;
 /// Agent -> itself: pull the buddy set of this version again if it has not arrived.
 using pull_retry_atom = caf::atom_constant<caf::atom("pullretry")>;
 /// The node's peer_links -> its agent: the direct links of this owner-set version are open
@@ -73,7 +76,8 @@ using data_server_actor =
                      caf::reacts_to<buddy_down>, caf::reacts_to<tick_atom>, caf::reacts_to<bulk_ack>,
                      caf::reacts_to<progress_atom, std::uint32_t>, caf::reacts_to<viewer_input>, caf::reacts_to<ds_replica>,
                      caf::reacts_to<standby_of>, caf::reacts_to<takeover_atom>, caf::reacts_to<stop_atom>,
-                     caf::reacts_to<join_refused>, caf::reacts_to<mesh_request>>;
+                     caf::reacts_to<join_refused>, caf::reacts_to<mesh_request>,
+                     caf::reacts_to<proxies_atom, std::uint32_t>>;
 
 /// Compositor: told the data server's handle (then joins), the frame plans and the sub-images.
 using compositor_actor =
