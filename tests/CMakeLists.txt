@@ -22,6 +22,7 @@ add_executable(ecove_tests
   geometry/mesh_closure_test.cpp
   render/jigsaw_test.cpp
   render/cull_clusters_test.cpp
+  render/occlusion_test.cpp
   render/egl_context_test.cpp
   app/partition_command_test.cpp
   app/extremes_test.cpp

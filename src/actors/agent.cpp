@@ -156,6 +156,7 @@ void upload(agent_state& st) {
   o.front_ccw = s.front_ccw;
   o.scissor = s.scissor;
   o.depth_cull = s.depth_cull;
+  o.occlusion = s.occlusion;
   o.clusters.builder = s.grid_clusters ? geometry::cluster_builder::grid : geometry::cluster_builder::meshlets;
   st.view = std::make_unique<render::agent_scene>(*st.gl, centred, own_triangles, masks.vertices, masks.triangles,
                                                   st.bounds, o);
@@ -189,6 +190,13 @@ sub_image render_frame(agent_state& st, std::uint64_t frame) {
   }
   out.draw_ms = st.gl->last_timing().draw + (st.view ? st.view->last_counts().cull_ms : 0.0); // choosing clusters included
   out.readback_ms = st.gl->last_timing().readback;
+  if (st.view) {
+    const auto& c = st.view->last_counts();
+    out.counts = {c.own, c.masks, static_cast<std::uint32_t>(c.clusters), static_cast<std::uint32_t>(c.culled_frustum),
+                  static_cast<std::uint32_t>(c.culled_cone), static_cast<std::uint32_t>(c.culled_occlusion)};
+  } else { // exact masks: every face drawn
+    out.counts.own_triangles = st.gl->last_timing().triangles;
+  }
   const auto e0 = clock_type::now();
   auto enc = classic ? render::encode_color_depth(color, depth) : render::encode_active_pixels(color);
   out.encode_ms = std::chrono::duration<double, std::milli>(clock_type::now() - e0).count();

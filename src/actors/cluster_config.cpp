@@ -399,6 +399,7 @@ cluster_config parse_cluster_config(const std::string& text, const std::string& 
       r.get("scissor", c.scissor);
       r.get_enum("cull", c.cull);
       r.get("depth_cull", c.depth_cull);
+      r.get("occlusion", c.occlusion);
       r.get_enum("clusters", c.clusters);
     }
     if (auto* n = root.get("output")) {

@@ -60,6 +60,7 @@ struct cluster_config {
   bool scissor = true;           ///< jigsaw agents draw only inside their own faces' screen rectangle
   cull_mode cull = cull_mode::automatic;
   bool depth_cull = false;       ///< jigsaw: skip mask clusters behind the agent's own surface (coarse depth test)
+  bool occlusion = true;         ///< occlusion culling of clusters in two passes (no pixel changes; issue 27)
   geometry::cluster_builder clusters = geometry::cluster_builder::grid; ///< how agents group triangles for culling
 
   // [output]

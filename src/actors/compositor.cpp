@@ -39,6 +39,7 @@ struct part_timing {
   std::int64_t dispatched_ns;
   std::uint64_t dispatch_clock;
   view_spec view;
+  draw_counts counts;
 };
 
 /// A stamp of `clock`'s (a gossip member id) converted to this process's steady clock.
@@ -232,9 +233,14 @@ void write_frame(compositor_self self, complete_frame& cf) {
                       {"covered_pixels", render::covered_pixels(frame)}, {"conflicts", counts.conflicts},
                       {"holes", counts.holes}, {"written_wall_ns", wall_ns()}};
   view_spec view;
+  nlohmann::json drawn = nlohmann::json::array(); // per agent, in arrival order
   for (const auto& t : st.timings[cf.frame]) {
     if (t.version != version) continue; // a part of an earlier ring, dropped by a later plan
     view = t.view;
+    drawn.push_back({{"peer", t.peer}, {"rt_ms", t.rt}, {"own_triangles", t.counts.own_triangles},
+                     {"mask_triangles", t.counts.mask_triangles}, {"clusters", t.counts.clusters},
+                     {"culled_frustum", t.counts.culled_frustum}, {"culled_cone", t.counts.culled_cone},
+                     {"culled_occlusion", t.counts.culled_occlusion}});
     rt_max = std::max(rt_max, t.rt);
     if (t.clt) {
       clt_max = std::max(clt_max, *t.clt);
@@ -249,6 +255,7 @@ void write_frame(compositor_self self, complete_frame& cf) {
   }
   st.timings.erase(cf.frame);
   f["arrival_order"] = arrivals;
+  f["agents"] = std::move(drawn);
   // CLT_max is null when a part's CLT could not be converted (the max would be a guess).
   if (clt_missing) ++st.clt_unconverted;
   const nlohmann::json clt_json = clt_missing ? nlohmann::json(nullptr) : nlohmann::json(clt_max);
@@ -477,7 +484,7 @@ compositor_actor::behavior_type compositor(compositor_self self, std::string nod
         const auto frame = img.frame;
         const auto peer = img.peer;
         part_timing timing{peer, img.version, img.draw_ms + img.readback_ms, img.encode_ms, std::nullopt, 0.0,
-                           img.dispatched_ns, img.dispatch_clock, img.view};
+                           img.dispatched_ns, img.dispatch_clock, img.view, img.counts};
         if (const auto sent = to_local(st, img.sent_clock, img.sent_ns)) {
           timing.clt = double(arrived - sent->ns) * 1e-6;
           timing.clt_error = sent->error_ms;

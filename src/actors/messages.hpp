@@ -137,6 +137,7 @@ struct render_settings {
   bool cull_back = false;                    ///< back faces (and clusters facing away) are not drawn
   bool front_ccw = true;                     ///< front faces wind counter-clockwise (false: the mesh winds inward)
   bool depth_cull = false;                   ///< skip mask clusters behind the own surface
+  bool occlusion = false;                    ///< occlusion culling of clusters in two passes (render.occlusion)
   bool grid_clusters = true;                 ///< clusters by grid cell and normal (else meshoptimizer's meshlets)
   double cx = 0.0, cy = 0.0, cz = 0.0, radius = 1.0; ///< the whole scene's bounding sphere
 };
@@ -285,6 +286,13 @@ struct send_turn {
 
 /// Agent -> compositor: one owner set's pixels of one frame (encode_active_pixels or
 /// encode_color_depth), with eq. 3.3's times.
+/// What an agent drew for one frame (issue 27): own and mask triangles, and its own clusters
+/// tested and those skipped, by the first test each failed.
+struct draw_counts {
+  std::uint64_t own_triangles = 0, mask_triangles = 0;
+  std::uint32_t clusters = 0, culled_frustum = 0, culled_cone = 0, culled_occlusion = 0;
+};
+
 struct sub_image {
   std::uint64_t frame = 0;
   std::uint32_t peer = 0, version = 0;
@@ -292,6 +300,7 @@ struct sub_image {
   std::int32_t width = 0, height = 0;
   std::vector<std::uint8_t> bytes;
   double draw_ms = 0.0, readback_ms = 0.0, encode_ms = 0.0; ///< durations on the agent's clock
+  draw_counts counts;
   view_spec view;                   ///< the frame's, from its token
   std::int64_t dispatched_ns = 0;   ///< the viewpoint's, on dispatch_clock
   std::uint64_t dispatch_clock = 0; ///< the viewpoint's
@@ -498,7 +507,7 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, render_settings& x) {
   return f(caf::meta::type_name("render_settings"), x.mode, x.masks, x.token, x.tokens, x.width, x.height, x.pitch, x.scissor, x.cull_back,
-           x.front_ccw, x.depth_cull, x.grid_clusters, x.cx, x.cy, x.cz, x.radius);
+           x.front_ccw, x.depth_cull, x.occlusion, x.grid_clusters, x.cx, x.cy, x.cz, x.radius);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, scene_part& x) {
   return f(caf::meta::type_name("scene_part"), x.peer, x.agents, x.version, x.from_frame, x.digest, x.settings, x.own, x.exact_masks,
@@ -555,9 +564,13 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, send_turn& x) {
   return f(caf::meta::type_name("send_turn"), x.frame, x.version);
 }
+template <class Inspector> typename Inspector::result_type inspect(Inspector& f, draw_counts& x) {
+  return f(caf::meta::type_name("draw_counts"), x.own_triangles, x.mask_triangles, x.clusters, x.culled_frustum, x.culled_cone,
+           x.culled_occlusion);
+}
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, sub_image& x) {
   return f(caf::meta::type_name("sub_image"), x.frame, x.peer, x.version, x.digest, x.width, x.height, x.bytes, x.draw_ms,
-           x.readback_ms, x.encode_ms, x.view, x.dispatched_ns, x.dispatch_clock, x.sent_ns, x.sent_clock);
+           x.readback_ms, x.encode_ms, x.counts, x.view, x.dispatched_ns, x.dispatch_clock, x.sent_ns, x.sent_clock);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, frame_plan& x) {
   return f(caf::meta::type_name("frame_plan"), x.version, x.first_frame, x.frames, x.digests, x.run_json);

@@ -71,6 +71,15 @@ render_command::render_command(CLI::App& parent) {
                   "auto (back faces culled when the mesh is closed), back or none; the reference is drawn the same way");
   add_enum_option(cmd_, "--depth-cull", depth_cull_,
                   "on: skip mask clusters behind the agent's own surface (coarse depth test); off");
+  add_enum_option(cmd_, "--occlusion", occlusion_,
+                  "on: occlusion culling of clusters in two passes (last frame's first, then those a depth pyramid "
+                  "of that pass says may show; no pixel changes); off");
+  cmd_->add_flag("--visibility", visibility_,
+                 "Also count each agent's own triangles in clusters with a pixel on the visible surface (one occlusion query a "
+                 "cluster, after the frame): the least that culling whole clusters can draw");
+  cmd_->add_option("--cluster-triangles", cluster_triangles_, "Most triangles in a culling cluster (4 to 512)")
+      ->check(CLI::Range(4u, 512u))
+      ->capture_default_str();
   cmd_->add_flag("--no-scissor", no_scissor_, "Agents draw the whole frame, not just their own faces' rectangle");
   cmd_->add_flag("--no-clusters", no_clusters_, "Draw every triangle (no per-view cluster culling)");
   add_enum_option(cmd_, "--index-order", index_order_,
@@ -183,8 +192,10 @@ int render_command::run() const {
     view_options.front_ccw = cull.front_ccw;
     view_options.scissor = !no_scissor_;
     view_options.depth_cull = depth_cull_ == on_off::on;
+    view_options.occlusion = occlusion_ == on_off::on;
     view_options.clusters.optimize_vertex_cache = index_order_ == index_order::cache;
     view_options.clusters.builder = cluster_builder_;
+    view_options.clusters.max_triangles = cluster_triangles_;
     std::vector<std::unique_ptr<agent_scene>> views(agents_);
     std::vector<std::vector<glm::vec3>> own_points(agents_); // exact masks: the scissor rectangle
     std::size_t mask_triangles_max = 0;
@@ -263,6 +274,8 @@ int render_command::run() const {
           color = views[a]->render(cam);
         }
         render_timing t = renderer.last_timing();
+        // The least any culling of whole clusters could draw (one occlusion query per cluster).
+        const std::size_t showing = visibility_ && views[a] ? views[a]->own_triangles_showing() : 0;
         if (views[a]) t.draw += views[a]->last_counts().cull_ms; // choosing the clusters is part of the draw
         drawn_max = std::max(drawn_max, t.triangles);
         rt_max = std::max(rt_max, t.draw + t.readback);
@@ -277,7 +290,10 @@ int render_command::run() const {
         const auto counts = views[a] ? views[a]->last_counts() : agent_draw_counts{t.triangles, 0};
         per_agent.push_back({{"draw_ms", t.draw}, {"readback_ms", t.readback}, {"encode_ms", e},
                              {"bytes", parts.back().bytes.size()}, {"own_triangles", counts.own},
-                             {"mask_triangles", counts.masks}});
+                             {"mask_triangles", counts.masks}, {"own_triangles_first_pass", counts.own_first},
+                             {"pyramid_ms", counts.pyramid_ms}, {"clusters_tested", counts.clusters},
+                             {"culled_frustum", counts.culled_frustum}, {"culled_cone", counts.culled_cone},
+                             {"culled_occlusion", counts.culled_occlusion}, {"own_triangles_showing", showing}});
       }
       // CMP.
       const auto c0 = clock_type::now();
@@ -329,7 +345,7 @@ int render_command::run() const {
                           {"split", classic ? name_of(split_) : "-"}, {"agents", agents_}, {"width", width_}, {"height", height_},
                           {"faces", mesh.faces.size()}, {"fragments", data.fragments.size()},
                           {"mask_triangles_max", mask_triangles_max}, {"cull", cull.back ? "back" : "none"},
-                          {"depth_cull", depth_cull_ == on_off::on}, {"scissor", !no_scissor_}, {"index_order", name_of(index_order_)}, {"cluster_builder", name_of(cluster_builder_)},
+                          {"depth_cull", depth_cull_ == on_off::on}, {"occlusion", occlusion_ == on_off::on}, {"scissor", !no_scissor_}, {"index_order", name_of(index_order_)}, {"cluster_builder", name_of(cluster_builder_)},
                           {"mask_budget", mask_budget_}, {"mask_error", mask_error_}, {"mask_simplifier", name_of(simplifier_)},
                           {"share_of_whole_mesh_max", *std::max_element(holds.begin(), holds.end())},
                           {"nodes", nodes}, {"renderer", context.renderer()}, {"frames", frames}};

@@ -48,10 +48,12 @@ private:
   index_order index_order_ = index_order::none;
   geometry::cluster_builder cluster_builder_ = geometry::cluster_builder::grid;
   on_off depth_cull_ = on_off::off;
+  on_off occlusion_ = on_off::on;
   unsigned agents_ = 4, frames_ = 8;
   int width_ = 1024, height_ = 768;
   double mask_tolerance_ = 0.005, mask_budget_ = 0.15, mask_error_ = 0.01, pitch_ = 15.0;
-  bool no_png_ = false, no_scissor_ = false, no_clusters_ = false;
+  bool no_png_ = false, no_scissor_ = false, no_clusters_ = false, visibility_ = false;
+  unsigned cluster_triangles_ = 512;
 };
 
 } // namespace ecove::app

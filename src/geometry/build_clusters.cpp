@@ -167,8 +167,9 @@ clustered_triangles build_grid(std::span<const glm::vec3> positions, std::span<c
 
 } // namespace
 
-clustered_triangles build_clusters(std::span<const glm::vec3> positions, std::span<const std::array<std::uint32_t, 3>> triangles,
-                                   const cluster_options& o) {
+namespace {
+clustered_triangles build_any(std::span<const glm::vec3> positions, std::span<const std::array<std::uint32_t, 3>> triangles,
+                              const cluster_options& o) {
   if (o.builder == cluster_builder::grid)
     return build_grid(positions, triangles, vertex_limit(o), triangle_limit(o));
   const std::size_t chunk = std::max<std::size_t>(o.chunk_triangles, 1);
@@ -191,6 +192,42 @@ clustered_triangles build_clusters(std::span<const glm::vec3> positions, std::sp
     out.triangles.insert(out.triangles.end(), p.triangles.begin(), p.triangles.end());
     p = {}; // its memory back before the next is copied
   }
+  return out;
+}
+} // namespace
+
+clustered_triangles build_clusters(std::span<const glm::vec3> positions, std::span<const std::array<std::uint32_t, 3>> triangles,
+                                   const cluster_options& o) {
+  clustered_triangles out = build_any(positions, triangles, o);
+  parallel_for(out.clusters.size(), o.threads, [&](std::size_t i) {
+    cluster& c = out.clusters[i];
+    glm::dvec3 area(0.0);
+    for (std::uint32_t t = c.first; t < c.first + c.count; ++t) {
+      const auto& tri = out.triangles[t];
+      for (auto v : tri) {
+        c.lo = glm::min(c.lo, positions[v]);
+        c.hi = glm::max(c.hi, positions[v]);
+      }
+      const glm::dvec3 a(positions[tri[0]]), b(positions[tri[1]]), d(positions[tri[2]]);
+      area += glm::cross(b - a, d - a);
+    }
+    const double len = glm::length(area);
+    if (len > 0.0 && std::isfinite(len)) {
+      c.slab_normal = glm::vec3(area / len);
+      const glm::dvec3 n(c.slab_normal); // the stored normal's slab, exactly
+      double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+      for (std::uint32_t t = c.first; t < c.first + c.count; ++t)
+        for (auto v : out.triangles[t]) {
+          const double s = glm::dot(n, glm::dvec3(positions[v]));
+          lo = std::min(lo, s);
+          hi = std::max(hi, s);
+        }
+      // Widened by float's rounding of the bounds (the test adds its own margin for depth).
+      const double pad = 1e-6 * (std::abs(lo) + std::abs(hi)) + 1e-7;
+      c.slab_lo = static_cast<float>(lo - pad);
+      c.slab_hi = static_cast<float>(hi + pad);
+    }
+  });
   return out;
 }
 

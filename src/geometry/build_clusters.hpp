@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <span>
 #include <vector>
 
@@ -21,6 +22,16 @@ struct cluster {
   /// cluster faces away when dot(normalize(apex - E), axis) >= cutoff. cutoff 1: never.
   glm::vec3 apex{0.0f}, axis{0.0f, 0.0f, 1.0f};
   float cutoff = 1.0f;
+  /// Axis-aligned box of the cluster's vertices (tighter than the sphere for a flat patch: the
+  /// occlusion test's); lo > hi when unknown (then the sphere is used).
+  glm::vec3 lo{std::numeric_limits<float>::infinity()}, hi{-std::numeric_limits<float>::infinity()};
+  bool has_box() const { return lo.x <= hi.x; }
+  /// Slab holding every vertex: slab_lo <= dot(slab_normal, p) <= slab_hi, slab_normal the unit
+  /// area-weighted normal (thin for a flat patch: the occlusion test's depth bound per pixel).
+  /// slab_lo > slab_hi when unknown.
+  glm::vec3 slab_normal{0.0f};
+  float slab_lo = 1.0f, slab_hi = -1.0f;
+  bool has_slab() const { return slab_lo <= slab_hi; }
 };
 
 struct clustered_triangles {

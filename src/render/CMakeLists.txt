@@ -8,6 +8,7 @@ add_library(ecove_render STATIC
   encode_active_pixels.cpp
   footprint.cpp
   cull_clusters.cpp
+  depth_pyramid.cpp
   agent_scene.cpp
 )
 target_include_directories(ecove_render PUBLIC ${PROJECT_SOURCE_DIR}/src)

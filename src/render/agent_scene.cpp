@@ -1,7 +1,9 @@
 #include "render/agent_scene.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <chrono>
+#include <optional>
 
 #include "render/cull_clusters.hpp"
 
@@ -20,6 +22,10 @@ agent_scene::agent_scene(gl_renderer& renderer, std::span<const glm::vec3> centr
   own_clusters_ = std::move(own_c.clusters);
   own_ = r_.scene_triangles(own_c.triangles);
   own_tris_ = static_cast<std::uint32_t>(own_c.triangles.size());
+  if (o.occlusion) {
+    own_triangles_ = std::move(own_c.triangles);
+    own_vertices_.assign(centred.begin(), centred.end());
+  }
   if (!mask_triangles.empty()) {
     std::vector<glm::vec3> mc(mask_vertices.size());
     for (std::size_t v = 0; v < mask_vertices.size(); ++v) mc[v] = render_space_f(bounds, mask_vertices[v]);
@@ -38,6 +44,83 @@ namespace {
 double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
+
+/// Clusters of `all` that pass the frustum and cone tests (and meet `region`, for masks), by
+/// index; counts the own ones' tests into `n` when given.
+std::vector<std::uint32_t> candidates(std::span<const geometry::cluster> all, const cluster_view& v, bool cone,
+                                      const std::optional<pixel_rect>& region, agent_draw_counts* n) {
+  std::vector<std::uint32_t> out;
+  for (std::uint32_t i = 0; i < all.size(); ++i) {
+    const auto& c = all[i];
+    if (v.outside_frustum(c)) {
+      if (n) ++n->culled_frustum;
+    } else if (cone && v.faces_away(c)) {
+      if (n) ++n->culled_cone;
+    } else if (region) {
+      const pixel_rect s = v.rect(c);
+      const pixel_rect m{std::max(s.x0, region->x0), std::max(s.y0, region->y0), std::min(s.x1, region->x1),
+                         std::min(s.y1, region->y1)};
+      if (!m.empty()) out.push_back(i);
+    } else {
+      out.push_back(i);
+    }
+  }
+  if (n) n->clusters += all.size();
+  return out;
+}
+
+/// Whether cluster `c` could change a pixel of `region` past the depth in `z`.
+bool may_show(const geometry::cluster& c, const cluster_view& v, const depth_pyramid& z, const pixel_rect& region) {
+  const auto nearest = v.nearest_depth(c);
+  if (!nearest) return true; // it reaches the near plane
+  const pixel_rect s = v.rect(c);
+  const pixel_rect m{std::max(s.x0, region.x0), std::max(s.y0, region.y0), std::min(s.x1, region.x1), std::min(s.y1, region.y1)};
+  if (const auto bound = v.surface_bound(c)) return z.may_show(m, *nearest, *bound);
+  return z.may_show(m, *nearest);
+}
+
+/// The clusters picked for a frame, by what the last frame saw: the first pass draws `first`;
+/// `was` are their indices, `rest` the others'.
+struct two_pass {
+  std::vector<gl_renderer::triangle_range> first;
+  std::vector<std::uint32_t> was, rest;
+};
+two_pass split_seen(std::span<const geometry::cluster> all, std::span<const std::uint32_t> picked, std::vector<std::uint8_t>& seen) {
+  seen.resize(all.size(), 0);
+  two_pass p;
+  for (auto i : picked) {
+    if (seen[i]) {
+      p.first.push_back({all[i].first, all[i].count});
+      p.was.push_back(i);
+    } else {
+      p.rest.push_back(i);
+    }
+  }
+  return p;
+}
+
+/// After the first pass: `seen` becomes what may show against its depth (`shows(i)`), the
+/// first pass's clusters included (a hidden one drops out); returns the rest that may show,
+/// counting the others into *culled and the triangles kept into *drawn.
+template <class Shows>
+std::vector<gl_renderer::triangle_range> second_pass_of(std::span<const geometry::cluster> all, const two_pass& p,
+                                                        std::vector<std::uint8_t>& seen, const Shows& shows, std::size_t* culled,
+                                                        std::size_t* drawn) {
+  std::fill(seen.begin(), seen.end(), 0);
+  for (auto i : p.was) seen[i] = shows(i);
+  std::vector<gl_renderer::triangle_range> out;
+  for (auto i : p.rest) {
+    if (!shows(i)) {
+      if (culled) ++*culled;
+      continue;
+    }
+    seen[i] = 1;
+    out.push_back({all[i].first, all[i].count});
+    *drawn += all[i].count;
+  }
+  return out;
+}
+
 } // namespace
 
 rgba_image agent_scene::render(const camera& cam) {
@@ -52,11 +135,13 @@ rgba_image agent_scene::render(const camera& cam) {
     return r_.render_agent(cam, *own_, std::span(&own_all, 1), masks_.get(), all, 0);
   }
   r_.set_agent_scissor(o_.scissor ? std::optional<pixel_rect>(rect) : std::nullopt);
-  cull_test own_test;
-  own_test.back = cone;
-  const auto own_ranges = visible_clusters(own_clusters_, cam, r_.width(), r_.height(), own_test);
+  if (o_.occlusion) return render_occluded(cam, rect, t0);
   counts_ = {};
-  for (const auto& x : own_ranges) counts_.own += x.count;
+  std::vector<gl_renderer::triangle_range> own_ranges;
+  for (auto i : candidates(own_clusters_, cluster_view(cam, r_.width(), r_.height()), cone, std::nullopt, &counts_)) {
+    own_ranges.push_back({own_clusters_[i].first, own_clusters_[i].count});
+    counts_.own += own_clusters_[i].count;
+  }
   auto choose = [&](const depth_tiles* tiles) {
     cull_test t;
     t.back = cone;
@@ -70,14 +155,105 @@ rgba_image agent_scene::render(const camera& cam) {
   return r_.render_agent(cam, *own_, own_ranges, masks_.get(), choose, o_.depth_cull ? o_.depth_tile : 0);
 }
 
+bool agent_scene::own_may_show(std::uint32_t cluster, const cluster_view& v, const depth_pyramid& z, const pixel_rect& region,
+                               const glm::dmat4& mvp) const {
+  const auto& c = own_clusters_[cluster];
+  if (!may_show(c, v, z, region)) return false;
+  if (own_triangles_.empty()) return true;
+  // Its triangles one at a time: each one's screen rectangle (a pixel wider each way) against
+  // its nearest vertex's depth (a planar triangle is nearest at a vertex).
+  const double w = r_.width(), h = r_.height();
+  for (std::uint32_t t = c.first; t < c.first + c.count; ++t) {
+    double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300, nearest = 0.0;
+    bool behind = false;
+    for (auto i : own_triangles_[t]) {
+      const glm::dvec4 q = mvp * glm::dvec4(glm::dvec3(own_vertices_[i]), 1.0);
+      if (!(q.w > 1e-9)) {
+        behind = true;
+        break;
+      }
+      const double x = (q.x / q.w + 1.0) * 0.5 * w, y = (1.0 - q.y / q.w) * 0.5 * h;
+      x0 = std::min(x0, x);
+      x1 = std::max(x1, x);
+      y0 = std::min(y0, y);
+      y1 = std::max(y1, y);
+      nearest = std::max(nearest, q.z / q.w);
+    }
+    if (behind || nearest >= 1.0) return true; // reaches the near plane
+    const pixel_rect r{std::max(static_cast<int>(std::floor(x0)) - 1, region.x0), std::max(static_cast<int>(std::floor(y0)) - 1, region.y0),
+                       std::min(static_cast<int>(std::ceil(x1)) + 1, region.x1), std::min(static_cast<int>(std::ceil(y1)) + 1, region.y1)};
+    if (z.may_show(r, static_cast<float>(nearest * (1.0 + 1e-6) + 1e-6))) return true;
+  }
+  return false;
+}
+
+// The seen flags are only a guess of what the first pass should hold: whatever they say, every
+// candidate is either drawn or found hidden behind the first pass's depth, so the image is the
+// one-pass image. A cluster of the first pass is seen next frame if it may show against the
+// depth it helped make (that includes its own pixels); a hidden one drops out.
+rgba_image agent_scene::render_occluded(const camera& cam, const pixel_rect& rect, std::chrono::steady_clock::time_point t0) {
+  const int w = r_.width(), h = r_.height();
+  const pixel_rect region = o_.scissor ? rect : pixel_rect{0, 0, w, h};
+  const cluster_view v(cam, w, h);
+  const glm::dmat4 mvp = glm::dmat4(cam.projection) * glm::dmat4(cam.view);
+  const bool cone = o_.cull_back && o_.front_ccw;
+  counts_ = {};
+  const two_pass own = split_seen(own_clusters_, candidates(own_clusters_, v, cone, std::nullopt, &counts_), own_seen_);
+  const two_pass masks = split_seen(mask_clusters_, candidates(mask_clusters_, v, cone, region, nullptr), mask_seen_);
+  for (const auto& x : own.first) counts_.own_first += x.count;
+  counts_.own = counts_.own_first;
+  for (const auto& x : masks.first) counts_.masks += x.count;
+  auto second = [&](const depth_pyramid& z) {
+    const auto own_shows = [&](std::uint32_t i) { return own_may_show(i, v, z, region, mvp); };
+    const auto mask_shows = [&](std::uint32_t i) { return may_show(mask_clusters_[i], v, z, region); };
+    return gl_renderer::second_pass{
+        second_pass_of(own_clusters_, own, own_seen_, own_shows, &counts_.culled_occlusion, &counts_.own),
+        second_pass_of(mask_clusters_, masks, mask_seen_, mask_shows, nullptr, &counts_.masks)};
+  };
+  counts_.cull_ms = ms_since(t0);
+  rgba_image img = r_.render_agent_two_pass(cam, *own_, own.first, masks_.get(), masks.first, second);
+  counts_.pyramid_ms = r_.last_timing().pyramid;
+  return img;
+}
+
+std::size_t agent_scene::own_triangles_showing() {
+  std::vector<gl_renderer::triangle_range> all;
+  for (const auto& c : own_clusters_) all.push_back({c.first, c.count});
+  const auto shows = r_.ranges_showing(*own_, all);
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < all.size(); ++i) n += shows[i] ? all[i].count : 0;
+  return n;
+}
+
 rgba_image agent_scene::render_with_depth(const camera& cam, depth_image& depth) {
   const auto t0 = std::chrono::steady_clock::now();
+  if (o_.cull_clusters && o_.occlusion) { // the own clusters only: a sort-last node holds nothing else
+    const int w = r_.width(), h = r_.height();
+    const pixel_rect region{0, 0, w, h};
+    const cluster_view v(cam, w, h);
+    const glm::dmat4 mvp = glm::dmat4(cam.projection) * glm::dmat4(cam.view);
+    counts_ = {};
+    const two_pass own =
+        split_seen(own_clusters_, candidates(own_clusters_, v, o_.cull_back && o_.front_ccw, std::nullopt, &counts_), own_seen_);
+    for (const auto& x : own.first) counts_.own_first += x.count;
+    counts_.own = counts_.own_first;
+    auto second = [&](const depth_pyramid& z) {
+      const auto shows = [&](std::uint32_t i) { return own_may_show(i, v, z, region, mvp); };
+      return gl_renderer::second_pass{second_pass_of(own_clusters_, own, own_seen_, shows, &counts_.culled_occlusion, &counts_.own),
+                                      {}};
+    };
+    counts_.cull_ms = ms_since(t0);
+    rgba_image img = r_.render_with_depth_two_pass(cam, *own_, own.first, second, depth);
+    counts_.pyramid_ms = r_.last_timing().pyramid;
+    return img;
+  }
   cull_test t;
   t.back = o_.cull_back && o_.front_ccw;
   const auto ranges = o_.cull_clusters ? visible_clusters(own_clusters_, cam, r_.width(), r_.height(), t)
                                        : std::vector<gl_renderer::triangle_range>{{0, own_tris_}};
   counts_ = {};
   for (const auto& x : ranges) counts_.own += x.count;
+  counts_.clusters = own_clusters_.size();
   counts_.cull_ms = ms_since(t0);
   return r_.render_with_depth(cam, *own_, ranges, depth);
 }

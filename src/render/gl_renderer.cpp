@@ -313,6 +313,7 @@ void gl_renderer::set_owners(std::span<const std::uint32_t> owner_of_face) {
 }
 
 void gl_renderer::begin(const camera& cam, int mode, int agent, bool scissor) {
+  timing_.pyramid = 0.0;
   glBindFramebuffer(GL_FRAMEBUFFER, gl_->fbo);
   glViewport(0, 0, width_, height_);
   glDisable(GL_SCISSOR_TEST);
@@ -461,6 +462,90 @@ rgba_image gl_renderer::render_agent(const camera& cam, const triangle_set& own,
   glFinish();
   timing_.draw = ms_since(t0);
   return read_color();
+}
+
+depth_pyramid gl_renderer::read_pyramid(bool scissor) {
+  const auto t0 = std::chrono::steady_clock::now();
+  pixel_rect r = scissor && scissor_ ? *scissor_ : pixel_rect{0, 0, width_, height_};
+  r = {std::max(r.x0, 0), std::max(r.y0, 0), std::min(r.x1, width_), std::min(r.y1, height_)};
+  std::vector<float> depth;
+  if (!r.empty()) {
+    depth.resize(static_cast<std::size_t>(r.x1 - r.x0) * (r.y1 - r.y0));
+    glReadPixels(r.x0, height_ - r.y1, r.x1 - r.x0, r.y1 - r.y0, GL_DEPTH_COMPONENT, GL_FLOAT, depth.data()); // GL rows from the bottom
+    check_gl("reading the first pass's depth back");
+  } else {
+    r = {};
+  }
+  depth_pyramid p(width_, height_, r, depth);
+  timing_.pyramid = ms_since(t0);
+  return p;
+}
+
+rgba_image gl_renderer::render_agent_two_pass(const camera& cam, const triangle_set& own, std::span<const triangle_range> own_first,
+                                              const triangle_set* masks, std::span<const triangle_range> masks_first,
+                                              const second_chooser& second) {
+  const auto t0 = std::chrono::steady_clock::now();
+  begin(cam, mode_shaded, 0, true);
+  timing_.triangles = draw(own, own_first);
+  if (masks) {
+    glUniform1i(gl_->active->u_mode, mode_masked);
+    timing_.triangles += draw(*masks, masks_first);
+  }
+  const second_pass more = second(read_pyramid(true));
+  glUniform1i(gl_->active->u_mode, mode_shaded);
+  timing_.triangles += draw(own, more.own);
+  if (masks) {
+    glUniform1i(gl_->active->u_mode, mode_masked);
+    timing_.triangles += draw(*masks, more.masks);
+  }
+  glFinish();
+  timing_.draw = ms_since(t0);
+  return read_color();
+}
+
+rgba_image gl_renderer::render_with_depth_two_pass(const camera& cam, const triangle_set& faces,
+                                                   std::span<const triangle_range> first, const second_chooser& second,
+                                                   depth_image& depth) {
+  const auto t0 = std::chrono::steady_clock::now();
+  begin(cam, mode_shaded, 0);
+  timing_.triangles = draw(faces, first);
+  const second_pass more = second(read_pyramid(false));
+  timing_.triangles += draw(faces, more.own);
+  glFinish();
+  timing_.draw = ms_since(t0);
+  rgba_image color = read_color();
+  const auto t1 = std::chrono::steady_clock::now();
+  read_depth(depth);
+  timing_.readback += ms_since(t1);
+  return color;
+}
+
+std::vector<std::uint8_t> gl_renderer::ranges_showing(const triangle_set& s, std::span<const triangle_range> ranges) {
+  std::vector<std::uint8_t> out(ranges.size(), 0);
+  if (ranges.empty()) return out;
+  std::vector<GLuint> queries(ranges.size());
+  glGenQueries(static_cast<GLsizei>(queries.size()), queries.data());
+  glColorMask(GL_FALSE, GL_FALSE, GL_FALSE, GL_FALSE);
+  glDepthMask(GL_FALSE);
+  glDepthFunc(GL_GEQUAL); // reversed depth: the fragment that wrote the pixel passes
+  glBindVertexArray(s.vao);
+  for (std::size_t i = 0; i < ranges.size(); ++i) {
+    glBeginQuery(GL_ANY_SAMPLES_PASSED, queries[i]);
+    glDrawElements(GL_TRIANGLES, static_cast<GLsizei>(3 * ranges[i].count), GL_UNSIGNED_INT,
+                   reinterpret_cast<const void*>(std::uintptr_t{ranges[i].first} * 3 * sizeof(std::uint32_t)));
+    glEndQuery(GL_ANY_SAMPLES_PASSED);
+  }
+  for (std::size_t i = 0; i < ranges.size(); ++i) {
+    GLuint passed = 0;
+    glGetQueryObjectuiv(queries[i], GL_QUERY_RESULT, &passed);
+    out[i] = passed != 0;
+  }
+  glDeleteQueries(static_cast<GLsizei>(queries.size()), queries.data());
+  glDepthFunc(GL_GREATER);
+  glDepthMask(GL_TRUE);
+  glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
+  check_gl("ranges_showing");
+  return out;
 }
 
 void gl_renderer::read_depth(depth_image& depth) {

@@ -15,6 +15,7 @@
 
 #include "geometry/triangle_mesh.hpp"
 #include "render/camera.hpp"
+#include "render/depth_pyramid.hpp"
 #include "render/image.hpp"
 
 namespace ecove::render {
@@ -24,6 +25,7 @@ struct render_timing {
   double draw = 0.0;
   double readback = 0.0;
   std::size_t triangles = 0; ///< triangles submitted (after cluster culling; GL may still cull back faces)
+  double pyramid = 0.0; ///< two-pass renders: reading pass 1's depth back and building the pyramid (part of draw)
 };
 
 /// Coarse depth of what an agent drew itself: per tile of `tile` x `tile` pixels (rows counted
@@ -105,6 +107,33 @@ public:
   using mask_chooser = std::function<std::vector<triangle_range>(const depth_tiles*)>;
   rgba_image render_agent(const camera& cam, const triangle_set& own, std::span<const triangle_range> own_ranges,
                           const triangle_set* masks, const mask_chooser& choose_masks, int tile);
+
+  /// Occlusion-culled rendering (issue 27) in two passes. Pass 1 draws the `own_first` ranges
+  /// of `own` shaded, then `masks_first` of `masks` as alpha_masked (what was seen last frame).
+  /// The depth inside the scissor rectangle is read back into a depth_pyramid, and `second`
+  /// names what else to draw, own ranges shaded, then mask ranges masked. The image equals
+  /// drawing all of them in one pass as long as `second` keeps every cluster the pyramid says
+  /// may show. Scissored like render_agent.
+  struct second_pass {
+    std::vector<triangle_range> own, masks;
+  };
+  using second_chooser = std::function<second_pass(const depth_pyramid&)>;
+  rgba_image render_agent_two_pass(const camera& cam, const triangle_set& own, std::span<const triangle_range> own_first,
+                                   const triangle_set* masks, std::span<const triangle_range> masks_first,
+                                   const second_chooser& second);
+  /// Classical sort-last in the same two passes (own faces only, `second`'s masks ignored), the
+  /// whole frame; color and window depth read back.
+  rgba_image render_with_depth_two_pass(const camera& cam, const triangle_set& faces, std::span<const triangle_range> first,
+                                        const second_chooser& second, depth_image& depth);
+
+  /// After a render, with its framebuffer and camera: for each range of `s`, whether any of its
+  /// fragments lies on the visible surface (passes GL_GEQUAL against the depth drawn), by one
+  /// GL_ANY_SAMPLES_PASSED query each; writes nothing. The exact visibility of clusters, to
+  /// measure culling against (and the occlusion-query way of culling, to time).
+  std::vector<std::uint8_t> ranges_showing(const triangle_set& s, std::span<const triangle_range> ranges);
+  /// The depth drawn so far inside the scissor rectangle (the whole frame without one, or with
+  /// `scissor` false) as a pyramid.
+  depth_pyramid read_pyramid(bool scissor);
 
   /// Classical sort-last node: `faces` shaded; color and window depth read back.
   rgba_image render_with_depth(const camera& cam, const triangle_set& faces, depth_image& depth);
