@@ -275,7 +275,9 @@ int render_command::run() const {
         }
         render_timing t = renderer.last_timing();
         // The least any culling of whole clusters could draw (one occlusion query per cluster).
+        const auto v0 = clock_type::now();
         const std::size_t showing = visibility_ && views[a] ? views[a]->own_triangles_showing() : 0;
+        const double visibility_ms = ms(v0, clock_type::now());
         if (views[a]) t.draw += views[a]->last_counts().cull_ms; // choosing the clusters is part of the draw
         drawn_max = std::max(drawn_max, t.triangles);
         rt_max = std::max(rt_max, t.draw + t.readback);
@@ -293,7 +295,7 @@ int render_command::run() const {
                              {"mask_triangles", counts.masks}, {"own_triangles_first_pass", counts.own_first},
                              {"pyramid_ms", counts.pyramid_ms}, {"clusters_tested", counts.clusters},
                              {"culled_frustum", counts.culled_frustum}, {"culled_cone", counts.culled_cone},
-                             {"culled_occlusion", counts.culled_occlusion}, {"own_triangles_showing", showing}});
+                             {"culled_occlusion", counts.culled_occlusion}, {"own_triangles_showing", showing}, {"visibility_ms", visibility_ms}});
       }
       // CMP.
       const auto c0 = clock_type::now();
