@@ -15,11 +15,16 @@ For each mesh and cluster size, `ecove render` runs P agents, each alone on one 
   it must be 0.
 
     bench/occlusion/run.py [--meshes dragon.ply,bunny.ply] [--agents 4] [--frames 24] [--runs 3]
-        [--cluster-triangles 128,512] [--visibility] [--extra "--masks exact"] [--json FILE]
+        [--cluster-triangles 128,512] [--visibility] [--extra "--masks exact"] [--json FILE] [--plot FILE.png]
+
+--plot (with --visibility) draws, for each mesh at the first cluster size, the share of the mesh
+drawn as own triangles in every frame of the orbit: without culling, with it, and the clusters
+that show (gnuplot).
 """
 import argparse
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -55,6 +60,38 @@ def frames_differ(a, b, frames):
     return n
 
 
+def per_frame(doc, key):
+    return [sum(a[key] for a in f["agents"]) / doc["faces"] for f in doc["frames"]]
+
+
+def plot(rows, path):
+    """One panel per mesh: own triangles drawn per frame, off, on and showing."""
+    if not shutil.which("gnuplot"):
+        sys.exit("occlusion: --plot needs gnuplot (apt-get install gnuplot-nox)")
+    picked = {}
+    for r in rows:
+        if "per_frame" in r and r["mesh"] not in picked:
+            picked[r["mesh"]] = r
+    if not picked:
+        sys.exit("occlusion: --plot needs --visibility")
+    with tempfile.TemporaryDirectory() as tmp:
+        script = [f"set terminal pngcairo size {560 * len(picked)},420 font ',10'", f"set output '{path}'",
+                  f"set multiplot layout 1,{len(picked)}", "set yrange [0:1.05]", "set key bottom left",
+                  "set xlabel 'frame of the orbit (15 degrees apart)'", "set ylabel 'own triangles drawn / faces'", "set grid"]
+        for mesh, r in picked.items():
+            data = os.path.join(tmp, mesh + ".tsv")
+            with open(data, "w") as f:
+                pf = r["per_frame"]
+                for i in range(len(pf["on"])):
+                    f.write(f"{i}\t{pf['off'][i]}\t{pf['on'][i]}\t{pf['showing'][i]}\n")
+            script += [f"set title '{mesh}, P = {r['agents']}, {r['cluster_triangles']} triangles a cluster'",
+                       f"plot '{data}' u 1:2 w l lw 2 t 'no occlusion culling', '' u 1:3 w lp lw 2 pt 7 ps 0.6 t 'occlusion culling',"
+                       f" '' u 1:4 w l lw 2 dt 2 t 'in clusters that show (the least whole clusters allow)'"]
+        script.append("unset multiplot")
+        subprocess.run(["gnuplot"], input="\n".join(script), text=True, check=True)
+    print(f"wrote {path}")
+
+
 def summary(doc):
     agents = [a for f in doc["frames"] for a in f["agents"]]
     owned = doc["faces"]
@@ -80,6 +117,7 @@ def main():
     ap.add_argument("--visibility", action="store_true", help="also measure the clusters showing (a run of its own)")
     ap.add_argument("--extra", default="", help="more ecove render options, e.g. \"--masks exact\"")
     ap.add_argument("--json")
+    ap.add_argument("--plot", help="PNG of the shares drawn per frame (needs --visibility)")
     args = ap.parse_args()
     rows = []
     for mesh in args.meshes.split(","):
@@ -108,6 +146,8 @@ def main():
                 with tempfile.TemporaryDirectory() as vis:
                     d, _ = render(args, mesh, tris, "on", vis, visibility=True, png=False)
                 row["showing_share"] = summary(d)["showing_share"]
+                row["per_frame"] = {"off": per_frame(d_off, "own_triangles"), "on": per_frame(d, "own_triangles"),
+                                    "showing": per_frame(d, "own_triangles_showing")}
             rows.append(row)
     print(f"{'mesh':<14}{'tris/cluster':>13}{'own drawn off':>15}{'on':>7}{'showing':>9}{'draw off ms':>13}{'on ms':>8}"
           f"{'pyramid ms':>12}{'on/off':>8}{'frames differing':>18}")
@@ -122,6 +162,8 @@ def main():
         with open(args.json, "w") as f:
             json.dump(rows, f, indent=2)
         print(f"wrote {args.json}")
+    if args.plot:
+        plot(rows, args.plot)
 
 
 if __name__ == "__main__":

@@ -121,6 +121,13 @@ std::vector<gl_renderer::triangle_range> second_pass_of(std::span<const geometry
   return out;
 }
 
+/// After a frame whose second pass drew most of it (the first frame, when nothing was seen, or
+/// a jump in view), everything it drew would be the next frame's first pass: the seen flags are
+/// tested again against the finished frame's depth. One more read-back, in those frames only.
+template <class Shows> void settle_seen(std::vector<std::uint8_t>& seen, const Shows& shows) {
+  for (std::uint32_t i = 0; i < seen.size(); ++i)
+    if (seen[i]) seen[i] = shows(i);
+}
 } // namespace
 
 rgba_image agent_scene::render(const camera& cam) {
@@ -213,6 +220,12 @@ rgba_image agent_scene::render_occluded(const camera& cam, const pixel_rect& rec
   counts_.cull_ms = ms_since(t0);
   rgba_image img = r_.render_agent_two_pass(cam, *own_, own.first, masks_.get(), masks.first, second);
   counts_.pyramid_ms = r_.last_timing().pyramid;
+  if (counts_.own > 2 * counts_.own_first) { // the first frame, or a jump: see settle_seen
+    const auto z = r_.read_pyramid(o_.scissor);
+    settle_seen(own_seen_, [&](std::uint32_t i) { return own_may_show(i, v, z, region, mvp); });
+    settle_seen(mask_seen_, [&](std::uint32_t i) { return may_show(mask_clusters_[i], v, z, region); });
+    counts_.pyramid_ms += r_.last_timing().pyramid;
+  }
   return img;
 }
 
@@ -245,6 +258,11 @@ rgba_image agent_scene::render_with_depth(const camera& cam, depth_image& depth)
     counts_.cull_ms = ms_since(t0);
     rgba_image img = r_.render_with_depth_two_pass(cam, *own_, own.first, second, depth);
     counts_.pyramid_ms = r_.last_timing().pyramid;
+    if (counts_.own > 2 * counts_.own_first) { // the first frame, or a jump: see settle_seen
+      const auto z = r_.read_pyramid(false);
+      settle_seen(own_seen_, [&](std::uint32_t i) { return own_may_show(i, v, z, region, mvp); });
+      counts_.pyramid_ms += r_.last_timing().pyramid;
+    }
     return img;
   }
   cull_test t;
