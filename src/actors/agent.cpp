@@ -194,8 +194,9 @@ sub_image render_frame(agent_state& st, std::uint64_t frame) {
     const auto& c = st.view->last_counts();
     out.counts = {c.own, c.masks, static_cast<std::uint32_t>(c.clusters), static_cast<std::uint32_t>(c.culled_frustum),
                   static_cast<std::uint32_t>(c.culled_cone), static_cast<std::uint32_t>(c.culled_occlusion)};
-  } else { // exact masks: every face drawn
-    out.counts.own_triangles = st.gl->last_timing().triangles;
+  } else { // exact masks: every face drawn, in the mesh's order
+    out.counts.own_triangles = p.own.face_ids.size();
+    out.counts.mask_triangles = p.exact_masks.face_ids.size();
   }
   const auto e0 = clock_type::now();
   auto enc = classic ? render::encode_color_depth(color, depth) : render::encode_active_pixels(color);

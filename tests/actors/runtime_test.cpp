@@ -135,6 +135,14 @@ TEST_CASE("ecove cluster: one frame end to end in one process, exact masks equal
   CHECK(s["frames"][0]["mismatched_pixels"] == 0);
   CHECK(s["frames"][0]["holes"] == 0);
   CHECK(s["frames"][0]["arrival_order"].size() == 3);
+  // Exact masks: each agent draws every face, its own and the others' (draw counts, issue 27).
+  REQUIRE(s["frames"][0]["agents"].size() == 3);
+  std::uint64_t own = 0;
+  for (const auto& a : s["frames"][0]["agents"]) {
+    CHECK(a["own_triangles"].get<std::uint64_t>() + a["mask_triangles"].get<std::uint64_t>() == 69451);
+    own += a["own_triangles"].get<std::uint64_t>();
+  }
+  CHECK(own == 69451);
   CHECK(fs::exists(dir / "diff_0000.png"));
   CHECK_THAT(r.output, Catch::Contains("cluster ready: 3 agents"));
   // Checked here, not by the compositor's own count: this process renders the single-node
@@ -181,6 +189,26 @@ TEST_CASE("ecove cluster: token order in both modes, overlap sends arrive in rin
       if (std::string(token) == "overlap")
         CHECK(s["frames"][f]["arrival_order"] == nlohmann::json({0, 1, 2, 3}));
     }
+    // What each agent drew (issue 27): its own clusters tested, those culled by each test, and
+    // the own triangles drawn, which with occlusion culling on (the default) fall below the
+    // owned ones after the first frame.
+    std::uint64_t culled_by_occlusion = 0;
+    for (const auto& fr : s["frames"]) {
+      REQUIRE(fr["agents"].size() == 4);
+      std::uint64_t own = 0;
+      for (const auto& a : fr["agents"]) {
+        const auto clusters = a["clusters"].get<std::uint64_t>();
+        CHECK(clusters > 0);
+        CHECK(a["culled_frustum"].get<std::uint64_t>() + a["culled_cone"].get<std::uint64_t>() +
+                  a["culled_occlusion"].get<std::uint64_t>() <= clusters);
+        CHECK(a["mask_triangles"].get<std::uint64_t>() > 0);
+        culled_by_occlusion += a["culled_occlusion"].get<std::uint64_t>();
+        own += a["own_triangles"].get<std::uint64_t>();
+      }
+      CHECK(own <= 69451);
+      CHECK(own > 1000);
+    }
+    CHECK(culled_by_occlusion > 0);
     fs::remove_all(dir);
   }
 }
