@@ -59,10 +59,9 @@ struct agent_state {
   int join_refusals = 0; ///< join_refused with retry so far (the back-off doubles with each)
   std::unique_ptr<render::egl_context> egl;
   std::unique_ptr<render::gl_renderer> gl;
-  /// Own triangles and masks in culling clusters (classic, complement and flattened masks).
+  /// Own triangles and masks in culling clusters.
   std::unique_ptr<render::agent_scene> view;
   render::bounding_sphere bounds;
-  std::vector<glm::vec3> own_points; ///< exact masks: own vertices in render space (the scissor rectangle)
   std::optional<token_logic> tokens;
   std::map<std::uint64_t, frame_token> views; ///< viewpoint of each frame this agent has seen
   std::map<std::uint64_t, sub_image> unsent;
@@ -83,20 +82,9 @@ void watch_bulk_peer(agent_self self, const caf::actor_addr& peer) {
   if (peer && self->state.bulk_peers.insert(std::hash<caf::actor_addr>{}(peer)).second) self->monitor(peer);
 }
 
-/// Appends the faces of `b` (ascending global ids) and their vertices and normals to a local mesh.
-void append_block(const face_block& b, geometry::triangle_mesh& mesh, std::vector<glm::vec3>& normals) {
-  const auto base = static_cast<std::uint32_t>(mesh.vertices.size());
-  for (std::size_t v = 0; v * 3 < b.positions.size(); ++v) {
-    mesh.vertices.emplace_back(b.positions[3 * v], b.positions[3 * v + 1], b.positions[3 * v + 2]);
-    normals.push_back(b.normals.empty() ? glm::vec3(0, 0, 1)
-                                        : glm::vec3(b.normals[3 * v], b.normals[3 * v + 1], b.normals[3 * v + 2]));
-  }
-  for (std::size_t f = 0; f < b.face_ids.size(); ++f)
-    mesh.faces.push_back({base + b.triangles[3 * f], base + b.triangles[3 * f + 1], base + b.triangles[3 * f + 2]});
-}
-
-/// Uploads the node's share of the scene. Exact masks: own faces and every other face merged
-/// back into global face order, so rasterization is the single node's (owner flag 1 = own).
+/// Uploads the node's share of the scene: its own vertices and, in clusters, its own triangles
+/// and its masks. Exact masks are every other face, with the mesh's own positions, so they
+/// rasterize as the single node's reference does (tested pixel for pixel).
 void upload(agent_state& st) {
   const scene_part& p = *st.part;
   const auto& s = p.settings;
@@ -107,37 +95,6 @@ void upload(agent_state& st) {
   st.gl.reset();
   st.gl = std::make_unique<render::gl_renderer>(s.width, s.height);
   st.gl->set_cull(s.cull_back, s.front_ccw);
-  st.own_points.clear();
-  geometry::triangle_mesh mesh;
-  std::vector<glm::vec3> normals;
-  if (s.mode == render_mode::jigsaw && s.masks == mask_mode::exact) {
-    geometry::triangle_mesh a, b;
-    std::vector<glm::vec3> na, nb;
-    append_block(p.own, a, na);
-    append_block(p.exact_masks, b, nb);
-    // Merge the two ascending face lists; vertices of b follow a's.
-    mesh.vertices = a.vertices;
-    mesh.vertices.insert(mesh.vertices.end(), b.vertices.begin(), b.vertices.end());
-    normals = na;
-    normals.insert(normals.end(), nb.begin(), nb.end());
-    const auto shift = static_cast<std::uint32_t>(a.vertices.size());
-    std::vector<std::uint32_t> owner;
-    std::size_t i = 0, j = 0;
-    while (i < a.faces.size() || j < b.faces.size()) {
-      if (j == b.faces.size() || (i < a.faces.size() && p.own.face_ids[i] < p.exact_masks.face_ids[j])) {
-        mesh.faces.push_back(a.faces[i++]);
-        owner.push_back(1);
-      } else {
-        const auto& t = b.faces[j++];
-        mesh.faces.push_back({t[0] + shift, t[1] + shift, t[2] + shift});
-        owner.push_back(0);
-      }
-    }
-    st.gl->set_scene(mesh, normals, st.bounds);
-    st.gl->set_owners(owner);
-    for (const auto& v : a.vertices) st.own_points.emplace_back(render::render_space_f(st.bounds, v));
-    return;
-  }
   // Straight from the block: its vertices uploaded once, its triangles read in place (an array
   // of three u32 is three u32, nothing else); no mesh copy and no set per face (agent_scene
   // uploads its own triangles in cluster order).
@@ -150,7 +107,17 @@ void upload(agent_state& st) {
     centred[v] = render::render_space_f(st.bounds, glm::dvec3(p.own.positions[3 * v], p.own.positions[3 * v + 1], p.own.positions[3 * v + 2]));
   const std::span<const std::array<std::uint32_t, 3>> own_triangles(
       reinterpret_cast<const std::array<std::uint32_t, 3>*>(p.own.triangles.data()), p.own.triangles.size() / 3);
-  const mask_geometry masks = s.mode == render_mode::jigsaw ? geometry_of(p.masks) : mask_geometry{};
+  mask_geometry masks;
+  if (s.mode == render_mode::jigsaw && s.masks == mask_mode::exact) {
+    masks.vertices.resize(p.exact_masks.positions.size() / 3);
+    for (std::size_t v = 0; v < masks.vertices.size(); ++v)
+      masks.vertices[v] = {p.exact_masks.positions[3 * v], p.exact_masks.positions[3 * v + 1], p.exact_masks.positions[3 * v + 2]};
+    masks.triangles.resize(p.exact_masks.triangles.size() / 3);
+    for (std::size_t t = 0; t < masks.triangles.size(); ++t)
+      masks.triangles[t] = {p.exact_masks.triangles[3 * t], p.exact_masks.triangles[3 * t + 1], p.exact_masks.triangles[3 * t + 2]};
+  } else if (s.mode == render_mode::jigsaw) {
+    masks = geometry_of(p.masks);
+  }
   render::agent_scene_options o;
   o.cull_back = s.cull_back;
   o.front_ccw = s.front_ccw;
@@ -182,22 +149,14 @@ sub_image render_frame(agent_state& st, std::uint64_t frame) {
   const bool classic = s.mode == render_mode::classic;
   if (classic) {
     color = st.view->render_with_depth(cam, depth);
-  } else if (s.masks == mask_mode::exact) {
-    if (s.scissor) st.gl->set_agent_scissor(render::screen_rect(st.own_points, cam, s.width, s.height));
-    color = st.gl->render_agent_exact(cam, 1);
   } else {
     color = st.view->render(cam);
   }
-  out.draw_ms = st.gl->last_timing().draw + (st.view ? st.view->last_counts().cull_ms : 0.0); // choosing clusters included
+  out.draw_ms = st.gl->last_timing().draw + st.view->last_counts().cull_ms; // choosing clusters included
   out.readback_ms = st.gl->last_timing().readback;
-  if (st.view) {
-    const auto& c = st.view->last_counts();
-    out.counts = {c.own, c.masks, static_cast<std::uint32_t>(c.clusters), static_cast<std::uint32_t>(c.culled_frustum),
-                  static_cast<std::uint32_t>(c.culled_cone), static_cast<std::uint32_t>(c.culled_occlusion)};
-  } else { // exact masks: every face drawn, in the mesh's order
-    out.counts.own_triangles = p.own.face_ids.size();
-    out.counts.mask_triangles = p.exact_masks.face_ids.size();
-  }
+  const auto& c = st.view->last_counts();
+  out.counts = {c.own, c.masks, static_cast<std::uint32_t>(c.clusters), static_cast<std::uint32_t>(c.culled_frustum),
+                static_cast<std::uint32_t>(c.culled_cone), static_cast<std::uint32_t>(c.culled_occlusion)};
   const auto e0 = clock_type::now();
   auto enc = classic ? render::encode_color_depth(color, depth) : render::encode_active_pixels(color);
   out.encode_ms = std::chrono::duration<double, std::milli>(clock_type::now() - e0).count();

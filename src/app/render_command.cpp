@@ -197,7 +197,6 @@ int render_command::run() const {
     view_options.clusters.builder = cluster_builder_;
     view_options.clusters.max_triangles = cluster_triangles_;
     std::vector<std::unique_ptr<agent_scene>> views(agents_);
-    std::vector<std::vector<glm::vec3>> own_points(agents_); // exact masks: the scissor rectangle
     std::size_t mask_triangles_max = 0;
     std::vector<double> holds(agents_, 0.0); // own + buddy + masks, share of the whole mesh's bytes
     nlohmann::json nodes = nlohmann::json::array();
@@ -224,12 +223,15 @@ int render_command::run() const {
       const auto masks = actors::geometry_of(part.masks);
       const std::size_t mask_tris = exact ? mesh.faces.size() - own.size() : masks.triangles.size();
       mask_triangles_max = std::max(mask_triangles_max, mask_tris);
-      if (exact) {
-        for (const auto& t : own)
-          for (auto v : t) own_points[a].push_back(centred[v]);
+      agent_scene_options o = view_options;
+      o.cull_clusters = !no_clusters_;
+      if (exact) { // every face it does not own, at the mesh's own positions: it rasterizes as the reference does
+        std::vector<std::array<std::uint32_t, 3>> others;
+        others.reserve(mesh.faces.size() - own.size());
+        for (std::size_t f = 0; f < mesh.faces.size(); ++f)
+          if (face_owner[f] != a) others.push_back(mesh.faces[f]);
+        views[a] = std::make_unique<agent_scene>(renderer, centred, own, mesh.vertices, others, bounds, o);
       } else {
-        agent_scene_options o = view_options;
-        o.cull_clusters = !no_clusters_;
         views[a] = std::make_unique<agent_scene>(renderer, centred, own, masks.vertices, masks.triangles, bounds, o);
       }
       const double own_b = double(actors::block_bytes(part.own));
@@ -266,10 +268,6 @@ int render_command::run() const {
         depth_image depth;
         if (classic) {
           color = views[a]->render_with_depth(cam, depth);
-        } else if (exact) {
-          renderer.set_agent_scissor(no_scissor_ ? std::nullopt
-                                                 : std::optional<pixel_rect>(screen_rect(own_points[a], cam, width_, height_)));
-          color = renderer.render_agent_exact(cam, a);
         } else {
           color = views[a]->render(cam);
         }

@@ -135,14 +135,17 @@ TEST_CASE("ecove cluster: one frame end to end in one process, exact masks equal
   CHECK(s["frames"][0]["mismatched_pixels"] == 0);
   CHECK(s["frames"][0]["holes"] == 0);
   CHECK(s["frames"][0]["arrival_order"].size() == 3);
-  // Exact masks: each agent draws every face, its own and the others' (draw counts, issue 27).
+  // Exact masks are every other face, in clusters culled like any others (draw counts, issue
+  // 27): each agent draws part of the mesh, and the frame is still the reference (below).
   REQUIRE(s["frames"][0]["agents"].size() == 3);
   std::uint64_t own = 0;
   for (const auto& a : s["frames"][0]["agents"]) {
-    CHECK(a["own_triangles"].get<std::uint64_t>() + a["mask_triangles"].get<std::uint64_t>() == 69451);
+    const auto drawn = a["own_triangles"].get<std::uint64_t>() + a["mask_triangles"].get<std::uint64_t>();
+    CHECK(drawn > 10000);
+    CHECK(drawn < 69451);
     own += a["own_triangles"].get<std::uint64_t>();
   }
-  CHECK(own == 69451);
+  CHECK(own <= 69451);
   CHECK(fs::exists(dir / "diff_0000.png"));
   CHECK_THAT(r.output, Catch::Contains("cluster ready: 3 agents"));
   // Checked here, not by the compositor's own count: this process renders the single-node
