@@ -283,7 +283,10 @@ def main():
               f"{v['image_bytes_mean']:.0f} bytes, encoded in {v['encode_ms_mean']:.2f} ms")
     if "input" in parts:
         print(f"input to picture: {args.drags} drags in headless chromium", file=sys.stderr)
-        r = res["input"] = part_input(args, os.path.join(args.out, "input"))
+        res["input"] = part_input(args, os.path.join(args.out, "input"))
+        # Figures the run did not give (None) print as nan; the JSON keeps them null.
+        r = {k: (float("nan") if v is None else [float("nan")] if k.endswith("_ms") and v == [] else v)
+             for k, v in res["input"].items()}
         print(f"\ninput to picture: median {r['median_ms']:.0f} ms, p90 {r['p90_ms']:.0f} ms over {len(r['latencies_ms'])} drags; "
               f"frame interval {r['frame_interval_ms']:.1f} ms, encode {r['encode_ms']:.2f} ms: "
               f"target 2 intervals + encode = {r['target_ms']:.0f} ms (median = {r['median_in_intervals']:.2f} intervals)\n"
