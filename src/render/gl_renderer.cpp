@@ -511,6 +511,10 @@ rgba_image gl_renderer::render_with_depth_two_pass(const camera& cam, const tria
   timing_.triangles = draw(faces, first);
   const second_pass more = second(read_pyramid(false));
   timing_.triangles += draw(faces, more.own);
+  return finish_with_depth(t0, depth);
+}
+
+rgba_image gl_renderer::finish_with_depth(std::chrono::steady_clock::time_point t0, depth_image& depth) {
   glFinish();
   timing_.draw = ms_since(t0);
   rgba_image color = read_color();
@@ -570,13 +574,7 @@ rgba_image gl_renderer::render_with_depth(const camera& cam, const triangle_set&
   const auto t0 = std::chrono::steady_clock::now();
   begin(cam, mode_shaded, 0);
   timing_.triangles = draw(faces, ranges);
-  glFinish();
-  timing_.draw = ms_since(t0);
-  rgba_image color = read_color();
-  const auto t1 = std::chrono::steady_clock::now();
-  read_depth(depth);
-  timing_.readback += ms_since(t1);
-  return color;
+  return finish_with_depth(t0, depth);
 }
 
 std::vector<double> gl_renderer::time_face_groups(const camera& cam, std::span<const std::uint32_t> group_of_face,

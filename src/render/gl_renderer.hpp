@@ -4,6 +4,7 @@
 /// sort-last node's color and depth. Needs a current context (egl_context); includes no EGL.
 
 #include <array>
+#include <chrono>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -161,6 +162,8 @@ private:
   void begin(const camera& cam, int mode, int agent, bool scissor = false);
   rgba_image read_color();
   void read_depth(depth_image& depth);
+  /// Ends a sort-last render begun at t0: waits for it, then reads color and depth back.
+  rgba_image finish_with_depth(std::chrono::steady_clock::time_point t0, depth_image& depth);
   int width_, height_;
   std::unique_ptr<gl_state> gl_;
   std::vector<std::uint32_t> scene_index_; // three per face
