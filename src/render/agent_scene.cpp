@@ -57,10 +57,7 @@ std::vector<std::uint32_t> candidates(std::span<const geometry::cluster> all, co
     } else if (cone && v.faces_away(c)) {
       if (n) ++n->culled_cone;
     } else if (region) {
-      const pixel_rect s = v.rect(c);
-      const pixel_rect m{std::max(s.x0, region->x0), std::max(s.y0, region->y0), std::min(s.x1, region->x1),
-                         std::min(s.y1, region->y1)};
-      if (!m.empty()) out.push_back(i);
+      if (!intersect(v.rect(c), *region).empty()) out.push_back(i);
     } else {
       out.push_back(i);
     }
@@ -73,8 +70,7 @@ std::vector<std::uint32_t> candidates(std::span<const geometry::cluster> all, co
 bool may_show(const geometry::cluster& c, const cluster_view& v, const depth_pyramid& z, const pixel_rect& region) {
   const auto nearest = v.nearest_depth(c);
   if (!nearest) return true; // it reaches the near plane
-  const pixel_rect s = v.rect(c);
-  const pixel_rect m{std::max(s.x0, region.x0), std::max(s.y0, region.y0), std::min(s.x1, region.x1), std::min(s.y1, region.y1)};
+  const pixel_rect m = intersect(v.rect(c), region);
   if (const auto bound = v.surface_bound(c)) return z.may_show(m, *nearest, *bound);
   return z.may_show(m, *nearest);
 }

@@ -57,6 +57,11 @@ struct pixel_rect {
   bool empty() const { return x1 <= x0 || y1 <= y0; }
 };
 
+/// The pixels in both (empty when they do not meet).
+inline pixel_rect intersect(const pixel_rect& a, const pixel_rect& b) {
+  return {a.x0 > b.x0 ? a.x0 : b.x0, a.y0 > b.y0 ? a.y0 : b.y0, a.x1 < b.x1 ? a.x1 : b.x1, a.y1 < b.y1 ? a.y1 : b.y1};
+}
+
 /// The pixels that points (in render space, as uploaded) can touch from `cam`:
 /// the bounding rectangle of their projections widened by one pixel for rounding, clipped to
 /// the image; the whole image if any point lies behind the eye. Empty for no points.

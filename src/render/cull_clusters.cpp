@@ -114,9 +114,7 @@ std::vector<gl_renderer::triangle_range> visible_clusters(std::span<const geomet
     if (test.frustum && v.outside_frustum(c)) continue;
     if (test.back && v.faces_away(c)) continue;
     if (test.own_rect) {
-      const pixel_rect s = v.rect(c);
-      const pixel_rect& o = *test.own_rect;
-      const pixel_rect m{std::max(s.x0, o.x0), std::max(s.y0, o.y0), std::min(s.x1, o.x1), std::min(s.y1, o.y1)};
+      const pixel_rect m = intersect(v.rect(c), *test.own_rect);
       if (m.empty()) continue;
       if (test.tiles && test.tiles->tile > 0) {
         if (const auto nearest = v.nearest_depth(c)) {

@@ -8,7 +8,7 @@ namespace ecove::render {
 
 depth_pyramid::depth_pyramid(int width, int height, const pixel_rect& region, std::span<const float> depth)
     : width_(width), height_(height) {
-  const pixel_rect r{std::max(region.x0, 0), std::max(region.y0, 0), std::min(region.x1, width), std::min(region.y1, height)};
+  const pixel_rect r = intersect(region, {0, 0, width, height});
   const int w = r.empty() ? 0 : r.x1 - r.x0, h = r.empty() ? 0 : r.y1 - r.y0;
   if (depth.size() != static_cast<std::size_t>(w) * h) throw std::invalid_argument("depth_pyramid: depth does not match the region");
   level l0;
@@ -58,7 +58,7 @@ bool depth_pyramid::may_show(const pixel_rect& rect, float nearest) const {
 
 bool depth_pyramid::may_show(const pixel_rect& rect, float nearest, const depth_bound& bound) const {
   if (levels_.empty()) return !rect.empty(); // nothing read back: nothing hides
-  const pixel_rect r{std::max(rect.x0, 0), std::max(rect.y0, 0), std::min(rect.x1, width_), std::min(rect.y1, height_)};
+  const pixel_rect r = intersect(rect, {0, 0, width_, height_});
   if (r.empty()) return false;
   const int l = level_for(r, levels(), base_tile, span);
   const level& v = levels_[static_cast<std::size_t>(l)];

@@ -441,7 +441,7 @@ rgba_image gl_renderer::render_agent(const camera& cam, const triangle_set& own,
       tiles.rows = (height_ + tile - 1) / tile;
       tiles.far_depth.assign(static_cast<std::size_t>(tiles.columns) * tiles.rows, depth_tiles::none);
       pixel_rect r = scissor_ ? *scissor_ : pixel_rect{0, 0, width_, height_};
-      r = {std::max(r.x0, 0), std::max(r.y0, 0), std::min(r.x1, width_), std::min(r.y1, height_)};
+      r = intersect(r, {0, 0, width_, height_});
       if (!r.empty()) {
         const int w = r.x1 - r.x0, h = r.y1 - r.y0;
         std::vector<float> depth(static_cast<std::size_t>(w) * h);
@@ -467,7 +467,7 @@ rgba_image gl_renderer::render_agent(const camera& cam, const triangle_set& own,
 depth_pyramid gl_renderer::read_pyramid(bool scissor) {
   const auto t0 = std::chrono::steady_clock::now();
   pixel_rect r = scissor && scissor_ ? *scissor_ : pixel_rect{0, 0, width_, height_};
-  r = {std::max(r.x0, 0), std::max(r.y0, 0), std::min(r.x1, width_), std::min(r.y1, height_)};
+  r = intersect(r, {0, 0, width_, height_});
   std::vector<float> depth;
   if (!r.empty()) {
     depth.resize(static_cast<std::size_t>(r.x1 - r.x0) * (r.y1 - r.y0));

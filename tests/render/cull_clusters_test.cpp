@@ -21,6 +21,7 @@
 #include "render/encode_active_pixels.hpp"
 #include "render/gl_renderer.hpp"
 #include "egl_test_context.hpp"
+#include "median_split.hpp"
 #include "test_meshes.hpp"
 
 using namespace ecove;
@@ -209,26 +210,8 @@ void check_culling_brute_force(const geometry::triangle_mesh& mesh, const char* 
   CHECK(depth_culled > 0);
 }
 
-// Owner set: faces whose centroid x is below the median; the rest are the masks.
-struct split {
-  std::vector<tri> own, others;
-  std::vector<std::uint32_t> owner; // per face: 0 own, 1 other
-};
-split split_at_median_x(const geometry::triangle_mesh& m) {
-  std::vector<double> cx(m.faces.size());
-  for (std::size_t f = 0; f < m.faces.size(); ++f)
-    cx[f] = m.vertices[m.faces[f][0]].x + m.vertices[m.faces[f][1]].x + m.vertices[m.faces[f][2]].x;
-  auto sorted = cx;
-  std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
-  const double median = sorted[sorted.size() / 2];
-  split s;
-  s.owner.resize(m.faces.size());
-  for (std::size_t f = 0; f < m.faces.size(); ++f) {
-    s.owner[f] = cx[f] < median ? 0 : 1;
-    (s.owner[f] == 0 ? s.own : s.others).push_back(m.faces[f]);
-  }
-  return s;
-}
+using split = testing::median_split;
+using testing::split_at_median_x;
 
 // The masks an agent owning sp.own draws: every other face exactly (over the mesh's vertices),
 // or the meshopt complement mask (render.masks = complement, the default). The complement is a
@@ -240,9 +223,7 @@ struct mask_kind {
   std::size_t cluster_triangles;
 };
 std::vector<mask_kind> masks_for(const geometry::triangle_mesh& m, const split& sp) {
-  std::vector<std::uint8_t> owned(sp.owner.size());
-  for (std::size_t f = 0; f < owned.size(); ++f) owned[f] = sp.owner[f] == 0;
-  const auto c = geometry::build_complement_mask(m, owned, geometry::complement_options{});
+  const auto c = geometry::build_complement_mask(m, sp.owned, geometry::complement_options{});
   return {{"exact masks", m.vertices, sp.others, 512}, {"complement masks", c.vertices, c.triangles, 64}};
 }
 

@@ -22,6 +22,7 @@
 #include "render/depth_pyramid.hpp"
 #include "render/gl_renderer.hpp"
 #include "egl_test_context.hpp"
+#include "median_split.hpp"
 #include "test_meshes.hpp"
 
 using namespace ecove;
@@ -156,27 +157,6 @@ TEST_CASE("cluster_view: no triangle of a cluster is nearer than its box or slab
 
 namespace {
 
-// Owner set: faces whose centroid x is below (half 0) or at least (half 1) the median.
-struct split {
-  std::vector<tri> own, others;
-  std::vector<std::uint8_t> owned;
-};
-split split_half(const geometry::triangle_mesh& m, int half) {
-  std::vector<double> cx(m.faces.size());
-  for (std::size_t f = 0; f < m.faces.size(); ++f)
-    cx[f] = m.vertices[m.faces[f][0]].x + m.vertices[m.faces[f][1]].x + m.vertices[m.faces[f][2]].x;
-  auto sorted = cx;
-  std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
-  const double median = sorted[sorted.size() / 2];
-  split s;
-  s.owned.resize(m.faces.size());
-  for (std::size_t f = 0; f < m.faces.size(); ++f) {
-    s.owned[f] = (cx[f] < median) == (half == 0);
-    (s.owned[f] ? s.own : s.others).push_back(m.faces[f]);
-  }
-  return s;
-}
-
 camera look_camera(glm::dvec3 eye, glm::dvec3 at, double aspect, double near_r, double far_r) {
   camera c;
   c.near_plane = near_r;
@@ -223,7 +203,7 @@ void compare_on_off(const std::string& name, const geometry::triangle_mesh& mesh
   r.set_cull(cull, ccw);
   for (int half : {0, 1}) {
     if (large && half == 1) break;
-    const auto sp = split_half(mesh, half);
+    const auto sp = testing::split_at_median_x(mesh, half);
     if (sp.own.empty()) continue;
     struct kind {
       std::string name;
