@@ -79,7 +79,7 @@ using agent_self = agent_actor::stateful_pointer<agent_state>;
 
 /// Monitors a peer this agent transfers blocks to or from, once: its down_msg drops them.
 void watch_bulk_peer(agent_self self, const caf::actor_addr& peer) {
-  if (peer && self->state.bulk_peers.insert(std::hash<caf::actor_addr>{}(peer)).second) self->monitor(peer);
+  if (peer && self->state.bulk_peers.insert(actor_key(peer)).second) self->monitor(peer);
 }
 
 /// Uploads the node's share of the scene: its own vertices and, in clusters, its own triangles
@@ -367,7 +367,7 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
     }
     // A peer that sent or was sent a buddy set: what is left of those transfers never completes,
     // and its unacknowledged bytes would hold this agent's window shut for the next requester.
-    const std::uint64_t key = std::hash<caf::actor_addr>{}(msg.source);
+    const std::uint64_t key = actor_key(msg.source);
     st.bulk_from.drop(key);
     st.bulk_to.drop(key);
     st.bulk_peers.erase(key);
@@ -446,7 +446,10 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
           if (auto it = st.buddies.find(p.version); it != st.buddies.end()) st.buddies.emplace(u.version, it->second);
         const auto digest = owner_set_digest(p.settings.mode == render_mode::classic ? own.face_ids : own.fragments);
         if (digest != u.digest) {
-          self->send(st.ds, cluster_failure{st.node + ": the owner set after the takeover differs from the plan"});
+          self->send(st.ds, cluster_failure{st.node + ": the owner set of version " + std::to_string(u.version) +
+                                            " differs from the plan (applied to the part of version " +
+                                            std::to_string(p.version) + (u.take_buddy ? ", with its buddy set" : "") +
+                                            (u.extra.face_ids.empty() ? "" : ", with the data server's copy") + ")"});
           return;
         }
         if (p.settings.mode == render_mode::jigsaw && p.settings.masks == mask_mode::exact) p.exact_masks = remove_faces(p.exact_masks, own.face_ids);
@@ -521,7 +524,7 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
             self->send(st.ds, progress_atom::value, st.part->version);
           }
         }
-        const auto ack = self->state.bulk_from.add(c, why, std::hash<caf::actor_addr>{}(from));
+        const auto ack = self->state.bulk_from.add(c, why, actor_key(from));
         if (!ack) throw std::runtime_error(why);
         self->send(caf::actor_cast<bulk_sender_actor>(self->current_sender()), *ack);
       },

@@ -149,11 +149,27 @@ bool restore_blocks(ring_update& m, const std::vector<std::uint8_t>& bytes);
 bool restore_blocks(buddy_set& m, const std::vector<std::uint8_t>& bytes);
 bool restore_blocks(buddy_set& m, std::vector<std::uint8_t>&& bytes); ///< the bytes moved in, not copied
 
+/// The key of an actor's transfers (bulk_out's destinations, bulk_in's senders): its node and
+/// its id. Not std::hash<caf::actor_addr>, which is the id alone: every agent's actor had id 6
+/// on its own node, so dropping one lost agent's transfers dropped every agent's (a re-plan's
+/// parts never arrived, and the next ring update found "the owner set ... differs from the plan").
+/// The node enters whole, as printed: std::hash<caf::node_id> reads a few of its bytes only, and
+/// gave two actor systems in one process the same.
+inline std::uint64_t actor_key(const caf::actor_addr& a) {
+  if (!a) return 0;
+  std::uint64_t x = 0xcbf29ce484222325ull; // FNV-1a over the node, then the id mixed in
+  for (const char c : caf::to_string(a.node())) x = (x ^ static_cast<unsigned char>(c)) * 0x100000001b3ull;
+  x ^= a.id() * 0x9e3779b97f4a7c15ull;
+  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ull; // splitmix64's finalizer: node and id both reach every bit
+  x = (x ^ (x >> 27)) * 0x94d049bb133111ebull;
+  return x ^ (x >> 31);
+}
+
 /// send_bulky's second half, for a message whose blocks the caller took already (take_blocks(m),
 /// say on a worker thread): `blocks` go as the transfer, or back into m when small.
 template <class Self, class Handle, class Msg>
 void send_taken(Self self, bulk_out& out, const Handle& to, Msg m, std::vector<std::uint8_t> blocks) {
-  const std::uint64_t dest = std::hash<caf::actor_addr>{}(to.address());
+  const std::uint64_t dest = actor_key(to.address());
   const bool small = blocks.size() <= bulk_out::chunk_bytes;
   if (small) restore_blocks(m, blocks);
   if (small && !out.sending_to(dest)) {
@@ -179,7 +195,7 @@ void send_taken(Self self, bulk_out& out, const Handle& to, Msg m, std::vector<s
 template <class Self, class Handle, class Msg> void send_bulky(Self self, bulk_out& out, const Handle& to, Msg m) {
   // In one process the message moves to its receiver as it is: nothing packed, chunked,
   // acknowledged or unpacked (a 400 MB scene part took seconds that way).
-  if (to.node() == self->node() && !out.sending_to(std::hash<caf::actor_addr>{}(to.address()))) {
+  if (to.node() == self->node() && !out.sending_to(actor_key(to.address()))) {
     self->send(to, std::move(m));
     return;
   }
@@ -194,7 +210,7 @@ template <class Self, class Handle, class Msg> void send_bulky(Self self, bulk_o
 template <class Self, class Handle, class Msg>
 void send_made(Self self, bulk_out& out, const Handle& to, std::shared_ptr<Msg> msg, std::function<std::vector<std::uint8_t>()> make) {
   out.start_made(
-      std::hash<caf::actor_addr>{}(to.address()), std::move(make), [self, to](bulk_chunk c) { self->send(to, std::move(c)); },
+      actor_key(to.address()), std::move(make), [self, to](bulk_chunk c) { self->send(to, std::move(c)); },
       [self, to, msg](std::uint64_t id) {
         msg->bulk = id;
         self->send(to, std::move(*msg));

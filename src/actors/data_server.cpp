@@ -527,7 +527,7 @@ void lose_agent(ds_self self, std::uint32_t position, const std::string& how) {
   // (No handle: it never reconnected to a data server that took over.)
   if (st.agents[position]) {
     self->send(st.agents[position], evicted_atom::value);
-    st.bulk.drop(std::hash<caf::actor_addr>{}(st.agents[position].address()));
+    st.bulk.drop(actor_key(st.agents[position].address()));
   }
   begin_version(st);
   const auto peers = static_cast<std::uint32_t>(agents.size());
@@ -1184,7 +1184,7 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
           self->send(m.requester, std::move(offer.file));
           return;
         }
-        const std::uint64_t dest = std::hash<caf::actor_addr>{}(m.requester.address());
+        const std::uint64_t dest = actor_key(m.requester.address());
         st.mesh_fetches[m.requester.address()] = dest;
         self->monitor(m.requester);
         auto file = std::make_shared<mesh_file>(std::move(offer.file));

@@ -6,6 +6,8 @@
 #include <map>
 #include <random>
 
+#include <caf/io/all.hpp>
+
 #include "actors/bulk_transfer.hpp"
 #include "actors/packed_block.hpp"
 
@@ -227,6 +229,37 @@ TEST_CASE("bulk transfer: transfers share one window, and dropping a destination
   CHECK(finished == 0);
   out.on_ack(bulk_ack{12345, 1}); // unknown: ignored
   CHECK(out.transfers() == 1);
+}
+
+TEST_CASE("bulk transfer: actors with one id on two nodes are two destinations, and dropping one keeps the other's",
+          "[bulk]") {
+  // Each node spawns its actors in the same order, so the agent on every node had the same id:
+  // std::hash<caf::actor_addr> (the id alone) made them one destination.
+  caf::actor_system_config cfg_a, cfg_b;
+  cfg_a.load<caf::io::middleman>();
+  cfg_b.load<caf::io::middleman>();
+  caf::actor_system node_a{cfg_a}, node_b{cfg_b};
+  const auto idle = [] { return caf::behavior{[](int) {}}; };
+  const caf::actor a = node_a.spawn(idle), b = node_b.spawn(idle);
+  REQUIRE(a.id() == b.id());
+  REQUIRE(a.node() != b.node());
+  CHECK(std::hash<caf::actor_addr>{}(a.address()) == std::hash<caf::actor_addr>{}(b.address())); // the collision
+  CHECK(actor_key(a.address()) != actor_key(b.address()));
+  CHECK(actor_key(a.address()) == actor_key(caf::actor_cast<caf::actor_addr>(a)));
+  CHECK(actor_key(caf::actor_addr{}) == 0);
+
+  bulk_out out([] { return 0.0; });
+  int to_a = 0, to_b = 0, finished_b = 0;
+  out.start(actor_key(a.address()), random_bytes(1u << 20, 4), [&](bulk_chunk) { ++to_a; }, [](std::uint64_t) {});
+  const auto tb = out.start(actor_key(b.address()), random_bytes(1u << 20, 5), [&](bulk_chunk) { ++to_b; },
+                            [&](std::uint64_t) { ++finished_b; });
+  out.drop(actor_key(a.address())); // a is lost
+  CHECK(out.transfers() == 1);
+  CHECK(out.sending_to(actor_key(b.address())));
+  for (int round = 0; finished_b == 0 && round < 1000; ++round) out.on_ack(bulk_ack{tb, 1u << 20}); // all that was sent
+  CHECK(finished_b == 1); // b's goes on to its end
+  anon_send_exit(a, caf::exit_reason::user_shutdown);
+  anon_send_exit(b, caf::exit_reason::user_shutdown);
 }
 
 TEST_CASE("bulk transfer: a scene part's, ring update's and buddy set's blocks round trip through bytes", "[bulk]") {
