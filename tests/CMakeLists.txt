@@ -19,10 +19,12 @@ add_executable(ecove_tests
   geometry/complement_mask_test.cpp
   geometry/set_proxy_test.cpp
   geometry/build_clusters_test.cpp
+  geometry/build_lod_test.cpp
   geometry/mesh_closure_test.cpp
   render/jigsaw_test.cpp
   render/cull_clusters_test.cpp
   render/occlusion_test.cpp
+  render/lod_render_test.cpp
   render/egl_context_test.cpp
   app/partition_command_test.cpp
   app/extremes_test.cpp

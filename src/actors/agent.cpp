@@ -124,6 +124,8 @@ void upload(agent_state& st) {
   o.scissor = s.scissor;
   o.depth_cull = s.depth_cull;
   o.occlusion = s.occlusion;
+  o.lod_error = effective_lod_error(s.lod, s.lod_error, own_triangles.size(), std::size_t(s.width) * std::size_t(s.height),
+                                    s.mode == render_mode::jigsaw && s.masks == mask_mode::exact);
   o.clusters.builder = s.grid_clusters ? geometry::cluster_builder::grid : geometry::cluster_builder::meshlets;
   st.view = std::make_unique<render::agent_scene>(*st.gl, centred, own_triangles, masks.vertices, masks.triangles,
                                                   st.bounds, o);
@@ -156,7 +158,7 @@ sub_image render_frame(agent_state& st, std::uint64_t frame) {
   out.readback_ms = st.gl->last_timing().readback;
   const auto& c = st.view->last_counts();
   out.counts = {c.own, c.masks, static_cast<std::uint32_t>(c.clusters), static_cast<std::uint32_t>(c.culled_frustum),
-                static_cast<std::uint32_t>(c.culled_cone), static_cast<std::uint32_t>(c.culled_occlusion)};
+                static_cast<std::uint32_t>(c.culled_cone), static_cast<std::uint32_t>(c.culled_occlusion), c.own_cut, c.lod_level};
   const auto e0 = clock_type::now();
   auto enc = classic ? render::encode_color_depth(color, depth) : render::encode_active_pixels(color);
   out.encode_ms = std::chrono::duration<double, std::milli>(clock_type::now() - e0).count();

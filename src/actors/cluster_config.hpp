@@ -61,6 +61,8 @@ struct cluster_config {
   cull_mode cull = cull_mode::automatic;
   bool depth_cull = false;       ///< jigsaw: skip mask clusters behind the agent's own surface (coarse depth test)
   bool occlusion = true;         ///< occlusion culling of clusters in two passes (no pixel changes; issue 27)
+  lod_mode lod = lod_mode::automatic; ///< level of detail for the own triangles (issue 27)
+  double lod_error = 0.25;       ///< pixels: the most a level's error may project to (0: full detail; docs/lod.md)
   geometry::cluster_builder clusters = geometry::cluster_builder::grid; ///< how agents group triangles for culling
 
   // [output]

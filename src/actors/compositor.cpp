@@ -240,7 +240,8 @@ void write_frame(compositor_self self, complete_frame& cf) {
     drawn.push_back({{"peer", t.peer}, {"rt_ms", t.rt}, {"own_triangles", t.counts.own_triangles},
                      {"mask_triangles", t.counts.mask_triangles}, {"clusters", t.counts.clusters},
                      {"culled_frustum", t.counts.culled_frustum}, {"culled_cone", t.counts.culled_cone},
-                     {"culled_occlusion", t.counts.culled_occlusion}});
+                     {"culled_occlusion", t.counts.culled_occlusion}, {"own_cut", t.counts.own_cut},
+                     {"lod_level", t.counts.lod_level}});
     rt_max = std::max(rt_max, t.rt);
     if (t.clt) {
       clt_max = std::max(clt_max, *t.clt);

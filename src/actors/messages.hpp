@@ -138,6 +138,8 @@ struct render_settings {
   bool front_ccw = true;                     ///< front faces wind counter-clockwise (false: the mesh winds inward)
   bool depth_cull = false;                   ///< skip mask clusters behind the own surface
   bool occlusion = false;                    ///< occlusion culling of clusters in two passes (render.occlusion)
+  lod_mode lod = lod_mode::off;              ///< level of detail for the own triangles (render.lod)
+  double lod_error = 0.0;                    ///< pixels (render.lod_error)
   bool grid_clusters = true;                 ///< clusters by grid cell and normal (else meshoptimizer's meshlets)
   double cx = 0.0, cy = 0.0, cz = 0.0, radius = 1.0; ///< the whole scene's bounding sphere
 };
@@ -291,6 +293,8 @@ struct send_turn {
 struct draw_counts {
   std::uint64_t own_triangles = 0, mask_triangles = 0;
   std::uint32_t clusters = 0, culled_frustum = 0, culled_cone = 0, culled_occlusion = 0;
+  std::uint64_t own_cut = 0; ///< triangles of the levels of detail chosen, before culling (the owned ones without)
+  double lod_level = 0.0;    ///< the groups' mean level (0: full detail)
 };
 
 struct sub_image {
@@ -507,7 +511,7 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, render_settings& x) {
   return f(caf::meta::type_name("render_settings"), x.mode, x.masks, x.token, x.tokens, x.width, x.height, x.pitch, x.scissor, x.cull_back,
-           x.front_ccw, x.depth_cull, x.occlusion, x.grid_clusters, x.cx, x.cy, x.cz, x.radius);
+           x.front_ccw, x.depth_cull, x.occlusion, x.lod, x.lod_error, x.grid_clusters, x.cx, x.cy, x.cz, x.radius);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, scene_part& x) {
   return f(caf::meta::type_name("scene_part"), x.peer, x.agents, x.version, x.from_frame, x.digest, x.settings, x.own, x.exact_masks,
@@ -566,7 +570,7 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, draw_counts& x) {
   return f(caf::meta::type_name("draw_counts"), x.own_triangles, x.mask_triangles, x.clusters, x.culled_frustum, x.culled_cone,
-           x.culled_occlusion);
+           x.culled_occlusion, x.own_cut, x.lod_level);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, sub_image& x) {
   return f(caf::meta::type_name("sub_image"), x.frame, x.peer, x.version, x.digest, x.width, x.height, x.bytes, x.draw_ms,

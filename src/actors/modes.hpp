@@ -3,6 +3,7 @@
 /// parse them, stats.json and logs print them, and render_settings carries them on the wire as
 /// one byte each (check_received refuses a byte outside the table). CAF-free.
 
+#include <cstddef>
 #include <cstdint>
 
 #include "geometry/enum_names.hpp"
@@ -31,6 +32,18 @@ enum class split_mode : std::uint8_t { random, slices };
 
 /// render.cull: back faces culled when the mesh is closed (automatic), always, or never.
 enum class cull_mode : std::uint8_t { automatic, back, none };
+
+/// render.lod: level of detail for the own triangles (issue 27). automatic: where an agent owns
+/// more triangles than its image has pixels and the masks are not exact (pixel-exact promises
+/// no pixel changed); on; off.
+enum class lod_mode : std::uint8_t { automatic, on, off };
+
+/// The pixels of error an agent draws with (render.lod_error), 0 for full detail: off, or
+/// automatic with at most as many own triangles as `pixels` or with exact masks.
+inline double effective_lod_error(lod_mode mode, double lod_error, std::size_t own_triangles, std::size_t pixels, bool exact_masks) {
+  if (mode == lod_mode::off || (mode == lod_mode::automatic && (own_triangles <= pixels || exact_masks))) return 0.0;
+  return lod_error;
+}
 
 /// runtime.gossip: the SWIM profile.
 enum class gossip_profile : std::uint8_t {
@@ -82,6 +95,11 @@ template <> struct enum_table<actors::cull_mode> {
   static constexpr enum_names_of<actors::cull_mode, 3> names{{{actors::cull_mode::automatic, "auto"},
                                                               {actors::cull_mode::back, "back"},
                                                               {actors::cull_mode::none, "none"}}};
+};
+template <> struct enum_table<actors::lod_mode> {
+  static constexpr std::string_view what = "lod";
+  static constexpr enum_names_of<actors::lod_mode, 3> names{
+      {{actors::lod_mode::automatic, "auto"}, {actors::lod_mode::on, "on"}, {actors::lod_mode::off, "off"}}};
 };
 template <> struct enum_table<actors::gossip_profile> {
   static constexpr std::string_view what = "gossip profile";

@@ -316,6 +316,8 @@ scene_part make_scene_part(const scene& s, const cluster_config& config, const o
   st.front_ccw = cull.front_ccw;
   st.depth_cull = config.depth_cull;
   st.occlusion = config.occlusion;
+  st.lod = config.lod;
+  st.lod_error = config.lod_error;
   st.grid_clusters = config.clusters == geometry::cluster_builder::grid;
   st.cx = s.bounds.center.x;
   st.cy = s.bounds.center.y;

@@ -74,6 +74,12 @@ render_command::render_command(CLI::App& parent) {
   add_enum_option(cmd_, "--occlusion", occlusion_,
                   "on: occlusion culling of clusters in two passes (last frame's first, then those a depth pyramid "
                   "of that pass says may show; no pixel changes); off");
+  add_enum_option(cmd_, "--lod", lod_,
+                  "level of detail for the own triangles: auto (where an agent owns more triangles than the image has "
+                  "pixels, masks not exact), on or off");
+  cmd_->add_option("--lod-error", lod_error_, "the most a level's error may project to, in pixels (0: full detail)")
+      ->check(CLI::Range(0.0, 1000.0))
+      ->capture_default_str();
   cmd_->add_flag("--visibility", visibility_,
                  "Also count each agent's own triangles in clusters with a pixel on the visible surface (one occlusion query a "
                  "cluster, after the frame): the least that culling whole clusters can draw");
@@ -225,6 +231,8 @@ int render_command::run() const {
       mask_triangles_max = std::max(mask_triangles_max, mask_tris);
       agent_scene_options o = view_options;
       o.cull_clusters = !no_clusters_;
+      o.lod_error = actors::effective_lod_error(lod_, lod_error_, own.size(), std::size_t(width_) * std::size_t(height_), exact);
+      const auto s0 = clock_type::now();
       if (exact) { // every face it does not own, at the mesh's own positions: it rasterizes as the reference does
         std::vector<std::array<std::uint32_t, 3>> others;
         others.reserve(mesh.faces.size() - own.size());
@@ -234,6 +242,7 @@ int render_command::run() const {
       } else {
         views[a] = std::make_unique<agent_scene>(renderer, centred, own, masks.vertices, masks.triangles, bounds, o);
       }
+      const double scene_ms = ms(s0, clock_type::now()); // clusters (and the level of detail) built, uploaded
       const double own_b = double(actors::block_bytes(part.own));
       // The buddy set is held packed, as an agent holds it until it takes it over.
       const double buddy_b = agents_ > 1 ? double(actors::block_bytes(actors::pack_block(parts[(a + 1) % agents_].own))) : 0.0;
@@ -244,7 +253,9 @@ int render_command::run() const {
                        {"own_bytes", own_b}, {"buddy_bytes", buddy_b}, {"mask_bytes", mask_b},
                        {"share_of_whole_mesh", holds[a]}, {"scene_part_ms", part_ms[a]},
                        {"own_clusters", views[a] ? views[a]->own_clusters() : 0},
-                       {"mask_clusters", views[a] ? views[a]->mask_clusters() : 0}});
+                       {"mask_clusters", views[a] ? views[a]->mask_clusters() : 0}, {"agent_scene_ms", scene_ms},
+                       {"lod_error", o.lod_error}, {"lod_groups", views[a] ? views[a]->lod_groups() : 0},
+                       {"lod_levels", views[a] ? views[a]->lod_levels() : 0}});
     }
 
     nlohmann::json frames = nlohmann::json::array();
@@ -293,7 +304,8 @@ int render_command::run() const {
                              {"mask_triangles", counts.masks}, {"own_triangles_first_pass", counts.own_first},
                              {"pyramid_ms", counts.pyramid_ms}, {"clusters_tested", counts.clusters},
                              {"culled_frustum", counts.culled_frustum}, {"culled_cone", counts.culled_cone},
-                             {"culled_occlusion", counts.culled_occlusion}, {"own_triangles_showing", showing}, {"visibility_ms", visibility_ms}});
+                             {"culled_occlusion", counts.culled_occlusion}, {"own_triangles_showing", showing}, {"visibility_ms", visibility_ms},
+                             {"own_cut", counts.own_cut}, {"lod_level", counts.lod_level}});
       }
       // CMP.
       const auto c0 = clock_type::now();
@@ -324,7 +336,7 @@ int render_command::run() const {
                         {"bytes", bytes}, {"bytes_uncompressed_rgba", std::size_t(width_) * height_ * 4 * agents_},
                         {"conflicts", counts.conflicts}, {"holes", counts.holes},
                         {"mismatched_pixels", diff.mismatched}, {"mismatched_share", diff.mismatched_share},
-                        {"max_channel_error", diff.max_channel_error},
+                        {"max_channel_error", diff.max_channel_error}, {"visibly_wrong_pixels", diff.visibly_wrong},
                         {"psnr_db", std::isfinite(diff.psnr_db) ? nlohmann::json(diff.psnr_db) : nlohmann::json("inf")},
                         {"against_unculled", unculled}});
       // Progress as the compositor shows it: in place on a terminal, else a line every tenth of
@@ -345,7 +357,7 @@ int render_command::run() const {
                           {"split", classic ? name_of(split_) : "-"}, {"agents", agents_}, {"width", width_}, {"height", height_},
                           {"faces", mesh.faces.size()}, {"fragments", data.fragments.size()},
                           {"mask_triangles_max", mask_triangles_max}, {"cull", cull.back ? "back" : "none"},
-                          {"depth_cull", depth_cull_ == on_off::on}, {"occlusion", occlusion_ == on_off::on}, {"scissor", !no_scissor_}, {"index_order", name_of(index_order_)}, {"cluster_builder", name_of(cluster_builder_)},
+                          {"depth_cull", depth_cull_ == on_off::on}, {"occlusion", occlusion_ == on_off::on}, {"lod", name_of(lod_)}, {"lod_error", lod_error_}, {"scissor", !no_scissor_}, {"index_order", name_of(index_order_)}, {"cluster_builder", name_of(cluster_builder_)},
                           {"mask_budget", mask_budget_}, {"mask_error", mask_error_}, {"mask_simplifier", name_of(simplifier_)},
                           {"share_of_whole_mesh_max", *std::max_element(holds.begin(), holds.end())},
                           {"nodes", nodes}, {"renderer", context.renderer()}, {"frames", frames}};

@@ -49,6 +49,8 @@ private:
   geometry::cluster_builder cluster_builder_ = geometry::cluster_builder::grid;
   on_off depth_cull_ = on_off::off;
   on_off occlusion_ = on_off::on;
+  actors::lod_mode lod_ = actors::lod_mode::automatic;
+  double lod_error_ = 0.25; ///< render.lod_error's default (cluster_config.hpp)
   unsigned agents_ = 4, frames_ = 8;
   int width_ = 1024, height_ = 768;
   double mask_tolerance_ = 0.005, mask_budget_ = 0.15, mask_error_ = 0.01, pitch_ = 15.0;

@@ -24,6 +24,7 @@ add_library(ecove_geometry STATIC
   set_proxy.cpp
   decimate_openmesh.cpp
   build_clusters.cpp
+  build_lod.cpp
   mesh_closure.cpp
 )
 target_include_directories(ecove_geometry PUBLIC ${PROJECT_SOURCE_DIR}/src)

@@ -18,7 +18,19 @@ agent_scene::agent_scene(gl_renderer& renderer, std::span<const glm::vec3> centr
     for (auto v : t) used[v] = 1;
   for (std::size_t v = 0; v < centred.size(); ++v)
     if (used[v]) own_points_.push_back(centred[v]);
-  auto own_c = geometry::build_clusters(centred, own, o.clusters);
+  own_full_ = own.size();
+  geometry::clustered_triangles own_c;
+  if (o.lod_error > 0.0 && o.cull_clusters) {
+    geometry::lod_options lo = o.lod;
+    lo.clusters = o.clusters;
+    lod_ = geometry::build_lod(centred, own, lo);
+    own_c.triangles = std::move(lod_.triangles);
+    own_c.clusters = std::move(lod_.clusters);
+    lod_.triangles = {};
+    lod_.clusters = {};
+  } else {
+    own_c = geometry::build_clusters(centred, own, o.clusters);
+  }
   own_clusters_ = std::move(own_c.clusters);
   own_ = r_.scene_triangles(own_c.triangles);
   own_tris_ = static_cast<std::uint32_t>(own_c.triangles.size());
@@ -45,12 +57,15 @@ double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
-/// Clusters of `all` that pass the frustum and cone tests (and meet `region`, for masks), by
-/// index; counts the own ones' tests into `n` when given.
+/// Clusters of `all` (or of those `among` names) that pass the frustum and cone tests (and meet
+/// `region`, for masks), by index; counts the own ones' tests into `n` when given.
 std::vector<std::uint32_t> candidates(std::span<const geometry::cluster> all, const cluster_view& v, bool cone,
-                                      const std::optional<pixel_rect>& region, agent_draw_counts* n) {
+                                      const std::optional<pixel_rect>& region, agent_draw_counts* n,
+                                      const std::vector<std::uint32_t>* among = nullptr) {
   std::vector<std::uint32_t> out;
-  for (std::uint32_t i = 0; i < all.size(); ++i) {
+  const std::size_t count = among ? among->size() : all.size();
+  for (std::size_t k = 0; k < count; ++k) {
+    const std::uint32_t i = among ? (*among)[k] : static_cast<std::uint32_t>(k);
     const auto& c = all[i];
     if (v.outside_frustum(c)) {
       if (n) ++n->culled_frustum;
@@ -62,7 +77,7 @@ std::vector<std::uint32_t> candidates(std::span<const geometry::cluster> all, co
       out.push_back(i);
     }
   }
-  if (n) n->clusters += all.size();
+  if (n) n->clusters += count;
   return out;
 }
 
@@ -126,6 +141,26 @@ template <class Shows> void settle_seen(std::vector<std::uint8_t>& seen, const S
 }
 } // namespace
 
+const std::vector<std::uint32_t>* agent_scene::choose_cut(const camera& cam) {
+  counts_.own_cut = own_full_;
+  if (lod_.groups.empty()) return nullptr;
+  const glm::dmat4 view(cam.view);
+  const glm::dvec3 forward = -glm::dvec3(view[0][2], view[1][2], view[2][2]); // the view's -z, in render space
+  const double pixels_per_unit = 0.5 * r_.height() * double(cam.projection[1][1]);
+  const auto levels = geometry::choose_levels(lod_, eye_of(cam), forward, pixels_per_unit, cam.near_plane, o_.lod_error);
+  active_.clear();
+  counts_.own_cut = 0;
+  double level_sum = 0.0;
+  for (std::size_t g = 0; g < levels.size(); ++g) {
+    const auto& l = lod_.levels[levels[g]];
+    for (std::uint32_t c = l.first_cluster; c < l.first_cluster + l.clusters; ++c) active_.push_back(c);
+    counts_.own_cut += l.triangles;
+    level_sum += levels[g] - lod_.groups[g].first_level;
+  }
+  counts_.lod_level = level_sum / double(levels.size());
+  return &active_;
+}
+
 rgba_image agent_scene::render(const camera& cam) {
   const auto t0 = std::chrono::steady_clock::now();
   const bool cone = o_.cull_back && o_.front_ccw;
@@ -134,14 +169,16 @@ rgba_image agent_scene::render(const camera& cam) {
     r_.set_agent_scissor(o_.scissor ? std::optional<pixel_rect>(rect) : std::nullopt);
     const gl_renderer::triangle_range own_all{0, own_tris_}, mask_all{0, mask_tris_};
     counts_ = {own_tris_, mask_tris_, ms_since(t0)};
+    counts_.own_cut = own_full_;
     auto all = [&](const depth_tiles*) { return std::vector<gl_renderer::triangle_range>{mask_all}; };
     return r_.render_agent(cam, *own_, std::span(&own_all, 1), masks_.get(), all, 0);
   }
   r_.set_agent_scissor(o_.scissor ? std::optional<pixel_rect>(rect) : std::nullopt);
   if (o_.occlusion) return render_occluded(cam, rect, t0);
   counts_ = {};
+  const auto* cut = choose_cut(cam);
   std::vector<gl_renderer::triangle_range> own_ranges;
-  for (auto i : candidates(own_clusters_, cluster_view(cam, r_.width(), r_.height()), cone, std::nullopt, &counts_)) {
+  for (auto i : candidates(own_clusters_, cluster_view(cam, r_.width(), r_.height()), cone, std::nullopt, &counts_, cut)) {
     own_ranges.push_back({own_clusters_[i].first, own_clusters_[i].count});
     counts_.own += own_clusters_[i].count;
   }
@@ -201,7 +238,8 @@ rgba_image agent_scene::render_occluded(const camera& cam, const pixel_rect& rec
   const glm::dmat4 mvp = glm::dmat4(cam.projection) * glm::dmat4(cam.view);
   const bool cone = o_.cull_back && o_.front_ccw;
   counts_ = {};
-  const two_pass own = split_seen(own_clusters_, candidates(own_clusters_, v, cone, std::nullopt, &counts_), own_seen_);
+  const auto* cut = choose_cut(cam);
+  const two_pass own = split_seen(own_clusters_, candidates(own_clusters_, v, cone, std::nullopt, &counts_, cut), own_seen_);
   const two_pass masks = split_seen(mask_clusters_, candidates(mask_clusters_, v, cone, region, nullptr), mask_seen_);
   for (const auto& x : own.first) counts_.own_first += x.count;
   counts_.own = counts_.own_first;
@@ -227,7 +265,10 @@ rgba_image agent_scene::render_occluded(const camera& cam, const pixel_rect& rec
 
 std::size_t agent_scene::own_triangles_showing() {
   std::vector<gl_renderer::triangle_range> all;
-  for (const auto& c : own_clusters_) all.push_back({c.first, c.count});
+  if (lod_.groups.empty())
+    for (const auto& c : own_clusters_) all.push_back({c.first, c.count});
+  else // the cut last drawn
+    for (auto i : active_) all.push_back({own_clusters_[i].first, own_clusters_[i].count});
   const auto shows = r_.ranges_showing(*own_, all);
   std::size_t n = 0;
   for (std::size_t i = 0; i < all.size(); ++i) n += shows[i] ? all[i].count : 0;
@@ -242,8 +283,9 @@ rgba_image agent_scene::render_with_depth(const camera& cam, depth_image& depth)
     const cluster_view v(cam, w, h);
     const glm::dmat4 mvp = glm::dmat4(cam.projection) * glm::dmat4(cam.view);
     counts_ = {};
+    const auto* cut = choose_cut(cam);
     const two_pass own =
-        split_seen(own_clusters_, candidates(own_clusters_, v, o_.cull_back && o_.front_ccw, std::nullopt, &counts_), own_seen_);
+        split_seen(own_clusters_, candidates(own_clusters_, v, o_.cull_back && o_.front_ccw, std::nullopt, &counts_, cut), own_seen_);
     for (const auto& x : own.first) counts_.own_first += x.count;
     counts_.own = counts_.own_first;
     auto second = [&](const depth_pyramid& z) {
@@ -263,11 +305,18 @@ rgba_image agent_scene::render_with_depth(const camera& cam, depth_image& depth)
   }
   cull_test t;
   t.back = o_.cull_back && o_.front_ccw;
-  const auto ranges = o_.cull_clusters ? visible_clusters(own_clusters_, cam, r_.width(), r_.height(), t)
-                                       : std::vector<gl_renderer::triangle_range>{{0, own_tris_}};
   counts_ = {};
+  std::vector<gl_renderer::triangle_range> ranges;
+  if (const auto* cut = o_.cull_clusters ? choose_cut(cam) : nullptr) {
+    for (auto i : candidates(own_clusters_, cluster_view(cam, r_.width(), r_.height()), t.back, std::nullopt, &counts_, cut))
+      ranges.push_back({own_clusters_[i].first, own_clusters_[i].count});
+  } else {
+    ranges = o_.cull_clusters ? visible_clusters(own_clusters_, cam, r_.width(), r_.height(), t)
+                              : std::vector<gl_renderer::triangle_range>{{0, own_tris_}};
+    counts_.clusters = own_clusters_.size();
+    counts_.own_cut = own_full_;
+  }
   for (const auto& x : ranges) counts_.own += x.count;
-  counts_.clusters = own_clusters_.size();
   counts_.cull_ms = ms_since(t0);
   return r_.render_with_depth(cam, *own_, ranges, depth);
 }

@@ -13,6 +13,7 @@
 #include <glm/vec3.hpp>
 
 #include "geometry/build_clusters.hpp"
+#include "geometry/build_lod.hpp"
 #include "render/cull_clusters.hpp"
 #include "render/gl_renderer.hpp"
 
@@ -29,6 +30,12 @@ struct agent_scene_options {
   /// first, then those a depth pyramid of that pass says may show. No pixel changes. Needs
   /// cull_clusters; replaces depth_cull.
   bool occlusion = false;
+  /// Level of detail (render.lod_error, issue 27): the own triangles in groups simplified with
+  /// their borders locked (geometry/build_lod.hpp); each frame a group is drawn at the coarsest
+  /// level whose error projects to at most this many pixels. 0: full detail, no hierarchy built.
+  /// Needs cull_clusters.
+  double lod_error = 0.0;
+  geometry::lod_options lod;
   geometry::cluster_options clusters;
 };
 
@@ -42,6 +49,10 @@ struct agent_draw_counts {
   std::size_t clusters = 0, culled_frustum = 0, culled_cone = 0, culled_occlusion = 0;
   std::size_t own_first = 0;   ///< of `own`, triangles drawn in the first pass (seen last frame)
   double pyramid_ms = 0.0;     ///< reading the first pass's depth back and building the pyramid
+  /// With a level of detail: the triangles of the levels chosen (before any culling; the owned
+  /// triangles without one), and the groups' mean level (0: full detail).
+  std::size_t own_cut = 0;
+  double lod_level = 0.0;
 };
 
 class agent_scene {
@@ -59,7 +70,13 @@ public:
   rgba_image render_with_depth(const camera& cam, depth_image& depth);
 
   const agent_draw_counts& last_counts() const { return counts_; }
+  /// Clusters of own triangles: every level's with a level of detail.
   std::size_t own_clusters() const { return own_clusters_.size(); }
+  /// Own triangles at full detail.
+  std::size_t own_triangles() const { return own_full_; }
+  /// Groups and levels of the level of detail (none without one).
+  std::size_t lod_groups() const { return lod_.groups.size(); }
+  std::size_t lod_levels() const { return lod_.levels.size(); }
   /// Right after render or render_with_depth: the own triangles of clusters with a pixel on
   /// the visible surface (gl_renderer::ranges_showing), the least any culling of whole clusters
   /// can draw.
@@ -75,6 +92,13 @@ private:
   std::vector<geometry::cluster> own_clusters_, mask_clusters_;
   std::shared_ptr<gl_renderer::triangle_set> own_, masks_;
   std::uint32_t own_tris_ = 0, mask_tris_ = 0;
+  std::size_t own_full_ = 0;
+  /// Level of detail: groups and levels (its triangles and clusters are own_*'s), and the own
+  /// clusters of the levels chosen for the frame being drawn.
+  geometry::lod_hierarchy lod_;
+  std::vector<std::uint32_t> active_;
+  /// The own clusters to test for `cam`: those of the levels chosen, or null (all of them).
+  const std::vector<std::uint32_t>* choose_cut(const camera& cam);
   agent_draw_counts counts_;
   /// Occlusion: per cluster, whether it showed (or may have) in the last frame drawn.
   std::vector<std::uint8_t> own_seen_, mask_seen_;

@@ -21,14 +21,16 @@ image_difference compare_images(const rgba_image& reference, const rgba_image& i
   d.pixels = static_cast<std::size_t>(reference.width) * reference.height;
   double sq = 0.0;
   for (std::size_t i = 0; i < d.pixels; ++i) {
-    bool differs = false;
+    bool differs = false, visible = false;
     for (int k = 0; k < 4; ++k) {
       const int e = std::abs(int(reference.pixels[4 * i + k]) - int(image.pixels[4 * i + k]));
       differs |= e != 0;
+      visible |= e > image_difference::visible_error;
       d.max_channel_error = std::max(d.max_channel_error, e);
       sq += double(e) * e;
     }
     d.mismatched += differs;
+    d.visibly_wrong += visible;
   }
   d.mismatched_share = d.pixels ? double(d.mismatched) / double(d.pixels) : 0.0;
   const double mse = d.pixels ? sq / (4.0 * double(d.pixels)) : 0.0;

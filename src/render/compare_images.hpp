@@ -11,6 +11,10 @@ struct image_difference {
   std::size_t pixels = 0;     ///< in the image
   std::size_t mismatched = 0; ///< pixels with any channel different
   double mismatched_share = 0.0;
+  /// Pixels with a channel off by more than `visible_error` of 255: a shading change a level of
+  /// detail makes (its normals interpolated over larger triangles) stays mostly below it.
+  std::size_t visibly_wrong = 0;
+  static constexpr int visible_error = 16;
   int max_channel_error = 0;  ///< 0..255
   double psnr_db = 0.0;       ///< over RGBA; infinity when identical
 };

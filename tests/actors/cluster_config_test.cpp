@@ -354,6 +354,8 @@ const std::vector<key_case>& every_key() {
       {"render", "cull", "\"none\"", [](auto& c) { return std::string(ecove::name_of(c.cull)); }, "none", "\"front\""},
       {"render", "depth_cull", "true", [](auto& c) { return text_of(c.depth_cull); }, "1", "1"},
       {"render", "occlusion", "false", [](auto& c) { return text_of(c.occlusion); }, "0", "\"off\""},
+      {"render", "lod", "\"on\"", [](auto& c) { return std::string(ecove::name_of(c.lod)); }, "on", "\"always\""},
+      {"render", "lod_error", "0.5", [](auto& c) { return text_of(c.lod_error); }, "0.5", "-1"},
       {"render", "clusters", "\"meshlets\"", [](auto& c) { return std::string(ecove::name_of(c.clusters)); }, "meshlets", "\"kd\""},
       {"output", "dir", "\"elsewhere\"", [](auto& c) { return c.out_dir; }, "elsewhere", "5"},
       {"output", "png", "false", [](auto& c) { return text_of(c.png); }, "0", "0"},
@@ -404,7 +406,7 @@ TEST_CASE("cluster config: every key of defaults.toml is read into its field, an
   }
   for (const auto& k : every_key()) covered.insert(std::string(k.table) + "." + k.key);
   CHECK(documented == covered);
-  CHECK(covered.size() == 47);
+  CHECK(covered.size() == 49);
 
   const cluster_config built_in;
   const auto d = read_cluster_config(ECOVE_SOURCE_DIR "/config/defaults.toml");
