@@ -11,7 +11,7 @@
 /// subset), so they index the vertex buffer already uploaded.
 ///
 /// Not a Nanite-style DAG: with borders locked per group, a group cannot get coarser than its
-/// border (about 10x fewer triangles for groups of 4,096). Measured in docs/lod.md.
+/// border. Measured in docs/lod.md.
 
 #include <array>
 #include <cstdint>
@@ -25,9 +25,9 @@
 namespace ecove::geometry {
 
 struct lod_options {
-  std::size_t group_triangles = 4096; ///< the most per group (median splits of the centroids)
-  std::size_t max_levels = 6;         ///< level 0 (the input) included
-  float ratio = 0.25f;                ///< each level aims at this share of the one before
+  std::size_t group_triangles = 16384;///< the most per group (median splits of the centroids)
+  std::size_t max_levels = 9;         ///< level 0 (the input) included
+  float ratio = 0.5f;                 ///< each level aims at this share of the one before
   /// A level that keeps more than this share of the one before is the group's last: its border
   /// holds the rest.
   float least_gain = 0.8f;
@@ -40,7 +40,7 @@ struct lod_level {
   std::uint32_t triangles = 0;
   /// Deviation from the group's full detail, in position units: the sum over the levels so far
   /// of meshopt_simplify's error (each against the level before), 0 at level 0. An estimate:
-  /// full-detail vertices lay up to 1.6x as far from the level's surface (build_lod_test).
+  /// full-detail vertices lay up to 1.63x as far from the level's surface (build_lod_test).
   float error = 0.0f;
 };
 

@@ -41,7 +41,18 @@ agent_scene::agent_scene(gl_renderer& renderer, std::span<const glm::vec3> centr
   if (!mask_triangles.empty()) {
     std::vector<glm::vec3> mc(mask_vertices.size());
     for (std::size_t v = 0; v < mask_vertices.size(); ++v) mc[v] = render_space_f(bounds, mask_vertices[v]);
-    auto mask_c = geometry::build_clusters(mc, mask_triangles, o.clusters);
+    geometry::clustered_triangles mask_c;
+    if (o.lod_error > 0.0 && o.cull_clusters) { // the masks in levels too: they hide, so a level's error moves what they hide by as much
+      geometry::lod_options lo = o.lod;
+      lo.clusters = o.clusters;
+      mask_lod_ = geometry::build_lod(mc, mask_triangles, lo);
+      mask_c.triangles = std::move(mask_lod_.triangles);
+      mask_c.clusters = std::move(mask_lod_.clusters);
+      mask_lod_.triangles = {};
+      mask_lod_.clusters = {};
+    } else {
+      mask_c = geometry::build_clusters(mc, mask_triangles, o.clusters);
+    }
     mask_clusters_ = std::move(mask_c.clusters);
     masks_ = r_.mask_triangles(mask_vertices, mask_c.triangles);
     mask_tris_ = static_cast<std::uint32_t>(mask_c.triangles.size());
@@ -141,25 +152,38 @@ template <class Shows> void settle_seen(std::vector<std::uint8_t>& seen, const S
 }
 } // namespace
 
-const std::vector<std::uint32_t>* agent_scene::choose_cut(const camera& cam) {
-  counts_.own_cut = own_full_;
-  if (lod_.groups.empty()) return nullptr;
+namespace {
+/// The clusters of the levels `h` chooses for `cam` into `active`; their triangles into *n and
+/// the groups' mean level into *level.
+void cut_of(const geometry::lod_hierarchy& h, const camera& cam, int height, double max_pixels, std::vector<std::uint32_t>& active,
+            std::size_t* n, double* level) {
   const glm::dmat4 view(cam.view);
   const glm::dvec3 forward = -glm::dvec3(view[0][2], view[1][2], view[2][2]); // the view's -z, in render space
-  const double pixels_per_unit = 0.5 * r_.height() * double(cam.projection[1][1]);
-  const auto levels = geometry::choose_levels(lod_, eye_of(cam), forward, pixels_per_unit, cam.near_plane, o_.lod_error);
-  active_.clear();
-  counts_.own_cut = 0;
+  const double pixels_per_unit = 0.5 * height * double(cam.projection[1][1]);
+  const auto levels = geometry::choose_levels(h, eye_of(cam), forward, pixels_per_unit, cam.near_plane, max_pixels);
+  active.clear();
+  std::size_t triangles = 0;
   double level_sum = 0.0;
   for (std::size_t g = 0; g < levels.size(); ++g) {
-    const auto& l = lod_.levels[levels[g]];
-    for (std::uint32_t c = l.first_cluster; c < l.first_cluster + l.clusters; ++c) active_.push_back(c);
-    counts_.own_cut += l.triangles;
-    level_sum += levels[g] - lod_.groups[g].first_level;
+    const auto& l = h.levels[levels[g]];
+    for (std::uint32_t c = l.first_cluster; c < l.first_cluster + l.clusters; ++c) active.push_back(c);
+    triangles += l.triangles;
+    level_sum += levels[g] - h.groups[g].first_level;
   }
-  counts_.lod_level = level_sum / double(levels.size());
+  if (n) *n = triangles;
+  if (level) *level = levels.empty() ? 0.0 : level_sum / double(levels.size());
+}
+} // namespace
+
+const std::vector<std::uint32_t>* agent_scene::choose_cut(const camera& cam) {
+  counts_.own_cut = own_full_;
+  if (!mask_lod_.groups.empty()) cut_of(mask_lod_, cam, r_.height(), o_.lod_error, mask_active_, nullptr, nullptr);
+  if (lod_.groups.empty()) return nullptr;
+  cut_of(lod_, cam, r_.height(), o_.lod_error, active_, &counts_.own_cut, &counts_.lod_level);
   return &active_;
 }
+
+const std::vector<std::uint32_t>* agent_scene::mask_cut() const { return mask_lod_.groups.empty() ? nullptr : &mask_active_; }
 
 rgba_image agent_scene::render(const camera& cam) {
   const auto t0 = std::chrono::steady_clock::now();
@@ -187,7 +211,11 @@ rgba_image agent_scene::render(const camera& cam) {
     t.back = cone;
     if (o_.scissor || tiles) t.own_rect = o_.scissor ? rect : pixel_rect{0, 0, r_.width(), r_.height()};
     t.tiles = tiles;
-    auto ranges = visible_clusters(mask_clusters_, cam, r_.width(), r_.height(), t);
+    std::vector<geometry::cluster> cut;
+    if (const auto* m = mask_cut())
+      for (auto i : *m) cut.push_back(mask_clusters_[i]);
+    auto ranges = visible_clusters(mask_cut() ? std::span<const geometry::cluster>(cut) : std::span<const geometry::cluster>(mask_clusters_),
+                                   cam, r_.width(), r_.height(), t);
     for (const auto& x : ranges) counts_.masks += x.count;
     return ranges;
   };
@@ -240,7 +268,7 @@ rgba_image agent_scene::render_occluded(const camera& cam, const pixel_rect& rec
   counts_ = {};
   const auto* cut = choose_cut(cam);
   const two_pass own = split_seen(own_clusters_, candidates(own_clusters_, v, cone, std::nullopt, &counts_, cut), own_seen_);
-  const two_pass masks = split_seen(mask_clusters_, candidates(mask_clusters_, v, cone, region, nullptr), mask_seen_);
+  const two_pass masks = split_seen(mask_clusters_, candidates(mask_clusters_, v, cone, region, nullptr, mask_cut()), mask_seen_);
   for (const auto& x : own.first) counts_.own_first += x.count;
   counts_.own = counts_.own_first;
   for (const auto& x : masks.first) counts_.masks += x.count;

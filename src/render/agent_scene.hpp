@@ -95,10 +95,12 @@ private:
   std::size_t own_full_ = 0;
   /// Level of detail: groups and levels (its triangles and clusters are own_*'s), and the own
   /// clusters of the levels chosen for the frame being drawn.
-  geometry::lod_hierarchy lod_;
-  std::vector<std::uint32_t> active_;
-  /// The own clusters to test for `cam`: those of the levels chosen, or null (all of them).
+  geometry::lod_hierarchy lod_, mask_lod_;
+  std::vector<std::uint32_t> active_, mask_active_;
+  /// The own clusters to test for `cam`: those of the levels chosen, or null (all of them); the
+  /// masks' cut is chosen too (mask_cut).
   const std::vector<std::uint32_t>* choose_cut(const camera& cam);
+  const std::vector<std::uint32_t>* mask_cut() const;
   agent_draw_counts counts_;
   /// Occlusion: per cluster, whether it showed (or may have) in the last frame drawn.
   std::vector<std::uint8_t> own_seen_, mask_seen_;

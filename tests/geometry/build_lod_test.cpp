@@ -90,7 +90,9 @@ TEST_CASE("lod: level 0 of the groups is the input, each triangle once, and coar
   const auto* bunny = testing::need_mesh("bunny.ply", "the hierarchy is built on the bunny");
   REQUIRE(bunny != nullptr);
   const auto pos = centred(*bunny);
-  const auto h = build_lod(pos, bunny->faces);
+  lod_options o;
+  o.group_triangles = 4096;
+  const auto h = build_lod(pos, bunny->faces, o);
   REQUIRE(h.full_triangles == bunny->faces.size());
   REQUIRE(h.groups.size() >= 69451 / 4096);
   std::vector<std::uint32_t> finest;
@@ -114,7 +116,7 @@ TEST_CASE("lod: level 0 of the groups is the input, each triangle once, and coar
   std::sort(b.begin(), b.end());
   CHECK(a == b);
   // The same hierarchy on one thread as on the machine's.
-  lod_options one;
+  lod_options one = o;
   one.threads = 1;
   CHECK(build_lod(pos, bunny->faces, one).triangles == h.triangles);
 }
@@ -129,7 +131,9 @@ TEST_CASE("lod: any cut is watertight, across groups and across owner sets: no o
     // Two owner sets (halves by x), each with its own hierarchy, cut independently.
     std::vector<tri> half[2];
     for (const auto& t : mesh->faces) half[pos[t[0]].x + pos[t[1]].x + pos[t[2]].x < 0.0f].push_back(t);
-    const lod_hierarchy h[2] = {build_lod(pos, half[0]), build_lod(pos, half[1])};
+    lod_options o;
+    o.group_triangles = 2048; // many borders
+    const lod_hierarchy h[2] = {build_lod(pos, half[0], o), build_lod(pos, half[1], o)};
     std::mt19937 g(7);
     for (int trial = 0; trial < 6; ++trial) {
       std::vector<tri> cut;
@@ -156,11 +160,13 @@ TEST_CASE("lod: each level's error bounds how far the full-detail vertices lie f
   const auto* bunny = testing::need_mesh("bunny.ply", "the error is checked on the bunny");
   REQUIRE(bunny != nullptr);
   const auto pos = centred(*bunny);
-  const auto h = build_lod(pos, bunny->faces);
+  lod_options o;
+  o.group_triangles = 4096;
+  const auto h = build_lod(pos, bunny->faces, o);
   // Brute force over a few groups: every vertex of level 0 against every triangle of level l.
   // meshopt_simplify's error is a quadric's (distances to the planes of the triangles folded
   // into a vertex), not a distance to the final triangles: summed over the levels it is an
-  // estimate, not a bound (measured on the bunny: the brute-force distance is at most 1.59x it).
+  // estimate, not a bound (measured on the bunny: the brute-force distance is at most 1.63x it).
   double worst_ratio = 0.0, worst_excess = 0.0;
   float extent = 0.0f;
   for (const auto& p : pos) extent = std::max({extent, std::abs(p.x), std::abs(p.y), std::abs(p.z)});
@@ -189,7 +195,9 @@ TEST_CASE("lod: the level chosen is the coarsest whose error projects to at most
   const auto* bunny = testing::need_mesh("bunny.ply", "levels are chosen on the bunny");
   REQUIRE(bunny != nullptr);
   const auto pos = centred(*bunny);
-  const auto h = build_lod(pos, bunny->faces);
+  lod_options o;
+  o.group_triangles = 4096;
+  const auto h = build_lod(pos, bunny->faces, o);
   const glm::dvec3 forward(0, 0, -1);
   const double ppu = 768 / 2 * (1 / std::tan(0.5 * 0.7));
   std::size_t before = 0;
