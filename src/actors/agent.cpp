@@ -126,6 +126,7 @@ void upload(agent_state& st) {
   o.occlusion = s.occlusion;
   o.lod_error = effective_lod_error(s.lod, s.lod_error, own_triangles.size(), std::size_t(s.width) * std::size_t(s.height),
                                     s.mode == render_mode::jigsaw && s.masks == mask_mode::exact);
+  o.lod_background = true; // the first frames at full detail: the ring does not wait for the levels
   o.clusters.builder = s.grid_clusters ? geometry::cluster_builder::grid : geometry::cluster_builder::meshlets;
   st.view = std::make_unique<render::agent_scene>(*st.gl, centred, own_triangles, masks.vertices, masks.triangles,
                                                   st.bounds, o);

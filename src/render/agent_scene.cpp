@@ -3,11 +3,27 @@
 #include <algorithm>
 #include <cmath>
 #include <chrono>
+#include <future>
 #include <optional>
 
 #include "render/cull_clusters.hpp"
 
 namespace ecove::render {
+
+namespace {
+/// The own triangles' and the masks' hierarchies (render space; either set may be empty).
+agent_scene::lod_built build_levels(std::span<const glm::vec3> own_positions, std::span<const std::array<std::uint32_t, 3>> own,
+                                    std::span<const glm::vec3> mask_positions, std::span<const std::array<std::uint32_t, 3>> masks,
+                                    const agent_scene_options& o) {
+  geometry::lod_options lo = o.lod;
+  lo.clusters = o.clusters;
+  agent_scene::lod_built b;
+  b.own = geometry::build_lod(own_positions, own, lo);
+  // The masks in levels too: they hide, so a level's error moves what they hide by as much.
+  if (!masks.empty()) b.masks = geometry::build_lod(mask_positions, masks, lo);
+  return b;
+}
+} // namespace
 
 agent_scene::agent_scene(gl_renderer& renderer, std::span<const glm::vec3> centred, std::span<const std::array<std::uint32_t, 3>> own,
                          const std::vector<glm::dvec3>& mask_vertices, std::span<const std::array<std::uint32_t, 3>> mask_triangles,
@@ -19,44 +35,74 @@ agent_scene::agent_scene(gl_renderer& renderer, std::span<const glm::vec3> centr
   for (std::size_t v = 0; v < centred.size(); ++v)
     if (used[v]) own_points_.push_back(centred[v]);
   own_full_ = own.size();
-  geometry::clustered_triangles own_c;
-  if (o.lod_error > 0.0 && o.cull_clusters) {
-    geometry::lod_options lo = o.lod;
-    lo.clusters = o.clusters;
-    lod_ = geometry::build_lod(centred, own, lo);
-    own_c.triangles = std::move(lod_.triangles);
-    own_c.clusters = std::move(lod_.clusters);
-    lod_.triangles = {};
-    lod_.clusters = {};
-  } else {
-    own_c = geometry::build_clusters(centred, own, o.clusters);
+  if (o.occlusion) own_vertices_.assign(centred.begin(), centred.end());
+  std::vector<glm::vec3> mc(mask_vertices.size());
+  for (std::size_t v = 0; v < mask_vertices.size(); ++v) mc[v] = render_space_f(bounds, mask_vertices[v]);
+  const bool lod = o.lod_error > 0.0 && o.cull_clusters;
+  if (lod && !o.lod_background) {
+    auto b = build_levels(centred, own, mc, mask_triangles, o);
+    adopt_own(std::move(b.own));
+    if (!mask_triangles.empty()) adopt_masks(std::move(b.masks), mask_vertices);
+    return;
   }
-  own_clusters_ = std::move(own_c.clusters);
-  own_ = r_.scene_triangles(own_c.triangles);
-  own_tris_ = static_cast<std::uint32_t>(own_c.triangles.size());
-  if (o.occlusion) {
-    own_triangles_ = std::move(own_c.triangles);
-    own_vertices_.assign(centred.begin(), centred.end());
+  {
+    auto own_c = geometry::build_clusters(centred, own, o.clusters);
+    own_clusters_ = std::move(own_c.clusters);
+    own_ = r_.scene_triangles(own_c.triangles);
+    own_tris_ = static_cast<std::uint32_t>(own_c.triangles.size());
+    if (o.occlusion) own_triangles_ = std::move(own_c.triangles);
   }
   if (!mask_triangles.empty()) {
-    std::vector<glm::vec3> mc(mask_vertices.size());
-    for (std::size_t v = 0; v < mask_vertices.size(); ++v) mc[v] = render_space_f(bounds, mask_vertices[v]);
-    geometry::clustered_triangles mask_c;
-    if (o.lod_error > 0.0 && o.cull_clusters) { // the masks in levels too: they hide, so a level's error moves what they hide by as much
-      geometry::lod_options lo = o.lod;
-      lo.clusters = o.clusters;
-      mask_lod_ = geometry::build_lod(mc, mask_triangles, lo);
-      mask_c.triangles = std::move(mask_lod_.triangles);
-      mask_c.clusters = std::move(mask_lod_.clusters);
-      mask_lod_.triangles = {};
-      mask_lod_.clusters = {};
-    } else {
-      mask_c = geometry::build_clusters(mc, mask_triangles, o.clusters);
-    }
+    auto mask_c = geometry::build_clusters(mc, mask_triangles, o.clusters);
     mask_clusters_ = std::move(mask_c.clusters);
     masks_ = r_.mask_triangles(mask_vertices, mask_c.triangles);
     mask_tris_ = static_cast<std::uint32_t>(mask_c.triangles.size());
   }
+  if (lod) { // full detail until the levels are built, on one worker thread, from copies
+    if (!mask_triangles.empty()) mask_vertices_ = mask_vertices;
+    agent_scene_options bo = o;
+    bo.lod.threads = 1;
+    lod_building_ = std::async(std::launch::async, [p = std::vector<glm::vec3>(centred.begin(), centred.end()),
+                                                    t = std::vector<std::array<std::uint32_t, 3>>(own.begin(), own.end()),
+                                                    mp = std::move(mc),
+                                                    mt = std::vector<std::array<std::uint32_t, 3>>(mask_triangles.begin(), mask_triangles.end()),
+                                                    bo] { return build_levels(p, t, mp, mt, bo); });
+  }
+}
+
+agent_scene::~agent_scene() {
+  if (lod_building_.valid()) lod_building_.wait(); // it reads only its own copies
+}
+
+void agent_scene::adopt_own(geometry::lod_hierarchy h) {
+  own_clusters_ = std::move(h.clusters);
+  own_ = r_.scene_triangles(h.triangles);
+  own_tris_ = static_cast<std::uint32_t>(h.triangles.size());
+  if (o_.occlusion) own_triangles_ = std::move(h.triangles);
+  h.triangles = {};
+  h.clusters = {};
+  lod_ = std::move(h);
+  own_seen_.clear();
+}
+
+void agent_scene::adopt_masks(geometry::lod_hierarchy h, const std::vector<glm::dvec3>& vertices) {
+  mask_clusters_ = std::move(h.clusters);
+  masks_ = r_.mask_triangles(vertices, h.triangles);
+  mask_tris_ = static_cast<std::uint32_t>(h.triangles.size());
+  h.triangles = {};
+  h.clusters = {};
+  mask_lod_ = std::move(h);
+  mask_seen_.clear();
+}
+
+bool agent_scene::poll_lod(bool wait) {
+  if (!lod_building_.valid()) return !lod_.groups.empty();
+  if (!wait && lod_building_.wait_for(std::chrono::seconds(0)) != std::future_status::ready) return false;
+  auto b = lod_building_.get(); // rethrows what the build threw
+  adopt_own(std::move(b.own));
+  if (!mask_vertices_.empty()) adopt_masks(std::move(b.masks), mask_vertices_);
+  mask_vertices_ = {};
+  return true;
 }
 
 pixel_rect agent_scene::own_rect(const camera& cam) const {
@@ -176,6 +222,7 @@ void cut_of(const geometry::lod_hierarchy& h, const camera& cam, int height, dou
 } // namespace
 
 const std::vector<std::uint32_t>* agent_scene::choose_cut(const camera& cam) {
+  poll_lod(false); // levels built in the background replace full detail from this frame on
   counts_.own_cut = own_full_;
   if (!mask_lod_.groups.empty()) cut_of(mask_lod_, cam, r_.height(), o_.lod_error, mask_active_, nullptr, nullptr);
   if (lod_.groups.empty()) return nullptr;

@@ -6,6 +6,7 @@
 #include <array>
 #include <chrono>
 #include <cstdint>
+#include <future>
 #include <memory>
 #include <span>
 #include <vector>
@@ -36,6 +37,9 @@ struct agent_scene_options {
   /// Needs cull_clusters.
   double lod_error = 0.0;
   geometry::lod_options lod;
+  /// The levels built on one worker thread while frames are drawn at full detail (an agent:
+  /// its first frame does not wait for them); false: built before the constructor returns.
+  bool lod_background = false;
   geometry::cluster_options clusters;
 };
 
@@ -63,6 +67,17 @@ public:
   agent_scene(gl_renderer& renderer, std::span<const glm::vec3> centred, std::span<const std::array<std::uint32_t, 3>> own,
               const std::vector<glm::dvec3>& mask_vertices, std::span<const std::array<std::uint32_t, 3>> mask_triangles,
               const bounding_sphere& bounds, const agent_scene_options& o);
+  ~agent_scene();
+  agent_scene(const agent_scene&) = delete;
+  agent_scene& operator=(const agent_scene&) = delete;
+
+  /// With levels built in the background: takes them once built (wait: waits for them), on
+  /// the renderer's thread; true once the scene draws by levels. Rendering polls it too.
+  bool poll_lod(bool wait);
+
+  struct lod_built {
+    geometry::lod_hierarchy own, masks;
+  };
 
   /// Jigsaw: own clusters shaded, then the mask clusters that can hide an own pixel.
   rgba_image render(const camera& cam);
@@ -101,6 +116,10 @@ private:
   /// masks' cut is chosen too (mask_cut).
   const std::vector<std::uint32_t>* choose_cut(const camera& cam);
   const std::vector<std::uint32_t>* mask_cut() const;
+  std::future<lod_built> lod_building_;
+  std::vector<glm::dvec3> mask_vertices_; ///< kept for the masks' upload by levels, while they are built
+  void adopt_own(geometry::lod_hierarchy h);
+  void adopt_masks(geometry::lod_hierarchy h, const std::vector<glm::dvec3>& vertices);
   agent_draw_counts counts_;
   /// Occlusion: per cluster, whether it showed (or may have) in the last frame drawn.
   std::vector<std::uint8_t> own_seen_, mask_seen_;

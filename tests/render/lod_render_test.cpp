@@ -3,6 +3,7 @@
 
 #include <catch2/catch.hpp>
 
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -120,4 +121,47 @@ TEST_CASE("agent_scene: no cut opens a crack: closed meshes with back faces cull
     CHECK(cracks == 0);
     CHECK(share / frames < 0.6); // the cut is coarse, or the check proves little
   }
+}
+
+TEST_CASE("agent_scene: levels built in the background: full detail until they are in, then the same frames as levels built at once",
+          "[render][lod]") {
+  testing::egl_test_context();
+  const auto* mesh = testing::need_mesh("horse.ply", "background levels are checked on the horse");
+  REQUIRE(mesh != nullptr);
+  const int w = 256, h = 192;
+  const auto b = bounds_of(*mesh);
+  const auto pos = render_positions(*mesh, b);
+  const auto sp = testing::split_at_median_x(*mesh, 0);
+  gl_renderer r(w, h);
+  r.set_scene(*mesh, b);
+  agent_scene_options o;
+  o.occlusion = true;
+  o.clusters.max_triangles = 64;
+  agent_scene full(r, pos, sp.own, mesh->vertices, sp.others, b, o);
+  o.lod_error = 1.0;
+  o.lod.group_triangles = 1024;
+  agent_scene at_once(r, pos, sp.own, mesh->vertices, sp.others, b, o);
+  o.lod_background = true;
+  auto later = std::make_unique<agent_scene>(r, pos, sp.own, mesh->vertices, sp.others, b, o);
+  const auto cams = views(b, double(w) / h);
+  // Before the levels are in (the build may finish at any time: a frame is one or the other).
+  std::size_t early_full = 0;
+  for (const auto& cam : cams) {
+    const bool in = later->poll_lod(false);
+    const auto img = later->render(cam);
+    const auto& reference = in ? at_once.render(cam) : full.render(cam);
+    CHECK(compare_images(img, reference).mismatched == 0);
+    early_full += !in;
+  }
+  REQUIRE(later->poll_lod(true));
+  for (const auto& cam : cams) {
+    CHECK(compare_images(later->render(cam), at_once.render(cam)).mismatched == 0);
+    CHECK(later->last_counts().own_cut == at_once.last_counts().own_cut);
+  }
+  CHECK(later->lod_groups() == at_once.lod_groups());
+  // Destroyed while building: waits for its worker, which read only its own copies.
+  o.lod.group_triangles = 256;
+  later = std::make_unique<agent_scene>(r, pos, sp.own, mesh->vertices, sp.others, b, o);
+  later.reset();
+  WARN("frames drawn at full detail before the levels came in: " << early_full);
 }
