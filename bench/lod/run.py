@@ -67,7 +67,7 @@ def plot(rows, path):
     meshes = list(dict.fromkeys(r["mesh"] for r in rows))
     with tempfile.TemporaryDirectory() as tmp:
         script = [f"set terminal pngcairo size {560 * len(meshes)},420 font ',10'", f"set output '{path}'",
-                  f"set multiplot layout 1,{len(meshes)}", "set grid", "set key top center",
+                  f"set multiplot layout 1,{len(meshes)}", "set grid", "set key right center",
                   "set xlabel 'render.lod\\_error (pixels; 0: full detail)'", "set ylabel 'slowest agent RT (ms)'",
                   "set y2label 'pixels (%)'", "set y2tics", "set ytics nomirror", "set logscale y2"]
         for mesh in meshes:

@@ -279,6 +279,7 @@ void write_frame(compositor_self self, complete_frame& cf) {
     const auto reference = st.gl->render_reference(cam);
     const auto diff = render::compare_images(reference, frame);
     f["mismatched_pixels"] = diff.mismatched;
+    f["visibly_wrong_pixels"] = diff.visibly_wrong;
     f["psnr_db"] = std::isfinite(diff.psnr_db) ? nlohmann::json(diff.psnr_db) : nlohmann::json("inf");
     st.mismatched_total += diff.mismatched;
     if (png) {
@@ -314,7 +315,7 @@ void write_frame(compositor_self self, complete_frame& cf) {
   const std::uint64_t n = ++st.written;
   const std::string of = st.until_stopped() ? "" : "/" + std::to_string(st.cfg.frames);
   if (::isatty(STDERR_FILENO)) std::cerr << "\rframe " << n << of << std::flush;
-  else if (n == st.cfg.frames || n % (st.until_stopped() ? 100 : std::clamp<std::uint64_t>(st.cfg.frames / 10, 1, 100)) == 0)
+  else if (n == 1 || n == st.cfg.frames || n % (st.until_stopped() ? 100 : std::clamp<std::uint64_t>(st.cfg.frames / 10, 1, 100)) == 0)
     std::cerr << "frame " << n << of << "\n";
   if (n == st.cfg.frames) {
     if (::isatty(STDERR_FILENO)) std::cerr << "\r\033[K";

@@ -34,14 +34,19 @@ enum class split_mode : std::uint8_t { random, slices };
 enum class cull_mode : std::uint8_t { automatic, back, none };
 
 /// render.lod: level of detail for the own triangles (issue 27). automatic: where an agent owns
-/// more triangles than its image has pixels and the masks are not exact (pixel-exact promises
-/// no pixel changed); on; off.
+/// more triangles than its image has pixels, and more than lod_auto_triangles, and the masks
+/// are not exact (pixel-exact promises no pixel changed); on; off.
 enum class lod_mode : std::uint8_t { automatic, on, off };
 
+/// Below this many own triangles `auto` draws full detail: a million take about 100 ms a frame on
+/// one llvmpipe thread here (docs/lod.md), and building levels costs more than it saves.
+inline constexpr std::size_t lod_auto_triangles = std::size_t{1} << 20;
+
 /// The pixels of error an agent draws with (render.lod_error), 0 for full detail: off, or
-/// automatic with at most as many own triangles as `pixels` or with exact masks.
+/// automatic with at most max(pixels, lod_auto_triangles) own triangles or with exact masks.
 inline double effective_lod_error(lod_mode mode, double lod_error, std::size_t own_triangles, std::size_t pixels, bool exact_masks) {
-  if (mode == lod_mode::off || (mode == lod_mode::automatic && (own_triangles <= pixels || exact_masks))) return 0.0;
+  const bool few = own_triangles <= pixels || own_triangles <= lod_auto_triangles;
+  if (mode == lod_mode::off || (mode == lod_mode::automatic && (few || exact_masks))) return 0.0;
   return lod_error;
 }
 

@@ -23,6 +23,8 @@ actors::cluster_config load(const config_overrides& o, bool check_mesh = true) {
   if (o.mode) c.mode = *o.mode;
   if (o.masks) c.masks = *o.masks;
   if (o.cull) c.cull = *o.cull;
+  if (o.lod) c.lod = *o.lod;
+  if (o.lod_error) c.lod_error = *o.lod_error;
   if (o.token) c.token = *o.token;
   if (o.owners) c.owners = *o.owners;
   if (!o.out.empty()) c.out_dir = o.out;
@@ -56,6 +58,8 @@ void config_overrides::add_to(CLI::App& cmd, bool with_agents) {
   add_enum_option(&cmd, "--mode", mode, "render.mode");
   add_enum_option(&cmd, "--masks", masks, "scene.masks");
   add_enum_option(&cmd, "--cull", cull, "render.cull");
+  add_enum_option(&cmd, "--lod", lod, "render.lod");
+  cmd.add_option("--lod-error", lod_error, "render.lod_error, pixels")->check(CLI::Range(0.0, 1000.0));
   add_enum_option(&cmd, "--token", token, "render.token");
   add_enum_option(&cmd, "--owners", owners, "scene.owners");
   cmd.add_option("--width", width, "render.width, pixels")->check(CLI::Range(1, 16384));

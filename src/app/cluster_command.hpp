@@ -19,6 +19,8 @@ struct config_overrides {
   std::optional<actors::token_mode> token;
   std::optional<actors::owner_mode> owners;
   std::optional<actors::cull_mode> cull;
+  std::optional<actors::lod_mode> lod;
+  std::optional<double> lod_error;
   std::optional<unsigned> agents;
   std::optional<std::uint64_t> frames;
   std::optional<int> width, height;

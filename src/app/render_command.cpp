@@ -76,7 +76,7 @@ render_command::render_command(CLI::App& parent) {
                   "of that pass says may show; no pixel changes); off");
   add_enum_option(cmd_, "--lod", lod_,
                   "level of detail for the own triangles: auto (where an agent owns more triangles than the image has "
-                  "pixels, masks not exact), on or off");
+                  "pixels and more than 2^20, masks not exact), on or off");
   cmd_->add_option("--lod-error", lod_error_, "the most a level's error may project to, in pixels (0: full detail)")
       ->check(CLI::Range(0.0, 1000.0))
       ->capture_default_str();

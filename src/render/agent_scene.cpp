@@ -5,6 +5,7 @@
 #include <chrono>
 #include <future>
 #include <optional>
+#include <utility>
 
 #include "render/cull_clusters.hpp"
 
@@ -62,11 +63,11 @@ agent_scene::agent_scene(gl_renderer& renderer, std::span<const glm::vec3> centr
     if (!mask_triangles.empty()) mask_vertices_ = mask_vertices;
     agent_scene_options bo = o;
     bo.lod.threads = 1;
-    lod_building_ = std::async(std::launch::async, [p = std::vector<glm::vec3>(centred.begin(), centred.end()),
-                                                    t = std::vector<std::array<std::uint32_t, 3>>(own.begin(), own.end()),
-                                                    mp = std::move(mc),
-                                                    mt = std::vector<std::array<std::uint32_t, 3>>(mask_triangles.begin(), mask_triangles.end()),
-                                                    bo] { return build_levels(p, t, mp, mt, bo); });
+    pending_build_ = [p = std::vector<glm::vec3>(centred.begin(), centred.end()),
+                      t = std::vector<std::array<std::uint32_t, 3>>(own.begin(), own.end()), mp = std::move(mc),
+                      mt = std::vector<std::array<std::uint32_t, 3>>(mask_triangles.begin(), mask_triangles.end()), bo] {
+      return build_levels(p, t, mp, mt, bo);
+    };
   }
 }
 
@@ -96,6 +97,8 @@ void agent_scene::adopt_masks(geometry::lod_hierarchy h, const std::vector<glm::
 }
 
 bool agent_scene::poll_lod(bool wait) {
+  if (pending_build_ && (wait || frames_begun_ > 1)) // from the second frame on: the first does not share the cores
+    lod_building_ = std::async(std::launch::async, std::exchange(pending_build_, {}));
   if (!lod_building_.valid()) return !lod_.groups.empty();
   if (!wait && lod_building_.wait_for(std::chrono::seconds(0)) != std::future_status::ready) return false;
   auto b = lod_building_.get(); // rethrows what the build threw
@@ -222,6 +225,7 @@ void cut_of(const geometry::lod_hierarchy& h, const camera& cam, int height, dou
 } // namespace
 
 const std::vector<std::uint32_t>* agent_scene::choose_cut(const camera& cam) {
+  ++frames_begun_;
   poll_lod(false); // levels built in the background replace full detail from this frame on
   counts_.own_cut = own_full_;
   if (!mask_lod_.groups.empty()) cut_of(mask_lod_, cam, r_.height(), o_.lod_error, mask_active_, nullptr, nullptr);

@@ -6,6 +6,7 @@
 #include <array>
 #include <chrono>
 #include <cstdint>
+#include <functional>
 #include <future>
 #include <memory>
 #include <span>
@@ -37,8 +38,9 @@ struct agent_scene_options {
   /// Needs cull_clusters.
   double lod_error = 0.0;
   geometry::lod_options lod;
-  /// The levels built on one worker thread while frames are drawn at full detail (an agent:
-  /// its first frame does not wait for them); false: built before the constructor returns.
+  /// The levels built on one worker thread, begun with the second frame, while frames are drawn
+  /// at full detail (an agent: its first frame neither waits for them nor shares the cores
+  /// with their build); false: built before the constructor returns.
   bool lod_background = false;
   geometry::cluster_options clusters;
 };
@@ -116,7 +118,9 @@ private:
   /// masks' cut is chosen too (mask_cut).
   const std::vector<std::uint32_t>* choose_cut(const camera& cam);
   const std::vector<std::uint32_t>* mask_cut() const;
+  std::function<lod_built()> pending_build_; ///< the background build, until the second frame starts it
   std::future<lod_built> lod_building_;
+  std::uint64_t frames_begun_ = 0;
   std::vector<glm::dvec3> mask_vertices_; ///< kept for the masks' upload by levels, while they are built
   void adopt_own(geometry::lod_hierarchy h);
   void adopt_masks(geometry::lod_hierarchy h, const std::vector<glm::dvec3>& vertices);

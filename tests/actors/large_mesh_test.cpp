@@ -36,7 +36,7 @@ TEST_CASE("ecove cluster: dragon x4 (3.5 M faces), complement masks from proxies
   CHECK(faces <= 4 * dragon->faces.size());
 
   const auto r = ecove::testing::run_ecove("cluster --mesh \"" + mesh.string() +
-                                               "\" --agents 4 --frames 4 --masks complement --width 320 --height 240 "
+                                               "\" --agents 4 --frames 4 --masks complement --lod off --width 320 --height 240 "
                                                "--no-png --out \"" + (dir / "out").string() + "\"",
                                            "timeout 600 ");
   INFO(r.output);

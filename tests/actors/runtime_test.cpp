@@ -468,6 +468,39 @@ TEST_CASE("deploy/cluster.sh: a scene part larger than its agent can hold is ref
   fs::remove_all(dir);
 }
 
+TEST_CASE("ecove cluster: with a level of detail the agents draw full detail until their levels are in, then fewer triangles, "
+          "every frame written and close to the reference",
+          "[actors][runtime][lod]") {
+  if (!ecove::testing::need_mesh("bunny.ply", "the runtime renders the bunny")) return;
+  const fs::path dir = temp_dir();
+  const auto r = run_ecove("cluster --mesh bunny.ply --agents 2 --frames 60 --lod on --lod-error 0.25 --width 320 --height 240 "
+                           "--no-png --out \"" + dir.string() + "\"",
+                           "timeout 120 ");
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  const auto s = stats_of(dir);
+  REQUIRE(s["frames"].size() == 60);
+  std::size_t coarse = 0, worst = 0;
+  for (const auto& f : s["frames"]) {
+    REQUIRE(f["agents"].size() == 2);
+    bool levels = false;
+    for (const auto& a : f["agents"]) {
+      const auto cut = a["own_cut"].get<std::uint64_t>();
+      CHECK(a["own_triangles"].get<std::uint64_t>() <= cut);
+      levels |= a["lod_level"].get<double>() > 0.0;
+      if (a["lod_level"].get<double>() > 0.0) CHECK(cut < 69451 / 2);
+    }
+    coarse += levels;
+    worst = std::max<std::size_t>(worst, f["visibly_wrong_pixels"].get<std::size_t>());
+  }
+  CHECK(coarse > 30); // the bunny's levels take a fraction of a second to build (measured: in from frame 2)
+  CHECK(s["frames"][59]["agents"][0]["lod_level"].get<double>() > 0.0);
+  // At 0.25 px, measured: at most 92 of 76,800 pixels off by more than 16/255 in a frame (2,045
+  // at 1 px); 400 leaves 4x.
+  CHECK(worst <= 400);
+  fs::remove_all(dir);
+}
+
 TEST_CASE("ecove cluster: drawing only the masks that can cover an agent's pixels changes no pixel", "[actors][runtime]") {
   if (!ecove::testing::need_mesh("bunny.ply", "the runtime renders the bunny")) return;
   nlohmann::json runs[2];
