@@ -549,8 +549,9 @@ TEST_CASE("ecove render and ecove cluster: a stop signal leaves timings.json / s
           "[actors][runtime]") {
   if (!ecove::testing::need_mesh("bunny.ply", "the runs render the bunny")) return;
   const fs::path dir = temp_dir();
-  // Both would run for an hour; each gets its signal once its first progress line says 100
-  // frames are written (however slow the build: a fixed wait was too short under ASan).
+  // Both would run for an hour; each gets its signal once a progress line says 100 frames are
+  // written (the cluster's first line is frame 1's; however slow the build: a fixed wait was too
+  // short under ASan).
   const std::string render = "\"" ECOVE_BINARY "\" render \"" + ecove::geometry::find_mesh("bunny.ply")->string() +
                              "\" --frames 100000 --width 160 --height 120 --no-png --out \"" + (dir / "render").string() + "\"";
   const std::string cluster = "\"" ECOVE_BINARY "\" cluster --mesh bunny.ply --agents 2 --frames 100000 --width 160 --height 120 "
@@ -559,7 +560,7 @@ TEST_CASE("ecove render and ecove cluster: a stop signal leaves timings.json / s
                                                  {cluster, "INT", 130, "cluster/stats.json"}}) {
     // (timeout passes the signal on to the command.)
     const std::string log = (dir / "log").string();
-    const auto r = run_shell("{ timeout 300 " + command + " 2>\"" + log + "\" & pid=$!; for i in $(seq 2400); do grep -q '^frame ' \"" +
+    const auto r = run_shell("{ timeout 300 " + command + " 2>\"" + log + "\" & pid=$!; for i in $(seq 2400); do grep -q '^frame [0-9][0-9][0-9]' \"" +
                              log + "\" && break; kill -0 $pid 2>/dev/null || break; sleep 0.1; done; kill -" + sig +
                              " $pid; wait $pid; echo \"rc=$?\"; cat \"" + log + "\"; }");
     INFO(r.output);

@@ -84,15 +84,26 @@ double point_triangle_distance(const glm::dvec3& p, const glm::dvec3& a, const g
   return glm::length(p - (a + ab * (vb * denom) + ac * (vc * denom)));
 }
 
+/// The bunny (REQUIREd), its positions centred, and its hierarchy in groups of 4,096.
+struct built {
+  const triangle_mesh* mesh;
+  std::vector<glm::vec3> pos;
+  lod_options options;
+  lod_hierarchy h;
+};
+built bunny_lod(const char* why) {
+  const auto* bunny = testing::need_mesh("bunny.ply", why);
+  REQUIRE(bunny != nullptr);
+  built b{bunny, centred(*bunny), {}, {}};
+  b.options.group_triangles = 4096;
+  b.h = build_lod(b.pos, bunny->faces, b.options);
+  return b;
+}
+
 } // namespace
 
 TEST_CASE("lod: level 0 of the groups is the input, each triangle once, and coarser levels are fewer", "[geometry][lod]") {
-  const auto* bunny = testing::need_mesh("bunny.ply", "the hierarchy is built on the bunny");
-  REQUIRE(bunny != nullptr);
-  const auto pos = centred(*bunny);
-  lod_options o;
-  o.group_triangles = 4096;
-  const auto h = build_lod(pos, bunny->faces, o);
+  const auto [bunny, pos, o, h] = bunny_lod("the hierarchy is built on the bunny");
   REQUIRE(h.full_triangles == bunny->faces.size());
   REQUIRE(h.groups.size() >= 69451 / 4096);
   std::vector<std::uint32_t> finest;
@@ -157,12 +168,7 @@ TEST_CASE("lod: any cut is watertight, across groups and across owner sets: no o
 }
 
 TEST_CASE("lod: each level's error bounds how far the full-detail vertices lie from its surface", "[geometry][lod]") {
-  const auto* bunny = testing::need_mesh("bunny.ply", "the error is checked on the bunny");
-  REQUIRE(bunny != nullptr);
-  const auto pos = centred(*bunny);
-  lod_options o;
-  o.group_triangles = 4096;
-  const auto h = build_lod(pos, bunny->faces, o);
+  const auto [bunny, pos, o, h] = bunny_lod("the error is checked on the bunny");
   // Brute force over a few groups: every vertex of level 0 against every triangle of level l.
   // meshopt_simplify's error is a quadric's (distances to the planes of the triangles folded
   // into a vertex), not a distance to the final triangles: summed over the levels it is an
@@ -192,12 +198,7 @@ TEST_CASE("lod: each level's error bounds how far the full-detail vertices lie f
 }
 
 TEST_CASE("lod: the level chosen is the coarsest whose error projects to at most the budget", "[geometry][lod]") {
-  const auto* bunny = testing::need_mesh("bunny.ply", "levels are chosen on the bunny");
-  REQUIRE(bunny != nullptr);
-  const auto pos = centred(*bunny);
-  lod_options o;
-  o.group_triangles = 4096;
-  const auto h = build_lod(pos, bunny->faces, o);
+  const auto [bunny, pos, o, h] = bunny_lod("levels are chosen on the bunny");
   const glm::dvec3 forward(0, 0, -1);
   const double ppu = 768 / 2 * (1 / std::tan(0.5 * 0.7));
   std::size_t before = 0;

@@ -26,6 +26,18 @@ std::vector<glm::vec3> render_positions(const geometry::triangle_mesh& mesh, con
   return pos;
 }
 
+/// A mesh drawn by one agent that owns the half below its median x (median_split.hpp).
+struct half_scene {
+  bounding_sphere b;
+  std::vector<glm::vec3> pos;
+  testing::median_split sp;
+  gl_renderer r;
+  half_scene(const geometry::triangle_mesh& mesh, int w, int h)
+      : b(bounds_of(mesh)), pos(render_positions(mesh, b)), sp(testing::split_at_median_x(mesh, 0)), r(w, h) {
+    r.set_scene(mesh, b);
+  }
+};
+
 /// An orbit, then closer and farther views: the cut must change with the distance.
 std::vector<camera> views(const bounding_sphere& b, double aspect) {
   std::vector<camera> out;
@@ -44,11 +56,8 @@ TEST_CASE("agent_scene: over a level of detail, occlusion culling still changes 
   for (const char* name : {"bunny.ply", "horse.ply", "dragon.ply"}) {
     const auto* mesh = testing::need_mesh(name, "the level of detail is checked on the bunny, horse and dragon");
     REQUIRE(mesh != nullptr);
-    const auto b = bounds_of(*mesh);
-    const auto pos = render_positions(*mesh, b);
-    const auto sp = testing::split_at_median_x(*mesh, 0);
-    gl_renderer r(w, h);
-    r.set_scene(*mesh, b);
+    half_scene hs(*mesh, w, h);
+    auto& [b, pos, sp, r] = hs;
     agent_scene_options o;
     o.clusters.max_triangles = 64;
     o.lod_error = 1.0;
@@ -129,11 +138,8 @@ TEST_CASE("agent_scene: levels built in the background: full detail until they a
   const auto* mesh = testing::need_mesh("horse.ply", "background levels are checked on the horse");
   REQUIRE(mesh != nullptr);
   const int w = 256, h = 192;
-  const auto b = bounds_of(*mesh);
-  const auto pos = render_positions(*mesh, b);
-  const auto sp = testing::split_at_median_x(*mesh, 0);
-  gl_renderer r(w, h);
-  r.set_scene(*mesh, b);
+  half_scene hs(*mesh, w, h);
+  auto& [b, pos, sp, r] = hs;
   agent_scene_options o;
   o.occlusion = true;
   o.clusters.max_triangles = 64;
