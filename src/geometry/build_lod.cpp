@@ -123,7 +123,8 @@ lod_hierarchy build_lod(std::span<const glm::vec3> positions, std::span<const st
     order[t] = t;
   }
   std::vector<std::pair<std::size_t, std::size_t>> pieces;
-  split(order, 0, order.size(), centroid, std::max<std::size_t>(o.group_triangles, 1), pieces);
+  const std::size_t most = o.group_triangles ? o.group_triangles : std::max<std::size_t>(16384, triangles.size() / 256);
+  split(order, 0, order.size(), centroid, most, pieces);
   std::vector<built_group> built(pieces.size());
   parallel_for(pieces.size(), o.threads, [&](std::size_t g) {
     const auto [b, e] = pieces[g];

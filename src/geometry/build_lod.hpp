@@ -25,7 +25,9 @@
 namespace ecove::geometry {
 
 struct lod_options {
-  std::size_t group_triangles = 16384;///< the most per group (median splits of the centroids)
+  /// The most per group (median splits of the centroids); 0: max(16,384, triangles / 256): above
+  /// 4 M triangles a set keeps about 256 groups, so its locked border grows slower than it.
+  std::size_t group_triangles = 0;
   std::size_t max_levels = 9;         ///< level 0 (the input) included
   float ratio = 0.5f;                 ///< each level aims at this share of the one before
   /// A level that keeps more than this share of the one before is the group's last: its border
