@@ -199,9 +199,7 @@ template <class Shows> void settle_seen(std::vector<std::uint8_t>& seen, const S
   for (std::uint32_t i = 0; i < seen.size(); ++i)
     if (seen[i]) seen[i] = shows(i);
 }
-} // namespace
 
-namespace {
 /// The clusters of the levels `h` chooses for `cam` into `active`; their triangles into *n and
 /// the groups' mean level into *level.
 void cut_of(const geometry::lod_hierarchy& h, const camera& cam, int height, double max_pixels, std::vector<std::uint32_t>& active,
