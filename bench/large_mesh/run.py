@@ -9,7 +9,8 @@
 dragon-xN.ply is made once into --cache by build/bench/large_mesh/ecove_make_large_mesh (deploy/
 build.sh --bench) and checked by its SHA-256 against the digest file written beside it; it is
 never committed. --baseline runs a second ecove binary on the same meshes, alternating with the
-first, for figures side by side. Stages come from the data server's log lines, timed as they
+first, for figures side by side; --baseline-args gives its runs more options (the same binary
+with "--lod off": the level of detail's figures in docs/lod.md). Stages come from the data server's log lines, timed as they
 arrive: load, partition, normals and closure, CAMP's plan, mask proxies (builds that print
 them), scene parts, distribution (from the parts until the ring is ready: transfer and the agents'
 setup), first frame (ring ready to the first frame written), then the median frame interval.
@@ -120,14 +121,14 @@ def stages_of(seen, where, run_dir):
     return r
 
 
-def run_once(ecove, mesh, args, out):
-    """One `ecove cluster` run: its stages in ms, frame interval, peak RSS in MB."""
+def run_once(ecove, mesh, args, out, extra=()):
+    """One `ecove cluster` run (with the options `extra` too): its stages in ms, frame interval, peak RSS in MB."""
     shutil.rmtree(out, ignore_errors=True)
     os.makedirs(out)
     w, h = args.size.split("x")
     cmd = ["/usr/bin/time", "-f", "peak_rss_kb %M", ecove, "cluster", "--mesh", mesh, "--agents", str(args.agents),
            "--frames", str(args.frames), "--masks", "complement", "--width", w, "--height", h, "--no-png",
-           "--out", os.path.join(out, "run")] + ([] if args.reference else ["--no-reference"])
+           "--out", os.path.join(out, "run")] + ([] if args.reference else ["--no-reference"]) + list(extra)
     if args.frame_timeout:  # a frame of x64 on two cores takes longer than the default 10 s
         config = os.path.join(out, "bench.toml")
         with open(config, "w") as f:
@@ -311,6 +312,9 @@ def main():
     ap.add_argument("--meshes", default="dragon,x4,x16")
     ap.add_argument("--ecove", default=os.path.join(ROOT, "build", "src", "app", "ecove"))
     ap.add_argument("--baseline", help="a second ecove binary, run alternately on the same meshes")
+    ap.add_argument("--baseline-args", default="",
+                    help="more `ecove cluster` options for the baseline's runs, one process only (e.g. \"--lod off\" "
+                         "with --baseline the same binary)")
     ap.add_argument("--maker", default=os.path.join(ROOT, "build", "bench", "large_mesh", "ecove_make_large_mesh"))
     ap.add_argument("--agents", type=int, default=4)
     ap.add_argument("--frames", type=int, default=6)
@@ -331,6 +335,8 @@ def main():
     programs = {"ecove": args.ecove}
     if args.baseline:
         programs["baseline"] = args.baseline
+    if args.baseline_args and (not args.baseline or args.nodes or args.both):
+        sys.exit("large_mesh: --baseline-args needs --baseline, and one process (not --nodes or --both)")
     # label -> (binary, one process per node?)
     modes = [False, True] if args.both else [args.nodes]
     binaries = {}
@@ -351,7 +357,8 @@ def main():
             for label, (binary, nodes) in binaries.items():
                 print(f"{name}, {label}, run {run + 1} of {args.runs}", file=sys.stderr, flush=True)
                 where = os.path.join(args.out, f"{name}-{label.replace('/', '-')}-{run}")
-                r = run_nodes(binary, mesh, args, where) if nodes else run_once(binary, mesh, args, where)
+                extra = args.baseline_args.split() if label == "baseline" else []
+                r = run_nodes(binary, mesh, args, where) if nodes else run_once(binary, mesh, args, where, extra)
                 r.update({"mesh": name, "binary": label, "run": run})
                 results.append(r)
     stages = ["load", "partition", "normals_closure", "camp_plan", "mask_proxies", "scene_parts", "distribution",
