@@ -201,7 +201,7 @@ template <class Shows> void settle_seen(std::vector<std::uint8_t>& seen, const S
 }
 
 /// The clusters of the levels `h` chooses for `cam` into `active`; their triangles into *n and
-/// the groups' mean level into *level.
+/// the mean rank of the levels in the cut into *level.
 void cut_of(const geometry::lod_hierarchy& h, const camera& cam, int height, double max_pixels, std::vector<std::uint32_t>& active,
             std::size_t* n, double* level) {
   const glm::dmat4 view(cam.view);
@@ -211,11 +211,11 @@ void cut_of(const geometry::lod_hierarchy& h, const camera& cam, int height, dou
   active.clear();
   std::size_t triangles = 0;
   double level_sum = 0.0;
-  for (std::size_t g = 0; g < levels.size(); ++g) {
-    const auto& l = h.levels[levels[g]];
+  for (const auto index : levels) {
+    const auto& l = h.levels[index];
     for (std::uint32_t c = l.first_cluster; c < l.first_cluster + l.clusters; ++c) active.push_back(c);
     triangles += l.triangles;
-    level_sum += levels[g] - h.groups[g].first_level;
+    level_sum += l.rank;
   }
   if (n) *n = triangles;
   if (level) *level = levels.empty() ? 0.0 : level_sum / double(levels.size());

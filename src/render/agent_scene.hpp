@@ -56,7 +56,7 @@ struct agent_draw_counts {
   std::size_t own_first = 0;   ///< of `own`, triangles drawn in the first pass (seen last frame)
   double pyramid_ms = 0.0;     ///< reading the first pass's depth back and building the pyramid
   /// With a level of detail: the triangles of the levels chosen (before any culling; the owned
-  /// triangles without one), and the groups' mean level (0: full detail).
+  /// triangles without one), and the cut's mean rank (simplifications from full detail).
   std::size_t own_cut = 0;
   double lod_level = 0.0;
 };
@@ -91,7 +91,7 @@ public:
   std::size_t own_clusters() const { return own_clusters_.size(); }
   /// Own triangles at full detail.
   std::size_t own_triangles() const { return own_full_; }
-  /// Groups and levels of the level of detail (none without one).
+  /// Nodes of the level of detail's tree (leaves and inner) and their levels; none without one.
   std::size_t lod_groups() const { return lod_.groups.size(); }
   std::size_t lod_levels() const { return lod_.levels.size(); }
   /// Right after render or render_with_depth: the own triangles of clusters with a pixel on

@@ -1,0 +1,2 @@
+ecove_add_bench(ecove_bench_raycast raycast.cpp)
+target_link_libraries(ecove_bench_raycast PRIVATE ecove_render embree)
