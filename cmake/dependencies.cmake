@@ -7,6 +7,7 @@ find_package(Threads REQUIRED)
 find_package(meshoptimizer REQUIRED)       # meshoptimizer::meshoptimizer (Debian libmeshoptimizer-dev 0.18)
 find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)   # OpenGL::OpenGL (no GLX), OpenGL::EGL
 find_package(PNG REQUIRED)                             # PNG::PNG
+find_package(ZLIB REQUIRED)                            # ZLIB::ZLIB (gzipped meshes: mesh.ply.gz)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(sodium REQUIRED IMPORTED_TARGET libsodium)   # PkgConfig::sodium
 pkg_check_modules(turbojpeg REQUIRED IMPORTED_TARGET libturbojpeg) # PkgConfig::turbojpeg (libturbojpeg0-dev 2.1)

@@ -15,7 +15,7 @@ root="$(cd "$(dirname "$0")/.." && pwd)"
 build="${FUZZ_BUILD:-$root/build-fuzz}"
 seconds="${FUZZ_SECONDS:-20}"
 jobs="${FUZZ_BUILD_JOBS:-$(nproc 2>/dev/null || echo 2)}"
-all_targets=(mesh_ply mesh_obj mesh_off mesh_stl partition_file cluster_config wire_blocks gossip_decode sealed_open
+all_targets=(mesh_ply mesh_obj mesh_off mesh_stl mesh_ply_gz partition_file cluster_config wire_blocks gossip_decode sealed_open
              active_pixels)
 targets=("$@")
 [ ${#targets[@]} -eq 0 ] && targets=("${all_targets[@]}")

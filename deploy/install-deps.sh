@@ -22,7 +22,7 @@ packages=(
   build-essential cmake ccache pkg-config git ca-certificates
   libopenmesh-dev libglm-dev catch2 libcli11-dev nlohmann-json3-dev
   libcaf-dev libegl-dev libgl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri libgbm-dev
-  libsodium-dev libpng-dev liblz4-dev libtomlplusplus-dev libmeshoptimizer-dev
+  libsodium-dev libpng-dev zlib1g-dev liblz4-dev libtomlplusplus-dev libmeshoptimizer-dev
   libcivetweb-dev libturbojpeg0-dev
 )
 testlan_packages=(iptables iproute2 libnetfilter-queue-dev openssh-server openssh-client faketime iputils-ping python3)

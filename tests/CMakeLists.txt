@@ -51,7 +51,7 @@ add_executable(ecove_tests
 )
 target_include_directories(ecove_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(ecove_tests PRIVATE ecove_checks ecove_geometry ecove_render ecove_actors ecove_security PkgConfig::sodium Catch2::Catch2 nlohmann_json::nlohmann_json)
-target_link_libraries(ecove_tests PRIVATE ecove_gossip OpenMeshCore PkgConfig::turbojpeg PNG::PNG)
+target_link_libraries(ecove_tests PRIVATE ecove_gossip OpenMeshCore PkgConfig::turbojpeg PNG::PNG ZLIB::ZLIB)
 target_compile_definitions(ecove_tests PRIVATE
   ECOVE_DEFAULT_MESH_DIR="${PROJECT_SOURCE_DIR}/../shared/meshes"
   ECOVE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

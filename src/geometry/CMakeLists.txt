@@ -28,4 +28,4 @@ add_library(ecove_geometry STATIC
   mesh_closure.cpp
 )
 target_include_directories(ecove_geometry PUBLIC ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(ecove_geometry PUBLIC glm::glm PRIVATE OpenMeshCore OpenMeshTools meshoptimizer::meshoptimizer PkgConfig::sodium)
+target_link_libraries(ecove_geometry PUBLIC glm::glm PRIVATE OpenMeshCore OpenMeshTools meshoptimizer::meshoptimizer PkgConfig::sodium ZLIB::ZLIB)

@@ -38,6 +38,7 @@
 #include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
+#include <zlib.h>
 
 #include "geometry/release_memory.hpp"
 
@@ -72,15 +73,75 @@ std::string quoted(std::string_view s) {
 
 // ---- bytes and text --------------------------------------------------------------------
 
-mesh_format format_of(const fs::path& file) {
+std::string lower_extension(const fs::path& file) {
   std::string ext = file.extension().string();
   for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return ext;
+}
+
+/// "mesh.ply.gz" and the like: gzip around one of the formats.
+bool is_gzipped(const fs::path& file) { return lower_extension(file) == ".gz"; }
+
+mesh_format format_of(const fs::path& file) {
+  const fs::path inner = is_gzipped(file) ? file.stem() : file;
+  const std::string ext = lower_extension(inner);
   if (ext == ".ply") return mesh_format::ply;
   if (ext == ".obj") return mesh_format::obj;
   if (ext == ".off") return mesh_format::off;
   if (ext == ".stl") return mesh_format::stl;
-  const std::string shown = ext.empty() ? "no file extension" : "'" + file.extension().string() + "'";
-  fail(file, "unknown mesh format " + shown + " (expected .ply, .obj, .off or .stl)");
+  const std::string shown = ext.empty() ? "no file extension" : "'" + inner.extension().string() + "'";
+  fail(file, "unknown mesh format " + shown + (is_gzipped(file) ? " inside .gz" : "") +
+                 " (expected .ply, .obj, .off or .stl, each maybe gzipped: .ply.gz)");
+}
+
+/// The most a gzipped mesh may inflate to: beyond it the file is refused, not read into memory
+/// (a gzip bomb inflates about 1000-fold).
+constexpr std::size_t max_inflated_bytes = std::size_t{64} << 30;
+
+/// The gzip (or zlib) stream in `packed`, inflated; concatenated gzip members are read one after
+/// another, as gunzip does. Throws naming the file for data that is not gzip, a stream cut
+/// short, or more than max_inflated_bytes.
+std::string inflate_all(const fs::path& file, std::string_view packed) {
+  z_stream z{};
+  if (inflateInit2(&z, 15 + 32) != Z_OK) fail(file, "cannot start zlib"); // 15 + 32: gzip or zlib header, found by itself
+  std::string out;
+  out.resize(std::min<std::size_t>(std::max<std::size_t>(packed.size() * 4, 1 << 16), max_inflated_bytes));
+  std::size_t in_done = 0, out_done = 0;
+  int rc = Z_OK;
+  const auto give_up = [&](const std::string& why) {
+    inflateEnd(&z);
+    fail(file, why);
+  };
+  while (true) {
+    if (out_done == out.size()) {
+      if (out.size() >= max_inflated_bytes)
+        give_up("inflates to more than " + std::to_string(max_inflated_bytes >> 30) + " GiB: refused");
+      out.resize(std::min(out.size() * 2, max_inflated_bytes));
+    }
+    const std::size_t in_piece = std::min<std::size_t>(packed.size() - in_done, 1u << 30);
+    const std::size_t out_piece = std::min<std::size_t>(out.size() - out_done, 1u << 30);
+    z.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(packed.data() + in_done));
+    z.avail_in = static_cast<uInt>(in_piece);
+    z.next_out = reinterpret_cast<Bytef*>(out.data() + out_done);
+    z.avail_out = static_cast<uInt>(out_piece);
+    rc = inflate(&z, Z_NO_FLUSH);
+    in_done += in_piece - z.avail_in;
+    out_done += out_piece - z.avail_out;
+    if (rc == Z_STREAM_END) {
+      if (in_done == packed.size()) break;
+      inflateReset(&z); // another gzip member follows
+      continue;
+    }
+    if (rc == Z_BUF_ERROR && in_done == packed.size() && z.avail_out > 0)
+      give_up("gzip data cut short (" + std::to_string(packed.size()) + " bytes read, " + std::to_string(out_done) +
+              " inflated)");
+    if (rc != Z_OK && rc != Z_BUF_ERROR)
+      give_up(std::string("not valid gzip data (zlib: ") + (z.msg ? z.msg : "error " + std::to_string(rc)) + ")");
+  }
+  inflateEnd(&z);
+  out.resize(out_done);
+  out.shrink_to_fit();
+  return out;
 }
 
 /// The whole file in memory (read, not mapped: a file truncated while mapped would kill us
@@ -136,6 +197,15 @@ private:
   std::size_t size_ = 0;
 };
 
+/// Offset of the first NUL byte in the start of a text file, if any; none for "OFF BINARY",
+/// which read_off names.
+std::optional<std::size_t> nul_in_text(std::string_view text) {
+  const std::size_t at = text.find('\0');
+  if (at == std::string_view::npos) return std::nullopt;
+  if (text.substr(0, std::min(text.find('\n'), at)).find("BINARY") != std::string_view::npos) return std::nullopt;
+  return at;
+}
+
 /// Offset of the first NUL byte among the file's first `limit` bytes, if any: text formats hold
 /// none, so a binary or zero-filled file is refused before the whole of it is read.
 std::optional<std::size_t> early_nul(const fs::path& file, std::size_t limit) {
@@ -150,11 +220,7 @@ std::optional<std::size_t> early_nul(const fs::path& file, std::size_t limit) {
     done += static_cast<std::size_t>(n);
   }
   ::close(fd);
-  const std::string_view text(head.data(), done);
-  const std::size_t at = text.find('\0');
-  if (at == std::string_view::npos) return std::nullopt;
-  if (text.substr(0, std::min(text.find('\n'), at)).find("BINARY") != std::string_view::npos) return std::nullopt; // OFF BINARY: read_off names it
-  return at;
+  return nul_in_text(std::string_view(head.data(), done));
 }
 
 bool is_space(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; }
@@ -867,9 +933,35 @@ void read_obj(const fs::path& file, std::string_view text, raw_mesh& raw) {
 
 // ---- STL -------------------------------------------------------------------------------
 
+/// What starts an ascii STL, by its grammar: "solid" (any case) as the first word, then, after
+/// the rest of that line (the name, maybe none), "facet" or "endsolid". Line ends may be "\n",
+/// "\r\n" or "\r". Empty when it is ascii STL; otherwise why not, for the error message.
+std::string not_ascii_stl(std::string_view bytes) {
+  const auto space = [](char c) { return is_space(c) || c == '\n'; };
+  const auto word_at = [&](std::size_t& i) {
+    while (i < bytes.size() && space(bytes[i])) ++i;
+    const std::size_t b = i;
+    while (i < bytes.size() && !space(bytes[i])) ++i;
+    std::string w(bytes.substr(b, i - b));
+    for (char& c : w) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    return w;
+  };
+  if (bytes.substr(0, 1024).find('\0') != std::string_view::npos) return "it holds NUL bytes";
+  std::size_t i = 0;
+  if (word_at(i) != "solid") return "it does not start with 'solid'";
+  while (i < bytes.size() && bytes[i] != '\n' && bytes[i] != '\r') ++i; // the solid's name
+  const std::size_t at = i;
+  const std::string second = word_at(i);
+  if (second == "facet" || second == "endsolid") return {};
+  std::size_t b = at;
+  while (b < bytes.size() && space(bytes[b])) ++b;
+  return "'solid' is followed by " + (second.empty() ? std::string("nothing") : quoted(bytes.substr(b, i - b))) +
+         ", not 'facet' or 'endsolid'";
+}
+
 /// Binary exactly when the size is 84 + 50 * (header count), whatever the 80-byte header says
-/// (many binary exporters start it with "solid"); otherwise ascii, which must start with
-/// "solid". Every corner becomes its own vertex; read_mesh welds equal points afterwards.
+/// (many binary exporters start it with "solid"); otherwise ascii, recognised by its grammar
+/// (not_ascii_stl). Every corner becomes its own vertex; read_mesh welds equal points afterwards.
 void read_stl(const fs::path& file, std::string_view bytes, raw_mesh& raw) {
   const std::uint64_t size = bytes.size();
   if (size >= 84) {
@@ -892,17 +984,23 @@ void read_stl(const fs::path& file, std::string_view bytes, raw_mesh& raw) {
       return;
     }
   }
-  std::string_view head = bytes;
-  const bool ascii = next_token(head) == "solid" && bytes.substr(0, 1024).find('\0') == std::string_view::npos;
-  if (!ascii) {
-    if (size < 84) fail(file, "not an STL file (too short for binary, no 'solid' line)");
+  if (const std::string why = not_ascii_stl(bytes); !why.empty()) {
+    const std::string ascii = "not ascii STL (" + why + ")";
+    if (size < 84) fail(file, ascii + ", and too short for binary STL (" + std::to_string(size) + " bytes, at least 84)");
     const std::uint64_t n = load<std::uint32_t>(bytes.data() + 80, false);
     const std::uint64_t want = 84 + 50 * n;
     if (size < want)
-      fail(file, truncated(n, (size - 84) / 50, "triangles") + " (" + std::to_string(size) + " bytes, needs " +
-                     std::to_string(want) + ")");
-    fail(file, "binary STL size mismatch: header declares " + std::to_string(n) + " triangles (" +
+      fail(file, ascii + ", and as binary STL " + truncated(n, (size - 84) / 50, "triangles") + " (" + std::to_string(size) +
+                     " bytes, needs " + std::to_string(want) + ")");
+    fail(file, ascii + ", and as binary STL its size mismatches the header: it declares " + std::to_string(n) + " triangles (" +
                    std::to_string(want) + " bytes) but the file has " + std::to_string(size) + " bytes");
+  }
+  // Old Mac line ends ("\r" alone): lines are split at "\n" below.
+  std::string cr_only;
+  if (bytes.find('\n') == std::string_view::npos && bytes.find('\r') != std::string_view::npos) {
+    cr_only.assign(bytes);
+    std::replace(cr_only.begin(), cr_only.end(), '\r', '\n');
+    bytes = cr_only;
   }
   // Ascii: one or more "solid [name]" ... "endsolid [name]" blocks of
   // "facet normal n n n / outer loop / vertex x y z (three times) / endloop / endfacet".
@@ -1060,19 +1158,33 @@ std::string precision_warning(const triangle_mesh& mesh) {
 triangle_mesh read_mesh(const std::filesystem::path& file, mesh_load_report* report,
                         const std::function<void(double)>& hear) {
   const mesh_format fmt = format_of(file);
-  if (fmt == mesh_format::obj || fmt == mesh_format::off) {
+  const bool gzipped = is_gzipped(file);
+  const bool text = fmt == mesh_format::obj || fmt == mesh_format::off;
+  const auto refuse_nul = [&](std::size_t at) {
+    fail(file, std::string("not a text ") + (fmt == mesh_format::obj ? "OBJ" : "OFF") + " file (a NUL byte at offset " +
+                   std::to_string(at) + (gzipped ? " once inflated" : "") + ")");
+  };
+  if (text && !gzipped) {
     std::error_code ec;
     if (fs::is_regular_file(file, ec))
-      if (const auto at = early_nul(file, 1 << 16))
-        fail(file, std::string("not a text ") + (fmt == mesh_format::obj ? "OBJ" : "OFF") + " file (a NUL byte at offset " +
-                       std::to_string(*at) + ")");
+      if (const auto at = early_nul(file, 1 << 16)) refuse_nul(*at);
   }
   raw_mesh raw;
   mesh_load_report r;
   { // the file's bytes are let go as soon as they are parsed
     load_progress progress{&hear};
-    const file_bytes contents(file, &progress);
-    const std::string_view bytes = contents.view();
+    std::optional<file_bytes> contents(std::in_place, file, &progress);
+    std::string inflated;
+    std::string_view bytes = contents->view();
+    if (gzipped) {
+      inflated = inflate_all(file, bytes);
+      contents.reset();
+      bytes = inflated;
+      if (bytes.empty()) fail(file, "empty once inflated");
+      if (text)
+        if (const auto at = nul_in_text(bytes.substr(0, 1 << 16))) refuse_nul(*at);
+      progress.total = bytes.size(); // parsing counts in inflated bytes
+    }
     switch (fmt) {
     case mesh_format::ply: read_ply(file, bytes, raw, r.warnings, progress); break;
     case mesh_format::off: read_off(file, bytes, raw); break;

@@ -1,5 +1,5 @@
 /// read_mesh on arbitrary bytes written to a file of one extension (ECOVE_FUZZ_EXT: ".ply",
-/// ".obj", ".off", ".stl"; one target per format, so each keeps a corpus of its own).
+/// ".obj", ".off", ".stl", ".ply.gz"; one target per format, so each keeps a corpus of its own).
 /// mesh_error is read_mesh's error channel; anything else it throws crashes the fuzzer. On
 /// success, triangle_mesh's documented invariants are checked.
 

@@ -1,5 +1,7 @@
 #include <catch2/catch.hpp>
 
+#include <zlib.h>
+
 #include "test_meshes.hpp"
 
 #include <algorithm>
@@ -427,7 +429,7 @@ TEST_CASE("read_mesh: concurrent reads give the same meshes", "[geometry]") {
 
 TEST_CASE("read_mesh: unknown extension", "[geometry]") {
   CHECK_THAT(error_of("points.xyz"),
-             Contains("points.xyz: unknown mesh format '.xyz' (expected .ply, .obj, .off or .stl)"));
+             Contains("points.xyz: unknown mesh format '.xyz' (expected .ply, .obj, .off or .stl, each maybe gzipped: .ply.gz)"));
   CHECK_THAT(error_of("no_extension"), Contains("no_extension") && Contains("unknown mesh format"));
 }
 
@@ -662,6 +664,74 @@ TEST_CASE("read_mesh: binary PLY data starts right after the end_header line, wh
   CHECK(read_mesh(dir.write("crlf.ply", crlf)).faces.size() == 2);
 }
 
+/// `bytes` as one gzip member (zlib's deflate with a gzip header).
+std::string gzipped(const std::string& bytes) {
+  z_stream z{};
+  REQUIRE(deflateInit2(&z, Z_BEST_SPEED, Z_DEFLATED, 15 + 16, 8, Z_DEFAULT_STRATEGY) == Z_OK); // 15 + 16: gzip header
+  std::string out(deflateBound(&z, static_cast<uLong>(bytes.size())) + 32, '\0');
+  z.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(bytes.data()));
+  z.avail_in = static_cast<uInt>(bytes.size());
+  z.next_out = reinterpret_cast<Bytef*>(out.data());
+  z.avail_out = static_cast<uInt>(out.size());
+  REQUIRE(deflate(&z, Z_FINISH) == Z_STREAM_END);
+  out.resize(z.total_out);
+  deflateEnd(&z);
+  return out;
+}
+
+std::string file_text(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+TEST_CASE("read_mesh: gzipped meshes read as their plain files do, in every format", "[geometry]") {
+  const scratch_dir dir;
+  const std::vector<stl_triangle> tris = {{{{0, 0, 0}, {1, 0, 0}, {1, 1, 0}}}, {{{1, 1, 0}, {0, 1, 0}, {0, 0, 0}}}};
+  std::vector<std::pair<std::string, std::string>> files = {
+      {"a.stl", ascii_stl(tris)}, {"b.stl", binary_stl(tris)},
+      {"square.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n"},
+      {"square.off", "OFF\n4 1 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n"}};
+  files.push_back({"square_and_triangle.ply", file_text(fixture("square_and_triangle.ply"))});
+  files.push_back({"le.ply", binary_ply(square)});
+  files.push_back({"be.ply", binary_ply(square, true, "double")});
+  for (const auto& [name, bytes] : files) {
+    INFO(name);
+    const triangle_mesh plain = read_mesh(dir.write(name, bytes));
+    mesh_load_report report;
+    const triangle_mesh packed = read_mesh(dir.write(name + ".gz", gzipped(bytes)), &report);
+    CHECK(packed.vertices == plain.vertices);
+    CHECK(packed.faces == plain.faces);
+    CHECK(report.format == fs::path(name).extension().string().substr(1));
+    // Upper-case extensions too.
+    CHECK(read_mesh(dir.write("UPPER" + fs::path(name).extension().string() + ".GZ", gzipped(bytes))).faces == plain.faces);
+  }
+  // Two gzip members one after the other, as `cat a.gz b.gz` makes them: the halves of one file.
+  const std::string obj = files[2].second;
+  CHECK(read_mesh(dir.write("halves.obj.gz", gzipped(obj.substr(0, 20)) + gzipped(obj.substr(20)))).faces.size() == 2);
+  // A real mesh, the bunny, gzipped here.
+  if (const auto* bunny = ecove::testing::need_mesh("bunny.ply", "a gzipped real mesh reads as the plain one")) {
+    const triangle_mesh m = read_mesh(dir.write("bunny.ply.gz", gzipped(file_text(*find_mesh("bunny.ply")))));
+    CHECK(m.faces == bunny->faces);
+    CHECK(m.vertices == bunny->vertices);
+  }
+}
+
+TEST_CASE("read_mesh: a bad gzipped mesh is refused, naming the file and what is wrong", "[geometry]") {
+  const scratch_dir dir;
+  const std::string obj = "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n";
+  const std::string packed = gzipped(obj);
+  check_error(dir.write("plain.obj.gz", obj), "plain.obj.gz: not valid gzip data (zlib: incorrect header check)");
+  check_error(dir.write("cut.obj.gz", packed.substr(0, packed.size() / 2)), "cut.obj.gz: gzip data cut short");
+  check_error(dir.write("empty.obj.gz", ""), "empty.obj.gz: empty file");
+  check_error(dir.write("nothing.obj.gz", gzipped("")), "nothing.obj.gz: empty once inflated");
+  check_error(dir.write("points.xyz.gz", packed), "points.xyz.gz: unknown mesh format '.xyz' inside .gz");
+  check_error(dir.write("bare.gz", packed), "bare.gz: unknown mesh format no file extension inside .gz");
+  check_error(dir.write("nul.obj.gz", gzipped("v 0 0 0\n" + std::string(4, '\0'))),
+              "nul.obj.gz: not a text OBJ file (a NUL byte at offset 8 once inflated)");
+  // The inner format's own errors name the .gz file.
+  check_error(dir.write("bad_index.obj.gz", gzipped("v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 7\n")), "bad_index.obj.gz: ");
+}
+
 TEST_CASE("read_mesh: ascii STL is read by its grammar", "[geometry]") {
   // OpenMesh 9 took the three lines after any line containing "outer" as corners.
   const scratch_dir dir;
@@ -679,10 +749,34 @@ TEST_CASE("read_mesh: ascii STL is read by its grammar", "[geometry]") {
   const triangle_mesh m = read_mesh(dir.write("two.stl", two));
   CHECK(m.faces.size() == 2);
   CHECK(m.vertices.size() == 4);
+  // A bare "solid" line with each line end: LF (as several CAD and meshing tools write it: it
+  // was refused, its spaces read as a binary triangle count), CRLF, CR alone. The 80 bytes of a
+  // padded name make the binary size test read text as a count too.
+  const std::string padded = ascii_stl({{{{0, 0, 0}, {1, 0, 0}, {1, 1, 0}}}, {{{1, 1, 0}, {0, 1, 0}, {0, 0, 0}}}});
+  for (const char* end : {"\n", "\r\n", "\r"}) {
+    std::string text = padded;
+    text.replace(0, text.find('\n'), "solid");
+    std::string with_end;
+    for (char c : text) with_end += c == '\n' ? std::string(end) : std::string(1, c);
+    INFO("line end " << (end[0] == '\r' ? (end[1] ? "CRLF" : "CR") : "LF"));
+    const triangle_mesh bare = read_mesh(dir.write("bare.stl", with_end));
+    CHECK(bare.faces.size() == 2);
+    CHECK(bare.vertices.size() == 4);
+    // A solid named by spaces: the first 84 bytes are all text.
+    const std::string spaced = "solid" + std::string(90, ' ') + with_end.substr(5);
+    CHECK(read_mesh(dir.write("spaced.stl", spaced)).faces.size() == 2);
+  }
   // A binary STL whose 80-byte header starts with "solid" is binary (its size says so).
   std::string binary = binary_stl(one);
   binary.replace(0, 6, "solid ");
   CHECK(read_mesh(dir.write("solid_header.stl", binary)).faces.size() == 1);
+  // Cut short, it is neither, and the error says why for both.
+  check_error(dir.write("solid_header_cut.stl", binary.substr(0, binary.size() - 10)),
+              "solid_header_cut.stl: not ascii STL (it holds NUL bytes), and as binary STL truncated: header declares 1 "
+              "triangles, file holds 0 (124 bytes, needs 134)");
+  // Text after "solid" that is not STL's grammar.
+  check_error(dir.write("prose.stl", "solid modelling is fun\nreally it is\n" + std::string(100, 'x')),
+              "prose.stl: not ascii STL ('solid' is followed by 'really', not 'facet' or 'endsolid'), and as binary STL");
   std::string missing = ascii_stl(one);
   missing.erase(missing.find("endloop"), 8);
   check_error(dir.write("no_endloop.stl", missing), "ascii STL line 7: expected 'endloop' after three vertices");
