@@ -1,5 +1,5 @@
 #pragma once
-/// Reading PLY, OBJ, OFF and STL files into a triangle_mesh, coordinates in double.
+/// Reading PLY, OBJ, OFF and STL files, maybe gzipped, into a triangle_mesh, coordinates in double.
 
 #include <cstddef>
 #include <filesystem>
@@ -31,8 +31,9 @@ struct mesh_load_report {
   std::vector<std::string> warnings;    ///< what was read leniently, each naming the file and line
 };
 
-/// Reads PLY (ascii and binary; x y z of any scalar type), OBJ, OFF or STL, chosen by the
-/// file's extension, in one pass, coordinates parsed straight into double. Polygons are
+/// Reads PLY (ascii and binary; x y z of any scalar type), OBJ, OFF or STL (ascii, told by its
+/// grammar, or binary), chosen by the file's extension; gzipped too (".ply.gz": inflated in
+/// memory first, at most 64 GiB). In one pass, coordinates parsed straight into double. Polygons are
 /// fan-triangulated, unreferenced vertices dropped, STL vertices welded (identical
 /// coordinates). Faces around non-manifold edges are kept and counted in
 /// report->non_manifold_edges.
