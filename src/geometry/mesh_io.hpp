@@ -33,8 +33,8 @@ struct mesh_load_report {
 
 /// Reads PLY (ascii and binary; x y z of any scalar type), OBJ, OFF or STL (ascii, told by its
 /// grammar, or binary), chosen by the file's extension; gzipped too (".ply.gz": inflated in
-/// memory first, at most 64 GiB). In one pass, coordinates parsed straight into double. Polygons are
-/// fan-triangulated, unreferenced vertices dropped, STL vertices welded (identical
+/// memory first, at most 64 GiB). In one pass, coordinates parsed straight into double.
+/// Polygons are fan-triangulated, unreferenced vertices dropped, STL vertices welded (identical
 /// coordinates). Faces around non-manifold edges are kept and counted in
 /// report->non_manifold_edges.
 /// Throws mesh_error naming the file for: missing or unreadable file, unknown extension, a
