@@ -27,6 +27,7 @@ add_executable(ecove_tests
   render/lod_render_test.cpp
   render/egl_context_test.cpp
   app/partition_command_test.cpp
+  app/render_command_test.cpp
   app/extremes_test.cpp
   app/enum_names_test.cpp
   actors/token_logic_test.cpp

@@ -13,3 +13,4 @@ add_executable(ecove
   keygen_command.cpp
 )
 target_link_libraries(ecove PRIVATE ecove_checks ecove_geometry ecove_render ecove_actors ecove_security CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_compile_definitions(ecove PRIVATE ECOVE_VERSION="${PROJECT_VERSION}")

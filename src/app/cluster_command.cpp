@@ -1,5 +1,6 @@
 #include "app/cluster_command.hpp"
 
+#include <cstdio>
 #include <filesystem>
 #include <iostream>
 
@@ -10,6 +11,7 @@
 #include "actors/cluster_config.hpp"
 #include "app/enum_option.hpp"
 #include "actors/runtime.hpp"
+#include "render/image.hpp"
 
 namespace ecove::app {
 namespace {
@@ -85,6 +87,10 @@ cluster_command::cluster_command(CLI::App& parent) {
 int cluster_command::run() const {
   try {
     const auto c = load(o_);
+    // A shorter run must not leave a longer one's frames beside its own (the compositor only
+    // writes; a standby compositor joining later must not clear what this run wrote).
+    if (const std::size_t n = render::remove_frame_files(c.out_dir))
+      std::printf("ecove cluster: removed %zu frame images of an earlier run from %s/\n", n, c.out_dir.c_str());
     const auto r = actors::run_in_process(c);
     if (r.rc != 0) std::cerr << "ecove cluster: error: " << r.message << "\n";
     return r.rc;

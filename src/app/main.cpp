@@ -76,6 +76,7 @@ int main(int argc, char** argv) {
   mallopt(M_MMAP_THRESHOLD, 256 << 20);
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
   CLI::App app{"ecove: Ellipsoidal Mesh Partitioning and collaborative rendering"};
+  app.set_version_flag("--version", "ecove " ECOVE_VERSION);
   app.require_subcommand(1);
   ecove::app::partition_command partition(app);
   ecove::app::render_command render(app);

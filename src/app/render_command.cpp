@@ -4,10 +4,12 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <optional>
 
 #include <nlohmann/json.hpp>
 #include <unistd.h>
@@ -41,6 +43,24 @@ double ms(clock_type::time_point a, clock_type::time_point b) {
 
 bool is_partition_file(const std::string& path) {
   return path.size() > 4 && path.substr(path.size() - 4) == ".ecp";
+}
+
+/// A new folder render-STEM-N in the current folder, N the first free from 1 (STEM: the input's
+/// name without folders and extensions, anything but letters, digits, '-' and '_' as '-').
+std::string fresh_output_folder(const std::string& input) {
+  namespace fs = std::filesystem;
+  std::string stem = fs::path(input).filename().string();
+  stem = stem.substr(0, stem.find('.'));
+  for (char& c : stem)
+    if (!std::isalnum(static_cast<unsigned char>(c)) && c != '-' && c != '_') c = '-';
+  if (stem.empty()) stem = "mesh";
+  for (unsigned n = 1; n < 100000; ++n) {
+    const std::string name = "render-" + stem + "-" + std::to_string(n);
+    std::error_code ec;
+    if (fs::create_directory(name, ec)) return name;
+    if (ec) throw std::runtime_error(name + ": cannot create the output folder here: " + ec.message());
+  }
+  throw std::runtime_error("render-" + stem + "-N: no free name for an output folder here");
 }
 
 } // namespace
@@ -98,8 +118,12 @@ render_command::render_command(CLI::App& parent) {
   cmd_->add_option("--width", width_, "Image width in pixels")->capture_default_str();
   cmd_->add_option("--height", height_, "Image height in pixels")->capture_default_str();
   cmd_->add_option("--pitch", pitch_, "Camera elevation in degrees")->capture_default_str();
-  cmd_->add_option("--out,-o", out_, "Output folder for frames, reference, diff images and timings.json")->required();
+  cmd_->add_option("--out,-o", out_,
+                   "Output folder for frames, reference, diff images and timings.json; an earlier run's frame images in "
+                   "it are removed first (default: a fresh folder render-MESH-N here)");
   cmd_->add_flag("--no-png", no_png_, "Skip writing PNGs (timing runs)");
+  cmd_->add_flag("--no-reference", no_reference_,
+                 "Draw no single-node reference: no reference_ or diff_ images and no accuracy figures");
 }
 
 int render_command::run() const {
@@ -108,9 +132,16 @@ int render_command::run() const {
   actors::stop_signal::set_handler([](int) {});
   try {
     namespace fs = std::filesystem;
-    std::error_code ec;
-    fs::create_directories(out_, ec);
-    if (ec || !fs::is_directory(out_)) throw std::runtime_error(out_ + ": cannot create the output folder");
+    const std::string out = out_.empty() ? fresh_output_folder(input_) : out_;
+    if (out_.empty()) {
+      std::printf("ecove render: writing to %s/\n", out.c_str());
+    } else {
+      std::error_code ec;
+      fs::create_directories(out, ec);
+      if (ec || !fs::is_directory(out)) throw std::runtime_error(out + ": cannot create the output folder");
+      if (const std::size_t n = remove_frame_files(out))
+        std::printf("ecove render: removed %zu frame images of an earlier run from %s/\n", n, out.c_str());
+    }
 
     // Data server: the scene, its fragments and masks.
     actors::scene sc; // what the data server holds: the scene is built in place
@@ -172,9 +203,12 @@ int render_command::run() const {
     renderer.set_scene(mesh, sc.normals, bounds);
     renderer.set_cull(cull.back, cull.front_ccw);
     // The single-node reference has a renderer of its own, as the compositor's node has.
-    gl_renderer reference_renderer(width_, height_);
-    reference_renderer.set_scene(mesh, sc.normals, bounds);
-    reference_renderer.set_cull(cull.back, cull.front_ccw);
+    std::optional<gl_renderer> reference_renderer;
+    if (!no_reference_) {
+      reference_renderer.emplace(width_, height_);
+      reference_renderer->set_scene(mesh, sc.normals, bounds);
+      reference_renderer->set_cull(cull.back, cull.front_ccw);
+    }
     // With back faces culled, also what the user loses against the mesh drawn whole.
     std::unique_ptr<gl_renderer> whole_renderer;
     if (cull.back) {
@@ -312,18 +346,20 @@ int render_command::run() const {
       jigsaw_counts counts;
       const rgba_image frame = classic ? composite_depth(parts) : composite_jigsaw(parts, &counts);
       const double cmp = ms(c0, clock_type::now());
-      const rgba_image reference = reference_renderer.render_reference(cam);
-      const auto diff = compare_images(reference, frame);
+      const rgba_image reference = no_reference_ ? rgba_image{} : reference_renderer->render_reference(cam);
+      const auto diff = no_reference_ ? image_difference{} : compare_images(reference, frame);
       nlohmann::json unculled = nullptr;
-      if (whole_renderer) {
+      if (whole_renderer && !no_reference_) {
         const auto d = compare_images(whole_renderer->render_reference(cam), frame);
         unculled = {{"mismatched_pixels", d.mismatched}, {"mismatched_share", d.mismatched_share},
                     {"psnr_db", std::isfinite(d.psnr_db) ? nlohmann::json(d.psnr_db) : nlohmann::json("inf")}};
       }
       if (!no_png_) {
-        write_png(fs::path(out_) / frame_file_name("frame", f), frame);
-        write_png(fs::path(out_) / frame_file_name("reference", f), reference);
-        write_png(fs::path(out_) / frame_file_name("diff", f), difference_image(reference, frame));
+        write_png(fs::path(out) / frame_file_name("frame", f), frame);
+        if (!no_reference_) {
+          write_png(fs::path(out) / frame_file_name("reference", f), reference);
+          write_png(fs::path(out) / frame_file_name("diff", f), difference_image(reference, frame));
+        }
       }
       rt_max_all.push_back(rt_max);
       clt_all.push_back(encode);
@@ -339,6 +375,9 @@ int render_command::run() const {
                         {"max_channel_error", diff.max_channel_error}, {"visibly_wrong_pixels", diff.visibly_wrong},
                         {"psnr_db", std::isfinite(diff.psnr_db) ? nlohmann::json(diff.psnr_db) : nlohmann::json("inf")},
                         {"against_unculled", unculled}});
+      if (no_reference_) // nothing to compare with: no figure rather than a zero
+        for (const char* k : {"mismatched_pixels", "mismatched_share", "max_channel_error", "visibly_wrong_pixels", "psnr_db"})
+          frames.back()[k] = nullptr;
       // Progress as the compositor shows it: in place on a terminal, else a line every tenth of
       // the run (at most every 100 frames) and at the end.
       const unsigned n = f + 1;
@@ -363,10 +402,10 @@ int render_command::run() const {
                           {"nodes", nodes}, {"renderer", context.renderer()}, {"frames", frames}};
     if (stopped_by)
       doc["stopped_early"] = {{"signal", actors::stop_signal::name(stopped_by)}, {"frames_done", done}, {"frames_asked", frames_}};
-    write_file_atomically(fs::path(out_) / "timings.json", doc.dump(2) + "\n");
+    write_file_atomically(fs::path(out) / "timings.json", doc.dump(2) + "\n");
     std::size_t mismatched = 0, conflicts = 0, holes = 0, bytes = 0;
     for (const auto& fr : frames) {
-      mismatched += fr["mismatched_pixels"].get<std::size_t>();
+      if (!no_reference_) mismatched += fr["mismatched_pixels"].get<std::size_t>();
       conflicts += fr["conflicts"].get<std::size_t>();
       holes += fr["holes"].get<std::size_t>();
       bytes += fr["bytes"].get<std::size_t>();
@@ -379,9 +418,13 @@ int render_command::run() const {
                 mask_triangles_max, *std::max_element(holds.begin(), holds.end()));
     std::printf("median per frame: RT (slowest agent) %.1f ms, CLT encode %.2f ms, CMP %.2f ms, %.0f bytes\n",
                 median(rt_max_all), median(clt_all), median(cmp_all), done ? double(bytes) / done : 0.0);
-    std::printf("against the reference: %zu mismatched pixels in all (%.4f%%), conflicts %zu, holes %zu\n", mismatched,
-                done ? 100.0 * double(mismatched) / (double(width_) * height_ * done) : 0.0, conflicts, holes);
-    std::printf("wrote %s/timings.json%s\n", out_.c_str(), no_png_ ? "" : " and frame_, reference_, diff_NNNN.png");
+    if (no_reference_)
+      std::printf("no reference drawn (--no-reference): conflicts %zu, holes %zu\n", conflicts, holes);
+    else
+      std::printf("against the reference: %zu mismatched pixels in all (%.4f%%), conflicts %zu, holes %zu\n", mismatched,
+                  done ? 100.0 * double(mismatched) / (double(width_) * height_ * done) : 0.0, conflicts, holes);
+    std::printf("wrote %s/timings.json%s\n", out.c_str(),
+                no_png_ ? "" : no_reference_ ? " and frame_NNNN.png" : " and frame_, reference_, diff_NNNN.png");
     if (stopped_by) {
       std::fprintf(stderr, "ecove render: stopped by %s after %u of %u frames (timings.json has them)\n",
                    actors::stop_signal::name(stopped_by).c_str(), done, frames_);

@@ -54,7 +54,7 @@ private:
   unsigned agents_ = 4, frames_ = 8;
   int width_ = 1024, height_ = 768;
   double mask_tolerance_ = 0.005, mask_budget_ = 0.15, mask_error_ = 0.01, pitch_ = 15.0;
-  bool no_png_ = false, no_scissor_ = false, no_clusters_ = false, visibility_ = false;
+  bool no_png_ = false, no_reference_ = false, no_scissor_ = false, no_clusters_ = false, visibility_ = false;
   unsigned cluster_triangles_ = 512;
 };
 

@@ -45,4 +45,10 @@ std::size_t covered_pixels(const rgba_image& image);
 /// "frame_0007.png" for ("frame", 7): the names of a run's per-frame images.
 std::string frame_file_name(const char* what, std::uint64_t frame);
 
+/// Removes the per-frame images an earlier run left in `dir` (frame_, reference_ and diff_
+/// followed by digits and ".png"; nothing else), so that a shorter run does not leave frames of
+/// a longer one beside its own. Returns how many; throws std::runtime_error naming a file it
+/// cannot remove. A missing folder has none.
+std::size_t remove_frame_files(const std::filesystem::path& dir);
+
 } // namespace ecove::render

@@ -1,6 +1,9 @@
+#include <algorithm>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <string>
+#include <vector>
 
 #include <png.h>
 #include <unistd.h>
@@ -63,6 +66,28 @@ std::size_t covered_pixels(const rgba_image& image) {
   std::size_t n = 0;
   for (std::size_t i = 3; i < image.pixels.size(); i += 4) n += image.pixels[i] == alpha_owned;
   return n;
+}
+
+std::size_t remove_frame_files(const std::filesystem::path& dir) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) return 0;
+  const auto is_frame_file = [](const std::string& name) {
+    for (const char* what : {"frame_", "reference_", "diff_"}) {
+      const std::string prefix = what;
+      if (name.size() <= prefix.size() + 4 || name.compare(0, prefix.size(), prefix) != 0) continue;
+      if (name.compare(name.size() - 4, 4, ".png") != 0) continue;
+      const auto digits = name.substr(prefix.size(), name.size() - prefix.size() - 4);
+      if (!digits.empty() && std::all_of(digits.begin(), digits.end(), [](char c) { return c >= '0' && c <= '9'; })) return true;
+    }
+    return false;
+  };
+  std::vector<fs::path> old;
+  for (const auto& e : fs::directory_iterator(dir, ec))
+    if (e.is_regular_file(ec) && is_frame_file(e.path().filename().string())) old.push_back(e.path());
+  for (const auto& p : old)
+    if (!fs::remove(p, ec) && ec) throw std::runtime_error(p.string() + ": cannot remove an earlier run's frame: " + ec.message());
+  return old.size();
 }
 
 std::string frame_file_name(const char* what, std::uint64_t frame) {

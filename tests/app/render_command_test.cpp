@@ -1,0 +1,100 @@
+// ecove render as a newcomer meets it (issue 30): one command, one picture, in a fresh folder it
+// names; --no-reference; an earlier run's frames removed, and nothing else; --version.
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <set>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "run_ecove.hpp"
+
+namespace fs = std::filesystem;
+
+using ecove::testing::run_ecove;
+using ecove::testing::run_shell;
+using ecove::testing::temp_dir;
+
+namespace {
+
+std::set<std::string> names_in(const fs::path& dir) {
+  std::set<std::string> out;
+  for (const auto& e : fs::directory_iterator(dir)) out.insert(e.path().filename().string());
+  return out;
+}
+
+const std::string small = " --agents 2 --width 64 --height 48";
+
+} // namespace
+
+TEST_CASE("ecove --version names the version", "[app]") {
+  const auto r = run_ecove("--version");
+  INFO(r.output);
+  CHECK(r.exit_code == 0);
+  CHECK(std::regex_search(r.output, std::regex("^ecove [0-9]+\\.[0-9]+\\.[0-9]+\n$")));
+}
+
+TEST_CASE("ecove render without --out writes into a fresh folder it names, a new one each run", "[app]") {
+  const fs::path dir = temp_dir();
+  const std::string in_dir = "cd \"" + dir.string() + "\" && \"" + ECOVE_BINARY + "\" ";
+  for (int run = 1; run <= 2; ++run) {
+    const auto r = run_shell(in_dir + "render gaea-sphere:5 --frames 2" + small);
+    INFO(r.output);
+    REQUIRE(r.exit_code == 0);
+    const std::string folder = "render-gaea-sphere-5-" + std::to_string(run);
+    CHECK_THAT(r.output, Catch::Contains("ecove render: writing to " + folder + "/"));
+    CHECK(names_in(dir / folder) == std::set<std::string>{"diff_0000.png", "diff_0001.png", "frame_0000.png", "frame_0001.png",
+                                                          "reference_0000.png", "reference_0001.png", "timings.json"});
+  }
+  fs::remove_all(dir);
+}
+
+TEST_CASE("ecove render --no-reference draws no reference: no reference or diff images, no accuracy figures", "[app]") {
+  const fs::path dir = temp_dir();
+  const auto r = run_ecove("render gaea-sphere:5 --frames 2 --no-reference -o \"" + dir.string() + "\"" + small);
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.output, Catch::Contains("no reference drawn (--no-reference)"));
+  CHECK(names_in(dir) == std::set<std::string>{"frame_0000.png", "frame_0001.png", "timings.json"});
+  std::ifstream in(dir / "timings.json");
+  const auto doc = nlohmann::json::parse(in);
+  REQUIRE(doc["frames"].size() == 2);
+  for (const auto& f : doc["frames"]) {
+    CHECK(f["mismatched_pixels"].is_null());
+    CHECK(f["psnr_db"].is_null());
+    CHECK(f["holes"].is_number()); // what needs no reference is still counted
+  }
+  fs::remove_all(dir);
+}
+
+TEST_CASE("ecove render -o: an earlier run's frame images are removed first, and nothing else", "[app]") {
+  const fs::path dir = temp_dir();
+  const std::string out = " -o \"" + dir.string() + "\"" + small;
+  REQUIRE(run_ecove("render gaea-sphere:5 --frames 3" + out).exit_code == 0);
+  for (const char* keep : {"notes.txt", "frame_final.png", "frame_0001.png.bak"}) std::ofstream(dir / keep) << "mine";
+  const auto r = run_ecove("render gaea-sphere:5 --frames 1" + out);
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.output, Catch::Contains("ecove render: removed 9 frame images of an earlier run from " + dir.string() + "/"));
+  CHECK(names_in(dir) == std::set<std::string>{"diff_0000.png", "frame_0000.png", "frame_0001.png.bak", "frame_final.png",
+                                               "notes.txt", "reference_0000.png", "timings.json"});
+  fs::remove_all(dir);
+}
+
+TEST_CASE("ecove cluster --out: an earlier run's frame images are removed first", "[app]") {
+  const fs::path dir = temp_dir();
+  for (const char* old : {"frame_0005.png", "diff_0005.png", "notes.txt"}) std::ofstream(dir / old) << "old";
+  const auto r = run_ecove("cluster --mesh gaea-sphere:5 --agents 2 --frames 1 --width 64 --height 48 --out \"" + dir.string() + "\"",
+                           "timeout 120 ");
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.output, Catch::Contains("ecove cluster: removed 2 frame images of an earlier run from " + dir.string() + "/"));
+  CHECK(!fs::exists(dir / "frame_0005.png"));
+  CHECK(!fs::exists(dir / "diff_0005.png"));
+  CHECK(fs::exists(dir / "notes.txt"));
+  CHECK(fs::exists(dir / "frame_0000.png"));
+  fs::remove_all(dir);
+}
