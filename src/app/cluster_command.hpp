@@ -21,6 +21,7 @@ struct config_overrides {
   std::optional<actors::cull_mode> cull;
   std::optional<actors::lod_mode> lod;
   std::optional<double> lod_error;
+  std::optional<double> pitch; ///< render.pitch, degrees
   std::optional<unsigned> agents;
   std::optional<std::uint64_t> frames;
   std::optional<int> width, height;

@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <regex>
 #include <set>
 #include <string>
@@ -96,5 +97,27 @@ TEST_CASE("ecove cluster --out: an earlier run's frame images are removed first"
   CHECK(!fs::exists(dir / "diff_0005.png"));
   CHECK(fs::exists(dir / "notes.txt"));
   CHECK(fs::exists(dir / "frame_0000.png"));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("ecove cluster --pitch sets the camera's elevation; out of range is a command-line error", "[app]") {
+  const fs::path dir = temp_dir();
+  const std::string run = "cluster --mesh gaea-sphere:5 --agents 2 --frames 1 --width 64 --height 48 --out \"";
+  std::string frame[2];
+  for (int k = 0; k < 2; ++k) {
+    const fs::path out = dir / (k ? "down" : "up");
+    const auto r = run_ecove(run + out.string() + "\" --pitch " + (k ? "-40" : "40"), "timeout 120 ");
+    INFO(r.output);
+    REQUIRE(r.exit_code == 0);
+    std::ifstream in(out / "frame_0000.png", std::ios::binary);
+    frame[k].assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    std::ifstream stats(out / "stats.json");
+    CHECK(nlohmann::json::parse(stats)["frames"][0]["mismatched_pixels"] == 0); // its reference is seen from there too
+  }
+  CHECK(!frame[0].empty());
+  CHECK(frame[0] != frame[1]);
+  const auto bad = run_ecove(run + (dir / "bad").string() + "\" --pitch 95");
+  CHECK(bad.exit_code == 2);
+  CHECK_THAT(bad.output, Catch::Contains("--pitch"));
   fs::remove_all(dir);
 }
