@@ -128,6 +128,9 @@ TEST_CASE("ecove cluster: one frame end to end in one process, exact masks equal
                            "timeout 120 ");
   INFO(r.output);
   REQUIRE(r.exit_code == 0);
+  // Found by name in the mesh folder: which file it took is said (issue 30).
+  CHECK_THAT(r.output, Catch::Contains("ecove cluster: scene.mesh \"bunny.ply\" is " +
+                                       fs::absolute(*ecove::geometry::find_mesh("bunny.ply")).lexically_normal().string() + "\n"));
   const auto s = stats_of(dir);
   CHECK(s["agents"] == 3);
   REQUIRE(s["frames"].size() == 1);
