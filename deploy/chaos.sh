@@ -97,7 +97,12 @@ case "$action" in
       done
       sleep 0.01
     done
-    echo "deploy/chaos.sh: no agent held the token" >&2
+    if ! grep -q '^token ' "$logdir"/*.log 2>/dev/null; then
+      echo "deploy/chaos.sh: no agent logged a token: kill-holder needs the chain token (--token chain," \
+        "render.token = \"chain\"); with overlap tokens, the default, several agents render at once" >&2
+    else
+      echo "deploy/chaos.sh: no agent held the token in 5 s" >&2
+    fi
     exit 1
     ;;
   wait-ready)

@@ -238,7 +238,10 @@ else
     [ ${#running[@]} -eq 0 ] || sleep 0.5
   done
 fi
-grep -v '^frame ' "$logdir/$ds.log" | tail -n 5
+# The compositor's summary (frames, accuracy, what it wrote), not the gossip goodbyes after it.
+summary=$(grep -hE '^[^ ]+: ([0-9]+ frames,|against the |wrote )' "$logdir/$ds.log" 2>/dev/null || true)
+if [ -n "$summary" ]; then echo "$summary"; else grep -v '^frame ' "$logdir/$ds.log" | tail -n 5; fi
+echo "deploy/cluster.sh: every node's log is in $logdir"
 if [ $rc -ne 0 ]; then
   for n in $names; do
     [ "$n" = "$ds" ] && continue

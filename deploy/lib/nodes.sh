@@ -104,6 +104,13 @@ signal_node() {
   local name=$1 sig=$2 p t
   p=$(awk -v n="$name" '$1 == n { p = $3 } END { if (p) print p }' "$logdir/pids")
   [ -n "$p" ] || { echo "deploy/chaos.sh: no node $name in $logdir/pids" >&2; return 1; }
-  t=$(on_host_of "$name" "date +%s%N; kill -$sig $p")
+  # Exit 3 there: the process is gone (a finished cluster, a node already dead), said in words.
+  local rc=0
+  t=$(on_host_of "$name" "kill -0 $p 2>/dev/null || exit 3; date +%s%N; kill -$sig $p") || rc=$?
+  if [ $rc -eq 3 ]; then
+    echo "deploy/chaos.sh: $name (pid $p) is not running: its cluster has ended, or it died" >&2
+    return 1
+  fi
+  [ $rc -eq 0 ] || { echo "deploy/chaos.sh: could not signal $name (pid $p): exit $rc" >&2; return 1; }
   echo "$p $t"
 }
