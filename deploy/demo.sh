@@ -22,7 +22,8 @@ for arg in "$@"; do
 done
 "$root/deploy/install-deps.sh"
 "$root/deploy/fetch-meshes.sh"
-"$root/deploy/build.sh" >/dev/null
+echo "demo.sh: building ecove (deploy/build.sh; minutes the first time)"
+"$root/deploy/build.sh"
 mkdir -p "$root/out"
 "$root/build/src/app/ecove" partition "$root/data/meshes/dragon.ply" \
   --schema gaea-3 --schema gaea-1 --schema gaea-4 --schema gaea-4,3,2 --schema gaea-8 \

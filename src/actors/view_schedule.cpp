@@ -23,12 +23,12 @@ std::string check_view(const view_spec& v) {
 }
 
 view_spec view_schedule::next(std::uint64_t frame) {
-  if (!live_) {
+  if (!following()) {
     view_spec v = home_;
     v.yaw = 360.0 * double(frame) / double(frames_ ? frames_ : 360);
     return v;
   }
-  if (mode_ == camera_mode::shared || own_.empty()) return mode_ == camera_mode::shared ? shared_ : home_;
+  if (mode_ == camera_mode::shared) return shared_;
   // Round robin in viewer order: the first viewer after the last one served.
   auto it = own_.upper_bound(last_);
   if (it == own_.end()) it = own_.begin();
@@ -48,7 +48,10 @@ bool view_schedule::update(const viewer_input& in) {
   view_spec v = in.view;
   v.yaw = std::fmod(v.yaw, 360.0);
   if (mode_ == camera_mode::shared) {
-    if (v.input > 0) shared_ = v; // a viewer that only connected does not move the others' view
+    if (v.input > 0) { // a viewer that only connected does not move the others' view
+      shared_ = v;
+      moved_ = true;
+    }
   } else {
     own_[v.viewer] = v;
   }

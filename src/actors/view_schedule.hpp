@@ -4,6 +4,8 @@
 /// camera: in shared mode there is one camera and whoever moves it last sets it; in own mode
 /// every connected viewer has its camera and frames go to them in turn. The schedule turns live
 /// at the first viewer_input: the compositor's node sends one (viewer 0) when its view starts.
+/// Live, it still orbits until a viewer takes the camera: in shared mode the first move, in own
+/// mode while a viewer is connected (issue 30: a demo nobody touches still turns).
 
 #include <cstdint>
 #include <map>
@@ -34,13 +36,17 @@ public:
   /// schedule live, in the input's camera mode. An input failing check_view is ignored (false).
   bool update(const viewer_input& in);
 
+  /// A live view is served (frames then go ahead by the live window).
   bool live() const { return live_; }
+  /// The viewers' cameras set the frames' views, no longer the orbit.
+  bool following() const { return live_ && (mode_ == camera_mode::shared ? moved_ : !own_.empty()); }
 
   std::size_t viewers() const { return own_.size(); }
   const view_spec& home() const { return home_; }
 
 private:
   bool live_ = false;
+  bool moved_ = false; ///< shared mode: a viewer has moved the camera
   camera_mode mode_ = camera_mode::shared;
   std::uint64_t frames_;
   view_spec home_, shared_;

@@ -32,7 +32,7 @@ TEST_CASE("check_view: finite angles, pitch within 89 degrees, distance 0.5 to 1
   CHECK_THAT(check_view({0, 0, nan, 0, 0}), Catch::Contains("distance nan"));
 }
 
-TEST_CASE("view schedule: the thesis's orbit until a live view starts", "[actors][web]") {
+TEST_CASE("view schedule: the thesis's orbit until a viewer takes the camera", "[actors][web]") {
   view_schedule s(20.0, 36);
   CHECK_FALSE(s.live());
   for (std::uint64_t f : {0u, 1u, 9u, 35u}) {
@@ -52,9 +52,14 @@ TEST_CASE("view schedule, shared camera: the last viewer to move sets everyone's
   start.mode = camera_mode::shared;
   CHECK(s.update(start)); // viewer 0: the view started
   CHECK(s.live());
-  CHECK(s.next(5).yaw == 0.0); // the home view, no longer the orbit
+  // Still the orbit, until a viewer moves the camera: a viewer that only connects does not stop it.
+  CHECK_FALSE(s.following());
+  CHECK(s.next(5).yaw == Approx(50.0));
   CHECK(s.next(5).pitch == 20.0);
+  CHECK(s.update(moved(5, 10, 0)));
+  CHECK(s.next(6).yaw == Approx(60.0));
   CHECK(s.update(moved(1, 30, 1)));
+  CHECK(s.following());
   CHECK(s.update(moved(2, 400, 7))); // taken modulo 360
   for (int f = 0; f < 3; ++f) {
     const auto v = s.next(f);
@@ -76,7 +81,8 @@ TEST_CASE("view schedule, own cameras: each connected viewer's view in turn, a l
   viewer_input start;
   start.mode = own;
   s.update(start);
-  CHECK(s.next(0).viewer == 0); // nobody yet: the home view
+  CHECK(s.next(3).viewer == 0); // nobody yet: the orbit
+  CHECK(s.next(3).yaw == Approx(30.0));
   s.update(moved(4, 40, 1, own));
   s.update(moved(2, 20, 1, own));
   s.update(moved(9, 90, 3, own));
@@ -93,4 +99,11 @@ TEST_CASE("view schedule, own cameras: each connected viewer's view in turn, a l
   std::vector<double> yaws;
   for (int f = 0; f < 4; ++f) yaws.push_back(s.next(f).yaw);
   CHECK(yaws == std::vector<double>{20, 45, 20, 45});
+  // Everyone gone: the orbit again.
+  for (std::uint32_t v : {2u, 4u}) {
+    gone.view.viewer = v;
+    s.update(gone);
+  }
+  CHECK_FALSE(s.following());
+  CHECK(s.next(12).yaw == Approx(120.0));
 }
