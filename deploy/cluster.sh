@@ -41,6 +41,18 @@ export ECOVE_TRACE_TOKEN=1
 names=$("$ecove" node --config "$config" "$@" --list)
 ds=$(echo "$names" | head -n1)
 standbys=$("$ecove" node --config "$config" "$@" --list-standbys)
+# The live view is served where frames are composited: --serve goes to that node only.
+compositor=$("$ecove" node --config "$config" "$@" --list-compositor)
+without_serve=()
+skip=0
+for a in "$@"; do
+  if [ $skip = 1 ]; then skip=0; continue; fi
+  case "$a" in
+    --serve) skip=1 ;;
+    --serve=*) ;;
+    *) without_serve+=("$a") ;;
+  esac
+done
 # Every node seals its messages with the config's cluster key: make one on first use (never
 # overwritten; copy it to the other machines of a real cluster).
 # Remote hosts of the config (node names whose host is not this machine), each once.
@@ -162,7 +174,8 @@ not_up() {
 declare -A pid_of=()
 for n in $names; do
   rm -f "$logdir/$n.log"
-  start_node "$n" --config "$config" "$@" || exit 1
+  if [ "$n" = "$compositor" ]; then start_node "$n" --config "$config" "$@" || exit 1
+  else start_node "$n" --config "$config" ${without_serve[@]+"${without_serve[@]}"} || exit 1; fi
   p=$started_pid
   pid_of[$n]=$p
   node_info "$n"
@@ -202,6 +215,9 @@ rc=0
 if [ "$node_local" = 1 ] && wait_for "$logdir/$ds.log" "cluster ready" 120 "$ds_pid"; then
   echo "deploy/cluster.sh: $(grep -m1 'cluster ready' "$logdir/$ds.log")"
 fi
+# The live view's address, on the terminal (the compositor's node logs it when it serves one).
+view=$(grep -h -m1 ': live view at ' "$logdir/$compositor.log" 2>/dev/null || true)
+[ -z "$view" ] || echo "deploy/cluster.sh: ${view#node }"
 # Sets ds_rc and succeeds once data-server node $1 has ended (locally: reaped; remotely: its
 # wrapper's .rc file).
 ds_ended() {

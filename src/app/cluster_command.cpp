@@ -112,6 +112,7 @@ node_command::node_command(CLI::App& parent) {
   cmd_->add_option("--id", id_, "The node's name (in the config, or new with --join)");
   cmd_->add_flag("--list", list_, "Print the config's node names, data server first, and exit");
   cmd_->add_flag("--list-standbys", list_standbys_, "Print the standby data servers' names (data-server nodes after the first), one per line");
+  cmd_->add_flag("--list-compositor", list_compositor_, "Print the name of the node that composites (and serves a live view)");
   cmd_->add_flag("--list-nodes", list_nodes_,
                  "Print one line per node, data server first, for deploy/cluster.sh: NAME ADDRESS PORT LOCAL "
                  "SSH_HOST SSH_USER ECOVE [SSH_OPTION...], each field single-quoted for a shell (eval \"set -- $line\"); "
@@ -214,6 +215,10 @@ int node_command::run() const {
     }
     if (list_standbys_) {
       for (const auto* n : c.standby_data_servers()) std::cout << n->name << "\n";
+      return 0;
+    }
+    if (list_compositor_) {
+      std::cout << (c.compositor() ? c.compositor()->name : c.data_server().name) << "\n";
       return 0;
     }
     if (id_.empty()) throw std::invalid_argument("--id NAME is required (or --list)");

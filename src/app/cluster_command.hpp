@@ -54,7 +54,7 @@ private:
   CLI::App* cmd_;
   config_overrides o_;
   std::string id_, join_, listen_, key_;
-  bool list_ = false, list_nodes_ = false, list_standbys_ = false, key_path_ = false;
+  bool list_ = false, list_nodes_ = false, list_standbys_ = false, list_compositor_ = false, key_path_ = false;
 };
 
 } // namespace ecove::app

@@ -243,6 +243,23 @@ TEST_CASE("ecove cluster: 3 tokens in flight, every frame exact and in order, ea
   fs::remove_all(dir);
 }
 
+TEST_CASE("deploy/cluster.sh --serve: only the compositor serves, and the terminal gets the live view's address and the summary",
+          "[actors][runtime][multiprocess]") {
+  const fs::path dir = temp_dir();
+  const auto config = write_config(dir, 2, "[scene]\nmesh = \"gaea-sphere:5\"\n[render]\nwidth = 64\nheight = 48\nframes = 6\n"
+                                           "[output]\npng = false\n");
+  // Before issue 30 every node got --serve, and the agents refused it ("does not composite").
+  const auto r = run_shell("ECOVE=\"" ECOVE_BINARY "\" ECOVE_LOG_DIR=\"" + (dir / "logs").string() + "\" timeout 120 \"" +
+                           ECOVE_SOURCE_DIR "/deploy/cluster.sh\" \"" + config.string() + "\" --serve 127.0.0.1:0 --out \"" +
+                           (dir / "out").string() + "\"");
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  CHECK(std::regex_search(r.output, std::regex("deploy/cluster.sh: ds: live view at http://127\\.0\\.0\\.1:[0-9]+/")));
+  CHECK_THAT(r.output, Catch::Contains("ds: 6 frames,") && Catch::Contains("every node's log is in"));
+  CHECK_THAT(r.output, !Catch::Contains("does not composite"));
+  fs::remove_all(dir);
+}
+
 TEST_CASE("deploy/cluster.sh: with runtime.direct_links = false agents listen nowhere and open no link, frames exact",
           "[actors][runtime][multiprocess]") {
   if (!ecove::testing::need_mesh("bunny.ply", "the runtime renders the bunny")) return;
