@@ -100,7 +100,7 @@ TEST_CASE("ecove cluster --out: an earlier run's frame images are removed first"
   fs::remove_all(dir);
 }
 
-TEST_CASE("ecove cluster --pitch sets the camera's elevation; out of range is a command-line error", "[app]") {
+TEST_CASE("ecove cluster --pitch sets the camera's elevation, and out of range is a command-line error", "[app]") {
   const fs::path dir = temp_dir();
   const std::string run = "cluster --mesh gaea-sphere:5 --agents 2 --frames 1 --width 64 --height 48 --out \"";
   std::string frame[2];

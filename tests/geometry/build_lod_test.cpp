@@ -146,7 +146,7 @@ built bunny_lod(const char* why) {
 
 } // namespace
 
-TEST_CASE("lod: level 0 of the leaves is the input, each triangle once; each level is coarser than those below it", "[geometry][lod]") {
+TEST_CASE("lod: level 0 of the leaves is the input, each triangle once, and each level is coarser than those below it", "[geometry][lod]") {
   const auto [bunny, pos, o, h] = bunny_lod("the hierarchy is built on the bunny");
   REQUIRE(h.full_triangles == bunny->faces.size());
   REQUIRE(h.leaves >= 69451 / 4096);

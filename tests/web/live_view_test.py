@@ -279,9 +279,14 @@ def case_drag(args, out):
         check(bool(moved), "a frame rendered for the drag arrives")
         time.sleep(0.5)
         after_view = page(d, "window.ecove.lastInfo.view")
-        check(abs(after_view["yaw"] - before_view["yaw"]) > 10 and after_view["viewer"] == page(d, "window.ecove.viewer"),
-              f"the cluster renders the dragged viewpoint: yaw {before_view['yaw']:.1f} -> {after_view['yaw']:.1f}, "
-              f"pitch {before_view['pitch']:.1f} -> {after_view['pitch']:.1f}")
+        # Until the drag the frames orbit (yaw moving, pitch fixed); the drag took the camera: its
+        # pitch moved off the orbit's, and the view now holds still.
+        time.sleep(0.5)
+        later_view = page(d, "window.ecove.lastInfo.view")
+        check(abs(after_view["pitch"] - before_view["pitch"]) > 5 and after_view["viewer"] == page(d, "window.ecove.viewer")
+              and abs(later_view["yaw"] - after_view["yaw"]) < 1e-9 and abs(later_view["pitch"] - after_view["pitch"]) < 1e-9,
+              f"the cluster renders the dragged viewpoint and holds it: yaw {before_view['yaw']:.1f} -> {after_view['yaw']:.1f} "
+              f"-> {later_view['yaw']:.1f}, pitch {before_view['pitch']:.1f} -> {after_view['pitch']:.1f} -> {later_view['pitch']:.1f}")
         check(canvas_digest(d) != before, "the new frame differs from the old")
         screenshot_shows_model(d, os.path.join(out, "after-drag.png"), "after the drag")
         lat = page(d, "window.ecove.latencies")
