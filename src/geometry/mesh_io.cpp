@@ -104,8 +104,16 @@ constexpr std::size_t max_inflated_bytes = std::size_t{64} << 30;
 std::string inflate_all(const fs::path& file, std::string_view packed) {
   z_stream z{};
   if (inflateInit2(&z, 15 + 32) != Z_OK) fail(file, "cannot start zlib"); // 15 + 32: gzip or zlib header, found by itself
+  // A gzip member ends with its inflated size mod 2^32: exact for one member under 4 GiB, so the
+  // buffer is allocated once; otherwise it grows.
+  std::size_t guess = packed.size() * 4;
+  if (packed.size() >= 18 && static_cast<unsigned char>(packed[0]) == 0x1f && static_cast<unsigned char>(packed[1]) == 0x8b) {
+    std::uint32_t isize = 0; // little-endian
+    for (std::size_t k = 4; k-- > 0;) isize = isize << 8 | static_cast<unsigned char>(packed[packed.size() - 4 + k]);
+    if (isize > 0) guess = std::size_t{isize} + 1; // + 1: the end is seen without growing
+  }
   std::string out;
-  out.resize(std::min<std::size_t>(std::max<std::size_t>(packed.size() * 4, 1 << 16), max_inflated_bytes));
+  out.resize(std::min<std::size_t>(std::max<std::size_t>(guess, 1 << 16), max_inflated_bytes));
   std::size_t in_done = 0, out_done = 0;
   int rc = Z_OK;
   const auto give_up = [&](const std::string& why) {
