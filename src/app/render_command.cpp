@@ -130,9 +130,10 @@ int render_command::run() const {
   // A stop signal, from here on, ends the frame loop (before its first frame if it comes during
   // the setup): timings.json then has the frames done.
   actors::stop_signal::set_handler([](int) {});
+  std::string fresh; // the folder made for this run, removed again if the run fails before writing to it
   try {
     namespace fs = std::filesystem;
-    const std::string out = out_.empty() ? fresh_output_folder(input_) : out_;
+    const std::string out = out_.empty() ? (fresh = fresh_output_folder(input_)) : out_;
     if (out_.empty()) {
       std::printf("ecove render: writing to %s/\n", out.c_str());
     } else {
@@ -211,7 +212,7 @@ int render_command::run() const {
     }
     // With back faces culled, also what the user loses against the mesh drawn whole.
     std::unique_ptr<gl_renderer> whole_renderer;
-    if (cull.back) {
+    if (cull.back && !no_reference_) {
       whole_renderer = std::make_unique<gl_renderer>(width_, height_);
       whole_renderer->set_scene(mesh, sc.normals, bounds);
     }
@@ -433,6 +434,8 @@ int render_command::run() const {
     return 0;
   } catch (const std::exception& e) {
     std::cerr << "ecove render: error: " << e.what() << "\n";
+    std::error_code ec;
+    if (!fresh.empty()) std::filesystem::remove(fresh, ec); // only while empty
     return 1;
   }
 }

@@ -50,6 +50,11 @@ TEST_CASE("ecove render without --out writes into a fresh folder it names, a new
     CHECK(names_in(dir / folder) == std::set<std::string>{"diff_0000.png", "diff_0001.png", "frame_0000.png", "frame_0001.png",
                                                           "reference_0000.png", "reference_0001.png", "timings.json"});
   }
+  // A run that fails leaves no empty folder behind.
+  const auto bad = run_shell(in_dir + "render /nonexistent/knot.obj --frames 1" + small);
+  CHECK(bad.exit_code == 1);
+  CHECK_THAT(bad.output, Catch::Contains("knot.obj"));
+  CHECK(!fs::exists(dir / "render-knot-1"));
   fs::remove_all(dir);
 }
 
