@@ -91,7 +91,8 @@ int cluster_command::run() const {
     const auto c = load(o_);
     // A mesh found by name (beside the config, in the mesh folder): say which file it is.
     if (const std::string where = c.resolved_mesh(); where != c.mesh)
-      std::printf("ecove cluster: scene.mesh \"%s\" is %s\n", c.mesh.c_str(), std::filesystem::absolute(where).lexically_normal().c_str());
+      std::printf("ecove cluster: scene.mesh \"%s\" is %s\n", c.mesh.c_str(),
+                  std::filesystem::absolute(where).lexically_normal().c_str());
     // A shorter run must not leave a longer one's frames beside its own (the compositor only
     // writes; a standby compositor joining later must not clear what this run wrote).
     if (const std::size_t n = render::remove_frame_files(c.out_dir))
