@@ -73,11 +73,13 @@ std::string quoted(std::string_view s) {
 
 // ---- bytes and text --------------------------------------------------------------------
 
-std::string lower_extension(const fs::path& file) {
-  std::string ext = file.extension().string();
-  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return ext;
+std::string lowercase(std::string_view w) {
+  std::string s(w);
+  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
 }
+
+std::string lower_extension(const fs::path& file) { return lowercase(file.extension().string()); }
 
 /// "mesh.ply.gz" and the like: gzip around one of the formats.
 bool is_gzipped(const fs::path& file) { return lower_extension(file) == ".gz"; }
@@ -950,9 +952,7 @@ std::string not_ascii_stl(std::string_view bytes) {
     while (i < bytes.size() && space(bytes[i])) ++i;
     const std::size_t b = i;
     while (i < bytes.size() && !space(bytes[i])) ++i;
-    std::string w(bytes.substr(b, i - b));
-    for (char& c : w) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-    return w;
+    return lowercase(bytes.substr(b, i - b));
   };
   if (bytes.substr(0, 1024).find('\0') != std::string_view::npos) return "it holds NUL bytes";
   std::size_t i = 0;
@@ -1019,16 +1019,11 @@ void read_stl(const fs::path& file, std::string_view bytes, raw_mesh& raw) {
   std::string_view line;
   std::size_t triangles = 0, corner = 0;
   bool any_solid = false;
-  const auto lower = [](std::string_view w) {
-    std::string s(w);
-    for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-    return s;
-  };
   while (lines.next(line)) {
     std::string_view rest = line;
     const std::string_view word = next_token(rest);
     if (word.empty()) continue;
-    const std::string key = lower(word);
+    const std::string key = lowercase(word);
     const auto unexpected = [&](const char* wanted) {
       fail(file, "ascii STL line " + std::to_string(lines.number()) + ": expected " + wanted + ", found " +
                      quoted(line) + " (triangle " + std::to_string(triangles) + ")");
@@ -1045,7 +1040,7 @@ void read_stl(const fs::path& file, std::string_view bytes, raw_mesh& raw) {
       else unexpected("'facet' or 'endsolid'");
       break;
     case expect::outer:
-      if (key != "outer" || lower(next_token(rest)) != "loop") unexpected("'outer loop'");
+      if (key != "outer" || lowercase(next_token(rest)) != "loop") unexpected("'outer loop'");
       state = expect::vertex;
       corner = 0;
       break;

@@ -7,6 +7,7 @@
 #include <optional>
 #include <utility>
 
+#include "geometry/release_memory.hpp"
 #include "render/cull_clusters.hpp"
 
 namespace ecove::render {
@@ -80,8 +81,7 @@ void agent_scene::adopt_own(geometry::lod_hierarchy h) {
   own_ = r_.scene_triangles(h.triangles);
   own_tris_ = static_cast<std::uint32_t>(h.triangles.size());
   if (o_.occlusion) own_triangles_ = std::move(h.triangles);
-  h.triangles = {};
-  h.clusters = {};
+  geometry::release(h.triangles); // uploaded: not kept a second time (`= {}` would keep the capacity)
   lod_ = std::move(h);
   own_seen_.clear();
 }
@@ -90,8 +90,7 @@ void agent_scene::adopt_masks(geometry::lod_hierarchy h, const std::vector<glm::
   mask_clusters_ = std::move(h.clusters);
   masks_ = r_.mask_triangles(vertices, h.triangles);
   mask_tris_ = static_cast<std::uint32_t>(h.triangles.size());
-  h.triangles = {};
-  h.clusters = {};
+  geometry::release(h.triangles);
   mask_lod_ = std::move(h);
   mask_seen_.clear();
 }
@@ -104,7 +103,7 @@ bool agent_scene::poll_lod(bool wait) {
   auto b = lod_building_.get(); // rethrows what the build threw
   adopt_own(std::move(b.own));
   if (!mask_vertices_.empty()) adopt_masks(std::move(b.masks), mask_vertices_);
-  mask_vertices_ = {};
+  geometry::release(mask_vertices_);
   return true;
 }
 
