@@ -112,7 +112,9 @@ std::string inflate_all(const fs::path& file, std::string_view packed) {
   if (packed.size() >= 18 && static_cast<unsigned char>(packed[0]) == 0x1f && static_cast<unsigned char>(packed[1]) == 0x8b) {
     std::uint32_t isize = 0; // little-endian
     for (std::size_t k = 4; k-- > 0;) isize = isize << 8 | static_cast<unsigned char>(packed[packed.size() - 4 + k]);
-    if (isize > 0) guess = std::size_t{isize} + 1; // + 1: the end is seen without growing
+    // + 1: the end is seen without growing. The trailer is only a hint: deflate inflates at most
+    // 1032-fold, so a trailer claiming more is a lie and is not allocated.
+    if (isize > 0) guess = std::min<std::size_t>(std::size_t{isize} + 1, packed.size() * 1032);
   }
   std::string out;
   out.resize(std::min<std::size_t>(std::max<std::size_t>(guess, 1 << 16), max_inflated_bytes));
