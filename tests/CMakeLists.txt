@@ -26,6 +26,7 @@ add_executable(ecove_tests
   render/occlusion_test.cpp
   render/lod_render_test.cpp
   render/egl_context_test.cpp
+  render/camera_test.cpp
   app/partition_command_test.cpp
   app/render_command_test.cpp
   app/extremes_test.cpp

@@ -137,7 +137,7 @@ sub_image render_frame(agent_state& st, std::uint64_t frame) {
   const auto& s = p.settings;
   const frame_token& view = st.views.at(frame);
   const render::camera cam =
-      render::orbit_camera(st.bounds, view.view.yaw, view.view.pitch, double(s.width) / s.height, view.view.distance);
+      render::orbit_camera(st.bounds, view.view.yaw, view.view.pitch, double(s.width) / s.height, view.view.distance, {s.fov, s.up});
   sub_image out;
   out.frame = frame;
   out.peer = p.peer;

@@ -34,6 +34,8 @@ std::string check_settings(const render_settings& s) {
   if (const std::string e = unnamed(s.masks); !e.empty()) return e;
   if (const std::string e = unnamed(s.token); !e.empty()) return e;
   if (const std::string e = unnamed(s.lod); !e.empty()) return e;
+  if (const std::string e = unnamed(s.up); !e.empty()) return e;
+  if (!(s.fov >= render::min_fov && s.fov <= render::max_fov)) return "field of view " + std::to_string(s.fov) + " is not 5 to 120 degrees";
   if (!(s.lod_error >= 0.0 && s.lod_error <= 1000.0)) return "lod_error " + std::to_string(s.lod_error) + " is not 0 to 1000 pixels";
   if (s.tokens < 1 || s.tokens > 64) return std::to_string(s.tokens) + " tokens in flight is not 1 to 64";
   if (s.width < 1 || s.width > 16384 || s.height < 1 || s.height > 16384)

@@ -300,6 +300,10 @@ void validate(const cluster_config& c) {
   if (!(c.lod_error >= 0.0 && c.lod_error <= 1000.0)) bad("render.lod_error", "expected 0 <= e <= 1000 pixels (0: full detail)");
   if (!(c.mask_tolerance >= 0.0 && c.mask_tolerance < 1.0)) bad("scene.mask_tolerance", "expected 0 <= t < 1");
   if (!(c.pitch >= -89.0 && c.pitch <= 89.0)) bad("render.pitch", "expected degrees in [-89, 89]");
+  if (!(std::abs(c.yaw) <= 1e9)) bad("render.yaw", "expected a finite angle in degrees (within 1e9)");
+  if (!(c.fov >= render::min_fov && c.fov <= render::max_fov)) bad("render.fov", "expected degrees in [5, 120]");
+  if (!(c.distance == 0.0 || (c.distance >= 0.5 && c.distance <= 100.0)))
+    bad("render.distance", "expected radii in [0.5, 100], or 0 to zoom to fit");
   if (!c.serve.empty())
     if (const std::string e = serve_address_error(c.serve); !e.empty()) bad("web.serve", e);
   if (!(c.jpeg_quality >= 1 && c.jpeg_quality <= 100)) bad("web.jpeg_quality", "expected 1 to 100");
@@ -394,7 +398,11 @@ cluster_config parse_cluster_config(const std::string& text, const std::string& 
       r.get_enum("split", c.split);
       r.get_int("width", c.width, 1, 16384);
       r.get_int("height", c.height, 1, 16384);
+      r.get("yaw", c.yaw);
       r.get("pitch", c.pitch);
+      r.get("distance", c.distance);
+      r.get("fov", c.fov);
+      r.get_enum("up", c.up);
       r.get_int("frames", c.frames, 0, 1000000);
       r.get_enum("token", c.token);
       r.get("scissor", c.scissor);

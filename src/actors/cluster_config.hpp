@@ -11,6 +11,7 @@
 #include "actors/modes.hpp"
 #include "geometry/build_clusters.hpp"
 #include "geometry/complement_mask.hpp"
+#include "render/camera.hpp"
 
 namespace ecove::actors {
 
@@ -54,7 +55,12 @@ struct cluster_config {
   render_mode mode = render_mode::jigsaw;
   split_mode split = split_mode::random; ///< classic
   int width = 640, height = 480;
-  double pitch = 20.0;         ///< degrees
+  // The camera (render/camera.hpp's orbit): frame f of N is seen from yaw + 360 f / N.
+  double yaw = 0.0;            ///< degrees about the up axis, of the first frame
+  double pitch = 20.0;         ///< degrees of elevation towards the up axis
+  double distance = 0.0;       ///< eye to the scene's centre, in bounding radii; 0: zoom to fit (view_distance())
+  double fov = 40.0;           ///< vertical field of view, degrees
+  render::up_axis up = render::up_axis::pos_y;
   std::uint64_t frames = 36;     ///< 0: until stopped (a signal), with no frame PNGs
   token_mode token = token_mode::overlap;
   bool scissor = true;           ///< jigsaw agents draw only inside their own faces' screen rectangle
@@ -112,6 +118,13 @@ struct cluster_config {
   std::vector<std::string> silent_agents; ///< these agents render every frame and never send it
 
   std::vector<node_config> nodes;
+
+  /// The camera's distance: `distance`, or with 0 the zoom to fit at the run's field of view and
+  /// aspect (render::fit_distance: the whole bounding sphere in view, 3% free at each edge).
+  double view_distance() const {
+    return distance > 0.0 ? distance : render::fit_distance(fov, double(width) / double(height));
+  }
+  render::orbit_lens lens() const { return {fov, up}; }
 
   std::vector<const node_config*> agents() const;
   const node_config& data_server() const; ///< the primary: the first node with the data-server role

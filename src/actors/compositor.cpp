@@ -275,7 +275,8 @@ void write_frame(compositor_self self, complete_frame& cf) {
   const bool png = st.cfg.png && !st.until_stopped(); // a run until stopped would fill the disk
   if (st.gl) {
     const auto& sc = *st.ref_scene;
-    const auto cam = render::orbit_camera(sc.bounds, view.yaw, view.pitch, double(st.cfg.width) / st.cfg.height, view.distance);
+    const auto cam =
+        render::orbit_camera(sc.bounds, view.yaw, view.pitch, double(st.cfg.width) / st.cfg.height, view.distance, st.cfg.lens());
     const auto reference = st.gl->render_reference(cam);
     const auto diff = render::compare_images(reference, frame);
     f["mismatched_pixels"] = diff.mismatched;

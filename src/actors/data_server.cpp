@@ -857,7 +857,7 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
   st.agents.resize(names.size());
   st.gossip.resize(names.size());
   st.cfg = std::move(cfg);
-  st.views.emplace(st.cfg.pitch, st.cfg.frames);
+  st.views.emplace(home_view(st.cfg), st.cfg.frames);
   self->set_down_handler([=](caf::down_msg& msg) {
     auto& st = self->state;
     if (st.finished) return;

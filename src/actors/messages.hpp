@@ -12,6 +12,7 @@
 #include <caf/all.hpp>
 
 #include "actors/modes.hpp"
+#include "render/camera.hpp"
 #include "geometry/byte_io.hpp"
 
 namespace ecove::actors {
@@ -133,6 +134,8 @@ struct render_settings {
   std::uint32_t tokens = 1; ///< frames going round the ring at once (token_logic), 1..64
   std::int32_t width = 0, height = 0;
   double pitch = 0.0;                        ///< camera elevation, degrees
+  double fov = 40.0;                         ///< vertical field of view, degrees (render.fov)
+  render::up_axis up = render::up_axis::pos_y; ///< the orbit's up axis (render.up)
   bool scissor = true;                       ///< draw only inside the own faces' screen rectangle
   bool cull_back = false;                    ///< back faces (and clusters facing away) are not drawn
   bool front_ccw = true;                     ///< front faces wind counter-clockwise (false: the mesh winds inward)
@@ -254,7 +257,7 @@ struct memory_report {
 /// Where a frame is seen from (render/camera.hpp's orbit) and for whom. The thesis sends a
 /// rotation angle; a live view (web/web_view.hpp) moves pitch and distance too.
 struct view_spec {
-  double yaw = 0.0;        ///< degrees about +Y
+  double yaw = 0.0;        ///< degrees about the up axis (render_settings.up)
   double pitch = 0.0;      ///< degrees of elevation, in [-89, 89]
   double distance = 2.5;   ///< eye to the scene's centre, in bounding radii
   std::uint32_t viewer = 0; ///< the web viewer this frame is for (0: everyone, or no viewer)
@@ -510,7 +513,7 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
   return wire::inspect_block(f, x, "mask_block");
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, render_settings& x) {
-  return f(caf::meta::type_name("render_settings"), x.mode, x.masks, x.token, x.tokens, x.width, x.height, x.pitch, x.scissor, x.cull_back,
+  return f(caf::meta::type_name("render_settings"), x.mode, x.masks, x.token, x.tokens, x.width, x.height, x.pitch, x.fov, x.up, x.scissor, x.cull_back,
            x.front_ccw, x.depth_cull, x.occlusion, x.lod, x.lod_error, x.grid_clusters, x.cx, x.cy, x.cz, x.radius);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, scene_part& x) {

@@ -1,6 +1,7 @@
 #include "actors/runtime.hpp"
 
 #include "actors/progress_report.hpp"
+#include "actors/view_schedule.hpp"
 
 #include <chrono>
 #include <cmath>
@@ -105,7 +106,7 @@ static std::shared_ptr<web::web_view> start_web_view(const cluster_config& c, co
   o.image = c.image;
   o.jpeg_quality = c.jpeg_quality;
   o.max_viewers = c.max_viewers;
-  o.home_pitch = c.pitch;
+  o.home = home_view(c);
   auto w = std::make_shared<web::web_view>(o);
   std::cerr << "node " << node << ": live view at " << w->url() << " (" << name_of(c.camera) << " camera)" << std::endl;
   return w;

@@ -161,7 +161,8 @@ namespace {
 /// held 1.20x (bunny, P = 4) and 1.31x (P = 8) the mean polygons; at a quarter 1.03x and 1.15x.
 std::vector<geometry::camp_fragment> camp_inputs(const scene& s, const cluster_config& config, geometry::camp_options& co,
                                                  std::uint32_t peers) {
-  const render::camera first = render::orbit_camera(s.bounds, 0.0, config.pitch, double(config.width) / config.height);
+  const render::camera first = render::orbit_camera(s.bounds, config.yaw, config.pitch, double(config.width) / config.height,
+                                                    config.view_distance(), config.lens());
   const render::footprint_grid grid{10, 8};
   std::vector<geometry::camp_fragment> cf;
   for (const auto& f : s.data.fragments) {
@@ -310,6 +311,8 @@ scene_part make_scene_part(const scene& s, const cluster_config& config, const o
   st.width = config.width;
   st.height = config.height;
   st.pitch = config.pitch;
+  st.fov = config.fov;
+  st.up = config.up;
   st.scissor = config.scissor;
   const cull_choice cull = choose_cull(config.cull, s.closure);
   st.cull_back = cull.back;

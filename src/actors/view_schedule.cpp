@@ -22,10 +22,18 @@ std::string check_view(const view_spec& v) {
   return {};
 }
 
+view_spec home_view(const cluster_config& c) {
+  view_spec v;
+  v.yaw = c.yaw;
+  v.pitch = c.pitch;
+  v.distance = c.view_distance();
+  return v;
+}
+
 view_spec view_schedule::next(std::uint64_t frame) {
   if (!following()) {
     view_spec v = home_;
-    v.yaw = 360.0 * double(frame) / double(frames_ ? frames_ : 360);
+    v.yaw = home_.yaw + 360.0 * double(frame) / double(frames_ ? frames_ : 360);
     return v;
   }
   if (mode_ == camera_mode::shared) return shared_;

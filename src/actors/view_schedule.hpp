@@ -11,6 +11,7 @@
 #include <map>
 #include <string>
 
+#include "actors/cluster_config.hpp"
 #include "actors/messages.hpp"
 #include "actors/modes.hpp"
 
@@ -24,10 +25,14 @@ inline constexpr double max_pitch = 89.0, min_distance = 0.5, max_distance = 100
 /// ("pitch 95 is outside [-89, 89] degrees"). Not-a-number and infinities are refused.
 std::string check_view(const view_spec& v);
 
+/// The first frame's view of a run: render.yaw and pitch, at render.distance or zoomed to fit.
+view_spec home_view(const cluster_config& c);
+
 class view_schedule {
 public:
-  /// The orbit of `frames` frames at `pitch` (frames 0, a run until stopped: a degree a frame).
-  view_schedule(double pitch, std::uint64_t frames) : frames_(frames), home_{0.0, pitch, 2.5, 0, 0}, shared_(home_) {}
+  /// The orbit of `frames` frames from `home` (frames 0, a run until stopped: a degree a frame):
+  /// frame f is seen from home.yaw + 360 f / frames.
+  view_schedule(const view_spec& home, std::uint64_t frames) : frames_(frames), home_(home), shared_(home_) {}
 
   /// The view of frame `frame` (dispatched in increasing order).
   view_spec next(std::uint64_t frame);

@@ -27,7 +27,7 @@ actors::cluster_config load(const config_overrides& o, bool check_mesh = true) {
   if (o.cull) c.cull = *o.cull;
   if (o.lod) c.lod = *o.lod;
   if (o.lod_error) c.lod_error = *o.lod_error;
-  if (o.pitch) c.pitch = *o.pitch;
+  o.camera_view.apply(c);
   if (o.token) c.token = *o.token;
   if (o.owners) c.owners = *o.owners;
   if (!o.out.empty()) c.out_dir = o.out;
@@ -67,7 +67,7 @@ void config_overrides::add_to(CLI::App& cmd, bool with_agents) {
   add_enum_option(&cmd, "--owners", owners, "scene.owners");
   cmd.add_option("--width", width, "render.width, pixels")->check(CLI::Range(1, 16384));
   cmd.add_option("--height", height, "render.height, pixels")->check(CLI::Range(1, 16384));
-  cmd.add_option("--pitch", pitch, "render.pitch: camera elevation, degrees")->check(CLI::Range(-89.0, 89.0));
+  camera_view.add_to(cmd);
   cmd.add_option("--out,-o", out, "output.dir: frames, diff images, stats.json");
   cmd.add_flag("--no-png", no_png, "output.png = false");
   cmd.add_flag("--no-reference", no_reference, "output.reference = false (no single-node check)");

@@ -8,6 +8,7 @@
 #include <CLI/CLI.hpp>
 
 #include "actors/modes.hpp"
+#include "app/camera_options.hpp"
 
 namespace ecove::app {
 
@@ -21,7 +22,7 @@ struct config_overrides {
   std::optional<actors::cull_mode> cull;
   std::optional<actors::lod_mode> lod;
   std::optional<double> lod_error;
-  std::optional<double> pitch; ///< render.pitch, degrees
+  camera_overrides camera_view; ///< render.yaw, pitch, distance, fov, up
   std::optional<unsigned> agents;
   std::optional<std::uint64_t> frames;
   std::optional<int> width, height;

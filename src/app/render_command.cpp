@@ -72,7 +72,7 @@ render_command::render_command(CLI::App& parent) {
   cmd_->add_option("input", input_, "Mesh file, gaea-sphere:N, or a partition file (.ecp, with --mesh)")->required();
   cmd_->add_option("--mesh", mesh_, "The source mesh of a partition file");
   cmd_->add_option("--agents,-p", agents_, "Rendering agents P")->check(CLI::Range(1u, 256u))->capture_default_str();
-  cmd_->add_option("--frames,-n", frames_, "Frames; frame f is seen from yaw 360 f / N degrees")
+  cmd_->add_option("--frames,-n", frames_, "Frames; frame f is seen from yaw + 360 f / N degrees")
       ->check(CLI::Range(1u, 100000u))
       ->capture_default_str();
   add_enum_option(cmd_, "--mode", mode_, "jigsaw (no depth) or classic (color + depth, z-compositing)");
@@ -117,7 +117,7 @@ render_command::render_command(CLI::App& parent) {
   cmd_->add_option("--schema", schema_, "Schema when partitioning a mesh here")->capture_default_str();
   cmd_->add_option("--width", width_, "Image width in pixels")->capture_default_str();
   cmd_->add_option("--height", height_, "Image height in pixels")->capture_default_str();
-  cmd_->add_option("--pitch", pitch_, "Camera elevation in degrees")->capture_default_str();
+  camera_.add_to(*cmd_, defaults_);
   cmd_->add_option("--out,-o", out_,
                    "Output folder for frames, reference, diff images and timings.json; an earlier run's frame images in "
                    "it are removed first (default: a fresh folder render-MESH-N here)");
@@ -184,7 +184,7 @@ int render_command::run() const {
     plan_config.owners = owners_;
     plan_config.width = width_;
     plan_config.height = height_;
-    plan_config.pitch = pitch_;
+    camera_.apply(plan_config); // the command line checked each value's range
     plan_config.masks = masks_;
     plan_config.mask_tolerance = mask_tolerance_;
     plan_config.mask_budget = mask_budget_;
@@ -299,8 +299,8 @@ int render_command::run() const {
     for (unsigned f = 0; f < frames_ && !actors::stop_signal::received(); ++f) {
       // DS: the data server dispatches the frame's viewpoint (an 8-byte yaw angle).
       const auto t0 = clock_type::now();
-      const double yaw = 360.0 * f / frames_;
-      const camera cam = orbit_camera(bounds, yaw, pitch_, aspect);
+      const double yaw = plan_config.yaw + 360.0 * f / frames_;
+      const camera cam = orbit_camera(bounds, yaw, plan_config.pitch, aspect, plan_config.view_distance(), plan_config.lens());
       const double ds = ms(t0, clock_type::now());
       // RT (render + readback) and CLT (encode the active pixels: what would cross the network).
       std::vector<encoded_sub_image> parts;
@@ -399,6 +399,8 @@ int render_command::run() const {
                           {"mask_triangles_max", mask_triangles_max}, {"cull", cull.back ? "back" : "none"},
                           {"depth_cull", depth_cull_ == on_off::on}, {"occlusion", occlusion_ == on_off::on}, {"lod", name_of(lod_)}, {"lod_error", lod_error_}, {"scissor", !no_scissor_}, {"index_order", name_of(index_order_)}, {"cluster_builder", name_of(cluster_builder_)},
                           {"mask_budget", mask_budget_}, {"mask_error", mask_error_}, {"mask_simplifier", name_of(simplifier_)},
+                          {"camera", {{"yaw", plan_config.yaw}, {"pitch", plan_config.pitch}, {"distance", plan_config.view_distance()},
+                                      {"fov", plan_config.fov}, {"up", name_of(plan_config.up)}}},
                           {"share_of_whole_mesh_max", *std::max_element(holds.begin(), holds.end())},
                           {"nodes", nodes}, {"renderer", context.renderer()}, {"frames", frames}};
     if (stopped_by)

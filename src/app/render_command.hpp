@@ -6,7 +6,9 @@
 
 #include <CLI/CLI.hpp>
 
+#include "actors/cluster_config.hpp"
 #include "actors/modes.hpp"
+#include "app/camera_options.hpp"
 #include "geometry/build_clusters.hpp"
 #include "geometry/complement_mask.hpp"
 
@@ -37,23 +39,26 @@ public:
   int run() const;
 
 private:
+  /// The cluster's built-in defaults (config/defaults.toml) are this command's too.
+  static inline const actors::cluster_config defaults_{};
   CLI::App* cmd_;
-  std::string input_, mesh_, out_, schema_ = "gaea-3";
-  actors::render_mode mode_ = actors::render_mode::jigsaw;
-  actors::mask_mode masks_ = actors::mask_mode::complement;
-  actors::split_mode split_ = actors::split_mode::random;
-  actors::owner_mode owners_ = actors::owner_mode::camp;
-  actors::cull_mode cull_ = actors::cull_mode::automatic;
-  geometry::mask_simplifier simplifier_ = geometry::mask_simplifier::meshopt;
+  std::string input_, mesh_, out_, schema_ = defaults_.schema;
+  actors::render_mode mode_ = defaults_.mode;
+  actors::mask_mode masks_ = defaults_.masks;
+  actors::split_mode split_ = defaults_.split;
+  actors::owner_mode owners_ = defaults_.owners;
+  actors::cull_mode cull_ = defaults_.cull;
+  geometry::mask_simplifier simplifier_ = defaults_.mask_simplifier;
   index_order index_order_ = index_order::none;
-  geometry::cluster_builder cluster_builder_ = geometry::cluster_builder::grid;
-  on_off depth_cull_ = on_off::off;
-  on_off occlusion_ = on_off::on;
-  actors::lod_mode lod_ = actors::lod_mode::automatic;
-  double lod_error_ = 0.25; ///< render.lod_error's default (cluster_config.hpp)
-  unsigned agents_ = 4, frames_ = 8;
-  int width_ = 1024, height_ = 768;
-  double mask_tolerance_ = 0.005, mask_budget_ = 0.15, mask_error_ = 0.01, pitch_ = 15.0;
+  geometry::cluster_builder cluster_builder_ = defaults_.clusters;
+  on_off depth_cull_ = defaults_.depth_cull ? on_off::on : on_off::off;
+  on_off occlusion_ = defaults_.occlusion ? on_off::on : on_off::off;
+  actors::lod_mode lod_ = defaults_.lod;
+  double lod_error_ = defaults_.lod_error;
+  unsigned agents_ = 4, frames_ = unsigned(defaults_.frames);
+  int width_ = defaults_.width, height_ = defaults_.height;
+  double mask_tolerance_ = defaults_.mask_tolerance, mask_budget_ = defaults_.mask_budget, mask_error_ = defaults_.mask_error;
+  camera_overrides camera_;
   bool no_png_ = false, no_reference_ = false, no_scissor_ = false, no_clusters_ = false, visibility_ = false;
   unsigned cluster_triangles_ = 512;
 };

@@ -81,6 +81,9 @@ using ecove::enum_choices, ecove::find_enum, ecove::is_named, ecove::name_of, ec
 namespace ecove::actors {
 using ecove::enum_choices, ecove::find_enum, ecove::is_named, ecove::name_of, ecove::parse_enum, ecove::operator<<;
 }
+namespace ecove::render {
+using ecove::enum_choices, ecove::find_enum, ecove::is_named, ecove::name_of, ecove::parse_enum, ecove::operator<<;
+}
 namespace ecove::app {
 using ecove::enum_choices, ecove::find_enum, ecove::is_named, ecove::name_of, ecove::parse_enum, ecove::operator<<;
 }

@@ -58,13 +58,32 @@ camera look_at_camera(const bounding_sphere& bounds, const glm::dvec3& eye, cons
   return render_space_camera(eye / bounds.radius, target / bounds.radius, up, fov_degrees, aspect);
 }
 
-camera orbit_camera(const bounding_sphere&, double yaw_degrees, double pitch_degrees, double aspect, double distance) {
+double fit_distance(double fov_degrees, double aspect, double margin) {
+  // The unit sphere seen from d subtends a cone of half-angle asin(1/d); its outline's extent on
+  // the image, as a tangent, must fit (1 - 2 margin) of the half-height and the half-width.
+  const double half = std::tan(glm::radians(fov_degrees) / 2.0);
+  const double t = (1.0 - 2.0 * margin) * half * std::min(1.0, aspect); // tan of the widest the sphere may be
+  return std::sqrt(1.0 + t * t) / t;                                      // 1 / sin(atan(t))
+}
+
+camera orbit_camera(const bounding_sphere&, double yaw_degrees, double pitch_degrees, double aspect, double distance,
+                    const orbit_lens& lens) {
   // In render space the sphere is the unit sphere at the origin: the orbit is the same for
-  // every model, wherever it sits and whatever its size.
+  // every model, wherever it sits and whatever its size. `front` is where yaw 0 looks from,
+  // right = up x front (a right-handed frame, as +x, +y, +z are for +y up).
+  glm::dvec3 up{0, 1, 0}, front{0, 0, 1};
+  switch (lens.up) {
+  case up_axis::pos_y: break;
+  case up_axis::pos_z: up = {0, 0, 1}, front = {0, -1, 0}; break; // the CAD front view: from -y
+  case up_axis::pos_x: up = {1, 0, 0}, front = {0, 1, 0}; break;
+  case up_axis::neg_y: up = {0, -1, 0}, front = {0, 0, 1}; break;
+  case up_axis::neg_z: up = {0, 0, -1}, front = {0, 1, 0}; break;
+  case up_axis::neg_x: up = {-1, 0, 0}, front = {0, 1, 0}; break;
+  }
+  const glm::dvec3 right = glm::cross(up, front);
   const double yaw = glm::radians(yaw_degrees), pitch = glm::radians(pitch_degrees);
-  const glm::dvec3 eye = distance * glm::dvec3(std::sin(yaw) * std::cos(pitch), std::sin(pitch), std::cos(yaw) * std::cos(pitch));
-  return render_space_camera(eye, glm::dvec3(0.0),
-                             std::abs(std::sin(pitch)) > 0.999 ? glm::dvec3(0, 0, -1) : glm::dvec3(0, 1, 0), 40.0, aspect);
+  const glm::dvec3 eye = distance * (std::cos(pitch) * (std::sin(yaw) * right + std::cos(yaw) * front) + std::sin(pitch) * up);
+  return render_space_camera(eye, glm::dvec3(0.0), std::abs(std::sin(pitch)) > 0.999 ? -front : up, lens.fov_degrees, aspect);
 }
 
 pixel_rect screen_rect(std::span<const glm::vec3> points, const camera& cam, int width, int height) {

@@ -1,11 +1,13 @@
 #pragma once
 /// Where the scene is seen from: an orbit around the scene's bounding sphere.
 
+#include <cstdint>
 #include <span>
 
 #include <glm/mat4x4.hpp>
 #include <glm/vec3.hpp>
 
+#include "geometry/enum_names.hpp"
 #include "geometry/triangle_mesh.hpp"
 
 namespace ecove::render {
@@ -45,11 +47,31 @@ double window_depth(const camera& cam, double distance);
 camera look_at_camera(const bounding_sphere& bounds, const glm::dvec3& eye, const glm::dvec3& target,
                       const glm::dvec3& up, double fov_degrees, double aspect);
 
-/// Orbit camera: yaw about +Y and pitch (degrees) looking at the sphere's centre from
-/// `distance` radii away (2.5 by default), 40-degree vertical field of view; near and far planes
-/// hug the sphere. The thesis sends one rotation angle per frame: that is yaw.
+/// The axis an orbit turns about (render.up, --up): yaw turns about it and positive pitch rises
+/// towards it, so it points up in every frame. +y suits most scanned models, +z most CAD parts.
+enum class up_axis : std::uint8_t { pos_y, pos_z, pos_x, neg_y, neg_z, neg_x };
+
+/// What an orbit keeps for a whole run: the lens and the up axis.
+struct orbit_lens {
+  double fov_degrees = 40.0; ///< vertical field of view, in (0, 180)
+  up_axis up = up_axis::pos_y;
+};
+
+/// The field of view's range that ecove renders (render.fov, --fov), in degrees.
+inline constexpr double min_fov = 5.0, max_fov = 120.0;
+
+/// Zoom to fit: the least eye distance, in radii, from which the whole bounding sphere lies
+/// inside the frustum on both axes with `margin` of the image's width and height free at each
+/// edge (0.03: 3%). At 40 degrees and 4:3 that is 3.09 radii; a portrait image needs more.
+inline constexpr double fit_margin = 0.03;
+double fit_distance(double fov_degrees, double aspect, double margin = fit_margin);
+
+/// Orbit camera: yaw about the lens's up axis and pitch (degrees) towards it, looking at the
+/// sphere's centre from `distance` radii away (2.5 by default, closer than the fit: the unit
+/// tests' view; the commands use fit_distance); near and far planes hug the sphere. At yaw 0 and
+/// pitch 0 with +y up the eye is on +z. The thesis sends one rotation angle per frame: that is yaw.
 camera orbit_camera(const bounding_sphere& bounds, double yaw_degrees, double pitch_degrees, double aspect,
-                    double distance = 2.5);
+                    double distance = 2.5, const orbit_lens& lens = {});
 
 /// Pixels [x0, x1) x [y0, y1), rows counted from the top of the image.
 struct pixel_rect {
@@ -68,3 +90,11 @@ inline pixel_rect intersect(const pixel_rect& a, const pixel_rect& b) {
 pixel_rect screen_rect(std::span<const glm::vec3> centred_points, const camera& cam, int width, int height);
 
 } // namespace ecove::render
+
+template <> struct ecove::enum_table<ecove::render::up_axis> {
+  static constexpr std::string_view what = "up axis";
+  static constexpr enum_names_of<render::up_axis, 9> names{
+      {{render::up_axis::pos_y, "+y"}, {render::up_axis::pos_z, "+z"}, {render::up_axis::pos_x, "+x"},
+       {render::up_axis::neg_y, "-y"}, {render::up_axis::neg_z, "-z"}, {render::up_axis::neg_x, "-x"},
+       {render::up_axis::pos_y, "y"}, {render::up_axis::pos_z, "z"}, {render::up_axis::pos_x, "x"}}};
+};

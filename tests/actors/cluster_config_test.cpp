@@ -347,7 +347,11 @@ const std::vector<key_case>& every_key() {
       {"render", "split", "\"slices\"", [](auto& c) { return std::string(ecove::name_of(c.split)); }, "slices", "\"halves\""},
       {"render", "width", "320", [](auto& c) { return text_of(c.width); }, "320", "16385"},
       {"render", "height", "200", [](auto& c) { return text_of(c.height); }, "200", "0"},
+      {"render", "yaw", "-30", [](auto& c) { return text_of(c.yaw); }, "-30", "inf"},
       {"render", "pitch", "-45.5", [](auto& c) { return text_of(c.pitch); }, "-45.5", "90"},
+      {"render", "distance", "4.5", [](auto& c) { return text_of(c.distance); }, "4.5", "0.2"},
+      {"render", "fov", "60", [](auto& c) { return text_of(c.fov); }, "60", "150"},
+      {"render", "up", "\"+z\"", [](auto& c) { return std::string(ecove::name_of(c.up)); }, "+z", "\"up\""},
       {"render", "frames", "7", [](auto& c) { return text_of(c.frames); }, "7", "-1"},
       {"render", "token", "\"chain\"", [](auto& c) { return std::string(ecove::name_of(c.token)); }, "chain", "\"ring\""},
       {"render", "scissor", "false", [](auto& c) { return text_of(c.scissor); }, "0", "\"no\""},
@@ -406,7 +410,7 @@ TEST_CASE("cluster config: every key of defaults.toml is read into its field, an
   }
   for (const auto& k : every_key()) covered.insert(std::string(k.table) + "." + k.key);
   CHECK(documented == covered);
-  CHECK(covered.size() == 49);
+  CHECK(covered.size() == 53);
 
   const cluster_config built_in;
   const auto d = read_cluster_config(ECOVE_SOURCE_DIR "/config/defaults.toml");

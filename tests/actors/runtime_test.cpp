@@ -23,6 +23,7 @@
 #include "actors/cluster_config.hpp"
 #include "actors/scene_slicer.hpp"
 #include "actors/security/sealed_channel.hpp"
+#include "actors/view_schedule.hpp"
 #include "egl_test_context.hpp"
 #include "render/camera.hpp"
 #include "render/compare_images.hpp"
@@ -162,7 +163,10 @@ TEST_CASE("ecove cluster: one frame end to end in one process, exact masks equal
   gl.set_scene(sc.mesh, sc.normals, sc.bounds);
   const cull_choice cull = choose_cull(c.cull, sc.closure);
   gl.set_cull(cull.back, cull.front_ccw);
-  const auto reference = gl.render_reference(ecove::render::orbit_camera(sc.bounds, 0.0, c.pitch, 160.0 / 120.0));
+  c.width = 160;
+  c.height = 120;
+  const view_spec home = home_view(c); // zoomed to fit, as the run was
+  const auto reference = gl.render_reference(ecove::render::orbit_camera(sc.bounds, home.yaw, home.pitch, 160.0 / 120.0, home.distance));
   const auto written = ecove::render::read_png(dir / "frame_0000.png");
   REQUIRE(written.width == 160);
   REQUIRE(written.height == 120);

@@ -16,6 +16,8 @@ viewer_input moved(std::uint32_t viewer, double yaw, std::uint64_t input, camera
   return in;
 }
 
+const view_spec home{0.0, 20.0, 3.1, 0, 0};
+
 } // namespace
 
 TEST_CASE("check_view: finite angles, pitch within 89 degrees, distance 0.5 to 100 radii", "[actors][web]") {
@@ -33,21 +35,34 @@ TEST_CASE("check_view: finite angles, pitch within 89 degrees, distance 0.5 to 1
 }
 
 TEST_CASE("view schedule: the thesis's orbit until a viewer takes the camera", "[actors][web]") {
-  view_schedule s(20.0, 36);
+  view_schedule s(home, 36);
   CHECK_FALSE(s.live());
   for (std::uint64_t f : {0u, 1u, 9u, 35u}) {
     const auto v = s.next(f);
     CHECK(v.yaw == Approx(10.0 * double(f)));
     CHECK(v.pitch == 20.0);
-    CHECK(v.distance == 2.5);
+    CHECK(v.distance == 3.1);
     CHECK(v.viewer == 0);
   }
-  view_schedule until_stopped(20.0, 0); // a degree a frame
+  view_schedule until_stopped(home, 0); // a degree a frame
   CHECK(until_stopped.next(90).yaw == Approx(90.0));
+  // render.yaw turns the whole orbit; render.distance 0 zooms to fit at the run's lens.
+  cluster_config c;
+  c.yaw = 45.0;
+  c.pitch = -30.0;
+  c.width = 480;
+  c.height = 640; // portrait: the width limits the fit
+  view_schedule turned(home_view(c), 36);
+  CHECK(turned.next(0).yaw == Approx(45.0));
+  CHECK(turned.next(9).yaw == Approx(135.0));
+  CHECK(turned.next(9).pitch == -30.0);
+  CHECK(turned.next(0).distance == Approx(ecove::render::fit_distance(40.0, 0.75)));
+  c.distance = 7.0;
+  CHECK(home_view(c).distance == 7.0);
 }
 
 TEST_CASE("view schedule, shared camera: the last viewer to move sets everyone's view", "[actors][web]") {
-  view_schedule s(20.0, 36);
+  view_schedule s(home, 36);
   viewer_input start;
   start.mode = camera_mode::shared;
   CHECK(s.update(start)); // viewer 0: the view started
@@ -76,7 +91,7 @@ TEST_CASE("view schedule, shared camera: the last viewer to move sets everyone's
 }
 
 TEST_CASE("view schedule, own cameras: each connected viewer's view in turn, a leaver's no more", "[actors][web]") {
-  view_schedule s(20.0, 36);
+  view_schedule s(home, 36);
   const auto own = camera_mode::own;
   viewer_input start;
   start.mode = own;

@@ -234,7 +234,7 @@ void web_view::handle_ws_ready(mg_connection* conn) {
              {"camera", actors::name_of(o_.camera)},
              {"image", actors::name_of(o_.image)},
              {"jpeg_quality", o_.jpeg_quality},
-             {"home", {{"yaw", 0.0}, {"pitch", o_.home_pitch}, {"distance", 2.5}}},
+             {"home", {{"yaw", o_.home.yaw}, {"pitch", o_.home.pitch}, {"distance", o_.home.distance}}},
              {"limits", {{"pitch", actors::max_pitch}, {"min_distance", actors::min_distance}, {"max_distance", actors::max_distance}}},
              {"palette", owner_palette()},
              {"ring", ring_json_.empty() ? json(nullptr) : json::parse(ring_json_)},

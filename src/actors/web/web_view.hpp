@@ -46,7 +46,7 @@ struct options {
   actors::image_format image = actors::image_format::jpeg;
   int jpeg_quality = 80;
   unsigned max_viewers = 16;
-  double home_pitch = 20.0; ///< the view a reset returns to: yaw 0, this pitch, 2.5 radii
+  actors::view_spec home{0.0, 20.0, 3.09, 0, 0}; ///< the view a reset returns to (view_schedule.hpp's home_view)
 };
 
 /// One composited frame as the compositor hands it over.

@@ -10,7 +10,7 @@ const token = new URLSearchParams(location.search).get('token');
 const state = window.ecove = {
   viewer: 0, camera: 'shared', connected: false, closed: null, errors: [],
   frames: 0, lastFrame: -1, frameLog: [], events: [], ring: null, latencies: [], transit: [], inPage: [], toPage: [],
-  view: { yaw: 0, pitch: 20, distance: 2.5 }, home: { yaw: 0, pitch: 20, distance: 2.5 },
+  view: { yaw: 0, pitch: 20, distance: 3.09 }, home: { yaw: 0, pitch: 20, distance: 3.09 }, // until the hello says
   limits: { pitch: 89, min_distance: 0.5, max_distance: 100 }, palette: [], progress: [],
 };
 let input = 0;                 // number of our last input
