@@ -31,6 +31,7 @@ add_executable(ecove_tests
   app/render_command_test.cpp
   app/extremes_test.cpp
   app/enum_names_test.cpp
+  app/mask_accuracy_test.cpp
   actors/token_logic_test.cpp
   actors/frame_assembler_test.cpp
   actors/cluster_config_test.cpp

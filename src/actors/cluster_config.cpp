@@ -296,7 +296,7 @@ void validate(const cluster_config& c) {
   }
   if (!(c.mask_budget > 0.0 && c.mask_budget <= 1e6))
     bad("scene.mask_budget", "expected a fraction of the own triangles above 0 (0.1: a tenth)");
-  if (!(c.mask_error >= 0.0 && c.mask_error <= 1.0)) bad("scene.mask_error", "expected 0 <= e <= 1 (a fraction of the extent)");
+  if (!(c.mask_error >= 0.0 && c.mask_error <= 1000.0)) bad("scene.mask_error", "expected 0 <= e <= 1000 pixels");
   if (!(c.lod_error >= 0.0 && c.lod_error <= 1000.0)) bad("render.lod_error", "expected 0 <= e <= 1000 pixels (0: full detail)");
   if (!(c.mask_tolerance >= 0.0 && c.mask_tolerance < 1.0)) bad("scene.mask_tolerance", "expected 0 <= t < 1");
   if (!(c.pitch >= -89.0 && c.pitch <= 89.0)) bad("render.pitch", "expected degrees in [-89, 89]");
@@ -390,6 +390,7 @@ cluster_config parse_cluster_config(const std::string& text, const std::string& 
       r.get("mask_tolerance", c.mask_tolerance);
       r.get("mask_budget", c.mask_budget);
       r.get("mask_error", c.mask_error);
+      r.get_int("mask_exact_faces", c.mask_exact_faces, 0, std::int64_t{1} << 40);
       r.get_enum("mask_simplifier", c.mask_simplifier);
     }
     if (auto* n = root.get("render")) {

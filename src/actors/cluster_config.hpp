@@ -48,7 +48,11 @@ struct cluster_config {
   mask_mode masks = mask_mode::complement;
   double mask_tolerance = 0.005;  ///< flattened: of the bounding diagonal
   double mask_budget = 0.15;      ///< complement: triangles per agent, fraction of its own faces, > 0 (docs/large_meshes.md)
-  double mask_error = 0.01;       ///< complement: simplifier's error bound, fraction of the mesh's extent, >= 0
+  double mask_error = 0.5;        ///< complement: simplifier's error bound, pixels at the run's resolution and home view (mask_simplification_of)
+  /// complement: a mesh of at most this many faces keeps exact masks: simplifying them saves
+  /// under a millisecond of an agent's frame on one llvmpipe thread (blade.off, 16,222 faces,
+  /// P = 4: 3.1-3.3 ms exact against 2.2-2.7 ms), and costs accuracy.
+  std::uint64_t mask_exact_faces = 20000;
   geometry::mask_simplifier mask_simplifier = geometry::mask_simplifier::meshopt; ///< complement
 
   // [render]

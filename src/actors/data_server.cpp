@@ -310,10 +310,9 @@ void launch_proxies(ds_state& st, std::shared_ptr<const owner_plan> plan, const 
   b.version = version;
   for (auto p : missing) b.digests.push_back(plan->digests[p]);
   b.begun_ns = wall_ns();
-  geometry::complement_options o;
-  o.budget = st.cfg.mask_budget;
-  o.error = st.cfg.mask_error;
-  const double fraction = geometry::proxy_fraction(st.cfg.mask_budget, static_cast<std::uint32_t>(plan->faces_of.size()));
+  const auto m = mask_simplification_of(*st.sc, st.cfg, static_cast<std::uint32_t>(plan->faces_of.size()));
+  const geometry::complement_options o = m.options;
+  const double fraction = m.fraction;
   const compositor_actor to = st.compositor;
   b.built = std::async(std::launch::async, [sc = st.sc, plan = std::move(plan), missing, o, fraction, to, done = std::move(done)] {
     progress_report report("data server", [to](std::string json) {

@@ -110,14 +110,32 @@ mask_block block_of(geometry::complement_mask m, geometry::complement_mask* repo
 
 } // namespace
 
+double mask_error_fraction(const render::bounding_sphere& bounds, double extent, const cluster_config& config) {
+  // A pixel at view depth z spans 2 z tan(fov / 2) / height; the sphere's nearest point is
+  // home distance - 1 radii away (0.05 from inside it: a zoomed-in live view magnifies).
+  const double nearest = std::max(config.view_distance() - 1.0, 0.05) * bounds.radius;
+  const double pixel = 2.0 * nearest * std::tan(config.fov * std::acos(-1.0) / 360.0) / double(config.height);
+  return extent > 0.0 ? std::min(config.mask_error * pixel / extent, 1.0) : 0.0;
+}
+
+mask_simplification mask_simplification_of(const scene& s, const cluster_config& config, std::uint32_t peers) {
+  mask_simplification m;
+  m.options.budget = config.mask_budget;
+  m.options.with = config.mask_simplifier;
+  m.options.error = 0.0;
+  geometry::check_complement_options(m.options); // the budget, named
+  if (s.mesh.faces.size() <= config.mask_exact_faces) return m; // error 0, fraction 1: kept exact
+  m.options.error = mask_error_fraction(s.bounds, geometry::frame_of(s.mesh).extent, config);
+  m.fraction = geometry::proxy_fraction(config.mask_budget, peers);
+  return m;
+}
+
 mask_block complement_block(const scene& s, const cluster_config& config, const std::vector<std::uint32_t>& faces,
                             geometry::complement_mask* report) {
   std::vector<std::uint8_t> owned(s.mesh.faces.size(), 0);
   for (auto f : faces) owned[f] = 1;
-  geometry::complement_options o;
-  o.budget = config.mask_budget;
-  o.error = config.mask_error;
-  o.with = config.mask_simplifier;
+  geometry::complement_options o = mask_simplification_of(s, config, 2).options;
+  if (s.mesh.faces.size() <= config.mask_exact_faces) o.budget = 1e6; // nothing to simplify: kept as it is
   return block_of(geometry::build_complement_mask(s.mesh, owned, o), report);
 }
 
@@ -134,12 +152,8 @@ bool uses_proxies(const cluster_config& config) {
 std::vector<geometry::set_proxy> build_proxies(const scene& s, const cluster_config& config, const owner_plan& plan,
                                                const std::function<void(double)>& progress) {
   if (!uses_proxies(config)) return {};
-  geometry::complement_options o;
-  o.budget = config.mask_budget;
-  o.error = config.mask_error;
-  o.with = config.mask_simplifier;
-  const auto peers = static_cast<std::uint32_t>(plan.faces_of.size());
-  return geometry::build_set_proxies(s.mesh, plan.faces_of, geometry::proxy_fraction(config.mask_budget, peers), o, 0, progress);
+  const auto m = mask_simplification_of(s, config, static_cast<std::uint32_t>(plan.faces_of.size()));
+  return geometry::build_set_proxies(s.mesh, plan.faces_of, m.fraction, m.options, 0, progress);
 }
 
 std::vector<const geometry::set_proxy*> refs_of(const std::vector<geometry::set_proxy>& proxies) {
@@ -289,10 +303,11 @@ face_block make_face_block(const scene& s, const std::vector<std::uint32_t>& fac
   return b;
 }
 
-std::string complement_note(const geometry::complement_mask& m, std::uint32_t peer) {
+std::string complement_note(const geometry::complement_mask& m, std::uint32_t peer, const cluster_config& config) {
   if (m.simplified || m.source_triangles == 0) return {};
   return "masks of peer " + std::to_string(peer) + " stay exact: its complement (" + std::to_string(m.source_triangles) +
-         " triangles) is within scene.mask_budget already or too small to simplify";
+         " triangles) is within scene.mask_budget already, or the mesh has at most " + std::to_string(config.mask_exact_faces) +
+         " faces (scene.mask_exact_faces), too few for simplifying to save anything";
 }
 
 scene_part make_scene_part(const scene& s, const cluster_config& config, const owner_plan& plan, std::uint32_t peer,
@@ -349,7 +364,7 @@ scene_part make_scene_part(const scene& s, const cluster_config& config, const o
     } else {
       part.masks = complement_block(s, config, plan.faces_of[peer], &report);
     }
-    if (note) *note = complement_note(report, peer);
+    if (note) *note = complement_note(report, peer, config);
     return part;
   }
   // Flattened masks of every fragment outside the owner set, their vertices renumbered.

@@ -72,6 +72,21 @@ owner_plan plan_owners(const scene& s, const cluster_config& config, std::uint32
 /// Whether `config`'s masks are built from owner-set proxies: jigsaw, complement masks, meshopt.
 bool uses_proxies(const cluster_config& config);
 
+/// How the complement masks of this scene and run are simplified. scene.mask_error is in
+/// pixels: it becomes a fraction of the mesh's extent (the simplifier's unit) at the run's height
+/// and field of view, where the model's bounding sphere is closest to the eye (home distance - 1
+/// radii). `fraction`: the share of its faces each owner set's proxy keeps (proxy_fraction);
+/// for a mesh of at most scene.mask_exact_faces faces 1 with error 0: nothing is simplified.
+struct mask_simplification {
+  geometry::complement_options options;
+  double fraction = 1.0;
+  bool exact() const { return options.error == 0.0 && fraction >= 1.0; }
+};
+mask_simplification mask_simplification_of(const scene& s, const cluster_config& config, std::uint32_t peers);
+
+/// scene.mask_error's pixels as a fraction of the mesh's extent (see mask_simplification_of).
+double mask_error_fraction(const render::bounding_sphere& bounds, double extent, const cluster_config& config);
+
 /// The proxy of every set of `plan` (empty unless uses_proxies), the sets spread over the
 /// machine's cores. `progress` (may be empty) hears the share done, from a worker thread.
 std::vector<geometry::set_proxy> build_proxies(const scene& s, const cluster_config& config, const owner_plan& plan,
@@ -111,7 +126,7 @@ part_size scene_part_size(const scene& s, const owner_plan& plan, std::uint32_t 
                           std::span<const geometry::set_proxy* const> proxies);
 
 /// What to say of a complement mask that could not be simplified (empty when it was).
-std::string complement_note(const geometry::complement_mask& m, std::uint32_t peer);
+std::string complement_note(const geometry::complement_mask& m, std::uint32_t peer, const cluster_config& config);
 
 /// A mask block's triangles with their own vertices, as a renderer uploads them.
 struct mask_geometry {

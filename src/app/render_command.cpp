@@ -84,7 +84,11 @@ render_command::render_command(CLI::App& parent) {
       ->capture_default_str();
   cmd_->add_option("--mask-budget", mask_budget_, "complement: mask triangles per agent, fraction of its own faces (> 0)")
       ->capture_default_str();
-  cmd_->add_option("--mask-error", mask_error_, "complement: simplifier's error bound, fraction of the extent (>= 0)")
+  cmd_->add_option("--mask-exact-faces", mask_exact_faces_, "complement: a mesh of at most this many faces keeps exact masks")
+      ->capture_default_str();
+  cmd_->add_option("--mask-error", mask_error_,
+                   "complement: simplifier's error bound, pixels at the run's resolution from the home view (0 to 1000)")
+      ->check(CLI::Range(0.0, 1000.0))
       ->capture_default_str();
   add_enum_option(cmd_, "--mask-simplifier", simplifier_, "complement: meshopt or openmesh");
   add_enum_option(cmd_, "--cull", cull_,
@@ -189,9 +193,14 @@ int render_command::run() const {
     plan_config.mask_tolerance = mask_tolerance_;
     plan_config.mask_budget = mask_budget_;
     plan_config.mask_error = mask_error_;
+    plan_config.mask_exact_faces = mask_exact_faces_;
     plan_config.mask_simplifier = simplifier_;
     plan_config.cull = cull_;
-    if (masks_ == actors::mask_mode::complement && !classic) check_complement_options({mask_budget_, mask_error_, simplifier_});
+    if (masks_ == actors::mask_mode::complement && !classic) {
+      const auto m = actors::mask_simplification_of(sc, plan_config, agents_);
+      check_complement_options(m.options);
+      if (m.exact()) std::cerr << "ecove render: masks stay exact: " << mesh.faces.size() << " faces (at most scene.mask_exact_faces, " << plan_config.mask_exact_faces << ")\n";
+    }
     const actors::cull_choice cull = actors::choose_cull(cull_, sc.closure);
     if (!cull.note.empty()) std::cerr << "ecove render: " << cull.note << "\n";
     const auto plan = actors::plan_owners(sc, plan_config, agents_);
@@ -398,7 +407,7 @@ int render_command::run() const {
                           {"faces", mesh.faces.size()}, {"fragments", data.fragments.size()},
                           {"mask_triangles_max", mask_triangles_max}, {"cull", cull.back ? "back" : "none"},
                           {"depth_cull", depth_cull_ == on_off::on}, {"occlusion", occlusion_ == on_off::on}, {"lod", name_of(lod_)}, {"lod_error", lod_error_}, {"scissor", !no_scissor_}, {"index_order", name_of(index_order_)}, {"cluster_builder", name_of(cluster_builder_)},
-                          {"mask_budget", mask_budget_}, {"mask_error", mask_error_}, {"mask_simplifier", name_of(simplifier_)},
+                          {"mask_budget", mask_budget_}, {"mask_error_px", mask_error_}, {"mask_exact_faces", mask_exact_faces_}, {"mask_simplifier", name_of(simplifier_)},
                           {"camera", {{"yaw", plan_config.yaw}, {"pitch", plan_config.pitch}, {"distance", plan_config.view_distance()},
                                       {"fov", plan_config.fov}, {"up", name_of(plan_config.up)}}},
                           {"share_of_whole_mesh_max", *std::max_element(holds.begin(), holds.end())},

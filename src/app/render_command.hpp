@@ -58,6 +58,7 @@ private:
   unsigned agents_ = 4, frames_ = unsigned(defaults_.frames);
   int width_ = defaults_.width, height_ = defaults_.height;
   double mask_tolerance_ = defaults_.mask_tolerance, mask_budget_ = defaults_.mask_budget, mask_error_ = defaults_.mask_error;
+  std::uint64_t mask_exact_faces_ = defaults_.mask_exact_faces;
   camera_overrides camera_;
   bool no_png_ = false, no_reference_ = false, no_scissor_ = false, no_clusters_ = false, visibility_ = false;
   unsigned cluster_triangles_ = 512;

@@ -215,7 +215,7 @@ TEST_CASE("cluster config: complement masks and culling keys parse, with their d
   const cluster_config built_in;
   CHECK(built_in.masks == mask_mode::complement);
   CHECK(built_in.mask_budget == 0.15);
-  CHECK(built_in.mask_error == 0.01);
+  CHECK(built_in.mask_error == 0.5);
   CHECK(built_in.mask_simplifier == ecove::geometry::mask_simplifier::meshopt);
   CHECK(built_in.cull == cull_mode::automatic);
   CHECK(built_in.depth_cull == false);
@@ -224,7 +224,7 @@ TEST_CASE("cluster config: complement masks and culling keys parse, with their d
   const auto empty = parse_cluster_config("", "t.toml");
   CHECK(empty.masks == mask_mode::complement);
   CHECK(empty.mask_budget == 0.15);
-  CHECK(empty.mask_error == 0.01);
+  CHECK(empty.mask_error == 0.5);
   CHECK(empty.mask_simplifier == ecove::geometry::mask_simplifier::meshopt);
   CHECK(empty.cull == cull_mode::automatic);
   CHECK_FALSE(empty.depth_cull);
@@ -237,12 +237,12 @@ TEST_CASE("cluster config: complement masks and culling keys parse, with their d
   CHECK(d.depth_cull == built_in.depth_cull);
   CHECK(d.clusters == built_in.clusters);
   // Each key read from TOML, away from its default.
-  const auto c = parse_cluster_config("[scene]\nmasks = \"flattened\"\nmask_budget = 0.25\nmask_error = 0.5\n"
+  const auto c = parse_cluster_config("[scene]\nmasks = \"flattened\"\nmask_budget = 0.25\nmask_error = 2.5\n"
                                       "mask_simplifier = \"openmesh\"\n[render]\ncull = \"back\"\ndepth_cull = true\n",
                                       "t.toml");
   CHECK(c.masks == mask_mode::flattened);
   CHECK(c.mask_budget == 0.25);
-  CHECK(c.mask_error == 0.5);
+  CHECK(c.mask_error == 2.5);
   CHECK(c.mask_simplifier == ecove::geometry::mask_simplifier::openmesh);
   CHECK(c.cull == cull_mode::back);
   CHECK(c.depth_cull);
@@ -253,7 +253,7 @@ TEST_CASE("cluster config: complement masks and culling keys parse, with their d
   // Integers are numbers too; the edges of the ranges are accepted.
   CHECK(parse_cluster_config("[scene]\nmask_budget = 2\n", "t.toml").mask_budget == 2.0);
   CHECK(parse_cluster_config("[scene]\nmask_error = 0\n", "t.toml").mask_error == 0.0);
-  CHECK(parse_cluster_config("[scene]\nmask_error = 1.0\n", "t.toml").mask_error == 1.0);
+  CHECK(parse_cluster_config("[scene]\nmask_error = 1000.0\n", "t.toml").mask_error == 1000.0);
   CHECK(parse_cluster_config("[scene]\nmask_budget = 1e-6\n", "t.toml").mask_budget == 1e-6);
 }
 
@@ -266,7 +266,7 @@ TEST_CASE("cluster config: bad complement-mask and culling values name the key",
   CHECK_THAT(error_of("[scene]\nmask_budget = \"a tenth\"\n"),
              Catch::Contains("t.toml:2") && Catch::Contains("scene.mask_budget") && Catch::Contains("expected a number"));
   CHECK_THAT(error_of("[scene]\nmask_error = -0.1\n"), Catch::Contains("scene.mask_error"));
-  CHECK_THAT(error_of("[scene]\nmask_error = 1.5\n"), Catch::Contains("scene.mask_error"));
+  CHECK_THAT(error_of("[scene]\nmask_error = 1000.5\n"), Catch::Contains("scene.mask_error") && Catch::Contains("pixels"));
   CHECK_THAT(error_of("[scene]\nmask_error = nan\n"), Catch::Contains("scene.mask_error"));
   CHECK_THAT(error_of("[scene]\nmask_simplifier = \"x\"\n"),
              Catch::Contains("scene.mask_simplifier") && Catch::Contains("meshopt or openmesh"));
@@ -341,6 +341,7 @@ const std::vector<key_case>& every_key() {
       {"scene", "masks", "\"exact\"", [](auto& c) { return std::string(ecove::name_of(c.masks)); }, "exact", "\"none\""},
       {"scene", "mask_tolerance", "0.25", [](auto& c) { return text_of(c.mask_tolerance); }, "0.25", "1.5"},
       {"scene", "mask_budget", "0.5", [](auto& c) { return text_of(c.mask_budget); }, "0.5", "0"},
+      {"scene", "mask_exact_faces", "0", [](auto& c) { return text_of(c.mask_exact_faces); }, "0", "-1"},
       {"scene", "mask_error", "0.125", [](auto& c) { return text_of(c.mask_error); }, "0.125", "-1"},
       {"scene", "mask_simplifier", "\"openmesh\"", [](auto& c) { return std::string(ecove::name_of(c.mask_simplifier)); }, "openmesh", "\"cgal\""},
       {"render", "mode", "\"classic\"", [](auto& c) { return std::string(ecove::name_of(c.mode)); }, "classic", "\"sort-first\""},
@@ -410,7 +411,7 @@ TEST_CASE("cluster config: every key of defaults.toml is read into its field, an
   }
   for (const auto& k : every_key()) covered.insert(std::string(k.table) + "." + k.key);
   CHECK(documented == covered);
-  CHECK(covered.size() == 53);
+  CHECK(covered.size() == 54);
 
   const cluster_config built_in;
   const auto d = read_cluster_config(ECOVE_SOURCE_DIR "/config/defaults.toml");

@@ -2,9 +2,14 @@
 
 #include <algorithm>
 #include <set>
+#include <tuple>
+
+#include <glm/geometric.hpp>
+#include <glm/matrix.hpp>
 
 #include "actors/ring_change.hpp"
 #include "actors/scene_slicer.hpp"
+#include "actors/view_schedule.hpp"
 #include "geometry/choose_owner_sets.hpp"
 #include "geometry/gaea_sphere_mesh.hpp"
 #include "render/gl_renderer.hpp"
@@ -124,9 +129,11 @@ TEST_CASE("scene slicer: a join or a takeover re-plans incrementally, keeping pe
   for (const auto& f : joined.fragments_of) CHECK_FALSE(f.empty());
   const std::size_t moved_incremental = ecove::geometry::fragments_moved(before, after_join, 4);
   // Positions are kept (old peers keep their labels): what the data server moves is the
-  // positional count, which for the fresh plan means its labels matched at best, done here.
-  CHECK(fragments_moved(three, joined) == moved_incremental);
-  CHECK(moved_incremental < n / 2);
+  // positional count. Matching the labels at best (done here) can only lower it; the rebalance
+  // may trade between old peers, so the two need not be equal (868 and 765 on the bunny from the
+  // zoomed-to-fit first view, equal from the closer one before it).
+  CHECK(fragments_moved(three, joined) >= moved_incremental);
+  CHECK(fragments_moved(three, joined) < n / 2);
   // Not every join moves fewer fragments than the best-matched fresh plan (on the bunny 3 of the
   // 5 joins 2->3 .. 6->7 do), but together they move fewer, at a comparable largest set.
   std::size_t total_incremental = 0, total_fresh = 0;
@@ -254,17 +261,18 @@ TEST_CASE("complement_block: the complement mask as sent, one surface, with the 
     }
   REQUIRE(faces.size() > 100);
   for (const char* with : {"meshopt", "openmesh"})
-    for (auto [budget, error] : {std::pair{0.1, 0.01}, {0.5, 0.0}}) {
-      INFO(with << " budget " << budget << " error " << error);
+    for (auto [budget, error] : {std::pair{0.1, 8.0}, {0.5, 0.0}}) {
+      INFO(with << " budget " << budget << " error " << error << " px");
       cluster_config c;
       c.mask_budget = budget;
       c.mask_error = error;
+      c.mask_exact_faces = 0; // a sphere this small would keep exact masks
       c.mask_simplifier = ecove::parse_enum<ecove::geometry::mask_simplifier>(with);
       ecove::geometry::complement_mask report;
       const auto b = complement_block(s, c, faces, &report);
       ecove::geometry::complement_options o;
       o.budget = budget;
-      o.error = error;
+      o.error = mask_error_fraction(s.bounds, ecove::geometry::frame_of(s.mesh).extent, c);
       o.with = ecove::parse_enum<ecove::geometry::mask_simplifier>(with);
       const auto m = ecove::geometry::build_complement_mask(s.mesh, owned, o);
       REQUIRE(b.positions.size() == 3 * m.vertices.size());
@@ -283,7 +291,7 @@ TEST_CASE("complement_block: the complement mask as sent, one surface, with the 
       CHECK(report.source_triangles == s.mesh.faces.size() - faces.size());
       CHECK(report.border_vertices == m.border_vertices);
       CHECK(report.simplified == m.simplified);
-      CHECK(complement_note(report, 3).empty() == m.simplified);
+      CHECK(complement_note(report, 3, c).empty() == m.simplified);
     }
   cluster_config bad;
   bad.mask_budget = 0.0;
@@ -295,6 +303,46 @@ TEST_CASE("complement_block: the complement mask as sent, one surface, with the 
   CHECK(none.triangles.empty());
   CHECK(none.positions.empty());
   CHECK(none.offsets == std::vector<std::uint32_t>{0, 0});
+}
+
+TEST_CASE("mask_error_fraction: scene.mask_error's pixels, measured by projecting at the model's nearest point", "[actors]") {
+  // A model anywhere, of any size: its nearest point to the home view's eye and a point the
+  // fraction's distance beside it, projected with the run's camera, lie mask_error pixels apart.
+  const ecove::render::bounding_sphere b{{5.0, -2.0, 1.0}, 0.25};
+  const double extent = 0.4; // the box's longest side, in the model's units
+  for (const double pixels : {0.5, 2.0})
+    for (const auto [w, h, fov, distance] : {std::tuple{640, 480, 40.0, 0.0}, {1920, 1080, 60.0, 5.0}, {300, 900, 20.0, 0.0}}) {
+      cluster_config c;
+      c.mask_error = pixels;
+      c.width = w;
+      c.height = h;
+      c.fov = fov;
+      c.distance = distance;
+      INFO(pixels << " px, " << w << "x" << h << ", fov " << fov << ", distance " << distance);
+      const double f = mask_error_fraction(b, extent, c);
+      const view_spec home = home_view(c);
+      const auto cam = ecove::render::orbit_camera(b, home.yaw, home.pitch, double(w) / h, home.distance, c.lens());
+      const glm::dmat4 vp = glm::dmat4(cam.projection) * glm::dmat4(cam.view);
+      const glm::dvec3 eye = glm::dvec3(glm::inverse(glm::dmat4(cam.view)) * glm::dvec4(0, 0, 0, 1));
+      const glm::dvec3 nearest = glm::normalize(eye); // on the unit sphere, in render space
+      const glm::dvec3 side = glm::normalize(glm::cross(nearest, glm::dvec3(0, 1, 0)));
+      const auto pixel_of = [&](const glm::dvec3& p) {
+        const glm::dvec4 q = vp * glm::dvec4(p, 1.0);
+        return glm::dvec2(q.x / q.w * w / 2, q.y / q.w * h / 2);
+      };
+      const double apart = glm::length(pixel_of(nearest + side * (f * extent / b.radius)) - pixel_of(nearest));
+      CHECK(apart == Approx(pixels).epsilon(1e-4)); // the camera is in float
+    }
+  // The whole mesh would do: nothing simplified on a mesh of at most mask_exact_faces faces.
+  const scene s = sphere_scene(false);
+  cluster_config c;
+  REQUIRE(s.mesh.faces.size() <= c.mask_exact_faces);
+  CHECK(mask_simplification_of(s, c, 4).exact());
+  c.mask_exact_faces = s.mesh.faces.size() - 1;
+  const auto m = mask_simplification_of(s, c, 4);
+  CHECK_FALSE(m.exact());
+  CHECK(m.fraction == ecove::geometry::proxy_fraction(c.mask_budget, 4));
+  CHECK(m.options.error > 0.0);
 }
 
 TEST_CASE("make_scene_part: complement masks and the cull choice reach the settings", "[actors]") {
@@ -314,6 +362,8 @@ TEST_CASE("make_scene_part: complement masks and the cull choice reach the setti
         c.masks = mask_mode::complement;
         c.cull = cull;
         c.depth_cull = depth_cull;
+        c.mask_exact_faces = 0; // a sphere this small would keep exact masks
+        c.mask_error = 20.0;    // pixels: a coarse sphere has no collapse within half a pixel
         std::string note = "(unset)";
         const auto proxies = build_proxies(s, c, plan);
         REQUIRE(proxies.size() == 2);
@@ -325,8 +375,10 @@ TEST_CASE("make_scene_part: complement masks and the cull choice reach the setti
         // Peer 1's complement is set 0's proxy, simplified on its own to the whole budget.
         const ecove::geometry::set_proxy* other = &proxies[0];
         const auto expected = complement_block(s, std::span<const ecove::geometry::set_proxy* const>(&other, 1));
+        ecove::geometry::complement_options o;
+        o.error = mask_error_fraction(s.bounds, ecove::geometry::frame_of(s.mesh).extent, c); // scene.mask_error's pixels
         CHECK(proxies[0].triangles ==
-              ecove::geometry::build_set_proxy(s.mesh, ecove::geometry::frame_of(s.mesh), plan.faces_of[0], c.mask_budget, {}).triangles);
+              ecove::geometry::build_set_proxy(s.mesh, ecove::geometry::frame_of(s.mesh), plan.faces_of[0], c.mask_budget, o).triangles);
         CHECK(part.masks.triangles == expected.triangles);
         CHECK(part.masks.positions == expected.positions);
         CHECK(part.masks.offsets == expected.offsets);
