@@ -1,6 +1,7 @@
 add_executable(ecove_tests
   main.cpp
   geometry/mesh_io_test.cpp
+  geometry/cad_shapes_test.cpp
   geometry/mesh_io_openmesh_test.cpp
   geometry/write_file_test.cpp
   geometry/face_normals_test.cpp

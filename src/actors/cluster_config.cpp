@@ -16,6 +16,7 @@
 #include "geometry/code_book.hpp"
 
 #include "geometry/mesh_dir.hpp"
+#include "geometry/mesh_source.hpp"
 
 namespace ecove::actors {
 namespace {
@@ -224,7 +225,7 @@ cluster_config cluster_config::as_seen_by(const node_config& n) const {
 
 std::string cluster_config::resolved_mesh() const {
   namespace fs = std::filesystem;
-  if (mesh.rfind("gaea-sphere:", 0) == 0) return mesh;
+  if (geometry::is_built_mesh(mesh)) return mesh;
   std::error_code ec;
   const fs::path p(mesh);
   if (p.is_absolute() && fs::is_regular_file(p, ec)) return mesh;

@@ -17,6 +17,7 @@
 #include <stdexcept>
 
 #include "actors/bulk_transfer.hpp"
+#include "geometry/mesh_source.hpp"
 
 namespace ecove::actors {
 
@@ -80,7 +81,7 @@ std::vector<held_copy> held_copies(const cluster_config& mine) {
   std::vector<held_copy> out;
   try {
     const std::string own = mine.resolved_mesh();
-    if (own.rfind("gaea-sphere:", 0) != 0) out.push_back({own, mesh_digest(read_whole_file(own)), true});
+    if (!geometry::is_built_mesh(own)) out.push_back({own, mesh_digest(read_whole_file(own)), true});
   } catch (const std::exception&) {
     // No copy of its own (config_error), or one it cannot read: the cache or the primary's.
   }
@@ -139,7 +140,7 @@ std::string mesh_name_error(const std::string& name) {
 
 mesh_offer offer_mesh(const cluster_config& config, const std::vector<std::string>& have) {
   mesh_offer o;
-  if (config.mesh.rfind("gaea-sphere:", 0) == 0) {
+  if (geometry::is_built_mesh(config.mesh)) {
     o.file.name = config.mesh;
     return o;
   }

@@ -9,6 +9,7 @@ add_library(ecove_geometry STATIC
   classify_faces.cpp
   vertex_faces.cpp
   mesh_source.cpp
+  cad_shapes.cpp
   refine_schema.cpp
   weed_orphans.cpp
   merge_fragments.cpp

@@ -8,11 +8,9 @@
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <string>
 #include <vector>
 
-#include "cad_shapes.hpp"
 #include "render/compare_images.hpp"
 #include "render/image.hpp"
 #include "run_ecove.hpp"
@@ -22,14 +20,6 @@ namespace fs = std::filesystem;
 using namespace ecove;
 
 namespace {
-
-void write_off(const fs::path& file, const geometry::triangle_mesh& m) {
-  std::ofstream out(file);
-  out.precision(17);
-  out << "OFF\n" << m.vertices.size() << " " << m.faces.size() << " 0\n";
-  for (const auto& v : m.vertices) out << v.x << " " << v.y << " " << v.z << "\n";
-  for (const auto& f : m.faces) out << "3 " << f[0] << " " << f[1] << " " << f[2] << "\n";
-}
 
 struct holes {
   std::size_t pixels = 0, components = 0;
@@ -126,22 +116,10 @@ TEST_CASE("hole counting: components by 4-connectivity, and a 2x2 block is wider
 
 TEST_CASE("default picture: complement masks leave at most 0.1% of pixels wrong and no hole wider than a pixel, CAD-like shapes",
           "[app]") {
-  const fs::path dir = testing::temp_dir();
   // Each shape small (exact masks: too few faces to simplify) and large (simplified, within
-  // scene.mask_error's half pixel).
-  const std::vector<testing::named_shape> shapes = {
-      {"torus knot 4.8k", testing::torus_knot()},
-      {"torus knot 58k", testing::torus_knot(1200, 24)},
-      {"pipe 51k", testing::pipe(0.02, 2.0, 256, 48)},
-      {"plate with hole 68k", testing::plate_with_hole(0.45, 0.08, 512, 32)},
-      {"filleted box 49k", testing::filleted_box(0.15, 64)},
-  };
-  for (const auto& [name, mesh] : shapes) {
-    const fs::path file = dir / (name + ".off");
-    write_off(file, mesh);
-    check_defaults(name, file.string(), 6);
-  }
-  fs::remove_all(dir);
+  // scene.mask_error's half pixel), built by name as a user would (geometry/cad_shapes.hpp).
+  for (const char* shape : {"torus-knot:300", "torus-knot:1200", "pipe:256", "plate:512", "filleted-box:64", "pipe:64"})
+    check_defaults(shape, shape, 6);
 }
 
 TEST_CASE("default picture: complement masks leave at most 0.1% of pixels wrong and no hole wider than a pixel, suite meshes",
