@@ -12,7 +12,10 @@ PIN = ["taskset", "-c", "0"] if shutil.which("taskset") else []
 
 
 def mesh_path(name, who):
-    """The mesh `name` in ECOVE_MESH_DIR (default ../shared/meshes beside the checkout); exits naming it when missing."""
+    """The mesh `name` in ECOVE_MESH_DIR (default ../shared/meshes beside the checkout); exits naming it when missing.
+    A generated model (gaea-sphere:N, torus-knot:N, pipe:N, plate:N, filleted-box:N) is its own name."""
+    if name.split(":")[0] in ("gaea-sphere", "torus-knot", "pipe", "plate", "filleted-box") and ":" in name:
+        return name
     folder = os.environ.get("ECOVE_MESH_DIR") or os.path.join(ROOT, "..", "shared", "meshes")
     path = os.path.join(folder, name)
     if not os.path.exists(path):

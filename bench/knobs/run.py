@@ -27,7 +27,8 @@ from ecove_bench import ECOVE, PIN, mesh_path  # noqa: E402
 # knob -> (ecove render option, values, other options the sweep needs)
 KNOBS = {
     "budget": ("--mask-budget", ["0.01", "0.02", "0.05", "0.1", "0.2", "0.5", "1"], []),
-    "error": ("--mask-error", ["0.0005", "0.001", "0.003", "0.01", "0.03", "0.1"], []),
+    # pixels at the run's resolution (scene.mask_error); simplified even where the mesh is small
+    "error": ("--mask-error", ["0.125", "0.25", "0.5", "1", "2", "4", "8", "16"], ["--mask-exact-faces", "0"]),
     "simplifier": ("--mask-simplifier", ["meshopt", "openmesh"], []),
     "cull": ("--cull", ["none", "back"], []),
     "tolerance": ("--mask-tolerance", ["0", "0.002", "0.005", "0.01", "0.02"], ["--masks", "flattened"]),
@@ -54,6 +55,8 @@ def one_run(args, mesh, options):
         "holds": max(n["share_of_whole_mesh"] for n in doc["nodes"]),
         "mask_to_own": max(n["mask_to_own"] for n in doc["nodes"]),
         "wrong_share": statistics.mean(f["mismatched_share"] for f in frames),
+        "wrong_share_max": max(f["mismatched_share"] for f in frames),
+        "holes": statistics.median(f["holes"] for f in frames),  # pixels no agent shaded (jigsaw_counts)
         "psnr_min": min(psnr(f["psnr_db"]) for f in frames),
         "fragments": doc["fragments"],
         "cull": doc["cull"],

@@ -48,7 +48,7 @@ struct cluster_config {
   mask_mode masks = mask_mode::complement;
   double mask_tolerance = 0.005;  ///< flattened: of the bounding diagonal
   double mask_budget = 0.15;      ///< complement: triangles per agent, fraction of its own faces, > 0 (docs/large_meshes.md)
-  double mask_error = 0.5;        ///< complement: simplifier's error bound, pixels at the run's resolution and home view (mask_simplification_of)
+  double mask_error = 1.0;        ///< complement: simplifier's error bound, pixels at the run's resolution and home view (mask_simplification_of)
   /// complement: a mesh of at most this many faces keeps exact masks: simplifying them saves
   /// under a millisecond of an agent's frame on one llvmpipe thread (blade.off, 16,222 faces,
   /// P = 4: 3.1-3.3 ms exact against 2.2-2.7 ms), and costs accuracy.

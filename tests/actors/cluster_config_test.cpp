@@ -215,7 +215,7 @@ TEST_CASE("cluster config: complement masks and culling keys parse, with their d
   const cluster_config built_in;
   CHECK(built_in.masks == mask_mode::complement);
   CHECK(built_in.mask_budget == 0.15);
-  CHECK(built_in.mask_error == 0.5);
+  CHECK(built_in.mask_error == 1.0);
   CHECK(built_in.mask_simplifier == ecove::geometry::mask_simplifier::meshopt);
   CHECK(built_in.cull == cull_mode::automatic);
   CHECK(built_in.depth_cull == false);
@@ -224,7 +224,7 @@ TEST_CASE("cluster config: complement masks and culling keys parse, with their d
   const auto empty = parse_cluster_config("", "t.toml");
   CHECK(empty.masks == mask_mode::complement);
   CHECK(empty.mask_budget == 0.15);
-  CHECK(empty.mask_error == 0.5);
+  CHECK(empty.mask_error == 1.0);
   CHECK(empty.mask_simplifier == ecove::geometry::mask_simplifier::meshopt);
   CHECK(empty.cull == cull_mode::automatic);
   CHECK_FALSE(empty.depth_cull);

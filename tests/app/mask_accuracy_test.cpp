@@ -117,7 +117,7 @@ TEST_CASE("hole counting: components by 4-connectivity, and a 2x2 block is wider
 TEST_CASE("default picture: complement masks leave at most 0.1% of pixels wrong and no hole wider than a pixel, CAD-like shapes",
           "[app]") {
   // Each shape small (exact masks: too few faces to simplify) and large (simplified, within
-  // scene.mask_error's half pixel), built by name as a user would (geometry/cad_shapes.hpp).
+  // scene.mask_error's pixel), built by name as a user would (geometry/cad_shapes.hpp).
   for (const char* shape : {"torus-knot:300", "torus-knot:1200", "pipe:256", "plate:512", "filleted-box:64", "pipe:64"})
     check_defaults(shape, shape, 6);
 }
