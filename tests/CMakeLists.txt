@@ -50,6 +50,7 @@ add_executable(ecove_tests
   actors/bulk_transfer_test.cpp
   actors/mesh_fetch_test.cpp
   actors/view_schedule_test.cpp
+  actors/progress_report_test.cpp
   actors/web_view_test.cpp
   actors/large_mesh_test.cpp
 )

@@ -11,8 +11,8 @@
 
 namespace ecove::actors {
 
-progress_report::progress_report(std::string who, forward_fn forward)
-    : who_(std::move(who)), forward_(std::move(forward)), tty_(::isatty(STDERR_FILENO) == 1) {}
+progress_report::progress_report(std::string who, forward_fn forward, std::optional<bool> terminal)
+    : who_(std::move(who)), forward_(std::move(forward)), tty_(terminal.value_or(::isatty(STDERR_FILENO) == 1)) {}
 
 progress_report::~progress_report() { clear(); }
 
@@ -42,12 +42,12 @@ void progress_report::operator()(std::string_view stage, double done) {
   if (tty_) {
     std::cerr << "\r" << who_ << ": " << stage_ << " " << percent << "%\033[K" << std::flush;
     line_shown_ = true;
-  } else if (elapsed >= 1.0 && percent != logged_percent_ &&
+  } else if ((elapsed >= 1.0 || now - quiet_since_ >= std::chrono::seconds(2)) && percent != logged_percent_ &&
              (!logged_ || now - last_logged_ >= std::chrono::seconds(2) || done >= 1.0)) {
     char text[64];
     std::snprintf(text, sizeof text, " %d%% (%.1f s)", percent, elapsed);
     std::cerr << who_ << ": " << stage_ << text << std::endl;
-    last_logged_ = now;
+    last_logged_ = quiet_since_ = now;
     logged_ = true;
     logged_percent_ = percent;
   }

@@ -15,6 +15,7 @@
 #include <unistd.h>
 
 #include "actors/packed_block.hpp"
+#include "actors/progress_report.hpp"
 #include "app/enum_option.hpp"
 #include "actors/scene_slicer.hpp"
 #include "geometry/complement_mask.hpp"
@@ -148,6 +149,13 @@ int render_command::run() const {
         std::printf("ecove render: removed %zu frame images of an earlier run from %s/\n", n, out.c_str());
     }
 
+    // The setup's stages, shown as they run (in place on a terminal, else a line a stage that
+    // takes over a second), cleared before the frames' progress.
+    actors::progress_report setup("ecove render");
+    const auto say = [&](const std::string& what) { // a note, on a line of its own
+      setup.clear();
+      std::cerr << "ecove render: " << what << "\n";
+    };
     // Data server: the scene, its fragments and masks.
     actors::scene sc; // what the data server holds: the scene is built in place
     triangle_mesh& mesh = sc.mesh;
@@ -159,13 +167,14 @@ int render_command::run() const {
       check_partition_matches(data, mesh, input_);
     } else {
       mesh_load_report report;
-      mesh = load_mesh_source(input_, &report);
-      for (const auto& w : report.warnings) std::cerr << "ecove render: " << w << "\n";
-      if (const std::string w = precision_warning(mesh); !w.empty()) std::cerr << "ecove render: " << w << "\n";
+      mesh = load_mesh_source(input_, &report, [&](double f) { setup("load", f); });
+      for (const auto& w : report.warnings) say(w);
+      if (const std::string w = precision_warning(mesh); !w.empty()) say(w);
       partition_options o;
       o.schema = gaea_schema::parse(schema_);
       o.weeding = weeding_options{};
       o.threads = 0;
+      o.progress = [&](std::string_view stage, double f) { setup("partition: " + std::string(stage), f); };
       const auto p = partition_mesh(mesh, o);
       mask_options mo;
       mo.tolerance = mask_tolerance_;
@@ -199,10 +208,13 @@ int render_command::run() const {
     if (masks_ == actors::mask_mode::complement && !classic) {
       const auto m = actors::mask_simplification_of(sc, plan_config, agents_);
       check_complement_options(m.options);
-      if (m.exact()) std::cerr << "ecove render: masks stay exact: " << mesh.faces.size() << " faces (at most scene.mask_exact_faces, " << plan_config.mask_exact_faces << ")\n";
+      if (m.exact())
+        say("masks stay exact: " + std::to_string(mesh.faces.size()) + " faces, at most scene.mask_exact_faces (" +
+            std::to_string(plan_config.mask_exact_faces) + ")");
     }
     const actors::cull_choice cull = actors::choose_cull(cull_, sc.closure);
-    if (!cull.note.empty()) std::cerr << "ecove render: " << cull.note << "\n";
+    if (!cull.note.empty()) say(cull.note);
+    setup("owner sets (CAMP)", 0.0);
     const auto plan = actors::plan_owners(sc, plan_config, agents_);
     std::vector<std::uint32_t> fragment_owner(data.fragments.size(), 0);
     for (std::uint32_t a = 0; a < plan.fragments_of.size(); ++a)
@@ -256,7 +268,7 @@ int render_command::run() const {
     // Complement masks: every owner set's proxy once, on the machine's cores; each agent's
     // share of that time is counted in its part.
     const auto q0 = clock_type::now();
-    const auto proxies = actors::build_proxies(sc, plan_config, plan);
+    const auto proxies = actors::build_proxies(sc, plan_config, plan, [&](double f) { setup("mask proxies", f); });
     const auto proxy_refs = actors::refs_of(proxies);
     const double proxies_ms = ms(q0, clock_type::now());
     for (unsigned a = 0; a < agents_; ++a) {
@@ -264,7 +276,7 @@ int render_command::run() const {
       const auto p0 = clock_type::now();
       parts[a] = actors::make_scene_part(sc, plan_config, plan, a, proxy_refs, &note);
       part_ms[a] = ms(p0, clock_type::now()) + proxies_ms / agents_;
-      if (!note.empty()) std::cerr << "ecove render: " << note << "\n";
+      if (!note.empty()) say(note);
     }
     for (unsigned a = 0; a < agents_; ++a) {
       const auto& part = parts[a];
@@ -276,6 +288,7 @@ int render_command::run() const {
       agent_scene_options o = view_options;
       o.cull_clusters = !no_clusters_;
       o.lod_error = actors::effective_lod_error(lod_, lod_error_, own.size(), std::size_t(width_) * std::size_t(height_), exact);
+      setup("agent scenes", double(a) / agents_);
       const auto s0 = clock_type::now();
       if (exact) { // every face it does not own, at the mesh's own positions: it rasterizes as the reference does
         std::vector<std::array<std::uint32_t, 3>> others;
@@ -302,6 +315,7 @@ int render_command::run() const {
                        {"lod_levels", views[a] ? views[a]->lod_levels() : 0}});
     }
 
+    setup.clear();
     nlohmann::json frames = nlohmann::json::array();
     const double aspect = double(width_) / double(height_);
     std::vector<double> rt_max_all, clt_all, cmp_all;
@@ -383,10 +397,12 @@ int render_command::run() const {
                         {"conflicts", counts.conflicts}, {"holes", counts.holes},
                         {"mismatched_pixels", diff.mismatched}, {"mismatched_share", diff.mismatched_share},
                         {"max_channel_error", diff.max_channel_error}, {"visibly_wrong_pixels", diff.visibly_wrong},
+                        {"model_pixels_empty", diff.holes}, {"wide_hole_blocks", diff.wide_hole_blocks},
                         {"psnr_db", std::isfinite(diff.psnr_db) ? nlohmann::json(diff.psnr_db) : nlohmann::json("inf")},
                         {"against_unculled", unculled}});
       if (no_reference_) // nothing to compare with: no figure rather than a zero
-        for (const char* k : {"mismatched_pixels", "mismatched_share", "max_channel_error", "visibly_wrong_pixels", "psnr_db"})
+        for (const char* k : {"mismatched_pixels", "mismatched_share", "max_channel_error", "visibly_wrong_pixels", "psnr_db",
+                              "model_pixels_empty", "wide_hole_blocks"})
           frames.back()[k] = nullptr;
       // Progress as the compositor shows it: in place on a terminal, else a line every tenth of
       // the run (at most every 100 frames) and at the end.
@@ -415,9 +431,13 @@ int render_command::run() const {
     if (stopped_by)
       doc["stopped_early"] = {{"signal", actors::stop_signal::name(stopped_by)}, {"frames_done", done}, {"frames_asked", frames_}};
     write_file_atomically(fs::path(out) / "timings.json", doc.dump(2) + "\n");
-    std::size_t mismatched = 0, conflicts = 0, holes = 0, bytes = 0;
+    std::size_t mismatched = 0, conflicts = 0, holes = 0, bytes = 0, empty = 0, wide = 0;
     for (const auto& fr : frames) {
-      if (!no_reference_) mismatched += fr["mismatched_pixels"].get<std::size_t>();
+      if (!no_reference_) {
+        mismatched += fr["mismatched_pixels"].get<std::size_t>();
+        empty += fr["model_pixels_empty"].get<std::size_t>();
+        wide += fr["wide_hole_blocks"].get<std::size_t>();
+      }
       conflicts += fr["conflicts"].get<std::size_t>();
       holes += fr["holes"].get<std::size_t>();
       bytes += fr["bytes"].get<std::size_t>();
@@ -430,11 +450,16 @@ int render_command::run() const {
                 mask_triangles_max, *std::max_element(holds.begin(), holds.end()));
     std::printf("median per frame: RT (slowest agent) %.1f ms, CLT encode %.2f ms, CMP %.2f ms, %.0f bytes\n",
                 median(rt_max_all), median(clt_all), median(cmp_all), done ? double(bytes) / done : 0.0);
+    // Holes are the model's pixels the frame leaves empty; the jigsaw's own "holes" (pixels under
+    // some mask that nobody shaded) also count a mask's overhang onto the background.
+    const std::string widest = wide ? std::to_string(wide) + " 2x2 blocks of them" : "no hole wider than a pixel";
     if (no_reference_)
-      std::printf("no reference drawn (--no-reference): conflicts %zu, holes %zu\n", conflicts, holes);
+      std::printf("no reference drawn (--no-reference): conflicts %zu, masked but unshaded %zu\n", conflicts, holes);
     else
-      std::printf("against the reference: %zu mismatched pixels in all (%.4f%%), conflicts %zu, holes %zu\n", mismatched,
-                  done ? 100.0 * double(mismatched) / (double(width_) * height_ * done) : 0.0, conflicts, holes);
+      std::printf("against the reference: %zu mismatched pixels in all (%.4f%%), %zu pixels of the model left empty (%s); "
+                  "conflicts %zu, masked but unshaded %zu\n",
+                  mismatched, done ? 100.0 * double(mismatched) / (double(width_) * height_ * done) : 0.0, empty, widest.c_str(),
+                  conflicts, holes);
     std::printf("wrote %s/timings.json%s\n", out.c_str(),
                 no_png_ ? "" : no_reference_ ? " and frame_NNNN.png" : " and frame_, reference_, diff_NNNN.png");
     if (stopped_by) {

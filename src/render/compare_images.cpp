@@ -32,6 +32,14 @@ image_difference compare_images(const rgba_image& reference, const rgba_image& i
     d.mismatched += differs;
     d.visibly_wrong += visible;
   }
+  const int w = reference.width, h = reference.height;
+  const auto hole = [&](int x, int y) { return reference.at(x, y)[3] != alpha_empty && image.at(x, y)[3] == alpha_empty; };
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      if (hole(x, y)) {
+        ++d.holes;
+        d.wide_hole_blocks += x + 1 < w && y + 1 < h && hole(x + 1, y) && hole(x, y + 1) && hole(x + 1, y + 1);
+      }
   d.mismatched_share = d.pixels ? double(d.mismatched) / double(d.pixels) : 0.0;
   const double mse = d.pixels ? sq / (4.0 * double(d.pixels)) : 0.0;
   d.psnr_db = mse > 0.0 ? 10.0 * std::log10(255.0 * 255.0 / mse) : std::numeric_limits<double>::infinity();

@@ -17,6 +17,11 @@ struct image_difference {
   static constexpr int visible_error = 16;
   int max_channel_error = 0;  ///< 0..255
   double psnr_db = 0.0;       ///< over RGBA; infinity when identical
+  /// Pixels of the model in the reference (not background) that the image leaves empty: holes.
+  std::size_t holes = 0;
+  /// 2x2 blocks of hole pixels: 0 when no hole is wider than one pixel (a slit one pixel wide,
+  /// even a diagonal one, has none).
+  std::size_t wide_hole_blocks = 0;
 };
 
 /// Throws render_error when the sizes differ.

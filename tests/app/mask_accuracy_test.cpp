@@ -80,6 +80,8 @@ void check_defaults(const std::string& name, const std::string& file, unsigned f
     const auto d = render::compare_images(reference, frame);
     worst_share = std::max(worst_share, d.mismatched_share);
     const holes hs = holes_in(reference, frame);
+    CHECK(d.holes == hs.pixels); // compare_images counts them too (ecove render's summary)
+    CHECK((d.wide_hole_blocks > 0) == hs.wider_than_a_pixel);
     hole_pixels += hs.pixels;
     hole_components += hs.components;
     wide = wide || hs.wider_than_a_pixel;

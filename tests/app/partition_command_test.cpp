@@ -135,7 +135,7 @@ TEST_CASE("ecove render: exact jigsaw frames equal the reference, bad sizes and 
                            (dir / "exact").string() + "\"");
   INFO(r.output);
   REQUIRE(r.exit_code == 0);
-  CHECK_THAT(r.output, Catch::Contains("0 mismatched pixels") && Catch::Contains("conflicts 0, holes 0"));
+  CHECK_THAT(r.output, Catch::Contains("0 mismatched pixels") && Catch::Contains("0 pixels of the model left empty (no hole wider than a pixel); conflicts 0, masked but unshaded 0"));
   for (const char* f : {"frame_0000.png", "reference_0001.png", "diff_0001.png", "timings.json"})
     CHECK(fs::exists(dir / "exact" / f));
   std::ifstream in(dir / "exact" / "timings.json");
