@@ -44,7 +44,9 @@ record() { local line="$1 $2 $3 $4"; echo "$line" >>"$logdir/chaos.log"; echo "$
 case "$action" in
   kill | freeze | resume)
     # "PID WALL_NS" (signal_node); a failure there ends this script under set -e.
-    signal_node "$name" "$(case $action in kill) echo KILL ;; freeze) echo STOP ;; resume) echo CONT ;; esac)" >"$logdir/.signalled.$$"
+    # A node that is not running was said in words: exit 1 with nothing left behind.
+    signal_node "$name" "$(case $action in kill) echo KILL ;; freeze) echo STOP ;; resume) echo CONT ;; esac)" \
+      >"$logdir/.signalled.$$" || { rm -f "$logdir/.signalled.$$"; exit 1; }
     read -r p t <"$logdir/.signalled.$$"; rm -f "$logdir/.signalled.$$"
     record "$action" "$name" "$p" "$t" ;;
   link-down | link-up | partition | heal)

@@ -218,6 +218,15 @@ fi
 # The live view's address, on the terminal (the compositor's node logs it when it serves one).
 view=$(grep -h -m1 ': live view at ' "$logdir/$compositor.log" 2>/dev/null || true)
 [ -z "$view" ] || echo "deploy/cluster.sh: ${view#node }"
+# Until the run ends: the compositor's frame progress and the membership events, as the data
+# server's node logs them (a remote node's log is copied here as it grows).
+progress_log="$logdir/$ds.log"
+[ "$compositor" = "$ds" ] || progress_log="$logdir/$compositor.log $logdir/$ds.log"
+# shellcheck disable=SC2086
+(tail -q -n +1 -F --pid=$$ $progress_log 2>/dev/null |
+  grep --line-buffered -E '^frame [0-9]+(/[0-9]+)?$|(lost|joins|took over|taking over)[ (;]' |
+  sed -u 's/^/deploy\/cluster.sh: /') &
+follower=$!
 # Sets ds_rc and succeeds once data-server node $1 has ended (locally: reaped; remotely: its
 # wrapper's .rc file).
 ds_ended() {
@@ -235,7 +244,8 @@ ds_ended() {
 }
 if [ -z "$standbys" ]; then
   if [ "$node_local" = 1 ]; then
-    wait "$ds_pid" || rc=$?
+    wait "$ds_pid" 2>/dev/null || rc=$? # 2>: not bash's "Killed" notices of nodes chaos.sh killed
+    [ "$rc" -le 128 ] || echo "deploy/cluster.sh: the data server $ds ended by signal $((rc - 128)) ($(kill -l $((rc - 128)) 2>/dev/null || echo ?))" >&2
   else
     # A remote data server: wait on its host for its exit status (its wrapper's .rc file).
     rc=$("${node_ssh[@]}" "while kill -0 $ds_pid 2>/dev/null; do sleep 0.5; done; sleep 0.2; cat $(printf %q "$remote_dir/$ds.rc") 2>/dev/null || echo 1" </dev/null) || rc=1
@@ -254,6 +264,9 @@ else
     [ ${#running[@]} -eq 0 ] || sleep 0.5
   done
 fi
+kill "$follower" 2>/dev/null || true
+pkill -P "$follower" 2>/dev/null || true
+wait "$follower" 2>/dev/null || true
 # The compositor's summary (frames, accuracy, what it wrote), not the gossip goodbyes after it.
 summary=$(grep -hE '^[^ ]+: ([0-9]+ frames,|against the |wrote )' "$logdir/$ds.log" 2>/dev/null || true)
 if [ -n "$summary" ]; then echo "$summary"; else grep -v '^frame ' "$logdir/$ds.log" | tail -n 5; fi

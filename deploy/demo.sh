@@ -42,6 +42,8 @@ if [ -n "$serve" ]; then
   "$root/build/src/app/ecove" cluster --mesh "$root/data/meshes/dragon.ply" --agents 4 --frames 0 \
     --serve "$serve" --no-reference --out "$root/out/cluster"
 else
+  echo "a 12-frame orbit: its live view lasts as long as the run (./deploy/demo.sh --serve renders until Ctrl-C)"
   "$root/build/src/app/ecove" cluster --mesh "$root/data/meshes/dragon.ply" --agents 4 --frames 12 \
     --serve 0 --out "$root/out/cluster"
+  echo "the run has ended, and its live view with it; the frames, diff images and stats.json are in $root/out/cluster/"
 fi

@@ -7,6 +7,7 @@
 #include <optional>
 #include <array>
 
+#include "actors/exit_words.hpp"
 #include "actors/actors.hpp"
 #include "actors/bulk_transfer.hpp"
 #include "actors/check_received.hpp"
@@ -356,7 +357,7 @@ agent_actor::behavior_type agent(agent_self self, std::string node, std::shared_
   self->set_down_handler([=](caf::down_msg& msg) {
     auto& st = self->state;
     if (msg.source == st.ds.address()) {
-      std::cerr << st.node << ": the data server went down (" << caf::to_string(msg.reason) << ")\n";
+      std::cerr << st.node << ": the data server went down (" << exit_in_words(msg.reason) << ")\n";
       if (reconnect) {
         // A standby takes over (issue 16): the ring goes on, this agent keeps what it holds and
         // rejoins the data server that acts now (the node connects it: a data_server_actor).

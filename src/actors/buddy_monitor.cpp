@@ -1,3 +1,4 @@
+#include "actors/exit_words.hpp"
 #include "actors/actors.hpp"
 #include "actors/messages.hpp"
 #include "actors/gossip/membership.hpp"
@@ -19,7 +20,7 @@ buddy_monitor_actor spawn_buddy_monitor(caf::actor_system& sys, agent_actor agen
     };
     self->monitor(buddy);
     self->set_down_handler([=](caf::down_msg& msg) {
-      if (msg.source == buddy.address()) report("connection lost: " + caf::to_string(msg.reason));
+      if (msg.source == buddy.address()) report("connection lost: " + exit_in_words(msg.reason));
     });
     return {
         [=](gossip_event& e) {

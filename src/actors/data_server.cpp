@@ -9,6 +9,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "actors/exit_words.hpp"
 #include "actors/actors.hpp"
 #include "actors/bulk_transfer.hpp"
 #include "actors/mesh_fetch.hpp"
@@ -860,14 +861,14 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
   self->set_down_handler([=](caf::down_msg& msg) {
     auto& st = self->state;
     if (st.finished) return;
-    if (st.primary && st.primary.address() == msg.source) return take_over(self, "connection lost: " + caf::to_string(msg.reason));
+    if (st.primary && st.primary.address() == msg.source) return take_over(self, "connection lost: " + exit_in_words(msg.reason));
     if (const auto f = st.mesh_fetches.find(msg.source); f != st.mesh_fetches.end()) { // done, or gone mid-transfer
       st.bulk.drop(f->second);
       st.mesh_fetches.erase(f);
       return;
     }
     if (std::erase_if(st.standbys, [&](const data_server_actor& b) { return b.address() == msg.source; })) {
-      std::cerr << "data server: a standby went down (" << caf::to_string(msg.reason) << ")" << std::endl;
+      std::cerr << "data server: a standby went down (" << exit_in_words(msg.reason) << ")" << std::endl;
       return;
     }
     if (step_down_if_superseded(self)) return;
@@ -879,15 +880,15 @@ data_server_actor::behavior_type data_server(ds_self self, std::shared_ptr<const
       if (takeover_complete(st)) end_takeover(self);
       return;
     }
-    if (st.compositor && st.compositor.address() == msg.source) return lose_compositor(self, caf::to_string(msg.reason));
+    if (st.compositor && st.compositor.address() == msg.source) return lose_compositor(self, exit_in_words(msg.reason));
     if (std::erase_if(st.newcomers, [&](const join_request& n) { return n.handle.address() == msg.source; }))
       return; // not in a ring yet: it is simply not in the first one
     for (std::uint32_t p = 0; p < st.agents.size(); ++p)
       if (st.agents[p] && st.agents[p].address() == msg.source) {
         if (st.version == 0)
-          return finish(self, 1, "agent " + st.members->running_order()[p] + " went down (" + caf::to_string(msg.reason) +
+          return finish(self, 1, "agent " + st.members->running_order()[p] + " went down (" + exit_in_words(msg.reason) +
                                      ") before the first ring formed");
-        return lose_agent(self, p, "seen by the data server: " + caf::to_string(msg.reason));
+        return lose_agent(self, p, "seen by the data server: " + exit_in_words(msg.reason));
       }
   });
   // Promise: an exception in a handler ends the run with status 1 and what failed (the agents
