@@ -66,7 +66,8 @@ std::vector<render::camera> views_of(const triangle_mesh& m, const render::bound
                                      const extremes_options& o) {
   const double aspect = double(o.width) / o.height;
   std::vector<render::camera> out;
-  for (unsigned k = 0; k < o.orbit_views; ++k) out.push_back(render::orbit_camera(b, 360.0 * k / o.orbit_views, 20.0, aspect));
+  const double fit = render::fit_distance(render::orbit_lens{}.fov_degrees, aspect); // the default view's
+  for (unsigned k = 0; k < o.orbit_views; ++k) out.push_back(render::orbit_camera(b, 360.0 * k / o.orbit_views, 20.0, aspect, fit));
   if (o.close_view) {
     const auto& t = m.faces[face];
     const glm::dvec3 a = m.vertices[t[0]] - b.center, p = m.vertices[t[1]] - b.center, q = m.vertices[t[2]] - b.center;

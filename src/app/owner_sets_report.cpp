@@ -17,7 +17,9 @@ using namespace ecove::render;
 void report_owner_sets(std::ostream& out, const triangle_mesh& mesh, const fragmentation& fragments,
                        const owner_sets_request& request) {
   const bounding_sphere bounds = bounds_of(mesh);
-  const camera cam = orbit_camera(bounds, request.yaw, request.pitch, double(request.width) / request.height);
+  // The view a cluster plans on: zoomed to fit at the default lens (render.distance 0).
+  const double aspect = double(request.width) / request.height;
+  const camera cam = orbit_camera(bounds, request.yaw, request.pitch, aspect, fit_distance(orbit_lens{}.fov_degrees, aspect));
   const footprint_grid grid{10, 8};
   const auto frags = camp_fragments_for_view(mesh, fragments, request.face_us * 1e-3, cam, bounds, grid);
   camp_options o;
