@@ -79,7 +79,7 @@ catch_discover_tests(ecove_tests TEST_SPEC "[slow]" TEST_PREFIX "slow:" EXTRA_AR
 
 # The live view in a real browser (tests/web/live_view_test.py: headless chromium, selenium;
 # deploy/install-deps.sh --browser). In the slow pass, one at a time: "stuck" compares frame rates.
-foreach(case load drag shared own stuck lost bad-input token)
+foreach(case load drag shared own stuck lost bad-input token layout)
   add_test(NAME "slow:web: live view ${case}"
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/web/live_view_test.py ${case}
                    --ecove $<TARGET_FILE:ecove> --out ${CMAKE_BINARY_DIR}/test-out/web)

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 #include <unistd.h>
 
+#include "actors/exit_words.hpp"
 #include "actors/actors.hpp"
 #include "actors/stop_signal.hpp"
 #include "actors/frame_assembler.hpp"
@@ -321,6 +322,7 @@ void write_frame(compositor_self self, complete_frame& cf) {
   if (n == st.cfg.frames) {
     if (::isatty(STDERR_FILENO)) std::cerr << "\r\033[K";
     write_stats(st);
+    if (st.web) st.web->finish(nlohmann::json{{"frames", st.written}, {"frames_asked", st.cfg.frames}}.dump());
   } else if (t_now >= st.next_flush_ns) {
     // At most 5% of the compositor's time: a long run's stats.json takes long to write.
     write_stats(st, false);
@@ -348,7 +350,7 @@ compositor_actor::behavior_type compositor(compositor_self self, std::string nod
     if (!reconnect) return self->quit(msg.reason);
     // A standby takes over (issue 16): frames go on being written; the node connects this
     // compositor to the data server that acts now, which it tells how far it got.
-    std::cerr << st.node << ": the data server went down (" << caf::to_string(msg.reason) << "); waiting for its standby\n";
+    std::cerr << st.node << ": the data server went down (" << exit_in_words(msg.reason) << "); waiting for its standby\n";
     st.ds = nullptr;
     reconnect();
   });
@@ -538,6 +540,10 @@ compositor_actor::behavior_type compositor(compositor_self self, std::string nod
                                      {"frames_asked", st.cfg.frames}};
           write_stats(st);
         }
+        // The live view's pages read the end as an end, not as a lost cluster.
+        if (st.web && !st.standby)
+          st.web->finish(nlohmann::json{{"frames", st.written}, {"frames_asked", st.cfg.frames},
+                                        {"stopped_by", stop_signal::name(r.signal)}}.dump());
         // A run until stopped (render.frames = 0) ends as it should: status 0.
         if (ended) ended->set(st.until_stopped() ? 0 : 128 + r.signal, "stopped by " + stop_signal::name(r.signal));
         self->quit();

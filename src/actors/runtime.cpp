@@ -107,6 +107,9 @@ static std::shared_ptr<web::web_view> start_web_view(const cluster_config& c, co
   o.jpeg_quality = c.jpeg_quality;
   o.max_viewers = c.max_viewers;
   o.home = home_view(c);
+  // What the page's panel shows before the ring says more (its faces).
+  o.scene = {{"mesh", std::filesystem::path(c.mesh).filename().string()}, {"width", c.width}, {"height", c.height},
+             {"agents", c.agents().size()}, {"frames", c.frames}};
   auto w = std::make_shared<web::web_view>(o);
   std::cerr << "node " << node << ": live view at " << w->url() << " (" << name_of(c.camera) << " camera)" << std::endl;
   return w;

@@ -4,8 +4,8 @@ python3-selenium (deploy/install-deps.sh --browser), against real clusters of ec
 
     tests/web/live_view_test.py CASE --ecove BUILD/src/app/ecove --out DIR
 
-CASE: load | drag | shared | own | stuck | lost | bad-input | token. Each starts its own cluster
-(bunny, 2 agents, 320x240, until stopped, the view on a free port), checks what the issue asks,
+CASE: load | drag | shared | own | stuck | lost | bad-input | token | layout. Each starts its own
+cluster (bunny, 2 agents, 320x240, until stopped, the view on a free port), checks what the issue asks,
 writes screenshots and a log into DIR, stops the cluster with SIGINT and checks its stats.json.
 Exit status 0 when every check held; a missing browser or mesh fails, it never passes unchecked.
 """
@@ -164,7 +164,10 @@ def png_pixels(data):
 
 
 def screenshot_shows_model(d, path, what):
-    """Saves the canvas's screenshot and checks it: a model, not a blank or black canvas."""
+    """Saves the canvas's screenshot and checks it: a model, not a blank canvas (pixels that
+    differ from the page's background, the frames' background too, are the model's)."""
+    bg = page(d, "window.ecove.background")
+    back = bytes(int(bg[i:i + 2], 16) for i in (1, 3, 5))
     el = d.find_element("id", "frame")
     data = el.screenshot_as_png
     with open(path, "wb") as f:
@@ -174,7 +177,7 @@ def screenshot_shows_model(d, path, what):
     for r in rows:
         for x in range(0, w * bpp, bpp):
             px = r[x:x + 3]
-            if max(px) > 40:
+            if max(abs(px[i] - back[i]) for i in range(3)) > 24:
                 lit += 1
                 colours.add(px)
     share = lit / (w * h)
@@ -296,8 +299,10 @@ def case_drag(args, out):
         check(wait_for(lambda: page(d, "window.ecove.lastInfo.view.distance < 2.0"), 20), "the wheel zooms in")
         from selenium.webdriver.common.action_chains import ActionChains
         ActionChains(d).send_keys("r").perform()
-        check(wait_for(lambda: page(d, "Math.abs(window.ecove.lastInfo.view.yaw) < 1e-6 && window.ecove.lastInfo.view.distance === 2.5"), 20),
-              "R resets the view")
+        home = page(d, "window.ecove.home")
+        check(wait_for(lambda: page(d, "Math.abs(window.ecove.lastInfo.view.yaw - window.ecove.home.yaw) < 1e-6 && "
+                                       "Math.abs(window.ecove.lastInfo.view.distance - window.ecove.home.distance) < 1e-9"), 20),
+              f"R resets the view to the hello's home (yaw {home['yaw']:g}, distance {home['distance']:.3f})")
     finally:
         d.quit()
         c.stop()
@@ -483,7 +488,9 @@ def case_lost(args, out):
         lost = wait_for(lambda: page(d, "window.ecove.events.filter(e => e.event === 'lost')"), 30)
         check(bool(lost) and lost[0]["agent"] == "agent-2",
               f"the panel shows agent-2 lost {time.time() - t_kill:.2f} s after kill -9: {lost and lost[0]['how']}")
-        check(wait_for(lambda: "lost agent-2" in d.find_element("id", "events").text, 20), "the event is on the page")
+        check(wait_for(lambda: "agent-2 lost: " in d.find_element("id", "events").text, 20), "the event is on the page")
+        text = d.find_element("id", "events").text
+        check("exit_reason" not in text and "gossip:" not in text, f"in plain words: {text.splitlines()[0] if text else ''!r}")
         n = frames_within(d, 6, 30.0)
         check(n >= 6, f"frames keep coming after the loss ({n} more)")
         check(wait_for(lambda: page(d, "window.ecove.ring.nodes.length === 2"), 30), "the ring panel shows the two agents left")
@@ -622,8 +629,183 @@ def case_token(args, out):
         c.stop()
 
 
+def fit_of(d):
+    """The canvas's box, the area it may fill (#stage: the window less the panel) and the frame's size."""
+    return page(d, """(() => { const s = document.getElementById('stage').getBoundingClientRect();
+      const f = document.getElementById('frame'), c = f.getBoundingClientRect(), p = document.getElementById('panel');
+      return {area: [s.width, s.height], canvas: [c.width, c.height], frame: [f.width, f.height],
+              window: [innerWidth, innerHeight], panel: p.offsetParent === null ? 0 : p.getBoundingClientRect().width}; })()""")
+
+
+def check_fit(d, what):
+    """The canvas keeps the frame's shape and fills the area on its limiting axis (within 2 px)."""
+    r = fit_of(d)
+    (aw, ah), (cw, ch), (fw, fh) = r["area"], r["canvas"], r["frame"]
+    by_width = aw / fw <= ah / fh
+    filled = abs(cw - aw) <= 2 if by_width else abs(ch - ah) <= 2
+    inside = cw <= aw + 0.5 and ch <= ah + 0.5
+    shape = abs(cw / ch - fw / fh) <= 0.01 * fw / fh
+    check(filled and inside and shape and abs(r["area"][0] + r["panel"] - r["window"][0]) <= 2,
+          f"{what}: the {fw}x{fh} frame is drawn {cw:.0f}x{ch:.0f} in an area of {aw:.0f}x{ah:.0f} (window "
+          f"{r['window'][0]}x{r['window'][1]}, panel {r['panel']:.0f} px): fills the {'width' if by_width else 'height'}")
+    return r
+
+
+def set_window(d, width, height):
+    """The viewport at width x height (headless chromium's window has no frame, but check)."""
+    d.set_window_size(width, height)
+    wait_for(lambda: page(d, "innerWidth") == width and page(d, "innerHeight") == height, 5)
+    inner = page(d, "[innerWidth, innerHeight]")
+    if inner != [width, height]:  # some builds count a frame: make up the difference
+        d.set_window_size(2 * width - inner[0], 2 * height - inner[1])
+        wait_for(lambda: page(d, "[innerWidth, innerHeight]") == [width, height], 5)
+    time.sleep(0.3)  # the ResizeObserver's callback runs after layout
+    return page(d, "[innerWidth, innerHeight]")
+
+
+def status_text(d):
+    return d.find_element("id", "status").text
+
+
+def case_layout(args, out):
+    """The canvas fills its area at 1024x768 and 1920x1080, panel open or collapsed; the setup's
+    stages show before the first frame; a run's end reads as finished, a killed cluster as lost
+    (and the page reconnects to the cluster that comes back on the same port)."""
+    base = port_block()
+    frames = 40
+    # Nodes started one by one: the data server loads and then waits for its agents, so the page
+    # is sure to be open before the first frame (with `ecove cluster` the bunny's setup is ~1 s).
+    cfg = os.path.join(out, "cluster.toml")
+    with open(cfg, "w") as f:
+        f.write('[output]\npng = false\n[runtime]\nstartup_timeout = 60\n')
+        f.write(f'[[node]]\nname = "ds"\nroles = ["data-server", "compositor"]\nport = {base}\n')
+        for a in (1, 2):
+            f.write(f'[[node]]\nname = "agent-{a}"\nroles = ["agent"]\nport = {base + a}\n')
+    subprocess.run([args.ecove, "keygen", "--out", os.path.join(out, "cluster.key")], check=True, stdout=subprocess.DEVNULL)
+    common = ["--mesh", "bunny.ply", "--frames", str(frames), "--width", "320", "--height", "240", "--no-reference",
+              "--out", os.path.join(out, "run")]
+    procs, logs = {}, {}
+
+    def start(name, extra=()):
+        logs[name] = open(os.path.join(out, name + ".log"), "w")
+        procs[name] = subprocess.Popen([args.ecove, "node", "--config", cfg, "--id", name, *common, *extra],
+                                       stdout=logs[name], stderr=subprocess.STDOUT, start_new_session=True)
+
+    def log(name):
+        with open(os.path.join(out, name + ".log"), errors="replace") as f:
+            return f.read()
+
+    d = browser(1024, 768)
+    try:
+        check(set_window(d, 1024, 768) == [1024, 768], "the window is 1024x768")
+        start("ds", ["--serve", "0"])
+        m = wait_for(lambda: re.search(r"live view at (http://\S+)", log("ds")), 60)
+        if not m:
+            raise RuntimeError("the data server printed no live view URL:\n" + log("ds"))
+        d.get(m.group(1))
+        # Before the first frame: the setup's stage over the canvas, not "connected" over nothing.
+        seen = wait_for(lambda: page(d, """window.ecove.frames === 0 && window.ecove.progress.length > 0 &&
+            !document.getElementById('setup').hidden && document.getElementById('setup').offsetParent !== null &&
+            document.getElementById('setup-stage').textContent"""), 60)
+        check(bool(seen) and "Connecting" not in seen, f"before the first frame the page shows the setup's stage: {seen!r}")
+        d.save_screenshot(os.path.join(out, "setup-1024x768.png"))
+        info = page(d, "[document.getElementById('i-mesh').textContent, document.getElementById('i-resolution').textContent, "
+                       "document.getElementById('i-agents').textContent]")
+        check(info[0] == "bunny.ply" and info[1] == "320 × 240" and info[2].startswith("2"),
+              f"the panel says what is rendered before the first frame: {info}")
+        check_fit(d, "1024x768, during the setup")
+        for a in (1, 2):
+            start(f"agent-{a}")
+        wait_for(lambda: page(d, "window.ecove.frames > 0"), 60)
+        check(page(d, "window.ecove.frames > 0 && document.getElementById('setup').hidden"),
+              "the setup box is gone once a frame is drawn")
+        faces = page(d, "document.getElementById('i-faces').textContent")
+        loaded = re.search(r"bunny\.ply: (\d+) faces", log("ds"))
+        check(loaded is not None and faces == f"{int(loaded.group(1)):,}",
+              f"the panel gives the mesh's faces once the ring is planned: {faces} (the data server loaded {loaded and loaded.group(1)})")
+        # The run's end, told by the server: not a lost connection, no reconnecting, no live fps.
+        ended = wait_for(lambda: page(d, "window.ecove.finished"), 60)
+        check(bool(ended) and ended["frames"] == frames, f"the server said the run finished: {ended}")
+        wait_for(lambda: page(d, "window.ecove.closed"), 10)
+        time.sleep(3.0)  # time for a reconnection, were the page to try one
+        text = status_text(d)
+        check(text == f"Run finished ({frames} frames)", f"the page reads the end as finished: {text!r}")
+        closed = page(d, "window.ecove.closed")
+        check(closed is not None and closed["code"] == 1000, f"closed normally: {closed}")
+        check(page(d, "window.ecove.connects === 1 && !window.ecove.reconnecting && window.ecove.retries === 0"),
+              "and it does not reconnect after a finished run")
+        check(page(d, "document.getElementById('s-fps').textContent") == "-", "the live frames per second are cleared")
+        for p in procs.values():
+            try:
+                p.wait(30)
+            except subprocess.TimeoutExpired:
+                pass
+        check(procs["ds"].returncode == 0, f"the data server's node ended with status 0 ({procs['ds'].returncode})")
+        with open(os.path.join(out, "run", "stats.json")) as f:
+            stats = json.load(f)
+        check(stats["summary"]["frames"] == frames, f"stats.json has the {frames} frames ({stats['summary']['frames']})")
+        # The layout, on the last frame: 1024x768 with the panel, without it, then 1920x1080.
+        screenshot_shows_model(d, os.path.join(out, "finished-1024x768.png"), "1024x768")
+        r = check_fit(d, "1024x768, panel open")
+        check(0 < r["panel"] <= 0.32 * 1024, f"the panel takes {r['panel']:.0f} px of 1024")
+        d.find_element("id", "panel-toggle").click()
+        time.sleep(0.3)
+        r = check_fit(d, "1024x768, panel collapsed")
+        check(r["panel"] == 0 and abs(r["area"][0] - 1024) <= 2, f"collapsed, the canvas has the whole width ({r['area'][0]:.0f} px)")
+        d.find_element("id", "panel-toggle").click()
+        time.sleep(0.3)
+        check(fit_of(d)["panel"] > 0, "the button opens the panel again")
+        check(set_window(d, 1920, 1080) == [1920, 1080], "the window is 1920x1080")
+        r = check_fit(d, "1920x1080, panel open")
+        check(r["canvas"][1] >= 1078, f"a 320x240 frame fills the 1080 px height ({r['canvas'][1]:.0f} px), not a 320x240 box")
+        d.save_screenshot(os.path.join(out, "finished-1920x1080.png"))
+        d.find_element("id", "panel-toggle").click()
+        time.sleep(0.3)
+        check_fit(d, "1920x1080, panel collapsed")
+        d.find_element("id", "panel-toggle").click()
+        set_window(d, 1024, 768)
+        # A lost cluster: kill -9, the page says so and retries; the cluster comes back on the
+        # same port and the page carries on; then SIGINT, the normal end of a run until stopped.
+        port = base + 10
+        lost_out = os.path.join(out, "lost")
+        os.makedirs(lost_out, exist_ok=True)
+        c = Cluster(args, lost_out, ["--serve", f"127.0.0.1:{port}"])
+        d.get(c.url)
+        wait_for(lambda: page(d, "window.ecove.frames > 5"), 60)
+        os.killpg(c.proc.pid, signal.SIGKILL)
+        c.proc.wait()
+        c.log.close()
+        text = wait_for(lambda: "Connection to the cluster lost" in status_text(d) and status_text(d), 20)
+        check(bool(text) and "reconnecting" in text, f"a killed cluster reads as lost: {text!r}")
+        check(page(d, "window.ecove.finished === null && window.ecove.closed.code !== 1000"), "and not as finished")
+        check(page(d, "document.getElementById('s-fps').textContent") == "-", "the live frames per second are cleared")
+        check(bool(wait_for(lambda: page(d, "window.ecove.retries >= 2"), 20)), "the page tries again")
+        d.save_screenshot(os.path.join(out, "lost-1024x768.png"))
+        n0 = page(d, "window.ecove.frames")
+        os.makedirs(os.path.join(out, "back"), exist_ok=True)
+        c = Cluster(args, os.path.join(out, "back"), ["--serve", f"127.0.0.1:{port}"])
+        back = wait_for(lambda: page(d, f"window.ecove.connects >= 2 && window.ecove.frames > {n0} + 5"), 30)
+        check(bool(back), f"it reconnects to the cluster that came back on port {port}: {status_text(d)!r}")
+        check(status_text(d) == "reconnected", f"and says so: {status_text(d)!r}")
+        rc, stats = c.stop()
+        ended = wait_for(lambda: page(d, "window.ecove.finished"), 20)
+        written = stats and stats["summary"]["frames"]
+        check(rc == 0 and bool(ended) and ended["frames"] == written and ended.get("stopped_by") == "SIGINT",
+              f"SIGINT ends the run until stopped normally ({rc}), and the page hears it: {ended}, stats.json {written}")
+        text = wait_for(lambda: status_text(d).startswith("Run finished") and status_text(d), 10)
+        check(text == f"Run finished ({written} frames)", f"it reads as finished: {text!r}")
+    finally:
+        d.quit()
+        for p in procs.values():
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
+        for f in logs.values():
+            f.close()
+
+
 CASES = {"load": case_load, "drag": case_drag, "shared": case_shared, "own": case_own, "stuck": case_stuck,
-         "lost": case_lost, "bad-input": case_bad_input, "token": case_token}
+         "lost": case_lost, "bad-input": case_bad_input, "token": case_token, "layout": case_layout}
 
 
 def main():

@@ -1,7 +1,9 @@
 #include "actors/web/web_view.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <iostream>
 #include <random>
@@ -38,6 +40,10 @@ struct web_view::viewer {
   unsigned in_flight = 0;
   static constexpr unsigned max_in_flight = 2;
   bool closed = false; ///< the connection is ending: the thread stops
+  /// The run finished: the thread sends the waiting frame, the texts, final_text and a close
+  /// 1000, then stops (finish_sent).
+  bool finishing = false, finish_sent = false;
+  std::string final_text;
   bool broken = false; ///< a write failed (timed out): nothing more is sent
   std::uint64_t sent = 0, dropped = 0;
   /// Input to picture in the server: the first input not yet seen in a frame, and when it came.
@@ -96,6 +102,12 @@ void send_plain(mg_connection* conn, int status, const char* status_text, const 
             "Cache-Control: no-store\r\nConnection: close\r\n\r\n",
             status, status_text, body.size());
   mg_write(conn, body.data(), body.size());
+}
+
+std::string colour_text(std::uint32_t rgb) {
+  char t[8];
+  std::snprintf(t, sizeof t, "#%06x", static_cast<unsigned>(rgb & 0xffffff));
+  return t;
 }
 
 json view_json(const actors::view_spec& v) {
@@ -237,19 +249,49 @@ void web_view::handle_ws_ready(mg_connection* conn) {
              {"home", {{"yaw", o_.home.yaw}, {"pitch", o_.home.pitch}, {"distance", o_.home.distance}}},
              {"limits", {{"pitch", actors::max_pitch}, {"min_distance", actors::min_distance}, {"max_distance", actors::max_distance}}},
              {"palette", owner_palette()},
+             {"scene", o_.scene.is_object() ? o_.scene : json::object()},
+             {"background", colour_text(o_.background)},
              {"ring", ring_json_.empty() ? json(nullptr) : json::parse(ring_json_)},
              {"events", events},
-             {"progress", progress_json_.empty() ? json(nullptr) : json::parse(progress_json_)}};
+             {"progress", progress_json_.empty() ? json(nullptr) : json::parse(progress_json_)},
+             {"finished", finished_json_.empty() ? json(nullptr) : json::parse(finished_json_)}};
     v->texts.push_back(hello.dump()); // before anyone else can find it in viewers_
+    if (!finished_json_.empty()) { // a latecomer: it learns how the run ended, and is closed
+      v->finishing = true;
+      v->final_text = json{{"type", "finished"}, {"finished", json::parse(finished_json_)}}.dump();
+    }
     viewers_[conn] = v;
   }
   v->sender = std::thread([this, v] {
     for (;;) {
       std::unique_lock lk(v->m);
-      v->cv.wait(lk, [&] { return v->closed || !v->texts.empty() || (v->frame && v->in_flight < viewer::max_in_flight); });
+      v->cv.wait(lk, [&] {
+        return v->closed || v->finishing || !v->texts.empty() || (v->frame && v->in_flight < viewer::max_in_flight);
+      });
       if (v->closed) return;
       bool ok;
-      if (!v->texts.empty()) {
+      // Finishing: the last frame goes out even past the window, before the texts (the end comes last).
+      if (v->finishing && v->frame) {
+        const auto frame = std::move(v->frame);
+        v->frame.reset();
+        lk.unlock();
+        ok = mg_websocket_write(v->conn, MG_WEBSOCKET_OPCODE_BINARY, frame->data(), frame->size()) > 0;
+        if (ok) {
+          std::lock_guard c(mutex_);
+          ++counters_.sent;
+        }
+      } else if (v->finishing && v->texts.empty()) {
+        const std::string text = v->final_text;
+        lk.unlock();
+        if (mg_websocket_write(v->conn, MG_WEBSOCKET_OPCODE_TEXT, text.data(), text.size()) > 0)
+          send_close(v->conn, 1000, "the run is finished");
+        {
+          std::lock_guard l2(v->m);
+          v->finish_sent = true;
+        }
+        v->cv.notify_all();
+        return; // the page answers the close; handle_ws_close then joins this thread
+      } else if (!v->texts.empty()) {
         const std::string text = std::move(v->texts.front());
         v->texts.pop_front();
         lk.unlock();
@@ -451,7 +493,7 @@ void web_view::publish(frame_out f) {
     }
     next_frames_[key] = std::make_unique<frame_out>(std::move(f));
   }
-  frame_cv_.notify_one();
+  frame_cv_.notify_all(); // the encoder, and finish() waiting for it
   std::lock_guard lk(mutex_);
   ++counters_.published;
 }
@@ -489,6 +531,34 @@ void web_view::event(std::string j) {
   send_text_to_all(json{{"type", "event"}, {"event", json::parse(j)}}.dump());
 }
 
+void web_view::finish(std::string j) {
+  json parsed = json::parse(j);
+  const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(finish_wait_ms);
+  {
+    // The frames published before the end are handed to the viewers first.
+    std::unique_lock lk(frame_mutex_);
+    frame_cv_.wait_until(lk, until, [&] { return stopping_ || (next_frames_.empty() && !encoding_); });
+  }
+  const std::string text = json{{"type", "finished"}, {"finished", parsed}}.dump();
+  std::vector<std::shared_ptr<viewer>> all;
+  {
+    std::lock_guard lk(mutex_);
+    if (!finished_json_.empty()) return; // once
+    finished_json_ = parsed.dump();
+    for (auto& [c, v] : viewers_) all.push_back(v);
+  }
+  for (auto& v : all) {
+    std::lock_guard lk(v->m);
+    v->finishing = true;
+    v->final_text = text;
+    v->cv.notify_all();
+  }
+  for (auto& v : all) {
+    std::unique_lock lk(v->m);
+    v->cv.wait_until(lk, until, [&] { return v->finish_sent || v->closed || v->broken; });
+  }
+}
+
 void web_view::progress(std::string j) {
   json parsed = json::parse(j);
   {
@@ -519,8 +589,13 @@ void web_view::encode_loop() {
     std::unique_ptr<frame_out> f;
     {
       std::unique_lock lk(frame_mutex_);
+      if (encoding_) { // the last frame taken is in its viewers' slots
+        encoding_ = false;
+        frame_cv_.notify_all();
+      }
       frame_cv_.wait(lk, [&] { return stopping_ || !next_frames_.empty(); });
       if (stopping_) return;
+      encoding_ = true;
       auto oldest = next_frames_.begin(); // the lowest frame number first: viewers take turns
       for (auto it = next_frames_.begin(); it != next_frames_.end(); ++it)
         if (it->second->frame < oldest->second->frame) oldest = it;
@@ -536,6 +611,11 @@ void web_view::encode_loop() {
         if (o_.camera == actors::camera_mode::shared || f->view.viewer == 0 || f->view.viewer == v->id) targets.push_back(v);
     }
     if (targets.empty()) continue;
+    // Where nothing was drawn the frame is black: one background colour in JPEG and PNG alike.
+    const std::uint8_t bg[3] = {static_cast<std::uint8_t>(o_.background >> 16), static_cast<std::uint8_t>(o_.background >> 8),
+                                static_cast<std::uint8_t>(o_.background)};
+    for (std::size_t i = 0; i + 3 < f->image.pixels.size(); i += 4)
+      if (f->image.pixels[i + 3] != render::alpha_owned) std::copy_n(bg, 3, f->image.pixels.data() + i);
     json info = f->info.is_object() ? std::move(f->info) : json::object();
     info["frame"] = f->frame;
     info["view"] = view_json(f->view);

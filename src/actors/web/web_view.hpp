@@ -10,9 +10,10 @@
 /// What travels on the socket (docs/web.md has the whole protocol):
 /// - server -> page, binary: a frame, u32 little-endian n, n bytes of JSON (frame number, view,
 ///   eq. 3.3's stages, bytes per owner), then the image (image/jpeg or image/png);
-/// - server -> page, text JSON: "hello" (viewer id, camera mode, ring, recent events), "ring"
-///   (each re-formed ring), "event" (lost, joined, rebalanced, as they happen), "progress" (a
-///   stage before the first frame: loading, partitioning, mask proxies), "error";
+/// - server -> page, text JSON: "hello" (viewer id, camera mode, what is rendered, ring, recent
+///   events), "ring" (each re-formed ring), "event" (lost, joined, rebalanced, as they happen),
+///   "progress" (a stage before the first frame: loading, partitioning, mask proxies), "error",
+///   and "finished" (the run ended normally; a close 1000 follows);
 /// - page -> server, text JSON: {"type":"view", "yaw", "pitch", "distance", "input"} and
 ///   {"type":"options", "image":"jpeg"|"png", "owners":bool} and {"type":"ack"} (a frame drawn).
 
@@ -47,6 +48,11 @@ struct options {
   int jpeg_quality = 80;
   unsigned max_viewers = 16;
   actors::view_spec home{0.0, 20.0, 3.09, 0, 0}; ///< the view a reset returns to (view_schedule.hpp's home_view)
+  /// What is rendered, for the page's panel (an object: mesh, width, height, agents, frames).
+  nlohmann::json scene = nlohmann::json::object();
+  /// Where no surface was drawn, frames are sent in this colour (0xRRGGBB), and the page's
+  /// canvas area has it too.
+  std::uint32_t background = 0x303030;
 };
 
 /// One composited frame as the compositor hands it over.
@@ -102,6 +108,12 @@ public:
   /// Progress of a stage before the first frame (JSON object: node, stage, done, elapsed_s;
   /// progress_report's), sent to all; the latest goes to every newcomer in its hello.
   void progress(std::string json);
+  /// The run ended normally (JSON object: frames, frames_asked, stopped_by when a signal ended
+  /// it). Each viewer gets the frame still waiting for it, then {"type":"finished", "finished"},
+  /// then a close 1000; a page that connects later gets the same after its hello. Waits until
+  /// they are written, at most finish_wait_ms (a viewer that does not read is not waited for).
+  void finish(std::string json);
+  static constexpr int finish_wait_ms = 2000;
 
   web_counters counters() const;
   std::size_t viewers() const;
@@ -137,6 +149,7 @@ private:
   std::string ring_json_;
   std::deque<std::string> events_;
   std::string progress_json_; ///< the latest progress report (empty: none yet)
+  std::string finished_json_; ///< finish()'s report (empty: the run goes on)
   web_counters counters_;
 
   std::mutex frame_mutex_;
@@ -145,6 +158,7 @@ private:
   /// viewer's latest, so one viewer's frames cannot crowd out another's; shared: key 0 only).
   std::map<std::uint32_t, std::unique_ptr<frame_out>> next_frames_;
   bool stopping_ = false;
+  bool encoding_ = false; ///< the encoder holds a frame it took from next_frames_
   std::thread encoder_;
 };
 
