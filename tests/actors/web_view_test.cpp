@@ -1,12 +1,16 @@
 #include <catch2/catch.hpp>
 
+#include <chrono>
 #include <cstring>
+#include <optional>
 #include <random>
 #include <string>
 
 #include <arpa/inet.h>
+#include <nlohmann/json.hpp>
 #include <png.h>
 #include <sys/socket.h>
+#include <sys/time.h>
 #include <turbojpeg.h>
 #include <unistd.h>
 
@@ -51,6 +55,84 @@ std::pair<int, std::string> http_get(std::uint16_t port, const std::string& path
   const auto body = got.find("\r\n\r\n");
   return {std::stoi(got.substr(sp + 1, 3)), body == std::string::npos ? "" : got.substr(body + 4)};
 }
+
+/// A WebSocket client (RFC 6455) for these tests: the server's frames come unmasked, ours go
+/// masked. Every read gives up after 10 s, so a missing message fails and does not hang.
+struct ws_client {
+  int fd = -1;
+  std::string buf;
+  struct message {
+    int opcode = 0;
+    std::string payload;
+  };
+
+  explicit ws_client(std::uint16_t port) {
+    fd = ::socket(AF_INET, SOCK_STREAM, 0);
+    timeval tv{10, 0};
+    ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(port);
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    REQUIRE(::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0);
+    const std::string req = "GET /ws HTTP/1.1\r\nHost: 127.0.0.1\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+                            "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n";
+    REQUIRE(::send(fd, req.data(), req.size(), 0) == static_cast<ssize_t>(req.size()));
+    while (buf.find("\r\n\r\n") == std::string::npos) REQUIRE(fill());
+    const auto end = buf.find("\r\n\r\n") + 4;
+    REQUIRE(buf.substr(0, 12) == "HTTP/1.1 101");
+    buf.erase(0, end);
+  }
+  ~ws_client() { ::close(fd); }
+
+  bool fill() {
+    char chunk[65536];
+    const ssize_t n = ::recv(fd, chunk, sizeof chunk, 0);
+    if (n <= 0) return false;
+    buf.append(chunk, static_cast<std::size_t>(n));
+    return true;
+  }
+  /// The next message, or none when the connection ended or was silent for 10 s.
+  std::optional<message> next() {
+    for (;;) {
+      if (auto m = parse()) {
+        if (m->opcode == 0x9 || m->opcode == 0xA) continue; // pings
+        return m;
+      }
+      if (!fill()) return std::nullopt;
+    }
+  }
+  std::size_t big_endian(std::size_t at, int bytes) const {
+    std::size_t v = 0;
+    for (int i = 0; i < bytes; ++i) v = (v << 8) | static_cast<unsigned char>(buf[at + i]);
+    return v;
+  }
+  std::optional<message> parse() {
+    if (buf.size() < 2) return std::nullopt;
+    std::size_t n = static_cast<unsigned char>(buf[1]) & 0x7f, head = 2;
+    if (n == 126) {
+      if (buf.size() < 4) return std::nullopt;
+      n = big_endian(2, 2), head = 4;
+    } else if (n == 127) {
+      if (buf.size() < 10) return std::nullopt;
+      n = big_endian(2, 8), head = 10;
+    }
+    if (buf.size() < head + n) return std::nullopt;
+    message m{buf[0] & 0x0f, buf.substr(head, n)};
+    buf.erase(0, head + n);
+    return m;
+  }
+  void send_text(const std::string& text) {
+    std::string f;
+    f += static_cast<char>(0x81);
+    REQUIRE(text.size() < 126);
+    f += static_cast<char>(0x80 | text.size());
+    const char mask[4] = {1, 2, 3, 4};
+    f.append(mask, 4);
+    for (std::size_t i = 0; i < text.size(); ++i) f += static_cast<char>(text[i] ^ mask[i % 4]);
+    REQUIRE(::send(fd, f.data(), f.size(), 0) == static_cast<ssize_t>(f.size()));
+  }
+};
 
 } // namespace
 
@@ -160,4 +242,79 @@ TEST_CASE("live view server: off loopback a token is made up when none is given"
   CHECK(http_get(v.port(), "/").first == 403);
   const std::string with_token = url.substr(url.find('/', 7)); // "/?token=..."
   CHECK(http_get(v.port(), with_token).first == 200);
+}
+
+TEST_CASE("live view server: the hello says what is rendered and the end of a run comes before a close 1000", "[actors][web]") {
+  web::options o;
+  o.address = actors::parse_serve_address("127.0.0.1:0");
+  o.image = actors::image_format::png;
+  o.scene = {{"mesh", "knot.ply"}, {"width", 8}, {"height", 4}, {"agents", 3}, {"frames", 1}};
+  o.background = 0x112233;
+  web::web_view v(o);
+  ws_client a(v.port());
+  const auto hello_msg = a.next();
+  REQUIRE(hello_msg);
+  REQUIRE(hello_msg->opcode == 0x1);
+  const auto hello = nlohmann::json::parse(hello_msg->payload);
+  CHECK(hello["type"] == "hello");
+  CHECK(hello["scene"] == o.scene);
+  CHECK(hello["background"] == "#112233");
+  CHECK(hello["finished"].is_null());
+
+  // A frame, its left half drawn (red), its right half not (black, alpha 0), then the end.
+  web::frame_out f;
+  f.frame = 0;
+  f.image = {8, 4, std::vector<std::uint8_t>(4 * 8 * 4, 0)};
+  for (int y = 0; y < 4; ++y)
+    for (int x = 0; x < 4; ++x) {
+      f.image.at(x, y)[0] = 200;
+      f.image.at(x, y)[3] = render::alpha_owned;
+    }
+  v.publish(std::move(f));
+  v.finish(R"({"frames":1,"frames_asked":1})");
+  const auto frame = a.next();
+  REQUIRE(frame);
+  REQUIRE(frame->opcode == 0x2); // the frame published before the end comes before it
+  std::uint32_t n = 0;
+  for (int i = 0; i < 4; ++i) n |= std::uint32_t(static_cast<unsigned char>(frame->payload[i])) << (8 * i);
+  const auto info = nlohmann::json::parse(frame->payload.substr(4, n));
+  CHECK(info["frame"] == 0);
+  CHECK(info["image"] == "png");
+  const std::string png = frame->payload.substr(4 + n);
+  png_image pi{};
+  pi.version = PNG_IMAGE_VERSION;
+  REQUIRE(png_image_begin_read_from_memory(&pi, png.data(), png.size()));
+  pi.format = PNG_FORMAT_RGB;
+  std::vector<std::uint8_t> rgb(PNG_IMAGE_SIZE(pi));
+  REQUIRE(png_image_finish_read(&pi, nullptr, rgb.data(), 0, nullptr));
+  REQUIRE(rgb.size() == 3u * 8 * 4);
+  CHECK((rgb[0] == 200 && rgb[1] == 0 && rgb[2] == 0));                                  // drawn: as it was
+  CHECK((rgb[3 * 7] == 0x11 && rgb[3 * 7 + 1] == 0x22 && rgb[3 * 7 + 2] == 0x33));       // not drawn: the background
+  const auto end = a.next();
+  REQUIRE(end);
+  REQUIRE(end->opcode == 0x1);
+  const auto finished = nlohmann::json::parse(end->payload);
+  CHECK(finished["type"] == "finished");
+  CHECK(finished["finished"]["frames"] == 1);
+  const auto close = a.next();
+  REQUIRE(close);
+  CHECK(close->opcode == 0x8);
+  REQUIRE(close->payload.size() >= 2);
+  CHECK(((static_cast<unsigned char>(close->payload[0]) << 8) | static_cast<unsigned char>(close->payload[1])) == 1000);
+
+  // A page that connects after the end hears how it ended, and is closed the same way.
+  ws_client b(v.port());
+  const auto late = b.next();
+  REQUIRE(late);
+  CHECK(nlohmann::json::parse(late->payload)["finished"]["frames"] == 1);
+  const auto late_end = b.next();
+  REQUIRE(late_end);
+  CHECK(nlohmann::json::parse(late_end->payload)["type"] == "finished");
+  const auto late_close = b.next();
+  REQUIRE(late_close);
+  CHECK(late_close->opcode == 0x8);
+  // Once: a second end (a stop signal after the last frame) changes nothing and does not wait.
+  const auto t0 = std::chrono::steady_clock::now();
+  v.finish(R"({"frames":5,"frames_asked":1,"stopped_by":"SIGINT"})");
+  CHECK(std::chrono::steady_clock::now() - t0 < std::chrono::milliseconds(web::web_view::finish_wait_ms / 2));
 }
