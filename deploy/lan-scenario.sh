@@ -175,8 +175,8 @@ rc=0
 wait "$cluster" || rc=$?
 cat "$dir/cluster.out"
 [ $rc -eq 0 ] || { echo "$me: FAIL: the cluster exited with $rc (logs in $logs)" >&2; exit 1; }
-# Every frame, in order, pixel-exact, not blank (the bunny covers 4,700-6,900 of 19,200 pixels
-# at 160x120), no holes.
+# Every frame, in order, pixel-exact, not blank (zoomed to fit at 160x120, the bunny covers
+# 3,067-4,424 of 19,200 pixels over 24 views and the dragon 2,278-4,279), no holes.
 if [ "$masks" != exact ]; then
   # The same config in one process, no network (on the launcher's host, where h1.. resolve): the LAN may not
   # change a single byte.
@@ -200,7 +200,7 @@ if len(got) != frames:
 for i, f in enumerate(got):
     if f["frame"] != i: bad.append(f"frame {i} is numbered {f['frame']}")
     if exact and f["mismatched_pixels"] != 0: bad.append(f"frame {i}: {f['mismatched_pixels']} pixels differ from the reference")
-    if f["covered_pixels"] <= 3000: bad.append(f"frame {i}: only {f['covered_pixels']} pixels covered")
+    if f["covered_pixels"] <= 1500: bad.append(f"frame {i}: only {f['covered_pixels']} pixels covered")
 if exact and stats["summary"]["holes"] != 0: bad.append(f"{stats['summary']['holes']} holes")
 lost = [e.get("agent") for e in stats.get("membership_events", []) if e.get("event") == "lost"]
 joined = [e.get("agent") for e in stats.get("membership_events", []) if e.get("event") == "joined"]

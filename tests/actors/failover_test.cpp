@@ -83,9 +83,9 @@ void check_frames(const scenario_result& r, unsigned frames) {
   for (unsigned f = 0; f < frames; ++f) {
     CHECK(r.stats["frames"][f]["frame"] == f);
     CHECK(r.stats["frames"][f]["mismatched_pixels"] == 0);
-    // Not a blank frame matching a blank reference: the bunny covers 4,700-6,900 of the 19,200
-    // pixels at 160x120 (measured over 12 views).
-    CHECK(r.stats["frames"][f]["covered_pixels"].get<std::size_t>() > 3000);
+    // Not a blank frame matching a blank reference: zoomed to fit, the bunny covers 3,067-4,424
+    // of the 19,200 pixels at 160x120 (measured over 24 views).
+    CHECK(r.stats["frames"][f]["covered_pixels"].get<std::size_t>() > 1500);
   }
   CHECK(r.stats["summary"]["holes"] == 0);
 }

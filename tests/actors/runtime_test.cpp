@@ -172,9 +172,9 @@ TEST_CASE("ecove cluster: one frame end to end in one process, exact masks equal
   REQUIRE(written.height == 120);
   CHECK(ecove::render::compare_images(reference, written).mismatched == 0);
   CHECK(ecove::render::compare_images(reference, ecove::render::read_png(dir / "reference_0000.png")).mismatched == 0);
-  // The bunny covers 4,700-6,900 of the 19,200 pixels over 12 views (measured): a blank or
-  // garbled frame fails here even if it matched a blank reference.
-  CHECK(ecove::render::covered_pixels(written) > 3000);
+  // Zoomed to fit, the bunny covers 3,067-4,424 of the 19,200 pixels over 24 views (measured): a
+  // blank or garbled frame fails here even if it matched a blank reference.
+  CHECK(ecove::render::covered_pixels(written) > 1500);
   CHECK(s["frames"][0]["covered_pixels"] == ecove::render::covered_pixels(written));
   fs::remove_all(dir);
 }
@@ -455,7 +455,7 @@ TEST_CASE("deploy/cluster.sh: 4 agent processes on loopback, 200 frames equal to
   for (std::size_t f = 0; f < 200; ++f) {
     CHECK(s["frames"][f]["frame"] == f);
     CHECK(s["frames"][f]["mismatched_pixels"] == 0);
-    CHECK(s["frames"][f]["covered_pixels"].get<std::size_t>() > 3000); // measured 4,700-6,900
+    CHECK(s["frames"][f]["covered_pixels"].get<std::size_t>() > 1500); // zoomed to fit: 3,067-4,424 over 24 views
   }
   CHECK(s["summary"]["holes"] == 0);
   CHECK(s["summary"]["conflicts"] == 0);
