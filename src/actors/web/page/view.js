@@ -369,8 +369,9 @@ function showRing(ring) {
 
 // -- membership events in plain words; the raw record in the tooltip --------------------------
 
+// For reasons given in CAF's terms alone (exit_in_words in src/actors/exit_words.hpp gives words).
 const reasons = [
-  [/remote_link_unreachable/, 'its link dropped'],
+  [/remote_link_unreachable/, "its node's connection dropped"],
   [/declared dead/, 'it stopped answering'],
   [/gossip: left/, 'it left the cluster'],
   [/did not reconnect/, 'it did not come back after the takeover'],
@@ -379,17 +380,20 @@ const reasons = [
   [/exit_reason\(normal\)/, 'it ended'],
   [/unhandled_exception|runtime_error/, 'it failed with an error'],
   [/out_of_workers/, 'it ran out of worker threads'],
-  [/connection lost|unreachable/, 'its connection dropped'],
+  [/exit_reason\(unreachable\)/, 'its node stopped answering'],
+  [/connection lost/, 'its connection dropped'],
 ];
 
 function plainHow(how) {
   const h = String(how || '');
-  const hit = reasons.find(([re]) => re.test(h));
+  const words = /(?:^|: )([^:[]+?) \[[^\]]+\]$/.exec(h); // "...: its node's connection dropped [exit_reason(...)]"
+  const hit = words ? [null, words[1]] : reasons.find(([re]) => re.test(h));
   let m, by = '';
   if ((m = /buddy monitor on ([^:]+):/.exec(h))) by = `${m[1]}, its buddy, noticed`;
   else if (/seen by the data server/.test(h)) by = 'the data server noticed';
   else if (/^gossip/.test(h)) by = 'the other nodes noticed';
-  return (hit ? hit[1] : h || 'no reason given') + (by ? ` (${by})` : '');
+  const raw = h.replace(/^seen by (the data server|its buddy monitor on [^:]+): /, '');
+  return (hit ? hit[1] : raw || 'no reason given') + (by ? ` (${by})` : '');
 }
 
 function describeEvent(e) {
