@@ -10,6 +10,7 @@
 namespace ecove::actors {
 
 inline std::string exit_in_words(const caf::error& e) {
+  if (!e) return "it ended"; // no error: a normal exit (and category() of an empty error crashes CAF 0.17)
   const std::string term = caf::to_string(e);
   if (e.category() != caf::atom("exit")) return term;
   const char* words = nullptr;
