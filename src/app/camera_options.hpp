@@ -20,6 +20,7 @@ struct camera_overrides {
   void add_to(CLI::App& cmd, const actors::cluster_config& defaults = {}) {
     const auto shown = [](double v) { return CLI::detail::to_string(v); };
     cmd.add_option("--yaw", yaw, "render.yaw: degrees about the up axis of the first frame (frame f of N: yaw + 360 f / N)")
+        ->check(CLI::Range(-1e9, 1e9))
         ->default_str(shown(defaults.yaw));
     cmd.add_option("--pitch", pitch, "render.pitch: camera elevation towards the up axis, degrees")
         ->check(CLI::Range(-89.0, 89.0))

@@ -126,3 +126,39 @@ TEST_CASE("ecove cluster --pitch sets the camera's elevation, and out of range i
   CHECK_THAT(bad.output, Catch::Contains("--pitch"));
   fs::remove_all(dir);
 }
+
+TEST_CASE("ecove render and ecove cluster: the same camera from the same options (--yaw --pitch --distance --fov --up), "
+          "bad values refused by name",
+          "[app]") {
+  const fs::path dir = temp_dir();
+  const std::string size = " --frames 1 --width 96 --height 72 --masks exact";
+  const auto picture = [&](const std::string& command, const std::string& camera, const char* file) {
+    const fs::path out = dir / std::to_string(std::hash<std::string>{}(command + camera));
+    const auto r = run_ecove(command + " --agents 2" + size + camera + " --out \"" + out.string() + "\"", "timeout 120 ");
+    INFO(command << camera << "\n" << r.output);
+    REQUIRE(r.exit_code == 0);
+    std::ifstream in(out / file, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  };
+  // Exact masks: the cluster's frame is its reference, pixel for pixel, so it is the picture
+  // `ecove render` draws as its reference from the same camera.
+  std::set<std::string> seen;
+  for (const std::string camera : {"", " --up +z", " --yaw 90 --pitch -30", " --distance 6", " --fov 25 --up -x"}) {
+    const std::string rendered = picture("render torus-knot:300", camera, "reference_0000.png");
+    const std::string clustered = picture("cluster --mesh torus-knot:300", camera, "frame_0000.png");
+    INFO("camera:" << camera);
+    CHECK(!rendered.empty());
+    CHECK(rendered == clustered);
+    seen.insert(rendered);
+  }
+  CHECK(seen.size() == 5); // each option changes the picture
+  for (const std::string bad : {" --fov 200", " --distance 0.3", " --up up", " --yaw inf", " --pitch 90"}) {
+    for (const char* command : {"render torus-knot:300", "cluster --mesh torus-knot:300"}) {
+      const auto r = run_ecove(std::string(command) + size + bad + " --out \"" + (dir / "bad").string() + "\"");
+      INFO(command << bad << "\n" << r.output);
+      CHECK(r.exit_code == 2);
+      CHECK_THAT(r.output, Catch::Contains(bad.substr(1, bad.find(' ', 1) - 1)));
+    }
+  }
+  fs::remove_all(dir);
+}
