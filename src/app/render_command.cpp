@@ -205,10 +205,11 @@ int render_command::run() const {
     plan_config.mask_exact_faces = mask_exact_faces_;
     plan_config.mask_simplifier = simplifier_;
     plan_config.cull = cull_;
+    bool exact_said = false; // then each agent's note would say it again
     if (masks_ == actors::mask_mode::complement && !classic) {
       const auto m = actors::mask_simplification_of(sc, plan_config, agents_);
       check_complement_options(m.options);
-      if (m.exact())
+      if ((exact_said = m.exact()))
         say("masks stay exact: " + std::to_string(mesh.faces.size()) + " faces, at most scene.mask_exact_faces (" +
             std::to_string(plan_config.mask_exact_faces) + ")");
     }
@@ -276,7 +277,7 @@ int render_command::run() const {
       const auto p0 = clock_type::now();
       parts[a] = actors::make_scene_part(sc, plan_config, plan, a, proxy_refs, &note);
       part_ms[a] = ms(p0, clock_type::now()) + proxies_ms / agents_;
-      if (!note.empty()) say(note);
+      if (!note.empty() && !exact_said) say(note);
     }
     for (unsigned a = 0; a < agents_; ++a) {
       const auto& part = parts[a];
