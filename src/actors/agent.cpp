@@ -101,7 +101,10 @@ void upload(agent_state& st) {
   // uploads its own triangles in cluster order).
   static_assert(sizeof(std::array<std::uint32_t, 3>) == 3 * sizeof(std::uint32_t) &&
                 alignof(std::array<std::uint32_t, 3>) == alignof(std::uint32_t));
-  st.gl->set_vertices(p.own.positions, p.own.normals, st.bounds);
+  std::vector<std::uint8_t> colours; // the block's 0xRRGGBB as the renderer's RGB bytes
+  colours.reserve(3 * p.own.colors.size());
+  for (std::uint32_t c : p.own.colors) colours.insert(colours.end(), {std::uint8_t(c >> 16), std::uint8_t(c >> 8), std::uint8_t(c)});
+  st.gl->set_vertices(p.own.positions, p.own.normals, st.bounds, colours);
   const std::size_t vertices = p.own.positions.size() / 3;
   std::vector<glm::vec3> centred(vertices);
   for (std::size_t v = 0; v < vertices; ++v)

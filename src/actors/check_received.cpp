@@ -57,6 +57,10 @@ std::string check_block(const face_block& b) {
     if (!std::isfinite(n)) return "a normal is not finite";
   if (b.triangles.size() != 3 * b.face_ids.size())
     return std::to_string(b.triangles.size()) + " vertex indices for " + std::to_string(b.face_ids.size()) + " faces";
+  if (!b.colors.empty() && b.colors.size() != vertices)
+    return std::to_string(b.colors.size()) + " colours for " + std::to_string(vertices) + " vertices";
+  for (std::uint32_t c : b.colors)
+    if (c > 0xffffff) return "a colour is not 0xRRGGBB";
   for (std::size_t i = 1; i < b.face_ids.size(); ++i)
     if (b.face_ids[i] <= b.face_ids[i - 1]) return "face ids are not ascending at " + std::to_string(i);
   return check_triangles(b.triangles, vertices);

@@ -115,6 +115,7 @@ struct face_block {
   std::vector<double> positions;        ///< x, y, z per local vertex (scene units)
   std::vector<float> normals;           ///< x, y, z per local vertex: the whole mesh's smooth normals
   std::vector<std::uint32_t> triangles; ///< three local vertex indices per face
+  std::vector<std::uint32_t> colors;    ///< 0xRRGGBB per local vertex (the mesh's own colours), or empty
 };
 
 /// Masks: triangles that only write depth. Flattened masks are grouped by fragment; a
@@ -194,8 +195,8 @@ struct ring_update {
 /// and unpacks it): the buddy set a node keeps only to take it over if its buddy dies.
 struct packed_block {
   std::uint32_t fragments = 0, faces = 0, vertices = 0; ///< counts; normals present when has_normals
-  bool has_normals = false;
-  std::vector<std::uint8_t> bytes; ///< five streams: fragments, face ids, positions, normals, triangles
+  bool has_normals = false, has_colors = false;
+  std::vector<std::uint8_t> bytes; ///< six streams: fragments, face ids, positions, normals, triangles, colours
 };
 
 /// Agent -> the peer that monitors it: the owner set it would take over, packed by its owner
@@ -465,14 +466,15 @@ template <class T> bool get(bytes::reader& in, std::vector<T>& v) { return in.ge
 template <class T> std::size_t size_of(const std::vector<T>& v) { return sizeof(std::uint64_t) + v.size() * sizeof(T); }
 /// Bytes pack(x) makes, so a caller can reserve them once.
 inline std::size_t packed_size(const face_block& x) {
-  return size_of(x.fragments) + size_of(x.face_ids) + size_of(x.positions) + size_of(x.normals) + size_of(x.triangles);
+  return size_of(x.fragments) + size_of(x.face_ids) + size_of(x.positions) + size_of(x.normals) + size_of(x.triangles) +
+         size_of(x.colors);
 }
 inline std::size_t packed_size(const mask_block& x) {
   return size_of(x.positions) + size_of(x.triangles) + size_of(x.fragments) + size_of(x.offsets);
 }
 /// Appends x's arrays (packed_size(x) bytes).
 inline void put(bytes::writer& w, const face_block& x) {
-  put(w, x.fragments), put(w, x.face_ids), put(w, x.positions), put(w, x.normals), put(w, x.triangles);
+  put(w, x.fragments), put(w, x.face_ids), put(w, x.positions), put(w, x.normals), put(w, x.triangles), put(w, x.colors);
 }
 inline void put(bytes::writer& w, const mask_block& x) {
   put(w, x.positions), put(w, x.triangles), put(w, x.fragments), put(w, x.offsets);
@@ -487,7 +489,7 @@ template <class Block> std::vector<std::uint8_t> pack(const Block& x) {
 inline bool unpack(std::span<const std::uint8_t> in, face_block& x) {
   bytes::reader r(in);
   return get(r, x.fragments) && get(r, x.face_ids) && get(r, x.positions) && get(r, x.normals) && get(r, x.triangles) &&
-         r.remaining() == 0;
+         get(r, x.colors) && r.remaining() == 0;
 }
 inline bool unpack(std::span<const std::uint8_t> in, mask_block& x) {
   bytes::reader r(in);
@@ -526,7 +528,7 @@ template <class Inspector> typename Inspector::result_type inspect(Inspector& f,
            x.new_masks, x.masks, x.next, x.previous, x.compositor, x.next_gossip, x.compositor_gossip, x.bulk);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, packed_block& x) {
-  return f(caf::meta::type_name("packed_block"), x.fragments, x.faces, x.vertices, x.has_normals, x.bytes);
+  return f(caf::meta::type_name("packed_block"), x.fragments, x.faces, x.vertices, x.has_normals, x.has_colors, x.bytes);
 }
 template <class Inspector> typename Inspector::result_type inspect(Inspector& f, buddy_set& x) {
   return f(caf::meta::type_name("buddy_set"), x.owner, x.version, x.digest, x.block, x.bulk);

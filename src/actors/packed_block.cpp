@@ -49,17 +49,20 @@ packed_block pack_block(const face_block& b) {
   p.faces = static_cast<std::uint32_t>(b.face_ids.size());
   p.vertices = static_cast<std::uint32_t>(b.positions.size() / 3);
   p.has_normals = !b.normals.empty();
-  if (b.triangles.size() != 3 * b.face_ids.size() || (p.has_normals && b.normals.size() != b.positions.size()))
+  p.has_colors = !b.colors.empty();
+  if (b.triangles.size() != 3 * b.face_ids.size() || (p.has_normals && b.normals.size() != b.positions.size()) ||
+      (p.has_colors && 3 * b.colors.size() != b.positions.size()))
     throw std::invalid_argument("pack_block: the block's arrays disagree in length");
   // Reserved for the worst case: the pages past what is written are never touched, so they cost
   // address space only (no shrink_to_fit copy).
   p.bytes.reserve(stream_bound(b.fragments, 4) + stream_bound(b.face_ids, 4) + stream_bound(b.positions, 24) +
-                  stream_bound(b.normals, 12) + stream_bound(b.triangles, 12));
+                  stream_bound(b.normals, 12) + stream_bound(b.triangles, 12) + stream_bound(b.colors, 4));
   put_stream(p.bytes, b.fragments, 4);
   put_stream(p.bytes, b.face_ids, 4);
   put_stream(p.bytes, b.positions, 24);
   put_stream(p.bytes, b.normals, 12);
   put_stream(p.bytes, b.triangles, 12);
+  put_stream(p.bytes, b.colors, 4);
   return p;
 }
 
@@ -71,6 +74,7 @@ face_block unpack_block(const packed_block& p) {
   get_stream(p.bytes, pos, b.positions, p.vertices, 24);
   get_stream(p.bytes, pos, b.normals, p.has_normals ? p.vertices : 0, 12);
   get_stream(p.bytes, pos, b.triangles, p.faces, 12);
+  get_stream(p.bytes, pos, b.colors, p.has_colors ? p.vertices : 0, 4);
   if (pos != p.bytes.size()) throw std::runtime_error("packed block: trailing bytes");
   return b;
 }
@@ -78,7 +82,8 @@ face_block unpack_block(const packed_block& p) {
 std::uint64_t block_bytes(const packed_block& p) { return p.bytes.size() + 16; }
 
 std::uint64_t unpacked_bytes(const packed_block& p) {
-  return 4 * std::uint64_t{p.fragments} + 16 * std::uint64_t{p.faces} + (p.has_normals ? 36 : 24) * std::uint64_t{p.vertices};
+  return 4 * std::uint64_t{p.fragments} + 16 * std::uint64_t{p.faces} +
+         ((p.has_normals ? 36 : 24) + (p.has_colors ? 4 : 0)) * std::uint64_t{p.vertices};
 }
 
 } // namespace ecove::actors

@@ -65,6 +65,10 @@ face_block merge_blocks(const face_block& a, const face_block& b) {
     out.normals = a.normals;
     out.normals.insert(out.normals.end(), b.normals.begin(), b.normals.end());
   }
+  if (!a.colors.empty() && !b.colors.empty()) { // the mesh's colours, when both blocks carry them
+    out.colors = a.colors;
+    out.colors.insert(out.colors.end(), b.colors.begin(), b.colors.end());
+  }
   const auto shift = static_cast<std::uint32_t>(a.positions.size() / 3);
   auto add_face = [&](const face_block& src, std::size_t f, std::uint32_t base) {
     out.face_ids.push_back(src.face_ids[f]);
@@ -101,6 +105,7 @@ face_block remove_faces(const face_block& b, const std::vector<std::uint32_t>& f
       if (fresh) {
         out.positions.insert(out.positions.end(), {b.positions[3 * l], b.positions[3 * l + 1], b.positions[3 * l + 2]});
         if (!b.normals.empty()) out.normals.insert(out.normals.end(), {b.normals[3 * l], b.normals[3 * l + 1], b.normals[3 * l + 2]});
+        if (!b.colors.empty()) out.colors.push_back(b.colors[l]);
       }
       out.triangles.push_back(to);
     }

@@ -290,6 +290,8 @@ face_block make_face_block(const scene& s, const std::vector<std::uint32_t>& fac
   const std::size_t most = std::min(faces.size() * 3, s.mesh.vertices.size());
   b.positions.reserve(most * 3);
   if (with_normals) b.normals.reserve(most * 3);
+  const bool with_colours = with_normals && !s.mesh.colors.empty() && s.mesh.colors.size() == s.mesh.vertices.size(); // drawn blocks only
+  if (with_colours) b.colors.reserve(most);
   for (std::uint32_t f : b.face_ids)
     for (std::uint32_t v : s.mesh.faces[f]) {
       const auto [l, fresh] = local.add(v);
@@ -297,6 +299,10 @@ face_block make_face_block(const scene& s, const std::vector<std::uint32_t>& fac
         const auto& p = s.mesh.vertices[v];
         b.positions.insert(b.positions.end(), {p.x, p.y, p.z});
         if (with_normals) b.normals.insert(b.normals.end(), {s.normals[v].x, s.normals[v].y, s.normals[v].z});
+        if (with_colours) {
+          const auto& c = s.mesh.colors[v];
+          b.colors.push_back(std::uint32_t{c[0]} << 16 | std::uint32_t{c[1]} << 8 | c[2]);
+        }
       }
       b.triangles.push_back(l);
     }
@@ -423,7 +429,8 @@ part_size scene_part_size(const scene& s, const owner_plan& plan, std::uint32_t 
 }
 
 std::uint64_t block_bytes(const face_block& b) {
-  return 4 * (b.fragments.size() + b.face_ids.size() + b.triangles.size() + b.normals.size()) + 8 * b.positions.size();
+  return 4 * (b.fragments.size() + b.face_ids.size() + b.triangles.size() + b.normals.size() + b.colors.size()) +
+         8 * b.positions.size();
 }
 
 std::uint64_t block_bytes(const mask_block& b) {

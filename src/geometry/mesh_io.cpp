@@ -348,6 +348,8 @@ template <class T> T load(const char* p, bool big_endian) {
 /// by each reader (OBJ: once its last 'v' line is known).
 struct raw_mesh {
   std::vector<glm::dvec3> vertices;
+  std::vector<std::array<std::uint8_t, 3>> vertex_colors; ///< one a vertex, or none (PLY red, green, blue)
+  std::vector<std::array<std::uint8_t, 3>> face_colors;   ///< one a polygon, or none
   std::vector<std::uint32_t> corners;
   std::vector<std::size_t> polygon_end; ///< polygon p is corners[end[p-1], end[p])
   /// A binary PLY's faces while every one so far is a triangle (then corners and polygon_end
@@ -546,8 +548,23 @@ struct ply_layout {
   std::size_t vertex_element = SIZE_MAX, face_element = SIZE_MAX;
   std::vector<std::vector<int>> axis;      ///< per element, per property: axis or -1
   std::vector<std::vector<bool>> corners;  ///< per element, per property: the face's corner list
+  std::vector<std::vector<int>> colour;    ///< per element, per property: red 0, green 1, blue 2, or -1
+  bool vertex_colours = false, face_colours = false;
   std::uint64_t vertex_count = 0;
 };
+
+/// The colour channel a vertex or face property holds: red, green, blue (or diffuse_red ...).
+int colour_channel(const std::string& name) {
+  const std::string_view n = std::string_view(name).substr(name.rfind("diffuse_", 0) == 0 ? 8 : 0);
+  return n == "red" ? 0 : n == "green" ? 1 : n == "blue" ? 2 : -1;
+}
+
+/// A channel's value as a byte: integers as they are (clamped to 0..255), floats as 0..1.
+std::uint8_t colour_byte(double v, bool integer) {
+  if (!integer) v *= 255.0;
+  if (!(v > 0.0)) return 0; // NaN too
+  return static_cast<std::uint8_t>(std::min(std::round(v), 255.0));
+}
 
 ply_layout ply_layout_of(const fs::path& file, const ply_header& h) {
   ply_layout l;
@@ -559,6 +576,7 @@ ply_layout ply_layout_of(const fs::path& file, const ply_header& h) {
     if (face) l.face_element = ei;
     l.axis.emplace_back(e.properties.size(), -1);
     l.corners.emplace_back(e.properties.size(), false);
+    l.colour.emplace_back(e.properties.size(), -1);
     bool seen[3] = {false, false, false}, list_seen = false;
     for (std::size_t pi = 0; pi < e.properties.size(); ++pi) {
       const ply_property& p = e.properties[pi];
@@ -568,6 +586,10 @@ ply_layout ply_layout_of(const fs::path& file, const ply_header& h) {
         if (seen[k]) fail(file, "PLY vertex property '" + p.name + "' is declared twice");
         seen[k] = true;
         l.axis[ei][pi] = k;
+      }
+      if ((vertex || face) && !p.count && colour_channel(p.name) >= 0) {
+        l.colour[ei][pi] = colour_channel(p.name);
+        (vertex ? l.vertex_colours : l.face_colours) = true;
       }
       if (face && !list_seen && (p.name == "vertex_indices" || p.name == "vertex_index")) {
         if (!p.count) fail(file, "PLY face property '" + p.name + "' is not a list");
@@ -610,6 +632,7 @@ void read_ply_ascii(const fs::path& file, std::string_view bytes, const ply_head
       std::string_view rest = line;
       bool short_line = false;
       glm::dvec3 position(0.0);
+      std::array<std::uint8_t, 3> rgb{0, 0, 0};
       for (std::size_t pi = 0; pi < e.properties.size() && !short_line; ++pi) {
         const ply_property& p = e.properties[pi];
         std::uint64_t values = 1;
@@ -633,11 +656,13 @@ void read_ply_ascii(const fs::path& file, std::string_view bytes, const ply_head
           };
           if (!p.integer()) {
             if (!is_number(t)) fail(file, where() + " is not a number");
+            if (const int ch = l.colour[ei][pi]; ch >= 0) rgb[ch] = colour_byte(std::strtod(std::string(t).c_str(), nullptr), false);
             continue;
           }
           const auto v = parse_integer(t);
           if (!v) fail(file, where() + " is not an integer");
           if (!fits(p.type, *v)) fail(file, where() + " does not fit its type, " + p.type_name);
+          if (const int ch = l.colour[ei][pi]; ch >= 0) rgb[ch] = colour_byte(double(*v), true);
           if (l.corners[ei][pi]) {
             if (*v < 0 || static_cast<std::uint64_t>(*v) >= l.vertex_count)
               fail(file, face_index_error(i, *v, l.vertex_count));
@@ -656,6 +681,7 @@ void read_ply_ascii(const fs::path& file, std::string_view bytes, const ply_head
         fail(file, ply_element_noun(e, false) + " " + std::to_string(i) + " has more values than the header declares");
       if (vertex) raw.vertices.push_back(position);
       if (face) raw.polygon_end.push_back(raw.corners.size());
+      if ((vertex && l.vertex_colours) || (face && l.face_colours)) (vertex ? raw.vertex_colors : raw.face_colors).push_back(rgb);
     }
   }
 }
@@ -688,16 +714,23 @@ void read_ply_binary(const fs::path& file, std::string_view bytes, const ply_hea
       continue;
     }
     if (vertex) raw.vertices.reserve(bounded(e.count, left, std::max<std::uint64_t>(fixed, 1)));
-    if (vertex && !has_list) { // fixed records: each axis at a known offset
-      std::size_t offset[3] = {0, 0, 0}, at = 0;
-      ply_type type[3] = {};
+    if (vertex && !has_list) { // fixed records: each axis (and colour channel) at a known offset
+      std::size_t offset[3] = {0, 0, 0}, colour_offset[3] = {0, 0, 0}, at = 0;
+      ply_type type[3] = {}, colour_type[3] = {};
+      bool channel[3] = {false, false, false};
       for (std::size_t pi = 0; pi < e.properties.size(); ++pi) {
         if (const int k = l.axis[ei][pi]; k >= 0) {
           offset[k] = at;
           type[k] = e.properties[pi].type;
         }
+        if (const int k = l.colour[ei][pi]; k >= 0) {
+          colour_offset[k] = at;
+          colour_type[k] = e.properties[pi].type;
+          channel[k] = true;
+        }
         at += ply_size(e.properties[pi].type);
       }
+      if (l.vertex_colours) raw.vertex_colors.reserve(raw.vertices.capacity());
       for (std::uint64_t i = 0; i < e.count; ++i, p += fixed) {
         tick(i, p);
         glm::dvec3 position;
@@ -706,6 +739,13 @@ void read_ply_binary(const fs::path& file, std::string_view bytes, const ply_hea
           check_finite(file, [&] { return "vertex " + std::to_string(i); }, position[k]);
         }
         raw.vertices.push_back(position);
+        if (l.vertex_colours) {
+          std::array<std::uint8_t, 3> rgb{0, 0, 0};
+          for (int k = 0; k < 3; ++k)
+            if (channel[k])
+              rgb[k] = colour_byte(ply_load_double(p + colour_offset[k], colour_type[k], big), colour_type[k] != ply_type::f32 && colour_type[k] != ply_type::f64);
+          raw.vertex_colors.push_back(rgb);
+        }
       }
       continue;
     }
@@ -752,6 +792,7 @@ void read_ply_binary(const fs::path& file, std::string_view bytes, const ply_hea
     for (std::uint64_t i = 0; i < e.count; ++i) {
       tick(i, p);
       glm::dvec3 position(0.0);
+      std::array<std::uint8_t, 3> rgb{0, 0, 0};
       for (std::size_t pi = 0; pi < e.properties.size(); ++pi) {
         const ply_property& q = e.properties[pi];
         const std::size_t size = ply_size(q.type);
@@ -767,6 +808,8 @@ void read_ply_binary(const fs::path& file, std::string_view bytes, const ply_hea
         if (static_cast<std::uint64_t>(end - p) / size < n) fail(file, truncated(e.count, i, ply_element_noun(e, true)));
         if (l.axis[ei][pi] >= 0) {
           position[l.axis[ei][pi]] = ply_load_double(p, q.type, big);
+        } else if (l.colour[ei][pi] >= 0) {
+          rgb[l.colour[ei][pi]] = colour_byte(ply_load_double(p, q.type, big), q.integer());
         } else if (l.corners[ei][pi]) {
           for (std::uint64_t k = 0; k < n; ++k) {
             const std::int64_t v = ply_load_integer(p + k * size, q.type, big);
@@ -782,6 +825,7 @@ void read_ply_binary(const fs::path& file, std::string_view bytes, const ply_hea
         raw.vertices.push_back(position);
       }
       if (face) raw.polygon_end.push_back(raw.corners.size());
+      if ((vertex && l.vertex_colours) || (face && l.face_colours)) (vertex ? raw.vertex_colors : raw.face_colors).push_back(rgb);
     }
   }
 }
@@ -1222,7 +1266,10 @@ triangle_mesh read_mesh(const std::filesystem::path& file, mesh_load_report* rep
   // yields no triangle is dropped. A fan of k corners gives k - 2 triangles.
   if (np > 0) mesh.faces.reserve(raw.corners.size() >= 2 * np ? raw.corners.size() - 2 * np : np);
   std::vector<std::uint32_t> poly;
+  const bool face_colours = !raw.face_colors.empty();
+  std::vector<std::array<std::uint8_t, 3>> face_colour; // per triangle made, with face colours
   for (std::size_t p = 0, c = 0; p < np; ++p) {
+    if (face_colours && p > 0) face_colour.resize(mesh.faces.size(), raw.face_colors[p - 1]); // the last polygon's triangles
     if (raw.polygon_end[p] - c == 3) { // a triangle: kept unless two corners repeat
       const std::uint32_t a = raw.corners[c], b = raw.corners[c + 1], d = raw.corners[c + 2];
       c += 3;
@@ -1244,6 +1291,7 @@ triangle_mesh read_mesh(const std::filesystem::path& file, mesh_load_report* rep
     if (made == 0) ++r.dropped_polygons;
     else if (poly.size() > 3) ++r.triangulated_polygons;
   }
+  if (face_colours && np > 0) face_colour.resize(mesh.faces.size(), raw.face_colors[np - 1]);
   if (mesh.faces.empty()) fail(file, "no faces");
 
   // Keep referenced vertices only, in their original order (compacted in place: a vertex
@@ -1253,17 +1301,49 @@ triangle_mesh read_mesh(const std::filesystem::path& file, mesh_load_report* rep
   for (const auto& f : mesh.faces)
     for (std::uint32_t v : f) new_index[v] = 0;
   std::size_t kept = 0;
+  const bool vertex_colours = raw.vertex_colors.size() == raw.vertices.size() && !raw.vertex_colors.empty();
   for (std::size_t v = 0; v < raw.vertices.size(); ++v)
     if (new_index[v] != unused) {
       new_index[v] = static_cast<std::uint32_t>(kept);
+      if (vertex_colours) raw.vertex_colors[kept] = raw.vertex_colors[v];
       raw.vertices[kept++] = raw.vertices[v];
     }
   r.unreferenced_vertices = raw.vertices.size() - kept;
   raw.vertices.resize(kept);
   mesh.vertices = std::move(raw.vertices);
+  if (vertex_colours) {
+    raw.vertex_colors.resize(kept);
+    mesh.colors = std::move(raw.vertex_colors);
+  }
   if (r.unreferenced_vertices != 0)
     for (auto& f : mesh.faces)
       for (std::uint32_t& v : f) v = new_index[v];
+  // Face colours become vertex colours: a vertex whose faces differ in colour is repeated, one
+  // copy a colour (same position), so each triangle is drawn flat in its own. They win over
+  // vertex colours when a file has both.
+  if (face_colours) {
+    std::unordered_map<std::uint64_t, std::uint32_t> copy; // (vertex, colour) -> new vertex
+    copy.reserve(mesh.vertices.size());
+    std::vector<glm::dvec3> vertices;
+    std::vector<std::array<std::uint8_t, 3>> colors;
+    vertices.reserve(mesh.vertices.size());
+    colors.reserve(mesh.vertices.size());
+    for (std::size_t f = 0; f < mesh.faces.size(); ++f) {
+      const auto& c = face_colour[f];
+      const std::uint64_t rgb = std::uint64_t{c[0]} << 16 | std::uint64_t{c[1]} << 8 | c[2];
+      for (std::uint32_t& v : mesh.faces[f]) {
+        const auto [it, fresh] = copy.try_emplace(std::uint64_t{v} << 24 | rgb, static_cast<std::uint32_t>(vertices.size()));
+        if (fresh) {
+          vertices.push_back(mesh.vertices[v]);
+          colors.push_back(c);
+        }
+        v = it->second;
+      }
+    }
+    r.colour_split_vertices = vertices.size() - mesh.vertices.size();
+    mesh.vertices = std::move(vertices);
+    mesh.colors = std::move(colors);
+  }
 
   // Renderers draw positions relative to the centre in float: an extent beyond float range
   // would draw nothing, silently.

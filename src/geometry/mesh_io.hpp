@@ -28,6 +28,7 @@ struct mesh_load_report {
   std::size_t dropped_polygons = 0;     ///< polygons with fewer than 3 distinct corners
   std::size_t unreferenced_vertices = 0;///< vertices no face uses, dropped
   std::size_t non_manifold_edges = 0;   ///< edges shared by more than two faces (all kept)
+  std::size_t colour_split_vertices = 0;///< copies made so that each face keeps its own PLY colour
   std::vector<std::string> warnings;    ///< what was read leniently, each naming the file and line
 };
 
@@ -35,7 +36,9 @@ struct mesh_load_report {
 /// grammar, or binary), chosen by the file's extension; gzipped too (".ply.gz": inflated in
 /// memory first, at most 64 GiB). In one pass, coordinates parsed straight into double.
 /// Polygons are fan-triangulated, unreferenced vertices dropped, STL vertices welded (identical
-/// coordinates). Faces around non-manifold edges are kept and counted in
+/// coordinates). A PLY's colours (red, green, blue of its vertices or faces; integers 0..255 or
+/// floats 0..1) come as mesh.colors, one a vertex: face colours by repeating each vertex once
+/// for each colour of its faces. Faces around non-manifold edges are kept and counted in
 /// report->non_manifold_edges.
 /// Throws mesh_error naming the file for: missing or unreadable file, unknown extension, a
 /// malformed or truncated file, a NaN or Inf coordinate or one beyond double range, a face

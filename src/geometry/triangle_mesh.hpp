@@ -16,6 +16,8 @@ namespace ecove::geometry {
 struct triangle_mesh {
   std::vector<glm::dvec3> vertices;
   std::vector<std::array<std::uint32_t, 3>> faces;
+  /// Per vertex, sRGB bytes (a PLY's colours), or empty: every face in the default material.
+  std::vector<std::array<std::uint8_t, 3>> colors;
 };
 
 } // namespace ecove::geometry

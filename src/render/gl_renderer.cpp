@@ -32,13 +32,16 @@ constexpr int mode_shaded = 0, mode_masked = 1, mode_owner = 2;
 const char* const vertex_source = R"(#version 450 core
 layout(location = 0) in vec3 position;
 layout(location = 1) in vec3 normal;
+layout(location = 2) in vec3 colour;  // a mesh's own colours (u_coloured), else unused
 uniform mat4 u_mvp;
 uniform mat4 u_view;
 out vec3 v_normal;
+out vec3 v_colour;
 invariant gl_Position;  // every pass rasterizes a face identically: exact masks rely on it
 void main() {
   gl_Position = u_mvp * vec4(position, 1.0);
   v_normal = mat3(u_view) * normal;
+  v_colour = colour;
 }
 )";
 
@@ -46,7 +49,9 @@ void main() {
 // 1024x768: 78.6 against 63.3 ms), so only the exact-mask owner pass uses it.
 const char* const fragment_plain = R"(#version 450 core
 in vec3 v_normal;
+in vec3 v_colour;
 uniform int u_mode;
+uniform bool u_coloured;
 out vec4 color;
 void main() {
   if (u_mode == 1) {
@@ -54,11 +59,13 @@ void main() {
     return;
   }
   float light = abs(normalize(v_normal).z);  // headlight, two-sided
-  color = vec4(vec3(0.86, 0.80, 0.70) * (0.18 + 0.82 * light), 1.0);
+  color = vec4((u_coloured ? v_colour : vec3(0.86, 0.80, 0.70)) * (0.18 + 0.82 * light), 1.0);
 }
 )";
 const char* const fragment_owner = R"(#version 450 core
 in vec3 v_normal;
+in vec3 v_colour;
+uniform bool u_coloured;
 uniform uint u_agent;
 layout(binding = 0) uniform usamplerBuffer u_owner;
 out vec4 color;
@@ -68,7 +75,7 @@ void main() {
     return;
   }
   float light = abs(normalize(v_normal).z);  // the same shading as fragment_plain
-  color = vec4(vec3(0.86, 0.80, 0.70) * (0.18 + 0.82 * light), 1.0);
+  color = vec4((u_coloured ? v_colour : vec3(0.86, 0.80, 0.70)) * (0.18 + 0.82 * light), 1.0);
 }
 )";
 
@@ -108,10 +115,11 @@ struct gl_renderer::gl_state {
   GLuint fbo = 0, color = 0, depth = 0;
   struct program_info {
     GLuint id = 0;
-    GLint u_mvp = -1, u_view = -1, u_mode = -1, u_agent = -1;
+    GLint u_mvp = -1, u_view = -1, u_mode = -1, u_agent = -1, u_coloured = -1;
   } plain, owner;
   const program_info* active = nullptr;
   GLuint scene_vbo = 0, owner_buffer = 0, owner_texture = 0;
+  GLuint colour_vbo = 0; ///< the scene vertices' colours (RGB bytes), 0: none
   std::shared_ptr<triangle_set> scene; // every face, in mesh order
   glm::mat4 mvp{1.0f}, view{1.0f};
   // Cull state is the context's, shared by every renderer on it: each renderer keeps its own
@@ -155,6 +163,7 @@ gl_renderer::gl_renderer(int width, int height) : width_(width), height_(height)
     info->u_view = glGetUniformLocation(info->id, "u_view");
     info->u_mode = glGetUniformLocation(info->id, "u_mode");
     info->u_agent = glGetUniformLocation(info->id, "u_agent");
+    info->u_coloured = glGetUniformLocation(info->id, "u_coloured");
   }
   glDeleteShader(vs);
   glEnable(GL_DEPTH_TEST);
@@ -170,6 +179,7 @@ gl_renderer::gl_renderer(int width, int height) : width_(width), height_(height)
 gl_renderer::~gl_renderer() {
   gl_->scene.reset();
   if (gl_->scene_vbo) glDeleteBuffers(1, &gl_->scene_vbo);
+  if (gl_->colour_vbo) glDeleteBuffers(1, &gl_->colour_vbo);
   if (gl_->owner_texture) glDeleteTextures(1, &gl_->owner_texture);
   if (gl_->owner_buffer) glDeleteBuffers(1, &gl_->owner_buffer);
   if (gl_->plain.id) glDeleteProgram(gl_->plain.id);
@@ -181,8 +191,10 @@ gl_renderer::~gl_renderer() {
 
 namespace {
 
-// A VAO over an interleaved (position, normal) float buffer and a fresh index buffer.
-std::shared_ptr<gl_renderer::triangle_set> make_set(GLuint vbo, const std::vector<std::uint32_t>& indices, bool own) {
+// A VAO over an interleaved (position, normal) float buffer, the vertices' colours when
+// `colours` (RGB bytes, normalized), and a fresh index buffer.
+std::shared_ptr<gl_renderer::triangle_set> make_set(GLuint vbo, const std::vector<std::uint32_t>& indices, bool own,
+                                                    GLuint colours = 0) {
   auto s = std::make_shared<gl_renderer::triangle_set>();
   s->vbo = vbo;
   s->own_vertices = own;
@@ -193,6 +205,11 @@ std::shared_ptr<gl_renderer::triangle_set> make_set(GLuint vbo, const std::vecto
   glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 6 * sizeof(float), nullptr);
   glEnableVertexAttribArray(1);
   glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, 6 * sizeof(float), reinterpret_cast<void*>(3 * sizeof(float)));
+  if (colours) {
+    glBindBuffer(GL_ARRAY_BUFFER, colours);
+    glEnableVertexAttribArray(2);
+    glVertexAttribPointer(2, 3, GL_UNSIGNED_BYTE, GL_TRUE, 3, nullptr);
+  }
   glGenBuffers(1, &s->ibo);
   glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, s->ibo);
   glBufferData(GL_ELEMENT_ARRAY_BUFFER, static_cast<GLsizeiptr>(indices.size() * 4), indices.data(), GL_STATIC_DRAW);
@@ -230,19 +247,24 @@ void gl_renderer::set_scene(const geometry::triangle_mesh& mesh, std::span<const
   // glm::dvec3 and glm::vec3 hold their three components and nothing else.
   static_assert(sizeof(glm::dvec3) == 3 * sizeof(double) && sizeof(glm::vec3) == 3 * sizeof(float));
   const bool any = !mesh.vertices.empty();
+  const bool coloured = any && mesh.colors.size() == mesh.vertices.size();
   set_vertices(any ? std::span<const double>(&mesh.vertices[0].x, mesh.vertices.size() * 3) : std::span<const double>(),
-               any ? std::span<const float>(&normals[0].x, normals.size() * 3) : std::span<const float>(), bounds);
+               any ? std::span<const float>(&normals[0].x, normals.size() * 3) : std::span<const float>(), bounds,
+               coloured ? std::span<const std::uint8_t>(mesh.colors[0].data(), mesh.colors.size() * 3) : std::span<const std::uint8_t>());
   std::vector<std::uint32_t> indices(mesh.faces.size() * 3);
   for (std::size_t f = 0; f < mesh.faces.size(); ++f)
     for (int k = 0; k < 3; ++k) indices[3 * f + k] = mesh.faces[f][k];
-  gl_->scene = make_set(gl_->scene_vbo, indices, false);
+  gl_->scene = make_set(gl_->scene_vbo, indices, false, gl_->colour_vbo);
   scene_index_ = std::move(indices);
 }
 
-void gl_renderer::set_vertices(std::span<const double> positions, std::span<const float> normals, const bounding_sphere& bounds) {
-  if (positions.size() % 3 != 0 || (!normals.empty() && normals.size() != positions.size()))
-    throw render_error("set_vertices: " + std::to_string(positions.size()) + " coordinates and " + std::to_string(normals.size()) +
-                       " normal components (three per vertex each, or no normals)");
+void gl_renderer::set_vertices(std::span<const double> positions, std::span<const float> normals, const bounding_sphere& bounds,
+                               std::span<const std::uint8_t> colours) {
+  if (positions.size() % 3 != 0 || (!normals.empty() && normals.size() != positions.size()) ||
+      (!colours.empty() && colours.size() != positions.size()))
+    throw render_error("set_vertices: " + std::to_string(positions.size()) + " coordinates, " + std::to_string(normals.size()) +
+                       " normal and " + std::to_string(colours.size()) +
+                       " colour components (three per vertex each, or no normals or colours)");
   bounds_ = bounds;
   const std::size_t n = positions.size() / 3;
   std::vector<float> data(n * 6);
@@ -260,6 +282,15 @@ void gl_renderer::set_vertices(std::span<const double> positions, std::span<cons
   glGenBuffers(1, &gl_->scene_vbo);
   glBindBuffer(GL_ARRAY_BUFFER, gl_->scene_vbo);
   glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(data.size() * 4), data.data(), GL_STATIC_DRAW);
+  if (gl_->colour_vbo) glDeleteBuffers(1, &gl_->colour_vbo);
+  gl_->colour_vbo = 0;
+  if (!colours.empty()) {
+    glGenBuffers(1, &gl_->colour_vbo);
+    glBindBuffer(GL_ARRAY_BUFFER, gl_->colour_vbo);
+    glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(colours.size()), colours.data(), GL_STATIC_DRAW);
+  }
+  for (const auto* info : {&gl_->plain, &gl_->owner})
+    if (info->u_coloured >= 0) glProgramUniform1i(info->id, info->u_coloured, colours.empty() ? 0 : 1);
   check_gl("uploading vertices");
 }
 
@@ -269,7 +300,7 @@ std::shared_ptr<gl_renderer::triangle_set> gl_renderer::scene_faces(std::span<co
   indices.reserve(faces.size() * 3);
   for (std::uint32_t f : faces)
     for (int k = 0; k < 3; ++k) indices.push_back(scene_index_[3 * static_cast<std::size_t>(f) + k]);
-  return make_set(gl_->scene_vbo, indices, false);
+  return make_set(gl_->scene_vbo, indices, false, gl_->colour_vbo);
 }
 
 std::shared_ptr<gl_renderer::triangle_set> gl_renderer::scene_triangles(std::span<const std::array<std::uint32_t, 3>> triangles) {
@@ -277,7 +308,7 @@ std::shared_ptr<gl_renderer::triangle_set> gl_renderer::scene_triangles(std::spa
   std::vector<std::uint32_t> indices;
   indices.reserve(triangles.size() * 3);
   for (const auto& t : triangles) indices.insert(indices.end(), t.begin(), t.end());
-  return make_set(gl_->scene_vbo, indices, false);
+  return make_set(gl_->scene_vbo, indices, false, gl_->colour_vbo);
 }
 
 std::shared_ptr<gl_renderer::triangle_set> gl_renderer::mask_triangles(const std::vector<glm::dvec3>& vertices,

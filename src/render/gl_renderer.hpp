@@ -67,7 +67,9 @@ public:
   /// a node that draws only sets it makes with scene_triangles: no triangle per face is
   /// uploaded or kept (at dragon x16, 84 MB an agent neither wrote nor drew). render,
   /// render_agent_exact, scene_faces and time_face_groups need set_scene.
-  void set_vertices(std::span<const double> positions, std::span<const float> normals, const bounding_sphere& bounds);
+  /// `colours`: RGB bytes, three a vertex (drawn in them), or none (the default material).
+  void set_vertices(std::span<const double> positions, std::span<const float> normals, const bounding_sphere& bounds,
+                    std::span<const std::uint8_t> colours = {});
 
   /// Back-face culling for every draw, the reference's included: back faces are not drawn when
   /// `back`; front faces wind counter-clockwise on screen when front_ccw. Off by default.

@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <set>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -50,13 +51,25 @@ TEST_CASE("ecove partition: prints the density table and writes JSON and a color
   std::getline(ply, header);
   CHECK(header == "ply");
   // 300 faces of 16 bytes and 152 vertices of 24 bytes (double x y z) after the header; it
-  // reads back as the sphere it was made from, coordinates bit for bit.
+  // reads back as the sphere it was made from, coordinates bit for bit, in its face colours (a
+  // vertex is repeated once for each colour of its faces).
   const auto size = fs::file_size(dir / "c.ply");
   CHECK(size > 300u * 16 + 152u * 24);
   const auto back = ecove::geometry::read_mesh(dir / "c.ply");
   const auto sphere = ecove::geometry::gaea_sphere_mesh(5);
-  CHECK(back.faces == sphere.faces);
-  CHECK(back.vertices == sphere.vertices);
+  REQUIRE(back.faces.size() == sphere.faces.size());
+  REQUIRE(back.colors.size() == back.vertices.size());
+  std::size_t corners_moved = 0, faces_in_two_colours = 0;
+  std::set<std::array<std::uint8_t, 3>> colours;
+  for (std::size_t f = 0; f < sphere.faces.size(); ++f) {
+    for (int k = 0; k < 3; ++k) corners_moved += back.vertices[back.faces[f][k]] != sphere.vertices[sphere.faces[f][k]];
+    faces_in_two_colours += back.colors[back.faces[f][0]] != back.colors[back.faces[f][1]] ||
+                            back.colors[back.faces[f][0]] != back.colors[back.faces[f][2]];
+    colours.insert(back.colors[back.faces[f][0]]);
+  }
+  CHECK(corners_moved == 0);
+  CHECK(faces_in_two_colours == 0);
+  CHECK(colours.size() > 10); // one a fragment (label_color)
   fs::remove_all(dir);
 }
 

@@ -2,6 +2,7 @@
 // names; --no-reference; an earlier run's frames removed, and nothing else; --version.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -11,6 +12,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "render/compare_images.hpp"
+#include "render/image.hpp"
 #include "run_ecove.hpp"
 
 namespace fs = std::filesystem;
@@ -160,5 +163,40 @@ TEST_CASE("ecove render and ecove cluster: the same camera from the same options
       CHECK_THAT(r.output, Catch::Contains(bad.substr(1, bad.find(' ', 1) - 1)));
     }
   }
+  fs::remove_all(dir);
+}
+
+TEST_CASE("a colour PLY is drawn in its colours: ecove partition's fragment-coloured mesh, by ecove render and by the cluster's "
+          "agents",
+          "[app]") {
+  const fs::path dir = temp_dir();
+  const fs::path coloured = dir / "coloured.ply";
+  REQUIRE(run_ecove("partition torus-knot:300 --colored-mesh \"" + coloured.string() + "\"").exit_code == 0);
+  const std::string size = " --frames 1 --width 96 --height 72 --masks exact --agents 3";
+  const auto run = [&](const std::string& command, const char* out) {
+    const auto r = run_ecove(command + size + " --out \"" + (dir / out).string() + "\"", "timeout 120 ");
+    INFO(command << "\n" << r.output);
+    REQUIRE(r.exit_code == 0);
+    return ecove::render::read_png(dir / out / (std::string(out) == "cluster" ? "frame_0000.png" : "reference_0000.png"));
+  };
+  const auto plain = run("render torus-knot:300", "plain");
+  const auto reference = run("render \"" + coloured.string() + "\"", "render");
+  const auto agents = run("cluster --mesh \"" + coloured.string() + "\"", "cluster");
+  // The cluster's agents got the colours over the wire (face_block): their frame is the reference.
+  CHECK(ecove::render::compare_images(reference, agents).mismatched == 0);
+  // And there are colours: hues (coarse RGB cells) of the model's pixels, against the one
+  // material the same knot has without them.
+  const auto hues = [](const ecove::render::rgba_image& img) {
+    std::set<int> cells;
+    for (int y = 0; y < img.height; ++y)
+      for (int x = 0; x < img.width; ++x)
+        if (const auto* p = img.at(x, y); p[3] == ecove::render::alpha_owned) {
+          const int m = std::max({p[0], p[1], p[2]});
+          if (m > 40) cells.insert((p[0] * 4 / (m + 1)) * 16 + (p[1] * 4 / (m + 1)) * 4 + p[2] * 4 / (m + 1)); // shading cancels out
+        }
+    return cells.size();
+  };
+  CHECK(hues(plain) <= 2);
+  CHECK(hues(reference) >= 6);
   fs::remove_all(dir);
 }

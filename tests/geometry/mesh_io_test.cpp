@@ -638,7 +638,7 @@ TEST_CASE("read_mesh: PLY headers that make OpenMesh's reader loop for ever", "[
   const std::string colored = read_file_text(fixture("square_and_triangle.ply"));
   std::string glued = colored;
   glued.replace(glued.find(" 200\n"), 5, " 200-1\n");
-  check_error(dir.write("glued.ply", glued), "face 0: 'red' value '200-1' is not an integer");
+  check_error(dir.write("glued.ply", glued), "face 0: 'quality' value '200-1' is not an integer");
   std::string no_end = binary_ply(square);
   no_end.resize(no_end.find("end_header"));
   check_error(dir.write("no_end.ply", no_end), "no end_header");
@@ -863,4 +863,82 @@ TEST_CASE("read_mesh: progress rises from reading to parsing a binary PLY and en
   CHECK(heard.front() <= 0.5); // the file read first
   CHECK(std::count_if(heard.begin(), heard.end(), [](double f) { return f > 0.5 && f < 1.0; }) >= 8);
   CHECK(heard.back() == 1.0);
+}
+
+TEST_CASE("read_mesh: a PLY's colours, per vertex or per face, ascii or binary, uchar or float", "[geometry]") {
+  scratch_dir dir;
+  const std::string quad_header = "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n";
+  const std::string quad = "0 0 0\n1 0 0\n1 1 0\n0 1 0\n";
+  using rgb = std::array<std::uint8_t, 3>;
+
+  // Vertex colours, uchar: each vertex keeps its own; an unused vertex goes with its colour.
+  const auto v = read_mesh(dir.write("v.ply", quad_header + "property uchar red\nproperty uchar green\nproperty uchar blue\n"
+                                                "element face 1\nproperty list uchar int vertex_indices\nend_header\n"
+                                                "0 0 0 255 0 0\n1 0 0 0 255 0\n1 1 0 0 0 255\n0 1 0 9 9 9\n3 0 1 2\n"));
+  REQUIRE(v.vertices.size() == 3);
+  CHECK(v.colors == std::vector<rgb>{{255, 0, 0}, {0, 255, 0}, {0, 0, 255}});
+
+  // Float channels are 0..1; a missing channel is 0; out of range is clamped.
+  const auto f = read_mesh(dir.write("f.ply", quad_header + "property float red\nproperty float blue\n"
+                                                "element face 1\nproperty list uchar int vertex_indices\nend_header\n"
+                                                "0 0 0 1 0.5\n1 0 0 0 2\n1 1 0 0.2 -1\n0 1 0 0 0\n3 0 1 2\n"));
+  CHECK(f.colors == std::vector<rgb>{{255, 0, 128}, {0, 0, 255}, {51, 0, 0}});
+
+  // Face colours (as ecove partition --colored-mesh writes them): a vertex shared by faces of two
+  // colours is repeated once a colour, at the same position, so that each face keeps its own.
+  const std::string faces = "ply\nformat ascii 1.0\nelement vertex 4\nproperty double x\nproperty double y\nproperty double z\n"
+                            "element face 2\nproperty list uchar int vertex_indices\nproperty uchar red\nproperty uchar green\n"
+                            "property uchar blue\nend_header\n" + quad + "3 0 1 2 200 10 10\n3 0 2 3 10 10 200\n";
+  mesh_load_report report;
+  const auto s = read_mesh(dir.write("faces.ply", faces), &report);
+  REQUIRE(s.faces.size() == 2);
+  CHECK(s.vertices.size() == 6); // 0 and 2 are shared by both faces: each twice
+  CHECK(report.colour_split_vertices == 2);
+  REQUIRE(s.colors.size() == 6);
+  for (const auto& t : s.faces) {
+    CHECK(s.colors[t[0]] == s.colors[t[1]]);
+    CHECK(s.colors[t[1]] == s.colors[t[2]]);
+  }
+  CHECK(s.colors[s.faces[0][0]] == rgb{200, 10, 10});
+  CHECK(s.colors[s.faces[1][0]] == rgb{10, 10, 200});
+  CHECK(s.vertices[s.faces[0][0]] == s.vertices[s.faces[1][0]]); // the copies sit where vertex 0 was
+
+  // The same file in binary (little and big endian): the same mesh, colours and all.
+  for (const bool big : {false, true}) {
+    std::string bin = "ply\nformat " + std::string(big ? "binary_big_endian" : "binary_little_endian") +
+                      " 1.0\nelement vertex 4\nproperty double x\nproperty double y\nproperty double z\n"
+                      "element face 2\nproperty list uchar int vertex_indices\nproperty uchar red\nproperty uchar green\n"
+                      "property uchar blue\nend_header\n";
+    const auto put = [&](const void* p, std::size_t n) {
+      const auto* b = static_cast<const char*>(p);
+      if (big) for (std::size_t k = n; k-- > 0;) bin.push_back(b[k]);
+      else bin.append(b, n);
+    };
+    for (const auto& p : {glm::dvec3(0, 0, 0), glm::dvec3(1, 0, 0), glm::dvec3(1, 1, 0), glm::dvec3(0, 1, 0)})
+      for (int k = 0; k < 3; ++k) put(&p[k], 8);
+    for (const auto& [a, b, c, r, g, bl] : {std::array<int, 6>{0, 1, 2, 200, 10, 10}, std::array<int, 6>{0, 2, 3, 10, 10, 200}}) {
+      bin.push_back(3);
+      for (const std::int32_t i : {a, b, c}) put(&i, 4);
+      for (const int ch : {r, g, bl}) bin.push_back(static_cast<char>(ch));
+    }
+    const auto m = read_mesh(dir.write(big ? "be.ply" : "le.ply", bin));
+    CHECK(m.vertices == s.vertices);
+    CHECK(m.faces == s.faces);
+    CHECK(m.colors == s.colors);
+  }
+  // A binary file of fixed vertex records with colour channels (the fast path).
+  std::string fixed = "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                      "property float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nproperty uchar alpha\n"
+                      "element face 1\nproperty list uchar int vertex_indices\nend_header\n";
+  for (int k = 0; k < 3; ++k) {
+    const float p[3] = {float(k == 1), float(k == 2), 0.0f};
+    fixed.append(reinterpret_cast<const char*>(p), 12);
+    for (const int ch : {10 * k, 20 * k, 30 * k, 255}) fixed.push_back(static_cast<char>(ch));
+  }
+  fixed.push_back(3);
+  for (const std::int32_t i : {0, 1, 2}) fixed.append(reinterpret_cast<const char*>(&i), 4);
+  CHECK(read_mesh(dir.write("fixed.ply", fixed)).colors == std::vector<rgb>{{0, 0, 0}, {10, 20, 30}, {20, 40, 60}});
+  // No colour properties: no colours.
+  CHECK(read_mesh(dir.write("plain.ply", quad_header + "element face 1\nproperty list uchar int vertex_indices\nend_header\n" +
+                                             quad + "3 0 1 2\n")).colors.empty());
 }
