@@ -46,7 +46,11 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       hi[a] = std::max(hi[a], v[a]);
     }
   for (int a = 0; a < 3; ++a) FUZZ_CHECK(hi[a] - lo[a] <= 1e30);
-  FUZZ_CHECK(report.file_vertices - report.unreferenced_vertices == mesh.vertices.size());
+  // Face colours repeat a vertex once a colour of its faces; colours are one a vertex, or none.
+  FUZZ_CHECK(report.file_vertices - report.unreferenced_vertices + report.colour_split_vertices == mesh.vertices.size());
+  FUZZ_CHECK(mesh.colors.empty() || mesh.colors.size() == mesh.vertices.size());
+  if (report.colour_split_vertices > 0)
+    for (const auto& f : mesh.faces) FUZZ_CHECK(mesh.colors[f[0]] == mesh.colors[f[1]] && mesh.colors[f[1]] == mesh.colors[f[2]]);
   FUZZ_CHECK(report.dropped_polygons + report.triangulated_polygons <= report.file_polygons);
   (void)ecove::geometry::precision_warning(mesh);
   return 0;
