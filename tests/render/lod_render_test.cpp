@@ -153,8 +153,10 @@ TEST_CASE("agent_scene: levels built in the background: full detail until they a
   // Before the levels are in (the build may finish at any time: a frame is one or the other).
   std::size_t early_full = 0;
   for (const auto& cam : cams) {
-    const bool in = later->poll_lod(false);
+    // render() itself takes the levels in when they are ready (before it draws): whether this
+    // frame had them is known after it, not from a poll before it (the build may end between).
     const auto img = later->render(cam);
+    const bool in = later->lod_groups() > 0;
     const auto& reference = in ? at_once.render(cam) : full.render(cam);
     CHECK(compare_images(img, reference).mismatched == 0);
     early_full += !in;
