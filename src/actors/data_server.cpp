@@ -311,11 +311,10 @@ void launch_proxies(ds_state& st, std::shared_ptr<const owner_plan> plan, const 
   b.version = version;
   for (auto p : missing) b.digests.push_back(plan->digests[p]);
   b.begun_ns = wall_ns();
-  const auto m = mask_simplification_of(*st.sc, st.cfg, static_cast<std::uint32_t>(plan->faces_of.size()));
-  const geometry::complement_options o = m.options;
-  const double fraction = m.fraction;
   const compositor_actor to = st.compositor;
-  b.built = std::async(std::launch::async, [sc = st.sc, plan = std::move(plan), missing, o, fraction, to, done = std::move(done)] {
+  // The mesh's frame (a pass over its vertices) is taken on the worker, once, for the error
+  // bound and the proxies both: not on the data server's thread.
+  b.built = std::async(std::launch::async, [sc = st.sc, cfg = st.cfg, plan = std::move(plan), missing, to, done = std::move(done)] {
     progress_report report("data server", [to](std::string json) {
       if (to) caf::anon_send(to, stage_progress{std::move(json)});
     });
@@ -323,7 +322,9 @@ void launch_proxies(ds_state& st, std::shared_ptr<const owner_plan> plan, const 
     report(stage, 0.0);
     std::vector<std::span<const std::uint32_t>> sets;
     for (auto p : missing) sets.emplace_back(plan->faces_of[p]);
-    auto built = geometry::build_set_proxies(sc->mesh, sets, fraction, o, 0, [&](double f) { report(stage, f); });
+    const geometry::proxy_frame frame = geometry::frame_of(sc->mesh);
+    const auto m = mask_simplification_of(*sc, cfg, static_cast<std::uint32_t>(plan->faces_of.size()), frame);
+    auto built = geometry::build_set_proxies(sc->mesh, frame, sets, m.fraction, m.options, 0, [&](double f) { report(stage, f); });
     report.clear();
     if (done) done();
     return built;

@@ -119,13 +119,19 @@ double mask_error_fraction(const render::bounding_sphere& bounds, double extent,
 }
 
 mask_simplification mask_simplification_of(const scene& s, const cluster_config& config, std::uint32_t peers) {
+  if (s.mesh.faces.size() <= config.mask_exact_faces) return mask_simplification_of(s, config, peers, geometry::proxy_frame{});
+  return mask_simplification_of(s, config, peers, geometry::frame_of(s.mesh));
+}
+
+mask_simplification mask_simplification_of(const scene& s, const cluster_config& config, std::uint32_t peers,
+                                           const geometry::proxy_frame& frame) {
   mask_simplification m;
   m.options.budget = config.mask_budget;
   m.options.with = config.mask_simplifier;
   m.options.error = 0.0;
   geometry::check_complement_options(m.options); // the budget, named
   if (s.mesh.faces.size() <= config.mask_exact_faces) return m; // error 0, fraction 1: kept exact
-  m.options.error = mask_error_fraction(s.bounds, geometry::frame_of(s.mesh).extent, config);
+  m.options.error = mask_error_fraction(s.bounds, frame.extent, config);
   m.fraction = geometry::proxy_fraction(config.mask_budget, peers);
   return m;
 }
@@ -152,8 +158,10 @@ bool uses_proxies(const cluster_config& config) {
 std::vector<geometry::set_proxy> build_proxies(const scene& s, const cluster_config& config, const owner_plan& plan,
                                                const std::function<void(double)>& progress) {
   if (!uses_proxies(config)) return {};
-  const auto m = mask_simplification_of(s, config, static_cast<std::uint32_t>(plan.faces_of.size()));
-  return geometry::build_set_proxies(s.mesh, plan.faces_of, m.fraction, m.options, 0, progress);
+  const geometry::proxy_frame frame = geometry::frame_of(s.mesh); // once, for the bound and the proxies
+  const auto m = mask_simplification_of(s, config, static_cast<std::uint32_t>(plan.faces_of.size()), frame);
+  const std::vector<std::span<const std::uint32_t>> sets(plan.faces_of.begin(), plan.faces_of.end());
+  return geometry::build_set_proxies(s.mesh, frame, sets, m.fraction, m.options, 0, progress);
 }
 
 std::vector<const geometry::set_proxy*> refs_of(const std::vector<geometry::set_proxy>& proxies) {

@@ -83,6 +83,9 @@ struct mask_simplification {
   bool exact() const { return options.error == 0.0 && fraction >= 1.0; }
 };
 mask_simplification mask_simplification_of(const scene& s, const cluster_config& config, std::uint32_t peers);
+/// The same in the mesh's frame already taken (geometry::frame_of, a pass over the vertices).
+mask_simplification mask_simplification_of(const scene& s, const cluster_config& config, std::uint32_t peers,
+                                           const geometry::proxy_frame& frame);
 
 /// scene.mask_error's pixels as a fraction of the mesh's extent (see mask_simplification_of).
 double mask_error_fraction(const render::bounding_sphere& bounds, double extent, const cluster_config& config);

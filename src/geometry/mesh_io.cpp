@@ -717,7 +717,7 @@ void read_ply_binary(const fs::path& file, std::string_view bytes, const ply_hea
     if (vertex && !has_list) { // fixed records: each axis (and colour channel) at a known offset
       std::size_t offset[3] = {0, 0, 0}, colour_offset[3] = {0, 0, 0}, at = 0;
       ply_type type[3] = {}, colour_type[3] = {};
-      bool channel[3] = {false, false, false};
+      bool channel[3] = {false, false, false}, colour_integer[3] = {false, false, false};
       for (std::size_t pi = 0; pi < e.properties.size(); ++pi) {
         if (const int k = l.axis[ei][pi]; k >= 0) {
           offset[k] = at;
@@ -726,6 +726,7 @@ void read_ply_binary(const fs::path& file, std::string_view bytes, const ply_hea
         if (const int k = l.colour[ei][pi]; k >= 0) {
           colour_offset[k] = at;
           colour_type[k] = e.properties[pi].type;
+          colour_integer[k] = e.properties[pi].integer();
           channel[k] = true;
         }
         at += ply_size(e.properties[pi].type);
@@ -743,7 +744,7 @@ void read_ply_binary(const fs::path& file, std::string_view bytes, const ply_hea
           std::array<std::uint8_t, 3> rgb{0, 0, 0};
           for (int k = 0; k < 3; ++k)
             if (channel[k])
-              rgb[k] = colour_byte(ply_load_double(p + colour_offset[k], colour_type[k], big), colour_type[k] != ply_type::f32 && colour_type[k] != ply_type::f64);
+              rgb[k] = colour_byte(ply_load_double(p + colour_offset[k], colour_type[k], big), colour_integer[k]);
           raw.vertex_colors.push_back(rgb);
         }
       }
